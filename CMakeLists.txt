@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.18)
+project(safed VERSION 0.1.0 LANGUAGES CXX)
+
+# Release by default: the statistics and simulators are numerically heavy.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+add_compile_options(-Wall -Wextra)
+option(SAFED_WERROR "Treat warnings as errors" OFF)
+if(SAFED_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+# ---- dependencies: all from Debian packages (scripts/setup installs them) -------------------
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nanoflann REQUIRED)
+find_package(Ceres REQUIRED)            # brings SuiteSparse, glog, gflags
+find_package(Boost 1.74 REQUIRED)       # Boost.Math is header-only
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+
+# libtorch: training code only (src/learn), nothing else may include it.
+find_package(Torch QUIET)
+option(SAFED_WITH_TORCH "Build the libtorch training code" ${Torch_FOUND})
+if(SAFED_WITH_TORCH AND NOT Torch_FOUND)
+  message(FATAL_ERROR "SAFED_WITH_TORCH=ON but libtorch (Debian: libtorch-dev) was not found")
+endif()
+message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
+
+# ---- modules (dependencies point one way: common <- datasets <- ... <- cli) ------------------
+add_subdirectory(src/common)
+add_subdirectory(datasets)
+add_subdirectory(src/cli)
+
+# ---- tests and benchmarks -------------------------------------------------------------------
+include(CTest)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()
+add_subdirectory(bench)

@@ -1,0 +1,7 @@
+# The `safed` command-line tool: thin, parse, call, print.
+add_executable(safed
+  main.cc
+  data_commands.cc
+)
+target_compile_definitions(safed PRIVATE SAFED_VERSION="${PROJECT_VERSION}")
+target_link_libraries(safed PRIVATE safed::datasets CLI11::CLI11)

@@ -1,0 +1,11 @@
+// Registration of the CLI's subcommands. Each Register* function adds one command group to
+// the app; its callbacks throw safed::InputError (exit 2) or safed::CheckRefused (exit 3).
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace safed::cli {
+
+void RegisterDataCommands(CLI::App& app);     // safed data generate|inspect, safed systems
+
+}  // namespace safed::cli

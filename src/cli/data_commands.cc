@@ -1,0 +1,175 @@
+// safed systems; safed data generate; safed data inspect.
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "cli/commands.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/progress.h"
+#include "datasets/dataset.h"
+#include "datasets/generate.h"
+
+namespace safed::cli {
+namespace {
+
+std::string FormatBox(const Box& box) {
+  std::string s;
+  for (int i = 0; i < box.dim(); ++i) {
+    s += (i ? " x " : "") + std::string("[") + FormatDouble(box.lower[i]) + ", " +
+         FormatDouble(box.upper[i]) + "]";
+  }
+  return s;
+}
+
+std::string Join(const std::vector<std::string>& names) {
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+
+void RunSystems() {
+  for (const auto& name : TrueSystemNames()) {
+    const auto system = MakeTrueSystem(name);
+    std::printf("%s: n = %d, m = %d%s\n", name.c_str(), system->state_dim(), system->input_dim(),
+                system->nominal_known() ? " (nominal model known to the learner)" : "");
+    std::printf("  x = [%s] in %s\n", Join(system->state_names()).c_str(),
+                FormatBox(system->data_domain()).c_str());
+    std::printf("  u = [%s] in %s\n", Join(system->input_names()).c_str(),
+                FormatBox(system->input_set()).c_str());
+  }
+}
+
+struct GenerateArgs {
+  GenerateOptions options;
+  std::string mode = "uniform";
+  std::string terrain;
+  std::string out;
+  bool quiet = false;
+};
+
+void RunGenerate(GenerateArgs& args) {
+  GenerateOptions& o = args.options;
+  o.mode = ParseSampleMode(args.mode, "--mode");
+  if (!args.terrain.empty()) {
+    if (o.system != "jackal") {
+      throw InputError("--terrain applies to the jackal only, not '" + o.system + "'",
+                       "--terrain");
+    }
+    o.terrain = ParseJackalTerrain(args.terrain, "--terrain");
+  }
+  MakeTrueSystem(o.system);  // unknown system: fail before any work
+  std::string error;
+  if (!o.IsValid(&error)) throw InputError(error, "command line");
+  CheckWritablePath(args.out);  // fail before the work, not after it
+  GeneratedDataset data;
+  {
+    Progress progress("generating " + o.system, o.num_samples, !args.quiet);
+    data = GenerateDataset(o, [&](std::int64_t done) { progress.Update(done); });
+    progress.Finish();
+  }
+  WriteDataset(data, args.out);
+  std::printf("wrote %s: %lld rows of %s (%s, seed %llu), sha256 %s\n", args.out.c_str(),
+              static_cast<long long>(data.num_rows), o.system.c_str(), args.mode.c_str(),
+              static_cast<unsigned long long>(o.seed),
+              data.manifest["sha256"].get<std::string>().c_str());
+}
+
+struct InspectArgs {
+  std::string file;
+  std::string system;
+};
+
+void RunInspect(const InspectArgs& args) {
+  std::string system_name = args.system;
+  nlohmann::json manifest;
+  std::ifstream probe(args.file + ".json");
+  if (probe) {
+    try {
+      manifest = nlohmann::json::parse(ReadFileBytes(args.file + ".json"));
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(std::string("manifest is not valid JSON (") + e.what() + ")",
+                       args.file + ".json");
+    }
+    if (system_name.empty() && manifest.contains("system") && manifest["system"].is_string()) {
+      system_name = manifest["system"].get<std::string>();
+    }
+  }
+  if (system_name.empty()) {
+    throw InputError("no manifest beside the file; name the system with --system", args.file);
+  }
+  const auto system = MakeTrueSystem(system_name);
+  const Dataset data = ReadDataset(args.file, *system);
+  std::printf("%s: %lld rows of %s", args.file.c_str(), static_cast<long long>(data.size()),
+              system_name.c_str());
+  if (manifest.is_object()) {
+    std::printf(" (mode %s, seed %s%s), sha256 %s checked", manifest.value("mode", "?").c_str(),
+                manifest.contains("seed") ? manifest["seed"].dump().c_str() : "?",
+                manifest.contains("terrain")
+                    ? (", terrain " + manifest["terrain"].get<std::string>()).c_str()
+                    : "",
+                manifest.value("sha256", "?").substr(0, 16).c_str());
+  }
+  if (data.has_rollout_columns && !data.traj.empty()) {
+    std::printf(", %lld rollouts", static_cast<long long>(data.traj.back() + 1));
+  }
+  std::printf("\n");
+  const auto names = system->state_names();
+  for (int i = 0; i < system->state_dim(); ++i) {
+    const auto col = data.xdot.col(i);
+    const auto xcol = data.x.col(i);
+    if (data.size() == 0) break;
+    std::printf("  %-8s x in [%9.4f, %9.4f]   xdot in [%9.4f, %9.4f]\n", names[i].c_str(),
+                xcol.minCoeff(), xcol.maxCoeff(), col.minCoeff(), col.maxCoeff());
+  }
+}
+
+}  // namespace
+
+void RegisterDataCommands(CLI::App& app) {
+  auto* systems = app.add_subcommand("systems", "List the simulated true systems");
+  systems->callback(RunSystems);
+
+  auto* data = app.add_subcommand("data", "Generate and inspect true-system datasets");
+  data->require_subcommand(1);
+
+  auto gen = std::make_shared<GenerateArgs>();
+  auto* generate = data->add_subcommand(
+      "generate", "Sample (x, u, xdot) from a true system into a CSV and its manifest");
+  generate->add_option("--system", gen->options.system, "toy1d | quad10d | crazyflie | jackal")
+      ->required();
+  generate->add_option("--samples", gen->options.num_samples, "Number of rows (> 0)")
+      ->required();
+  generate->add_option("--seed", gen->options.seed, "Random seed (recorded in the manifest)")
+      ->required();
+  generate->add_option("--out", gen->out, "Output CSV (manifest: OUT.json)")->required();
+  generate->add_option("--mode", gen->mode, "uniform (i.i.d.) | rollout (subsampled rollouts)")
+      ->capture_default_str();
+  generate->add_option("--terrain", gen->terrain, "jackal only: smooth | mixed | rough")
+      ->default_str("mixed");
+  generate->add_option("--dt", gen->options.dt_s, "rollout: simulation step in seconds")
+      ->capture_default_str();
+  generate->add_option("--subsample-every", gen->options.subsample_every,
+                       "rollout: keep one step in this many")
+      ->capture_default_str();
+  generate->add_option("--hold-steps", gen->options.control_hold_steps,
+                       "rollout: steps a random control is held")
+      ->capture_default_str();
+  generate->add_option("--max-steps", gen->options.max_steps_per_rollout,
+                       "rollout: longest rollout in steps")
+      ->capture_default_str();
+  generate->add_flag("--quiet", gen->quiet, "No progress output");
+  generate->callback([gen] { RunGenerate(*gen); });
+
+  auto insp = std::make_shared<InspectArgs>();
+  auto* inspect = data->add_subcommand(
+      "inspect", "Read a dataset strictly (header, every field, manifest digest) and summarise");
+  inspect->add_option("file", insp->file, "Dataset CSV")->required();
+  inspect->add_option("--system", insp->system, "System (default: from the manifest)");
+  inspect->callback([insp] { RunInspect(*insp); });
+}
+
+}  // namespace safed::cli

@@ -1,0 +1,106 @@
+// common: SHA-256 against FIPS 180-4 vectors, shortest round-trip formatting, the portable
+// RNG, atomic writes.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/rng.h"
+#include "common/sha256.h"
+
+namespace safed {
+namespace {
+
+TEST(Sha256, Fips180Vectors) {
+  EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(Sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+}
+
+TEST(FormatDouble, ShortestRoundTrip) {
+  EXPECT_EQ(FormatDouble(0.1), "0.1");
+  EXPECT_EQ(FormatDouble(-3e-7), "-3e-07");
+  EXPECT_EQ(FormatDouble(1.0), "1");
+  EXPECT_EQ(FormatDouble(0.1 + 0.2), "0.30000000000000004");
+  Rng rng(7);
+  for (int i = 0; i < 10000; ++i) {
+    const double v = std::ldexp(rng.Uniform(-1, 1), static_cast<int>(rng.UniformIndex(200)) - 100);
+    EXPECT_EQ(std::stod(FormatDouble(v)), v);
+  }
+}
+
+TEST(Rng, SameSeedSameStreamDifferentSeedDifferent) {
+  Rng a(42), b(42), c(43);
+  bool differs = false;
+  for (int i = 0; i < 100; ++i) {
+    const double x = a.Uniform01();
+    EXPECT_EQ(x, b.Uniform01());
+    differs |= x != c.Uniform01();
+  }
+  EXPECT_TRUE(differs);
+}
+
+TEST(Rng, PortableFirstWords) {
+  // std::mt19937_64 is specified by the standard: its 10000th output from the default seed
+  // 5489 is 9981545732273789042 ([rand.predef]). Our variates are built from these words.
+  Rng rng(5489);
+  std::uint64_t w = 0;
+  for (int i = 0; i < 10000; ++i) w = rng.NextWord();
+  EXPECT_EQ(w, 9981545732273789042ull);
+}
+
+TEST(Rng, UniformRangeAndMean) {
+  Rng rng(1);
+  constexpr int kDraws = 100000;
+  double sum = 0.0;
+  for (int i = 0; i < kDraws; ++i) {
+    const double u = rng.Uniform(-2.0, 3.0);
+    ASSERT_GE(u, -2.0);
+    ASSERT_LT(u, 3.0);
+    sum += u;
+  }
+  // Mean 0.5, sd 5/sqrt(12); 5 standard errors of the mean.
+  EXPECT_NEAR(sum / kDraws, 0.5, 5.0 * (5.0 / std::sqrt(12.0)) / std::sqrt(kDraws));
+}
+
+TEST(Rng, UniformIndexCoversRange) {
+  Rng rng(3);
+  int counts[5] = {0, 0, 0, 0, 0};
+  for (int i = 0; i < 5000; ++i) ++counts[rng.UniformIndex(5)];
+  for (int c : counts) EXPECT_GT(c, 800);  // expected 1000, sd 28
+}
+
+TEST(FileIo, AtomicWriteAndRead) {
+  const std::string path = ::testing::TempDir() + "/safed_atomic.txt";
+  WriteFileAtomic(path, "hello\n");
+  EXPECT_EQ(ReadFileBytes(path), "hello\n");
+  WriteFileAtomic(path, "replaced");
+  EXPECT_EQ(ReadFileBytes(path), "replaced");
+  EXPECT_EQ(Sha256HexOfFile(path), Sha256Hex("replaced"));
+  std::remove(path.c_str());
+}
+
+TEST(FileIo, UnwritablePathThrowsAndLeavesNothing) {
+  try {
+    WriteFileAtomic("/nonexistent/dir/out.txt", "x");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.location(), "/nonexistent/dir/out.txt");
+    EXPECT_NE(e.problem().find("cannot write file"), std::string::npos);
+  }
+  EXPECT_THROW(CheckWritablePath("/nonexistent/dir/out.txt"), InputError);
+  EXPECT_THROW(CheckWritablePath(::testing::TempDir()), InputError);  // a directory
+  EXPECT_THROW(CheckWritablePath(""), InputError);
+  EXPECT_NO_THROW(CheckWritablePath(::testing::TempDir() + "/new_file.csv"));
+  struct stat st;
+  EXPECT_NE(::stat((::testing::TempDir() + "/new_file.csv").c_str(), &st), 0);  // not created
+}
+
+}  // namespace
+}  // namespace safed
