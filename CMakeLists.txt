@@ -45,6 +45,7 @@ message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
 # ---- modules (dependencies point one way: common <- datasets <- ... <- cli) ------------------
 add_subdirectory(src/common)
 add_subdirectory(datasets)
+add_subdirectory(src/models)
 add_subdirectory(src/cli)
 
 # ---- tests and benchmarks -------------------------------------------------------------------

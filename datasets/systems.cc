@@ -73,6 +73,23 @@ Eigen::VectorXd Quad10d::Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd
   return xdot;
 }
 
+Eigen::MatrixXd Quad10d::NominalStateJacobian(const Eigen::VectorXd& x) const {
+  const double tau = x[6], sr = std::sin(x[7]), cr = std::cos(x[7]), sp = std::sin(x[8]),
+               cp = std::cos(x[8]);
+  Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(10, 10);
+  jac.block<3, 3>(0, 3).setIdentity();
+  // v_dot = g e3 - tau [sp, -cp sr, cp cr]; columns tau (6), roll (7), pitch (8).
+  jac(3, 6) = -sp;
+  jac(3, 8) = -tau * cp;
+  jac(4, 6) = cp * sr;
+  jac(4, 7) = tau * cp * cr;
+  jac(4, 8) = -tau * sp * sr;
+  jac(5, 6) = -cp * cr;
+  jac(5, 7) = tau * cp * sr;
+  jac(5, 8) = tau * sp * cr;
+  return jac;
+}
+
 Eigen::VectorXd Quad10d::NoiseBound(const Eigen::VectorXd& x) const {
   // Paper's 1-based indices: x1 = px, x2 = py, x3 = pz, x7 = tau, x8 = roll, x9 = pitch.
   Eigen::VectorXd b(10);

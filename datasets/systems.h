@@ -40,6 +40,8 @@ class Quad10d final : public TrueSystem {
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd& x) const override;
   bool nominal_known() const override { return true; }
+  // The analytic state Jacobian dh/dx (h does not depend on x through u: dh/du = [0; I_4]).
+  Eigen::MatrixXd NominalStateJacobian(const Eigen::VectorXd& x) const;
 };
 
 // crazyflie stand-in (paper Sec. V-B), z up: x = [px, py, pz, vx, vy, vz],

@@ -16,3 +16,8 @@ safed_add_test(test_cli test_cli.cc)
 target_link_libraries(test_cli PRIVATE safed::common)
 target_compile_definitions(test_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_cli safed)
+
+safed_add_test(test_models
+  models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc)
+target_link_libraries(test_models PRIVATE safed::models)
+target_include_directories(test_models PRIVATE ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,346 @@
+#include "models/bundle.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/sha256.h"
+
+namespace safed {
+namespace {
+
+using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Parsing context: the bundle folder, its verified files, and which were used.
+struct Loader {
+  std::string dir;
+  std::string manifest_path;
+  std::map<std::string, std::string> files;  // name -> bytes (digest verified)
+  std::map<std::string, bool> used;
+
+  const nlohmann::json& Field(const nlohmann::json& obj, const std::string& key,
+                              const std::string& context) const {
+    if (!obj.is_object() || !obj.contains(key)) {
+      throw InputError("missing field '" + key + "' in " + context, manifest_path);
+    }
+    return obj[key];
+  }
+  std::string String(const nlohmann::json& obj, const std::string& key,
+                     const std::string& context) const {
+    const auto& v = Field(obj, key, context);
+    if (!v.is_string()) throw InputError("field '" + key + "' in " + context + " is not a string", manifest_path);
+    return v.get<std::string>();
+  }
+  SafetensorsFile Tensors(const nlohmann::json& obj, const std::string& key,
+                          const std::string& context) {
+    const std::string name = String(obj, key, context);
+    const auto it = files.find(name);
+    if (it == files.end()) {
+      throw InputError(context + " names file '" + name + "' that is not listed in 'files'",
+                       manifest_path);
+    }
+    used[name] = true;
+    return ParseSafetensors(it->second, dir + "/" + name);
+  }
+  std::string PathOf(const nlohmann::json& obj, const std::string& key,
+                     const std::string& context) const {
+    return dir + "/" + String(obj, key, context);
+  }
+};
+
+bool SafeFileName(const std::string& name) {
+  return !name.empty() && name.find('/') == std::string::npos && name[0] != '.' &&
+         name != "model.json" && name.find('\0') == std::string::npos;
+}
+
+std::unique_ptr<Dynamics> LoadDynamics(Loader& ld, const nlohmann::json& spec, int nx, int nu) {
+  const std::string kind = ld.String(spec, "kind", "dynamics");
+  if (kind == "linear") {
+    const SafetensorsFile t = ld.Tensors(spec, "file", "dynamics");
+    const std::string src = ld.PathOf(spec, "file", "dynamics");
+    return std::make_unique<LinearDynamics>(TensorMatrix(t, "A", nx, nx, src),
+                                            TensorMatrix(t, "B", nx, nu, src),
+                                            TensorMatrix(t, "c", nx, 1, src));
+  }
+  if (kind == "known_nominal") {
+    return std::make_unique<Quad10dNominalDynamics>();
+  }
+  if (kind == "network_f_constant_g") {
+    Mlp f = Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
+    const SafetensorsFile g = ld.Tensors(spec, "g", "dynamics");
+    return std::make_unique<NetworkConstantGDynamics>(
+        std::move(f), TensorMatrix(g, "g", nx, nu, ld.PathOf(spec, "g", "dynamics")));
+  }
+  if (kind == "network_f_network_g") {
+    Mlp f = Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
+    Mlp g = Mlp::FromSafetensors(ld.Tensors(spec, "g", "dynamics"), ld.PathOf(spec, "g", "dynamics"));
+    return std::make_unique<NetworkDynamics>(std::move(f), std::move(g), nu);
+  }
+  throw InputError("unknown dynamics kind '" + kind +
+                       "' (known: linear, known_nominal, network_f_constant_g, network_f_network_g)",
+                   ld.manifest_path);
+}
+
+std::unique_ptr<DisturbanceBound> LoadDisturbance(Loader& ld, const nlohmann::json& spec, int nx,
+                                                  int nu) {
+  const std::string kind = ld.String(spec, "kind", "disturbance");
+  if (kind == "network") {
+    return std::make_unique<NetworkDisturbanceBound>(
+        Mlp::FromSafetensors(ld.Tensors(spec, "file", "disturbance"),
+                             ld.PathOf(spec, "file", "disturbance")),
+        nx, nu);
+  }
+  if (kind == "constant") {
+    const SafetensorsFile t = ld.Tensors(spec, "file", "disturbance");
+    return std::make_unique<ConstantDisturbanceBound>(
+        TensorMatrix(t, "b", nx, 1, ld.PathOf(spec, "file", "disturbance")), nu);
+  }
+  throw InputError("unknown disturbance kind '" + kind + "' (known: network, constant)",
+                   ld.manifest_path);
+}
+
+std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int nx) {
+  const std::string kind = ld.String(spec, "kind", "metric");
+  if (kind == "constant") {
+    const SafetensorsFile t = ld.Tensors(spec, "file", "metric");
+    return std::make_unique<ConstantMetric>(
+        TensorMatrix(t, "W", nx, nx, ld.PathOf(spec, "file", "metric")));
+  }
+  if (kind == "cholesky_network") {
+    Mlp diag = Mlp::FromSafetensors(ld.Tensors(spec, "diag", "metric"), ld.PathOf(spec, "diag", "metric"));
+    Mlp off = Mlp::FromSafetensors(ld.Tensors(spec, "offdiag", "metric"),
+                                   ld.PathOf(spec, "offdiag", "metric"));
+    const auto& idx = ld.Field(spec, "input_indices", "metric");
+    const auto& wlb = ld.Field(spec, "w_lb", "metric");
+    if (!idx.is_array() || !wlb.is_number()) {
+      throw InputError("metric input_indices must be an array and w_lb a number", ld.manifest_path);
+    }
+    std::vector<int> indices;
+    for (const auto& i : idx) {
+      if (!i.is_number_integer()) throw InputError("metric input_indices must be integers", ld.manifest_path);
+      indices.push_back(i.get<int>());
+    }
+    return std::make_unique<CholeskyNetworkMetric>(std::move(diag), std::move(off),
+                                                   std::move(indices), nx, wlb.get<double>());
+  }
+  throw InputError("unknown metric kind '" + kind + "' (known: constant, cholesky_network)",
+                   ld.manifest_path);
+}
+
+}  // namespace
+
+Tensor MatrixTensor(const Eigen::MatrixXd& m, DType dtype) {
+  Tensor t;
+  t.dtype = dtype;
+  t.shape = m.cols() == 1 ? std::vector<std::int64_t>{m.rows()}
+                          : std::vector<std::int64_t>{m.rows(), m.cols()};
+  const RowMajor rm = m;
+  t.values.assign(rm.data(), rm.data() + rm.size());
+  return t;
+}
+
+Eigen::MatrixXd TensorMatrix(const SafetensorsFile& file, const std::string& name,
+                             std::int64_t rows, std::int64_t cols, const std::string& source) {
+  const auto it = file.tensors.find(name);
+  if (it == file.tensors.end()) throw InputError("missing tensor '" + name + "'", source);
+  const std::vector<std::int64_t> expected =
+      cols == 1 ? std::vector<std::int64_t>{rows} : std::vector<std::int64_t>{rows, cols};
+  if (it->second.shape != expected) {
+    throw InputError("tensor '" + name + "' must have shape " +
+                         nlohmann::json(expected).dump() + ", has " +
+                         nlohmann::json(it->second.shape).dump(),
+                     source);
+  }
+  for (double v : it->second.values) {
+    if (!std::isfinite(v)) throw InputError("non-finite value in tensor '" + name + "'", source);
+  }
+  return Eigen::Map<const RowMajor>(it->second.values.data(), rows, cols);
+}
+
+ModelBundle LoadModelBundle(const std::string& dir) {
+  Loader ld;
+  ld.dir = dir;
+  ld.manifest_path = dir + "/model.json";
+  const std::string manifest_bytes = ReadFileBytes(ld.manifest_path);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(manifest_bytes);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(std::string("not valid JSON (") + e.what() + ")", ld.manifest_path);
+  }
+  if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
+  static const char* kKeys[] = {"format", "system", "nx", "nu", "dynamics", "disturbance",
+                                "metric", "lambda", "files", "provenance"};
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (std::find(std::begin(kKeys), std::end(kKeys), it.key()) == std::end(kKeys)) {
+      throw InputError("unknown field '" + it.key() + "'", ld.manifest_path);
+    }
+  }
+  if (ld.String(j, "format", "model.json") != kModelFormat) {
+    throw InputError(std::string("format must be '") + kModelFormat + "'", ld.manifest_path);
+  }
+  ModelBundle b;
+  b.dir = dir;
+  b.manifest_sha256 = Sha256Hex(manifest_bytes);
+  b.system = ld.String(j, "system", "model.json");
+  const auto& nx = ld.Field(j, "nx", "model.json");
+  const auto& nu = ld.Field(j, "nu", "model.json");
+  if (!nx.is_number_unsigned() || !nu.is_number_unsigned() || nx.get<int>() < 1 ||
+      nu.get<int>() < 1 || nu.get<int>() > nx.get<int>()) {
+    throw InputError("nx and nu must be integers with 1 <= nu <= nx", ld.manifest_path);
+  }
+  b.nx = nx.get<int>();
+  b.nu = nu.get<int>();
+  const auto& lambda = ld.Field(j, "lambda", "model.json");
+  if (!lambda.is_number() || !(lambda.get<double>() > 0) || !std::isfinite(lambda.get<double>())) {
+    throw InputError("lambda must be a positive number, got " + lambda.dump(), ld.manifest_path);
+  }
+  b.lambda = lambda.get<double>();
+  b.provenance = j.value("provenance", nlohmann::json::object());
+
+  const auto& files = ld.Field(j, "files", "model.json");
+  if (!files.is_object()) throw InputError("'files' must be an object", ld.manifest_path);
+  for (auto it = files.begin(); it != files.end(); ++it) {
+    const std::string& name = it.key();
+    if (!SafeFileName(name)) {
+      throw InputError("file name '" + name + "' must be a plain name inside the bundle",
+                       ld.manifest_path);
+    }
+    if (!it.value().is_string()) {
+      throw InputError("digest of '" + name + "' is not a string", ld.manifest_path);
+    }
+    const std::string path = dir + "/" + name;
+    std::string bytes = ReadFileBytes(path);
+    const std::string digest = Sha256Hex(bytes);
+    if (digest != it.value().get<std::string>()) {
+      throw InputError("sha256 mismatch: file has " + digest + ", model.json lists " +
+                           it.value().get<std::string>(),
+                       path);
+    }
+    b.file_sha256[name] = digest;
+    ld.files[name] = std::move(bytes);
+  }
+
+  b.dynamics = LoadDynamics(ld, ld.Field(j, "dynamics", "model.json"), b.nx, b.nu);
+  b.disturbance = LoadDisturbance(ld, ld.Field(j, "disturbance", "model.json"), b.nx, b.nu);
+  b.metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b.nx);
+  for (const auto& [name, digest] : b.file_sha256) {
+    if (!ld.used[name]) {
+      throw InputError("file '" + name + "' is listed but no component uses it", ld.manifest_path);
+    }
+  }
+
+  auto dims_error = [&](const std::string& what, int n, int m) {
+    throw InputError(what + " has dimensions n = " + std::to_string(n) + ", m = " +
+                         std::to_string(m) + ", the bundle declares nx = " +
+                         std::to_string(b.nx) + ", nu = " + std::to_string(b.nu),
+                     ld.manifest_path);
+  };
+  if (b.dynamics->state_dim() != b.nx || b.dynamics->input_dim() != b.nu) {
+    dims_error("dynamics", b.dynamics->state_dim(), b.dynamics->input_dim());
+  }
+  if (b.disturbance->state_dim() != b.nx || b.disturbance->input_dim() != b.nu) {
+    dims_error("disturbance bound", b.disturbance->state_dim(), b.disturbance->input_dim());
+  }
+  if (b.metric->dim() != b.nx) dims_error("metric", b.metric->dim(), b.nx);
+
+  // Orthogonality by construction (shared/notes/method.md, "Departures").
+  if (b.metric->is_constant()) {
+    b.orthogonality_by_construction = true;
+  } else {
+    const int unactuated = b.nx - b.nu;
+    if (!b.dynamics->g_is_constant()) {
+      throw InputError("a state-dependent metric needs a constant g = [0; G2] for the "
+                       "orthogonality condition to hold by construction",
+                       ld.manifest_path);
+    }
+    const Eigen::MatrixXd g = b.dynamics->G(Eigen::VectorXd::Zero(b.nx));
+    if (unactuated > 0 && g.topRows(unactuated).cwiseAbs().maxCoeff() != 0.0) {
+      throw InputError("g's first nx - nu = " + std::to_string(unactuated) +
+                           " rows must be zero (g = [0; G2]) for a state-dependent metric",
+                       ld.manifest_path);
+    }
+    for (int i : b.metric->input_indices()) {
+      if (i >= unactuated) {
+        throw InputError("metric depends on state " + std::to_string(i) +
+                             ", an actuated state (indices >= " + std::to_string(unactuated) +
+                             "); the orthogonality condition would not hold by construction",
+                         ld.manifest_path);
+      }
+    }
+    b.orthogonality_by_construction = true;
+  }
+  return b;
+}
+
+void WriteModelBundle(const std::string& dir, const std::string& system,
+                      const Dynamics& dynamics, const DisturbanceBound& disturbance,
+                      const Metric& metric, double lambda, const nlohmann::json& provenance,
+                      DType dtype) {
+  nlohmann::json j;
+  j["format"] = kModelFormat;
+  j["system"] = system;
+  j["nx"] = dynamics.state_dim();
+  j["nu"] = dynamics.input_dim();
+  j["lambda"] = lambda;
+  j["provenance"] = provenance;
+  nlohmann::json files = nlohmann::json::object();
+  auto write = [&](const std::string& name, const SafetensorsFile& file) {
+    const std::string bytes = SerializeSafetensors(file);
+    WriteFileAtomic(dir + "/" + name, bytes);
+    files[name] = Sha256Hex(bytes);
+    return name;
+  };
+  auto matrices = [&](std::initializer_list<std::pair<const char*, Eigen::MatrixXd>> ms) {
+    SafetensorsFile f;
+    for (const auto& [name, m] : ms) f.tensors[name] = MatrixTensor(m, dtype);
+    return f;
+  };
+
+  if (const auto* d = dynamic_cast<const LinearDynamics*>(&dynamics)) {
+    j["dynamics"] = {{"kind", "linear"},
+                     {"file", write("dynamics.safetensors",
+                                    matrices({{"A", d->a()}, {"B", d->b()}, {"c", d->c()}}))}};
+  } else if (dynamic_cast<const Quad10dNominalDynamics*>(&dynamics)) {
+    j["dynamics"] = {{"kind", "known_nominal"}};
+  } else if (const auto* d = dynamic_cast<const NetworkConstantGDynamics*>(&dynamics)) {
+    j["dynamics"] = {{"kind", "network_f_constant_g"},
+                     {"f", write("f.safetensors", d->f().ToSafetensors(dtype))},
+                     {"g", write("g.safetensors", matrices({{"g", d->g()}}))}};
+  } else if (const auto* d = dynamic_cast<const NetworkDynamics*>(&dynamics)) {
+    j["dynamics"] = {{"kind", "network_f_network_g"},
+                     {"f", write("f.safetensors", d->f().ToSafetensors(dtype))},
+                     {"g", write("g.safetensors", d->g().ToSafetensors(dtype))}};
+  } else {
+    throw InputError("cannot store dynamics of kind '" + dynamics.kind() + "'", dir);
+  }
+
+  if (const auto* w = dynamic_cast<const NetworkDisturbanceBound*>(&disturbance)) {
+    j["disturbance"] = {{"kind", "network"},
+                        {"file", write("w.safetensors", w->net().ToSafetensors(dtype))}};
+  } else if (const auto* w = dynamic_cast<const ConstantDisturbanceBound*>(&disturbance)) {
+    j["disturbance"] = {{"kind", "constant"},
+                        {"file", write("w.safetensors", matrices({{"b", w->b()}}))}};
+  } else {
+    throw InputError("cannot store a disturbance bound of kind '" + disturbance.kind() + "'", dir);
+  }
+
+  if (metric.is_constant()) {
+    j["metric"] = {{"kind", "constant"},
+                   {"file", write("metric.safetensors",
+                                  matrices({{"W", metric.W(Eigen::VectorXd::Zero(metric.dim()))}}))}};
+  } else if (const auto* m = dynamic_cast<const CholeskyNetworkMetric*>(&metric)) {
+    j["metric"] = {{"kind", "cholesky_network"},
+                   {"diag", write("W_diag.safetensors", m->diag().ToSafetensors(dtype))},
+                   {"offdiag", write("W_offdiag.safetensors", m->offdiag().ToSafetensors(dtype))},
+                   {"input_indices", m->input_indices()},
+                   {"w_lb", m->w_lb()}};
+  } else {
+    throw InputError("cannot store a metric of kind '" + metric.kind() + "'", dir);
+  }
+  j["files"] = files;
+  WriteFileAtomic(dir + "/model.json", j.dump(2) + "\n");
+}
+
+}  // namespace safed

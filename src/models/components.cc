@@ -1,0 +1,254 @@
+#include "models/components.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <cmath>
+
+#include "common/error.h"
+#include "datasets/systems.h"
+
+namespace safed {
+namespace {
+
+std::string Dims(Eigen::Index r, Eigen::Index c) {
+  return std::to_string(r) + " x " + std::to_string(c);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- dynamics
+LinearDynamics::LinearDynamics(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::VectorXd c)
+    : a_(std::move(a)), b_(std::move(b)), c_(std::move(c)) {
+  const Eigen::Index n = a_.rows();
+  if (n == 0 || a_.cols() != n) throw InputError("A must be square, is " + Dims(n, a_.cols()), "linear dynamics");
+  if (b_.rows() != n || b_.cols() == 0) {
+    throw InputError("B must be " + std::to_string(n) + " x m, is " + Dims(b_.rows(), b_.cols()),
+                     "linear dynamics");
+  }
+  if (c_.size() == 0) c_ = Eigen::VectorXd::Zero(n);
+  if (c_.size() != n) throw InputError("c must have " + std::to_string(n) + " entries", "linear dynamics");
+  if (!a_.allFinite() || !b_.allFinite() || !c_.allFinite()) {
+    throw InputError("non-finite entry in A, B or c", "linear dynamics");
+  }
+}
+
+Eigen::VectorXd Quad10dNominalDynamics::F(const Eigen::VectorXd& x) const {
+  SAFED_CHECK(x.size() == 10, "quad10d state size");
+  return Quad10d().Nominal(x, Eigen::VectorXd::Zero(4));
+}
+
+Eigen::MatrixXd Quad10dNominalDynamics::G(const Eigen::VectorXd&) const {
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(10, 4);
+  g.bottomRows<4>().setIdentity();
+  return g;
+}
+
+Eigen::MatrixXd Quad10dNominalDynamics::DfDx(const Eigen::VectorXd& x) const {
+  SAFED_CHECK(x.size() == 10, "quad10d state size");
+  return Quad10d().NominalStateJacobian(x);
+}
+
+NetworkConstantGDynamics::NetworkConstantGDynamics(Mlp f, Eigen::MatrixXd g)
+    : f_(std::move(f)), g_(std::move(g)) {
+  if (f_.output_dim() != f_.input_dim()) {
+    throw InputError("f network maps " + std::to_string(f_.input_dim()) + " to " +
+                         std::to_string(f_.output_dim()) + " (must be n to n)",
+                     "dynamics f");
+  }
+  if (g_.rows() != f_.input_dim() || g_.cols() == 0 || !g_.allFinite()) {
+    throw InputError("g must be a finite " + std::to_string(f_.input_dim()) + " x m matrix, is " +
+                         Dims(g_.rows(), g_.cols()),
+                     "dynamics g");
+  }
+}
+
+NetworkDynamics::NetworkDynamics(Mlp f, Mlp g, int input_dim)
+    : f_(std::move(f)), g_(std::move(g)), m_(input_dim) {
+  const int n = f_.input_dim();
+  if (f_.output_dim() != n) throw InputError("f network must map n to n", "dynamics f");
+  if (m_ <= 0 || g_.input_dim() != n || g_.output_dim() != n * m_) {
+    throw InputError("g network must map " + std::to_string(n) + " to n*m = " +
+                         std::to_string(n * m_) + ", maps " + std::to_string(g_.input_dim()) +
+                         " to " + std::to_string(g_.output_dim()),
+                     "dynamics g");
+  }
+}
+
+Eigen::MatrixXd NetworkDynamics::G(const Eigen::VectorXd& x) const {
+  const Eigen::VectorXd flat = g_.Forward(x);
+  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+      flat.data(), state_dim(), m_);
+}
+
+// ---------------------------------------------------------------- disturbance bound
+NetworkDisturbanceBound::NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim)
+    : net_(std::move(net)), n_(state_dim), m_(input_dim) {
+  if (net_.input_dim() != n_ + m_ || net_.output_dim() != n_) {
+    throw InputError("w network must map n + m = " + std::to_string(n_ + m_) + " to n = " +
+                         std::to_string(n_) + ", maps " + std::to_string(net_.input_dim()) +
+                         " to " + std::to_string(net_.output_dim()),
+                     "disturbance bound");
+  }
+  const Activation out = net_.output_activation();
+  if (out != Activation::kReLU && out != Activation::kSoftplus) {
+    throw InputError(std::string("w network's output activation is '") + ActivationName(out) +
+                         "'; it must be relu or softplus so that w >= 0",
+                     "disturbance bound");
+  }
+}
+
+Eigen::VectorXd NetworkDisturbanceBound::Evaluate(const Eigen::VectorXd& x,
+                                                  const Eigen::VectorXd& u) const {
+  SAFED_CHECK(x.size() == n_ && u.size() == m_, "disturbance bound input sizes");
+  Eigen::VectorXd xu(n_ + m_);
+  xu << x, u;
+  return net_.Forward(xu);
+}
+
+Eigen::MatrixXd NetworkDisturbanceBound::EvaluateBatch(const Eigen::MatrixXd& x,
+                                                       const Eigen::MatrixXd& u) const {
+  SAFED_CHECK(x.rows() == n_ && u.rows() == m_ && x.cols() == u.cols(),
+              "disturbance bound batch sizes");
+  Eigen::MatrixXd xu(n_ + m_, x.cols());
+  xu.topRows(n_) = x;
+  xu.bottomRows(m_) = u;
+  return net_.ForwardBatch(xu);
+}
+
+ConstantDisturbanceBound::ConstantDisturbanceBound(Eigen::VectorXd b, int input_dim)
+    : b_(std::move(b)), m_(input_dim) {
+  if (b_.size() == 0 || !b_.allFinite() || (b_.array() < 0).any()) {
+    throw InputError("constant disturbance bound must be finite and non-negative",
+                     "disturbance bound");
+  }
+}
+
+// ---------------------------------------------------------------- metric
+Eigen::MatrixXd Metric::M(const Eigen::VectorXd& x) const {
+  const Eigen::MatrixXd w = W(x);
+  Eigen::LLT<Eigen::MatrixXd> llt(w);
+  SAFED_CHECK(llt.info() == Eigen::Success, "W(x) is not positive definite");
+  return llt.solve(Eigen::MatrixXd::Identity(w.rows(), w.cols()));
+}
+
+Eigen::MatrixXd Metric::Theta(const Eigen::VectorXd& x) const {
+  const Eigen::MatrixXd m = M(x);
+  Eigen::LLT<Eigen::MatrixXd> llt(m);
+  SAFED_CHECK(llt.info() == Eigen::Success, "M(x) is not positive definite");
+  return llt.matrixU();  // M = U^T U
+}
+
+Eigen::VectorXd Metric::MEigenvalues(const Eigen::VectorXd& x) const {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(M(x), Eigen::EigenvaluesOnly);
+  return es.eigenvalues();
+}
+
+ConstantMetric::ConstantMetric(Eigen::MatrixXd w) : w_(std::move(w)) {
+  if (w_.rows() == 0 || w_.rows() != w_.cols() || !w_.allFinite()) {
+    throw InputError("W must be a finite square matrix, is " + Dims(w_.rows(), w_.cols()),
+                     "constant metric");
+  }
+  const double asym = (w_ - w_.transpose()).cwiseAbs().maxCoeff();
+  if (asym > 1e-12 * std::max(1.0, w_.cwiseAbs().maxCoeff())) {
+    throw InputError("W is not symmetric (largest |W - W^T| = " + std::to_string(asym) + ")",
+                     "constant metric");
+  }
+  w_ = 0.5 * (w_ + w_.transpose());
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(w_, Eigen::EigenvaluesOnly);
+  if (!(es.eigenvalues()[0] > 0)) {
+    throw InputError("W is not positive definite (smallest eigenvalue " +
+                         std::to_string(es.eigenvalues()[0]) + ")",
+                     "constant metric");
+  }
+}
+
+CholeskyNetworkMetric::CholeskyNetworkMetric(Mlp diag, Mlp offdiag, std::vector<int> input_indices,
+                                             int dim, double w_lb)
+    : diag_(std::move(diag)),
+      offdiag_(std::move(offdiag)),
+      idx_(std::move(input_indices)),
+      n_(dim),
+      w_lb_(w_lb) {
+  const std::string where = "cholesky metric";
+  if (n_ < 1) throw InputError("dimension must be >= 1", where);
+  if (idx_.empty()) throw InputError("input_indices is empty (use a constant metric)", where);
+  for (std::size_t i = 0; i < idx_.size(); ++i) {
+    if (idx_[i] < 0 || idx_[i] >= n_ || (i > 0 && idx_[i] <= idx_[i - 1])) {
+      throw InputError("input_indices must increase within [0, " + std::to_string(n_) +
+                           "), got " + std::to_string(idx_[i]),
+                       where);
+    }
+  }
+  const int s = static_cast<int>(idx_.size());
+  if (diag_.input_dim() != s || diag_.output_dim() != n_) {
+    throw InputError("diag network must map " + std::to_string(s) + " to " + std::to_string(n_),
+                     where);
+  }
+  if (diag_.output_activation() != Activation::kSoftplus) {
+    throw InputError("diag network's output activation must be softplus", where);
+  }
+  if (n_ > 1 && (offdiag_.input_dim() != s || offdiag_.output_dim() != n_ * (n_ - 1) / 2)) {
+    throw InputError("offdiag network must map " + std::to_string(s) + " to n(n-1)/2 = " +
+                         std::to_string(n_ * (n_ - 1) / 2),
+                     where);
+  }
+  if (!(w_lb_ >= 0.0) || !std::isfinite(w_lb_)) {
+    throw InputError("w_lb must be finite and >= 0, got " + std::to_string(w_lb_), where);
+  }
+}
+
+Eigen::VectorXd CholeskyNetworkMetric::Select(const Eigen::VectorXd& x) const {
+  SAFED_CHECK(x.size() == n_, "metric state size");
+  Eigen::VectorXd s(idx_.size());
+  for (std::size_t i = 0; i < idx_.size(); ++i) s[i] = x[idx_[i]];
+  return s;
+}
+
+Eigen::MatrixXd CholeskyNetworkMetric::CholeskyFactor(const Eigen::VectorXd& x,
+                                                      const Eigen::VectorXd* v,
+                                                      Eigen::MatrixXd* l_dot) const {
+  const Eigen::VectorXd s = Select(x);
+  Eigen::VectorXd d, o, d_dot, o_dot;
+  if (v) {
+    const Eigen::VectorXd sv = [&] {
+      Eigen::VectorXd t(idx_.size());
+      for (std::size_t i = 0; i < idx_.size(); ++i) t[i] = (*v)[idx_[i]];
+      return t;
+    }();
+    d_dot = diag_.Jvp(s, sv, &d);
+    if (n_ > 1) o_dot = offdiag_.Jvp(s, sv, &o);
+  } else {
+    d = diag_.Forward(s);
+    if (n_ > 1) o = offdiag_.Forward(s);
+  }
+  Eigen::MatrixXd l = Eigen::MatrixXd::Zero(n_, n_);
+  if (l_dot) l_dot->setZero(n_, n_);
+  int k = 0;
+  for (int i = 0; i < n_; ++i) {
+    for (int j = 0; j < i; ++j, ++k) {
+      l(i, j) = o[k];
+      if (l_dot) (*l_dot)(i, j) = o_dot[k];
+    }
+    l(i, i) = d[i];
+    if (l_dot) (*l_dot)(i, i) = d_dot[i];
+  }
+  return l;
+}
+
+Eigen::MatrixXd CholeskyNetworkMetric::W(const Eigen::VectorXd& x) const {
+  const Eigen::MatrixXd l = CholeskyFactor(x);
+  Eigen::MatrixXd w = l * l.transpose();
+  w.diagonal().array() += w_lb_;
+  return w;
+}
+
+Eigen::MatrixXd CholeskyNetworkMetric::WDirectional(const Eigen::VectorXd& x,
+                                                    const Eigen::VectorXd& v) const {
+  SAFED_CHECK(v.size() == n_, "metric direction size");
+  Eigen::MatrixXd l_dot;
+  const Eigen::MatrixXd l = CholeskyFactor(x, &v, &l_dot);
+  const Eigen::MatrixXd p = l_dot * l.transpose();
+  return p + p.transpose();
+}
+
+}  // namespace safed

@@ -1,0 +1,221 @@
+// The learned components that the certifier, controller and planner evaluate
+// (shared/notes/method.md, "The chain", item 2):
+//   - mean dynamics  hhat(x, u) = f(x) + g(x) u            (Dynamics)
+//   - disturbance bound  w(x, u) >= 0, |h - hhat| <= w      (DisturbanceBound)
+//   - dual contraction metric W(x), M = W^-1, Theta = chol(M) with Theta^T Theta = M  (Metric)
+// Each interface is small; implementations are immutable and their const methods reentrant.
+// All inputs are checked by SAFED_CHECK (dimensions are validated once, at construction or
+// bundle load, so a mismatch later is a programming error).
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "models/mlp.h"
+
+namespace safed {
+
+// ---------------------------------------------------------------- dynamics
+class Dynamics {
+ public:
+  virtual ~Dynamics() = default;
+  virtual std::string kind() const = 0;
+  virtual int state_dim() const = 0;
+  virtual int input_dim() const = 0;
+  virtual Eigen::VectorXd F(const Eigen::VectorXd& x) const = 0;
+  virtual Eigen::MatrixXd G(const Eigen::VectorXd& x) const = 0;  // n x m
+  virtual Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const = 0;
+  // True if G does not depend on x (then G(x) may be called with any x).
+  virtual bool g_is_constant() const = 0;
+  Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+    return F(x) + G(x) * u;
+  }
+};
+
+// xdot = A x + B u + c (crazyflie's learned model).
+class LinearDynamics final : public Dynamics {
+ public:
+  LinearDynamics(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::VectorXd c);
+  std::string kind() const override { return "linear"; }
+  int state_dim() const override { return static_cast<int>(a_.rows()); }
+  int input_dim() const override { return static_cast<int>(b_.cols()); }
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override { return a_ * x + c_; }
+  Eigen::MatrixXd G(const Eigen::VectorXd&) const override { return b_; }
+  Eigen::MatrixXd DfDx(const Eigen::VectorXd&) const override { return a_; }
+  bool g_is_constant() const override { return true; }
+  const Eigen::MatrixXd& a() const { return a_; }
+  const Eigen::MatrixXd& b() const { return b_; }
+  const Eigen::VectorXd& c() const { return c_; }
+
+ private:
+  Eigen::MatrixXd a_, b_;
+  Eigen::VectorXd c_;
+};
+
+// The known nominal model of quad10d (paper Sec. V-A), f(x) = h(x, 0), g = [0_{6x4}; I_4],
+// with the analytic Jacobian of datasets/systems.h.
+class Quad10dNominalDynamics final : public Dynamics {
+ public:
+  std::string kind() const override { return "known_nominal"; }
+  int state_dim() const override { return 10; }
+  int input_dim() const override { return 4; }
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override;
+  Eigen::MatrixXd G(const Eigen::VectorXd& x) const override;
+  Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override;
+  bool g_is_constant() const override { return true; }
+};
+
+// f(x) a network on the full state, g constant (jackal: g = [0_{3x2}; I_2]).
+class NetworkConstantGDynamics final : public Dynamics {
+ public:
+  NetworkConstantGDynamics(Mlp f, Eigen::MatrixXd g);
+  std::string kind() const override { return "network_f_constant_g"; }
+  int state_dim() const override { return f_.input_dim(); }
+  int input_dim() const override { return static_cast<int>(g_.cols()); }
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override { return f_.Forward(x); }
+  Eigen::MatrixXd G(const Eigen::VectorXd&) const override { return g_; }
+  Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override { return f_.Jacobian(x); }
+  bool g_is_constant() const override { return true; }
+  const Mlp& f() const { return f_; }
+  const Eigen::MatrixXd& g() const { return g_; }
+
+ private:
+  Mlp f_;
+  Eigen::MatrixXd g_;
+};
+
+// f(x) and g(x) networks on the full state; g's n*m outputs are reshaped row-major to n x m
+// (PyTorch's `.view(n, m)`).
+class NetworkDynamics final : public Dynamics {
+ public:
+  NetworkDynamics(Mlp f, Mlp g, int input_dim);
+  std::string kind() const override { return "network_f_network_g"; }
+  int state_dim() const override { return f_.input_dim(); }
+  int input_dim() const override { return m_; }
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override { return f_.Forward(x); }
+  Eigen::MatrixXd G(const Eigen::VectorXd& x) const override;
+  Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override { return f_.Jacobian(x); }
+  bool g_is_constant() const override { return false; }
+  const Mlp& f() const { return f_; }
+  const Mlp& g() const { return g_; }
+
+ private:
+  Mlp f_, g_;
+  int m_;
+};
+
+// ---------------------------------------------------------------- disturbance bound
+class DisturbanceBound {
+ public:
+  virtual ~DisturbanceBound() = default;
+  virtual std::string kind() const = 0;
+  virtual int state_dim() const = 0;
+  virtual int input_dim() const = 0;
+  virtual Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const = 0;
+};
+
+// w(x, u) = net([x; u]); the output activation must be ReLU or softplus so w >= 0.
+class NetworkDisturbanceBound final : public DisturbanceBound {
+ public:
+  NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim);
+  std::string kind() const override { return "network"; }
+  int state_dim() const override { return n_; }
+  int input_dim() const override { return m_; }
+  Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
+  // Batched: x (n x N), u (m x N) -> n x N.
+  Eigen::MatrixXd EvaluateBatch(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u) const;
+  const Mlp& net() const { return net_; }
+
+ private:
+  Mlp net_;
+  int n_, m_;
+};
+
+// w(x, u) = b, a constant non-negative vector.
+class ConstantDisturbanceBound final : public DisturbanceBound {
+ public:
+  ConstantDisturbanceBound(Eigen::VectorXd b, int input_dim);
+  std::string kind() const override { return "constant"; }
+  int state_dim() const override { return static_cast<int>(b_.size()); }
+  int input_dim() const override { return m_; }
+  Eigen::VectorXd Evaluate(const Eigen::VectorXd&, const Eigen::VectorXd&) const override {
+    return b_;
+  }
+  const Eigen::VectorXd& b() const { return b_; }
+
+ private:
+  Eigen::VectorXd b_;
+  int m_;
+};
+
+// ---------------------------------------------------------------- metric
+// The dual metric W(x) (symmetric positive definite), M = W^-1, Theta upper triangular with
+// Theta^T Theta = M (so ||Theta v||^2 = v^T M v).
+class Metric {
+ public:
+  virtual ~Metric() = default;
+  virtual std::string kind() const = 0;
+  virtual int dim() const = 0;
+  virtual Eigen::MatrixXd W(const Eigen::VectorXd& x) const = 0;
+  // The directional derivative sum_k (dW/dx_k)(x) v_k (paper: "partial_v W").
+  virtual Eigen::MatrixXd WDirectional(const Eigen::VectorXd& x,
+                                       const Eigen::VectorXd& v) const = 0;
+  virtual bool is_constant() const = 0;
+  // The state coordinates W depends on (empty for a constant metric).
+  virtual std::vector<int> input_indices() const = 0;
+
+  Eigen::MatrixXd M(const Eigen::VectorXd& x) const;
+  Eigen::MatrixXd Theta(const Eigen::VectorXd& x) const;
+  Eigen::VectorXd MEigenvalues(const Eigen::VectorXd& x) const;  // ascending
+};
+
+class ConstantMetric final : public Metric {
+ public:
+  // Throws InputError unless `w` is square, finite, symmetric and positive definite.
+  explicit ConstantMetric(Eigen::MatrixXd w);
+  std::string kind() const override { return "constant"; }
+  int dim() const override { return static_cast<int>(w_.rows()); }
+  Eigen::MatrixXd W(const Eigen::VectorXd&) const override { return w_; }
+  Eigen::MatrixXd WDirectional(const Eigen::VectorXd&, const Eigen::VectorXd&) const override {
+    return Eigen::MatrixXd::Zero(w_.rows(), w_.cols());
+  }
+  bool is_constant() const override { return true; }
+  std::vector<int> input_indices() const override { return {}; }
+
+ private:
+  Eigen::MatrixXd w_;
+};
+
+// W(x) = L(s) L(s)^T + w_lb I with s = x[input_indices], L lower triangular:
+// L_ii = diag_net(s)_i (the net's output activation must be softplus, so L_ii > 0) and the
+// strictly lower entries (1,0), (2,0), (2,1), (3,0), ... (row-major) = offdiag_net(s).
+// If input_indices are all unactuated states (indices < n - m with g = [0; I]), the
+// orthogonality condition holds by construction (bundle load checks this).
+class CholeskyNetworkMetric final : public Metric {
+ public:
+  CholeskyNetworkMetric(Mlp diag, Mlp offdiag, std::vector<int> input_indices, int dim,
+                        double w_lb);
+  std::string kind() const override { return "cholesky_network"; }
+  int dim() const override { return n_; }
+  Eigen::MatrixXd W(const Eigen::VectorXd& x) const override;
+  Eigen::MatrixXd WDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const override;
+  bool is_constant() const override { return false; }
+  std::vector<int> input_indices() const override { return idx_; }
+  // L(x) and, when v is given, its directional derivative along v.
+  Eigen::MatrixXd CholeskyFactor(const Eigen::VectorXd& x, const Eigen::VectorXd* v = nullptr,
+                                 Eigen::MatrixXd* l_dot = nullptr) const;
+  const Mlp& diag() const { return diag_; }
+  const Mlp& offdiag() const { return offdiag_; }
+  double w_lb() const { return w_lb_; }
+
+ private:
+  Eigen::VectorXd Select(const Eigen::VectorXd& x) const;
+  Mlp diag_, offdiag_;
+  std::vector<int> idx_;
+  int n_;
+  double w_lb_;
+};
+
+}  // namespace safed

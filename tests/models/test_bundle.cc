@@ -1,0 +1,191 @@
+// Model bundles: round trips of every component kind, and refusal of tampered or
+// inconsistent bundles naming the file and the reason.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "models/bundle.h"
+#include "tests/models/model_test_util.h"
+
+namespace safed {
+namespace {
+
+using testing::RandomMlp;
+using testing::RandomVector;
+
+std::string FreshDir(const std::string& name) {
+  const std::string dir = ::testing::TempDir() + "/safed_bundle_" + name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+Eigen::MatrixXd JackalG() {
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  return g;
+}
+
+void WriteJackalLike(const std::string& dir, Rng& rng, std::vector<int> metric_indices = {0, 1, 2},
+                     Eigen::MatrixXd g = JackalG()) {
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kReLU, Activation::kIdentity}, rng), g);
+  const NetworkDisturbanceBound w(RandomMlp({7, 8, 5}, {Activation::kReLU, Activation::kSoftplus}, rng), 5, 2);
+  const int s = static_cast<int>(metric_indices.size());
+  const CholeskyNetworkMetric metric(RandomMlp({s, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                     RandomMlp({s, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
+                                     metric_indices, 5, 0.05);
+  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277, {{"seed", 7}});
+}
+
+void ExpectRefused(const std::string& dir, const std::string& fragment) {
+  try {
+    LoadModelBundle(dir);
+    FAIL() << "accepted; expected: " << fragment;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  }
+}
+
+void EditManifest(const std::string& dir, const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json j = nlohmann::json::parse(ReadFileBytes(dir + "/model.json"));
+  edit(j);
+  WriteFileAtomic(dir + "/model.json", j.dump(2));
+}
+
+TEST(Bundle, JackalLikeRoundTrip) {
+  Rng rng(1);
+  const std::string dir = FreshDir("jackal");
+  WriteJackalLike(dir, rng);
+  const ModelBundle b = LoadModelBundle(dir);
+  EXPECT_EQ(b.system, "jackal");
+  EXPECT_EQ(b.nx, 5);
+  EXPECT_EQ(b.nu, 2);
+  EXPECT_EQ(b.lambda, 0.3277);
+  EXPECT_EQ(b.provenance["seed"], 7);
+  EXPECT_TRUE(b.orthogonality_by_construction);
+  EXPECT_EQ(b.file_sha256.size(), 5u);  // f, g, w, W_diag, W_offdiag
+  // A second write of the loaded components gives identical files.
+  const std::string dir2 = FreshDir("jackal2");
+  WriteModelBundle(dir2, b.system, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
+  for (const auto& [name, digest] : b.file_sha256) {
+    EXPECT_EQ(LoadModelBundle(dir2).file_sha256.at(name), digest) << name;
+  }
+  EXPECT_EQ(ReadFileBytes(dir + "/model.json"), ReadFileBytes(dir2 + "/model.json"));
+}
+
+TEST(Bundle, LinearAndConstantComponentsRoundTrip) {
+  Rng rng(2);
+  const std::string dir = FreshDir("linear");
+  Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(6, 6, [&]() { return rng.Uniform(-1, 1); });
+  Eigen::MatrixXd bm = Eigen::MatrixXd::NullaryExpr(6, 3, [&]() { return rng.Uniform(-1, 1); });
+  const LinearDynamics dyn(a, bm, RandomVector(6, -1, 1, rng));
+  const ConstantDisturbanceBound w(RandomVector(6, 0, 1, rng), 3);
+  Eigen::MatrixXd wm = Eigen::MatrixXd::Identity(6, 6) * 2;
+  wm(0, 1) = wm(1, 0) = 0.3;
+  WriteModelBundle(dir, "crazyflie", dyn, w, ConstantMetric(wm), 2.0);
+  const ModelBundle b = LoadModelBundle(dir);
+  const Eigen::VectorXd x = RandomVector(6, -1, 1, rng), u = RandomVector(3, -1, 1, rng);
+  EXPECT_EQ(b.dynamics->Evaluate(x, u), dyn.Evaluate(x, u));
+  EXPECT_EQ(b.disturbance->Evaluate(x, u), w.Evaluate(x, u));
+  EXPECT_EQ(b.metric->W(x), wm);
+  EXPECT_EQ(b.dynamics->kind(), "linear");
+}
+
+TEST(Bundle, KnownNominalNeedsNoFile) {
+  Rng rng(3);
+  const std::string dir = FreshDir("quad");
+  const NetworkDisturbanceBound w(RandomMlp({14, 8, 10}, {Activation::kReLU, Activation::kSoftplus}, rng), 10, 4);
+  WriteModelBundle(dir, "quad10d", Quad10dNominalDynamics(), w,
+                   ConstantMetric(Eigen::MatrixXd::Identity(10, 10)), 1.29);
+  const ModelBundle b = LoadModelBundle(dir);
+  EXPECT_EQ(b.dynamics->kind(), "known_nominal");
+  EXPECT_EQ(b.file_sha256.size(), 2u);  // w, metric
+}
+
+TEST(Bundle, OneChangedByteIsRefused) {
+  Rng rng(4);
+  const std::string dir = FreshDir("tamper");
+  WriteJackalLike(dir, rng);
+  std::string bytes = ReadFileBytes(dir + "/w.safetensors");
+  bytes[bytes.size() - 3] ^= 0x01;
+  WriteFileAtomic(dir + "/w.safetensors", bytes);
+  ExpectRefused(dir, "sha256 mismatch");
+  ExpectRefused(dir, "w.safetensors");
+}
+
+TEST(Bundle, MissingAndUnlistedFiles) {
+  Rng rng(5);
+  std::string dir = FreshDir("missing");
+  WriteJackalLike(dir, rng);
+  std::remove((dir + "/f.safetensors").c_str());
+  ExpectRefused(dir, "cannot read file");
+
+  dir = FreshDir("unlisted");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["files"].erase("g.safetensors"); });
+  ExpectRefused(dir, "names file 'g.safetensors' that is not listed");
+
+  dir = FreshDir("unused");
+  WriteJackalLike(dir, rng);
+  WriteFileAtomic(dir + "/extra.bin", "x");
+  EditManifest(dir, [](nlohmann::json& j) {
+    j["files"]["extra.bin"] = "2d711642b726b04401627ca9fbac32f5c8530fb1903cc4db02258717921a4881";
+  });
+  ExpectRefused(dir, "listed but no component uses it");
+
+  dir = FreshDir("traversal");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["files"]["../etc/passwd"] = "00"; });
+  ExpectRefused(dir, "must be a plain name");
+}
+
+TEST(Bundle, InconsistentManifest) {
+  Rng rng(6);
+  std::string dir = FreshDir("dims");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["nx"] = 6; });
+  ExpectRefused(dir, "shape");  // g is stored as 5 x 2, the manifest now says 6 x 2
+
+  dir = FreshDir("unknown_key");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["lamda"] = 1; });
+  ExpectRefused(dir, "unknown field 'lamda'");
+
+  dir = FreshDir("format");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["format"] = "safed-model/0"; });
+  ExpectRefused(dir, "format must be");
+
+  dir = FreshDir("lambda");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["lambda"] = -0.1; });
+  ExpectRefused(dir, "lambda must be a positive number");
+
+  dir = FreshDir("kind");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["metric"]["kind"] = "magic"; });
+  ExpectRefused(dir, "unknown metric kind 'magic'");
+
+  ExpectRefused(FreshDir("empty"), "cannot read file");
+}
+
+TEST(Bundle, OrthogonalityByConstructionIsEnforced) {
+  Rng rng(7);
+  std::string dir = FreshDir("actuated_metric");
+  WriteJackalLike(dir, rng, {0, 1, 3});  // v (state 3) is actuated
+  ExpectRefused(dir, "metric depends on state 3, an actuated state");
+
+  dir = FreshDir("g_structure");
+  Eigen::MatrixXd g = JackalG();
+  g(0, 0) = 0.1;  // input enters px_dot: B_perp is no longer [I; 0]
+  WriteJackalLike(dir, rng, {0, 1, 2}, g);
+  ExpectRefused(dir, "rows must be zero");
+}
+
+}  // namespace
+}  // namespace safed

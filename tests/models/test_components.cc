@@ -1,0 +1,167 @@
+// Components: dynamics Jacobians, metric derivatives and factors, orthogonality structure,
+// disturbance-bound checks.
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+
+#include "common/error.h"
+#include "datasets/systems.h"
+#include "models/components.h"
+#include "tests/models/model_test_util.h"
+
+namespace safed {
+namespace {
+
+using testing::JacobiansAgree;
+using testing::NumericJacobian;
+using testing::RandomMlp;
+using testing::RandomVector;
+
+constexpr double kFdTol = 1e-6;
+
+CholeskyNetworkMetric JackalLikeMetric(Rng& rng, double w_lb = 0.1) {
+  // Jackal: W from (px, py, theta) = states 0..2, n = 5.
+  Mlp diag = RandomMlp({3, 16, 16, 5}, {Activation::kTanh, Activation::kReLU, Activation::kSoftplus}, rng);
+  Mlp off = RandomMlp({3, 16, 16, 10}, {Activation::kTanh, Activation::kReLU, Activation::kIdentity}, rng);
+  return CholeskyNetworkMetric(std::move(diag), std::move(off), {0, 1, 2}, 5, w_lb);
+}
+
+TEST(Quad10dNominal, JacobianMatchesFiniteDifferences) {
+  const Quad10dNominalDynamics dyn;
+  Rng rng(1);
+  const Box domain = Quad10d().data_domain();
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = domain.Sample(rng);
+    EXPECT_TRUE(JacobiansAgree(
+        dyn.DfDx(x), NumericJacobian([&](const Eigen::VectorXd& p) { return dyn.F(p); }, x),
+        kFdTol));
+  }
+  // hhat(x, u) = f + g u reproduces the true system's nominal model.
+  const Eigen::VectorXd x = domain.Sample(rng), u = Quad10d().input_set().Sample(rng);
+  EXPECT_LT((dyn.Evaluate(x, u) - Quad10d().Nominal(x, u)).norm(), 1e-14);
+}
+
+TEST(NetworkDynamics, JacobianAndReshape) {
+  Rng rng(2);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 32, 32, 5}, {Activation::kReLU, Activation::kReLU, Activation::kIdentity}, rng), g);
+  const Eigen::VectorXd x = RandomVector(5, -1, 1, rng);
+  EXPECT_TRUE(JacobiansAgree(
+      dyn.DfDx(x), NumericJacobian([&](const Eigen::VectorXd& p) { return dyn.F(p); }, x), kFdTol));
+  EXPECT_EQ(dyn.G(x), g);
+
+  const Mlp gnet = RandomMlp({3, 8, 6}, {Activation::kTanh, Activation::kIdentity}, rng);
+  const NetworkDynamics fg(RandomMlp({3, 8, 3}, {Activation::kTanh, Activation::kIdentity}, rng),
+                           gnet, 2);
+  const Eigen::VectorXd x3 = RandomVector(3, -1, 1, rng);
+  const Eigen::VectorXd flat = gnet.Forward(x3);
+  const Eigen::MatrixXd gx = fg.G(x3);
+  EXPECT_EQ(gx(0, 1), flat[1]);  // row-major, as PyTorch's .view(n, m)
+  EXPECT_EQ(gx(2, 0), flat[4]);
+  EXPECT_THROW(NetworkDynamics(RandomMlp({3, 3}, {Activation::kIdentity}, rng), gnet, 3), InputError);
+}
+
+TEST(LinearDynamics, EvaluatesAndValidates) {
+  Eigen::MatrixXd a(2, 2), b(2, 1);
+  a << 0, 1, -2, -3;
+  b << 0, 1;
+  const LinearDynamics dyn(a, b, Eigen::Vector2d(0.5, 0));
+  EXPECT_EQ(dyn.Evaluate(Eigen::Vector2d(1, 2), Eigen::VectorXd::Constant(1, 4)),
+            Eigen::Vector2d(2.5, -4));
+  EXPECT_THROW(LinearDynamics(Eigen::MatrixXd::Ones(2, 3), b, {}), InputError);
+  EXPECT_THROW(LinearDynamics(a, Eigen::MatrixXd::Ones(3, 1), {}), InputError);
+  Eigen::MatrixXd bad = a;
+  bad(0, 0) = std::nan("");
+  EXPECT_THROW(LinearDynamics(bad, b, {}), InputError);
+}
+
+TEST(CholeskyMetric, DirectionalDerivativeMatchesFiniteDifferences) {
+  Rng rng(3);
+  const CholeskyNetworkMetric metric = JackalLikeMetric(rng);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = RandomVector(5, -2, 2, rng), v = RandomVector(5, -1, 1, rng);
+    const double h = 1e-6;
+    const Eigen::MatrixXd numeric = (metric.W(x + h * v) - metric.W(x - h * v)) / (2 * h);
+    EXPECT_TRUE(JacobiansAgree(metric.WDirectional(x, v), numeric, kFdTol));
+  }
+}
+
+TEST(CholeskyMetric, FactorsAndEigenvalues) {
+  Rng rng(4);
+  const CholeskyNetworkMetric metric = JackalLikeMetric(rng);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = RandomVector(5, -2, 2, rng);
+    const Eigen::MatrixXd m = metric.M(x), theta = metric.Theta(x);
+    EXPECT_LT((theta.transpose() * theta - m).cwiseAbs().maxCoeff(), 1e-12 * m.cwiseAbs().maxCoeff());
+    EXPECT_LT((m * metric.W(x) - Eigen::MatrixXd::Identity(5, 5)).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(theta.isUpperTriangular());
+    // W >= w_lb I, so lambda_max(M) <= 1 / w_lb.
+    EXPECT_LE(metric.MEigenvalues(x).maxCoeff(), 1.0 / 0.1 * (1 + 1e-12));
+    EXPECT_GT(metric.MEigenvalues(x).minCoeff(), 0.0);
+  }
+}
+
+TEST(CholeskyMetric, OrthogonalityStructure) {
+  // The metric depends on the unactuated states only: changing an actuated state (v, omega)
+  // changes no entry of W, in particular not its upper-left (n-m) block.
+  Rng rng(5);
+  const CholeskyNetworkMetric metric = JackalLikeMetric(rng);
+  const Eigen::VectorXd x = RandomVector(5, -1, 1, rng);
+  for (int actuated : {3, 4}) {
+    Eigen::VectorXd y = x;
+    y[actuated] += 0.7;
+    EXPECT_EQ(metric.W(y).topLeftCorner(3, 3), metric.W(x).topLeftCorner(3, 3));
+    Eigen::VectorXd e = Eigen::VectorXd::Zero(5);
+    e[actuated] = 1;
+    EXPECT_EQ(metric.WDirectional(x, e).cwiseAbs().maxCoeff(), 0.0);
+  }
+}
+
+TEST(CholeskyMetric, ValidatesStructure) {
+  Rng rng(6);
+  Mlp diag = RandomMlp({3, 5}, {Activation::kSoftplus}, rng);
+  Mlp off = RandomMlp({3, 10}, {Activation::kIdentity}, rng);
+  EXPECT_THROW(CholeskyNetworkMetric(diag, off, {0, 1}, 5, 0.1), InputError);      // input size
+  EXPECT_THROW(CholeskyNetworkMetric(diag, off, {0, 2, 1}, 5, 0.1), InputError);   // order
+  EXPECT_THROW(CholeskyNetworkMetric(diag, off, {0, 1, 2}, 5, -1.0), InputError);  // w_lb
+  Mlp diag_id = RandomMlp({3, 5}, {Activation::kIdentity}, rng);
+  EXPECT_THROW(CholeskyNetworkMetric(diag_id, off, {0, 1, 2}, 5, 0.1), InputError);  // softplus
+  EXPECT_NO_THROW(CholeskyNetworkMetric(diag, off, {0, 1, 2}, 5, 0.0));
+}
+
+TEST(ConstantMetric, FactorsAndValidation) {
+  Eigen::MatrixXd w(2, 2);
+  w << 2, 0.5, 0.5, 1;
+  const ConstantMetric metric(w);
+  const Eigen::MatrixXd theta = metric.Theta(Eigen::Vector2d::Zero());
+  EXPECT_LT((theta.transpose() * theta - w.inverse()).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_EQ(metric.WDirectional(Eigen::Vector2d::Zero(), Eigen::Vector2d::Ones()).norm(), 0.0);
+  Eigen::MatrixXd asym = w;
+  asym(0, 1) = 0.7;
+  EXPECT_THROW(ConstantMetric{asym}, InputError);
+  Eigen::MatrixXd indef(2, 2);
+  indef << 1, 2, 2, 1;
+  EXPECT_THROW(ConstantMetric{indef}, InputError);
+}
+
+TEST(DisturbanceBound, NetworkIsNonNegativeByConstruction) {
+  Rng rng(7);
+  const NetworkDisturbanceBound w(
+      RandomMlp({7, 32, 5}, {Activation::kReLU, Activation::kSoftplus}, rng), 5, 2);
+  const Eigen::MatrixXd xs = Eigen::MatrixXd::NullaryExpr(5, 100, [&]() { return rng.Uniform(-3, 3); });
+  const Eigen::MatrixXd us = Eigen::MatrixXd::NullaryExpr(2, 100, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd batch = w.EvaluateBatch(xs, us);
+  EXPECT_GE(batch.minCoeff(), 0.0);
+  EXPECT_LT((batch.col(7) - w.Evaluate(xs.col(7), us.col(7))).cwiseAbs().maxCoeff(), 1e-14);
+  // An identity output could go negative: refused.
+  EXPECT_THROW(NetworkDisturbanceBound(RandomMlp({7, 5}, {Activation::kIdentity}, rng), 5, 2),
+               InputError);
+  EXPECT_THROW(NetworkDisturbanceBound(RandomMlp({6, 5}, {Activation::kReLU}, rng), 5, 2),
+               InputError);
+  EXPECT_THROW(ConstantDisturbanceBound(Eigen::Vector2d(0.1, -0.1), 1), InputError);
+}
+
+}  // namespace
+}  // namespace safed
