@@ -46,6 +46,7 @@ message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
 add_subdirectory(src/common)
 add_subdirectory(datasets)
 add_subdirectory(src/models)
+add_subdirectory(src/controller)
 add_subdirectory(src/cli)
 
 # ---- tests and benchmarks -------------------------------------------------------------------

@@ -14,10 +14,33 @@ target_link_libraries(test_datasets PRIVATE safed::datasets)
 
 safed_add_test(test_cli test_cli.cc)
 target_link_libraries(test_cli PRIVATE safed::common)
+target_include_directories(test_cli PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_cli safed)
 
 safed_add_test(test_models
-  models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc)
+  models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc
+  models/test_model_cli.cc)
+target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+add_dependencies(test_models safed)
 target_link_libraries(test_models PRIVATE safed::models)
 target_include_directories(test_models PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_models PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+if(SAFED_WITH_TORCH)
+  # The only test that includes libtorch: one translation unit.
+  safed_add_test(test_torch_interop models/test_torch_interop.cc)
+  target_link_libraries(test_torch_interop PRIVATE safed::models ${TORCH_LIBRARIES})
+  target_include_directories(test_torch_interop PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(test_torch_interop PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
+
+# The safetensors fuzz target (clang + libFuzzer + ASan/UBSan), 10^5 inputs; skipped (exit
+# 77) where clang's libFuzzer is not installed.
+add_test(NAME fuzz.safetensors
+  COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz 100000 ${CMAKE_BINARY_DIR}/fuzz)
+set_tests_properties(fuzz.safetensors PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+safed_add_test(test_controller controller/test_controller.cc)
+target_link_libraries(test_controller PRIVATE safed::controller)
+target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})

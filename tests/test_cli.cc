@@ -1,51 +1,26 @@
 // The safed CLI as a user runs it: exit codes, one-line located errors, outputs.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
-#include <cstdlib>
 #include <string>
 
 #include "common/file_io.h"
+#include "tests/cli_test_util.h"
 
 namespace {
 
-struct Result {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+using safed::testing::CliResult;
+using safed::testing::RunSafed;
 
-Result RunSafed(const std::string& args) {
-  // Per-test file names: ctest runs tests in parallel.
-  const std::string base = ::testing::TempDir() + "/safed_cli_" +
-                           ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  const std::string out = base + ".out", err = base + ".err";
-  const std::string cmd = std::string(SAFED_BIN) + " " + args + " >" + out + " 2>" + err;
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = safed::ReadFileBytes(out);
-  r.err = safed::ReadFileBytes(err);
-  return r;
-}
-
-// Exit 2 with exactly one line "safed: error: <what>: <where>" containing `fragment`.
+// Bad usage or input: exit 2 and one located line.
 void ExpectUsageError(const std::string& args, const std::string& fragment) {
-  const Result r = RunSafed(args);
-  EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.err;
-  EXPECT_EQ(r.err.rfind("safed: error: ", 0), 0u) << r.err;
-  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "not one line: " << r.err;
-  EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
+  safed::testing::ExpectCliError(args, 2, fragment);
 }
 
-std::string Tmp(const std::string& name) {
-  return ::testing::TempDir() + "/" +
-         ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" + name;
-}
+std::string Tmp(const std::string& name) { return safed::testing::TestTmpPath(name); }
 
 TEST(Cli, HelpAndVersion) {
-  Result r = RunSafed("--help");
+  CliResult r = RunSafed("--help");
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("data"), std::string::npos);
   r = RunSafed("data --help");
@@ -100,7 +75,7 @@ TEST(Cli, GeneratesDeterministicallyAndInspects) {
   const std::string a = Tmp("cli_a.csv"), b = Tmp("cli_b.csv");
   const std::string args = "data generate --system jackal --terrain mixed --mode rollout "
                            "--samples 300 --seed 4 --quiet --out ";
-  Result r = RunSafed(args + a);
+  CliResult r = RunSafed(args + a);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("300 rows of jackal"), std::string::npos) << r.out;
   ASSERT_EQ(RunSafed(args + b).exit_code, 0);
@@ -123,7 +98,7 @@ TEST(Cli, InspectReportsBadRowsWithLocation) {
 }
 
 TEST(Cli, SystemsListsAll) {
-  const Result r = RunSafed("systems");
+  const CliResult r = RunSafed("systems");
   EXPECT_EQ(r.exit_code, 0);
   for (const char* name : {"toy1d", "quad10d", "crazyflie", "jackal"}) {
     EXPECT_NE(r.out.find(name), std::string::npos) << name;

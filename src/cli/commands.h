@@ -7,5 +7,6 @@
 namespace safed::cli {
 
 void RegisterDataCommands(CLI::App& app);     // safed data generate|inspect, safed systems
+void RegisterModelCommands(CLI::App& app);    // safed model inspect
 
 }  // namespace safed::cli

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.fallthrough(false);
   safed::cli::RegisterDataCommands(app);
+  safed::cli::RegisterModelCommands(app);
 
   try {
     app.parse(argc, argv);

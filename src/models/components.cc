@@ -251,4 +251,24 @@ Eigen::MatrixXd CholeskyNetworkMetric::WDirectional(const Eigen::VectorXd& x,
   return p + p.transpose();
 }
 
+Eigen::VectorXd CholeskyNetworkMetric::QuadraticFormGradient(const Eigen::VectorXd& x,
+                                                             const Eigen::VectorXd& v) const {
+  SAFED_CHECK(v.size() == n_, "metric vector size");
+  // q = ||L^T v||^2 + w_lb ||v||^2, dq/dL_ij = 2 v_i (L^T v)_j for i >= j.
+  const Eigen::VectorXd s = Select(x);
+  const Eigen::MatrixXd l = CholeskyFactor(x);
+  const Eigen::VectorXd ltv = l.transpose() * v;
+  Eigen::VectorXd c_diag(n_), c_off(n_ * (n_ - 1) / 2);
+  int k = 0;
+  for (int i = 0; i < n_; ++i) {
+    for (int j = 0; j < i; ++j, ++k) c_off[k] = 2.0 * v[i] * ltv[j];
+    c_diag[i] = 2.0 * v[i] * ltv[i];
+  }
+  Eigen::VectorXd grad_s = diag_.Vjp(s, c_diag);
+  if (n_ > 1) grad_s += offdiag_.Vjp(s, c_off);
+  Eigen::VectorXd grad = Eigen::VectorXd::Zero(n_);
+  for (std::size_t i = 0; i < idx_.size(); ++i) grad[idx_[i]] = grad_s[i];
+  return grad;
+}
+
 }  // namespace safed

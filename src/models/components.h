@@ -162,6 +162,11 @@ class Metric {
   // The directional derivative sum_k (dW/dx_k)(x) v_k (paper: "partial_v W").
   virtual Eigen::MatrixXd WDirectional(const Eigen::VectorXd& x,
                                        const Eigen::VectorXd& v) const = 0;
+  // The gradient with respect to x of v^T W(x) v, v held fixed (reverse mode). With
+  // dM = -M dW M this gives the state gradient of the geodesic energy integrand:
+  // d/dx (gamma_s^T M(x) gamma_s) = -QuadraticFormGradient(x, M(x) gamma_s).
+  virtual Eigen::VectorXd QuadraticFormGradient(const Eigen::VectorXd& x,
+                                                const Eigen::VectorXd& v) const = 0;
   virtual bool is_constant() const = 0;
   // The state coordinates W depends on (empty for a constant metric).
   virtual std::vector<int> input_indices() const = 0;
@@ -180,6 +185,10 @@ class ConstantMetric final : public Metric {
   Eigen::MatrixXd W(const Eigen::VectorXd&) const override { return w_; }
   Eigen::MatrixXd WDirectional(const Eigen::VectorXd&, const Eigen::VectorXd&) const override {
     return Eigen::MatrixXd::Zero(w_.rows(), w_.cols());
+  }
+  Eigen::VectorXd QuadraticFormGradient(const Eigen::VectorXd&,
+                                        const Eigen::VectorXd&) const override {
+    return Eigen::VectorXd::Zero(w_.rows());
   }
   bool is_constant() const override { return true; }
   std::vector<int> input_indices() const override { return {}; }
@@ -201,6 +210,8 @@ class CholeskyNetworkMetric final : public Metric {
   int dim() const override { return n_; }
   Eigen::MatrixXd W(const Eigen::VectorXd& x) const override;
   Eigen::MatrixXd WDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const override;
+  Eigen::VectorXd QuadraticFormGradient(const Eigen::VectorXd& x,
+                                        const Eigen::VectorXd& v) const override;
   bool is_constant() const override { return false; }
   std::vector<int> input_indices() const override { return idx_; }
   // L(x) and, when v is given, its directional derivative along v.

@@ -166,6 +166,24 @@ Eigen::VectorXd Mlp::Jvp(const Eigen::VectorXd& x, const Eigen::VectorXd& v,
   return t;
 }
 
+Eigen::VectorXd Mlp::Vjp(const Eigen::VectorXd& x, const Eigen::VectorXd& c) const {
+  SAFED_CHECK(x.size() == input_dim() && c.size() == output_dim(), "Mlp::Vjp sizes");
+  std::vector<Eigen::VectorXd> pre(layers_.size());
+  Eigen::VectorXd a = x;
+  for (std::size_t k = 0; k < layers_.size(); ++k) {
+    pre[k] = layers_[k].weight * a + layers_[k].bias;
+    a = pre[k].unaryExpr([&](double v) { return Activate(layers_[k].activation, v); });
+  }
+  Eigen::VectorXd g = c;
+  for (std::size_t k = layers_.size(); k-- > 0;) {
+    for (Eigen::Index i = 0; i < g.size(); ++i) {
+      g[i] *= ActivateDerivative(layers_[k].activation, pre[k][i]);
+    }
+    g = layers_[k].weight.transpose() * g;
+  }
+  return g;
+}
+
 Mlp Mlp::FromSafetensors(const SafetensorsFile& file, const std::string& source) {
   const auto meta = file.metadata.find(kArchitectureKey);
   if (meta == file.metadata.end()) {

@@ -54,6 +54,9 @@ class Mlp {
   Eigen::VectorXd Jvp(const Eigen::VectorXd& x, const Eigen::VectorXd& v,
                       Eigen::VectorXd* y = nullptr) const;
 
+  // Vector-Jacobian product (dy/dx)^T c by reverse mode: the gradient of c^T y(x).
+  Eigen::VectorXd Vjp(const Eigen::VectorXd& x, const Eigen::VectorXd& c) const;
+
   // Reads/writes the nn.Sequential safetensors layout described above.
   static Mlp FromSafetensors(const SafetensorsFile& file, const std::string& source);
   SafetensorsFile ToSafetensors(DType dtype = DType::kF64) const;

@@ -7,6 +7,9 @@
 #include <vector>
 
 #include "common/rng.h"
+#include <filesystem>
+
+#include "models/bundle.h"
 #include "models/mlp.h"
 
 namespace safed::testing {
@@ -70,6 +73,34 @@ inline ::testing::AssertionResult JacobiansAgree(const Eigen::MatrixXd& analytic
   return ::testing::AssertionFailure() << "worst entry (" << wi << "," << wj << "): analytic "
                                        << analytic(wi, wj) << " numeric " << numeric(wi, wj)
                                        << " relative error " << worst << " > " << tol;
+}
+
+// An empty folder under the test temp dir.
+inline std::string FreshDir(const std::string& name) {
+  const std::string dir = ::testing::TempDir() + "/safed_" + name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+// A jackal-shaped bundle (n = 5, m = 2) with small random networks: f with g = [0; I],
+// w >= 0, a Cholesky metric of the given states.
+inline Eigen::MatrixXd JackalG() {
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  return g;
+}
+
+inline void WriteJackalLike(const std::string& dir, Rng& rng, std::vector<int> metric_indices = {0, 1, 2},
+                     Eigen::MatrixXd g = JackalG()) {
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kReLU, Activation::kIdentity}, rng), g);
+  const NetworkDisturbanceBound w(RandomMlp({7, 8, 5}, {Activation::kReLU, Activation::kSoftplus}, rng), 5, 2);
+  const int s = static_cast<int>(metric_indices.size());
+  const CholeskyNetworkMetric metric(RandomMlp({s, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                     RandomMlp({s, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
+                                     metric_indices, 5, 0.05);
+  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277, {{"seed", 7}});
 }
 
 }  // namespace safed::testing

@@ -15,32 +15,11 @@ namespace safed {
 namespace {
 
 using testing::RandomMlp;
+using testing::JackalG;
 using testing::RandomVector;
+using testing::WriteJackalLike;
 
-std::string FreshDir(const std::string& name) {
-  const std::string dir = ::testing::TempDir() + "/safed_bundle_" + name;
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir;
-}
-
-Eigen::MatrixXd JackalG() {
-  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
-  g.bottomRows(2).setIdentity();
-  return g;
-}
-
-void WriteJackalLike(const std::string& dir, Rng& rng, std::vector<int> metric_indices = {0, 1, 2},
-                     Eigen::MatrixXd g = JackalG()) {
-  const NetworkConstantGDynamics dyn(
-      RandomMlp({5, 16, 5}, {Activation::kReLU, Activation::kIdentity}, rng), g);
-  const NetworkDisturbanceBound w(RandomMlp({7, 8, 5}, {Activation::kReLU, Activation::kSoftplus}, rng), 5, 2);
-  const int s = static_cast<int>(metric_indices.size());
-  const CholeskyNetworkMetric metric(RandomMlp({s, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                     RandomMlp({s, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
-                                     metric_indices, 5, 0.05);
-  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277, {{"seed", 7}});
-}
+std::string FreshDir(const std::string& name) { return testing::FreshDir("bundle_" + name); }
 
 void ExpectRefused(const std::string& dir, const std::string& fragment) {
   try {

@@ -88,6 +88,19 @@ TEST(CholeskyMetric, DirectionalDerivativeMatchesFiniteDifferences) {
   }
 }
 
+TEST(CholeskyMetric, QuadraticFormGradientMatchesFiniteDifferences) {
+  Rng rng(13);
+  const CholeskyNetworkMetric metric = JackalLikeMetric(rng);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = RandomVector(5, -2, 2, rng), v = RandomVector(5, -1, 1, rng);
+    auto q = [&](const Eigen::VectorXd& p) {
+      return Eigen::VectorXd::Constant(1, v.dot(metric.W(p) * v));
+    };
+    EXPECT_TRUE(JacobiansAgree(metric.QuadraticFormGradient(x, v).transpose(),
+                               NumericJacobian(q, x), kFdTol));
+  }
+}
+
 TEST(CholeskyMetric, FactorsAndEigenvalues) {
   Rng rng(4);
   const CholeskyNetworkMetric metric = JackalLikeMetric(rng);

@@ -51,6 +51,16 @@ TEST(Mlp, JvpEqualsJacobianTimesVector) {
   }
 }
 
+TEST(Mlp, VjpEqualsJacobianTransposeTimesVector) {
+  Rng rng(12);
+  const Mlp net = MixedNet(rng);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = RandomVector(4, -2, 2, rng), c = RandomVector(3, -1, 1, rng);
+    const Eigen::VectorXd vjp = net.Vjp(x, c);
+    EXPECT_LT((vjp - net.Jacobian(x).transpose() * c).norm(), 1e-13 * (1 + vjp.norm()));
+  }
+}
+
 TEST(Mlp, SoftplusFollowsPyTorchThreshold) {
   EXPECT_EQ(Activate(Activation::kSoftplus, 25.0), 25.0);
   EXPECT_NEAR(Activate(Activation::kSoftplus, 0.0), std::log(2.0), 1e-16);
@@ -158,6 +168,32 @@ TEST(Mlp, ConstructorRejectsBadLayers) {
   b.bias = Eigen::VectorXd::Ones(1);
   EXPECT_THROW(Mlp({a, b}), InputError);
   EXPECT_THROW(Mlp(std::vector<DenseLayer>{}), InputError);
+}
+
+// Without libtorch in the build: a network built, initialised and evaluated by libtorch
+// (tests/models/test_torch_interop.cc wrote tests/data/torch_mlp*.safetensors and checks them
+// against live torch), with torch's outputs and autograd Jacobians at 8 points.
+TEST(Mlp, TorchReference) {
+  const std::string dir = std::string(SAFED_SOURCE_DIR) + "/tests/data";
+  const Mlp net = Mlp::FromSafetensors(ReadSafetensors(dir + "/torch_mlp.safetensors"), "torch_mlp");
+  const SafetensorsFile io = ReadSafetensors(dir + "/torch_mlp_io.safetensors");
+  const auto& x = io.tensors.at("x");
+  const auto& y = io.tensors.at("y");
+  const auto& jac = io.tensors.at("jacobian");
+  const int points = static_cast<int>(x.shape[0]), in = net.input_dim(), out = net.output_dim();
+  ASSERT_EQ(x.shape[1], in);
+  for (int p = 0; p < points; ++p) {
+    const Eigen::VectorXd xp = Eigen::Map<const Eigen::VectorXd>(&x.values[p * in], in);
+    Eigen::VectorXd yp;
+    const Eigen::MatrixXd jp = net.Jacobian(xp, &yp);
+    for (int i = 0; i < out; ++i) {
+      EXPECT_NEAR(yp[i], y.values[p * out + i], 1e-12 * std::max(1.0, std::abs(yp[i])));
+      for (int j = 0; j < in; ++j) {
+        EXPECT_NEAR(jp(i, j), jac.values[(p * out + i) * in + j],
+                    1e-12 * std::max(1.0, std::abs(jp(i, j))));
+      }
+    }
+  }
 }
 
 }  // namespace

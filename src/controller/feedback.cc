@@ -1,0 +1,40 @@
+#include "controller/feedback.h"
+
+#include <Eigen/Cholesky>
+
+#include "common/error.h"
+
+namespace safed {
+
+FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
+                               const Geodesic& geodesic, const Eigen::VectorXd& x_star,
+                               const Eigen::VectorXd& u_star, const Eigen::VectorXd& x,
+                               double lambda) {
+  const int n = dynamics.state_dim(), m = dynamics.input_dim();
+  SAFED_CHECK(x.size() == n && x_star.size() == n && u_star.size() == m, "feedback sizes");
+  SAFED_CHECK(geodesic.tangents.rows() == n && geodesic.tangents.cols() >= 2, "geodesic shape");
+  FeedbackResult r;
+  r.u_fb = Eigen::VectorXd::Zero(m);
+  r.energy = geodesic.energy;
+  const Eigen::VectorXd ts0 = geodesic.tangents.col(0);
+  const Eigen::VectorXd ts1 = geodesic.tangents.col(geodesic.tangents.cols() - 1);
+  // M(x) gamma_s(1) and M(x*) gamma_s(0), by solving with W.
+  const Eigen::VectorXd m1 = Eigen::LLT<Eigen::MatrixXd>(metric.W(x)).solve(ts1);
+  const Eigen::VectorXd m0 = Eigen::LLT<Eigen::MatrixXd>(metric.W(x_star)).solve(ts0);
+  const Eigen::MatrixXd g = dynamics.G(x);
+  const Eigen::VectorXd a = 2.0 * g.transpose() * m1;
+  const double b = -2.0 * lambda * geodesic.energy - 2.0 * m1.dot(dynamics.Evaluate(x, u_star)) +
+                   2.0 * m0.dot(dynamics.Evaluate(x_star, u_star));
+  r.slack = b;
+  if (b >= 0.0) return r;
+  const double a2 = a.squaredNorm();
+  if (a2 == 0.0) {
+    r.feasible = false;
+    return r;
+  }
+  r.u_fb = (b / a2) * a;
+  r.constraint_active = true;
+  return r;
+}
+
+}  // namespace safed

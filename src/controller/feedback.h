@@ -1,0 +1,32 @@
+// The CCM min-norm feedback (paper Sec. IV-C; Singh et al. ICRA 2017, eq. (40)).
+//
+// With gamma the geodesic from x* (s = 0) to x (s = 1) and E its energy, the executed control
+// u = u* + u_fb must make E decay at rate 2 lambda:
+//   2 gamma_s(1)^T M(x) (f(x) + g(x)(u* + u_fb)) - 2 gamma_s(0)^T M(x*) (f(x*) + g(x*) u*)
+//       <= -2 lambda E.
+// This is one linear constraint a^T u_fb <= b with a = 2 g(x)^T M(x) gamma_s(1); the smallest
+// u_fb satisfying it is 0 when b >= 0 and (b / |a|^2) a otherwise. If a = 0 and b < 0 no
+// correction helps (the CCM conditions fail at x); the result says so.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "controller/geodesic.h"
+#include "models/components.h"
+
+namespace safed {
+
+struct FeedbackResult {
+  Eigen::VectorXd u_fb;            // m
+  bool constraint_active = false;  // u_fb != 0 was needed
+  bool feasible = true;            // false: a = 0 and b < 0
+  double energy = 0.0;             // E of the curve used
+  double slack = 0.0;              // b: >= 0 means u_fb = 0 already satisfies the constraint
+};
+
+FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
+                               const Geodesic& geodesic, const Eigen::VectorXd& x_star,
+                               const Eigen::VectorXd& u_star, const Eigen::VectorXd& x,
+                               double lambda);
+
+}  // namespace safed
