@@ -45,8 +45,11 @@ message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
 # ---- modules (dependencies point one way: common <- datasets <- ... <- cli) ------------------
 add_subdirectory(src/common)
 add_subdirectory(datasets)
+add_subdirectory(certificates)
+add_subdirectory(src/domain)
 add_subdirectory(src/models)
 add_subdirectory(src/controller)
+add_subdirectory(verify)
 add_subdirectory(src/cli)
 
 # ---- tests and benchmarks -------------------------------------------------------------------

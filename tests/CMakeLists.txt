@@ -35,6 +35,27 @@ if(SAFED_WITH_TORCH)
   target_compile_definitions(test_torch_interop PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
+# Certificates (issue 6): canonical JSON, DSSE/Ed25519 vectors, the validity gate and its
+# security tests, and the certificate CLI.
+safed_add_test(test_certificates
+  certificates/test_canonical_json.cc certificates/test_dsse.cc certificates/test_gate.cc)
+target_link_libraries(test_certificates PRIVATE safed::certificates PkgConfig::SODIUM)
+target_include_directories(test_certificates PRIVATE ${PROJECT_SOURCE_DIR})
+
+# The gate alone, as planners link it; its shared-library dependencies may not include Ceres,
+# glog or libtorch.
+safed_add_test(test_gate_only certificates/test_gate_only.cc)
+target_link_libraries(test_gate_only PRIVATE safed::gate)
+add_test(NAME gate_links_nothing_heavy
+  COMMAND sh -c "! ldd \"$1\" | grep -Ei 'ceres|glog|gflags|torch|c10'" sh
+          $<TARGET_FILE:test_gate_only>)
+
+safed_add_test(test_cert_cli certificates/test_cert_cli.cc)
+target_link_libraries(test_cert_cli PRIVATE safed::certificates)
+target_include_directories(test_cert_cli PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_cert_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+add_dependencies(test_cert_cli safed)
+
 # The safetensors fuzz target (clang + libFuzzer + ASan/UBSan), 10^5 inputs; skipped (exit
 # 77) where clang's libFuzzer is not installed.
 add_test(NAME fuzz.safetensors
@@ -44,3 +65,10 @@ set_tests_properties(fuzz.safetensors PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
 safed_add_test(test_controller controller/test_controller.cc)
 target_link_libraries(test_controller PRIVATE safed::controller)
 target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})
+
+safed_add_test(test_domain domain/test_domain.cc)
+target_link_libraries(test_domain PRIVATE safed::domain)
+
+safed_add_test(test_verify verify/test_ccm_samples.cc)
+target_link_libraries(test_verify PRIVATE safed::verify)
+target_include_directories(test_verify PRIVATE ${PROJECT_SOURCE_DIR})

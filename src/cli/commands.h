@@ -8,5 +8,6 @@ namespace safed::cli {
 
 void RegisterDataCommands(CLI::App& app);     // safed data generate|inspect, safed systems
 void RegisterModelCommands(CLI::App& app);    // safed model inspect
+void RegisterCertCommands(CLI::App& app);     // safed key generate, safed cert verify|show
 
 }  // namespace safed::cli

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   app.fallthrough(false);
   safed::cli::RegisterDataCommands(app);
   safed::cli::RegisterModelCommands(app);
+  safed::cli::RegisterCertCommands(app);
 
   try {
     app.parse(argc, argv);

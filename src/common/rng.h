@@ -37,4 +37,17 @@ class Rng {
   std::mt19937_64 engine_;
 };
 
+// A seed for the `index`-th draw of stream `stream` under a run's `seed` (SplitMix64 finaliser
+// over the three words): parallel work seeds one Rng per item with it, so results do not
+// depend on how items are split across threads.
+inline std::uint64_t StreamSeed(std::uint64_t seed, std::uint64_t stream, std::uint64_t index) {
+  auto mix = [](std::uint64_t z) {
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+  };
+  return mix(mix(mix(seed) ^ stream) ^ index);
+}
+
 }  // namespace safed

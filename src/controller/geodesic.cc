@@ -8,6 +8,7 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
+#include <mutex>
 
 #include "common/error.h"
 
@@ -285,6 +286,9 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
       warm_start->coefficients.cols() == line.cols()) {
     start = warm_start->coefficients;
   }
+  // MUMPS (Ipopt's linear solver here) is not reentrant: one Ipopt solve at a time per process.
+  static std::mutex ipopt_mutex;
+  std::lock_guard<std::mutex> lock(ipopt_mutex);
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
   app->Options()->SetIntegerValue("print_level", 0);
   app->Options()->SetStringValue("sb", "yes");

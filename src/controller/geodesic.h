@@ -15,7 +15,9 @@
 // The Riemannian distance is d(x*, x) = sqrt(E) for a minimising (constant-speed) geodesic;
 // for any other curve sqrt(E) >= d.
 //
-// Thread safety: a GeodesicSolver holds no mutable state; Solve is reentrant.
+// Thread safety: a GeodesicSolver holds no mutable state; Solve may be called from several
+// threads, but the Ipopt solves themselves are serialised process-wide (MUMPS, Ipopt's linear
+// solver here, is not reentrant).
 #pragma once
 
 #include <Eigen/Core>

@@ -1,0 +1,537 @@
+#include "certificates/certificate.h"
+
+#include <charconv>
+#include <cmath>
+#include <set>
+
+#include "certificates/canonical_json.h"
+#include "certificates/rfc3339.h"
+#include "common/error.h"
+#include "common/file_io.h"
+
+namespace safed::certificates {
+namespace {
+
+using nlohmann::json;
+
+// ---- strict reading helpers -----------------------------------------------------------------
+
+void ExpectObject(const json& j, const std::string& where,
+                  std::initializer_list<const char*> keys) {
+  if (!j.is_object()) throw InputError("expected a JSON object", where);
+  std::set<std::string> allowed(keys.begin(), keys.end());
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!allowed.count(it.key())) throw InputError("unknown member '" + it.key() + "'", where);
+  }
+  for (const char* key : keys) {
+    if (!j.contains(key)) throw InputError(std::string("missing member '") + key + "'", where);
+  }
+}
+
+std::string GetString(const json& j, const char* key, const std::string& where,
+                      bool allow_empty = false) {
+  const json& v = j.at(key);
+  if (!v.is_string()) throw InputError("expected a string", where + "/" + key);
+  std::string s = v.get<std::string>();
+  if (!allow_empty && s.empty()) throw InputError("empty string", where + "/" + key);
+  return s;
+}
+
+double GetNumber(const json& j, const char* key, const std::string& where) {
+  const json& v = j.at(key);
+  if (!v.is_number()) throw InputError("expected a number", where + "/" + key);
+  return v.get<double>();
+}
+
+std::optional<double> GetOptionalNumber(const json& j, const char* key, const std::string& where) {
+  if (j.at(key).is_null()) return std::nullopt;
+  return GetNumber(j, key, where);
+}
+
+std::int64_t GetInteger(const json& j, const char* key, const std::string& where,
+                        std::int64_t min_value) {
+  const json& v = j.at(key);
+  constexpr std::int64_t kMaxExact = std::int64_t{1} << 53;
+  std::int64_t n;
+  if (v.is_number_unsigned()) {
+    const std::uint64_t u = v.get<std::uint64_t>();
+    if (u > static_cast<std::uint64_t>(kMaxExact)) {
+      throw InputError("integer " + std::to_string(u) + " above 2^53", where + "/" + key);
+    }
+    n = static_cast<std::int64_t>(u);
+  } else if (v.is_number_integer()) {
+    n = v.get<std::int64_t>();
+  } else {
+    throw InputError("expected an integer", where + "/" + key);
+  }
+  if (n < min_value || n > kMaxExact) {
+    throw InputError(
+        "integer " + std::to_string(n) + " below " + std::to_string(min_value) + " or above 2^53",
+        where + "/" + key);
+  }
+  return n;
+}
+
+bool ParseDecimalU64(const std::string& s, std::uint64_t* value) {
+  if (s.empty() || s.size() > 20 || (s.size() > 1 && s[0] == '0')) return false;
+  for (char c : s) {
+    if (c < '0' || c > '9') return false;
+  }
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), *value);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size();
+}
+
+std::uint64_t SeedFromJson(const json& v, const std::string& where) {
+  std::uint64_t seed = 0;
+  if (!v.is_string() || !ParseDecimalU64(v.get<std::string>(), &seed)) {
+    throw InputError("a seed is a decimal string of a 64-bit unsigned integer", where);
+  }
+  return seed;
+}
+
+std::string GetTime(const json& j, const char* key, const std::string& where) {
+  const std::string s = GetString(j, key, where);
+  ParseRfc3339Utc(s, where + "/" + key);
+  return s;
+}
+
+bool IsSha256Hex(const std::string& s) {
+  if (s.size() != 64) return false;
+  for (char c : s) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
+std::string GetSha256(const json& j, const char* key, const std::string& where) {
+  const std::string s = GetString(j, key, where);
+  if (!IsSha256Hex(s)) {
+    throw InputError("not a sha256 digest (64 lowercase hex digits): '" + s + "'",
+                     where + "/" + key);
+  }
+  return s;
+}
+
+std::vector<double> GetNumberArray(const json& j, const char* key, const std::string& where) {
+  const json& v = j.at(key);
+  if (!v.is_array()) throw InputError("expected an array of numbers", where + "/" + key);
+  std::vector<double> out;
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].is_number()) {
+      throw InputError("expected a number", where + "/" + key + "/" + std::to_string(i));
+    }
+    out.push_back(v[i].get<double>());
+  }
+  return out;
+}
+
+json NumberArray(const std::vector<double>& values) {
+  json a = json::array();
+  for (double v : values) a.push_back(v);
+  return a;
+}
+
+const char* SenseName(BoundSense s) { return s == BoundSense::kUpper ? "upper" : "lower"; }
+const char* CompositionName(JointComposition c) {
+  return c == JointComposition::kProduct ? "product" : "bonferroni";
+}
+
+json ConstantToJson(const ConstantBound& c) {
+  json j;
+  j["value"] = c.value;
+  j["sense"] = SenseName(c.sense);
+  j["confidence"] = c.confidence;
+  j["method"] = c.method;
+  if (c.sample_plan) {
+    j["samplePlan"] = {{"numSamples", c.sample_plan->num_samples},
+                       {"numBatches", c.sample_plan->num_batches},
+                       {"batchSize", c.sample_plan->batch_size},
+                       {"sampler", c.sample_plan->sampler}};
+  } else {
+    j["samplePlan"] = nullptr;
+  }
+  if (c.gev) {
+    j["gev"] = {{"mu", c.gev->mu}, {"sigma", c.gev->sigma}, {"xi", c.gev->xi}};
+  } else {
+    j["gev"] = nullptr;
+  }
+  j["gofPValue"] = c.gof_p_value ? json(*c.gof_p_value) : json(nullptr);
+  j["seed"] = c.seed ? json(std::to_string(*c.seed)) : json(nullptr);
+  return j;
+}
+
+ConstantBound ConstantFromJson(const json& j, const std::string& where) {
+  ExpectObject(
+      j, where,
+      {"value", "sense", "confidence", "method", "samplePlan", "gev", "gofPValue", "seed"});
+  ConstantBound c;
+  c.value = GetNumber(j, "value", where);
+  const std::string sense = GetString(j, "sense", where);
+  if (sense == "upper") {
+    c.sense = BoundSense::kUpper;
+  } else if (sense == "lower") {
+    c.sense = BoundSense::kLower;
+  } else {
+    throw InputError("sense '" + sense + "' is neither 'upper' nor 'lower'", where + "/sense");
+  }
+  c.confidence = GetNumber(j, "confidence", where);
+  c.method = GetString(j, "method", where);
+  if (!j["samplePlan"].is_null()) {
+    const std::string w = where + "/samplePlan";
+    const json& p = j["samplePlan"];
+    ExpectObject(p, w, {"numSamples", "numBatches", "batchSize", "sampler"});
+    c.sample_plan = SamplePlan{GetInteger(p, "numSamples", w, 1), GetInteger(p, "numBatches", w, 1),
+                               GetInteger(p, "batchSize", w, 1), GetString(p, "sampler", w)};
+  }
+  if (!j["gev"].is_null()) {
+    const std::string w = where + "/gev";
+    ExpectObject(j["gev"], w, {"mu", "sigma", "xi"});
+    c.gev = GevParameters{GetNumber(j["gev"], "mu", w), GetNumber(j["gev"], "sigma", w),
+                          GetNumber(j["gev"], "xi", w)};
+  }
+  c.gof_p_value = GetOptionalNumber(j, "gofPValue", where);
+  if (!j["seed"].is_null()) c.seed = SeedFromJson(j["seed"], where + "/seed");
+  // Exact constants carry no sampling; every other method carries all of its provenance.
+  const bool exact = c.method == kMethodExact;
+  const bool any = c.sample_plan || c.gev || c.gof_p_value || c.seed;
+  const bool all = c.sample_plan && c.gev && c.gof_p_value && c.seed;
+  if (exact && any) {
+    throw InputError("method 'exact' takes null samplePlan, gev, gofPValue and seed", where);
+  }
+  if (!exact && !all) {
+    throw InputError("method '" + c.method +
+                         "' needs samplePlan, gev, gofPValue and seed (only 'exact' has none)",
+                     where);
+  }
+  return c;
+}
+
+std::string SubjectWhere(const std::string& where, size_t i) {
+  return where + "/subject/" + std::to_string(i);
+}
+
+}  // namespace
+
+const char* ConstantName(ConstantId id) {
+  switch (id) {
+    case ConstantId::kPhi:
+      return "phi";
+    case ConstantId::kC1bar:
+      return "C1bar";
+    case ConstantId::kDeltaU:
+      return "delta_u";
+    case ConstantId::kLThetaw:
+      return "L_Thetaw";
+    case ConstantId::kLambdaMinM:
+      return "lambda_min_M";
+  }
+  return "?";
+}
+
+BoundSense RequiredSense(ConstantId id) {
+  return id == ConstantId::kLambdaMinM ? BoundSense::kLower : BoundSense::kUpper;
+}
+
+bool IsValidSubjectName(std::string_view name) {
+  if (name.empty() || name.size() > 255) return false;
+  size_t start = 0;
+  while (true) {
+    const size_t slash = name.find('/', start);
+    const std::string_view part = name.substr(
+        start, slash == std::string_view::npos ? std::string_view::npos : slash - start);
+    if (part.empty() || part == "." || part == "..") return false;
+    if (slash == std::string_view::npos) break;
+    start = slash + 1;
+  }
+  for (char c : name) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F || c == '\\') return false;
+  }
+  return true;
+}
+
+json CertificateToJson(const Certificate& c) {
+  json j;
+  j["certificateId"] = c.certificate_id;
+  j["serial"] = c.serial;
+  j["issuer"] = c.issuer;
+  j["toolVersion"] = c.tool_version;
+  j["issuedAt"] = c.issued_at;
+  j["notBefore"] = c.not_before;
+  j["expiresAt"] = c.expires_at;
+  j["system"] = c.system;
+  j["validationData"] = {{"name", c.validation_data.name},
+                         {"sha256", c.validation_data.sha256},
+                         {"numSamples", c.validation_data.num_samples}};
+  json domain;
+  domain["spec"] = c.domain.spec;
+  if (c.domain.box) {
+    domain["box"] = {{"xLower", NumberArray(c.domain.box->x_lower)},
+                     {"xUpper", NumberArray(c.domain.box->x_upper)},
+                     {"uLower", NumberArray(c.domain.box->u_lower)},
+                     {"uUpper", NumberArray(c.domain.box->u_upper)}};
+  } else {
+    domain["box"] = nullptr;
+  }
+  j["domain"] = domain;
+  j["lambda"] = c.lambda;
+  json constants = json::object();
+  for (ConstantId id : kAllConstants) constants[ConstantName(id)] = ConstantToJson(c.constant(id));
+  j["constants"] = constants;
+  j["jointConfidence"] = {{"value", c.joint_confidence.value},
+                          {"composition", CompositionName(c.joint_confidence.composition)},
+                          {"note", c.joint_confidence.note}};
+  j["seed"] = std::to_string(c.seed);
+  return j;
+}
+
+Certificate CertificateFromJson(const json& j, const std::string& where) {
+  ExpectObject(
+      j, where,
+      {"certificateId", "serial", "issuer", "toolVersion", "issuedAt", "notBefore", "expiresAt",
+       "system", "validationData", "domain", "lambda", "constants", "jointConfidence", "seed"});
+  Certificate c;
+  c.certificate_id = GetString(j, "certificateId", where);
+  c.serial = GetInteger(j, "serial", where, 1);
+  c.issuer = GetString(j, "issuer", where);
+  c.tool_version = GetString(j, "toolVersion", where);
+  c.issued_at = GetTime(j, "issuedAt", where);
+  c.not_before = GetTime(j, "notBefore", where);
+  c.expires_at = GetTime(j, "expiresAt", where);
+  c.system = GetString(j, "system", where);
+  {
+    const std::string w = where + "/validationData";
+    const json& v = j["validationData"];
+    ExpectObject(v, w, {"name", "sha256", "numSamples"});
+    c.validation_data.name = GetString(v, "name", w);
+    c.validation_data.sha256 = GetSha256(v, "sha256", w);
+    c.validation_data.num_samples = GetInteger(v, "numSamples", w, 1);
+  }
+  {
+    const std::string w = where + "/domain";
+    const json& d = j["domain"];
+    ExpectObject(d, w, {"spec", "box"});
+    if (!d["spec"].is_object()) throw InputError("expected a JSON object", w + "/spec");
+    c.domain.spec = d["spec"];
+    if (!d["box"].is_null()) {
+      const std::string wb = w + "/box";
+      ExpectObject(d["box"], wb, {"xLower", "xUpper", "uLower", "uUpper"});
+      DomainBox box;
+      box.x_lower = GetNumberArray(d["box"], "xLower", wb);
+      box.x_upper = GetNumberArray(d["box"], "xUpper", wb);
+      box.u_lower = GetNumberArray(d["box"], "uLower", wb);
+      box.u_upper = GetNumberArray(d["box"], "uUpper", wb);
+      if (box.x_lower.empty() || box.x_lower.size() != box.x_upper.size() ||
+          box.u_lower.size() != box.u_upper.size()) {
+        throw InputError(
+            "box bounds: xLower/xUpper (non-empty) and uLower/uUpper must have "
+            "equal lengths",
+            wb);
+      }
+      c.domain.box = std::move(box);
+    }
+  }
+  c.lambda = GetNumber(j, "lambda", where);
+  {
+    const std::string w = where + "/constants";
+    const json& k = j["constants"];
+    ExpectObject(k, w, {"phi", "C1bar", "delta_u", "L_Thetaw", "lambda_min_M"});
+    for (ConstantId id : kAllConstants) {
+      c.constant(id) = ConstantFromJson(k[ConstantName(id)], w + "/" + ConstantName(id));
+    }
+  }
+  {
+    const std::string w = where + "/jointConfidence";
+    const json& jc = j["jointConfidence"];
+    ExpectObject(jc, w, {"value", "composition", "note"});
+    c.joint_confidence.value = GetNumber(jc, "value", w);
+    const std::string comp = GetString(jc, "composition", w);
+    if (comp == "product") {
+      c.joint_confidence.composition = JointComposition::kProduct;
+    } else if (comp == "bonferroni") {
+      c.joint_confidence.composition = JointComposition::kBonferroni;
+    } else {
+      throw InputError("composition '" + comp + "' is neither 'product' nor 'bonferroni'",
+                       w + "/composition");
+    }
+    c.joint_confidence.note = GetString(jc, "note", w, /*allow_empty=*/true);
+  }
+  c.seed = SeedFromJson(j["seed"], where + "/seed");
+  return c;
+}
+
+json StatementToJson(const Statement& s) {
+  json subjects = json::array();
+  for (const auto& sub : s.subjects) {
+    subjects.push_back({{"name", sub.name}, {"digest", {{"sha256", sub.sha256}}}});
+  }
+  return {{"_type", kStatementType},
+          {"subject", subjects},
+          {"predicateType", kPredicateType},
+          {"predicate", CertificateToJson(s.certificate)}};
+}
+
+Statement StatementFromJson(const json& j, const std::string& where) {
+  ExpectObject(j, where, {"_type", "subject", "predicateType", "predicate"});
+  if (GetString(j, "_type", where) != kStatementType) {
+    throw InputError("_type is not '" + std::string(kStatementType) + "'", where + "/_type");
+  }
+  if (GetString(j, "predicateType", where) != kPredicateType) {
+    throw InputError("predicateType is not '" + std::string(kPredicateType) + "'",
+                     where + "/predicateType");
+  }
+  Statement s;
+  const json& subjects = j["subject"];
+  if (!subjects.is_array() || subjects.empty()) {
+    throw InputError("expected a non-empty array of subjects", where + "/subject");
+  }
+  std::set<std::string> names;
+  for (size_t i = 0; i < subjects.size(); ++i) {
+    const std::string w = SubjectWhere(where, i);
+    ExpectObject(subjects[i], w, {"name", "digest"});
+    Subject sub;
+    sub.name = GetString(subjects[i], "name", w);
+    if (!IsValidSubjectName(sub.name)) {
+      throw InputError("subject name '" + sub.name + "' is not a relative path inside a bundle",
+                       w + "/name");
+    }
+    ExpectObject(subjects[i]["digest"], w + "/digest", {"sha256"});
+    sub.sha256 = GetSha256(subjects[i]["digest"], "sha256", w + "/digest");
+    if (!names.insert(sub.name).second) {
+      throw InputError("subject '" + sub.name + "' listed twice", w + "/name");
+    }
+    s.subjects.push_back(std::move(sub));
+  }
+  s.certificate = CertificateFromJson(j["predicate"], where + "/predicate");
+  return s;
+}
+
+std::string CanonicalStatementBytes(const Statement& statement) {
+  return Canonicalize(StatementToJson(statement), "statement");
+}
+
+ValueCheck ValidateCertificateValues(const Certificate& c) {
+  auto fail = [](ValueProblem p, const std::string& m) { return ValueCheck{p, m}; };
+  // 1. finite
+  std::vector<std::pair<std::string, double>> numbers = {
+      {"lambda", c.lambda}, {"jointConfidence/value", c.joint_confidence.value}};
+  for (ConstantId id : kAllConstants) {
+    const std::string n = std::string("constants/") + ConstantName(id);
+    const ConstantBound& k = c.constant(id);
+    numbers.push_back({n + "/value", k.value});
+    numbers.push_back({n + "/confidence", k.confidence});
+    if (k.gev) {
+      numbers.push_back({n + "/gev/mu", k.gev->mu});
+      numbers.push_back({n + "/gev/sigma", k.gev->sigma});
+      numbers.push_back({n + "/gev/xi", k.gev->xi});
+    }
+    if (k.gof_p_value) numbers.push_back({n + "/gofPValue", *k.gof_p_value});
+  }
+  if (c.domain.box) {
+    const DomainBox& b = *c.domain.box;
+    for (const auto* v : {&b.x_lower, &b.x_upper, &b.u_lower, &b.u_upper}) {
+      for (double x : *v) numbers.push_back({"domain/box", x});
+    }
+  }
+  for (const auto& [name, value] : numbers) {
+    if (!std::isfinite(value)) {
+      return fail(ValueProblem::kNotFinite,
+                  name + " is not finite (" + std::to_string(value) + ")");
+    }
+  }
+  // 2. sense
+  for (ConstantId id : kAllConstants) {
+    if (c.constant(id).sense != RequiredSense(id)) {
+      return fail(ValueProblem::kSense,
+                  std::string("constants/") + ConstantName(id) + " must be an " +
+                      (RequiredSense(id) == BoundSense::kUpper ? "upper" : "lower") + " bound");
+    }
+  }
+  // 3. range
+  auto value_text = [](double v) { return FormatDouble(v); };
+  const double phi = c.constant(ConstantId::kPhi).value;
+  const double c1 = c.constant(ConstantId::kC1bar).value;
+  const double du = c.constant(ConstantId::kDeltaU).value;
+  const double lt = c.constant(ConstantId::kLThetaw).value;
+  const double lm = c.constant(ConstantId::kLambdaMinM).value;
+  if (!(c1 < 0)) {
+    return fail(ValueProblem::kOutOfRange,
+                "constants/C1bar = " + value_text(c1) + " is not < 0 (no contraction)");
+  }
+  if (!(lm > 0)) {
+    return fail(ValueProblem::kOutOfRange,
+                "constants/lambda_min_M = " + value_text(lm) + " is not > 0");
+  }
+  if (!(phi >= 0)) {
+    return fail(ValueProblem::kOutOfRange, "constants/phi = " + value_text(phi) + " is < 0");
+  }
+  if (!(du >= 0)) {
+    return fail(ValueProblem::kOutOfRange, "constants/delta_u = " + value_text(du) + " is < 0");
+  }
+  if (!(lt >= 0)) {
+    return fail(ValueProblem::kOutOfRange, "constants/L_Thetaw = " + value_text(lt) + " is < 0");
+  }
+  if (!(c.lambda > 0)) {
+    return fail(ValueProblem::kOutOfRange, "lambda = " + value_text(c.lambda) + " is not > 0");
+  }
+  for (ConstantId id : kAllConstants) {
+    const ConstantBound& k = c.constant(id);
+    if (k.gev && !(k.gev->sigma > 0)) {
+      return fail(ValueProblem::kOutOfRange, std::string("constants/") + ConstantName(id) +
+                                                 "/gev/sigma = " + value_text(k.gev->sigma) +
+                                                 " is not > 0");
+    }
+  }
+  if (c.domain.box) {
+    const DomainBox& b = *c.domain.box;
+    for (size_t i = 0; i < b.x_lower.size(); ++i) {
+      if (!(b.x_lower[i] <= b.x_upper[i])) {
+        return fail(ValueProblem::kOutOfRange, "domain/box: xLower[" + std::to_string(i) +
+                                                   "] > xUpper[" + std::to_string(i) + "]");
+      }
+    }
+    for (size_t i = 0; i < b.u_lower.size(); ++i) {
+      if (!(b.u_lower[i] <= b.u_upper[i])) {
+        return fail(ValueProblem::kOutOfRange, "domain/box: uLower[" + std::to_string(i) +
+                                                   "] > uUpper[" + std::to_string(i) + "]");
+      }
+    }
+  }
+  // 4. confidences
+  for (ConstantId id : kAllConstants) {
+    const ConstantBound& k = c.constant(id);
+    const std::string n = std::string("constants/") + ConstantName(id);
+    if (!(k.confidence > 0 && k.confidence <= 1)) {
+      return fail(ValueProblem::kConfidence,
+                  n + "/confidence = " + value_text(k.confidence) + " is not in (0, 1]");
+    }
+    if (k.gof_p_value && !(*k.gof_p_value >= 0 && *k.gof_p_value <= 1)) {
+      return fail(ValueProblem::kConfidence,
+                  n + "/gofPValue = " + value_text(*k.gof_p_value) + " is not in [0, 1]");
+    }
+  }
+  const double joint = c.joint_confidence.value;
+  if (!(joint > 0 && joint <= 1)) {
+    return fail(ValueProblem::kConfidence,
+                "jointConfidence/value = " + value_text(joint) + " is not in (0, 1]");
+  }
+  // 5. joint: may not claim more than its composition of the five gives.
+  double composed = c.joint_confidence.composition == JointComposition::kProduct ? 1.0 : 1.0;
+  for (ConstantId id : kAllConstants) {
+    const double psi = c.constant(id).confidence;
+    if (c.joint_confidence.composition == JointComposition::kProduct) {
+      composed *= psi;
+    } else {
+      composed -= 1.0 - psi;
+    }
+  }
+  constexpr double kRelativeTolerance = 1e-12;  // round-off of five products or sums
+  if (joint > composed * (1 + kRelativeTolerance)) {
+    return fail(ValueProblem::kJointInconsistent,
+                "jointConfidence/value = " + value_text(joint) + " exceeds the " +
+                    CompositionName(c.joint_confidence.composition) + " of the five confidences (" +
+                    value_text(composed) + ")");
+  }
+  return ValueCheck{};
+}
+
+}  // namespace safed::certificates

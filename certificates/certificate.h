@@ -1,0 +1,172 @@
+// The safed certificate: an in-toto Statement v1 (github.com/in-toto/attestation,
+// spec/v1/statement.md) whose predicate is the SAFED certificate of one model bundle.
+//
+//   {"_type": "https://in-toto.io/Statement/v1",
+//    "subject": [{"name": "<file path in the bundle>", "digest": {"sha256": "<hex>"}}, ...],
+//    "predicateType": "https://safed.dev/certificate/v1",
+//    "predicate": <Certificate>}
+//
+// The predicate (member names camelCase, as in-toto's):
+//   certificateId, serial, issuer, toolVersion, issuedAt, notBefore, expiresAt (RFC 3339 UTC,
+//   certificates/rfc3339.h), system, validationData {name, sha256, numSamples},
+//   domain {spec: <any JSON object, kept as given>, box: null | {xLower, xUpper, uLower,
+//   uUpper}}, lambda, constants {phi, C1bar, delta_u, L_Thetaw, lambda_min_M}, each
+//   {value, sense, confidence, method, samplePlan: null | {numSamples, numBatches, batchSize,
+//   sampler}, gev: null | {mu, sigma, xi}, gofPValue: null | number, seed: null | "<decimal>"},
+//   jointConfidence {value, composition: "product" | "bonferroni", note}, seed "<decimal>".
+// Seeds are decimal strings: JSON numbers are doubles in RFC 8785 and cannot hold every
+// uint64. The GEV parameters use Coles' sign convention (xi < 0: bounded maximum).
+//
+// Reading is strict: every member required, none unknown (duplicates are refused earlier, by
+// ParseStrictJson), types and formats checked; errors are InputError naming the JSON path
+// ("predicate/constants/phi/value"). Value ranges (C1bar < 0, ...) are NOT checked by the
+// reader: ValidateCertificateValues() does that, so that the validity gate can name each
+// failure on its own. The statement's canonical bytes (RFC 8785) are what is signed.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace safed::certificates {
+
+inline constexpr char kStatementType[] = "https://in-toto.io/Statement/v1";
+inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v1";
+inline constexpr char kPredicateTypePrefix[] = "https://safed.dev/certificate/";
+inline constexpr char kPayloadType[] = "application/vnd.in-toto+json";
+
+// The five constants of the tracking tube (../shared/notes/method.md), in this fixed order.
+enum class ConstantId { kPhi, kC1bar, kDeltaU, kLThetaw, kLambdaMinM };
+inline constexpr int kNumConstants = 5;
+// "phi", "C1bar", "delta_u", "L_Thetaw", "lambda_min_M": the member names in `constants`.
+const char* ConstantName(ConstantId id);
+inline constexpr std::array<ConstantId, kNumConstants> kAllConstants = {
+    ConstantId::kPhi, ConstantId::kC1bar, ConstantId::kDeltaU, ConstantId::kLThetaw,
+    ConstantId::kLambdaMinM};
+
+enum class BoundSense { kUpper, kLower };  // "upper" / "lower"
+// The sense each constant must have: lambda_min_M is bounded from below, the rest from above.
+BoundSense RequiredSense(ConstantId id);
+
+inline constexpr char kMethodExact[] = "exact";  // computed exactly, no sampling, no GEV
+
+struct SamplePlan {
+  std::int64_t num_samples = 0;  // samples drawn (or validation points used)
+  std::int64_t num_batches = 0;  // N_s
+  std::int64_t batch_size = 0;   // N_b
+  std::string sampler;           // e.g. "validation data in D", "uniform on D"
+};
+
+struct GevParameters {  // Coles (2001) sign convention
+  double mu = 0;
+  double sigma = 0;
+  double xi = 0;
+};
+
+struct ConstantBound {
+  double value = 0;
+  BoundSense sense = BoundSense::kUpper;
+  double confidence = 0;                  // in (0, 1]
+  std::string method;                     // kMethodExact, or the EVT method's name
+  std::optional<SamplePlan> sample_plan;  // null for exact
+  std::optional<GevParameters> gev;       // null for exact
+  std::optional<double> gof_p_value;      // null for exact
+  std::optional<std::uint64_t> seed;      // null for exact
+};
+
+enum class JointComposition { kProduct, kBonferroni };  // "product" / "bonferroni"
+
+struct JointConfidence {
+  double value = 0;
+  JointComposition composition = JointComposition::kProduct;
+  std::string note;  // how it was composed, in words
+};
+
+// A hyper-rectangular trusted domain D = D_x x D_u (closed boxes).
+struct DomainBox {
+  std::vector<double> x_lower, x_upper;
+  std::vector<double> u_lower, u_upper;
+};
+
+struct Domain {
+  nlohmann::json spec = nlohmann::json::object();  // the domain as its producer describes it
+  std::optional<DomainBox> box;                    // set when D is a hyper-rectangle
+};
+
+struct ValidationData {
+  std::string name;    // file name
+  std::string sha256;  // hex
+  std::int64_t num_samples = 0;
+};
+
+struct Certificate {
+  std::string certificate_id;
+  std::int64_t serial = 0;  // >= 1
+  std::string issuer;
+  std::string tool_version;
+  std::string issued_at;   // RFC 3339 UTC
+  std::string not_before;  // RFC 3339 UTC
+  std::string expires_at;  // RFC 3339 UTC
+  std::string system;      // the true system the validation data came from
+  ValidationData validation_data;
+  Domain domain;
+  double lambda = 0;  // contraction rate the constants are certified for
+  std::array<ConstantBound, kNumConstants> constants;  // indexed by ConstantId
+  JointConfidence joint_confidence;
+  std::uint64_t seed = 0;
+
+  ConstantBound& constant(ConstantId id) { return constants[static_cast<int>(id)]; }
+  const ConstantBound& constant(ConstantId id) const { return constants[static_cast<int>(id)]; }
+};
+
+struct Subject {
+  std::string name;    // path of the file inside the model bundle, '/'-separated
+  std::string sha256;  // lowercase hex
+};
+
+struct Statement {
+  std::vector<Subject> subjects;
+  Certificate certificate;
+};
+
+// JSON forms (see the top of this file). To*Json needs finite numbers to be canonicalisable.
+nlohmann::json CertificateToJson(const Certificate& certificate);
+nlohmann::json StatementToJson(const Statement& statement);
+// Strict readers; throw InputError naming the JSON path under `where`.
+Certificate CertificateFromJson(const nlohmann::json& j, const std::string& where);
+Statement StatementFromJson(const nlohmann::json& j, const std::string& where);
+
+// RFC 8785 canonical bytes of the statement: the DSSE payload. Throws InputError for values
+// without a JSON form (NaN, infinities).
+std::string CanonicalStatementBytes(const Statement& statement);
+
+// A subject name is a relative '/'-separated path: non-empty components, none "." or "..",
+// no backslash, no control characters, at most 255 bytes.
+bool IsValidSubjectName(std::string_view name);
+
+// Why a certificate's values are not acceptable (the gate reports each on its own).
+enum class ValueProblem {
+  kNone,
+  kNotFinite,          // a number is NaN or infinite
+  kSense,              // a constant has the wrong sense for its meaning
+  kOutOfRange,         // C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0,
+                       // GEV sigma <= 0, an empty box, notBefore >= expiresAt ...
+  kConfidence,         // a confidence outside (0, 1] or a p-value outside [0, 1]
+  kJointInconsistent,  // the joint confidence exceeds what its composition gives
+};
+
+struct ValueCheck {
+  ValueProblem problem = ValueProblem::kNone;
+  std::string message;  // names the member and its value
+  bool ok() const { return problem == ValueProblem::kNone; }
+};
+
+// Checks every value of a structurally valid certificate (see ValueProblem), in the order
+// finite, sense, range, confidence, joint; returns the first problem.
+ValueCheck ValidateCertificateValues(const Certificate& certificate);
+
+}  // namespace safed::certificates

@@ -1,0 +1,145 @@
+// CCM conditions and the samplers of the five constants.
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+
+#include "common/error.h"
+#include "tests/models/model_test_util.h"
+#include "verify/ccm.h"
+#include "verify/samples.h"
+
+namespace safed {
+namespace {
+
+using testing::RandomMlp;
+using testing::RandomVector;
+
+// Double integrator x1' = x2, x2' = u with W = [[1, -1.5], [-1.5, 4]], lambda = 1:
+// C1 = 2 W12 + 2 lambda W11 = -1 exactly.
+ModelBundle DoubleIntegratorBundle() {
+  ModelBundle b;
+  b.system = "double_integrator";
+  b.nx = 2;
+  b.nu = 1;
+  b.lambda = 1.0;
+  b.dynamics = std::make_unique<LinearDynamics>((Eigen::MatrixXd(2, 2) << 0, 1, 0, 0).finished(),
+                                                (Eigen::MatrixXd(2, 1) << 0, 1).finished(),
+                                                Eigen::VectorXd());
+  b.disturbance = std::make_unique<ConstantDisturbanceBound>(Eigen::Vector2d(0.01, 0.02), 1);
+  b.metric = std::make_unique<ConstantMetric>((Eigen::MatrixXd(2, 2) << 1, -1.5, -1.5, 4).finished());
+  return b;
+}
+
+TrustedDomain BoxDomain(int n, int m, double half_width) {
+  return {Region::MakeBox(Eigen::VectorXd::Constant(n, -half_width), Eigen::VectorXd::Constant(n, half_width)),
+          Region::MakeBox(Eigen::VectorXd::Constant(m, -1), Eigen::VectorXd::Constant(m, 1))};
+}
+
+TEST(Ccm, AnnihilatorIsAnOrthonormalNullSpaceBasis) {
+  Rng rng(1);
+  const Eigen::MatrixXd g = Eigen::MatrixXd::NullaryExpr(6, 3, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd gp = AnnihilatorOfG(g);
+  ASSERT_EQ(gp.cols(), 3);
+  EXPECT_LT((gp.transpose() * g).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_LT((gp.transpose() * gp - Eigen::MatrixXd::Identity(3, 3)).cwiseAbs().maxCoeff(), 1e-14);
+}
+
+TEST(Ccm, LinearConstantMetricHasTheClosedFormC1) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b.dynamics->G(Eigen::Vector2d::Zero()));
+  EXPECT_NEAR(MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, Eigen::Vector2d(0.3, 2), gp), -1.0, 1e-14);
+}
+
+TEST(Ccm, C1MatchesAnIndependentAssemblyWithFiniteDifferences) {
+  Rng rng(2);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  const NetworkConstantGDynamics dyn(RandomMlp({5, 16, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
+  const CholeskyNetworkMetric metric(RandomMlp({3, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                     RandomMlp({3, 16, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
+                                     {0, 1, 2}, 5, 0.1);
+  const Eigen::MatrixXd gp = AnnihilatorOfG(g);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::VectorXd x = RandomVector(5, -1, 1, rng);
+    const double h = 1e-6;
+    const Eigen::VectorXd f = dyn.F(x);
+    const Eigen::MatrixXd dfw = (metric.W(x + h * f) - metric.W(x - h * f)) / (2 * h);
+    Eigen::MatrixXd dfdx(5, 5);
+    for (int i = 0; i < 5; ++i) {
+      Eigen::VectorXd e = Eigen::VectorXd::Zero(5);
+      e[i] = h;
+      dfdx.col(i) = (dyn.F(x + e) - dyn.F(x - e)) / (2 * h);
+    }
+    const Eigen::MatrixXd w = metric.W(x);
+    const Eigen::MatrixXd expected =
+        gp.transpose() * (-dfw + dfdx * w + w * dfdx.transpose() + 2 * 0.5 * w) * gp;
+    EXPECT_LT((ContractionMatrixC1(dyn, metric, 0.5, x, gp) - expected).cwiseAbs().maxCoeff(), 1e-6);
+    // The structure makes the orthogonality residual vanish exactly.
+    EXPECT_EQ(OrthogonalityResidual(dyn, metric, x, gp), 0.0);
+  }
+  // A metric of an actuated state breaks it (the check can fail).
+  const CholeskyNetworkMetric bad(RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                  RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
+                                  {0, 1, 3}, 5, 0.1);
+  EXPECT_GT(OrthogonalityResidual(dyn, bad, RandomVector(5, -1, 1, rng), gp), 1e-6);
+}
+
+TEST(Samples, IdenticalForAnyThreadCount) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  const TrustedDomain d = BoxDomain(2, 1, 2.0);
+  SamplingOptions o;
+  o.seed = 42;
+  o.num_threads = 1;
+  const std::vector<double> one = SampleDeltaU(b, d, 200, o);
+  o.num_threads = 3;
+  EXPECT_EQ(SampleDeltaU(b, d, 200, o), one);
+  o.seed = 43;
+  EXPECT_NE(SampleDeltaU(b, d, 200, o), one);
+}
+
+TEST(Samples, ConstantsOfTheDoubleIntegrator) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  const TrustedDomain d = BoxDomain(2, 1, 2.0);
+  SamplingOptions o;
+  o.seed = 7;
+  for (double c1 : SampleC1(b, d, 100, o)) EXPECT_NEAR(c1, -1.0, 1e-14);
+  // lambda_min(M) = 1 / lambda_max(W) for a constant metric.
+  const double exact = 1.0 / Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(b.metric->W(Eigen::Vector2d::Zero())).eigenvalues().maxCoeff();
+  for (double l : SampleLambdaMinM(b, d, 100, o)) EXPECT_NEAR(l, exact, 1e-14);
+  // Theta w is constant: every Lipschitz slope is 0.
+  for (double s : SampleLThetaW(b, d, 100, o)) EXPECT_EQ(s, 0.0);
+  // The feedback is bounded by a finite multiple of the error and is sometimes active.
+  const std::vector<double> du = SampleDeltaU(b, d, 500, o);
+  EXPECT_GT(*std::max_element(du.begin(), du.end()), 0.0);
+  for (double r : du) EXPECT_TRUE(std::isfinite(r) && r >= 0);
+  EXPECT_EQ(MaxOrthogonalityResidual(b, d, 50, o), 0.0);
+}
+
+TEST(Samples, PhiFromValidationDataInsideTheDomain) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  const TrustedDomain d = BoxDomain(2, 1, 1.0);
+  Dataset v;
+  v.source = "synthetic";
+  Rng rng(5);
+  const int rows = 400;
+  v.x.resize(rows, 2);
+  v.u.resize(rows, 1);
+  v.xdot.resize(rows, 2);
+  for (int r = 0; r < rows; ++r) {
+    const Eigen::VectorXd x = RandomVector(2, -1.5, 1.5, rng), u = RandomVector(1, -1, 1, rng);
+    // True noise within the model's w: |noise_k| <= w_k, so Z <= 0.
+    const Eigen::Vector2d noise(rng.Uniform(-0.01, 0.01), rng.Uniform(-0.02, 0.02));
+    v.x.row(r) = x.transpose();
+    v.u.row(r) = u.transpose();
+    v.xdot.row(r) = (b.dynamics->Evaluate(x, u) + noise).transpose();
+  }
+  const PhiSamples s = SamplePhi(b, v, d);
+  EXPECT_GT(s.rows_outside_domain, 0);
+  EXPECT_EQ(s.values.size() + s.rows_outside_domain, static_cast<std::size_t>(rows));
+  for (double z : s.values) EXPECT_LE(z, 1e-15);
+  EXPECT_GT(*std::max_element(s.values.begin(), s.values.end()), -0.002);
+  EXPECT_THROW(SamplePhi(b, v, BoxDomain(3, 1, 1.0)), InputError);
+}
+
+}  // namespace
+}  // namespace safed

@@ -1,0 +1,10 @@
+# safed::verify — the certification pipeline's model-side checks: the CCM conditions and the
+# samples of the five constants (the EVT engine, verify/evt, bounds them).
+add_library(safed_verify
+  ccm.cc
+  samples.cc
+)
+add_library(safed::verify ALIAS safed_verify)
+target_link_libraries(safed_verify PUBLIC safed::models safed::domain safed::controller safed::datasets)
+find_package(Threads REQUIRED)
+target_link_libraries(safed_verify PRIVATE Threads::Threads)

@@ -1,0 +1,156 @@
+#include "verify/samples.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <thread>
+
+#include "common/error.h"
+#include "controller/feedback.h"
+#include "verify/ccm.h"
+
+namespace safed {
+namespace {
+
+// A point of `region` within `radius` of `center` (rejection; the centre itself is in the
+// region, so the loop ends with probability 1; capped, then the centre is perturbed less).
+Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center, double radius,
+                            Rng& rng) {
+  for (int attempt = 0;; ++attempt) {
+    const double r = attempt < 64 ? radius : radius / (1 << std::min(attempt - 63, 30));
+    Eigen::VectorXd d(center.size());
+    for (Eigen::Index i = 0; i < d.size(); ++i) d[i] = rng.Uniform(-r, r);
+    const Eigen::VectorXd p = center + d;
+    if (d.norm() > 0 && region.Contains(p)) return p;
+  }
+}
+
+void CheckModelDomain(const ModelBundle& model, const TrustedDomain& domain) {
+  if (domain.x.dim() != model.nx || domain.u.dim() != model.nu) {
+    throw InputError("trusted domain has dimensions " + std::to_string(domain.x.dim()) + " x " +
+                         std::to_string(domain.u.dim()) + ", the model " +
+                         std::to_string(model.nx) + " x " + std::to_string(model.nu),
+                     model.dir);
+  }
+}
+
+}  // namespace
+
+bool SamplingOptions::IsValid(std::string* error) const {
+  auto fail = [error](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (num_threads < 1) return fail("num_threads must be >= 1");
+  if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
+  return geodesic.IsValid(error);
+}
+
+std::vector<double> ParallelSamples(std::int64_t count, std::uint64_t seed, std::uint64_t stream,
+                                    int num_threads, const std::function<double(Rng&)>& f) {
+  SAFED_CHECK(count >= 0 && num_threads >= 1, "ParallelSamples arguments");
+  std::vector<double> out(static_cast<std::size_t>(count));
+  auto work = [&](int t) {
+    for (std::int64_t i = t; i < count; i += num_threads) {
+      Rng rng(StreamSeed(seed, stream, static_cast<std::uint64_t>(i)));
+      out[static_cast<std::size_t>(i)] = f(rng);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 1; t < num_threads; ++t) threads.emplace_back(work, t);
+  work(0);
+  for (auto& th : threads) th.join();
+  return out;
+}
+
+PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
+                     const TrustedDomain& domain) {
+  CheckModelDomain(model, domain);
+  if (validation.x.cols() != model.nx || validation.u.cols() != model.nu) {
+    throw InputError("validation data dimensions do not match the model", validation.source);
+  }
+  PhiSamples s;
+  for (Eigen::Index r = 0; r < validation.size(); ++r) {
+    const Eigen::VectorXd x = validation.x.row(r).transpose(), u = validation.u.row(r).transpose();
+    if (!domain.Contains(x, u)) {
+      ++s.rows_outside_domain;
+      continue;
+    }
+    const Eigen::VectorXd err = (validation.xdot.row(r).transpose() - model.dynamics->Evaluate(x, u)).cwiseAbs();
+    s.values.push_back((err - model.disturbance->Evaluate(x, u)).maxCoeff());
+  }
+  return s;
+}
+
+std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
+                             std::int64_t count, const SamplingOptions& options) {
+  CheckModelDomain(model, domain);
+  if (!model.dynamics->g_is_constant()) {
+    throw InputError("C1 sampling needs dynamics with a constant g", model.dir);
+  }
+  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  return ParallelSamples(count, options.seed, static_cast<std::uint64_t>(ConstantStream::kC1),
+                         options.num_threads, [&](Rng& rng) {
+                           return MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda,
+                                                  domain.x.Sample(rng), g_perp);
+                         });
+}
+
+std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& domain,
+                                 std::int64_t count, const SamplingOptions& options) {
+  CheckModelDomain(model, domain);
+  const GeodesicSolver solver(*model.metric, options.geodesic);
+  return ParallelSamples(
+      count, options.seed, static_cast<std::uint64_t>(ConstantStream::kDeltaU),
+      options.num_threads, [&](Rng& rng) {
+        const Eigen::VectorXd x_star = domain.x.Sample(rng), u_star = domain.u.Sample(rng);
+        const Eigen::VectorXd x = NearbyPoint(domain.x, x_star, options.pair_radius, rng);
+        const Geodesic g = solver.Solve(x_star, x);
+        const FeedbackResult fb =
+            MinNormFeedback(*model.dynamics, *model.metric, g, x_star, u_star, x, model.lambda);
+        if (!fb.feasible) return std::numeric_limits<double>::infinity();
+        return fb.u_fb.norm() / (x - x_star).norm();
+      });
+}
+
+std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain& domain,
+                                  std::int64_t count, const SamplingOptions& options) {
+  CheckModelDomain(model, domain);
+  return ParallelSamples(
+      count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
+      options.num_threads, [&](Rng& rng) {
+        const Eigen::VectorXd x = domain.x.Sample(rng), u = domain.u.Sample(rng);
+        const Eigen::VectorXd x2 = NearbyPoint(domain.x, x, options.pair_radius, rng);
+        const Eigen::VectorXd u2 = NearbyPoint(domain.u, u, options.pair_radius, rng);
+        const Eigen::VectorXd tw1 = model.metric->Theta(x) * model.disturbance->Evaluate(x, u);
+        const Eigen::VectorXd tw2 = model.metric->Theta(x2) * model.disturbance->Evaluate(x2, u2);
+        const Eigen::VectorXd dx = x2 - x;
+        const double d = std::sqrt(dx.dot(model.metric->M(0.5 * (x + x2)) * dx));
+        return (tw1 - tw2).norm() / (d + (u2 - u).norm());
+      });
+}
+
+std::vector<double> SampleLambdaMinM(const ModelBundle& model, const TrustedDomain& domain,
+                                     std::int64_t count, const SamplingOptions& options) {
+  CheckModelDomain(model, domain);
+  return ParallelSamples(count, options.seed,
+                         static_cast<std::uint64_t>(ConstantStream::kLambdaMinM),
+                         options.num_threads, [&](Rng& rng) {
+                           return model.metric->MEigenvalues(domain.x.Sample(rng))[0];
+                         });
+}
+
+double MaxOrthogonalityResidual(const ModelBundle& model, const TrustedDomain& domain,
+                                std::int64_t count, const SamplingOptions& options) {
+  CheckModelDomain(model, domain);
+  if (!model.dynamics->g_is_constant()) {
+    throw InputError("the orthogonality check needs dynamics with a constant g", model.dir);
+  }
+  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  const std::vector<double> r = ParallelSamples(
+      count, options.seed, /*stream=*/5, options.num_threads, [&](Rng& rng) {
+        return OrthogonalityResidual(*model.dynamics, *model.metric, domain.x.Sample(rng), g_perp);
+      });
+  return r.empty() ? 0.0 : *std::max_element(r.begin(), r.end());
+}
+
+}  // namespace safed

@@ -1,0 +1,66 @@
+// Samples of the random variables whose maxima (or minimum) are the five certified constants
+// (shared/notes/method.md, item 4). Each generator returns one value per sample; the EVT
+// engine turns batch maxima of them into psi-confidence bounds. Each constant uses its own
+// stream of the run's seed, so the five sample sets are independent (joint confidence psi^5).
+//
+//   phi           Z = max_k (|xdot - hhat(x,u)| - w(x,u))_k over validation rows inside D
+//   C1bar         lambda_max(C1(x)), x ~ D_x                                  (verify/ccm.h)
+//   delta_u       ||u_fb|| / ||x - x*||, x* ~ D_x, u* ~ D_u, x ~ D_x within `pair_radius` of x*
+//   L_Thetaw      ||Theta(x) w(x,u) - Theta(x') w(x',u')|| / (d(x,x') + ||u - u'||) for
+//                 (x,u) ~ D and (x',u') in D within `pair_radius`; d(x,x') is approximated by
+//                 the local Riemannian length sqrt(dx^T M(mid) dx) at the midpoint, accurate to
+//                 second order in |dx| for a smooth metric (exact for a constant one), which is
+//                 why the pairs are kept close
+//   lambda_min(M) lambda_min(M(x)), x ~ D_x (its minimum is bounded from below)
+//
+// Parallel over `num_threads`; sample i always uses Rng(StreamSeed(seed, stream, i)), so the
+// output is identical for any thread count.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "controller/geodesic.h"
+#include "datasets/dataset.h"
+#include "domain/domain.h"
+#include "models/bundle.h"
+
+namespace safed {
+
+enum class ConstantStream : std::uint64_t { kC1 = 1, kDeltaU = 2, kLThetaW = 3, kLambdaMinM = 4 };
+
+struct SamplingOptions {
+  std::uint64_t seed = 0;
+  int num_threads = 2;
+  double pair_radius = 0.05;  // for delta_u and L_Thetaw pairs (state units)
+  GeodesicOptions geodesic;   // the controller's geodesic, for delta_u
+  bool IsValid(std::string* error) const;
+};
+
+// Runs f(rng) for i = 0..count-1 with Rng(StreamSeed(seed, stream, i)), in parallel.
+std::vector<double> ParallelSamples(std::int64_t count, std::uint64_t seed, std::uint64_t stream,
+                                    int num_threads, const std::function<double(Rng&)>& f);
+
+struct PhiSamples {
+  std::vector<double> values;  // one per validation row inside D, in file order
+  std::int64_t rows_outside_domain = 0;
+};
+PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
+                     const TrustedDomain& domain);
+
+std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
+                             std::int64_t count, const SamplingOptions& options);
+std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& domain,
+                                 std::int64_t count, const SamplingOptions& options);
+std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain& domain,
+                                  std::int64_t count, const SamplingOptions& options);
+std::vector<double> SampleLambdaMinM(const ModelBundle& model, const TrustedDomain& domain,
+                                     std::int64_t count, const SamplingOptions& options);
+
+// The largest orthogonality residual over `count` states of D_x (a check, not a constant).
+double MaxOrthogonalityResidual(const ModelBundle& model, const TrustedDomain& domain,
+                                std::int64_t count, const SamplingOptions& options);
+
+}  // namespace safed
