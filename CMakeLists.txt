@@ -46,10 +46,12 @@ message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
 add_subdirectory(src/common)
 add_subdirectory(datasets)
 add_subdirectory(certificates)
+add_subdirectory(verify/evt)
 add_subdirectory(src/domain)
 add_subdirectory(src/models)
 add_subdirectory(src/controller)
 add_subdirectory(verify)
+add_subdirectory(reports)
 add_subdirectory(src/cli)
 
 # ---- tests and benchmarks -------------------------------------------------------------------

@@ -9,3 +9,13 @@ if(SAFED_WITH_TORCH)
   target_link_libraries(bench_models PRIVATE ${TORCH_LIBRARIES})
 endif()
 
+# EVT engine: fit timing with scipy side by side, and the calibration study (README "EVT engine").
+add_executable(bench_evt bench_evt.cc)
+target_link_libraries(bench_evt PRIVATE safed::verify_evt benchmark::benchmark)
+target_compile_definitions(bench_evt PRIVATE
+  SAFED_EVT_SCIPY_BENCH="${PROJECT_SOURCE_DIR}/bench/bench_evt_scipy.py")
+add_executable(bench_evt_calibration bench_evt_calibration.cc)
+target_link_libraries(bench_evt_calibration PRIVATE safed::verify_evt)
+
+add_executable(bench_controller bench_controller.cc)
+target_link_libraries(bench_controller PRIVATE safed::controller)

@@ -62,6 +62,18 @@ add_test(NAME fuzz.safetensors
   COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz 100000 ${CMAKE_BINARY_DIR}/fuzz)
 set_tests_properties(fuzz.safetensors PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
+# EVT engine (verify/evt). The live scipy comparisons skip when /usr/bin/python3 lacks scipy.
+safed_add_test(test_evt evt/test_evt.cc)
+target_link_libraries(test_evt PRIVATE safed::verify_evt)
+target_compile_definitions(test_evt PRIVATE
+  SAFED_EVT_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/evt/data"
+  SAFED_EVT_SCIPY_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/evt/scipy_reference.py")
+
+safed_add_test(test_evt_cli evt/test_evt_cli.cc)
+target_link_libraries(test_evt_cli PRIVATE safed::common)
+target_compile_definitions(test_evt_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+add_dependencies(test_evt_cli safed)
+
 safed_add_test(test_controller controller/test_controller.cc)
 target_link_libraries(test_controller PRIVATE safed::controller)
 target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})
@@ -72,3 +84,17 @@ target_link_libraries(test_domain PRIVATE safed::domain)
 safed_add_test(test_verify verify/test_ccm_samples.cc)
 target_link_libraries(test_verify PRIVATE safed::verify)
 target_include_directories(test_verify PRIVATE ${PROJECT_SOURCE_DIR})
+
+safed_add_test(test_certify verify/test_certify.cc)
+target_link_libraries(test_certify PRIVATE safed::certify)
+target_include_directories(test_certify PRIVATE ${PROJECT_SOURCE_DIR})
+
+safed_add_test(test_certify_cli verify/test_certify_cli.cc)
+target_link_libraries(test_certify_cli PRIVATE safed::models safed::datasets)
+target_include_directories(test_certify_cli PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_certify_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+add_dependencies(test_certify_cli safed)
+
+safed_add_test(test_reports reports/test_report.cc)
+target_link_libraries(test_reports PRIVATE safed::reports)
+

@@ -36,12 +36,16 @@ inline CliResult RunSafed(const std::string& args) {
 }
 
 // Exit `code` with exactly one line "safed: error: ..." on stderr containing `fragment`.
-inline void ExpectCliError(const std::string& args, int code, const std::string& fragment) {
-  const CliResult r = RunSafed(args);
-  EXPECT_EQ(r.exit_code, code) << args << "\n" << r.err;
+inline void ExpectErrorLine(const CliResult& r, int code, const std::string& fragment) {
+  EXPECT_EQ(r.exit_code, code) << r.out << r.err;
   EXPECT_EQ(r.err.rfind("safed: error: ", 0), 0u) << r.err;
   EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "not one line: " << r.err;
   EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
+}
+
+inline void ExpectCliError(const std::string& args, int code, const std::string& fragment) {
+  SCOPED_TRACE(args);
+  ExpectErrorLine(RunSafed(args), code, fragment);
 }
 
 }  // namespace safed::testing

@@ -8,3 +8,9 @@ add_library(safed::verify ALIAS safed_verify)
 target_link_libraries(safed_verify PUBLIC safed::models safed::domain safed::controller safed::datasets)
 find_package(Threads REQUIRED)
 target_link_libraries(safed_verify PRIVATE Threads::Threads)
+
+# safed::certify — the pipeline: samples -> EVT bounds -> verdict. Links the EVT engine
+# (Ceres inside verify/evt/gev_fit.cc only).
+add_library(safed_certify certify.cc)
+add_library(safed::certify ALIAS safed_certify)
+target_link_libraries(safed_certify PUBLIC safed::verify safed::verify_evt)

@@ -3,8 +3,12 @@ add_executable(safed
   main.cc
   data_commands.cc
   model_commands.cc
+  evt_commands.cc
   cert_commands.cc
+  certify_commands.cc
 )
 target_compile_definitions(safed PRIVATE SAFED_VERSION="${PROJECT_VERSION}")
 target_link_libraries(safed PRIVATE safed::datasets safed::models CLI11::CLI11)
+target_link_libraries(safed PRIVATE safed::verify_evt)
 target_link_libraries(safed PRIVATE safed::certificates)
+target_link_libraries(safed PRIVATE safed::certify safed::reports)

@@ -8,6 +8,8 @@ namespace safed::cli {
 
 void RegisterDataCommands(CLI::App& app);     // safed data generate|inspect, safed systems
 void RegisterModelCommands(CLI::App& app);    // safed model inspect
-void RegisterCertCommands(CLI::App& app);     // safed key generate, safed cert verify|show
+void RegisterEvtCommands(CLI::App& app);      // safed evt fit
+void RegisterCertCommands(CLI::App& app);
+void RegisterCertifyCommand(CLI::App& app);   // safed certify     // safed key generate, safed cert verify|show
 
 }  // namespace safed::cli

@@ -26,7 +26,9 @@ int main(int argc, char** argv) {
   app.fallthrough(false);
   safed::cli::RegisterDataCommands(app);
   safed::cli::RegisterModelCommands(app);
+  safed::cli::RegisterEvtCommands(app);
   safed::cli::RegisterCertCommands(app);
+  safed::cli::RegisterCertifyCommand(app);
 
   try {
     app.parse(argc, argv);

@@ -171,7 +171,7 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
   if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
   static const char* kKeys[] = {"format", "system", "nx", "nu", "dynamics", "disturbance",
-                                "metric", "lambda", "files", "provenance"};
+                                "metric", "lambda", "files", "provenance", "domain"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (std::find(std::begin(kKeys), std::end(kKeys), it.key()) == std::end(kKeys)) {
       throw InputError("unknown field '" + it.key() + "'", ld.manifest_path);
@@ -198,6 +198,11 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
   b.lambda = lambda.get<double>();
   b.provenance = j.value("provenance", nlohmann::json::object());
+  b.domain = j.value("domain", nlohmann::json());
+  if (!b.domain.is_null() && (!b.domain.is_object() || !b.domain.contains("x") ||
+                              !b.domain.contains("u") || b.domain.size() != 2)) {
+    throw InputError("'domain' must be {\"x\": region, \"u\": region}", ld.manifest_path);
+  }
 
   const auto& files = ld.Field(j, "files", "model.json");
   if (!files.is_object()) throw InputError("'files' must be an object", ld.manifest_path);
@@ -277,7 +282,7 @@ ModelBundle LoadModelBundle(const std::string& dir) {
 void WriteModelBundle(const std::string& dir, const std::string& system,
                       const Dynamics& dynamics, const DisturbanceBound& disturbance,
                       const Metric& metric, double lambda, const nlohmann::json& provenance,
-                      DType dtype) {
+                      DType dtype, const nlohmann::json& domain) {
   nlohmann::json j;
   j["format"] = kModelFormat;
   j["system"] = system;
@@ -285,6 +290,7 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
   j["nu"] = dynamics.input_dim();
   j["lambda"] = lambda;
   j["provenance"] = provenance;
+  if (!domain.is_null()) j["domain"] = domain;
   nlohmann::json files = nlohmann::json::object();
   auto write = [&](const std::string& name, const SafetensorsFile& file) {
     const std::string bytes = SerializeSafetensors(file);

@@ -12,7 +12,9 @@
 //                    "input_indices": [...], "w_lb": x}
 //    "lambda": 0.3277,
 //    "files": {"<name>": "<sha256 hex>", ...},   every component file, and nothing else
-//    "provenance": {...}}                          free-form (training data digests, seeds, ...)
+//    "provenance": {...},                          free-form (training data digests, seeds, ...)
+//    "domain": {"x": REGION, "u": REGION}}         optional: the trusted domain D the bundle is
+//                                                  to be certified on (src/domain/domain.h JSON)
 // Loading checks the format, every digest, every dimension and the orthogonality structure,
 // and refuses a bundle that does not match with an InputError naming the file and the reason.
 #pragma once
@@ -41,6 +43,7 @@ struct ModelBundle {
   std::map<std::string, std::string> file_sha256;  // component files, as listed and verified
   std::string manifest_sha256;                     // of model.json itself
   nlohmann::json provenance;
+  nlohmann::json domain;  // null when the bundle names no trusted domain
   // True when the metric is constant, or when it depends only on unactuated states and
   // g = [0; G2] (its first nx - nu rows zero): then the orthogonality condition holds exactly.
   bool orthogonality_by_construction = false;
@@ -55,7 +58,7 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
                       const Dynamics& dynamics, const DisturbanceBound& disturbance,
                       const Metric& metric, double lambda,
                       const nlohmann::json& provenance = nlohmann::json::object(),
-                      DType dtype = DType::kF64);
+                      DType dtype = DType::kF64, const nlohmann::json& domain = nullptr);
 
 // Matrices as safetensors tensors (row-major) and back; the reader checks the shape.
 Tensor MatrixTensor(const Eigen::MatrixXd& m, DType dtype);

@@ -3,7 +3,6 @@
 // loud "unverified" banner of show without --trust.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -15,17 +14,16 @@
 #include "certificates/signing.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "tests/cli_test_util.h"
 
 namespace safed::certificates {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+using safed::testing::CliResult;
+using safed::testing::RunSafed;
+using Result = CliResult;
 
 std::string TestName() { return ::testing::UnitTest::GetInstance()->current_test_info()->name(); }
 
@@ -34,23 +32,8 @@ std::string Dir() {
   return dir;
 }
 
-Result RunSafed(const std::string& args) {
-  const std::string base = Dir() + "/run";
-  const std::string cmd =
-      std::string(SAFED_BIN) + " " + args + " >" + base + ".out 2>" + base + ".err";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = ReadFileBytes(base + ".out");
-  r.err = ReadFileBytes(base + ".err");
-  return r;
-}
-
 void ExpectOneErrorLine(const Result& r, int code, const std::string& fragment) {
-  EXPECT_EQ(r.exit_code, code) << r.out << r.err;
-  EXPECT_EQ(r.err.rfind("safed: error: ", 0), 0u) << r.err;
-  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "not one line: " << r.err;
-  EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
+  safed::testing::ExpectErrorLine(r, code, fragment);
 }
 
 Certificate CliCertificate() {

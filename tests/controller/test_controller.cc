@@ -9,6 +9,7 @@
 #include "controller/geodesic.h"
 #include "controller/tube.h"
 #include "tests/models/model_test_util.h"
+#include "tests/verify/verify_test_util.h"
 
 namespace safed {
 namespace {
@@ -102,22 +103,15 @@ TEST(Geodesic, NeverAboveTheStraightLineEndpointsExactAndLocallyOptimal) {
   EXPECT_GE(optimal, 8);
 }
 
-// Double integrator x1' = x2, x2' = u with the constant CCM W = [[1, -1.5], [-1.5, 4]],
-// lambda = 1: g_perp^T (A W + W A^T + 2 lambda W) g_perp = 2 W12 + 2 W11 = -1 <= 0.
-struct DoubleIntegrator {
-  LinearDynamics dynamics{(Eigen::MatrixXd(2, 2) << 0, 1, 0, 0).finished(),
-                          (Eigen::MatrixXd(2, 1) << 0, 1).finished(), Eigen::VectorXd()};
-  ConstantMetric metric{(Eigen::MatrixXd(2, 2) << 1, -1.5, -1.5, 4).finished()};
-  double lambda = 1.0;
-};
+using testing::DoubleIntegratorBundle;
 
 TEST(Feedback, ZeroOnTheNominalTrajectory) {
-  const DoubleIntegrator sys;
-  const GeodesicSolver solver(sys.metric);
+  const ModelBundle sys = DoubleIntegratorBundle();
+  const GeodesicSolver solver(*sys.metric);
   const Eigen::Vector2d x(0.4, -0.2);
   const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.7);
   const FeedbackResult r =
-      MinNormFeedback(sys.dynamics, sys.metric, solver.Solve(x, x), x, u, x, sys.lambda);
+      MinNormFeedback(*sys.dynamics, *sys.metric, solver.Solve(x, x), x, u, x, sys.lambda);
   EXPECT_EQ(r.u_fb.norm(), 0.0);
   EXPECT_FALSE(r.constraint_active);
 }
@@ -125,8 +119,8 @@ TEST(Feedback, ZeroOnTheNominalTrajectory) {
 TEST(Feedback, ClosedLoopContractsAtRateLambda) {
   // Noise off: d(x(t), x*(t)) <= e^{-lambda t} d(x(0), x*(0)), checked on an RK4 simulation
   // of the joint (x, x*) system with the feedback evaluated at every stage.
-  const DoubleIntegrator sys;
-  const GeodesicSolver solver(sys.metric);
+  const ModelBundle sys = DoubleIntegratorBundle();
+  const GeodesicSolver solver(*sys.metric);
   Rng rng(3);
   const double dt = 1e-3;
   for (int trial = 0; trial < 10; ++trial) {
@@ -137,9 +131,9 @@ TEST(Feedback, ClosedLoopContractsAtRateLambda) {
       const Eigen::Vector2d x = s.head<2>(), xs = s.tail<2>();
       const Eigen::VectorXd us = u_star(t);
       const FeedbackResult fb =
-          MinNormFeedback(sys.dynamics, sys.metric, solver.Solve(xs, x), xs, us, x, sys.lambda);
+          MinNormFeedback(*sys.dynamics, *sys.metric, solver.Solve(xs, x), xs, us, x, sys.lambda);
       Eigen::Vector4d d;
-      d << sys.dynamics.Evaluate(x, us + fb.u_fb), sys.dynamics.Evaluate(xs, us);
+      d << sys.dynamics->Evaluate(x, us + fb.u_fb), sys.dynamics->Evaluate(xs, us);
       return d;
     };
     const double d0 = solver.Solve(z.tail<2>(), z.head<2>()).distance();

@@ -5,6 +5,7 @@
 
 #include "common/error.h"
 #include "tests/models/model_test_util.h"
+#include "tests/verify/verify_test_util.h"
 #include "verify/ccm.h"
 #include "verify/samples.h"
 
@@ -14,21 +15,7 @@ namespace {
 using testing::RandomMlp;
 using testing::RandomVector;
 
-// Double integrator x1' = x2, x2' = u with W = [[1, -1.5], [-1.5, 4]], lambda = 1:
-// C1 = 2 W12 + 2 lambda W11 = -1 exactly.
-ModelBundle DoubleIntegratorBundle() {
-  ModelBundle b;
-  b.system = "double_integrator";
-  b.nx = 2;
-  b.nu = 1;
-  b.lambda = 1.0;
-  b.dynamics = std::make_unique<LinearDynamics>((Eigen::MatrixXd(2, 2) << 0, 1, 0, 0).finished(),
-                                                (Eigen::MatrixXd(2, 1) << 0, 1).finished(),
-                                                Eigen::VectorXd());
-  b.disturbance = std::make_unique<ConstantDisturbanceBound>(Eigen::Vector2d(0.01, 0.02), 1);
-  b.metric = std::make_unique<ConstantMetric>((Eigen::MatrixXd(2, 2) << 1, -1.5, -1.5, 4).finished());
-  return b;
-}
+using testing::DoubleIntegratorBundle;
 
 TrustedDomain BoxDomain(int n, int m, double half_width) {
   return {Region::MakeBox(Eigen::VectorXd::Constant(n, -half_width), Eigen::VectorXd::Constant(n, half_width)),

@@ -1,0 +1,194 @@
+// safed certify: audit a model bundle on true-system validation data, and sign a certificate
+// of the five constants when every one is certified (exit 0), or refuse with the reasons
+// (exit 3, no certificate).
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "certificates/gate.h"
+#include "certificates/signing.h"
+#include "certificates/rfc3339.h"
+#include "cli/commands.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/sha256.h"
+#include "datasets/dataset.h"
+#include "datasets/true_system.h"
+#include "models/bundle.h"
+#include "reports/certification_report.h"
+#include "verify/certify.h"
+
+namespace safed::cli {
+namespace {
+
+namespace cert = safed::certificates;
+
+struct CertifyArgs {
+  std::string model, validation, key, out, report;
+  double confidence = 0.99;
+  std::uint64_t seed = 1;
+  int valid_days = 30;
+  int threads = 2;
+  std::string issued_at;  // RFC 3339 UTC; default now
+  std::vector<std::string> plans;  // NAME=BATCHESxSIZE
+};
+
+// "--plan delta_u=100x200": N_s batches of N_b samples for one sampled constant.
+void ApplyPlan(const std::string& text, CertifyOptions* o) {
+  const auto eq = text.find('='), x = text.find('x', eq == std::string::npos ? 0 : eq);
+  SamplePlanOptions plan;
+  const std::string name = text.substr(0, eq);
+  try {
+    if (eq == std::string::npos || x == std::string::npos) throw std::invalid_argument("");
+    std::size_t used = 0;
+    plan.num_batches = std::stoll(text.substr(eq + 1, x - eq - 1), &used);
+    if (used != x - eq - 1) throw std::invalid_argument("");
+    plan.batch_size = std::stoll(text.substr(x + 1), &used);
+    if (used != text.size() - x - 1) throw std::invalid_argument("");
+  } catch (const std::exception&) {
+    throw InputError("plan '" + text + "' is not NAME=BATCHESxSIZE (e.g. delta_u=100x200)", "--plan");
+  }
+  SamplePlanOptions* target = name == "C1bar"          ? &o->c1
+                              : name == "delta_u"      ? &o->delta_u
+                              : name == "L_Thetaw"     ? &o->l_theta_w
+                              : name == "lambda_min_M" ? &o->lambda_min_m
+                                                       : nullptr;
+  if (target == nullptr) {
+    throw InputError("plan names '" + name + "' (known: C1bar, delta_u, L_Thetaw, lambda_min_M)",
+                     "--plan");
+  }
+  *target = plan;
+}
+
+std::string Basename(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+cert::ConstantBound ToBound(const ConstantEstimate& c) {
+  cert::ConstantBound b;
+  b.value = c.value;
+  b.sense = c.upper ? cert::BoundSense::kUpper : cert::BoundSense::kLower;
+  b.confidence = c.confidence;
+  b.method = c.method;
+  if (c.method != "exact") {
+    b.sample_plan = cert::SamplePlan{c.num_samples, c.num_batches, c.batch_size, c.sampler};
+    b.gev = cert::GevParameters{c.mu, c.sigma, c.xi};
+    b.gof_p_value = c.gof_pvalue;
+    b.seed = c.seed;
+  }
+  return b;
+}
+
+cert::ConstantId IdOf(const std::string& name) {
+  for (cert::ConstantId id : cert::kAllConstants) {
+    if (name == cert::ConstantName(id)) return id;
+  }
+  SAFED_CHECK(false, "unknown constant " + name);
+}
+
+nlohmann::json Provenance(const ModelBundle& model, const CertifyArgs& args,
+                          const std::string& validation_sha) {
+  return {{"system", model.system},
+          {"model_dir", model.dir},
+          {"model_sha256", model.manifest_sha256},
+          {"files", model.file_sha256},
+          {"validation", {{"path", args.validation}, {"sha256", validation_sha}}},
+          {"seed", std::to_string(args.seed)},
+          {"confidence", args.confidence},
+          {"tool_version", std::string("safed ") + SAFED_VERSION}};
+}
+
+void RunCertify(const CertifyArgs& args) {
+  const ModelBundle model = LoadModelBundle(args.model);
+  const auto system = MakeTrueSystem(model.system);
+  const Dataset validation = ReadDataset(args.validation, *system);
+  const TrustedDomain domain = DomainOfBundle(model);
+  if (!args.out.empty()) CheckWritablePath(args.out);
+  if (!args.report.empty()) CheckWritablePath(args.report);
+  if (args.valid_days < 1) throw InputError("--valid-days must be >= 1", "--valid-days");
+  // Load the key before the work, so a bad key fails fast.
+  const cert::SecretKey key = cert::LoadSecretKey(args.key);
+
+  CertifyOptions options;
+  options.confidence = args.confidence;
+  options.seed = args.seed;
+  options.num_threads = args.threads;
+  for (const auto& plan : args.plans) ApplyPlan(plan, &options);
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error, "command line");
+  const CertifySummary s = Certify(model, domain, validation, options);
+  std::printf("%s", s.BriefReport().c_str());
+  const std::string validation_sha = Sha256HexOfFile(args.validation);
+  if (!args.report.empty()) {
+    WriteFileAtomic(args.report, reports::RenderCertificationReport(
+                                     CertifySummaryToJson(s), Provenance(model, args, validation_sha)));
+  }
+
+  if (s.status != CertifyStatus::kCertified) {
+    std::string reasons;
+    for (const auto& r : s.reasons) reasons += (reasons.empty() ? "" : "; ") + r;
+    throw CheckRefused("certification refused (" + reasons + ")", args.model);
+  }
+
+  cert::Certificate c;
+  c.serial = 1;
+  c.issuer = "safed certify (key " + key.public_key().keyid.substr(0, 16) + ")";
+  c.tool_version = std::string("safed ") + SAFED_VERSION;
+  const std::int64_t now = args.issued_at.empty()
+                               ? static_cast<std::int64_t>(std::time(nullptr))
+                               : cert::ParseRfc3339Utc(args.issued_at, "--issued-at");
+  c.issued_at = cert::FormatRfc3339Utc(now);
+  c.not_before = c.issued_at;
+  c.expires_at = cert::FormatRfc3339Utc(now + 86400LL * args.valid_days);
+  c.system = model.system;
+  c.validation_data = {Basename(args.validation), validation_sha, s.validation_rows_in_domain};
+  c.domain.spec = model.domain;
+  if (domain.x.is_box() && domain.u.is_box()) {
+    auto v = [](const Eigen::VectorXd& e) { return std::vector<double>(e.data(), e.data() + e.size()); };
+    c.domain.box = cert::DomainBox{v(domain.x.lower()), v(domain.x.upper()), v(domain.u.lower()),
+                                   v(domain.u.upper())};
+  }
+  c.lambda = model.lambda;
+  for (const auto& est : s.constants) c.constant(IdOf(est.name)) = ToBound(est);
+  c.joint_confidence = {s.joint_confidence, cert::JointComposition::kProduct,
+                        "product of the five confidences: independent sample streams per constant; "
+                        "exact constants count 1"};
+  c.seed = args.seed;
+  std::vector<cert::Subject> subjects;
+  for (const auto& f : cert::ModelDirectoryDigests(args.model)) subjects.push_back({f.name, f.sha256});
+  c.certificate_id = cert::MakeCertificateId(c, subjects);
+  WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
+  std::printf("wrote %s (certificate %s)\n", args.out.c_str(), c.certificate_id.c_str());
+}
+
+}  // namespace
+
+void RegisterCertifyCommand(CLI::App& app) {
+  auto args = std::make_shared<CertifyArgs>();
+  auto* c = app.add_subcommand(
+      "certify", "Bound the five constants of a model bundle by EVT and sign a certificate");
+  c->add_option("--model", args->model, "Model bundle folder")->required();
+  c->add_option("--validation", args->validation, "True-system validation data (CSV)")->required();
+  c->add_option("--key", args->key, "Signing key PREFIX.key")->required();
+  c->add_option("--out", args->out, "Certificate to write (only when certified)")->required();
+  c->add_option("--confidence", args->confidence, "psi per constant")->capture_default_str();
+  c->add_option("--seed", args->seed, "Seed of every sample stream (recorded)")->capture_default_str();
+  c->add_option("--report", args->report, "HTML report, written in both outcomes");
+  c->add_option("--valid-days", args->valid_days, "Validity period")->capture_default_str();
+  c->add_option("--issued-at", args->issued_at,
+                 "Issue time (RFC 3339 UTC, e.g. 2026-12-13T00:00:00Z) instead of now, for "
+                 "reproducible certificates");
+  c->add_option("--plan", args->plans,
+                 "Sample plan of a sampled constant, NAME=BATCHESxSIZE (repeatable; defaults: "
+                 "C1bar=100x100 delta_u=50x20 L_Thetaw=100x100 lambda_min_M=100x100)");
+  c->add_option("--threads", args->threads, "Sampling threads (results do not depend on it)")
+      ->capture_default_str();
+  c->callback([args] { RunCertify(*args); });
+}
+
+}  // namespace safed::cli

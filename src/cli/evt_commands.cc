@@ -1,0 +1,245 @@
+// safed evt fit: GEV fit, psi-confidence bound of the maximum, KS goodness of fit
+// (README "EVT engine"; verify/evt/).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "cli/commands.h"
+#include "common/csv.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "verify/evt/endpoint_bound.h"
+#include "verify/evt/gev_fit.h"
+#include "verify/evt/gof.h"
+
+namespace safed::cli {
+namespace {
+
+struct EvtFitArgs {
+  std::string file;
+  std::string column;
+  long long block_size = 0;
+  bool block_size_given = false;
+  double confidence = 0.99;
+  bool json = false;
+  int gof_bootstrap = 99;
+  unsigned long long seed = 20260101;
+};
+
+std::string ReadInput(const std::string& file) {
+  if (file == "-") {
+    return std::string(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
+  }
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw InputError("cannot open the file", file);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// One number per line; blank lines and '#' comments ignored.
+std::vector<double> ParseValues(const std::string& text, const std::string& source) {
+  std::vector<double> values;
+  std::size_t line_no = 0, pos = 0;
+  while (pos <= text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(pos, end - pos);
+    ++line_no;
+    pos = end + 1;
+    if (line.find('\0') != std::string::npos) {
+      throw InputError("NUL byte in the input", source + ":" + std::to_string(line_no));
+    }
+    const std::size_t hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    const std::size_t b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos) continue;
+    const std::size_t e = line.find_last_not_of(" \t\r");
+    const std::string field = line.substr(b, e - b + 1);
+    double v;
+    if (!ParseFiniteDouble(field, &v)) {
+      throw InputError("not a finite number: '" + field + "'",
+                       source + ":" + std::to_string(line_no));
+    }
+    values.push_back(v);
+  }
+  return values;
+}
+
+nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+
+void RunEvtFit(const EvtFitArgs& args) {
+  const std::string source = args.file == "-" ? "<stdin>" : args.file;
+  if (!(args.confidence > 0.0 && args.confidence < 1.0)) {
+    throw InputError("confidence must be in (0, 1), got " + FormatDouble(args.confidence),
+                     "--confidence");
+  }
+  if (args.block_size_given && args.block_size <= 0) {
+    throw InputError("block size must be positive, got " + std::to_string(args.block_size),
+                     "--block-size");
+  }
+  const std::string text = ReadInput(args.file);
+  std::vector<double> values;
+  if (args.column.empty()) {
+    values = ParseValues(text, source);
+  } else {
+    const CsvTable table = ParseCsv(text, source);
+    const std::size_t col = table.ColumnIndex(args.column, source);
+    values.reserve(table.num_rows);
+    for (std::size_t r = 0; r < table.num_rows; ++r) values.push_back(table.at(r, col));
+  }
+  if (values.empty()) throw InputError("no values in the input", source);
+  std::vector<double> maxima = values;
+  std::size_t dropped = 0;
+  if (args.block_size > 0) {
+    if (values.size() < static_cast<std::size_t>(args.block_size)) {
+      throw InputError("fewer values (" + std::to_string(values.size()) +
+                           ") than one block of " + std::to_string(args.block_size),
+                       source);
+    }
+    evt::BatchMaxima bm = evt::ComputeBatchMaxima(values, static_cast<std::size_t>(args.block_size));
+    maxima = std::move(bm.maxima);
+    dropped = bm.num_dropped;
+  }
+  if (maxima.size() < 10) {
+    throw InputError("at least 10 maxima are needed, got " + std::to_string(maxima.size()),
+                     source);
+  }
+  bool all_equal = true;
+  for (double v : maxima) all_equal = all_equal && v == maxima[0];
+  if (all_equal) {
+    throw InputError("all " + std::to_string(maxima.size()) + " maxima are equal (" +
+                         FormatDouble(maxima[0]) + ")",
+                     source);
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const evt::GevFitSummary fit = evt::FitGev(maxima);
+  const double fit_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  evt::BoundOptions bound_options;
+  bound_options.confidence = args.confidence;
+  const evt::BoundSummary bound = evt::UpperBoundOfMaximum(maxima, fit, bound_options);
+  evt::GofOptions gof_options;
+  gof_options.num_bootstrap = args.gof_bootstrap;
+  gof_options.seed = args.seed;
+  std::string error;
+  if (!gof_options.IsValid(&error)) throw InputError(error, "--gof-bootstrap");
+  const evt::GofSummary gof = evt::GevGoodnessOfFit(maxima, fit, gof_options);
+
+  std::string status, reason;
+  double upper_bound = HUGE_VAL;
+  if (fit.status == evt::FitStatus::kFailed) {
+    status = "rejected_fit";
+    reason = "GEV fit failed: " + fit.reason;
+  } else if (gof.gating_pvalue < 0.05) {
+    status = "rejected_fit";
+    reason = "KS goodness of fit rejected (parametric-bootstrap p = " +
+             FormatDouble(gof.gating_pvalue) + " < 0.05)";
+  } else if (bound.status == evt::BoundStatus::kBounded) {
+    status = "bounded";
+    upper_bound = bound.upper_bound;
+    reason = bound.reason;
+  } else {
+    status = "unbounded";
+    reason = bound.reason;
+  }
+  const double endpoint = fit.params.xi < 0.0 ? fit.params.UpperEndpoint() : HUGE_VAL;
+
+  if (args.json) {
+    nlohmann::json j;
+    j["file"] = source;
+    j["n_values"] = values.size();
+    j["block_size"] = args.block_size > 0 ? nlohmann::json(args.block_size) : nlohmann::json();
+    j["n_dropped"] = dropped;
+    j["n_maxima"] = maxima.size();
+    j["mu"] = Num(fit.params.mu);
+    j["sigma"] = Num(fit.params.sigma);
+    j["xi"] = Num(fit.params.xi);
+    j["loglik"] = Num(fit.loglik);
+    j["se"] = {{"mu", Num(fit.se[0])}, {"sigma", Num(fit.se[1])}, {"xi", Num(fit.se[2])}};
+    j["fit_status"] = evt::ToString(fit.status);
+    j["fit_regime"] = evt::ToString(fit.regime);
+    j["upper_endpoint"] = Num(endpoint);
+    j["sample_maximum"] = bound.sample_maximum;
+    j["upper_bound"] = Num(upper_bound);
+    j["confidence"] = args.confidence;
+    j["bound_method"] = bound.method;
+    j["xi_upper"] = Num(bound.xi_upper);
+    j["tail_index"] = bound.tail_index > 0 ? Num(bound.tail_index) : nlohmann::json();
+    j["num_order_statistics"] = bound.num_order_statistics;
+    j["ks_statistic"] = gof.plain.statistic;
+    j["ks_pvalue"] = gof.plain.pvalue;
+    j["gating_pvalue"] = gof.gating_pvalue;
+    j["gating_method"] = "parametric_bootstrap_ks";
+    j["gating_bootstrap"] = gof.num_bootstrap;
+    j["gating_seed"] = gof.seed;
+    j["status"] = status;
+    j["reason"] = reason;
+    j["fit_seconds"] = fit_seconds;
+    std::printf("%s\n", j.dump().c_str());
+    return;
+  }
+  std::printf("%s: %zu maxima", source.c_str(), maxima.size());
+  if (args.block_size > 0) {
+    std::printf(" (blocks of %lld from %zu values, %zu dropped)", args.block_size, values.size(),
+                dropped);
+  }
+  std::printf("\n  GEV fit %s (%s): mu = %.8g, sigma = %.8g, xi = %.6g, loglik = %.8g\n",
+              evt::ToString(fit.status), evt::ToString(fit.regime), fit.params.mu,
+              fit.params.sigma, fit.params.xi, fit.loglik);
+  std::printf("  se: mu %.3g, sigma %.3g, xi %.3g; fit %.3f ms\n", fit.se[0], fit.se[1],
+              fit.se[2], fit_seconds * 1e3);
+  std::printf("  end point estimate %.8g, sample maximum %.8g\n", endpoint, bound.sample_maximum);
+  std::printf("  KS D = %.5g, p = %.4g (exact, conservative); gating p = %.4g (parametric "
+              "bootstrap, %d, seed %llu)\n",
+              gof.plain.statistic, gof.plain.pvalue, gof.gating_pvalue, gof.num_bootstrap,
+              static_cast<unsigned long long>(gof.seed));
+  if (status == "bounded") {
+    std::printf("  %s: maximum <= %.10g with confidence %g (%s)\n", status.c_str(), upper_bound,
+                args.confidence, bound.method.c_str());
+  } else {
+    std::printf("  %s: no bound (%s)\n", status.c_str(), reason.c_str());
+  }
+}
+
+}  // namespace
+
+void RegisterEvtCommands(CLI::App& app) {
+  auto* evt = app.add_subcommand("evt", "Extreme-value statistics: bound a maximum from data");
+  evt->require_subcommand(1);
+  auto args = std::make_shared<EvtFitArgs>();
+  auto* fit = evt->add_subcommand(
+      "fit", "Fit a GEV to maxima and bound the maximum with confidence PSI (README 'EVT engine')");
+  fit->add_option("file", args->file,
+                  "One number per line ('#' comments, blank lines ignored), a CSV with --column, "
+                  "or - for stdin")
+      ->required();
+  fit->add_option("--column", args->column, "CSV column to read (the file has a header)");
+  auto* block = fit->add_option(
+      "--block-size", args->block_size,
+      "Reduce consecutive groups of B values to their maxima (remainder dropped)");
+  fit->add_option("--confidence", args->confidence, "Confidence psi of the bound")
+      ->capture_default_str();
+  fit->add_flag("--json", args->json, "One JSON object on stdout");
+  fit->add_option("--gof-bootstrap", args->gof_bootstrap,
+                  "Parametric-bootstrap replicates of the gating KS p-value (>= 19)")
+      ->capture_default_str();
+  fit->add_option("--seed", args->seed, "Seed of the bootstrap (recorded in the output)")
+      ->capture_default_str();
+  fit->callback([args, block] {
+    args->block_size_given = block->count() > 0;
+    RunEvtFit(*args);
+  });
+}
+
+}  // namespace safed::cli

@@ -1,0 +1,125 @@
+// The certification pipeline on a synthetic model whose true constants are known in closed
+// form: the double integrator with a constant CCM and a constant disturbance bound, against
+// a simulated truth with a known noise bound.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "tests/verify/verify_test_util.h"
+#include "verify/certify.h"
+
+namespace safed {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+using testing::DoubleIntegratorBundle;
+
+TrustedDomain Domain() {
+  return {Region::MakeBox(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1)),
+          Region::MakeBox(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))};
+}
+
+// Validation data from the truth: xdot = A x + B u + noise(rng).
+template <typename Noise>
+Dataset Validation(const ModelBundle& b, int rows, std::uint64_t seed, Noise noise) {
+  Dataset v;
+  v.source = "synthetic.csv";
+  v.x.resize(rows, 2);
+  v.u.resize(rows, 1);
+  v.xdot.resize(rows, 2);
+  Rng rng(seed);
+  for (int r = 0; r < rows; ++r) {
+    const Eigen::Vector2d x(rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+    const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, rng.Uniform(-1, 1));
+    v.x.row(r) = x.transpose();
+    v.u.row(r) = u.transpose();
+    v.xdot.row(r) = (b.dynamics->Evaluate(x, u) + noise(rng)).transpose();
+  }
+  return v;
+}
+
+CertifyOptions FastOptions() {
+  CertifyOptions o;
+  o.seed = 3;
+  o.gof_bootstrap = 99;
+  o.lipschitz_pairs = 5000;
+  o.orthogonality_samples = 50;
+  // Batches of 20 ratios are too small for the GEV here (the gating KS test rejects them:
+  // the ratio has an atom at 0 where the constraint is inactive); 100 per batch fit.
+  o.delta_u = {50, 100};
+  return o;
+}
+
+TEST(Certify, BoundsCoverTheKnownConstants) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  // Truth: uniform noise on [-0.012, 0.012] x [-0.025, 0.025] against w = (0.01, 0.02):
+  // Z = max_k (|noise_k| - w_k) has supremum max(0.002, 0.005) = 0.005.
+  const Dataset v = Validation(b, 5000, 11, [](Rng& rng) {
+    return Eigen::Vector2d(rng.Uniform(-0.012, 0.012), rng.Uniform(-0.025, 0.025));
+  });
+  // delta_u of a 2-state linear system with a constant metric depends on the direction of
+  // x - x* only: a smooth function of one angle, whose maximum has survival ~ (x_F - x)^(1/2)
+  // (GEV shape -2, outside the likelihood's range, xi >= -1). The gating KS test rejects the
+  // boundary fit there (p ~ 0.01), so this test disables the gate; the order-statistic bound
+  // (tail index floored at 1, conservative for steeper ends) is checked against fresh samples.
+  CertifyOptions options = FastOptions();
+  options.gof_min_pvalue = 0.0;
+  const CertifySummary s = Certify(b, Domain(), v, options);
+  ASSERT_EQ(s.status, CertifyStatus::kCertified) << s.BriefReport();
+  EXPECT_GE(s.constant("phi").value, 0.005) << s.BriefReport();
+  EXPECT_LT(s.constant("phi").value, 0.02) << s.BriefReport();
+  EXPECT_EQ(s.constant("C1bar").method, "exact");
+  EXPECT_NEAR(s.constant("C1bar").value, -1.0, 1e-14);
+  EXPECT_EQ(s.constant("L_Thetaw").value, 0.0);
+  EXPECT_EQ(s.constant("lambda_min_M").method, "exact");
+  // The joint confidence counts only the two EVT bounds (phi, delta_u): 0.99^2.
+  EXPECT_NEAR(s.joint_confidence, 0.99 * 0.99, 1e-15);
+  // delta_u bounds fresh samples of the ratio from another seed.
+  SamplingOptions so;
+  so.seed = 999;
+  const std::vector<double> fresh = SampleDeltaU(b, Domain(), 2000, so);
+  EXPECT_LE(*std::max_element(fresh.begin(), fresh.end()), s.constant("delta_u").value);
+  EXPECT_EQ(s.validation_rows, 5000);
+  EXPECT_EQ(s.validation_rows_in_domain, 5000);
+}
+
+TEST(Certify, UnboundedNoiseGivesNoCertificate) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  // Cauchy noise: unbounded, heavy tail (xi = 1): there is no finite phi.
+  const Dataset v = Validation(b, 5000, 12, [](Rng& rng) {
+    return Eigen::Vector2d(0.005 * std::tan(kPi * (rng.Uniform01() - 0.5)),
+                           0.005 * std::tan(kPi * (rng.Uniform01() - 0.5)));
+  });
+  const CertifySummary s = Certify(b, Domain(), v, FastOptions());
+  EXPECT_EQ(s.status, CertifyStatus::kRejected);
+  EXPECT_FALSE(s.constant("phi").certified);
+  ASSERT_FALSE(s.reasons.empty());
+  EXPECT_NE(s.reasons[0].find("phi"), std::string::npos);
+  // The Lipschitz baseline of noisy data is unbounded, as in the paper.
+  EXPECT_FALSE(s.lipschitz.finite);
+}
+
+TEST(Certify, AContractionRateTooLargeIsRefused) {
+  ModelBundle b = DoubleIntegratorBundle();
+  b.lambda = 2.0;  // C1 = 2 W12 + 2 lambda W11 = -3 + 4 = 1 > 0
+  const Dataset v = Validation(b, 5000, 13, [](Rng& rng) {
+    return Eigen::Vector2d(rng.Uniform(-0.01, 0.01), rng.Uniform(-0.02, 0.02));
+  });
+  const CertifySummary s = Certify(b, Domain(), v, FastOptions());
+  EXPECT_EQ(s.status, CertifyStatus::kRejected);
+  bool named = false;
+  for (const auto& r : s.reasons) named |= r.find("C1bar") != std::string::npos;
+  EXPECT_TRUE(named) << s.BriefReport();
+}
+
+TEST(Certify, TooFewValidationRowsInTheDomain) {
+  const ModelBundle b = DoubleIntegratorBundle();
+  const Dataset v = Validation(b, 30, 14, [](Rng&) { return Eigen::Vector2d::Zero(); });
+  const CertifySummary s = Certify(b, Domain(), v, FastOptions());
+  EXPECT_EQ(s.status, CertifyStatus::kRejected);
+  EXPECT_NE(s.constant("phi").reason.find("too few validation rows"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace safed

@@ -1,0 +1,120 @@
+// safed certify end to end on a bundle built here: the crazyflie stand-in with a linear model
+// fitted by least squares to its data, a constant disturbance bound, and a constant CCM chosen
+// by hand (W = [[I, -1.5 I], [-1.5 I, 4 I]]: with p' = v and B = [0; B2], C1 = W12 + W21 +
+// 2 lambda W11 = (2 lambda - 3) I, negative for lambda = 1). delta_u's ratio has a spiky
+// tail here (a few directions of x - x* need large corrections): batches of 20 leave xi >= 0
+// possible (no bound), so the test asks for 1000 batches of 500 (5 x 10^5 samples). Then `safed cert verify` accepts the
+// certificate; with lambda = 2 the contraction condition fails and certify refuses (exit 3).
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <Eigen/QR>
+#include <filesystem>
+
+#include "common/file_io.h"
+#include "datasets/dataset.h"
+#include "datasets/generate.h"
+#include "datasets/systems.h"
+#include "models/bundle.h"
+#include "tests/cli_test_util.h"
+
+namespace safed {
+namespace {
+
+std::string Dir(const std::string& name) {
+  const std::string d = testing::TestTmpPath(name);
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+Dataset Generate(const std::string& path, std::int64_t rows, std::uint64_t seed) {
+  GenerateOptions o;
+  o.system = "crazyflie";
+  o.num_samples = rows;
+  o.seed = seed;
+  WriteDataset(GenerateDataset(o), path);
+  return ReadDataset(path, Crazyflie());
+}
+
+void WriteCrazyflieBundle(const std::string& dir, const Dataset& train, double lambda) {
+  // Least squares for xdot = A x + B u + c.
+  const Eigen::Index n = train.size();
+  Eigen::MatrixXd z(n, 6 + 3 + 1);
+  z << train.x, train.u, Eigen::VectorXd::Ones(n);
+  const Eigen::MatrixXd theta = z.colPivHouseholderQr().solve(train.xdot);  // 10 x 6
+  const Eigen::MatrixXd a = theta.topRows(6).transpose(), b = theta.middleRows(6, 3).transpose();
+  const Eigen::VectorXd c = theta.bottomRows(1).transpose();
+  // Structure of the truth: positions integrate velocities exactly, inputs enter velocities.
+  Eigen::MatrixXd a_s = a, b_s = b;
+  a_s.topRows(3).setZero();
+  a_s.block(0, 3, 3, 3).setIdentity();
+  b_s.topRows(3).setZero();
+  Eigen::VectorXd c_s = c;
+  c_s.head(3).setZero();
+  // w: the largest residual per component on the training data, plus 10 %.
+  const Eigen::MatrixXd residual = (train.xdot - (z * theta)).cwiseAbs();
+  const Eigen::VectorXd w = 1.1 * residual.colwise().maxCoeff().transpose();
+  Eigen::MatrixXd wm = Eigen::MatrixXd::Zero(6, 6);
+  wm.topLeftCorner(3, 3).setIdentity();
+  wm.topRightCorner(3, 3) = -1.5 * Eigen::MatrixXd::Identity(3, 3);
+  wm.bottomLeftCorner(3, 3) = -1.5 * Eigen::MatrixXd::Identity(3, 3);
+  wm.bottomRightCorner(3, 3) = 4 * Eigen::MatrixXd::Identity(3, 3);
+  const Crazyflie cf;
+  const Box xs = cf.data_domain(), us = cf.input_set();
+  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  const nlohmann::json domain = {
+      {"x", {{"kind", "box"}, {"lower", vec(xs.lower)}, {"upper", vec(xs.upper)}}},
+      {"u", {{"kind", "box"}, {"lower", vec(us.lower)}, {"upper", vec(us.upper)}}}};
+  WriteModelBundle(dir, "crazyflie", LinearDynamics(a_s, b_s, c_s), ConstantDisturbanceBound(w, 3),
+                   ConstantMetric(wm), lambda, {{"trained_by", "test_certify_cli"}}, DType::kF64, domain);
+}
+
+TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
+  const std::string root = Dir("root");
+  const Dataset train = Generate(root + "/train.csv", 20000, 1);
+  Generate(root + "/val.csv", 5000, 2);
+  const std::string model = root + "/model";
+  std::filesystem::create_directories(model);
+  WriteCrazyflieBundle(model, train, 0.5);
+
+  ASSERT_EQ(testing::RunSafed("key generate --out " + root + "/k").exit_code, 0);
+  const std::string certify = "certify --model " + model + " --validation " + root +
+                              "/val.csv --key " + root + "/k.key --seed 5 --plan delta_u=1000x500 --issued-at "
+                              "2026-12-13T00:00:00Z --valid-days 3650 --out ";
+  testing::CliResult r = testing::RunSafed(certify + root + "/cert.json --report " + root + "/report.html");
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("certified (joint confidence"), std::string::npos) << r.out;
+  const std::string report = ReadFileBytes(root + "/report.html");
+  EXPECT_NE(report.find("Verdict: <b class=\"good\">certified"), std::string::npos);
+  EXPECT_NE(report.find("<svg"), std::string::npos);        // the fit diagnostics
+  EXPECT_NE(report.find("quantile plot"), std::string::npos);
+  r = testing::RunSafed("cert verify " + root + "/cert.json --trust " + root + "/k.pub --model " + model);
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  // Same inputs, same seed, same issue time: the same bytes.
+  ASSERT_EQ(testing::RunSafed(certify + root + "/cert2.json").exit_code, 0);
+  EXPECT_EQ(ReadFileBytes(root + "/cert.json"), ReadFileBytes(root + "/cert2.json"));
+
+  // lambda = 2: C1 = (4 - 3) I > 0, refused with the reason, no certificate.
+  const std::string bad = root + "/bad";
+  std::filesystem::create_directories(bad);
+  WriteCrazyflieBundle(bad, train, 2.0);
+  r = testing::RunSafed("certify --model " + bad + " --validation " + root + "/val.csv --key " +
+                        root + "/k.key --out " + root + "/bad.json");
+  EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
+  EXPECT_NE(r.err.find("C1bar"), std::string::npos) << r.err;
+  struct stat st;
+  EXPECT_NE(::stat((root + "/bad.json").c_str(), &st), 0);
+
+  // Bad input: validation data of another system (exit 2).
+  GenerateOptions o;
+  o.system = "jackal";
+  o.num_samples = 100;
+  WriteDataset(GenerateDataset(o), root + "/jackal.csv");
+  testing::ExpectCliError("certify --model " + model + " --validation " + root +
+                              "/jackal.csv --key " + root + "/k.key --out " + root + "/x.json",
+                          2, "manifest names system 'jackal'");
+}
+
+}  // namespace
+}  // namespace safed

@@ -1,0 +1,385 @@
+#include "verify/certify.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "verify/ccm.h"
+#include "verify/evt/confidence.h"
+#include "verify/evt/endpoint_bound.h"
+#include "verify/evt/gev.h"
+#include "verify/evt/gof.h"
+
+namespace safed {
+
+std::string FormatDoubleOrInf(double v);
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// EVT upper bound of the maximum of `samples` with batches of `batch_size`.
+ConstantEstimate EvtUpper(const std::string& name, const std::vector<double>& samples,
+                          std::int64_t batch_size, const std::string& sampler, std::uint64_t seed,
+                          const CertifyOptions& o) {
+  ConstantEstimate c;
+  c.name = name;
+  c.value = kInf;
+  c.confidence = o.confidence;
+  c.method = evt::ToString(evt::BoundMethod::kOrderStatistic);
+  c.num_samples = static_cast<std::int64_t>(samples.size());
+  c.batch_size = batch_size;
+  c.sampler = sampler;
+  c.seed = seed;
+  for (double v : samples) {
+    if (!std::isfinite(v)) {
+      c.reason = "a sample is not finite (" + FormatDoubleOrInf(v) + ")";
+      return c;
+    }
+  }
+  try {
+    const evt::BatchMaxima bm = evt::ComputeBatchMaxima(samples, static_cast<std::size_t>(batch_size));
+    c.maxima = bm.maxima;
+    c.num_batches = static_cast<std::int64_t>(bm.maxima.size());
+    c.sample_extreme = *std::max_element(samples.begin(), samples.end());
+    const evt::GevFitSummary fit = evt::FitGev(bm.maxima);
+    c.has_gev = true;
+    c.mu = fit.params.mu;
+    c.sigma = fit.params.sigma;
+    c.xi = fit.params.xi;
+    if (fit.status == evt::FitStatus::kFailed) {
+      c.reason = "GEV fit failed: " + fit.reason;
+      return c;
+    }
+    evt::BoundOptions bo;
+    bo.confidence = o.confidence;
+    const evt::BoundSummary bound = evt::UpperBoundOfMaximum(bm.maxima, fit, bo);
+    evt::GofOptions go;
+    go.num_bootstrap = o.gof_bootstrap;
+    go.seed = seed;
+    const evt::GofSummary gof = evt::GevGoodnessOfFit(bm.maxima, fit, go);
+    c.ks_pvalue = gof.plain.pvalue;
+    c.gof_pvalue = gof.gating_pvalue;
+    if (bound.status != evt::BoundStatus::kBounded) {
+      c.reason = "no finite bound (xi = " + FormatDouble(fit.params.xi) + "): " + bound.reason;
+      return c;
+    }
+    if (gof.gating_pvalue < o.gof_min_pvalue) {
+      c.reason = "GEV goodness of fit rejected (bootstrap KS p = " +
+                 FormatDouble(gof.gating_pvalue) + " < " + FormatDouble(o.gof_min_pvalue) + ")";
+      c.value = bound.upper_bound;
+      return c;
+    }
+    c.value = bound.upper_bound;
+    c.certified = true;
+  } catch (const InputError& e) {
+    c.reason = e.problem();
+  }
+  return c;
+}
+
+ConstantEstimate EvtLower(const std::string& name, const std::vector<double>& samples,
+                          std::int64_t batch_size, const std::string& sampler, std::uint64_t seed,
+                          const CertifyOptions& o) {
+  std::vector<double> negated(samples.size());
+  std::transform(samples.begin(), samples.end(), negated.begin(), [](double v) { return -v; });
+  ConstantEstimate c = EvtUpper(name, negated, batch_size, sampler + " (fitted to -x)", seed, o);
+  c.upper = false;
+  c.value = -c.value;
+  c.sample_extreme = -c.sample_extreme;
+  return c;
+}
+
+ConstantEstimate Exact(const std::string& name, bool upper, double value, const std::string& how) {
+  ConstantEstimate c;
+  c.name = name;
+  c.upper = upper;
+  c.value = value;
+  c.certified = std::isfinite(value);
+  c.confidence = 1.0;
+  c.method = "exact";
+  c.sampler = how;
+  c.sample_extreme = value;
+  return c;
+}
+
+std::uint64_t Stream(std::uint64_t seed, ConstantStream s) {
+  return StreamSeed(seed, static_cast<std::uint64_t>(s), 0xC0FFEE);
+}
+
+}  // namespace
+
+bool CertifyOptions::IsValid(std::string* error) const {
+  auto fail = [error](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (!(confidence > 0 && confidence < 1)) {
+    return fail("confidence must be in (0, 1), got " + std::to_string(confidence));
+  }
+  if (num_threads < 1) return fail("num_threads must be >= 1");
+  for (const SamplePlanOptions* p : {&c1, &delta_u, &l_theta_w, &lambda_min_m}) {
+    if (p->num_batches < 10 || p->batch_size < 1) {
+      return fail("sample plans need >= 10 batches of >= 1 sample");
+    }
+  }
+  if (phi_num_batches < 10) return fail("phi needs >= 10 batches");
+  if (lipschitz_pairs < 1000) return fail("lipschitz_pairs must be >= 1000");
+  if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
+  if (!(gof_min_pvalue >= 0 && gof_min_pvalue < 1)) return fail("gof_min_pvalue must be in [0, 1)");
+  return geodesic.IsValid(error);
+}
+
+const char* CertifyStatusName(CertifyStatus status) {
+  return status == CertifyStatus::kCertified ? "certified" : "rejected";
+}
+
+const ConstantEstimate& CertifySummary::constant(const std::string& name) const {
+  for (const auto& c : constants) {
+    if (c.name == name) return c;
+  }
+  SAFED_CHECK(false, "unknown constant " + name);
+}
+
+std::string CertifySummary::BriefReport() const {
+  std::ostringstream s;
+  s << CertifyStatusName(status) << " (joint confidence " << joint_confidence << ")\n";
+  for (const auto& c : constants) {
+    s << "  " << c.name << (c.upper ? " <= " : " >= ") << c.value << "  [" << c.method
+      << ", psi " << c.confidence;
+    if (c.method != "exact") {
+      s << ", " << c.num_batches << " x " << c.batch_size << ", xi " << c.xi << ", gof p "
+        << c.gof_pvalue;
+    }
+    s << "]" << (c.certified ? "" : "  NOT CERTIFIED: " + c.reason) << "\n";
+  }
+  s << "  orthogonality residual " << orthogonality_residual << "\n";
+  s << "  Lipschitz baseline: xi " << lipschitz.xi << (lipschitz.finite ? ", finite" : ", unbounded")
+    << "\n";
+  for (const auto& r : reasons) s << "  reason: " << r << "\n";
+  return s.str();
+}
+
+std::string FormatDoubleOrInf(double v) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  return FormatDouble(v);
+}
+
+namespace {
+
+nlohmann::json Finite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+nlohmann::json Diagnostics(const ConstantEstimate& c) {
+  nlohmann::json d;
+  std::vector<double> y = c.maxima;
+  std::sort(y.begin(), y.end());
+  const evt::GevParams p{c.mu, c.sigma, c.xi};
+  const double m = static_cast<double>(y.size());
+  std::vector<double> pp, cdf, q;
+  for (std::size_t i = 0; i < y.size(); ++i) {
+    pp.push_back((i + 1) / (m + 1));
+    cdf.push_back(evt::GevCdf(p, y[i]));
+    q.push_back(evt::GevQuantile(p, pp.back()));
+  }
+  std::vector<double> grid, density;
+  const double lo = y.front(), hi = y.back(), pad = 0.05 * (hi - lo + 1e-300);
+  for (int k = 0; k <= 100; ++k) {
+    const double z = lo - pad + (hi - lo + 2 * pad) * k / 100.0;
+    grid.push_back(z);
+    density.push_back(std::exp(evt::GevLogPdf(p, z)));
+  }
+  d["maxima_sorted"] = y;
+  d["plotting_positions"] = pp;
+  d["model_cdf"] = cdf;
+  d["model_quantiles"] = q;
+  d["density_grid"] = grid;
+  d["density"] = density;
+  return d;
+}
+
+}  // namespace
+
+nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
+  nlohmann::json j;
+  j["status"] = CertifyStatusName(s.status);
+  j["reasons"] = s.reasons;
+  j["joint_confidence"] = s.joint_confidence;
+  j["orthogonality_residual"] = s.orthogonality_residual;
+  j["validation_rows"] = s.validation_rows;
+  j["validation_rows_in_domain"] = s.validation_rows_in_domain;
+  j["lipschitz_baseline"] = {{"xi", s.lipschitz.xi}, {"finite", s.lipschitz.finite},
+                             {"bound", Finite(s.lipschitz.bound)}, {"reason", s.lipschitz.reason}};
+  nlohmann::json cs = nlohmann::json::object();
+  for (const auto& c : s.constants) {
+    nlohmann::json e = {{"value", Finite(c.value)}, {"sense", c.upper ? "upper" : "lower"},
+                        {"certified", c.certified}, {"reason", c.reason},
+                        {"confidence", c.confidence}, {"method", c.method},
+                        {"sampler", c.sampler}, {"sample_extreme", Finite(c.sample_extreme)}};
+    if (c.method != "exact") {
+      e["plan"] = {{"num_samples", c.num_samples}, {"num_batches", c.num_batches},
+                   {"batch_size", c.batch_size}};
+      e["seed"] = std::to_string(c.seed);
+    }
+    if (c.has_gev) {
+      e["gev"] = {{"mu", c.mu}, {"sigma", c.sigma}, {"xi", c.xi}};
+      e["ks_pvalue"] = c.ks_pvalue;
+      e["gof_pvalue"] = c.gof_pvalue;
+      if (c.maxima.size() >= 2) e["diagnostics"] = Diagnostics(c);
+    }
+    cs[c.name] = e;
+  }
+  j["constants"] = cs;
+  return j;
+}
+
+TrustedDomain DomainOfBundle(const ModelBundle& model) {
+  if (model.domain.is_null()) {
+    throw InputError("the bundle names no trusted domain ('domain' in model.json)",
+                     model.dir + "/model.json");
+  }
+  const std::string where = model.dir + "/model.json: domain";
+  return {Region::FromJson(model.domain["x"], where + ".x"),
+          Region::FromJson(model.domain["u"], where + ".u")};
+}
+
+CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
+                       const Dataset& validation, const CertifyOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw InputError(error, "certify options");
+  if (!model.dynamics->g_is_constant()) {
+    throw InputError("certification needs dynamics with a constant g", model.dir);
+  }
+  SamplingOptions so;
+  so.seed = o.seed;
+  so.num_threads = o.num_threads;
+  so.pair_radius = o.pair_radius;
+  so.geodesic = o.geodesic;
+
+  CertifySummary s;
+  s.validation_rows = validation.size();
+  const bool linear = model.dynamics->kind() == "linear";
+  const bool constant_metric = model.metric->is_constant();
+  const bool constant_w = model.disturbance->kind() == "constant";
+
+  // phi from the validation data.
+  const PhiSamples phi = SamplePhi(model, validation, domain);
+  s.validation_rows_in_domain = static_cast<std::int64_t>(phi.values.size());
+  const std::int64_t phi_batch = s.validation_rows_in_domain / o.phi_num_batches;
+  if (phi_batch < 1) {
+    ConstantEstimate c;
+    c.name = "phi";
+    c.value = kInf;
+    c.reason = "too few validation rows inside D (" + std::to_string(phi.values.size()) +
+               ") for " + std::to_string(o.phi_num_batches) + " batches";
+    s.constants.push_back(c);
+  } else {
+    ConstantEstimate c = EvtUpper("phi", phi.values, phi_batch, "validation rows in D", o.seed, o);
+    if (c.certified) c.value = std::max(c.value, 0.0);
+    s.constants.push_back(c);
+  }
+
+  // C1bar.
+  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  if (linear && constant_metric) {
+    s.constants.push_back(Exact("C1bar", true,
+                                MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda,
+                                                Eigen::VectorXd::Zero(model.nx), g_perp),
+                                "one matrix inequality (linear dynamics, constant metric)"));
+  } else {
+    SamplingOptions c1o = so;
+    c1o.seed = Stream(o.seed, ConstantStream::kC1);
+    s.constants.push_back(EvtUpper("C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o),
+                                   o.c1.batch_size, "uniform on D_x", c1o.seed, o));
+  }
+  {
+    SamplingOptions du = so;
+    du.seed = Stream(o.seed, ConstantStream::kDeltaU);
+    s.constants.push_back(EvtUpper(
+        "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
+        o.delta_u.batch_size, "x*, u* on D, x within pair_radius of x*", du.seed, o));
+  }
+  if (constant_metric && constant_w) {
+    s.constants.push_back(Exact("L_Thetaw", true, 0.0, "Theta w is constant"));
+  } else {
+    SamplingOptions lo = so;
+    lo.seed = Stream(o.seed, ConstantStream::kLThetaW);
+    s.constants.push_back(EvtUpper(
+        "L_Thetaw",
+        SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
+        o.l_theta_w.batch_size, "pairs in D within pair_radius", lo.seed, o));
+  }
+  if (constant_metric) {
+    s.constants.push_back(Exact("lambda_min_M", false,
+                                model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx))[0],
+                                "constant metric"));
+  } else {
+    SamplingOptions mo = so;
+    mo.seed = Stream(o.seed, ConstantStream::kLambdaMinM);
+    s.constants.push_back(EvtLower(
+        "lambda_min_M",
+        SampleLambdaMinM(model, domain, o.lambda_min_m.num_batches * o.lambda_min_m.batch_size, mo),
+        o.lambda_min_m.batch_size, "uniform on D_x", mo.seed, o));
+  }
+
+  // Decision.
+  std::vector<double> confidences;
+  for (const auto& c : s.constants) {
+    confidences.push_back(c.confidence);
+    if (!c.certified) s.reasons.push_back(c.name + ": " + c.reason);
+  }
+  s.joint_confidence = evt::JointConfidence(confidences, evt::Composition::kIndependent);
+  const ConstantEstimate& c1 = s.constant("C1bar");
+  if (c1.certified && !(c1.value < 0)) {
+    s.reasons.push_back("C1bar: " + FormatDoubleOrInf(c1.value) +
+                        " >= 0, the contraction condition is not verified for lambda = " +
+                        FormatDouble(model.lambda));
+  }
+  const ConstantEstimate& lm = s.constant("lambda_min_M");
+  if (lm.certified && !(lm.value > 0)) {
+    s.reasons.push_back("lambda_min_M: bound " + FormatDoubleOrInf(lm.value) + " is not positive");
+  }
+  s.orthogonality_residual = MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
+  if (s.orthogonality_residual > o.orthogonality_tolerance) {
+    s.reasons.push_back("orthogonality condition violated (residual " +
+                        FormatDouble(s.orthogonality_residual) + ")");
+  }
+  s.status = s.reasons.empty() ? CertifyStatus::kCertified : CertifyStatus::kRejected;
+
+  // Lipschitz baseline: EVT on slopes of the model error between random pairs of validation
+  // rows in D (Chou et al. 2021; the paper's comparison).
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index r = 0; r < validation.size(); ++r) {
+    if (domain.Contains(validation.x.row(r).transpose(), validation.u.row(r).transpose())) rows.push_back(r);
+  }
+  if (rows.size() >= 2) {
+    auto error_at = [&](Eigen::Index r) {
+      return Eigen::VectorXd(validation.xdot.row(r).transpose() -
+                             model.dynamics->Evaluate(validation.x.row(r).transpose(),
+                                                      validation.u.row(r).transpose()));
+    };
+    const std::vector<double> slopes = ParallelSamples(
+        o.lipschitz_pairs, o.seed, /*stream=*/6, o.num_threads, [&](Rng& rng) {
+          const Eigen::Index a = rows[rng.UniformIndex(rows.size())];
+          Eigen::Index b = rows[rng.UniformIndex(rows.size())];
+          while (b == a) b = rows[rng.UniformIndex(rows.size())];
+          Eigen::VectorXd za(model.nx + model.nu), zb(model.nx + model.nu);
+          za << validation.x.row(a).transpose(), validation.u.row(a).transpose();
+          zb << validation.x.row(b).transpose(), validation.u.row(b).transpose();
+          const double dz = (za - zb).norm();
+          return dz > 0 ? (error_at(a) - error_at(b)).norm() / dz : 0.0;
+        });
+    const ConstantEstimate l = EvtUpper("lipschitz", slopes, 100, "validation pairs", o.seed, o);
+    s.lipschitz.xi = l.xi;
+    s.lipschitz.finite = l.certified;
+    s.lipschitz.bound = l.certified ? l.value : kInf;
+    s.lipschitz.reason = l.reason;
+  }
+  return s;
+}
+
+}  // namespace safed

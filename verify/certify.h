@@ -1,0 +1,120 @@
+// The certification pipeline (issue 6, shared/notes/method.md items 3-5): from a model bundle,
+// its trusted domain D and true-system validation data, bound the five constants that size
+// the tracking tube, each by EVT at confidence psi from its own independent samples
+// (verify/samples.h), and decide.
+//
+//   constant        sense   samples                         exact when
+//   phi             upper   validation rows in D            never (needs data)
+//   C1bar           upper   lambda_max(C1(x)), x ~ D_x      linear dynamics + constant metric
+//   delta_u         upper   ||u_fb|| / ||x - x*||           never
+//   L_Thetaw        upper   slopes of Theta w               constant metric + constant w (0)
+//   lambda_min_M    lower   lambda_min(M(x)), x ~ D_x       constant metric
+//
+// Each EVT constant: samples -> batch maxima (minima for lambda_min_M) -> GEV fit (Ceres) ->
+// psi-confidence end-point bound (verify/evt/endpoint_bound.h) -> goodness of fit, whose
+// gating p-value (parametric bootstrap) must be >= gof_min_pvalue. A constant is certified
+// only when its bound is finite and its fit is not rejected; C1bar must also be < 0. Exact
+// constants have confidence 1. Joint confidence: the product of the five (independent sample
+// streams). phi may come out negative (w already covers the error): the certified value is
+// max(bound, 0), which only enlarges the tube.
+//
+// Also reported, not certified: the orthogonality residual (must be round-off), and the
+// Lipschitz baseline of the paper's comparison (EVT on pairwise slopes of the model error over
+// the validation data; its fitted shape xi and whether it yields a finite constant).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "datasets/dataset.h"
+#include "domain/domain.h"
+#include "models/bundle.h"
+#include "verify/samples.h"
+
+namespace safed {
+
+struct SamplePlanOptions {
+  std::int64_t num_batches = 100;  // N_s
+  std::int64_t batch_size = 100;   // N_b
+};
+
+struct CertifyOptions {
+  double confidence = 0.99;  // psi, per constant
+  std::uint64_t seed = 1;
+  int num_threads = 2;
+  std::int64_t phi_num_batches = 50;  // N_s for phi; N_b = floor(rows in D / N_s)
+  SamplePlanOptions c1{100, 100};
+  SamplePlanOptions delta_u{50, 20};
+  SamplePlanOptions l_theta_w{100, 100};
+  SamplePlanOptions lambda_min_m{100, 100};
+  std::int64_t lipschitz_pairs = 20000;  // batches of 100
+  double pair_radius = 0.05;
+  double gof_min_pvalue = 0.05;
+  int gof_bootstrap = 199;
+  double orthogonality_tolerance = 1e-9;
+  std::int64_t orthogonality_samples = 1000;
+  GeodesicOptions geodesic;
+  bool IsValid(std::string* error) const;
+};
+
+enum class CertifyStatus { kCertified, kRejected };
+const char* CertifyStatusName(CertifyStatus status);
+
+struct ConstantEstimate {
+  std::string name;      // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
+  bool upper = true;     // sense
+  bool certified = false;
+  std::string reason;    // why not certified (empty when certified)
+  double value = 0.0;    // the certified value (bound), +-infinity when none
+  double confidence = 1.0;
+  std::string method;    // "exact" or the EVT bound method
+  std::int64_t num_samples = 0, num_batches = 0, batch_size = 0;
+  std::string sampler;
+  bool has_gev = false;
+  double mu = 0, sigma = 0, xi = 0;
+  double sample_extreme = 0.0;     // largest (smallest) sample
+  double ks_pvalue = 1.0;          // plain, exact
+  double gof_pvalue = 1.0;         // gating
+  std::uint64_t seed = 0;
+  std::vector<double> maxima;      // the batch extremes fitted (for reports)
+};
+
+struct LipschitzBaseline {
+  double xi = 0.0;
+  bool finite = false;
+  double bound = 0.0;  // +infinity unless finite
+  std::string reason;
+};
+
+struct CertifySummary {
+  CertifyStatus status = CertifyStatus::kRejected;
+  std::vector<std::string> reasons;     // one per failed check
+  std::vector<ConstantEstimate> constants;  // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
+  double joint_confidence = 0.0;
+  double orthogonality_residual = 0.0;
+  std::int64_t validation_rows = 0, validation_rows_in_domain = 0;
+  LipschitzBaseline lipschitz;
+  std::string BriefReport() const;
+  const ConstantEstimate& constant(const std::string& name) const;
+};
+
+// FormatDouble that also writes "inf", "-inf", "nan".
+std::string FormatDoubleOrInf(double v);
+
+// The summary as JSON for results files and reports. Each EVT constant carries its fit
+// diagnostics computed with the fitted GEV (verify/evt/gev.h): sorted maxima, plotting
+// positions i/(m+1), the model CDF at the maxima (probability plot), the model quantiles at the
+// plotting positions (quantile plot), and the density on a grid (histogram overlay), all in the
+// fitted units (negated for a lower bound).
+nlohmann::json CertifySummaryToJson(const CertifySummary& summary);
+
+// Builds D from the bundle's "domain" entry; throws InputError when it has none.
+TrustedDomain DomainOfBundle(const ModelBundle& model);
+
+CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
+                       const Dataset& validation, const CertifyOptions& options);
+
+}  // namespace safed

@@ -1,0 +1,479 @@
+// The only translation unit that includes Ceres.
+#include "verify/evt/gev_fit.h"
+
+#include <ceres/first_order_function.h>
+#include <ceres/gradient_problem.h>
+#include <ceres/gradient_problem_solver.h>
+#include <glog/logging.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <numeric>
+#include <sstream>
+#include <utility>
+
+#include "common/error.h"
+
+namespace safed::evt {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kXiMin = -1.0;  // the fit is restricted to xi >= -1 (header)
+constexpr std::size_t kSubsample = 2000;  // large samples start from a subsample's fit
+constexpr int kConfirmedRuns = 2;         // independent confirmed optima before stopping
+
+struct Standardised {
+  std::vector<double> z;  // (x - center) / scale
+  double center = 0.0, scale = 1.0, min = 0.0, max = 0.0;
+};
+
+Standardised Standardise(const std::vector<double>& x) {
+  Standardised s;
+  const double n = static_cast<double>(x.size());
+  s.center = std::accumulate(x.begin(), x.end(), 0.0) / n;
+  double ss = 0.0;
+  for (double v : x) ss += (v - s.center) * (v - s.center);
+  s.scale = std::sqrt(ss / n);
+  s.z.resize(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) s.z[i] = (x[i] - s.center) / s.scale;
+  s.min = *std::min_element(s.z.begin(), s.z.end());
+  s.max = *std::max_element(s.z.begin(), s.z.end());
+  return s;
+}
+
+bool Feasible(const std::vector<double>& z, const GevParams& p) {
+  if (!(p.sigma > 0.0)) return false;
+  for (double v : z) {
+    if (!(1.0 + p.xi * (v - p.mu) / p.sigma > 0.0)) return false;
+  }
+  return true;
+}
+
+// Moment-matched start for a given xi on standardised data (mean 0, variance 1), moved inside
+// the support when the data reach beyond the matched end point.
+GevParams MomentStart(const Standardised& s, double xi) {
+  GevParams p;
+  p.xi = xi;
+  if (std::fabs(xi) < 1e-8) {
+    p.sigma = std::sqrt(6.0) / M_PI;
+    p.mu = -0.5772156649015329 * p.sigma;
+  } else {
+    const double g1 = std::tgamma(1.0 - xi), g2 = std::tgamma(1.0 - 2.0 * xi);
+    p.sigma = std::fabs(xi) / std::sqrt(std::max(g2 - g1 * g1, 1e-12));
+    p.mu = -p.sigma * (g1 - 1.0) / xi;
+  }
+  const double margin = 0.1 * (s.max - s.min) / std::sqrt(static_cast<double>(s.z.size()));
+  if (xi < 0.0 && p.UpperEndpoint() <= s.max) p.mu = s.max + margin + p.sigma / xi;
+  if (xi > 0.0 && p.mu - p.sigma / xi >= s.min) p.mu = s.min - margin + p.sigma / xi;
+  return p;
+}
+
+// Ceres objective in (mu, log sigma, xi) on standardised data, scaled by 1/m.
+class GevObjective final : public ceres::FirstOrderFunction {
+ public:
+  explicit GevObjective(const std::vector<double>* z) : z_(z) {}
+  bool Evaluate(const double* x, double* cost, double* gradient) const override {
+    if (!(x[2] >= kXiMin) || !std::isfinite(x[1]) || x[1] > 50.0 || x[1] < -50.0) return false;
+    GevParams p{x[0], std::exp(x[1]), x[2]};
+    double f;
+    Vec3 g;
+    if (!GevNegLogLik(*z_, p, &f, gradient ? &g : nullptr, nullptr)) return false;
+    const double inv_m = 1.0 / static_cast<double>(z_->size());
+    *cost = f * inv_m;
+    if (gradient) {
+      gradient[0] = g[0] * inv_m;
+      gradient[1] = g[1] * p.sigma * inv_m;
+      gradient[2] = g[2] * inv_m;
+    }
+    return true;
+  }
+  int NumParameters() const override { return 3; }
+
+ private:
+  const std::vector<double>* z_;
+};
+
+// Damped Newton on the parameters flagged in `free` (the others are held), inside the
+// support and xi >= -1. Returns the final nll (+inf when the start is infeasible).
+// Parameterisation: (mu, sigma, xi) directly; or, when the start has xi < kEndpointBelow, the
+// end-point form v = (log(x_F - max z), sigma, xi) with mu = max z + e^v0 + sigma/xi, in which
+// the support constraint of the largest maximum is automatic and Newton does not crawl along
+// the barrier it makes near xi = -1. Gradient and Hessian are transformed by the chain rule:
+// g' = J^T g, H' = J^T H J + g_mu Hess(mu), J = d(mu, sigma, xi)/dv.
+// Stops when the Newton decrement falls below kDecrementPerMaximum * m (after that step).
+constexpr double kEndpointBelow = -0.25;
+constexpr double kDecrementPerMaximum = 1e-12;
+
+double NewtonMinimise(const std::vector<double>& z, const std::array<bool, 3>& free,
+                      GevParams* p, int max_iterations = 100, Vec3* g_out = nullptr,
+                      Mat3* h_out = nullptr) {
+  double f;
+  Vec3 g;
+  Mat3 h;
+  if (!GevNegLogLik(z, *p, &f, &g, &h)) return kInf;
+  const double m = static_cast<double>(z.size());
+  const bool endpoint = p->xi < kEndpointBelow;
+  const double zmax = *std::max_element(z.begin(), z.end());
+  auto to_v = [&](const GevParams& q) {
+    return endpoint ? Eigen::Vector3d(std::log(q.UpperEndpoint() - zmax), q.sigma, q.xi)
+                    : Eigen::Vector3d(q.mu, q.sigma, q.xi);
+  };
+  auto from_v = [&](const Eigen::Vector3d& v, GevParams* q) {
+    if (endpoint) {
+      if (!(v(2) < 0.0) || !(v(1) > 0.0) || !(v(0) < 700.0)) return false;
+      *q = GevParams{zmax + std::exp(v(0)) + v(1) / v(2), v(1), v(2)};
+    } else {
+      *q = GevParams{v(0), v(1), v(2)};
+    }
+    return q->xi >= kXiMin;
+  };
+  for (int it = 0; it < max_iterations; ++it) {
+    Eigen::Vector3d gv(g[0], g[1], g[2]);
+    Eigen::Matrix3d hm;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) hm(i, j) = h[i][j];
+    if (endpoint) {
+      const double e = std::exp(to_v(*p)(0)), xi = p->xi, sg = p->sigma;
+      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+      J(0, 0) = e;
+      J(0, 1) = 1.0 / xi;
+      J(0, 2) = -sg / (xi * xi);
+      const double g_mu = gv(0);
+      gv = J.transpose() * gv;
+      hm = J.transpose() * hm * J;
+      hm(0, 0) += g_mu * e;
+      hm(1, 2) += g_mu * (-1.0 / (xi * xi));
+      hm(2, 1) += g_mu * (-1.0 / (xi * xi));
+      hm(2, 2) += g_mu * (2.0 * sg / (xi * xi * xi));
+    }
+    for (int i = 0; i < 3; ++i) {
+      if (!free[i]) {
+        gv(i) = 0.0;
+        hm.row(i).setZero();
+        hm.col(i).setZero();
+        hm(i, i) = 1.0;
+      }
+    }
+    if (gv.cwiseAbs().maxCoeff() < 1e-12 * m) break;
+    // Levenberg damping until the (reduced) Hessian is positive definite.
+    Eigen::Vector3d step = -gv;  // gradient step unless the damped Newton step exists
+    double lambda = 0.0;
+    for (int tries = 0; tries < 60; ++tries) {
+      Eigen::Matrix3d hd = hm;
+      hd.diagonal().array() += lambda;
+      Eigen::LLT<Eigen::Matrix3d> llt(hd);
+      if (llt.info() == Eigen::Success) {
+        step = -llt.solve(gv);
+        break;
+      }
+      lambda = lambda == 0.0 ? 1e-6 * (1.0 + hm.diagonal().cwiseAbs().maxCoeff()) : lambda * 10;
+    }
+    const double decrement = -0.5 * gv.dot(step);
+    const Eigen::Vector3d v0 = to_v(*p);
+    if (decrement >= 0.0 && decrement < kDecrementPerMaximum * m) {
+      // Converged to where f's rounding hides further decrease: take the Newton step (the
+      // quadratic model is exact to far below this scale) and stop.
+      GevParams q;
+      double fq;
+      Vec3 gq;
+      Mat3 hq;
+      if (from_v(v0 + step, &q) && GevNegLogLik(z, q, &fq, &gq, &hq) && fq <= f + 1e-9 * m) {
+        *p = q;
+        f = fq;
+        g = gq;
+        h = hq;
+      }
+      break;
+    }
+    // Backtracking line search (Armijo) inside the support.
+    const double f_before = f;
+    double t = 1.0;
+    bool moved = false;
+    bool have_derivatives = false;
+    for (int ls = 0; ls < 60; ++ls, t *= 0.5) {
+      GevParams q;
+      if (!from_v(v0 + t * step, &q)) continue;
+      double fq;
+      Vec3 gq;
+      Mat3 hq;
+      // The full step usually succeeds: evaluate its derivatives in the same pass.
+      const bool full = ls == 0;
+      if (!GevNegLogLik(z, q, &fq, full ? &gq : nullptr, full ? &hq : nullptr)) continue;
+      if (fq <= f + 1e-4 * t * gv.dot(step)) {
+        *p = q;
+        f = fq;
+        if (full) {
+          g = gq;
+          h = hq;
+          have_derivatives = true;
+        }
+        moved = true;
+        break;
+      }
+    }
+    if (!moved) break;
+    if (!have_derivatives) GevNegLogLik(z, *p, &f, &g, &h);
+    // No decrease above rounding (e.g. pinned on xi = -1 with the gradient pointing out).
+    if (!(f_before - f > 1e-15 * std::fabs(f))) break;
+  }
+  if (g_out != nullptr) *g_out = g;
+  if (h_out != nullptr) *h_out = h;
+  return f;
+}
+
+// nll on the face xi = -1 (closed form): x_F = max, sigma = mean(x_F - z).
+double BoundaryNll(const Standardised& s, GevParams* p) {
+  double mean_gap = 0.0;
+  for (double v : s.z) mean_gap += s.max - v;
+  mean_gap /= static_cast<double>(s.z.size());
+  p->xi = -1.0;
+  p->sigma = mean_gap;
+  p->mu = s.max - mean_gap;
+  return static_cast<double>(s.z.size()) * (std::log(mean_gap) + 1.0);
+}
+
+GevParams ToData(const Standardised& s, const GevParams& p) {
+  return GevParams{s.center + s.scale * p.mu, s.scale * p.sigma, p.xi};
+}
+
+void CheckInput(const std::vector<double>& maxima) {
+  if (maxima.size() < 3) {
+    throw InputError("a GEV fit needs at least 3 maxima, got " + std::to_string(maxima.size()),
+                     "maxima");
+  }
+  for (double v : maxima) {
+    if (!std::isfinite(v)) throw InputError("maxima must be finite", "maxima");
+  }
+  const auto [lo, hi] = std::minmax_element(maxima.begin(), maxima.end());
+  if (*lo == *hi) throw InputError("all maxima are equal (" + std::to_string(*lo) + ")", "maxima");
+}
+
+}  // namespace
+
+bool GevFitOptions::IsValid(std::string* error) const {
+  if (max_iterations < 1) {
+    *error = "max_iterations must be >= 1, got " + std::to_string(max_iterations);
+    return false;
+  }
+  if (!(confirm_gradient_tolerance > 0.0)) {
+    *error = "confirm_gradient_tolerance must be > 0, got " +
+             std::to_string(confirm_gradient_tolerance);
+    return false;
+  }
+  return true;
+}
+
+const char* ToString(FitStatus status) {
+  switch (status) {
+    case FitStatus::kConverged: return "converged";
+    case FitStatus::kBoundary: return "boundary";
+    case FitStatus::kFailed: return "failed";
+  }
+  return "?";
+}
+
+const char* ToString(FitRegime regime) {
+  switch (regime) {
+    case FitRegime::kRegular: return "regular";
+    case FitRegime::kNonRegular: return "nonregular";
+    case FitRegime::kBoundary: return "boundary";
+  }
+  return "?";
+}
+
+std::string GevFitSummary::BriefReport() const {
+  std::ostringstream o;
+  o.precision(8);
+  o << "GEV fit " << ToString(status) << " (" << ToString(regime) << "): mu=" << params.mu
+    << " sigma=" << params.sigma << " xi=" << params.xi << " loglik=" << loglik
+    << " |grad|=" << max_scaled_gradient << " starts=" << num_starts
+    << " iterations=" << num_solver_iterations;
+  if (!reason.empty()) o << "; " << reason;
+  return o.str();
+}
+
+GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error, "GevFitOptions");
+  CheckInput(maxima);
+  const Standardised s = Standardise(maxima);
+  const double m = static_cast<double>(s.z.size());
+
+  // Ceres reports BFGS numerical hiccups through glog warnings; they are expected near the
+  // support boundary and handled here (restarts, Newton polish), so only errors are logged.
+  static std::once_flag quiet_glog;
+  std::call_once(quiet_glog, [] {
+    if (FLAGS_minloglevel < google::GLOG_ERROR) FLAGS_minloglevel = google::GLOG_ERROR;
+  });
+  GevFitSummary out;
+  ceres::GradientProblemSolver::Options ceres_options;
+  ceres_options.line_search_direction_type = ceres::BFGS;
+  ceres_options.max_num_iterations = options.max_iterations;
+  // Loose: damped Newton on the analytic Hessian finishes from where BFGS stops.
+  ceres_options.function_tolerance = 1e-7;
+  ceres_options.gradient_tolerance = 1e-6;
+  ceres_options.parameter_tolerance = 1e-8;
+  ceres_options.logging_type = ceres::SILENT;
+  // The problem owns its function; one problem serves every start.
+  ceres::GradientProblem problem(new GevObjective(&s.z));
+
+  // Starts, best likelihood first. Large samples: the fit of a strided subsample of
+  // kSubsample maxima comes first (it is within sampling error of the optimum).
+  std::vector<std::pair<double, GevParams>> starts;
+  bool from_subsample = false;
+  if (s.z.size() > 2 * kSubsample) {
+    std::vector<double> sub;
+    const std::size_t stride = s.z.size() / kSubsample;
+    for (std::size_t i = 0; i < s.z.size(); i += stride) sub.push_back(maxima[i]);
+    const GevFitSummary sub_fit = FitGev(sub, options);
+    if (sub_fit.status != FitStatus::kFailed) {
+      const GevParams p = sub_fit.params;
+      GevParams q{(p.mu - s.center) / s.scale, p.sigma / s.scale, p.xi};
+      double f;
+      if (GevNegLogLik(s.z, q, &f, nullptr, nullptr)) {
+        from_subsample = true;
+        starts.push_back({-kInf, q});
+      }
+    }
+  }
+  // Moment starts; ranked by likelihood unless a subsample start leads (then they are
+  // fallbacks, tried in this order without spending an evaluation of the full data on each).
+  for (const double xi0 : {0.0, -0.3, -0.7, 0.3}) {
+    const GevParams start = MomentStart(s, xi0);
+    if (!Feasible(s.z, start)) continue;
+    double f = 0.0;
+    if (!from_subsample) GevNegLogLik(s.z, start, &f, nullptr, nullptr);
+    starts.push_back({f, start});
+  }
+  if (!from_subsample) {
+    std::stable_sort(starts.begin(), starts.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+  }
+
+  GevParams boundary;
+  const double boundary_nll = BoundaryNll(s, &boundary);
+
+  // Minimise from the starts in order until `kConfirmedRuns` confirmed optima are found (or
+  // the starts run out); keep the best. A run that ends pinned on the face xi = -1 without
+  // beating the face's closed-form optimum confirms the boundary solution.
+  double best_nll = kInf;
+  GevParams best;
+  Vec3 best_g{};  // gradient and Hessian at `best` (from the Newton polish)
+  Mat3 best_h{};
+  int confirmed_runs = 0;
+  // A subsample's optimum (itself found by Ceres) goes straight to the Newton polish.
+  const int wanted_runs = from_subsample ? 1 : kConfirmedRuns;
+  for (std::size_t i = 0; i < starts.size(); ++i) {
+    if (confirmed_runs >= wanted_runs) break;
+    ++out.num_starts;
+    GevParams p = starts[i].second;
+    if (!(from_subsample && i == 0)) {
+      double x[3] = {p.mu, std::log(p.sigma), p.xi};
+      ceres::GradientProblemSolver::Summary summary;
+      ceres::Solve(ceres_options, problem, x, &summary);
+      out.num_solver_iterations += static_cast<int>(summary.iterations.size());
+      p = GevParams{x[0], std::exp(x[1]), x[2]};
+    }
+    Vec3 g;
+    Mat3 h;
+    const double f = NewtonMinimise(s.z, {true, true, true}, &p, 100, &g, &h);
+    if (!std::isfinite(f)) continue;
+    if (p.xi > kXiMin + 1e-9 &&
+        std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m <
+            options.confirm_gradient_tolerance) {
+      ++confirmed_runs;
+    } else if (p.xi < kXiMin + 1e-6 && f >= boundary_nll - 1e-9 * m) {
+      ++confirmed_runs;
+    }
+    if (f < best_nll) {
+      best_nll = f;
+      best = p;
+      best_g = g;
+      best_h = h;
+    }
+  }
+
+  bool interior_ok = false;
+  if (std::isfinite(best_nll)) {
+    const Vec3& g = best_g;
+    const Mat3& h = best_h;
+    if (best.xi > kXiMin + 1e-9) {
+      Eigen::Matrix3d hm;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) hm(i, j) = h[i][j];
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(hm);
+      out.min_information_eigenvalue = eig.eigenvalues()(0) / m;
+      out.max_scaled_gradient =
+          std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m;
+      interior_ok = out.min_information_eigenvalue > 0.0 &&
+                    out.max_scaled_gradient < options.confirm_gradient_tolerance;
+      if (interior_ok) {
+        const Eigen::Matrix3d cov = hm.inverse();
+        // Back to data units: mu and sigma scale with s.scale, xi does not.
+        const double d[3] = {s.scale, s.scale, 1.0};
+        for (int i = 0; i < 3; ++i)
+          for (int j = 0; j < 3; ++j) out.covariance[i][j] = cov(i, j) * d[i] * d[j];
+        for (int i = 0; i < 3; ++i) out.se[i] = std::sqrt(out.covariance[i][i]);
+      }
+    }
+  }
+  const double log_scale = m * std::log(s.scale);
+  if (interior_ok && best_nll <= boundary_nll) {
+    out.status = FitStatus::kConverged;
+    out.params = ToData(s, best);
+    out.loglik = -best_nll - log_scale;
+    out.regime = best.xi > -0.5 ? FitRegime::kRegular : FitRegime::kNonRegular;
+    if (out.regime == FitRegime::kNonRegular) {
+      out.reason = "xi <= -1/2: non-regular, standard errors and Wald intervals unreliable";
+    }
+    return out;
+  }
+  if (boundary_nll < best_nll || !std::isfinite(best_nll)) {
+    out.status = FitStatus::kBoundary;
+    out.regime = FitRegime::kBoundary;
+    out.params = ToData(s, boundary);
+    out.loglik = -boundary_nll - log_scale;
+    out.se = {kNaN, kNaN, kNaN};
+    for (auto& row : out.covariance) row = {kNaN, kNaN, kNaN};
+    out.reason =
+        "the likelihood restricted to xi >= -1 is maximised on xi = -1 (end point at the "
+        "sample maximum); standard errors are not defined";
+    return out;
+  }
+  out.status = FitStatus::kFailed;
+  out.params = ToData(s, best);
+  out.loglik = -best_nll - log_scale;
+  out.se = {kNaN, kNaN, kNaN};
+  for (auto& row : out.covariance) row = {kNaN, kNaN, kNaN};
+  std::ostringstream o;
+  o << "optimum not confirmed: scaled gradient " << out.max_scaled_gradient
+    << ", smallest information eigenvalue " << out.min_information_eigenvalue;
+  out.reason = o.str();
+  return out;
+}
+
+double ProfileLogLikXi(const std::vector<double>& maxima, double xi, GevParams* params) {
+  const Standardised s = Standardise(maxima);
+  const double m = static_cast<double>(s.z.size());
+  const double log_scale = m * std::log(s.scale);
+  if (xi <= kXiMin) {
+    GevParams b;
+    const double nll = BoundaryNll(s, &b);
+    *params = ToData(s, b);
+    return xi < kXiMin ? kInf : -nll - log_scale;
+  }
+  GevParams p{(params->mu - s.center) / s.scale, params->sigma / s.scale, xi};
+  if (!Feasible(s.z, p)) p = MomentStart(s, xi);
+  if (!Feasible(s.z, p)) return -kInf;
+  const double nll = NewtonMinimise(s.z, {true, true, false}, &p);
+  if (!std::isfinite(nll)) return -kInf;
+  *params = ToData(s, p);
+  return -nll - log_scale;
+}
+
+}  // namespace safed::evt
