@@ -71,6 +71,7 @@ target_compile_definitions(test_evt PRIVATE
 
 safed_add_test(test_evt_cli evt/test_evt_cli.cc)
 target_link_libraries(test_evt_cli PRIVATE safed::common)
+target_include_directories(test_evt_cli PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_evt_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_evt_cli safed)
 

@@ -129,7 +129,9 @@ TEST(Generate, RolloutSubsamplingKeepsTheDeclaredSpacing) {
 class ReadDatasetTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    path_ = ::testing::TempDir() + "/safed_read.csv";
+    // One file per test: ctest runs the tests of this fixture in parallel processes.
+    path_ = ::testing::TempDir() + "/safed_read_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".csv";
     WriteDataset(GenerateDataset(Options("toy1d", 50, 3, SampleMode::kUniform)), path_);
   }
   void TearDown() override {

@@ -1,7 +1,6 @@
 // `safed evt fit` as a user runs it: the JSON contract, block maxima, CSV columns, stdin, and
 // exit 2 with a located one-line error for bad input (never a bound).
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -11,37 +10,19 @@
 
 #include "common/file_io.h"
 #include "common/rng.h"
+#include "tests/cli_test_util.h"
 
 namespace {
 
-struct Result {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+using Result = safed::testing::CliResult;
+using safed::testing::RunSafed;
 
-std::string Tmp(const std::string& name) {
-  return ::testing::TempDir() + "/evtcli_" +
-         ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" + name;
-}
+std::string Tmp(const std::string& name) { return safed::testing::TestTmpPath(name); }
 
-Result RunSafed(const std::string& args) {
-  const std::string out = Tmp("out"), err = Tmp("err");
-  const std::string cmd = std::string(SAFED_BIN) + " " + args + " >" + out + " 2>" + err;
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = safed::ReadFileBytes(out);
-  r.err = safed::ReadFileBytes(err);
-  return r;
-}
-
+// Bad input: exit 2, one located line, and never a bound on stdout.
 void ExpectInputError(const std::string& args, const std::string& fragment) {
   const Result r = RunSafed(args);
-  EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.err;
-  EXPECT_EQ(r.err.rfind("safed: error: ", 0), 0u) << r.err;
-  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "not one line: " << r.err;
-  EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
+  safed::testing::ExpectErrorLine(r, 2, fragment);
   EXPECT_TRUE(r.out.empty()) << "no output (never a bound) on bad input: " << r.out;
 }
 
