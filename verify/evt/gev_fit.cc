@@ -4,6 +4,7 @@
 #include <ceres/first_order_function.h>
 #include <ceres/gradient_problem.h>
 #include <ceres/gradient_problem_solver.h>
+#include <ceres/iteration_callback.h>
 #include <glog/logging.h>
 
 #include <Eigen/Dense>
@@ -74,6 +75,22 @@ GevParams MomentStart(const Standardised& s, double xi) {
 }
 
 // Ceres objective in (mu, log sigma, xi) on standardised data, scaled by 1/m.
+// Stops a BFGS run once it is within kFaceMargin of the face xi = -1: there BFGS only crawls
+// along the support barrier, and the Newton polish (end-point form) and the face's closed-form
+// optimum decide between an interior optimum near the face and the face itself.
+constexpr double kFaceMargin = 0.02;
+class StopNearFace final : public ceres::IterationCallback {
+ public:
+  explicit StopNearFace(const double* x) : x_(x) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return x_[2] < kXiMin + kFaceMargin ? ceres::SOLVER_TERMINATE_SUCCESSFULLY
+                                        : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  const double* x_;
+};
+
 class GevObjective final : public ceres::FirstOrderFunction {
  public:
   explicit GevObjective(const std::vector<double>* z) : z_(z) {}
@@ -374,8 +391,12 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
     GevParams p = starts[i].second;
     if (!(from_subsample && i == 0)) {
       double x[3] = {p.mu, std::log(p.sigma), p.xi};
+      StopNearFace stop(x);
+      ceres::GradientProblemSolver::Options run_options = ceres_options;
+      run_options.update_state_every_iteration = true;
+      run_options.callbacks.push_back(&stop);
       ceres::GradientProblemSolver::Summary summary;
-      ceres::Solve(ceres_options, problem, x, &summary);
+      ceres::Solve(run_options, problem, x, &summary);
       out.num_solver_iterations += static_cast<int>(summary.iterations.size());
       p = GevParams{x[0], std::exp(x[1]), x[2]};
     }
