@@ -99,3 +99,15 @@ add_dependencies(test_certify_cli safed)
 safed_add_test(test_reports reports/test_report.cc)
 target_link_libraries(test_reports PRIVATE safed::reports)
 
+# Learning pipeline (issue 5): built only with libtorch (safed::learn links it; the tests
+# include no libtorch header).
+if(SAFED_WITH_TORCH)
+  safed_add_test(test_learn learn/test_learn.cc)
+  target_link_libraries(test_learn PRIVATE safed::learn safed::datasets)
+  target_include_directories(test_learn PRIVATE ${PROJECT_SOURCE_DIR})
+  safed_add_test(test_train_cli learn/test_train_cli.cc)
+  target_link_libraries(test_train_cli PRIVATE safed::datasets)
+  target_include_directories(test_train_cli PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(test_train_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+  add_dependencies(test_train_cli safed)
+endif()

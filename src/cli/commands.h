@@ -11,5 +11,6 @@ void RegisterModelCommands(CLI::App& app);    // safed model inspect
 void RegisterEvtCommands(CLI::App& app);      // safed evt fit
 void RegisterCertCommands(CLI::App& app);
 void RegisterCertifyCommand(CLI::App& app);   // safed certify     // safed key generate, safed cert verify|show
+void RegisterTrainCommand(CLI::App& app);     // safed train (libtorch builds; else exit 2)
 
 }  // namespace safed::cli

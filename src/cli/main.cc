@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   safed::cli::RegisterEvtCommands(app);
   safed::cli::RegisterCertCommands(app);
   safed::cli::RegisterCertifyCommand(app);
+  safed::cli::RegisterTrainCommand(app);
 
   try {
     app.parse(argc, argv);

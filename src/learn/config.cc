@@ -1,0 +1,174 @@
+// Training configuration: per-system defaults, strict merge and validation.
+//
+// Where the defaults follow the paper and where this project chose (README, "Training"):
+//   crazyflie w: paper 5 x 1024; here 2 x 128 (repository size and 2-core training time).
+//   jackal f: paper 128-256-128 ReLU (kept). w: paper one hidden layer of 128 (kept).
+//   jackal W: paper diag and off-diagonal nets 256-512-256; here 64-64 each (training time on
+//   2 cores, 10-minute budget); lambda(x) net 32-32 (paper: unspecified), used only with
+//   lambda_fixed = 0: by default lambda is a constant 0.05 (a learned lambda(x) collapsed
+//   towards 0 at its minimum, and lambda = 0.3 left 22 % of D_x violating C1).
+//   tau: -0.05 for the jackal (paper: -0.01; with -0.01 the check found C1 < 0 on 99.46 % of
+//   D_x, with -0.05 on 99.906 %: the extra margin carries over to fresh points).
+//   Loss weights, learning rates and epochs: this project's choice.
+#include <cmath>
+#include <set>
+
+#include "common/error.h"
+#include "learn/train.h"
+
+namespace safed::learn {
+namespace {
+
+using nlohmann::json;
+
+json Net(std::vector<int> hidden, int epochs, double lr, int batch) {
+  return {{"hidden", hidden}, {"activation", "relu"}, {"epochs", epochs}, {"lr", lr},
+          {"batch_size", batch}};
+}
+
+// Keys whose value is a list of widths, and the numeric range rules.
+void CheckValue(const std::string& path, const std::string& key, const json& v,
+                const std::string& where) {
+  auto fail = [&](const std::string& why) {
+    throw InputError(why, where + ": field '" + path + "'");
+  };
+  if (key == "hidden" || key == "diag_hidden" || key == "offdiag_hidden" ||
+      key == "lambda_hidden") {
+    if (!v.is_array()) fail("must be a list of layer widths");
+    for (const json& w : v) {
+      if (!w.is_number_integer()) fail("layer widths must be integers");
+      if (w.get<long long>() < 1) fail("layer width " + w.dump() + " must be at least 1");
+      if (w.get<long long>() > 4096) fail("layer width " + w.dump() + " exceeds 4096");
+    }
+    return;
+  }
+  if (key == "activation") {
+    if (!v.is_string()) fail("must be a string");
+    const std::string a = v.get<std::string>();
+    if (a != "relu" && a != "tanh" && a != "softplus")
+      fail("unknown activation '" + a + "' (relu, tanh, softplus)");
+    return;
+  }
+  if (!v.is_number()) fail("must be a number");
+  const double x = v.get<double>();
+  if (!std::isfinite(x)) fail("must be finite");
+  const std::set<std::string> integers = {"epochs", "batch_size", "points_per_epoch",
+                                          "max_iterations", "max_centers"};
+  if (integers.count(key)) {
+    if (!v.is_number_integer()) fail("must be an integer");
+    const long long i = v.get<long long>();
+    if (key == "epochs" && i < 0) fail("epochs " + v.dump() + " must not be negative");
+    if (key != "epochs" && i < 1) fail(key + " " + v.dump() + " must be at least 1");
+    return;
+  }
+  if (key == "tau") {
+    if (x >= 0.0) fail("tau " + v.dump() + " must be negative");
+    return;
+  }
+  if (key == "size_penalty") {
+    if (!(x > 0.0 && x < 1.0)) fail("size_penalty " + v.dump() + " must be in (0, 1)");
+    return;
+  }
+  if (key == "calibration_fraction") {
+    if (!(x >= 0.0 && x <= 0.5)) fail("calibration_fraction " + v.dump() + " must be in [0, 0.5]");
+    return;
+  }
+  if (key == "calibration_coverage") {
+    if (!(x > 0.0 && x < 1.0)) fail("calibration_coverage " + v.dump() + " must be in (0, 1)");
+    return;
+  }
+  if (key == "lambda_fraction") {
+    if (!(x > 0.0 && x <= 1.0)) fail("lambda_fraction " + v.dump() + " must be in (0, 1]");
+    return;
+  }
+  if (key == "cond_max") {
+    if (!(x > 1.0)) fail("cond_max " + v.dump() + " must exceed 1");
+    return;
+  }
+  if (key == "alpha1" || key == "alpha2" || key == "alpha3") {
+    if (x < 0.0) fail(key + " " + v.dump() + " must not be negative");
+    return;
+  }
+  if (key == "lambda_fixed") {
+    if (x < 0.0) fail("lambda_fixed " + v.dump() + " must not be negative (0: learn lambda(x))");
+    return;
+  }
+  // lr, margin, lambda_upper, lambda_tol, w_lb, lambda_cap: strictly positive.
+  if (!(x > 0.0)) fail(key + " " + v.dump() + " must be positive");
+}
+
+void Merge(json& base, const json& user, const std::string& prefix, const std::string& where) {
+  if (!user.is_object()) {
+    throw InputError("must be a JSON object", where + (prefix.empty() ? "" : ": field '" + prefix + "'"));
+  }
+  for (auto it = user.begin(); it != user.end(); ++it) {
+    const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (!base.contains(it.key())) {
+      std::string known;
+      for (auto k = base.begin(); k != base.end(); ++k) known += (known.empty() ? "" : ", ") + k.key();
+      throw InputError("unknown key '" + it.key() + "' (known: " + known + ")",
+                       where + ": field '" + path + "'");
+    }
+    json& slot = base[it.key()];
+    if (slot.is_object()) {
+      Merge(slot, it.value(), path, where);
+    } else {
+      CheckValue(path, it.key(), it.value(), where);
+      slot = it.value();
+    }
+  }
+}
+
+void CheckAll(const json& j, const std::string& prefix, const std::string& where) {
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (it.value().is_object()) CheckAll(it.value(), path, where);
+    else CheckValue(path, it.key(), it.value(), where);
+  }
+}
+
+}  // namespace
+
+bool TrainSupported(const std::string& system) {
+  return system == "crazyflie" || system == "jackal";
+}
+
+nlohmann::json DefaultTrainConfig(const std::string& system) {
+  json w = Net({128, 128}, 300, 2e-3, 256);
+  w["size_penalty"] = 0.001;
+  w["calibration_fraction"] = 0.2;
+  w["calibration_coverage"] = 0.995;
+  if (system == "crazyflie") {
+    return {{"w", w},
+            {"ccm", {{"cond_max", 50.0}, {"margin", 0.01}, {"lambda_upper", 10.0},
+                     {"lambda_tol", 1e-3}, {"max_iterations", 500},
+                     {"lambda_fraction", 0.6}}},
+            {"domain", {{"max_centers", 1000}}}};
+  }
+  if (system == "jackal") {
+    json jw = Net({128}, 300, 2e-3, 256);
+    jw["size_penalty"] = 0.001;
+    jw["calibration_fraction"] = 0.2;
+    jw["calibration_coverage"] = 0.995;
+    return {{"f", Net({128, 256, 128}, 60, 1e-3, 256)},
+            {"w", jw},
+            {"ccm", {{"diag_hidden", {64, 64}}, {"offdiag_hidden", {64, 64}},
+                     {"lambda_hidden", {32, 32}}, {"activation", "relu"}, {"w_lb", 0.1},
+                     {"tau", -0.05}, {"alpha1", 1.0}, {"alpha2", 0.001}, {"alpha3", 0.1},
+                     {"lambda_cap", 2.0}, {"lambda_fixed", 0.05}, {"epochs", 300}, {"points_per_epoch", 4096},
+                     {"batch_size", 256}, {"lr", 2e-3}}}};
+  }
+  throw InputError("training is not implemented for system '" + system +
+                       "' (supported: crazyflie, jackal)",
+                   "--system");
+}
+
+nlohmann::json MergeTrainConfig(const std::string& system, const nlohmann::json& user,
+                                const std::string& where) {
+  json config = DefaultTrainConfig(system);
+  CheckAll(config, "", "defaults");
+  if (!user.is_null()) Merge(config, user, "", where);
+  return config;
+}
+
+}  // namespace safed::learn

@@ -1,0 +1,528 @@
+// The training driver behind `safed train` (src/learn/train.h). No libtorch here: the
+// networks are trained in torch_train.cc behind learn.h's Eigen interface.
+#include <unistd.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/rng.h"
+#include "common/sha256.h"
+#include "datasets/dataset.h"
+#include "datasets/true_system.h"
+#include "domain/domain.h"
+#include "learn/learn.h"
+#include "learn/train.h"
+#include "models/bundle.h"
+#include "verify/ccm.h"
+
+namespace safed::learn {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+constexpr Eigen::Index kMinRows = 50;
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+// Per-epoch progress: a redrawn line on a terminal, a plain line every 10 % otherwise.
+class EpochPrinter {
+ public:
+  EpochPrinter(std::string label, bool quiet)
+      : label_(std::move(label)), quiet_(quiet), tty_(isatty(STDERR_FILENO) == 1),
+        start_(Clock::now()) {}
+  void operator()(int epoch, int total, const std::vector<std::pair<std::string, double>>& t) {
+    if (quiet_ || total <= 0) return;
+    const int decile = epoch * 10 / total;
+    if (!tty_ && decile == last_decile_ && epoch != 1) return;
+    last_decile_ = decile;
+    const double elapsed = Seconds(start_);
+    const double eta = elapsed / epoch * (total - epoch);
+    std::string terms;
+    for (const auto& [name, value] : t) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, " %s %.4g", name.c_str(), value);
+      terms += buf;
+    }
+    const int width = 24, filled = width * epoch / total;
+    std::fprintf(stderr, "%s%-10s [%s%s] epoch %d/%d%s  ETA %.0fs%s", tty_ ? "\r" : "",
+                 label_.c_str(), std::string(filled, '#').c_str(),
+                 std::string(width - filled, '.').c_str(), epoch, total, terms.c_str(), eta,
+                 tty_ ? "\033[K" : "\n");
+    if (tty_ && epoch == total) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+ private:
+  std::string label_;
+  bool quiet_, tty_;
+  Clock::time_point start_;
+  int last_decile_ = -1;
+};
+
+void Say(bool quiet, const std::string& line) {
+  if (!quiet) std::fprintf(stderr, "safed train: %s\n", line.c_str());
+}
+
+MlpSpec Spec(const json& j, const char* hidden_key = "hidden") {
+  MlpSpec s;
+  s.hidden = j.at(hidden_key).get<std::vector<int>>();
+  s.activation = j.at("activation").get<std::string>();
+  return s;
+}
+
+FitOptions Fit(const json& j, std::uint64_t seed, bool quiet, const std::string& label) {
+  FitOptions o;
+  o.epochs = j.at("epochs").get<int>();
+  o.lr = j.at("lr").get<double>();
+  o.batch_size = j.at("batch_size").get<int>();
+  o.seed = seed;
+  o.quiet = quiet;
+  o.label = label;
+  return o;
+}
+
+Dataset Read(const std::string& path, const TrueSystem& system, const std::string& option) {
+  Dataset d = ReadDataset(path, system);
+  if (d.size() < kMinRows) {
+    throw InputError("too few rows (" + std::to_string(d.size()) + ", need at least " +
+                         std::to_string(kMinRows) + ")",
+                     path + " (" + option + ")");
+  }
+  return d;
+}
+
+// Elementwise |xdot - hhat(x, u)|, N x n.
+Eigen::MatrixXd AbsResidual(const Dynamics& dyn, const Dataset& d) {
+  Eigen::MatrixXd r(d.size(), d.x.cols());
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    const Eigen::VectorXd x = d.x.row(i).transpose(), u = d.u.row(i).transpose();
+    r.row(i) = (d.xdot.row(i).transpose() - dyn.Evaluate(x, u)).cwiseAbs().transpose();
+  }
+  return r;
+}
+
+// Fraction of rows with |xdot - hhat| <= w in every component, and per component.
+json HingeCoverage(const Dynamics& dyn, const DisturbanceBound& w, const Dataset& d,
+                   const std::string& name) {
+  const Eigen::Index n = d.x.cols();
+  Eigen::VectorXd per(n);
+  per.setZero();
+  Eigen::Index all = 0;
+  double max_excess = -std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    const Eigen::VectorXd x = d.x.row(i).transpose(), u = d.u.row(i).transpose();
+    const Eigen::VectorXd r = (d.xdot.row(i).transpose() - dyn.Evaluate(x, u)).cwiseAbs();
+    const Eigen::VectorXd wb = w.Evaluate(x, u);
+    bool ok = true;
+    for (Eigen::Index k = 0; k < n; ++k) {
+      if (r[k] <= wb[k]) per[k] += 1.0;
+      else ok = false;
+      max_excess = std::max(max_excess, r[k] - wb[k]);
+    }
+    if (ok) ++all;
+  }
+  per /= static_cast<double>(d.size());
+  return {{"data", name},
+          {"rows", d.size()},
+          {"fraction_all_components", static_cast<double>(all) / static_cast<double>(d.size())},
+          {"fraction_per_component", std::vector<double>(per.data(), per.data() + n)},
+          {"max_excess", max_excess}};
+}
+
+// hhat - h (true nominal) on 10^4 uniform points of the data domain x U.
+json NominalError(const Dynamics& dyn, const TrueSystem& sys, std::uint64_t seed) {
+  Rng rng(seed);
+  const Box dx = sys.data_domain(), du = sys.input_set();
+  const int n = sys.state_dim();
+  Eigen::VectorXd sq = Eigen::VectorXd::Zero(n), mx = Eigen::VectorXd::Zero(n);
+  const int count = 10000;
+  for (int i = 0; i < count; ++i) {
+    const Eigen::VectorXd x = dx.Sample(rng), u = du.Sample(rng);
+    const Eigen::VectorXd e = (dyn.Evaluate(x, u) - sys.Nominal(x, u)).cwiseAbs();
+    sq += e.cwiseAbs2();
+    mx = mx.cwiseMax(e);
+  }
+  const Eigen::VectorXd rms = (sq / count).cwiseSqrt();
+  return {{"points", count},
+          {"sampled_in", "data domain x U, uniform"},
+          {"rms_per_component", std::vector<double>(rms.data(), rms.data() + n)},
+          {"max_per_component", std::vector<double>(mx.data(), mx.data() + n)}};
+}
+
+// Fraction of `count` uniform points of the box with lambda_max(C1) < 0, the largest value
+// seen, and the extreme eigenvalues of M.
+json C1Quality(const Dynamics& dyn, const Metric& metric, double lambda, const Box& box,
+               int count, std::uint64_t seed) {
+  Rng rng(seed);
+  const Eigen::MatrixXd gp = AnnihilatorOfG(dyn.G(box.lower));
+  int negative = 0;
+  double worst = -std::numeric_limits<double>::infinity();
+  double m_min = std::numeric_limits<double>::infinity(), m_max = 0.0;
+  for (int i = 0; i < count; ++i) {
+    const Eigen::VectorXd x = box.Sample(rng);
+    const double e = MaxEigenvalueC1(dyn, metric, lambda, x, gp);
+    if (e < 0.0) ++negative;
+    worst = std::max(worst, e);
+    const Eigen::VectorXd me = metric.MEigenvalues(x);
+    m_min = std::min(m_min, me[0]);
+    m_max = std::max(m_max, me[me.size() - 1]);
+    if (metric.is_constant() && i == 0) {
+      count = 1;  // constant metric, linear dynamics: C1 is the same at every x
+      break;
+    }
+  }
+  return {{"points", count},
+          {"sampled_in", "D_x (data domain box), uniform"},
+          {"fraction_negative", static_cast<double>(negative) / count},
+          {"max_eig_c1", worst},
+          {"lambda", lambda},
+          {"M_eig_min", m_min},
+          {"M_eig_max", m_max}};
+}
+
+json BoxDomain(const TrueSystem& sys) {
+  const Box dx = sys.data_domain(), du = sys.input_set();
+  return {{"x", Region::MakeBox(dx.lower, dx.upper).ToJson()},
+          {"u", Region::MakeBox(du.lower, du.upper).ToJson()}};
+}
+
+// Union of balls around (a deterministic subset of) the training points, radii by the
+// 90th-percentile rule against the validation data.
+json BallDomain(const Dataset& train, const Dataset& val, int max_centers, std::uint64_t seed,
+                json& info) {
+  const Eigen::Index n = train.size();
+  std::vector<Eigen::Index> pick(n);
+  for (Eigen::Index i = 0; i < n; ++i) pick[i] = i;
+  Rng rng(seed);
+  for (Eigen::Index i = n - 1; i > 0; --i) {  // Fisher-Yates, portable
+    std::swap(pick[i], pick[static_cast<Eigen::Index>(rng.UniformIndex(static_cast<std::uint64_t>(i) + 1))]);
+  }
+  const Eigen::Index k = std::min<Eigen::Index>(n, max_centers);
+  Eigen::MatrixXd cx(k, train.x.cols()), cu(k, train.u.cols());
+  for (Eigen::Index i = 0; i < k; ++i) {
+    cx.row(i) = train.x.row(pick[i]);
+    cu.row(i) = train.u.row(pick[i]);
+  }
+  const double rx = PercentileRadius(cx, val.x), ru = PercentileRadius(cu, val.u);
+  info = {{"kind", "ball_union"}, {"centers", k}, {"r_x", rx}, {"r_u", ru},
+          {"rule", "90th percentile of validation-to-nearest-centre distance"}};
+  return {{"x", Region::MakeBallUnion(cx, rx).ToJson()},
+          {"u", Region::MakeBallUnion(cu, ru).ToJson()}};
+}
+
+json FileInfo(const std::string& path, const Dataset& d) {
+  return {{"name", fs::path(path).filename().string()}, {"sha256", Sha256HexOfFile(path)},
+          {"rows", d.size()}};
+}
+
+// Writes into a fresh temporary sibling of `out`, then renames it into place (an existing
+// bundle at `out` is replaced only after the new one is complete).
+void WriteBundleAtomically(const std::string& out, const std::function<void(const std::string&)>& write) {
+  const fs::path target = fs::absolute(out).lexically_normal();
+  const fs::path parent = target.parent_path();
+  if (!fs::is_directory(parent)) {
+    throw InputError("parent folder does not exist", out + " (--out)");
+  }
+  if (fs::exists(target) && !fs::is_directory(target)) {
+    throw InputError("exists and is not a folder", out + " (--out)");
+  }
+  if (fs::is_directory(target) && !fs::is_empty(target) && !fs::exists(target / "model.json")) {
+    throw InputError("folder exists, is not empty and holds no model bundle (refusing to replace it)",
+                     out + " (--out)");
+  }
+  const std::string stem = target.filename().string();
+  fs::path tmp = parent / ("." + stem + ".tmp-" + std::to_string(::getpid()));
+  std::error_code ec;
+  fs::remove_all(tmp, ec);
+  fs::create_directory(tmp, ec);
+  if (ec) throw InputError("cannot create temporary folder (" + ec.message() + ")", tmp.string());
+  try {
+    write(tmp.string());
+  } catch (...) {
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+  fs::path old;
+  if (fs::exists(target)) {
+    old = parent / ("." + stem + ".old-" + std::to_string(::getpid()));
+    fs::remove_all(old, ec);
+    fs::rename(target, old, ec);
+    if (ec) {
+      fs::remove_all(tmp, ec);
+      throw InputError("cannot move the existing bundle aside (" + ec.message() + ")", out);
+    }
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    if (!old.empty()) fs::rename(old, target);
+    fs::remove_all(tmp);
+    throw InputError("cannot rename the new bundle into place (" + ec.message() + ")", out);
+  }
+  if (!old.empty()) fs::remove_all(old, ec);
+}
+
+// Split calibration (conformal-style): scale each component of w by
+//   c_k = max(1, q-quantile of |r_k| / w_k over the calibration rows),
+// q = 1 - (1 - coverage) / n (Bonferroni over the n components, so that all components hold
+// together on at least `coverage` of the calibration rows). The scaling is appended to the
+// network as Linear(n, n) with weight diag(c), bias 0, then ReLU (exact: its input is
+// positive), so the bundle's w is still an nn.Sequential with a non-negative output.
+Mlp CalibrateW(const Mlp& w, const Eigen::MatrixXd& x, const Eigen::MatrixXd& u,
+               const Eigen::MatrixXd& abs_r, double coverage, json& info) {
+  const Eigen::Index rows = x.rows(), n = abs_r.cols();
+  Eigen::VectorXd c = Eigen::VectorXd::Ones(n);
+  if (rows > 0) {
+    Eigen::MatrixXd xu(rows, x.cols() + u.cols());
+    xu << x, u;
+    const Eigen::MatrixXd wv = w.ForwardBatch(xu.transpose()).transpose();
+    const double q = 1.0 - (1.0 - coverage) / static_cast<double>(n);
+    // The conformal order statistic: the ceil((N + 1) q)-th smallest ratio (the largest if
+    // that exceeds N).
+    const Eigen::Index k = std::min<Eigen::Index>(
+        rows, static_cast<Eigen::Index>(std::ceil((static_cast<double>(rows) + 1.0) * q)));
+    for (Eigen::Index j = 0; j < n; ++j) {
+      std::vector<double> ratio(rows);
+      for (Eigen::Index i = 0; i < rows; ++i) ratio[i] = abs_r(i, j) / wv(i, j);
+      std::nth_element(ratio.begin(), ratio.begin() + (k - 1), ratio.end());
+      c[j] = std::max(1.0, ratio[k - 1]);
+    }
+  }
+  info = {{"calibration_rows", rows},
+          {"coverage_target", coverage},
+          {"factors", std::vector<double>(c.data(), c.data() + n)}};
+  std::vector<DenseLayer> layers = w.layers();
+  DenseLayer scale;
+  scale.weight = c.asDiagonal();
+  scale.bias = Eigen::VectorXd::Zero(n);
+  scale.activation = Activation::kReLU;
+  layers.push_back(std::move(scale));
+  return Mlp(std::move(layers), "calibrated w");
+}
+
+json ReadConfig(const TrainRequest& req) {
+  json user;
+  if (!req.config_path.empty()) {
+    const std::string text = ReadFileBytes(req.config_path);
+    try {
+      user = json::parse(text);
+    } catch (const json::parse_error& e) {
+      throw InputError(std::string("not valid JSON (") + e.what() + ")",
+                       req.config_path + ": byte " + std::to_string(e.byte));
+    }
+  }
+  return MergeTrainConfig(req.system, user, req.config_path.empty() ? "config" : req.config_path);
+}
+
+}  // namespace
+
+nlohmann::json RunTraining(const TrainRequest& req) {
+  const auto t0 = Clock::now();
+  if (!TrainSupported(req.system)) DefaultTrainConfig(req.system);  // throws, naming it
+  const json config = ReadConfig(req);
+  const std::unique_ptr<TrueSystem> sys =
+      MakeTrueSystem(req.system, req.system == "jackal" ? JackalTerrain::kSmooth : JackalTerrain::kMixed);
+  const Dataset train = Read(req.data, *sys, "--data");
+  std::optional<Dataset> dist, val;
+  if (!req.disturbance_data.empty()) dist = Read(req.disturbance_data, *sys, "--disturbance-data");
+  if (!req.validation_data.empty()) val = Read(req.validation_data, *sys, "--validation-data");
+  if (fs::exists(req.out_dir) && !fs::is_directory(req.out_dir)) {
+    throw InputError("exists and is not a folder", req.out_dir + " (--out)");
+  }
+  const int n = sys->state_dim(), m = sys->input_dim();
+  json quality, provenance, timings;
+  std::vector<std::string> solver_log;
+  provenance["tool"] = "safed train";
+  provenance["seed"] = std::to_string(req.seed);
+  provenance["config"] = config;
+  provenance["training_data"] = FileInfo(req.data, train);
+  if (dist) provenance["disturbance_data"] = FileInfo(req.disturbance_data, *dist);
+  if (val) provenance["validation_data"] = FileInfo(req.validation_data, *val);
+  const Dataset& wdata = dist ? *dist : train;
+
+  std::unique_ptr<Dynamics> dynamics;
+  std::unique_ptr<Metric> metric;
+  double lambda = 0.0;
+
+  if (req.system == "crazyflie") {
+    auto t = Clock::now();
+    const LinearFit fit = FitLinearLeastSquares(train.x, train.u, train.xdot, req.data);
+    dynamics = std::make_unique<LinearDynamics>(fit.a, fit.b, fit.c);
+    timings["least_squares_s"] = Seconds(t);
+    quality["least_squares_rms_residual"] = fit.rms_residual;
+    Say(req.quiet, "least squares: A, B, c fitted, rms residual " + FormatDouble(fit.rms_residual));
+    t = Clock::now();
+    ConstantCcmOptions co;
+    const json& cc = config.at("ccm");
+    co.cond_max = cc.at("cond_max").get<double>();
+    co.margin = cc.at("margin").get<double>();
+    co.lambda_upper = cc.at("lambda_upper").get<double>();
+    co.lambda_tol = cc.at("lambda_tol").get<double>();
+    co.max_iterations = cc.at("max_iterations").get<int>();
+    co.lambda_fraction = cc.at("lambda_fraction").get<double>();
+    const ConstantCcmResult ccm = SolveConstantCcm(fit.a, fit.b, co);
+    timings["ccm_s"] = Seconds(t);
+    for (const std::string& line : ccm.log) Say(req.quiet, "ccm: " + line);
+    if (!ccm.feasible) {
+      throw CheckRefused("no constant CCM found for the learned linear model (no lambda in (0, " +
+                             FormatDouble(co.lambda_upper) + "] feasible)",
+                         req.data);
+    }
+    metric = std::make_unique<ConstantMetric>(ccm.w);
+    lambda = ccm.lambda;
+    quality["ccm_solver"] = {{"method", "bisection on lambda; Ipopt on Cholesky-factored slacks"},
+                             {"lambda", ccm.lambda},
+                             {"lambda_max_feasible", ccm.lambda_max_feasible},
+                             {"lambda_fraction", co.lambda_fraction},
+                             {"lambda_first_infeasible", ccm.lambda_infeasible},
+                             {"max_eig_c1", ccm.max_eig_c1},
+                             {"W_eig_min", ccm.w_eig_min},
+                             {"W_eig_max", ccm.w_eig_max},
+                             {"cond_max", co.cond_max},
+                             {"margin", co.margin},
+                             {"solves", ccm.solves}};
+    // The per-step log (Ipopt statuses of rejected steps can differ between runs at the last
+    // digits, through the threaded linear algebra) goes to the summary, not into model.json.
+    solver_log = ccm.log;
+  } else {  // jackal
+    auto t = Clock::now();
+    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
+    g.bottomRows(m).setIdentity();
+    const Eigen::MatrixXd target = train.xdot - train.u * g.transpose();
+    const json& fc = config.at("f");
+    EpochPrinter fp("f (MSE)", req.quiet);
+    double f_repro = 0.0;
+    FitOptions fo = Fit(fc, req.seed, req.quiet, "f");
+    fo.reproduction_error = &f_repro;
+    Mlp f = TrainMeanNetwork(train.x, target, Spec(fc), fo, std::ref(fp));
+    timings["f_s"] = Seconds(t);
+    quality["f_reproduction_max_abs"] = f_repro;
+    t = Clock::now();
+    const json& cc = config.at("ccm");
+    NeuralCcmOptions no;
+    no.diag = Spec(cc, "diag_hidden");
+    no.offdiag = Spec(cc, "offdiag_hidden");
+    no.lambda_net = Spec(cc, "lambda_hidden");
+    no.w_lb = cc.at("w_lb").get<double>();
+    no.tau = cc.at("tau").get<double>();
+    no.alpha1 = cc.at("alpha1").get<double>();
+    no.alpha2 = cc.at("alpha2").get<double>();
+    no.alpha3 = cc.at("alpha3").get<double>();
+    no.lambda_cap = cc.at("lambda_cap").get<double>();
+    no.lambda_fixed = cc.at("lambda_fixed").get<double>();
+    no.epochs = cc.at("epochs").get<int>();
+    no.points_per_epoch = cc.at("points_per_epoch").get<int>();
+    no.batch_size = cc.at("batch_size").get<int>();
+    no.lr = cc.at("lr").get<double>();
+    no.seed = req.seed + 1;
+    const Box dx = sys->data_domain();
+    EpochPrinter cp("W (CCM)", req.quiet);
+    const std::vector<int> idx = {0, 1, 2};
+    NeuralCcmResult ncr = TrainNeuralCcm(f, g, idx, dx.lower, dx.upper, no, std::ref(cp));
+    timings["ccm_s"] = Seconds(t);
+    dynamics = std::make_unique<NetworkConstantGDynamics>(std::move(f), g);
+    metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
+                                                     idx, n, no.w_lb);
+    lambda = ncr.lambda;
+  }
+
+  // Disturbance bound w by hinge loss on |xdot - hhat|.
+  auto t = Clock::now();
+  const json& wc = config.at("w");
+  EpochPrinter wp("w (hinge)", req.quiet);
+  double w_repro = 0.0;
+  FitOptions wo = Fit(wc, req.seed + 2, req.quiet, "w");
+  wo.reproduction_error = &w_repro;
+  const Eigen::MatrixXd abs_r = AbsResidual(*dynamics, wdata);
+  // Deterministic split into fitting and calibration rows. Rollout data is split by whole
+  // trajectories (rows of one trajectory are correlated; calibration rows must be
+  // independent of the fitting rows); uniform data by rows.
+  const Eigen::Index target_cal = static_cast<Eigen::Index>(
+      std::floor(wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
+  std::vector<Eigen::Index> order;
+  Eigen::Index n_cal = 0;
+  {
+    std::vector<std::vector<Eigen::Index>> groups;
+    if (wdata.has_rollout_columns) {
+      std::map<std::int64_t, std::size_t> index;
+      for (Eigen::Index i = 0; i < wdata.size(); ++i) {
+        auto [it, fresh] = index.emplace(wdata.traj[i], groups.size());
+        if (fresh) groups.emplace_back();
+        groups[it->second].push_back(i);
+      }
+    } else {
+      for (Eigen::Index i = 0; i < wdata.size(); ++i) groups.push_back({i});
+    }
+    Rng rng(req.seed + 6);
+    for (std::size_t i = groups.size() - 1; i > 0; --i) {
+      std::swap(groups[i], groups[static_cast<std::size_t>(rng.UniformIndex(i + 1))]);
+    }
+    // Calibration groups from the back until target_cal rows; fitting rows first in `order`.
+    std::size_t split = groups.size();
+    while (split > 1 && n_cal < target_cal) n_cal += static_cast<Eigen::Index>(groups[--split].size());
+    for (const auto& grp : groups) order.insert(order.end(), grp.begin(), grp.end());
+  }
+  auto rows_of = [&](const Eigen::MatrixXd& m, Eigen::Index from, Eigen::Index to) {
+    Eigen::MatrixXd out(to - from, m.cols());
+    for (Eigen::Index i = from; i < to; ++i) out.row(i - from) = m.row(order[i]);
+    return out;
+  };
+  const Eigen::Index n_fit = wdata.size() - n_cal;
+  Mlp wfit = TrainDisturbanceNetwork(rows_of(wdata.x, 0, n_fit), rows_of(wdata.u, 0, n_fit),
+                                     rows_of(abs_r, 0, n_fit), Spec(wc),
+                                     wc.at("size_penalty").get<double>(), wo, std::ref(wp));
+  json calibration;
+  Mlp wnet = CalibrateW(wfit, rows_of(wdata.x, n_fit, wdata.size()),
+                        rows_of(wdata.u, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
+                        wc.at("calibration_coverage").get<double>(), calibration);
+  quality["w_calibration"] = calibration;
+  timings["w_s"] = Seconds(t);
+  quality["w_reproduction_max_abs"] = w_repro;
+  const NetworkDisturbanceBound wbound(std::move(wnet), n, m);
+
+  // Quality figures.
+  quality["hinge_training"] = HingeCoverage(*dynamics, wbound, wdata, "training (w)");
+  if (val) quality["hinge_validation"] = HingeCoverage(*dynamics, wbound, *val, "validation");
+  quality["nominal_error"] = NominalError(*dynamics, *sys, req.seed + 3);
+  t = Clock::now();
+  quality["c1"] = C1Quality(*dynamics, *metric, lambda, sys->data_domain(), 100000, req.seed + 4);
+  timings["c1_check_s"] = Seconds(t);
+
+  json domain_info;
+  json domain;
+  if (req.system == "crazyflie" && val) {
+    domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(),
+                        req.seed + 5, domain_info);
+  } else {
+    domain = BoxDomain(*sys);
+    domain_info = {{"kind", "box"}, {"note", "the system's data domain x U"}};
+  }
+  quality["domain"] = domain_info;
+  // Timings go to the summary only, not into model.json: the bundle's bytes depend on the
+  // data, configuration and seed alone (deterministic training).
+  provenance["quality"] = quality;
+
+  WriteBundleAtomically(req.out_dir, [&](const std::string& dir) {
+    WriteModelBundle(dir, req.system, *dynamics, wbound, *metric, lambda, provenance,
+                     DType::kF64, domain);
+    LoadModelBundle(dir);  // everything written must load
+  });
+  Say(req.quiet, "bundle written to " + req.out_dir);
+  timings["total_s"] = Seconds(t0);
+  quality["timings"] = timings;
+  if (!solver_log.empty()) quality["ccm_solver"]["log"] = solver_log;
+  return quality;
+}
+
+}  // namespace safed::learn

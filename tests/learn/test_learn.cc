@@ -1,0 +1,264 @@
+// The learning pipeline (issue 5): least squares, the constant CCM, the hinge-trained w, the
+// strict configuration, and tiny end-to-end trainings loaded through the runtime.
+// Links safed::learn (libtorch inside it); includes no libtorch header.
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <filesystem>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/rng.h"
+#include "datasets/generate.h"
+#include "learn/learn.h"
+#include "learn/train.h"
+#include "models/bundle.h"
+#include "verify/ccm.h"
+
+namespace safed::learn {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Tmp(const std::string& name) {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  return ::testing::TempDir() + "/safed_learn_" + info->name() + "_" + name;
+}
+
+Eigen::MatrixXd RandomMatrix(Rng& rng, int r, int c) {
+  Eigen::MatrixXd m(r, c);
+  for (int i = 0; i < r; ++i)
+    for (int j = 0; j < c; ++j) m(i, j) = rng.Uniform(-1.0, 1.0);
+  return m;
+}
+
+TEST(LeastSquares, RecoversAKnownLinearSystemExactly) {
+  Rng rng(7);
+  const int n = 6, m = 3, rows = 400;
+  const Eigen::MatrixXd a = RandomMatrix(rng, n, n), b = RandomMatrix(rng, n, m);
+  const Eigen::VectorXd c = RandomMatrix(rng, n, 1).col(0);
+  const Eigen::MatrixXd x = RandomMatrix(rng, rows, n) * 2.0, u = RandomMatrix(rng, rows, m);
+  Eigen::MatrixXd xdot = x * a.transpose() + u * b.transpose();
+  xdot.rowwise() += c.transpose();
+  const LinearFit fit = FitLinearLeastSquares(x, u, xdot, "synthetic");
+  EXPECT_LT((fit.a - a).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((fit.b - b).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((fit.c - c).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT(fit.rms_residual, 1e-13);
+}
+
+TEST(LeastSquares, RefusesTooFewRowsAndDegenerateData) {
+  const Eigen::MatrixXd x = Eigen::MatrixXd::Ones(5, 2), u = Eigen::MatrixXd::Ones(5, 1);
+  EXPECT_THROW(FitLinearLeastSquares(x.topRows(3), u.topRows(3), x.topRows(3), "d.csv"),
+               InputError);
+  try {
+    FitLinearLeastSquares(x, u, x, "d.csv");  // constant columns: rank 1
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.problem()).find("rank"), std::string::npos);
+    EXPECT_EQ(e.location(), "d.csv");
+  }
+}
+
+// p_dot = v, v_dot = -D v + u: the crazyflie's structure.
+void DoubleIntegrator(Eigen::MatrixXd* a, Eigen::MatrixXd* b) {
+  *a = Eigen::MatrixXd::Zero(6, 6);
+  a->topRightCorner(3, 3).setIdentity();
+  a->bottomRightCorner(3, 3) = Eigen::Vector3d(-0.21, -0.21, -0.23).asDiagonal();
+  *b = Eigen::MatrixXd::Zero(6, 3);
+  b->bottomRows(3).setIdentity();
+}
+
+TEST(ConstantCcm, ResultSatisfiesTheMatrixInequality) {
+  Eigen::MatrixXd a, b;
+  DoubleIntegrator(&a, &b);
+  ConstantCcmOptions opt;
+  opt.cond_max = 50.0;
+  opt.lambda_tol = 1e-2;
+  const ConstantCcmResult r = SolveConstantCcm(a, b, opt);
+  ASSERT_TRUE(r.feasible);
+  EXPECT_GT(r.lambda, 0.5);
+  EXPECT_GE(r.lambda_infeasible, r.lambda);
+  const LinearDynamics dyn(a, b, Eigen::VectorXd::Zero(6));
+  const ConstantMetric metric(r.w);
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b);
+  Rng rng(3);
+  for (int i = 0; i < 10; ++i) {  // uniform in x (linear dynamics, constant metric)
+    const Eigen::VectorXd x = RandomMatrix(rng, 6, 1).col(0) * 3.0;
+    EXPECT_LE(MaxEigenvalueC1(dyn, metric, r.lambda, x, gp), -0.5 * opt.margin);
+  }
+  EXPECT_NEAR(MaxEigenvalueC1(dyn, metric, r.lambda, Eigen::VectorXd::Zero(6), gp), r.max_eig_c1,
+              1e-12);
+  const Eigen::VectorXd ew = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(r.w).eigenvalues();
+  EXPECT_GT(ew[0], 0.0);
+  EXPECT_LE(ew[5] / ew[0], 1.01 * opt.cond_max);
+  // A looser condition-number bound admits a faster rate.
+  opt.cond_max = 400.0;
+  const ConstantCcmResult r2 = SolveConstantCcm(a, b, opt);
+  ASSERT_TRUE(r2.feasible);
+  EXPECT_GT(r2.lambda, r.lambda);
+}
+
+TEST(ConstantCcm, UnstabilisableDirectionIsInfeasible) {
+  // x0_dot = x0 (unstable, not actuated, not coupled): no lambda >= 0 works.
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2, 2), b = Eigen::MatrixXd::Zero(2, 1);
+  a(0, 0) = 1.0;
+  b(1, 0) = 1.0;
+  ConstantCcmOptions opt;
+  opt.lambda_tol = 0.1;
+  EXPECT_FALSE(SolveConstantCcm(a, b, opt).feasible);
+}
+
+TEST(Hinge, BoundHoldsOnHeldOutDataAndRuntimeReproducesTorch) {
+  Rng rng(11);
+  auto make = [&](int rows, Eigen::MatrixXd* x, Eigen::MatrixXd* u, Eigen::MatrixXd* r) {
+    *x = RandomMatrix(rng, rows, 2);
+    *u = RandomMatrix(rng, rows, 1);
+    *r = Eigen::MatrixXd(rows, 2);
+    for (int i = 0; i < rows; ++i) {
+      const double b0 = 0.05 + 0.1 * std::abs((*x)(i, 0)), b1 = 0.02;
+      (*r)(i, 0) = std::abs(rng.Uniform(-b0, b0));
+      (*r)(i, 1) = std::abs(rng.Uniform(-b1, b1));
+    }
+  };
+  Eigen::MatrixXd x, u, r, xv, uv, rv;
+  make(4000, &x, &u, &r);
+  make(4000, &xv, &uv, &rv);
+  MlpSpec spec;
+  spec.hidden = {32, 32};
+  FitOptions opt;
+  opt.epochs = 40;
+  opt.lr = 3e-3;
+  opt.batch_size = 200;
+  opt.seed = 5;
+  double repro = 1.0;
+  opt.reproduction_error = &repro;
+  const Mlp w = TrainDisturbanceNetwork(x, u, r, spec, 0.001, opt, {});
+  EXPECT_LT(repro, 1e-12);
+  EXPECT_EQ(w.output_activation(), Activation::kSoftplus);
+  Eigen::MatrixXd xu(xv.rows(), 3);
+  xu << xv, uv;
+  const Eigen::MatrixXd wv = w.ForwardBatch(xu.transpose()).transpose();
+  int all = 0;
+  for (int i = 0; i < xv.rows(); ++i) all += (rv.row(i).array() <= wv.row(i).array()).all();
+  EXPECT_GE(static_cast<double>(all) / xv.rows(), 0.99);
+  EXPECT_TRUE((wv.array() >= 0.0).all());
+  // Tight: on average no more than twice the true bound.
+  EXPECT_LT(wv.col(1).mean(), 0.04);
+  // libtorch's forward pass with the exported weights gives the runtime's outputs.
+  const Eigen::MatrixXd wt = TorchForward(w, xu.topRows(50));
+  EXPECT_LT((wt - wv.topRows(50)).cwiseAbs().maxCoeff(), 1e-13);
+  // Deterministic for a seed.
+  const Mlp w2 = TrainDisturbanceNetwork(x, u, r, spec, 0.001, opt, {});
+  EXPECT_EQ(w2.layers().back().weight, w.layers().back().weight);
+}
+
+TEST(Config, StrictWithLocatedErrors) {
+  auto expect = [](const nlohmann::json& user, const std::string& field, const std::string& what) {
+    try {
+      MergeTrainConfig("crazyflie", user, "cfg.json");
+      ADD_FAILURE() << user.dump();
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.location(), "cfg.json: field '" + field + "'") << e.what();
+      EXPECT_NE(e.problem().find(what), std::string::npos) << e.what();
+    }
+  };
+  expect({{"w", {{"epochs", -1}}}}, "w.epochs", "negative");
+  expect({{"w", {{"hidden", {16, 0}}}}}, "w.hidden", "at least 1");
+  expect({{"w", {{"bogus", 1}}}}, "w.bogus", "unknown key");
+  expect({{"bogus", 1}}, "bogus", "unknown key");
+  expect({{"ccm", {{"cond_max", 0.5}}}}, "ccm.cond_max", "exceed 1");
+  expect({{"w", {{"lr", 0}}}}, "w.lr", "positive");
+  expect({{"w", {{"activation", "gelu"}}}}, "w.activation", "unknown activation");
+  const nlohmann::json ok = MergeTrainConfig("crazyflie", {{"w", {{"epochs", 3}}}}, "cfg.json");
+  EXPECT_EQ(ok["w"]["epochs"], 3);
+  EXPECT_EQ(ok["w"]["hidden"], DefaultTrainConfig("crazyflie")["w"]["hidden"]);
+  EXPECT_THROW(DefaultTrainConfig("toy1d"), InputError);
+}
+
+void Generate(const std::string& system, std::int64_t rows, std::uint64_t seed,
+              JackalTerrain terrain, const std::string& path) {
+  GenerateOptions g;
+  g.system = system;
+  g.num_samples = rows;
+  g.seed = seed;
+  g.mode = SampleMode::kRollout;
+  g.terrain = terrain;
+  WriteDataset(GenerateDataset(g), path);
+}
+
+TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
+  const std::string train = Tmp("train.csv"), val = Tmp("val.csv"), cfg = Tmp("cfg.json"),
+                    out = Tmp("bundle");
+  // The paper's data sizes (5,700 training, 10,800 validation rows) and the default w
+  // network; only the bisection tolerance and the number of domain centres are reduced. (With
+  // 2,000 rows and a smaller w, held-out coverage measured 98.5 %: below the 99 % target.)
+  Generate("crazyflie", 5700, 11, JackalTerrain::kMixed, train);
+  Generate("crazyflie", 10800, 12, JackalTerrain::kMixed, val);
+  WriteFileAtomic(cfg, R"({"ccm": {"lambda_tol": 0.05}, "domain": {"max_centers": 300}})");
+  fs::remove_all(out);
+  TrainRequest req;
+  req.system = "crazyflie";
+  req.data = train;
+  req.validation_data = val;
+  req.out_dir = out;
+  req.config_path = cfg;
+  req.seed = 3;
+  req.quiet = true;
+  const nlohmann::json q = RunTraining(req);
+  const ModelBundle b = LoadModelBundle(out);
+  EXPECT_EQ(b.system, "crazyflie");
+  EXPECT_EQ(b.dynamics->kind(), "linear");
+  EXPECT_EQ(b.metric->kind(), "constant");
+  EXPECT_GT(b.lambda, 0.0);
+  EXPECT_EQ(b.domain["x"]["kind"], "ball_union");
+  EXPECT_EQ(b.provenance["seed"], "3");
+  EXPECT_EQ(b.provenance["training_data"]["sha256"].get<std::string>().size(), 64u);
+  // The learned CCM: the matrix inequality holds exactly (constant metric, linear model).
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b.dynamics->G(Eigen::VectorXd::Zero(6)));
+  EXPECT_LT(MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, Eigen::VectorXd::Zero(6), gp), 0.0);
+  EXPECT_EQ(q["c1"]["fraction_negative"], 1.0);
+  // The hinge condition on held-out data.
+  EXPECT_GE(q["hinge_validation"]["fraction_all_components"].get<double>(), 0.99) << q.dump(2);
+  // No temporary folder left beside the bundle.
+  for (const auto& e : fs::directory_iterator(fs::path(out).parent_path())) {
+    EXPECT_EQ(e.path().filename().string().find(".safed_learn_TinyCrazyflie"), std::string::npos);
+  }
+}
+
+TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
+  const std::string train = Tmp("train.csv"), wtrain = Tmp("w.csv"), cfg = Tmp("cfg.json"),
+                    out = Tmp("bundle");
+  Generate("jackal", 1000, 21, JackalTerrain::kSmooth, train);
+  Generate("jackal", 1000, 22, JackalTerrain::kMixed, wtrain);
+  WriteFileAtomic(cfg, R"({"f": {"hidden": [32, 32], "epochs": 5},
+                           "w": {"hidden": [16], "epochs": 5},
+                           "ccm": {"diag_hidden": [16], "offdiag_hidden": [16],
+                                   "lambda_hidden": [8], "epochs": 3, "points_per_epoch": 512}})");
+  fs::remove_all(out);
+  TrainRequest req;
+  req.system = "jackal";
+  req.data = train;
+  req.disturbance_data = wtrain;
+  req.out_dir = out;
+  req.config_path = cfg;
+  req.quiet = true;
+  const nlohmann::json q = RunTraining(req);
+  const ModelBundle b = LoadModelBundle(out);
+  EXPECT_EQ(b.dynamics->kind(), "network_f_constant_g");
+  EXPECT_EQ(b.metric->kind(), "cholesky_network");
+  EXPECT_TRUE(b.orthogonality_by_construction);
+  EXPECT_GT(b.lambda, 0.0);
+  EXPECT_EQ(b.domain["x"]["kind"], "box");
+  EXPECT_LT(q["f_reproduction_max_abs"].get<double>(), 1e-10);
+  EXPECT_LT(q["w_reproduction_max_abs"].get<double>(), 1e-12);
+  EXPECT_EQ(q["c1"]["points"], 100000);
+  // Orthogonality holds to round-off.
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b.dynamics->G(Eigen::VectorXd::Zero(5)));
+  Eigen::VectorXd x(5);
+  x << 0.3, -1.0, 0.4, 0.8, 0.1;
+  EXPECT_LT(OrthogonalityResidual(*b.dynamics, *b.metric, x, gp), 1e-12);
+}
+
+}  // namespace
+}  // namespace safed::learn
