@@ -1,6 +1,8 @@
 #include "models/mlp.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -123,15 +125,30 @@ Eigen::VectorXd Mlp::Forward(const Eigen::VectorXd& x) const {
 
 Eigen::MatrixXd Mlp::ForwardBatch(const Eigen::MatrixXd& x) const {
   SAFED_CHECK(x.rows() == input_dim(), "Mlp::ForwardBatch input rows");
-  Eigen::MatrixXd a = x;
-  for (const DenseLayer& l : layers_) {
-    Eigen::MatrixXd z(l.weight.rows(), a.cols());
-    z.noalias() = l.weight * a;
+  // The hidden activations live in two per-thread buffers that persist across calls: a fresh
+  // multi-megabyte allocation per layer costs page faults (glibc returns such blocks to the
+  // kernel on free) that doubled the time of a 3 x 256 network on 1,024 points.
+  thread_local std::vector<double> buffers[2];
+  const Eigen::Index n = x.cols();
+  Eigen::Index width = 0;
+  for (const DenseLayer& l : layers_) width = std::max(width, l.weight.rows());
+  for (auto& b : buffers) {
+    if (b.size() < static_cast<std::size_t>(width * n)) b.resize(static_cast<std::size_t>(width * n));
+  }
+  Eigen::Map<const Eigen::MatrixXd> in(x.data(), x.rows(), n);
+  for (std::size_t k = 0; k < layers_.size(); ++k) {
+    const DenseLayer& l = layers_[k];
+    Eigen::Map<Eigen::MatrixXd> z(buffers[k % 2].data(), l.weight.rows(), n);
+    if (k == 0) {
+      z.noalias() = l.weight * in;
+    } else {
+      const Eigen::Map<const Eigen::MatrixXd> a(buffers[(k - 1) % 2].data(), l.weight.cols(), n);
+      z.noalias() = l.weight * a;
+    }
     z.colwise() += l.bias;
     ApplyInPlace(l.activation, z);
-    a.swap(z);
   }
-  return a;
+  return Eigen::Map<const Eigen::MatrixXd>(buffers[(layers_.size() - 1) % 2].data(), output_dim(), n);
 }
 
 Eigen::MatrixXd Mlp::Jacobian(const Eigen::VectorXd& x, Eigen::VectorXd* y) const {
