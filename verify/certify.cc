@@ -74,7 +74,9 @@ ConstantEstimate EvtUpper(const std::string& name, const std::vector<double>& sa
       c.value = bound.upper_bound;
       return c;
     }
-    c.value = bound.upper_bound;
+    // Never below an observed value: batch maxima drop the remainder of samples that do not
+    // fill a batch, and the bound only has to exceed the largest batch maximum.
+    c.value = std::max(bound.upper_bound, c.sample_extreme);
     c.certified = true;
   } catch (const InputError& e) {
     c.reason = e.problem();
@@ -122,9 +124,14 @@ bool CertifyOptions::IsValid(std::string* error) const {
     return fail("confidence must be in (0, 1), got " + std::to_string(confidence));
   }
   if (num_threads < 1) return fail("num_threads must be >= 1");
+  if (num_threads > 256) return fail("num_threads must be <= 256");
   for (const SamplePlanOptions* p : {&c1, &delta_u, &l_theta_w, &lambda_min_m}) {
     if (p->num_batches < 10 || p->batch_size < 1) {
       return fail("sample plans need >= 10 batches of >= 1 sample");
+    }
+    if (p->num_batches > 1000000 || p->batch_size > 1000000 ||
+        p->num_batches * p->batch_size > 100000000) {
+      return fail("sample plans are limited to 10^6 batches, 10^6 per batch, 10^8 samples");
     }
   }
   if (phi_num_batches < 10) return fail("phi needs >= 10 batches");
@@ -274,11 +281,21 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     ConstantEstimate c;
     c.name = "phi";
     c.value = kInf;
+    c.confidence = o.confidence;
+    c.method = evt::ToString(evt::BoundMethod::kOrderStatistic);
     c.reason = "too few validation rows inside D (" + std::to_string(phi.values.size()) +
                ") for " + std::to_string(o.phi_num_batches) + " batches";
     s.constants.push_back(c);
   } else {
-    ConstantEstimate c = EvtUpper("phi", phi.values, phi_batch, "validation rows in D", o.seed, o);
+    // Batches over a seeded permutation of the rows: rollout data in file order is correlated
+    // within a trajectory, and batches must not be stretches of one trajectory.
+    std::vector<double> shuffled = phi.values;
+    Rng shuffle(StreamSeed(o.seed, /*stream=*/7, 0));
+    for (std::size_t i = shuffled.size(); i > 1; --i) {
+      std::swap(shuffled[i - 1], shuffled[shuffle.UniformIndex(i)]);
+    }
+    ConstantEstimate c = EvtUpper("phi", shuffled, phi_batch,
+                                  "validation rows in D, seeded permutation", o.seed, o);
     if (c.certified) c.value = std::max(c.value, 0.0);
     s.constants.push_back(c);
   }
@@ -301,7 +318,8 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     du.seed = Stream(o.seed, ConstantStream::kDeltaU);
     s.constants.push_back(EvtUpper(
         "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
-        o.delta_u.batch_size, "x*, u* on D, x within pair_radius of x*", du.seed, o));
+        o.delta_u.batch_size,
+        "x*, u* on D, x within pair_radius = " + FormatDouble(o.pair_radius) + " of x*", du.seed, o));
   }
   if (constant_metric && constant_w) {
     s.constants.push_back(Exact("L_Thetaw", true, 0.0, "Theta w is constant"));
@@ -311,7 +329,9 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     s.constants.push_back(EvtUpper(
         "L_Thetaw",
         SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
-        o.l_theta_w.batch_size, "pairs in D within pair_radius", lo.seed, o));
+        o.l_theta_w.batch_size,
+        "pairs in D within pair_radius = " + FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
+        lo.seed, o));
   }
   if (constant_metric) {
     s.constants.push_back(Exact("lambda_min_M", false,

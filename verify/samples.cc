@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <exception>
 #include <thread>
 
 #include "common/error.h"
@@ -11,17 +12,24 @@
 namespace safed {
 namespace {
 
-// A point of `region` within `radius` of `center` (rejection; the centre itself is in the
-// region, so the loop ends with probability 1; capped, then the centre is perturbed less).
+// A point of `region` within `radius` of `center` (in the sup norm), by rejection. Coordinates
+// where a box region has zero width are not perturbed. Throws InputError when no point is
+// found (the region is too thin around `center`).
 Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center, double radius,
                             Rng& rng) {
-  for (int attempt = 0;; ++attempt) {
+  constexpr int kAttempts = 10000;
+  for (int attempt = 0; attempt < kAttempts; ++attempt) {
     const double r = attempt < 64 ? radius : radius / (1 << std::min(attempt - 63, 30));
     Eigen::VectorXd d(center.size());
-    for (Eigen::Index i = 0; i < d.size(); ++i) d[i] = rng.Uniform(-r, r);
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      const bool pinned = region.is_box() && region.lower()[i] == region.upper()[i];
+      d[i] = pinned ? 0.0 : rng.Uniform(-r, r);
+    }
     const Eigen::VectorXd p = center + d;
     if (d.norm() > 0 && region.Contains(p)) return p;
   }
+  throw InputError("no point of the domain found near a sampled point (domain too thin?)",
+                   "pair sampling");
 }
 
 void CheckModelDomain(const ModelBundle& model, const TrustedDomain& domain) {
@@ -40,7 +48,7 @@ bool SamplingOptions::IsValid(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (num_threads < 1) return fail("num_threads must be >= 1");
+  if (num_threads < 1 || num_threads > 256) return fail("num_threads must be in [1, 256]");
   if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
   return geodesic.IsValid(error);
 }
@@ -49,16 +57,29 @@ std::vector<double> ParallelSamples(std::int64_t count, std::uint64_t seed, std:
                                     int num_threads, const std::function<double(Rng&)>& f) {
   SAFED_CHECK(count >= 0 && num_threads >= 1, "ParallelSamples arguments");
   std::vector<double> out(static_cast<std::size_t>(count));
+  // An exception in any worker is kept and rethrown after every thread has joined.
+  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(num_threads));
   auto work = [&](int t) {
-    for (std::int64_t i = t; i < count; i += num_threads) {
-      Rng rng(StreamSeed(seed, stream, static_cast<std::uint64_t>(i)));
-      out[static_cast<std::size_t>(i)] = f(rng);
+    try {
+      for (std::int64_t i = t; i < count; i += num_threads) {
+        Rng rng(StreamSeed(seed, stream, static_cast<std::uint64_t>(i)));
+        out[static_cast<std::size_t>(i)] = f(rng);
+      }
+    } catch (...) {
+      errors[static_cast<std::size_t>(t)] = std::current_exception();
     }
   };
   std::vector<std::thread> threads;
-  for (int t = 1; t < num_threads; ++t) threads.emplace_back(work, t);
-  work(0);
+  try {
+    for (int t = 1; t < num_threads; ++t) threads.emplace_back(work, t);
+  } catch (...) {
+    errors[0] = std::current_exception();  // could not start a thread: run nothing more
+  }
+  if (!errors[0]) work(0);
   for (auto& th : threads) th.join();
+  for (const auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
   return out;
 }
 

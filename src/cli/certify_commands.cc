@@ -1,7 +1,10 @@
 // safed certify: audit a model bundle on true-system validation data, and sign a certificate
 // of the five constants when every one is certified (exit 0), or refuse with the reasons
 // (exit 3, no certificate).
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <map>
 #include <cstdio>
 #include <ctime>
 #include <memory>
@@ -108,9 +111,45 @@ void RunCertify(const CertifyArgs& args) {
   const auto system = MakeTrueSystem(model.system);
   const Dataset validation = ReadDataset(args.validation, *system);
   const TrustedDomain domain = DomainOfBundle(model);
-  if (!args.out.empty()) CheckWritablePath(args.out);
+  CheckWritablePath(args.out);
   if (!args.report.empty()) CheckWritablePath(args.report);
-  if (args.valid_days < 1) throw InputError("--valid-days must be >= 1", "--valid-days");
+  // The certificate's subjects are every file of the bundle folder, taken now and checked to be
+  // exactly the bundle that was loaded (model.json and the files it lists, same digests), so
+  // the certificate vouches for the bytes that were certified. Outputs may not go inside it.
+  const auto inside_model = [&](const std::string& path) {
+    const auto dir = std::filesystem::weakly_canonical(args.model);
+    const auto parent = std::filesystem::weakly_canonical(std::filesystem::absolute(path)).parent_path();
+    const auto mismatch = std::mismatch(dir.begin(), dir.end(), parent.begin(), parent.end());
+    return mismatch.first == dir.end();
+  };
+  if (inside_model(args.out)) throw InputError("the certificate may not be written inside the bundle", args.out);
+  if (!args.report.empty() && inside_model(args.report)) {
+    throw InputError("the report may not be written inside the bundle", args.report);
+  }
+  std::vector<cert::Subject> subjects;
+  {
+    std::map<std::string, std::string> expected = model.file_sha256;
+    expected["model.json"] = model.manifest_sha256;
+    for (const auto& f : cert::ModelDirectoryDigests(args.model)) {
+      const auto it = expected.find(f.name);
+      if (it == expected.end() || it->second != f.sha256) {
+        throw InputError("file '" + f.name + "' is not part of the loaded bundle (or changed since it was loaded)",
+                         args.model);
+      }
+      expected.erase(it);
+      subjects.push_back({f.name, f.sha256});
+    }
+    if (!expected.empty()) {
+      throw InputError("bundle file '" + expected.begin()->first + "' vanished since it was loaded",
+                       args.model);
+    }
+  }
+  if (args.valid_days < 1 || args.valid_days > 36500) {
+    throw InputError("--valid-days must be in [1, 36500]", "--valid-days");
+  }
+  const std::int64_t issued_at = args.issued_at.empty()
+                                     ? static_cast<std::int64_t>(std::time(nullptr))
+                                     : cert::ParseRfc3339Utc(args.issued_at, "--issued-at");
   // Load the key before the work, so a bad key fails fast.
   const cert::SecretKey key = cert::LoadSecretKey(args.key);
 
@@ -139,9 +178,7 @@ void RunCertify(const CertifyArgs& args) {
   c.serial = 1;
   c.issuer = "safed certify (key " + key.public_key().keyid.substr(0, 16) + ")";
   c.tool_version = std::string("safed ") + SAFED_VERSION;
-  const std::int64_t now = args.issued_at.empty()
-                               ? static_cast<std::int64_t>(std::time(nullptr))
-                               : cert::ParseRfc3339Utc(args.issued_at, "--issued-at");
+  const std::int64_t now = issued_at;
   c.issued_at = cert::FormatRfc3339Utc(now);
   c.not_before = c.issued_at;
   c.expires_at = cert::FormatRfc3339Utc(now + 86400LL * args.valid_days);
@@ -159,8 +196,6 @@ void RunCertify(const CertifyArgs& args) {
                         "product of the five confidences: independent sample streams per constant; "
                         "exact constants count 1"};
   c.seed = args.seed;
-  std::vector<cert::Subject> subjects;
-  for (const auto& f : cert::ModelDirectoryDigests(args.model)) subjects.push_back({f.name, f.sha256});
   c.certificate_id = cert::MakeCertificateId(c, subjects);
   WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
   std::printf("wrote %s (certificate %s)\n", args.out.c_str(), c.certificate_id.c_str());

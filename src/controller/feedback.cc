@@ -19,8 +19,13 @@ FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
   const Eigen::VectorXd ts0 = geodesic.tangents.col(0);
   const Eigen::VectorXd ts1 = geodesic.tangents.col(geodesic.tangents.cols() - 1);
   // M(x) gamma_s(1) and M(x*) gamma_s(0), by solving with W.
-  const Eigen::VectorXd m1 = Eigen::LLT<Eigen::MatrixXd>(metric.W(x)).solve(ts1);
-  const Eigen::VectorXd m0 = Eigen::LLT<Eigen::MatrixXd>(metric.W(x_star)).solve(ts0);
+  const Eigen::LLT<Eigen::MatrixXd> llt1(metric.W(x)), llt0(metric.W(x_star));
+  if (llt1.info() != Eigen::Success || llt0.info() != Eigen::Success) {
+    r.feasible = false;  // W not positive definite: no valid correction
+    return r;
+  }
+  const Eigen::VectorXd m1 = llt1.solve(ts1);
+  const Eigen::VectorXd m0 = llt0.solve(ts0);
   const Eigen::MatrixXd g = dynamics.G(x);
   const Eigen::VectorXd a = 2.0 * g.transpose() * m1;
   const double b = -2.0 * lambda * geodesic.energy - 2.0 * m1.dot(dynamics.Evaluate(x, u_star)) +

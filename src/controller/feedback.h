@@ -19,7 +19,7 @@ namespace safed {
 struct FeedbackResult {
   Eigen::VectorXd u_fb;            // m
   bool constraint_active = false;  // u_fb != 0 was needed
-  bool feasible = true;            // false: a = 0 and b < 0
+  bool feasible = true;            // false: a = 0 and b < 0, or W not positive definite
   double energy = 0.0;             // E of the curve used
   double slack = 0.0;              // b: >= 0 means u_fb = 0 already satisfies the constraint
 };

@@ -290,6 +290,8 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
   static std::mutex ipopt_mutex;
   std::lock_guard<std::mutex> lock(ipopt_mutex);
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
+  // Never read an ipopt.opt from the working directory: results must not depend on it.
+  app->Options()->SetStringValue("option_file_name", "");
   app->Options()->SetIntegerValue("print_level", 0);
   app->Options()->SetStringValue("sb", "yes");
   app->Options()->SetStringValue("hessian_approximation", "limited-memory");

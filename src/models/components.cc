@@ -127,14 +127,18 @@ ConstantDisturbanceBound::ConstantDisturbanceBound(Eigen::VectorXd b, int input_
 Eigen::MatrixXd Metric::M(const Eigen::VectorXd& x) const {
   const Eigen::MatrixXd w = W(x);
   Eigen::LLT<Eigen::MatrixXd> llt(w);
-  SAFED_CHECK(llt.info() == Eigen::Success, "W(x) is not positive definite");
+  if (llt.info() != Eigen::Success || !w.allFinite()) {
+    throw InputError("W(x) is not (numerically) positive definite", kind() + " metric");
+  }
   return llt.solve(Eigen::MatrixXd::Identity(w.rows(), w.cols()));
 }
 
 Eigen::MatrixXd Metric::Theta(const Eigen::VectorXd& x) const {
   const Eigen::MatrixXd m = M(x);
   Eigen::LLT<Eigen::MatrixXd> llt(m);
-  SAFED_CHECK(llt.info() == Eigen::Success, "M(x) is not positive definite");
+  if (llt.info() != Eigen::Success || !m.allFinite()) {
+    throw InputError("M(x) is not (numerically) positive definite", kind() + " metric");
+  }
   return llt.matrixU();  // M = U^T U
 }
 

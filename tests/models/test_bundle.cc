@@ -75,6 +75,21 @@ TEST(Bundle, LinearAndConstantComponentsRoundTrip) {
   EXPECT_EQ(b.dynamics->kind(), "linear");
 }
 
+TEST(Bundle, NetworkFAndGRoundTrip) {
+  Rng rng(8);
+  const std::string dir = FreshDir("fg");
+  const NetworkDynamics dyn(RandomMlp({4, 8, 4}, {Activation::kTanh, Activation::kIdentity}, rng),
+                            RandomMlp({4, 8, 8}, {Activation::kTanh, Activation::kIdentity}, rng), 2);
+  const NetworkDisturbanceBound w(RandomMlp({6, 8, 4}, {Activation::kReLU, Activation::kSoftplus}, rng), 4, 2);
+  WriteModelBundle(dir, "custom", dyn, w, ConstantMetric(Eigen::MatrixXd::Identity(4, 4)), 0.5);
+  const ModelBundle b = LoadModelBundle(dir);
+  EXPECT_EQ(b.dynamics->kind(), "network_f_network_g");
+  EXPECT_FALSE(b.dynamics->g_is_constant());
+  const Eigen::VectorXd x = RandomVector(4, -1, 1, rng), u = RandomVector(2, -1, 1, rng);
+  EXPECT_EQ(b.dynamics->Evaluate(x, u), dyn.Evaluate(x, u));
+  EXPECT_EQ(b.disturbance->Evaluate(x, u), w.Evaluate(x, u));
+}
+
 TEST(Bundle, KnownNominalNeedsNoFile) {
   Rng rng(3);
   const std::string dir = FreshDir("quad");

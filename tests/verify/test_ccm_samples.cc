@@ -84,6 +84,24 @@ TEST(Samples, IdenticalForAnyThreadCount) {
   EXPECT_NE(SampleDeltaU(b, d, 200, o), one);
 }
 
+TEST(Samples, WorkerExceptionsPropagateAfterJoin) {
+  EXPECT_THROW(ParallelSamples(100, 1, 1, 3,
+                               [](Rng& rng) -> double {
+                                 if (rng.Uniform01() < 0.05) throw InputError("boom", "test");
+                                 return 0.0;
+                               }),
+               InputError);
+}
+
+TEST(Samples, PairsInABoxWithAPinnedCoordinate) {
+  // x2 pinned (lower == upper): pairs vary the other coordinate only, and sampling ends.
+  const ModelBundle b = DoubleIntegratorBundle();
+  const TrustedDomain d{Region::MakeBox(Eigen::Vector2d(-1, 0.5), Eigen::Vector2d(1, 0.5)),
+                        Region::MakeBox(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))};
+  SamplingOptions o;
+  EXPECT_EQ(SampleDeltaU(b, d, 50, o).size(), 50u);
+}
+
 TEST(Samples, ConstantsOfTheDoubleIntegrator) {
   const ModelBundle b = DoubleIntegratorBundle();
   const TrustedDomain d = BoxDomain(2, 1, 2.0);

@@ -68,6 +68,7 @@ TEST(Certify, BoundsCoverTheKnownConstants) {
   const CertifySummary s = Certify(b, Domain(), v, options);
   ASSERT_EQ(s.status, CertifyStatus::kCertified) << s.BriefReport();
   EXPECT_GE(s.constant("phi").value, 0.005) << s.BriefReport();
+  EXPECT_GE(s.constant("phi").value, s.constant("phi").sample_extreme);  // never below the data
   EXPECT_LT(s.constant("phi").value, 0.02) << s.BriefReport();
   EXPECT_EQ(s.constant("C1bar").method, "exact");
   EXPECT_NEAR(s.constant("C1bar").value, -1.0, 1e-14);

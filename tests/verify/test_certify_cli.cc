@@ -106,6 +106,17 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   struct stat st;
   EXPECT_NE(::stat((root + "/bad.json").c_str(), &st), 0);
 
+  // Outputs inside the bundle, or a file in the folder that the bundle does not list, would make
+  // the certificate vouch for other bytes: refused before any work (exit 2).
+  testing::ExpectCliError("certify --model " + model + " --validation " + root + "/val.csv --key " +
+                              root + "/k.key --out " + model + "/cert.json",
+                          2, "may not be written inside the bundle");
+  WriteFileAtomic(model + "/notes.txt", "stray");
+  testing::ExpectCliError("certify --model " + model + " --validation " + root + "/val.csv --key " +
+                              root + "/k.key --out " + root + "/x.json",
+                          2, "'notes.txt' is not part of the loaded bundle");
+  std::filesystem::remove(model + "/notes.txt");
+
   // Bad input: validation data of another system (exit 2).
   GenerateOptions o;
   o.system = "jackal";
