@@ -15,9 +15,6 @@
 #include "verify/evt/gof.h"
 
 namespace safed {
-
-std::string FormatDoubleOrInf(double v);
-
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();

@@ -24,16 +24,13 @@ namespace fs = std::filesystem;
 using safed::testing::CliResult;
 using safed::testing::RunSafed;
 using Result = CliResult;
+using safed::testing::ExpectErrorLine;
 
 std::string TestName() { return ::testing::UnitTest::GetInstance()->current_test_info()->name(); }
 
 std::string Dir() {
   const std::string dir = ::testing::TempDir() + "/safed_cert_cli_" + TestName();
   return dir;
-}
-
-void ExpectOneErrorLine(const Result& r, int code, const std::string& fragment) {
-  safed::testing::ExpectErrorLine(r, code, fragment);
 }
 
 Certificate CliCertificate() {
@@ -97,7 +94,7 @@ TEST_F(CertCli, KeyGenerateWritesA0600SecretAndNeverPrintsIt) {
   EXPECT_EQ(r.err.find(seed), std::string::npos);
   EXPECT_NE(r.out.find(j["keyid"].get<std::string>()), std::string::npos);
   // Never replaces an existing key.
-  ExpectOneErrorLine(RunSafed("key generate --out " + Dir() + "/k2"), 2, "k2");
+  ExpectErrorLine(RunSafed("key generate --out " + Dir() + "/k2"), 2, "k2");
 }
 
 TEST_F(CertCli, VerifyAcceptsAValidCertificate) {
@@ -117,33 +114,33 @@ TEST_F(CertCli, VerifyAcceptsAValidCertificate) {
 TEST_F(CertCli, VerifyRefusesWithTheFailedCheckNamed) {
   const std::string now = " --now 2026-06-01T00:00:00Z";
   // expired
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now 2027-01-01T00:00:00Z"), 3,
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now 2027-01-01T00:00:00Z"), 3,
                      "(expired)");
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now 2025-01-01T00:00:00Z"), 3,
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now 2025-01-01T00:00:00Z"), 3,
                      "(not_yet_valid)");
   // wrong key
   ASSERT_EQ(RunSafed("key generate --out " + Dir() + "/other").exit_code, 0);
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/other.pub" + now), 3,
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/other.pub" + now), 3,
                      "(signature)");
   // a model file changed by one byte
   WriteFileAtomic(Dir() + "/bundle/mean.safetensors", "weightS");
-  ExpectOneErrorLine(
+  ExpectErrorLine(
       RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now), 3,
       "(subject_digest_mismatch)");
   WriteFileAtomic(Dir() + "/bundle/mean.safetensors", "weights");
   // an extra file in the bundle
   WriteFileAtomic(Dir() + "/bundle/extra.txt", "x");
-  ExpectOneErrorLine(
+  ExpectErrorLine(
       RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now), 3,
       "(subject_missing)");
   fs::remove(Dir() + "/bundle/extra.txt");
   // a subject missing from the bundle
   fs::remove(Dir() + "/bundle/model.json");
-  ExpectOneErrorLine(
+  ExpectErrorLine(
       RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now), 3,
       "(model_file_missing)");
   // confidence policy
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --min-confidence 0.99" + now), 3,
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --min-confidence 0.99" + now), 3,
                      "(confidence_below_policy)");
   // --json still names the check and exits 3
   Result r = RunSafed("cert verify " + cert_ + trust_ + " --json --now 2030-01-01T00:00:00Z");
@@ -160,13 +157,13 @@ TEST_F(CertCli, VerifyRefusesWithTheFailedCheckNamed) {
 }
 
 TEST_F(CertCli, VerifyBadInputIsExit2) {
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_), 2, "trust");
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/nope.pub"), 2,
+  ExpectErrorLine(RunSafed("cert verify " + cert_), 2, "trust");
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/nope.pub"), 2,
                      "nope.pub");
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/signer.key"), 2,
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/signer.key"), 2,
                      "signer.key");
-  ExpectOneErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now yesterday"), 2, "--now");
-  ExpectOneErrorLine(RunSafed("cert verify " + Dir() + "/missing.json" + trust_), 2,
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now yesterday"), 2, "--now");
+  ExpectErrorLine(RunSafed("cert verify " + Dir() + "/missing.json" + trust_), 2,
                      "missing.json");
 }
 
@@ -185,7 +182,7 @@ TEST_F(CertCli, ShowSaysLoudlyWhetherTheSignatureWasChecked) {
   EXPECT_EQ(r.out.find("UNVERIFIED"), std::string::npos);
   EXPECT_NE(r.out.find("verified: signed by trusted key"), std::string::npos);
   ASSERT_EQ(RunSafed("key generate --out " + Dir() + "/other").exit_code, 0);
-  ExpectOneErrorLine(RunSafed("cert show " + cert_ + " --trust " + Dir() + "/other.pub"), 3,
+  ExpectErrorLine(RunSafed("cert show " + cert_ + " --trust " + Dir() + "/other.pub"), 3,
                      "(signature)");
 }
 
