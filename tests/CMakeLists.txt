@@ -20,7 +20,7 @@ add_dependencies(test_cli safed)
 
 safed_add_test(test_models
   models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc
-  models/test_model_cli.cc)
+  models/test_model_cli.cc models/test_planar_metric.cc)
 target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_models safed)
 target_link_libraries(test_models PRIVATE safed::models)

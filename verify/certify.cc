@@ -327,13 +327,19 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
         "L_Thetaw",
         SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
         o.l_theta_w.batch_size,
-        "pairs in D within pair_radius = " + FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
+        LThetaWIsLocal(model)
+            ? "local Lipschitz constant of Theta w (exact Jacobian) at (x, u) uniform on D"
+            : "pairs in D within pair_radius = " + FormatDouble(o.pair_radius) +
+                  ", local length sqrt(dx^T M(mid) dx)",
         lo.seed, o));
   }
-  if (constant_metric) {
+  if (constant_metric || model.metric->kind() == "planar_rotation") {
+    // A rotation-invariant metric M(x) = T(theta) P^-1 T(theta)^T has the eigenvalues of P^-1
+    // at every x (models/planar_metric.h).
     s.constants.push_back(Exact("lambda_min_M", false,
                                 model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx))[0],
-                                "constant metric"));
+                                constant_metric ? "constant metric"
+                                                : "rotation-invariant metric (eigenvalues of P^-1)"));
   } else {
     SamplingOptions mo = so;
     mo.seed = Stream(o.seed, ConstantStream::kLambdaMinM);

@@ -46,10 +46,13 @@ struct CertifyOptions {
   std::uint64_t seed = 1;
   int num_threads = 2;
   std::int64_t phi_num_batches = 50;  // N_s for phi; N_b = floor(rows in D / N_s)
-  SamplePlanOptions c1{100, 100};
-  SamplePlanOptions delta_u{50, 20};
-  SamplePlanOptions l_theta_w{100, 100};
-  SamplePlanOptions lambda_min_m{100, 100};
+  // The sampled constants are properties of the models alone, so samples are cheap and many
+  // batches tighten the profile interval of xi (about +-2.6 / sqrt(num_batches) at 0.995):
+  // with 100 batches a shape of -0.2 cannot be told from 0.
+  SamplePlanOptions c1{1000, 100};
+  SamplePlanOptions delta_u{200, 100};
+  SamplePlanOptions l_theta_w{1000, 100};
+  SamplePlanOptions lambda_min_m{1000, 100};
   std::int64_t lipschitz_pairs = 20000;  // batches of 100
   double pair_radius = 0.05;
   double gof_min_pvalue = 0.05;

@@ -1,12 +1,15 @@
 #include "verify/samples.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <exception>
 #include <thread>
 
 #include "common/error.h"
 #include "controller/feedback.h"
+#include "models/planar_metric.h"
 #include "verify/ccm.h"
 
 namespace safed {
@@ -133,9 +136,75 @@ std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& 
       });
 }
 
+namespace {
+
+// The factor field Theta(x) = U T(theta)^T (U^T U = P^-1 for a rotation-invariant metric,
+// U^T U = M and T = I for a constant one): Theta^T Theta = M at every x, and smooth in x.
+struct SmoothFactor {
+  Eigen::MatrixXd u, u_inv;
+  const PlanarRotationMetric* planar = nullptr;
+};
+
+bool LocalLipschitzApplies(const Metric& metric) {
+  return metric.is_constant() || dynamic_cast<const PlanarRotationMetric*>(&metric) != nullptr;
+}
+
+SmoothFactor MakeSmoothFactor(const Metric& metric) {
+  SmoothFactor f;
+  f.planar = dynamic_cast<const PlanarRotationMetric*>(&metric);
+  const Eigen::MatrixXd m0 =
+      f.planar ? Eigen::MatrixXd(f.planar->p().inverse()) : metric.M(Eigen::VectorXd::Zero(metric.dim()));
+  const Eigen::MatrixXd sym = 0.5 * (m0 + m0.transpose());
+  f.u = sym.llt().matrixU();
+  f.u_inv = f.u.inverse();
+  return f;
+}
+
+double SpectralNorm(const Eigen::MatrixXd& a) {
+  return Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues()(0);
+}
+
+// sup over (dx, du) of |J_x dx + J_u du| / (|Theta dx| + |du|) = max(|J_x Theta^-1|, |J_u|):
+// the numerator is at most |J_x Theta^-1| |Theta dx| + |J_u| |du|, with equality along the
+// top singular directions of either part alone.
+double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eigen::VectorXd& x,
+                      const Eigen::VectorXd& u) {
+  const int n = model.nx, m = model.nu;
+  Eigen::MatrixXd jw = Eigen::MatrixXd::Zero(n, n + m);  // d w / d(x, u)
+  Eigen::VectorXd w;
+  if (const auto* net = dynamic_cast<const NetworkDisturbanceBound*>(model.disturbance.get())) {
+    Eigen::VectorXd xu(n + m);
+    xu << x, u;
+    jw = net->net().Jacobian(xu, &w);
+  } else {
+    w = model.disturbance->Evaluate(x, u);  // constant: zero Jacobian
+  }
+  Eigen::MatrixXd tt = Eigen::MatrixXd::Identity(n, n);  // T(theta)^T
+  if (f.planar) tt = f.planar->T(x[f.planar->angle_index()]).transpose();
+  Eigen::MatrixXd jx = f.u * tt * jw.leftCols(n);
+  if (f.planar) {  // d/dtheta (U T^T w) = U (dT^T/dtheta) w = -U S T^T w
+    jx.col(f.planar->angle_index()) -= f.u * (f.planar->S() * (tt * w));
+  }
+  const Eigen::MatrixXd ju = f.u * tt * jw.rightCols(m);
+  const Eigen::MatrixXd theta_inv = tt.transpose() * f.u_inv;
+  return std::max(SpectralNorm(jx * theta_inv), SpectralNorm(ju));
+}
+
+}  // namespace
+
+bool LThetaWIsLocal(const ModelBundle& model) { return LocalLipschitzApplies(*model.metric); }
+
 std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain& domain,
                                   std::int64_t count, const SamplingOptions& options) {
   CheckModelDomain(model, domain);
+  if (LocalLipschitzApplies(*model.metric)) {
+    const SmoothFactor f = MakeSmoothFactor(*model.metric);
+    return ParallelSamples(count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
+                           options.num_threads, [&](Rng& rng) {
+                             const Eigen::VectorXd x = domain.x.Sample(rng), u = domain.u.Sample(rng);
+                             return LocalLipschitz(model, f, x, u);
+                           });
+  }
   return ParallelSamples(
       count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
       options.num_threads, [&](Rng& rng) {

@@ -6,11 +6,17 @@
 //   phi           Z = max_k (|xdot - hhat(x,u)| - w(x,u))_k over validation rows inside D
 //   C1bar         lambda_max(C1(x)), x ~ D_x                                  (verify/ccm.h)
 //   delta_u       ||u_fb|| / ||x - x*||, x* ~ D_x, u* ~ D_u, x ~ D_x within `pair_radius` of x*
-//   L_Thetaw      ||Theta(x) w(x,u) - Theta(x') w(x',u')|| / (d(x,x') + ||u - u'||) for
-//                 (x,u) ~ D and (x',u') in D within `pair_radius`; d(x,x') is approximated by
-//                 the local Riemannian length sqrt(dx^T M(mid) dx) at the midpoint, accurate to
-//                 second order in |dx| for a smooth metric (exact for a constant one), which is
-//                 why the pairs are kept close
+//   L_Thetaw      the Lipschitz constant of Theta w with respect to d(x,x') + ||u - u'||.
+//                 Constant and rotation-invariant metrics (LThetaWIsLocal): the local constant
+//                 at (x,u) ~ D, max(||J_x Theta^-1||, ||J_u||) with J the exact Jacobian of
+//                 Theta(x) w(x,u) for the smooth factor Theta = U T(theta)^T (any factor with
+//                 Theta^T Theta = M serves the tube's chain); the Lipschitz constant over a
+//                 length space is the supremum of the local ones. Other metrics: the slope
+//                 ||Theta(x) w(x,u) - Theta(x') w(x',u')|| / (d + ||u - u'||) of pairs within
+//                 `pair_radius`, d approximated by the local Riemannian length
+//                 sqrt(dx^T M(mid) dx) at the midpoint (second-order accurate), and a random
+//                 direction is seldom the steepest one, so those samples approach the supremum
+//                 slowly
 //   lambda_min(M) lambda_min(M(x)), x ~ D_x (its minimum is bounded from below)
 //
 // Parallel over `num_threads`; sample i always uses Rng(StreamSeed(seed, stream, i)), so the
@@ -56,6 +62,9 @@ std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& 
                                  std::int64_t count, const SamplingOptions& options);
 std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain& domain,
                                   std::int64_t count, const SamplingOptions& options);
+// True when SampleLThetaW samples the local constant (constant or rotation-invariant metric).
+bool LThetaWIsLocal(const ModelBundle& model);
+
 std::vector<double> SampleLambdaMinM(const ModelBundle& model, const TrustedDomain& domain,
                                      std::int64_t count, const SamplingOptions& options);
 

@@ -218,9 +218,16 @@ void RegisterCertifyCommand(CLI::App& app) {
   c->add_option("--issued-at", args->issued_at,
                  "Issue time (RFC 3339 UTC, e.g. 2026-12-13T00:00:00Z) instead of now, for "
                  "reproducible certificates");
+  const CertifyOptions defaults;
+  auto plan = [](const char* name, const SamplePlanOptions& p) {
+    return std::string(name) + "=" + std::to_string(p.num_batches) + "x" +
+           std::to_string(p.batch_size);
+  };
   c->add_option("--plan", args->plans,
-                 "Sample plan of a sampled constant, NAME=BATCHESxSIZE (repeatable; defaults: "
-                 "C1bar=100x100 delta_u=50x20 L_Thetaw=100x100 lambda_min_M=100x100)");
+                "Sample plan of a sampled constant, NAME=BATCHESxSIZE (repeatable; defaults: " +
+                    plan("C1bar", defaults.c1) + " " + plan("delta_u", defaults.delta_u) + " " +
+                    plan("L_Thetaw", defaults.l_theta_w) + " " +
+                    plan("lambda_min_M", defaults.lambda_min_m) + ")");
   c->add_option("--threads", args->threads, "Sampling threads (results do not depend on it)")
       ->capture_default_str();
   c->callback([args] { RunCertify(*args); });

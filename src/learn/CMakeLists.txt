@@ -6,6 +6,7 @@ add_library(safed_learn
   config.cc
   linear.cc
   ccm_sdp.cc
+  planar_ccm.cc
   torch_train.cc
   train.cc
 )

@@ -48,18 +48,31 @@ Eigen::MatrixXd Symmetric(const double* v, int n) {
   return s;
 }
 
+// Variables: [W (Tri n), P (Tri n), Q (Tri n), t, R_0 (Tri p), ..., R_{N-1}]; constraint
+// blocks: 0: W - I - P P^T, 1: cond_max I - W - Q Q^T, 2 + i: -C1_i(W) - t I - R_i R_i^T.
+// Each block depends on W and its own slack factor (and t), so the Jacobian is sparse; it is
+// formed by central differences block by block, exact up to round-off because every
+// constraint is quadratic in the variables.
 class CcmNlp final : public Ipopt::TNLP {
  public:
-  CcmNlp(const Eigen::MatrixXd& a, const Eigen::MatrixXd& gp, double lambda,
+  CcmNlp(const std::vector<Eigen::MatrixXd>& a_set, const Eigen::MatrixXd& gp, double lambda,
          const ConstantCcmOptions& opt)
-      : a_(a), gp_(gp), lambda_(lambda), opt_(opt), n_(static_cast<int>(a.rows())),
-        p_(static_cast<int>(gp.cols())) {
-    nv_ = 3 * Tri(n_) + 1 + Tri(p_);
-    nc_ = 2 * Tri(n_) + Tri(p_);
+      : a_set_(a_set), gp_(gp), lambda_(lambda), opt_(opt), n_(static_cast<int>(gp.rows())),
+        p_(static_cast<int>(gp.cols())), na_(static_cast<int>(a_set.size())) {
+    nv_ = 3 * Tri(n_) + 1 + na_ * Tri(p_);
+    nc_ = 2 * Tri(n_) + na_ * Tri(p_);
+    for (int b = 0; b < 2 + na_; ++b) {
+      std::vector<int> vars;
+      for (int k = 0; k < Tri(n_); ++k) vars.push_back(k);  // W
+      const int own = b == 0 ? Tri(n_) : b == 1 ? 2 * Tri(n_) : TIndex() + 1 + (b - 2) * Tri(p_);
+      if (b >= 2) vars.push_back(TIndex());
+      for (int k = 0; k < BlockSize(b == 0 || b == 1 ? 0 : 1); ++k) vars.push_back(own + k);
+      deps_.push_back(vars);
+    }
   }
 
-  Eigen::MatrixXd C1(const Eigen::MatrixXd& w) const {
-    const Eigen::MatrixXd aw = a_ * w;
+  Eigen::MatrixXd C1(const Eigen::MatrixXd& w, int i) const {
+    const Eigen::MatrixXd aw = a_set_[static_cast<std::size_t>(i)] * w;
     return gp_.transpose() * (aw + aw.transpose() + 2.0 * lambda_ * w) * gp_;
   }
 
@@ -67,7 +80,11 @@ class CcmNlp final : public Ipopt::TNLP {
                     Ipopt::Index& nnz_h_lag, IndexStyleEnum& index_style) override {
     n = nv_;
     m = nc_;
-    nnz_jac_g = nv_ * nc_;
+    nnz_jac_g = 0;
+    for (int b = 0; b < 2 + na_; ++b) {
+      nnz_jac_g += static_cast<Ipopt::Index>(deps_[static_cast<std::size_t>(b)].size()) *
+                   BlockSize(b < 2 ? 0 : 1);
+    }
     nnz_h_lag = 0;
     index_style = C_STYLE;
     return true;
@@ -89,15 +106,20 @@ class CcmNlp final : public Ipopt::TNLP {
     const Eigen::MatrixXd w = mid * Eigen::MatrixXd::Identity(n_, n_);
     const Eigen::MatrixXd p = std::sqrt(mid - 1.0) * Eigen::MatrixXd::Identity(n_, n_);
     const Eigen::MatrixXd q = std::sqrt(opt_.cond_max - mid) * Eigen::MatrixXd::Identity(n_, n_);
-    const Eigen::MatrixXd neg_c = -C1(w);
-    const double t = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(neg_c).eigenvalues()(0) - 1.0;
-    const Eigen::MatrixXd s = neg_c - t * Eigen::MatrixXd::Identity(p_, p_);
-    const Eigen::MatrixXd r = s.llt().matrixL();
+    double t = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < na_; ++i) {
+      const Eigen::MatrixXd neg_c = -C1(w, i);
+      t = std::min(t, Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(neg_c).eigenvalues()(0) - 1.0);
+    }
     PackLower(w, x);
     PackLower(p, x + Tri(n_));
     PackLower(q, x + 2 * Tri(n_));
     x[TIndex()] = std::min(t, 10.0 * opt_.margin);
-    PackLower(r, x + TIndex() + 1);
+    for (int i = 0; i < na_; ++i) {
+      const Eigen::MatrixXd s = -C1(w, i) - x[TIndex()] * Eigen::MatrixXd::Identity(p_, p_);
+      const Eigen::MatrixXd r = s.llt().matrixL();
+      PackLower(r, x + TIndex() + 1 + i * Tri(p_));
+    }
     return true;
   }
   bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& obj) override {
@@ -111,31 +133,35 @@ class CcmNlp final : public Ipopt::TNLP {
   }
   bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index,
               Ipopt::Number* g) override {
-    Constraints(x, g);
+    for (int b = 0; b < 2 + na_; ++b) Block(b, x, g + BlockOffset(b));
     return true;
   }
-  // The constraints are quadratic, so central differences are exact up to round-off.
   bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index,
                   Ipopt::Index* rows, Ipopt::Index* cols, Ipopt::Number* values) override {
+    int k = 0;
     if (values == nullptr) {
-      int k = 0;
-      for (int i = 0; i < nc_; ++i)
-        for (int j = 0; j < nv_; ++j) {
-          rows[k] = i;
-          cols[k] = j;
-          ++k;
-        }
+      for (int b = 0; b < 2 + na_; ++b)
+        for (int var : deps_[static_cast<std::size_t>(b)])
+          for (int r = 0; r < BlockSize(b < 2 ? 0 : 1); ++r) {
+            rows[k] = BlockOffset(b) + r;
+            cols[k] = var;
+            ++k;
+          }
       return true;
     }
-    std::vector<double> xp(x, x + nv_), gp(nc_), gm(nc_);
-    for (int j = 0; j < nv_; ++j) {
-      const double h = 1e-4 * std::max(1.0, std::abs(x[j]));
-      xp[j] = x[j] + h;
-      Constraints(xp.data(), gp.data());
-      xp[j] = x[j] - h;
-      Constraints(xp.data(), gm.data());
-      xp[j] = x[j];
-      for (int i = 0; i < nc_; ++i) values[i * nv_ + j] = (gp[i] - gm[i]) / (2.0 * h);
+    std::vector<double> xp(x, x + nv_), gp(static_cast<std::size_t>(Tri(n_))),
+        gm(static_cast<std::size_t>(Tri(n_)));
+    for (int b = 0; b < 2 + na_; ++b) {
+      const int rows_b = BlockSize(b < 2 ? 0 : 1);
+      for (int var : deps_[static_cast<std::size_t>(b)]) {
+        const double h = 1e-4 * std::max(1.0, std::abs(x[var]));
+        xp[static_cast<std::size_t>(var)] = x[var] + h;
+        Block(b, xp.data(), gp.data());
+        xp[static_cast<std::size_t>(var)] = x[var] - h;
+        Block(b, xp.data(), gm.data());
+        xp[static_cast<std::size_t>(var)] = x[var];
+        for (int r = 0; r < rows_b; ++r) values[k++] = (gp[static_cast<std::size_t>(r)] - gm[static_cast<std::size_t>(r)]) / (2.0 * h);
+      }
     }
     return true;
   }
@@ -154,23 +180,30 @@ class CcmNlp final : public Ipopt::TNLP {
 
  private:
   int TIndex() const { return 3 * Tri(n_); }
-  void Constraints(const double* x, double* g) const {
+  // kind 0: an n x n block (W bounds), kind 1: a p x p block (an LMI).
+  int BlockSize(int kind) const { return kind == 0 ? Tri(n_) : Tri(p_); }
+  int BlockOffset(int b) const { return b < 2 ? b * Tri(n_) : 2 * Tri(n_) + (b - 2) * Tri(p_); }
+  void Block(int b, const double* x, double* g) const {
     const Eigen::MatrixXd w = Symmetric(x, n_);
-    const Eigen::MatrixXd p = UnpackLower(x + Tri(n_), n_);
-    const Eigen::MatrixXd q = UnpackLower(x + 2 * Tri(n_), n_);
-    const double t = x[TIndex()];
-    const Eigen::MatrixXd r = UnpackLower(x + TIndex() + 1, p_);
-    const Eigen::MatrixXd id = Eigen::MatrixXd::Identity(n_, n_);
-    PackLower(w - id - p * p.transpose(), g);
-    PackLower(opt_.cond_max * id - w - q * q.transpose(), g + Tri(n_));
-    PackLower(-C1(w) - t * Eigen::MatrixXd::Identity(p_, p_) - r * r.transpose(),
-              g + 2 * Tri(n_));
+    if (b == 0) {
+      const Eigen::MatrixXd p = UnpackLower(x + Tri(n_), n_);
+      PackLower(w - Eigen::MatrixXd::Identity(n_, n_) - p * p.transpose(), g);
+    } else if (b == 1) {
+      const Eigen::MatrixXd q = UnpackLower(x + 2 * Tri(n_), n_);
+      PackLower(opt_.cond_max * Eigen::MatrixXd::Identity(n_, n_) - w - q * q.transpose(), g);
+    } else {
+      const double t = x[TIndex()];
+      const Eigen::MatrixXd r = UnpackLower(x + TIndex() + 1 + (b - 2) * Tri(p_), p_);
+      PackLower(-C1(w, b - 2) - t * Eigen::MatrixXd::Identity(p_, p_) - r * r.transpose(), g);
+    }
   }
 
-  Eigen::MatrixXd a_, gp_;
+  std::vector<Eigen::MatrixXd> a_set_;
+  Eigen::MatrixXd gp_;
   double lambda_;
   ConstantCcmOptions opt_;
-  int n_, p_, nv_ = 0, nc_ = 0;
+  int n_, p_, na_, nv_ = 0, nc_ = 0;
+  std::vector<std::vector<int>> deps_;  // variables each constraint block depends on
 };
 
 struct Attempt {
@@ -180,7 +213,8 @@ struct Attempt {
   std::string status;
 };
 
-Attempt TryLambda(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eigen::MatrixXd& gp,
+Attempt TryLambda(const std::vector<Eigen::MatrixXd>& a_set, const Eigen::MatrixXd& b,
+                  const Eigen::MatrixXd& gp,
                   double lambda, const ConstantCcmOptions& opt) {
   static std::mutex ipopt_mutex;
   std::lock_guard<std::mutex> lock(ipopt_mutex);
@@ -190,7 +224,7 @@ Attempt TryLambda(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eige
   app->Options()->SetStringValue("hessian_approximation", "limited-memory");
   app->Options()->SetIntegerValue("max_iter", opt.max_iterations);
   app->Options()->SetNumericValue("tol", 1e-9);
-  Ipopt::SmartPtr<CcmNlp> nlp = new CcmNlp(a, gp, lambda, opt);
+  Ipopt::SmartPtr<CcmNlp> nlp = new CcmNlp(a_set, gp, lambda, opt);
   Ipopt::ApplicationReturnStatus status = app->Initialize();
   if (status == Ipopt::Solve_Succeeded) status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
   Attempt at;
@@ -203,9 +237,13 @@ Attempt TryLambda(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eige
   at.eig_min = es.eigenvalues()(0);
   at.eig_max = es.eigenvalues()(at.w.rows() - 1);
   if (!(at.eig_min > 0.0)) return at;
-  const LinearDynamics dyn(a, b, Eigen::VectorXd::Zero(a.rows()));
   const ConstantMetric metric(at.w);
-  at.max_eig = MaxEigenvalueC1(dyn, metric, lambda, Eigen::VectorXd::Zero(a.rows()), gp);
+  at.max_eig = -std::numeric_limits<double>::infinity();
+  for (const Eigen::MatrixXd& a : a_set) {
+    const LinearDynamics dyn(a, b, Eigen::VectorXd::Zero(a.rows()));
+    at.max_eig = std::max(at.max_eig, MaxEigenvalueC1(dyn, metric, lambda,
+                                                      Eigen::VectorXd::Zero(a.rows()), gp));
+  }
   at.ok = std::isfinite(at.max_eig) && at.max_eig <= -0.5 * opt.margin &&
           at.eig_max / at.eig_min <= 1.01 * opt.cond_max;
   return at;
@@ -215,7 +253,16 @@ Attempt TryLambda(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eige
 
 ConstantCcmResult SolveConstantCcm(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                                    const ConstantCcmOptions& opt) {
-  SAFED_CHECK(a.rows() == a.cols() && b.rows() == a.rows(), "shapes");
+  return SolveRobustConstantCcm({a}, b, opt);
+}
+
+ConstantCcmResult SolveRobustConstantCcm(const std::vector<Eigen::MatrixXd>& a_set,
+                                         const Eigen::MatrixXd& b, const ConstantCcmOptions& opt) {
+  SAFED_CHECK(!a_set.empty(), "an empty set of state matrices");
+  for (const Eigen::MatrixXd& a : a_set) {
+    SAFED_CHECK(a.rows() == a.cols() && b.rows() == a.rows() && a.allFinite(), "shapes");
+  }
+  const Eigen::MatrixXd& a = a_set.front();
   SAFED_CHECK(opt.cond_max > 1.0 && opt.margin > 0.0 && opt.lambda_upper > 0.0, "options");
   const Eigen::MatrixXd gp = AnnihilatorOfG(b);
   ConstantCcmResult result;
@@ -246,13 +293,13 @@ ConstantCcmResult SolveConstantCcm(const Eigen::MatrixXd& a, const Eigen::Matrix
       result.w_eig_max = at.eig_max;
     }
   };
-  const Attempt top = TryLambda(a, b, gp, hi, opt);
+  const Attempt top = TryLambda(a_set, b, gp, hi, opt);
   record(hi, top);
   if (!top.ok) {
     result.lambda_infeasible = hi;
     while (hi - lo > opt.lambda_tol) {
       const double mid = 0.5 * (lo + hi);
-      const Attempt at = TryLambda(a, b, gp, mid, opt);
+      const Attempt at = TryLambda(a_set, b, gp, mid, opt);
       record(mid, at);
       if (at.ok) {
         lo = mid;
@@ -266,7 +313,7 @@ ConstantCcmResult SolveConstantCcm(const Eigen::MatrixXd& a, const Eigen::Matrix
   if (result.feasible && opt.lambda_fraction < 1.0) {
     const double used = opt.lambda_fraction * result.lambda_max_feasible;
     const ConstantCcmResult best = result;
-    const Attempt at = TryLambda(a, b, gp, used, opt);
+    const Attempt at = TryLambda(a_set, b, gp, used, opt);
     record(used, at);
     if (!at.ok) {  // cannot happen for a convex problem; keep the bisection's W if it does
       const auto log = result.log;

@@ -42,6 +42,11 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
     }
     return;
   }
+  if (key == "metric") {
+    if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural"))
+      fail("must be \"planar\" (W = T(theta) P T(theta)^T by SDP) or \"neural\" (the paper's networks)");
+    return;
+  }
   if (key == "activation") {
     if (!v.is_string()) fail("must be a string");
     const std::string a = v.get<std::string>();
@@ -53,7 +58,9 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   const double x = v.get<double>();
   if (!std::isfinite(x)) fail("must be finite");
   const std::set<std::string> integers = {"epochs", "batch_size", "points_per_epoch",
-                                          "max_iterations", "max_centers"};
+                                          "max_iterations", "max_centers",
+                                          "initial_points", "check_points", "add_per_round",
+                                          "rounds"};
   if (integers.count(key)) {
     if (!v.is_number_integer()) fail("must be an integer");
     const long long i = v.get<long long>();
@@ -147,11 +154,23 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
   }
   if (system == "jackal") {
     json jw = Net({128}, 300, 2e-3, 256);
-    jw["size_penalty"] = 0.001;
+    jw["size_penalty"] = 0.05;
     jw["calibration_fraction"] = 0.2;
-    jw["calibration_coverage"] = 0.995;
-    return {{"f", Net({128, 256, 128}, 60, 1e-3, 256)},
+    // size_penalty 0.05 (w near the 95 % quantile of |xdot - hhat|) and coverage 0.9, not
+    // 0.001 and 0.995: exceedances of w must be common enough that every batch of the phi EVT
+    // holds some (with rare ones the batch maxima are a mixture that no GEV fits: the exact
+    // rows v, omega pin Z at 0 from below); the certified band w + phi covers the rest.
+    jw["calibration_coverage"] = 0.9;
+    json f = Net({128, 256, 128}, 60, 1e-3, 256);
+    f["activation"] = "softplus";
+    jw["activation"] = "softplus";
+    return {{"f", f},
             {"w", jw},
+            {"metric", "planar"},
+            {"planar_ccm", {{"cond_max", 20.0}, {"margin", 0.02}, {"lambda_upper", 2.0},
+                            {"lambda_tol", 1e-3}, {"max_iterations", 500},
+                            {"lambda_fraction", 0.5}, {"initial_points", 32},
+                            {"check_points", 20000}, {"add_per_round", 16}, {"rounds", 5}}},
             {"ccm", {{"diag_hidden", {64, 64}}, {"offdiag_hidden", {64, 64}},
                      {"lambda_hidden", {32, 32}}, {"activation", "relu"}, {"w_lb", 0.1},
                      {"tau", -0.05}, {"alpha1", 1.0}, {"alpha2", 0.001}, {"alpha3", 0.1},

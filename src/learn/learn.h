@@ -13,12 +13,15 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "datasets/true_system.h"
 #include "models/components.h"
+#include "models/planar_metric.h"
 
 namespace safed::learn {
 
@@ -65,6 +68,43 @@ struct ConstantCcmResult {
 // returns passes the Eigen check: max eig <= -margin / 2 and cond(W) <= 1.01 cond_max.
 ConstantCcmResult SolveConstantCcm(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                                    const ConstantCcmOptions& options);
+
+// The robust form: one constant W (of a metric written in some frame) such that
+//   g_perp^T (A_i W + W A_i^T + 2 lambda W) g_perp <= -margin I   for every A_i in a_set.
+// With A_i the body-frame Jacobians A'(x_i) of a PlanarRotationMetric (models/planar_metric.h)
+// at sampled states, W is the metric's P and the LMI at A_i is the contraction condition at
+// x_i. max_eig_c1 is the largest over the set.
+ConstantCcmResult SolveRobustConstantCcm(const std::vector<Eigen::MatrixXd>& a_set,
+                                         const Eigen::MatrixXd& b,
+                                         const ConstantCcmOptions& options);
+
+// ---------------------------------------------------------------- planar CCM (jackal)
+// W(x) = T(theta) P T(theta)^T (models/planar_metric.h; positions 0, 1, heading 2) for
+// dynamics with a constant g = [0; I]: P from SolveRobustConstantCcm over the body-frame
+// Jacobians A'(x_i) of f at sampled states, refined by cutting planes: after each solve C1 is
+// evaluated with the real metric at `check_points` fresh states, and up to `add_per_round` of
+// the worst above -margin / 2 join the set, for at most `rounds` solves. Half of all sampled
+// states have their actuated coordinates at random vertices of their box (for the true jackal
+// C1 is affine in v and omega, so its largest eigenvalue over their box sits at a vertex).
+struct PlanarCcmOptions {
+  ConstantCcmOptions sdp;
+  int initial_points = 32;
+  int check_points = 20000;
+  int add_per_round = 16;
+  int rounds = 5;
+  std::uint64_t seed = 1;
+};
+
+struct PlanarCcmResult {
+  std::unique_ptr<PlanarRotationMetric> metric;  // null when the SDP was infeasible
+  double lambda = 0.0;
+  int states = 0;                 // states in the last SDP
+  nlohmann::json info;            // rounds, eigenvalues of P, the rate and its fraction
+  std::vector<std::string> log;   // the bisection steps of every round
+};
+
+PlanarCcmResult TrainPlanarCcm(const Dynamics& dynamics, const Box& state_box,
+                               const PlanarCcmOptions& options);
 
 // ---------------------------------------------------------------- networks (libtorch)
 struct MlpSpec {

@@ -21,6 +21,7 @@
 #include "learn/learn.h"
 #include "learn/train.h"
 #include "models/bundle.h"
+#include "models/planar_metric.h"
 #include "verify/ccm.h"
 
 namespace safed::learn {
@@ -409,32 +410,59 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     timings["f_s"] = Seconds(t);
     quality["f_reproduction_max_abs"] = f_repro;
     t = Clock::now();
-    const json& cc = config.at("ccm");
-    NeuralCcmOptions no;
-    no.diag = Spec(cc, "diag_hidden");
-    no.offdiag = Spec(cc, "offdiag_hidden");
-    no.lambda_net = Spec(cc, "lambda_hidden");
-    no.w_lb = cc.at("w_lb").get<double>();
-    no.tau = cc.at("tau").get<double>();
-    no.alpha1 = cc.at("alpha1").get<double>();
-    no.alpha2 = cc.at("alpha2").get<double>();
-    no.alpha3 = cc.at("alpha3").get<double>();
-    no.lambda_cap = cc.at("lambda_cap").get<double>();
-    no.lambda_fixed = cc.at("lambda_fixed").get<double>();
-    no.epochs = cc.at("epochs").get<int>();
-    no.points_per_epoch = cc.at("points_per_epoch").get<int>();
-    no.batch_size = cc.at("batch_size").get<int>();
-    no.lr = cc.at("lr").get<double>();
-    no.seed = req.seed + 1;
-    const Box dx = sys->data_domain();
-    EpochPrinter cp("W (CCM)", req.quiet);
-    const std::vector<int> idx = {0, 1, 2};
-    NeuralCcmResult ncr = TrainNeuralCcm(f, g, idx, dx.lower, dx.upper, no, std::ref(cp));
-    timings["ccm_s"] = Seconds(t);
-    dynamics = std::make_unique<NetworkConstantGDynamics>(std::move(f), g);
-    metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
-                                                     idx, n, no.w_lb);
-    lambda = ncr.lambda;
+    dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
+    if (config.at("metric").get<std::string>() == "planar") {
+      const json& pj = config.at("planar_ccm");
+      PlanarCcmOptions po;
+      po.sdp.cond_max = pj.at("cond_max").get<double>();
+      po.sdp.margin = pj.at("margin").get<double>();
+      po.sdp.lambda_upper = pj.at("lambda_upper").get<double>();
+      po.sdp.lambda_tol = pj.at("lambda_tol").get<double>();
+      po.sdp.max_iterations = pj.at("max_iterations").get<int>();
+      po.sdp.lambda_fraction = pj.at("lambda_fraction").get<double>();
+      po.initial_points = pj.at("initial_points").get<int>();
+      po.check_points = pj.at("check_points").get<int>();
+      po.add_per_round = pj.at("add_per_round").get<int>();
+      po.rounds = pj.at("rounds").get<int>();
+      po.seed = req.seed + 1;
+      PlanarCcmResult pc = TrainPlanarCcm(*dynamics, sys->data_domain(), po);
+      timings["ccm_s"] = Seconds(t);
+      quality["ccm_solver"] = pc.info;
+      if (!pc.metric) {
+        throw InputError("the planar CCM is infeasible on " + std::to_string(pc.states) +
+                             " sampled states (cond_max " + FormatDouble(po.sdp.cond_max) + ")",
+                         "planar_ccm");
+      }
+      solver_log = pc.log;
+      metric = std::move(pc.metric);
+      lambda = pc.lambda;
+    } else {
+      const json& cc = config.at("ccm");
+      NeuralCcmOptions no;
+      no.diag = Spec(cc, "diag_hidden");
+      no.offdiag = Spec(cc, "offdiag_hidden");
+      no.lambda_net = Spec(cc, "lambda_hidden");
+      no.w_lb = cc.at("w_lb").get<double>();
+      no.tau = cc.at("tau").get<double>();
+      no.alpha1 = cc.at("alpha1").get<double>();
+      no.alpha2 = cc.at("alpha2").get<double>();
+      no.alpha3 = cc.at("alpha3").get<double>();
+      no.lambda_cap = cc.at("lambda_cap").get<double>();
+      no.lambda_fixed = cc.at("lambda_fixed").get<double>();
+      no.epochs = cc.at("epochs").get<int>();
+      no.points_per_epoch = cc.at("points_per_epoch").get<int>();
+      no.batch_size = cc.at("batch_size").get<int>();
+      no.lr = cc.at("lr").get<double>();
+      no.seed = req.seed + 1;
+      const Box dx = sys->data_domain();
+      EpochPrinter cp("W (CCM)", req.quiet);
+      const std::vector<int> idx = {0, 1, 2};
+      NeuralCcmResult ncr = TrainNeuralCcm(f, g, idx, dx.lower, dx.upper, no, std::ref(cp));
+      timings["ccm_s"] = Seconds(t);
+      metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
+                                                       idx, n, no.w_lb);
+      lambda = ncr.lambda;
+    }
   }
 
   // Disturbance bound w by hinge loss on |xdot - hhat|.

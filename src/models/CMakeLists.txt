@@ -5,6 +5,7 @@ add_library(safed_models
   safetensors.cc
   mlp.cc
   components.cc
+  planar_metric.cc
   bundle.cc
 )
 add_library(safed::models ALIAS safed_models)

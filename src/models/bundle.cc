@@ -1,5 +1,7 @@
 #include "models/bundle.h"
 
+#include "models/planar_metric.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -124,7 +126,21 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
     return std::make_unique<CholeskyNetworkMetric>(std::move(diag), std::move(off),
                                                    std::move(indices), nx, wlb.get<double>());
   }
-  throw InputError("unknown metric kind '" + kind + "' (known: constant, cholesky_network)",
+  if (kind == "planar_rotation") {
+    const SafetensorsFile t = ld.Tensors(spec, "file", "metric");
+    const auto& pos = ld.Field(spec, "position_indices", "metric");
+    const auto& ang = ld.Field(spec, "angle_index", "metric");
+    if (!pos.is_array() || pos.size() != 2 || !pos[0].is_number_integer() ||
+        !pos[1].is_number_integer() || !ang.is_number_integer()) {
+      throw InputError("metric position_indices must be two integers and angle_index an integer",
+                       ld.manifest_path);
+    }
+    return std::make_unique<PlanarRotationMetric>(
+        TensorMatrix(t, "P", nx, nx, ld.PathOf(spec, "file", "metric")), pos[0].get<int>(),
+        pos[1].get<int>(), ang.get<int>());
+  }
+  throw InputError("unknown metric kind '" + kind +
+                       "' (known: constant, cholesky_network, planar_rotation)",
                    ld.manifest_path);
 }
 
@@ -342,6 +358,11 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
                    {"offdiag", write("W_offdiag.safetensors", m->offdiag().ToSafetensors(dtype))},
                    {"input_indices", m->input_indices()},
                    {"w_lb", m->w_lb()}};
+  } else if (const auto* pm = dynamic_cast<const PlanarRotationMetric*>(&metric)) {
+    j["metric"] = {{"kind", "planar_rotation"},
+                   {"file", write("metric.safetensors", matrices({{"P", pm->p()}}))},
+                   {"position_indices", {pm->px_index(), pm->py_index()}},
+                   {"angle_index", pm->angle_index()}};
   } else {
     throw InputError("cannot store a metric of kind '" + metric.kind() + "'", dir);
   }

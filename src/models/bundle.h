@@ -10,6 +10,8 @@
 //    "metric":      {"kind": "constant", "file": F}                tensor W (n x n)
 //                 | {"kind": "cholesky_network", "diag": F, "offdiag": F2,
 //                    "input_indices": [...], "w_lb": x}
+//                 | {"kind": "planar_rotation", "file": F,           tensor P (n x n)
+//                    "position_indices": [i, j], "angle_index": k}  (models/planar_metric.h)
 //    "lambda": 0.3277,
 //    "files": {"<name>": "<sha256 hex>", ...},   every component file, and nothing else
 //    "provenance": {...},                          free-form (training data digests, seeds, ...)

@@ -10,6 +10,7 @@
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "datasets/generate.h"
+#include "datasets/systems.h"
 #include "learn/learn.h"
 #include "learn/train.h"
 #include "models/bundle.h"
@@ -97,6 +98,34 @@ TEST(ConstantCcm, ResultSatisfiesTheMatrixInequality) {
   const ConstantCcmResult r2 = SolveConstantCcm(a, b, opt);
   ASSERT_TRUE(r2.feasible);
   EXPECT_GT(r2.lambda, r.lambda);
+}
+
+TEST(ConstantCcm, RobustSetSatisfiesEveryInequality) {
+  // Two double integrators with different couplings: one W must serve both, so the rate is
+  // at most what either allows alone, and both inequalities hold with the margin.
+  Eigen::MatrixXd a, b;
+  DoubleIntegrator(&a, &b);
+  Eigen::MatrixXd a2 = a;
+  a2(0, 1) += 0.5;
+  a2(1, 0) -= 0.3;
+  ConstantCcmOptions opt;
+  opt.cond_max = 50.0;
+  opt.lambda_tol = 1e-2;
+  const ConstantCcmResult one = SolveConstantCcm(a, b, opt);
+  const ConstantCcmResult both = SolveRobustConstantCcm({a, a2}, b, opt);
+  ASSERT_TRUE(one.feasible);
+  ASSERT_TRUE(both.feasible);
+  EXPECT_LE(both.lambda, one.lambda + opt.lambda_tol);
+  const ConstantMetric metric(both.w);
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b);
+  double worst = -1e300;
+  for (const Eigen::MatrixXd& ai : {a, a2}) {
+    const LinearDynamics dyn(ai, b, Eigen::VectorXd::Zero(6));
+    const double e = MaxEigenvalueC1(dyn, metric, both.lambda, Eigen::VectorXd::Zero(6), gp);
+    EXPECT_LE(e, -0.5 * opt.margin);
+    worst = std::max(worst, e);
+  }
+  EXPECT_NEAR(worst, both.max_eig_c1, 1e-12);
 }
 
 TEST(ConstantCcm, UnstabilisableDirectionIsInfeasible) {
@@ -232,7 +261,7 @@ TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
   Generate("jackal", 1000, 21, JackalTerrain::kSmooth, train);
   Generate("jackal", 1000, 22, JackalTerrain::kMixed, wtrain);
   WriteFileAtomic(cfg, R"({"f": {"hidden": [32, 32], "epochs": 5},
-                           "w": {"hidden": [16], "epochs": 5},
+                           "w": {"hidden": [16], "epochs": 5}, "metric": "neural",
                            "ccm": {"diag_hidden": [16], "offdiag_hidden": [16],
                                    "lambda_hidden": [8], "epochs": 3, "points_per_epoch": 512}})");
   fs::remove_all(out);
@@ -258,6 +287,90 @@ TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
   Eigen::VectorXd x(5);
   x << 0.3, -1.0, 0.4, 0.8, 0.1;
   EXPECT_LT(OrthogonalityResidual(*b.dynamics, *b.metric, x, gp), 1e-12);
+}
+
+// The smooth-floor jackal's true nominal dynamics (shared/notes/systems.md), as a Dynamics.
+class TrueJackalNominal final : public Dynamics {
+ public:
+  std::string kind() const override { return "true_jackal"; }
+  int state_dim() const override { return 5; }
+  int input_dim() const override { return 2; }
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override {
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(5);
+    f << kK * x[3] * std::cos(x[2]), kK * x[3] * std::sin(x[2]), kKw * x[4], 0, 0;
+    return f;
+  }
+  Eigen::MatrixXd G(const Eigen::VectorXd&) const override {
+    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+    g.bottomRows(2).setIdentity();
+    return g;
+  }
+  Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override {
+    Eigen::MatrixXd a = Eigen::MatrixXd::Zero(5, 5);
+    a(0, 2) = -kK * x[3] * std::sin(x[2]);
+    a(0, 3) = kK * std::cos(x[2]);
+    a(1, 2) = kK * x[3] * std::cos(x[2]);
+    a(1, 3) = kK * std::sin(x[2]);
+    a(2, 4) = kKw;
+    return a;
+  }
+  bool g_is_constant() const override { return true; }
+
+ private:
+  static constexpr double kK = 0.97, kKw = 0.93;
+};
+
+TEST(PlanarCcm, ContractsOnFreshStatesOfTheTrueJackal) {
+  // For the true model C1 has the eigenvalues of an LMI in P that is affine in (v, omega) and
+  // independent of the pose, so a P found on a few states must hold on every fresh state.
+  const TrueJackalNominal dyn;
+  const Box dx = Jackal(JackalTerrain::kSmooth).data_domain();
+  PlanarCcmOptions o;
+  o.sdp.cond_max = 20.0;
+  o.sdp.margin = 0.02;
+  o.sdp.lambda_upper = 2.0;
+  o.sdp.lambda_tol = 0.01;
+  o.sdp.lambda_fraction = 0.5;
+  o.initial_points = 8;
+  o.check_points = 2000;
+  o.rounds = 3;
+  const PlanarCcmResult r = TrainPlanarCcm(dyn, dx, o);
+  ASSERT_TRUE(r.metric);
+  EXPECT_GT(r.lambda, 0.05);
+  EXPECT_TRUE(r.info["feasible"].get<bool>());
+  const Eigen::MatrixXd gp = AnnihilatorOfG(dyn.G(dx.lower));
+  Rng rng(77);
+  for (int i = 0; i < 5000; ++i) {
+    const Eigen::VectorXd x = dx.Sample(rng);
+    ASSERT_LT(MaxEigenvalueC1(dyn, *r.metric, r.lambda, x, gp), -0.25 * o.sdp.margin)
+        << x.transpose();
+  }
+  const Eigen::VectorXd pe = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(r.metric->p()).eigenvalues();
+  EXPECT_LE(pe[4] / pe[0], 1.01 * o.sdp.cond_max);
+}
+
+TEST(PlanarCcm, TrainingRefusesWhenTheSdpIsInfeasible) {
+  // A barely trained f (5 epochs) has Jacobians no single P contracts: a located InputError,
+  // no bundle.
+  const std::string train = Tmp("ptrain.csv"), cfg = Tmp("pcfg.json"), out = Tmp("pbundle");
+  Generate("jackal", 1000, 31, JackalTerrain::kSmooth, train);
+  WriteFileAtomic(cfg, R"({"f": {"hidden": [16], "epochs": 2}, "w": {"hidden": [8], "epochs": 2},
+                           "planar_ccm": {"initial_points": 8, "check_points": 500, "rounds": 2,
+                                          "lambda_tol": 0.05}})");
+  fs::remove_all(out);
+  TrainRequest req;
+  req.system = "jackal";
+  req.data = train;
+  req.out_dir = out;
+  req.config_path = cfg;
+  req.quiet = true;
+  try {
+    RunTraining(req);
+    FAIL() << "expected the planar CCM to be infeasible";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("planar CCM is infeasible"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(out + "/model.json"));
 }
 
 }  // namespace

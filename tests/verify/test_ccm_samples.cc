@@ -1,13 +1,16 @@
 // CCM conditions and the samplers of the five constants.
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 
 #include "common/error.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 #include "verify/ccm.h"
 #include "verify/samples.h"
+#include "models/planar_metric.h"
 
 namespace safed {
 namespace {
@@ -144,6 +147,100 @@ TEST(Samples, PhiFromValidationDataInsideTheDomain) {
   for (double z : s.values) EXPECT_LE(z, 1e-15);
   EXPECT_GT(*std::max_element(s.values.begin(), s.values.end()), -0.002);
   EXPECT_THROW(SamplePhi(b, v, BoxDomain(3, 1, 1.0)), InputError);
+}
+
+// models/planar_metric.h: C1(x) has the eigenvalues of the body-frame LMI
+// g_perp^T (A' P + P A'^T + 2 lambda P) g_perp with A' = T^T (df/dx) T - theta_dot S, for any
+// f (here a random network), which is what the SDP of src/learn constrains.
+TEST(Ccm, PlanarMetricC1EqualsTheBodyFrameInequality) {
+  Rng rng(21);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kSoftplus, Activation::kIdentity}, rng), g);
+  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd p = a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
+  const PlanarRotationMetric metric(p, 0, 1, 2);
+  const Eigen::MatrixXd gp = AnnihilatorOfG(g);
+  const double lambda = 0.3;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
+    const Eigen::MatrixXd ab = metric.BodyJacobian(x, dyn.DfDx(x), dyn.F(x)[2]);
+    const Eigen::MatrixXd body = gp.transpose() * (ab * p + p * ab.transpose() + 2 * lambda * p) * gp;
+    const double expected = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff();
+    EXPECT_NEAR(MaxEigenvalueC1(dyn, metric, lambda, x, gp), expected, 1e-10 * std::max(1.0, std::abs(expected)));
+  }
+}
+
+// The local Lipschitz sampler of L_Thetaw (constant and rotation-invariant metrics): for an
+// affine w(x, u) = A x + B u + c under a constant metric the constant is
+// max(||Theta A Theta^-1||, ||Theta B||) at every point, exactly.
+TEST(Samples, LocalLipschitzOfAnAffineBoundIsExact) {
+  ModelBundle b = DoubleIntegratorBundle();
+  Rng rng(31);
+  DenseLayer layer;
+  layer.weight = Eigen::MatrixXd::NullaryExpr(2, 3, [&]() { return rng.Uniform(-1, 1); });
+  layer.bias = Eigen::Vector2d(10.0, 10.0);  // w = relu(A x + B u + c) > 0 on the box: affine
+  layer.activation = Activation::kReLU;
+  b.disturbance = std::make_unique<NetworkDisturbanceBound>(Mlp({layer}), 2, 1);
+  ASSERT_TRUE(LThetaWIsLocal(b));
+  const Eigen::MatrixXd m = b.metric->M(Eigen::Vector2d::Zero());
+  const Eigen::MatrixXd theta = Eigen::LLT<Eigen::MatrixXd>(m).matrixU();
+  auto norm2 = [](const Eigen::MatrixXd& a) { return Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues()(0); };
+  const double expected = std::max(norm2(theta * layer.weight.leftCols(2) * theta.inverse()),
+                                   norm2(theta * layer.weight.rightCols(1)));
+  SamplingOptions so;
+  so.seed = 5;
+  for (double v : SampleLThetaW(b, BoxDomain(2, 1, 2.0), 200, so)) {
+    EXPECT_NEAR(v, expected, 1e-12 * expected);
+  }
+}
+
+// Rotation-invariant metric and a network w: the local constant bounds every finite-difference
+// slope of Theta w (with the smooth factor U T^T) and is approached by the steepest of many.
+TEST(Samples, LocalLipschitzBoundsSlopesUnderAPlanarMetric) {
+  Rng rng(32);
+  ModelBundle b;
+  b.dir = "synthetic";
+  b.system = "jackal";
+  b.nx = 5;
+  b.nu = 2;
+  b.lambda = 0.1;
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  b.dynamics = std::make_unique<NetworkConstantGDynamics>(
+      RandomMlp({5, 8, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
+  b.disturbance = std::make_unique<NetworkDisturbanceBound>(
+      RandomMlp({7, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2);
+  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd p = a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
+  b.metric = std::make_unique<PlanarRotationMetric>(p, 0, 1, 2);
+  ASSERT_TRUE(LThetaWIsLocal(b));
+  const auto& pm = static_cast<const PlanarRotationMetric&>(*b.metric);
+  const Eigen::MatrixXd u_p = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(p.inverse())).matrixU();
+  auto tw = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
+    return Eigen::VectorXd(u_p * pm.T(x[2]).transpose() * b.disturbance->Evaluate(x, u));
+  };
+  const TrustedDomain d = BoxDomain(5, 2, 2.0);
+  SamplingOptions so;
+  so.seed = 6;
+  const std::vector<double> local = SampleLThetaW(b, d, 5, so);
+  // Recreate the sampler's points: sample i uses Rng(StreamSeed(seed, stream, i)).
+  for (int i = 0; i < 5; ++i) {
+    Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW), static_cast<std::uint64_t>(i)));
+    const Eigen::VectorXd x = d.x.Sample(r), u = d.u.Sample(r);
+    double steepest = 0.0;
+    for (int k = 0; k < 4000; ++k) {
+      Eigen::VectorXd dx = RandomVector(5, -1, 1, rng), du = RandomVector(2, -1, 1, rng);
+      if (k % 2 == 0) du.setZero(); else dx.setZero();
+      const double h = 1e-6;
+      const double dist = (u_p * pm.T(x[2]).transpose() * dx).norm() + du.norm();
+      const double slope = (tw(x + h * dx, u + h * du) - tw(x - h * dx, u - h * du)).norm() / (2 * h * dist);
+      EXPECT_LE(slope, local[static_cast<std::size_t>(i)] * (1 + 1e-6));
+      steepest = std::max(steepest, slope);
+    }
+    EXPECT_GT(steepest, 0.9 * local[static_cast<std::size_t>(i)]);
+  }
 }
 
 }  // namespace
