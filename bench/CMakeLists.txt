@@ -19,3 +19,15 @@ target_link_libraries(bench_evt_calibration PRIVATE safed::verify_evt)
 
 add_executable(bench_controller bench_controller.cc)
 target_link_libraries(bench_controller PRIVATE safed::controller)
+
+# Planner: SAFED RRT, its baselines and OMPL's control::RRT side by side (README "Benchmarks").
+# OMPL (Debian libompl-dev) is used here only; without it the benchmark is not built.
+# Only libompl itself is linked: omplConfig.cmake also lists the Boost development libraries
+# it was built with, which the benchmark does not use (and Debian may not have installed).
+find_package(ompl QUIET)
+if(OMPL_FOUND)
+  list(GET OMPL_LIBRARIES 0 SAFED_OMPL_LIBRARY)
+  add_executable(bench_planner bench_planner.cc)
+  target_include_directories(bench_planner PRIVATE ${PROJECT_SOURCE_DIR} ${OMPL_INCLUDE_DIRS})
+  target_link_libraries(bench_planner PRIVATE safed::planner safed::certificates ${SAFED_OMPL_LIBRARY})
+endif()

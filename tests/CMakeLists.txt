@@ -111,3 +111,6 @@ if(SAFED_WITH_TORCH)
   target_compile_definitions(test_train_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
   add_dependencies(test_train_cli safed)
 endif()
+add_subdirectory(planner)
+add_subdirectory(controller)  # test_execute, test_execute_cli
+add_subdirectory(reports)     # test_report_render (headless Chromium)

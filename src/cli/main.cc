@@ -30,6 +30,8 @@ int main(int argc, char** argv) {
   safed::cli::RegisterCertCommands(app);
   safed::cli::RegisterCertifyCommand(app);
   safed::cli::RegisterTrainCommand(app);
+  safed::cli::RegisterPlanCommands(app);
+  safed::cli::RegisterExecuteCommand(app);
 
   try {
     app.parse(argc, argv);

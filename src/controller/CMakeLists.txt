@@ -4,6 +4,7 @@
 add_library(safed_controller
   geodesic.cc
   feedback.cc
+  ccm_controller.cc
   tube.cc
 )
 add_library(safed::controller ALIAS safed_controller)

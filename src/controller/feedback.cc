@@ -1,5 +1,7 @@
 #include "controller/feedback.h"
 
+#include <cmath>
+
 #include <Eigen/Cholesky>
 
 #include "common/error.h"
@@ -18,14 +20,29 @@ FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
   r.energy = geodesic.energy;
   const Eigen::VectorXd ts0 = geodesic.tangents.col(0);
   const Eigen::VectorXd ts1 = geodesic.tangents.col(geodesic.tangents.cols() - 1);
-  // M(x) gamma_s(1) and M(x*) gamma_s(0), by solving with W.
-  const Eigen::LLT<Eigen::MatrixXd> llt1(metric.W(x)), llt0(metric.W(x_star));
-  if (llt1.info() != Eigen::Success || llt0.info() != Eigen::Success) {
-    r.feasible = false;  // W not positive definite: no valid correction
+  // M(x) gamma_s(1) and M(x*) gamma_s(0): from the geodesic solver's factorisations when it
+  // recorded them, otherwise by solving with W.
+  Eigen::VectorXd m1, m0;
+  if (geodesic.m_tangent_end.size() == n && geodesic.m_tangent_start.size() == n) {
+    m1 = geodesic.m_tangent_end;
+    m0 = geodesic.m_tangent_start;
+  } else {
+    const Eigen::LLT<Eigen::MatrixXd> llt1(metric.W(x)), llt0(metric.W(x_star));
+    if (llt1.info() != Eigen::Success || llt0.info() != Eigen::Success) {
+      r.feasible = false;  // W not positive definite: no valid correction
+      return r;
+    }
+    m1 = llt1.solve(ts1);
+    m0 = llt0.solve(ts0);
+  }
+  if (!m1.allFinite() || !m0.allFinite()) {
+    r.feasible = false;  // W not positive definite at an end (the solver's fallback says so)
     return r;
   }
-  const Eigen::VectorXd m1 = llt1.solve(ts1);
-  const Eigen::VectorXd m0 = llt0.solve(ts0);
+  if (!std::isfinite(geodesic.energy)) {
+    r.feasible = false;  // W not positive definite inside the curve: no energy to decrease
+    return r;
+  }
   const Eigen::MatrixXd g = dynamics.G(x);
   const Eigen::VectorXd a = 2.0 * g.transpose() * m1;
   const double b = -2.0 * lambda * geodesic.energy - 2.0 * m1.dot(dynamics.Evaluate(x, u_star)) +
@@ -38,6 +55,11 @@ FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
     return r;
   }
   r.u_fb = (b / a2) * a;
+  if (!r.u_fb.allFinite()) {
+    r.u_fb.setZero();
+    r.feasible = false;
+    return r;
+  }
   r.constraint_active = true;
   return r;
 }

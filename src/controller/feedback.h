@@ -7,6 +7,10 @@
 // This is one linear constraint a^T u_fb <= b with a = 2 g(x)^T M(x) gamma_s(1); the smallest
 // u_fb satisfying it is 0 when b >= 0 and (b / |a|^2) a otherwise. If a = 0 and b < 0 no
 // correction helps (the CCM conditions fail at x); the result says so.
+// M(x) gamma_s(1) and M(x*) gamma_s(0) come from the geodesic when its solver recorded them
+// (Geodesic::m_tangent_end / m_tangent_start: no second evaluation of W at the ends), so the
+// geodesic must be the one from x_star to x; a geodesic without them (sizes 0) makes this
+// function factor W(x) and W(x*) itself.
 #pragma once
 
 #include <Eigen/Core>

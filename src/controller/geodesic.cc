@@ -5,7 +5,9 @@
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
 
+#include <algorithm>
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -177,6 +179,16 @@ const char* GeodesicStatusName(GeodesicStatus status) {
   return "?";
 }
 
+const char* GeodesicMethodName(GeodesicMethod method) {
+  switch (method) {
+    case GeodesicMethod::kQuasiNewton:
+      return "quasi_newton";
+    case GeodesicMethod::kIpopt:
+      return "ipopt";
+  }
+  return "?";
+}
+
 bool GeodesicOptions::IsValid(std::string* error) const {
   auto fail = [error](const std::string& m) {
     if (error) *error = m;
@@ -187,12 +199,27 @@ bool GeodesicOptions::IsValid(std::string* error) const {
     return fail("num_nodes must be >= degree + 1 = " + std::to_string(degree + 1) + ", got " +
                 std::to_string(num_nodes));
   }
-  if (max_iterations < 1) return fail("max_iterations must be >= 1");
-  if (!(tolerance > 0)) return fail("tolerance must be positive");
+  if (max_iterations < 0) {
+    return fail("max_iterations must be >= 0, got " + std::to_string(max_iterations));
+  }
+  if (method == GeodesicMethod::kIpopt && max_iterations < 1) {
+    return fail("max_iterations must be >= 1 for Ipopt");
+  }
+  if (!(tolerance > 0) || !std::isfinite(tolerance)) {
+    return fail("tolerance must be positive and finite, got " + std::to_string(tolerance));
+  }
   return true;
 }
 
 double Geodesic::distance() const { return std::sqrt(energy); }
+
+struct GeodesicSolver::Work {
+  Eigen::LLT<Eigen::MatrixXd> node, start, end;  // W at an interior node, W(x*), W(x)
+  Eigen::MatrixXd tangents;  // n x K, of the last FixedEndEnergy
+  Eigen::MatrixXd mv;        // n x K: M(gamma) gamma_s at the nodes, of the last FixedEndEnergy
+  MetricBatch first;         // the straight line's K nodes, then the warm start's interior
+  MetricBatch iterate;       // a trial curve's K - 2 interior nodes
+};
 
 GeodesicSolver::GeodesicSolver(const Metric& metric, const GeodesicOptions& options)
     : metric_(metric), options_(options) {
@@ -229,6 +256,15 @@ GeodesicSolver::GeodesicSolver(const Metric& metric, const GeodesicOptions& opti
       dbasis_(j, node) = 2.0 * dtj;  // ds = dt / 2
     }
   }
+  // The interior basis b_j = T_j - T_{j mod 2} (j = 2..D) vanishes at both ends; its
+  // derivatives at the nodes, and their Gram matrix under the quadrature.
+  if (options_.degree >= 2) {
+    Eigen::MatrixXd r = dbasis_.bottomRows(p - 2);
+    for (int j = 2; j < p; ++j) {
+      if (j % 2 == 1) r.row(j - 2) -= dbasis_.row(1);
+    }
+    q_ = r * weights_.asDiagonal() * r.transpose();
+  }
 }
 
 Eigen::MatrixXd GeodesicSolver::StraightLine(const Eigen::VectorXd& x_star,
@@ -239,103 +275,345 @@ Eigen::MatrixXd GeodesicSolver::StraightLine(const Eigen::VectorXd& x_star,
   return c;
 }
 
+Eigen::MatrixXd GeodesicSolver::Expand(const Eigen::VectorXd& z, const Eigen::MatrixXd& line) const {
+  const Eigen::Index n = line.rows();
+  Eigen::MatrixXd c = line;
+  for (int j = 2; j <= options_.degree; ++j) {
+    const auto zj = z.segment((j - 2) * n, n);
+    c.col(j) = zj;
+    c.col(j % 2) -= zj;
+  }
+  return c;
+}
+
+Eigen::VectorXd GeodesicSolver::Reduce(const Eigen::MatrixXd& gradient) const {
+  const Eigen::Index n = gradient.rows();
+  Eigen::VectorXd g(n * (options_.degree - 1));
+  for (int j = 2; j <= options_.degree; ++j) {
+    g.segment((j - 2) * n, n) = gradient.col(j) - gradient.col(j % 2);
+  }
+  return g;
+}
+
 double GeodesicSolver::Energy(const Eigen::MatrixXd& c, Eigen::MatrixXd* gradient) const {
+  SAFED_CHECK(c.rows() == metric_.dim() && c.cols() == options_.degree + 1, "coefficient shape");
   const Eigen::MatrixXd points = c * basis_, tangents = c * dbasis_;
+  MetricBatch batch;
+  metric_.WBatch(points, &batch);
+  Eigen::MatrixXd mv(c.rows(), points.cols());
+  Eigen::LLT<Eigen::MatrixXd> llt;
   double energy = 0.0;
-  if (gradient) gradient->setZero(c.rows(), c.cols());
   for (int k = 0; k < points.cols(); ++k) {
-    const Eigen::VectorXd p = points.col(k), v = tangents.col(k);
-    Eigen::LLT<Eigen::MatrixXd> llt(metric_.W(p));
+    llt.compute(batch.W(k));
     if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
-    const Eigen::VectorXd mv = llt.solve(v);  // M(gamma) gamma_s
-    energy += weights_[k] * v.dot(mv);
-    if (gradient) {
-      // d/dgamma (v^T M v) = -grad_x (mv^T W(x) mv); d/dv = 2 M v.
-      const Eigen::VectorXd dpoint = -metric_.QuadraticFormGradient(p, mv);
-      gradient->noalias() += weights_[k] * (dpoint * basis_.col(k).transpose() +
-                                            2.0 * mv * dbasis_.col(k).transpose());
-    }
+    mv.col(k) = llt.solve(tangents.col(k));  // M(gamma) gamma_s
+    energy += weights_[k] * tangents.col(k).dot(mv.col(k));
+  }
+  if (gradient) {
+    // d/dgamma (v^T M v) = -grad_x (mv^T W(x) mv); d/dv = 2 M v.
+    Eigen::MatrixXd dpoint;
+    metric_.QuadraticFormGradientBatch(batch, mv, &dpoint);
+    *gradient = -(dpoint * weights_.asDiagonal()) * basis_.transpose() +
+                2.0 * (mv * weights_.asDiagonal()) * dbasis_.transpose();
   }
   return energy;
 }
 
-void GeodesicSolver::Evaluate(const Eigen::MatrixXd& c, Geodesic* g) const {
+double GeodesicSolver::FixedEndEnergy(const Eigen::MatrixXd& c, const MetricBatch& batch,
+                                      int first, Work* work) const {
+  const int k_last = options_.num_nodes - 1;
+  work->tangents.noalias() = c * dbasis_;
+  work->mv.resize(c.rows(), options_.num_nodes);
+  work->mv.col(0) = work->start.solve(work->tangents.col(0));
+  work->mv.col(k_last) = work->end.solve(work->tangents.col(k_last));
+  for (int k = 1; k < k_last; ++k) {
+    work->node.compute(batch.W(first + k - 1));
+    if (work->node.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+    work->mv.col(k) = work->node.solve(work->tangents.col(k));
+  }
+  return (work->tangents.cwiseProduct(work->mv).colwise().sum() * weights_)(0, 0);
+}
+
+Eigen::VectorXd GeodesicSolver::FixedEndGradient(const MetricBatch& batch, int first,
+                                                 const Work& work) const {
+  // The ends do not move with the interior coefficients, so only the interior nodes'
+  // positions contribute; every node's tangent does.
+  const int interior = options_.num_nodes - 2;
+  const auto w_int = weights_.segment(1, interior);
+  Eigen::MatrixXd dpoint;
+  metric_.QuadraticFormGradientBatch(batch, work.mv.middleCols(1, interior), &dpoint, first);
+  const Eigen::MatrixXd gradient =
+      -(dpoint * w_int.asDiagonal()) * basis_.middleCols(1, interior).transpose() +
+      2.0 * (work.mv * weights_.asDiagonal()) * dbasis_.transpose();
+  return Reduce(gradient);
+}
+
+void GeodesicSolver::Finish(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x,
+                            const Eigen::MatrixXd& c, const Work& work, Geodesic* g) const {
   g->coefficients = c;
   g->points = c * basis_;
+  g->points.col(0) = x_star;
+  g->points.col(g->points.cols() - 1) = x;
   g->tangents = c * dbasis_;
-  g->energy = Energy(c);
+  g->m_tangent_start = work.mv.col(0);
+  g->m_tangent_end = work.mv.col(work.mv.cols() - 1);
 }
 
 Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x,
                                const Geodesic* warm_start) const {
-  const int n = metric_.dim();
+  const int n = metric_.dim(), k_nodes = options_.num_nodes;
   SAFED_CHECK(x_star.size() == n && x.size() == n, "geodesic endpoint sizes");
   const Eigen::MatrixXd line = StraightLine(x_star, x);
   Geodesic result;
-  Evaluate(line, &result);
-  result.straight_line_energy = result.energy;
-  result.points.col(0) = x_star;
-  result.points.col(result.points.cols() - 1) = x;
+  result.status = GeodesicStatus::kStraightLine;
+  Work work;
   if (metric_.is_constant() || (x - x_star).norm() == 0.0) {
-    result.status = GeodesicStatus::kStraightLine;
+    // The straight line: gamma_s = x - x* at every node; E = (x - x*)^T M (x - x*).
+    work.start.compute(metric_.W(x_star));
+    work.mv.resize(n, k_nodes);
+    if (work.start.info() != Eigen::Success) {
+      work.mv.setConstant(std::numeric_limits<double>::quiet_NaN());
+      result.energy = std::numeric_limits<double>::infinity();
+      result.status = GeodesicStatus::kFallback;
+      result.message = "W(x*) is not positive definite";
+    } else {
+      const Eigen::VectorXd e = x - x_star, me = work.start.solve(e);
+      work.mv.colwise() = me;
+      result.energy = e.dot(me);
+    }
+    result.straight_line_energy = result.energy;
+    Finish(x_star, x, line, work, &result);
     return result;
   }
 
-  Eigen::MatrixXd start = line;
-  if (warm_start && warm_start->coefficients.rows() == n &&
-      warm_start->coefficients.cols() == line.cols()) {
-    start = warm_start->coefficients;
+  // One batch: the straight line's K nodes (ends exact), then the warm start's interior.
+  const int interior_columns = static_cast<int>(line.cols()) - 2;
+  const Eigen::Index nf = static_cast<Eigen::Index>(n) * interior_columns;
+  const bool warm = warm_start != nullptr && interior_columns > 0 &&
+                    warm_start->coefficients.rows() == n &&
+                    warm_start->coefficients.cols() == line.cols() &&
+                    warm_start->coefficients.allFinite();
+  Eigen::MatrixXd c_warm;
+  Eigen::MatrixXd points(n, warm ? 2 * k_nodes - 2 : k_nodes);
+  points.leftCols(k_nodes) = line * basis_;
+  points.col(0) = x_star;
+  points.col(k_nodes - 1) = x;
+  if (warm) {
+    const Eigen::MatrixXd interior = warm_start->coefficients.rightCols(interior_columns);
+    c_warm = Expand(Eigen::Map<const Eigen::VectorXd>(interior.data(), nf), line);
+    points.rightCols(k_nodes - 2) = c_warm * basis_.middleCols(1, k_nodes - 2);
   }
-  // MUMPS (Ipopt's linear solver here) is not reentrant: one Ipopt solve at a time per process.
-  static std::mutex ipopt_mutex;
-  std::lock_guard<std::mutex> lock(ipopt_mutex);
-  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
-  // Never read an ipopt.opt from the working directory: results must not depend on it.
-  app->Options()->SetStringValue("option_file_name", "");
-  app->Options()->SetIntegerValue("print_level", 0);
-  app->Options()->SetStringValue("sb", "yes");
-  app->Options()->SetStringValue("hessian_approximation", "limited-memory");
-  app->Options()->SetIntegerValue("max_iter", options_.max_iterations);
-  app->Options()->SetNumericValue("tol", options_.tolerance);
-  app->Options()->SetStringValue("jac_c_constant", "yes");
-  Ipopt::SmartPtr<GeodesicNlp> nlp = new GeodesicNlp(*this, n, line.cols(), x_star, x, start);
-  Ipopt::ApplicationReturnStatus status = app->Initialize();
-  if (status == Ipopt::Solve_Succeeded) status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
-  const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
-  result.iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
+  metric_.WBatch(points, &work.first);
+  work.start.compute(work.first.W(0));
+  work.end.compute(work.first.W(k_nodes - 1));
+  if (work.start.info() != Eigen::Success || work.end.info() != Eigen::Success) {
+    work.mv.setConstant(n, k_nodes, std::numeric_limits<double>::quiet_NaN());
+    result.energy = result.straight_line_energy = std::numeric_limits<double>::infinity();
+    result.status = GeodesicStatus::kFallback;
+    result.message = "W is not positive definite at an end";
+    Finish(x_star, x, line, work, &result);
+    return result;
+  }
+  result.straight_line_energy = FixedEndEnergy(line, work.first, 1, &work);
+  const Eigen::MatrixXd mv_line = work.mv;
+
+  // The starting curve: the straight line or the refitted warm start, whichever has less
+  // energy; its metric values are batch columns start.first ...
+  Start start{line, result.straight_line_energy, 1, nullptr};
+  if (warm) {
+    const double e_warm = FixedEndEnergy(c_warm, work.first, k_nodes, &work);
+    if (e_warm < start.energy) {
+      start = Start{c_warm, e_warm, k_nodes, nullptr};
+    } else {
+      work.mv = mv_line;
+    }
+    if (warm_start->inverse_hessian.rows() == nf && warm_start->inverse_hessian.cols() == nf &&
+        warm_start->inverse_hessian.allFinite()) {
+      start.inverse_hessian = &warm_start->inverse_hessian;
+    }
+  }
+  Eigen::MatrixXd c;
+  if (!std::isfinite(start.energy)) {
+    result.status = GeodesicStatus::kFallback;
+    result.message = "non-finite energy on the straight line";
+  } else if (interior_columns == 0) {
+    c = line;  // degree 1: the straight line is the only curve
+    result.status = GeodesicStatus::kOptimal;
+    result.energy = start.energy;
+  } else if (options_.method == GeodesicMethod::kIpopt) {
+    c = SolveIpopt(x_star, x, line, start, &work, &result);
+  } else {
+    c = SolveQuasiNewton(line, start, &work, &result);
+  }
+  if (result.status == GeodesicStatus::kFallback) {
+    work.mv = mv_line;
+    Finish(x_star, x, line, work, &result);
+    result.energy = result.straight_line_energy;
+    return result;
+  }
+  Finish(x_star, x, c, work, &result);
+  return result;
+}
+
+Eigen::MatrixXd GeodesicSolver::SolveQuasiNewton(const Eigen::MatrixXd& line, const Start& start,
+                                                 Work* work, Geodesic* result) const {
+  const int n = static_cast<int>(line.rows()), k_nodes = options_.num_nodes;
+  const int interior_columns = static_cast<int>(line.cols()) - 2;
+  const Eigen::Index nf = static_cast<Eigen::Index>(n) * interior_columns;
+  result->status = GeodesicStatus::kOptimal;
+  result->energy = start.energy;
+  if (options_.max_iterations == 0) {
+    // The cheapest sound answer: the better of the straight line and the warm start, no
+    // gradient (so no reverse pass); the warm start's curvature carries on.
+    result->message = "iteration limit";
+    if (start.inverse_hessian != nullptr) result->inverse_hessian = *start.inverse_hessian;
+    return start.c;
+  }
+  const Eigen::MatrixXd interior = start.c.rightCols(interior_columns);
+  Eigen::VectorXd z = Eigen::Map<const Eigen::VectorXd>(interior.data(), nf);
+  double energy = start.energy;
+  Eigen::VectorXd g = FixedEndGradient(work->first, start.first, *work);
+  if (!g.allFinite()) {
+    result->status = GeodesicStatus::kFallback;
+    result->message = "non-finite energy gradient";
+    return line;
+  }
+
+  // Initial inverse Hessian: exact for the constant metric M_bar = (M(x*) + M(x)) / 2, whose
+  // Hessian in z is 2 kron(q, M_bar); a warm start's BFGS matrix when given.
+  const Eigen::MatrixXd eye = Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd m_bar = 0.5 * (work->start.solve(eye) + work->end.solve(eye));
+  const Eigen::MatrixXd q_inv = q_.inverse(), m_bar_inv = m_bar.inverse();
+  Eigen::MatrixXd h0(nf, nf);
+  for (int a = 0; a < interior_columns; ++a) {
+    for (int b = 0; b < interior_columns; ++b) {
+      h0.block(a * n, b * n, n, n) = 0.5 * q_inv(a, b) * m_bar_inv;
+    }
+  }
+  Eigen::MatrixXd h_inv = start.inverse_hessian != nullptr ? *start.inverse_hessian : h0;
+
+  constexpr double kArmijo = 1e-4;
+  constexpr int kMaxBacktracks = 30;
+  Eigen::MatrixXd mv_best = work->mv;
+  int iterations = 0;
+  std::string message;
+  while (true) {
+    Eigen::VectorXd p = -h_inv * g;
+    double gp = g.dot(p);
+    if (!(gp < 0.0)) {  // not a descent direction: restart the curvature
+      h_inv = h0;
+      p = -h_inv * g;
+      gp = g.dot(p);
+      if (!(gp < 0.0)) break;  // g = 0
+    }
+    if (-0.5 * gp <= options_.tolerance * energy) break;
+    if (iterations >= options_.max_iterations) {
+      message = "iteration limit";
+      break;
+    }
+    double alpha = 1.0, e_trial = std::numeric_limits<double>::infinity();
+    bool accepted = false;
+    Eigen::VectorXd z_trial;
+    for (int k = 0; k < kMaxBacktracks && !accepted; ++k) {
+      z_trial = z + alpha * p;
+      const Eigen::MatrixXd c_trial = Expand(z_trial, line);
+      metric_.WBatch(c_trial * basis_.middleCols(1, k_nodes - 2), &work->iterate);
+      e_trial = FixedEndEnergy(c_trial, work->iterate, 0, work);
+      accepted = e_trial <= energy + kArmijo * alpha * gp;
+      // Otherwise the minimiser of the quadratic through E(0), E'(0) and E(alpha), within
+      // [0.1, 0.5] alpha.
+      double next = 0.5 * alpha;
+      if (std::isfinite(e_trial)) {
+        const double denom = 2.0 * (e_trial - energy - gp * alpha);
+        if (denom > 0) next = std::clamp(-gp * alpha * alpha / denom, 0.1 * alpha, 0.5 * alpha);
+      }
+      alpha = next;
+    }
+    if (!accepted) {
+      message = "line search stalled";
+      break;
+    }
+    Eigen::VectorXd g_trial = FixedEndGradient(work->iterate, 0, *work);
+    ++iterations;
+    z.swap(z_trial);
+    energy = e_trial;
+    mv_best = work->mv;
+    if (!g_trial.allFinite()) {
+      message = "non-finite gradient";
+      break;
+    }
+    // BFGS update of the inverse Hessian (skipped without positive curvature along the step).
+    const Eigen::VectorXd s = z - z_trial, y = g_trial - g;
+    const double sy = s.dot(y);
+    if (sy > 1e-12 * s.norm() * y.norm()) {
+      const double rho = 1.0 / sy;
+      const Eigen::VectorXd hy = h_inv * y;
+      h_inv += (rho * rho * y.dot(hy) + rho) * s * s.transpose() -
+               rho * (hy * s.transpose() + s * hy.transpose());
+    }
+    g.swap(g_trial);
+  }
+  work->mv = mv_best;
+  result->status = GeodesicStatus::kOptimal;
+  result->energy = energy;
+  result->iterations = iterations;
+  result->message = message;
+  result->inverse_hessian = h_inv;
+  return Expand(z, line);
+}
+
+Eigen::MatrixXd GeodesicSolver::SolveIpopt(const Eigen::VectorXd& x_star,
+                                           const Eigen::VectorXd& x, const Eigen::MatrixXd& line,
+                                           const Start& start, Work* work,
+                                           Geodesic* result) const {
+  const int n = static_cast<int>(line.rows()), k_nodes = options_.num_nodes;
+  Ipopt::ApplicationReturnStatus status;
+  Ipopt::SmartPtr<GeodesicNlp> nlp;
+  {
+    // MUMPS (Ipopt's linear solver here) is not reentrant: one Ipopt solve at a time.
+    static std::mutex ipopt_mutex;
+    std::lock_guard<std::mutex> lock(ipopt_mutex);
+    Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
+    // Never read an ipopt.opt from the working directory: results must not depend on it.
+    app->Options()->SetStringValue("option_file_name", "");
+    app->Options()->SetIntegerValue("print_level", 0);
+    app->Options()->SetStringValue("sb", "yes");
+    app->Options()->SetStringValue("hessian_approximation", "limited-memory");
+    app->Options()->SetIntegerValue("max_iter", options_.max_iterations);
+    app->Options()->SetNumericValue("tol", options_.tolerance);
+    app->Options()->SetStringValue("jac_c_constant", "yes");
+    nlp = new GeodesicNlp(*this, n, static_cast<int>(line.cols()), x_star, x, start.c);
+    status = app->Initialize();
+    if (status == Ipopt::Solve_Succeeded) status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
+    const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
+    result->iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
+  }
   const bool usable = (status == Ipopt::Solve_Succeeded ||
                        status == Ipopt::Solved_To_Acceptable_Level ||
                        status == Ipopt::Maximum_Iterations_Exceeded) &&
                       nlp->solution().size() == line.size() && nlp->solution().allFinite();
-  if (usable) {
-    // Make the endpoint constraints hold exactly: adjust c_0 and c_1, which enter
-    // gamma(1) = sum c_j and gamma(0) = sum (-1)^j c_j with coefficients (1, 1) and (1, -1).
-    Eigen::MatrixXd c = nlp->solution();
-    Eigen::VectorXd at0 = Eigen::VectorXd::Zero(n), at1 = Eigen::VectorXd::Zero(n);
-    for (int j = 0; j < c.cols(); ++j) {
-      at0 += (j % 2 == 0 ? 1.0 : -1.0) * c.col(j);
-      at1 += c.col(j);
-    }
-    const Eigen::VectorXd r0 = x_star - at0, r1 = x - at1;
-    c.col(0) += 0.5 * (r1 + r0);
-    c.col(1) += 0.5 * (r1 - r0);
-    Geodesic candidate;
-    Evaluate(c, &candidate);
-    if (candidate.energy <= result.straight_line_energy) {
-      candidate.straight_line_energy = result.straight_line_energy;
-      candidate.status = GeodesicStatus::kOptimal;
-      candidate.iterations = result.iterations;
-      candidate.points.col(0) = x_star;
-      candidate.points.col(candidate.points.cols() - 1) = x;
-      candidate.message = status == Ipopt::Maximum_Iterations_Exceeded ? "iteration limit" : "";
-      return candidate;
-    }
-    result.message = "Ipopt ended above the straight-line energy";
-  } else {
-    result.message = "Ipopt status " + std::to_string(static_cast<int>(status));
+  if (!usable) {
+    result->status = GeodesicStatus::kFallback;
+    result->message = "Ipopt status " + std::to_string(static_cast<int>(status));
+    return line;
   }
-  result.status = GeodesicStatus::kFallback;
-  return result;
+  // Refit the ends exactly (c_0 and c_1 from the interior coefficients) and evaluate.
+  const Eigen::MatrixXd& solution = nlp->solution();
+  const Eigen::MatrixXd c = Expand(
+      Eigen::Map<const Eigen::VectorXd>(solution.rightCols(line.cols() - 2).data(),
+                                        n * (line.cols() - 2)),
+      line);
+  metric_.WBatch(c * basis_.middleCols(1, k_nodes - 2), &work->iterate);
+  const double energy = FixedEndEnergy(c, work->iterate, 0, work);
+  if (!(energy <= result->straight_line_energy)) {
+    result->status = GeodesicStatus::kFallback;
+    result->message = "Ipopt ended above the straight-line energy";
+    return line;
+  }
+  result->status = GeodesicStatus::kOptimal;
+  result->energy = energy;
+  result->message = status == Ipopt::Maximum_Iterations_Exceeded ? "iteration limit" : "";
+  return c;
 }
 
 }  // namespace safed

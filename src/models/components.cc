@@ -14,6 +14,72 @@ std::string Dims(Eigen::Index r, Eigen::Index c) {
   return std::to_string(r) + " x " + std::to_string(c);
 }
 
+void CheckBatchColumns(const MetricBatch& batch, const Eigen::MatrixXd& v, int n, int first) {
+  SAFED_CHECK(v.rows() == n && first >= 0 && first + v.cols() <= batch.size(),
+              "metric batch: vectors for points outside the last WBatch");
+}
+
+// ---- batched network passes that record the pre-activations (for the batched metric)
+void ActivateBatch(Activation a, const Eigen::MatrixXd& z, Eigen::MatrixXd* out) {
+  switch (a) {
+    case Activation::kIdentity:
+      *out = z;
+      return;
+    case Activation::kReLU:
+      *out = z.cwiseMax(0.0);
+      return;
+    default:
+      *out = z.unaryExpr([a](double v) { return Activate(a, v); });
+      return;
+  }
+}
+
+// g <- act'(z) .* g, elementwise (ReLU's derivative at 0 is 0, as in Mlp::Vjp).
+void MultiplyByActivationDerivative(Activation a, const Eigen::Ref<const Eigen::MatrixXd>& z,
+                                    Eigen::MatrixXd* g) {
+  switch (a) {
+    case Activation::kIdentity:
+      return;
+    case Activation::kReLU:
+      *g = (z.array() > 0.0).select(g->array(), 0.0);
+      return;
+    default:
+      g->array() *= z.unaryExpr([a](double v) { return ActivateDerivative(a, v); }).array();
+      return;
+  }
+}
+
+// The forward pass of `net` over the columns of `in` as one matrix product per layer;
+// pre[k] receives layer k's pre-activation (out_k x N). Returns the output (output_dim x N).
+void ForwardRecorded(const Mlp& net, const Eigen::MatrixXd& in, Eigen::MatrixXd* pre,
+                     Eigen::MatrixXd* out) {
+  const std::vector<DenseLayer>& layers = net.layers();
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    const DenseLayer& l = layers[k];
+    if (k == 0) {
+      pre[k].noalias() = l.weight * in;
+    } else {
+      pre[k].noalias() = l.weight * *out;
+    }
+    pre[k].colwise() += l.bias;
+    ActivateBatch(l.activation, pre[k], out);
+  }
+}
+
+// The reverse pass over points first .. first + J - 1 of a recorded forward pass: column j of
+// the result is (dy/dx at point first + j)^T c_j, with c (output_dim x J) the cotangents.
+Eigen::MatrixXd VjpRecorded(const Mlp& net, const Eigen::MatrixXd* pre, int first,
+                            Eigen::MatrixXd c) {
+  const std::vector<DenseLayer>& layers = net.layers();
+  Eigen::MatrixXd next;
+  for (std::size_t k = layers.size(); k-- > 0;) {
+    MultiplyByActivationDerivative(layers[k].activation, pre[k].middleCols(first, c.cols()), &c);
+    next.noalias() = layers[k].weight.transpose() * c;
+    c.swap(next);
+  }
+  return c;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------- dynamics
@@ -147,6 +213,30 @@ Eigen::VectorXd Metric::MEigenvalues(const Eigen::VectorXd& x) const {
   return es.eigenvalues();
 }
 
+void Metric::WBatch(const Eigen::MatrixXd& x, MetricBatch* batch) const {
+  const int n = dim();
+  SAFED_CHECK(x.rows() == n, "metric batch state size");
+  batch->points = x;
+  batch->w.resize(n, n * x.cols());
+  for (Eigen::Index k = 0; k < x.cols(); ++k) batch->w.middleCols(k * n, n) = W(x.col(k));
+}
+
+void Metric::QuadraticFormGradientBatch(const MetricBatch& batch, const Eigen::MatrixXd& v,
+                                        Eigen::MatrixXd* grad, int first) const {
+  CheckBatchColumns(batch, v, dim(), first);
+  grad->resize(dim(), v.cols());
+  for (Eigen::Index k = 0; k < v.cols(); ++k) {
+    grad->col(k) = QuadraticFormGradient(batch.points.col(first + k), v.col(k));
+  }
+}
+
+void ConstantMetric::QuadraticFormGradientBatch(const MetricBatch& batch,
+                                                const Eigen::MatrixXd& v, Eigen::MatrixXd* grad,
+                                                int first) const {
+  CheckBatchColumns(batch, v, dim(), first);
+  grad->setZero(dim(), v.cols());
+}
+
 ConstantMetric::ConstantMetric(Eigen::MatrixXd w) : w_(std::move(w)) {
   if (w_.rows() == 0 || w_.rows() != w_.cols() || !w_.allFinite()) {
     throw InputError("W must be a finite square matrix, is " + Dims(w_.rows(), w_.cols()),
@@ -273,6 +363,61 @@ Eigen::VectorXd CholeskyNetworkMetric::QuadraticFormGradient(const Eigen::Vector
   Eigen::VectorXd grad = Eigen::VectorXd::Zero(n_);
   for (std::size_t i = 0; i < idx_.size(); ++i) grad[idx_[i]] = grad_s[i];
   return grad;
+}
+
+// Tape layout: the diag network's pre-activations, then the offdiag network's, then the
+// factors L_k (n x n N, block k lower triangular).
+void CholeskyNetworkMetric::WBatch(const Eigen::MatrixXd& x, MetricBatch* batch) const {
+  SAFED_CHECK(x.rows() == n_, "metric batch state size");
+  const Eigen::Index count = x.cols();
+  const std::size_t nd = diag_.layers().size(), no = n_ > 1 ? offdiag_.layers().size() : 0;
+  batch->points = x;
+  batch->tape.resize(nd + no + 1);
+  Eigen::MatrixXd s(idx_.size(), count);
+  for (std::size_t i = 0; i < idx_.size(); ++i) s.row(static_cast<Eigen::Index>(i)) = x.row(idx_[i]);
+  Eigen::MatrixXd d, o;
+  ForwardRecorded(diag_, s, batch->tape.data(), &d);
+  if (n_ > 1) ForwardRecorded(offdiag_, s, batch->tape.data() + nd, &o);
+  Eigen::MatrixXd& factors = batch->tape[nd + no];
+  factors.setZero(n_, n_ * count);
+  batch->w.resize(n_, n_ * count);
+  for (Eigen::Index p = 0; p < count; ++p) {
+    auto l = factors.middleCols(p * n_, n_);
+    int k = 0;
+    for (int i = 0; i < n_; ++i) {
+      for (int j = 0; j < i; ++j, ++k) l(i, j) = o(k, p);
+      l(i, i) = d(i, p);
+    }
+    auto w = batch->w.middleCols(p * n_, n_);
+    w.noalias() = l * l.transpose();
+    w.diagonal().array() += w_lb_;
+  }
+}
+
+void CholeskyNetworkMetric::QuadraticFormGradientBatch(const MetricBatch& batch,
+                                                       const Eigen::MatrixXd& v,
+                                                       Eigen::MatrixXd* grad, int first) const {
+  CheckBatchColumns(batch, v, n_, first);
+  const Eigen::Index count = v.cols();
+  const std::size_t nd = diag_.layers().size(), no = n_ > 1 ? offdiag_.layers().size() : 0;
+  SAFED_CHECK(batch.tape.size() == nd + no + 1 && batch.tape[nd + no].cols() == n_ * batch.size(),
+              "metric batch: QuadraticFormGradientBatch needs this metric's WBatch");
+  // As QuadraticFormGradient: q = ||L^T v||^2 + w_lb ||v||^2, dq/dL_ij = 2 v_i (L^T v)_j.
+  const Eigen::MatrixXd& factors = batch.tape[nd + no];
+  Eigen::MatrixXd c_diag(n_, count), c_off(n_ * (n_ - 1) / 2, count);
+  for (Eigen::Index p = 0; p < count; ++p) {
+    const Eigen::VectorXd ltv =
+        factors.middleCols((first + p) * n_, n_).transpose() * v.col(p);
+    int k = 0;
+    for (int i = 0; i < n_; ++i) {
+      for (int j = 0; j < i; ++j, ++k) c_off(k, p) = 2.0 * v(i, p) * ltv[j];
+      c_diag(i, p) = 2.0 * v(i, p) * ltv[i];
+    }
+  }
+  Eigen::MatrixXd grad_s = VjpRecorded(diag_, batch.tape.data(), first, std::move(c_diag));
+  if (n_ > 1) grad_s += VjpRecorded(offdiag_, batch.tape.data() + nd, first, std::move(c_off));
+  grad->setZero(n_, count);
+  for (std::size_t i = 0; i < idx_.size(); ++i) grad->row(idx_[i]) = grad_s.row(static_cast<Eigen::Index>(i));
 }
 
 }  // namespace safed

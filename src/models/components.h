@@ -151,6 +151,21 @@ class ConstantDisturbanceBound final : public DisturbanceBound {
 };
 
 // ---------------------------------------------------------------- metric
+// What one batched metric evaluation (Metric::WBatch) keeps: W at every point and, for network
+// metrics, the forward pass that Metric::QuadraticFormGradientBatch runs backwards. Reuse one
+// object across calls of the same size: its buffers persist, so repeated evaluations (the
+// geodesic solver's iterations) allocate nothing. Not shared between threads.
+struct MetricBatch {
+  Eigen::MatrixXd points;  // n x N, the points of the last WBatch
+  Eigen::MatrixXd w;       // n x (n N): columns k n .. k n + n - 1 hold W(points_k)
+  int size() const { return static_cast<int>(points.cols()); }
+  Eigen::Block<const Eigen::MatrixXd, Eigen::Dynamic, Eigen::Dynamic, true> W(int k) const {
+    return w.middleCols(static_cast<Eigen::Index>(k) * points.rows(), points.rows());
+  }
+  // The implementation's record of the forward pass (pre-activations, factors); opaque.
+  std::vector<Eigen::MatrixXd> tape;
+};
+
 // The dual metric W(x) (symmetric positive definite), M = W^-1, Theta upper triangular with
 // Theta^T Theta = M (so ||Theta v||^2 = v^T M v).
 class Metric {
@@ -170,6 +185,18 @@ class Metric {
   virtual bool is_constant() const = 0;
   // The state coordinates W depends on (empty for a constant metric).
   virtual std::vector<int> input_indices() const = 0;
+
+  // Batched: W at every column of `x` (n x N) into batch->w, in one pass (a network metric
+  // runs each network once, as a matrix product over all N points, and keeps the
+  // pre-activations for the reverse pass). The default loops over W.
+  virtual void WBatch(const Eigen::MatrixXd& x, MetricBatch* batch) const;
+  // Batched QuadraticFormGradient at points first .. first + J - 1 of the last WBatch on
+  // `batch` (J = v.cols()): column j of *grad (n x J) is the gradient with respect to x of
+  // v_j^T W(x) v_j at x = points_{first + j}. A network metric reuses the recorded forward pass
+  // (one reverse pass per network over those J points, no second forward pass). The default
+  // loops over QuadraticFormGradient.
+  virtual void QuadraticFormGradientBatch(const MetricBatch& batch, const Eigen::MatrixXd& v,
+                                          Eigen::MatrixXd* grad, int first = 0) const;
 
   Eigen::MatrixXd M(const Eigen::VectorXd& x) const;
   Eigen::MatrixXd Theta(const Eigen::VectorXd& x) const;
@@ -192,6 +219,8 @@ class ConstantMetric final : public Metric {
   }
   bool is_constant() const override { return true; }
   std::vector<int> input_indices() const override { return {}; }
+  void QuadraticFormGradientBatch(const MetricBatch& batch, const Eigen::MatrixXd& v,
+                                  Eigen::MatrixXd* grad, int first = 0) const override;
 
  private:
   Eigen::MatrixXd w_;
@@ -214,6 +243,9 @@ class CholeskyNetworkMetric final : public Metric {
                                         const Eigen::VectorXd& v) const override;
   bool is_constant() const override { return false; }
   std::vector<int> input_indices() const override { return idx_; }
+  void WBatch(const Eigen::MatrixXd& x, MetricBatch* batch) const override;
+  void QuadraticFormGradientBatch(const MetricBatch& batch, const Eigen::MatrixXd& v,
+                                  Eigen::MatrixXd* grad, int first = 0) const override;
   // L(x) and, when v is given, its directional derivative along v.
   Eigen::MatrixXd CholeskyFactor(const Eigen::VectorXd& x, const Eigen::VectorXd* v = nullptr,
                                  Eigen::MatrixXd* l_dot = nullptr) const;

@@ -4,9 +4,13 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <string>
+#include <vector>
 
+#include "controller/ccm_controller.h"
 #include "controller/feedback.h"
 #include "controller/geodesic.h"
+#include "common/error.h"
 #include "controller/tube.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
@@ -14,6 +18,7 @@
 namespace safed {
 namespace {
 
+using testing::DoubleIntegratorBundle;
 using testing::RandomMlp;
 using testing::RandomVector;
 
@@ -21,6 +26,22 @@ CholeskyNetworkMetric NetworkMetric(Rng& rng) {
   return CholeskyNetworkMetric(
       RandomMlp({3, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
       RandomMlp({3, 16, 10}, {Activation::kTanh, Activation::kIdentity}, rng), {0, 1, 2}, 5, 0.1);
+}
+
+// Tight options: for tests that ask whether the solver finds a local minimum, not for speed.
+GeodesicOptions Tight(GeodesicMethod method = GeodesicMethod::kQuasiNewton) {
+  GeodesicOptions o;
+  o.method = method;
+  o.max_iterations = 200;
+  o.tolerance = method == GeodesicMethod::kIpopt ? 1e-10 : 1e-12;
+  return o;
+}
+
+// f a small network, g = [0; I_2] (the jackal's structure).
+NetworkConstantGDynamics JackalLikeDynamics(Rng& rng) {
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  return NetworkConstantGDynamics(RandomMlp({5, 16, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
 }
 
 TEST(ClenshawCurtis, IntegratesPolynomialsExactly) {
@@ -71,11 +92,7 @@ TEST(Geodesic, EnergyGradientMatchesFiniteDifferences) {
 TEST(Geodesic, NeverAboveTheStraightLineEndpointsExactAndLocallyOptimal) {
   Rng rng(2);
   const CholeskyNetworkMetric metric = NetworkMetric(rng);
-  // Tight options: this test asks whether Ipopt finds a local minimum, not for control speed.
-  GeodesicOptions options;
-  options.max_iterations = 200;
-  options.tolerance = 1e-10;
-  const GeodesicSolver solver(metric, options);
+  const GeodesicSolver solver(metric, Tight());
   int optimal = 0;
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd xs = RandomVector(5, -1.5, 1.5, rng), x = RandomVector(5, -1.5, 1.5, rng);
@@ -103,7 +120,152 @@ TEST(Geodesic, NeverAboveTheStraightLineEndpointsExactAndLocallyOptimal) {
   EXPECT_GE(optimal, 8);
 }
 
-using testing::DoubleIntegratorBundle;
+// W(x) = (x_0^2 - 1/4) I: positive definite at x_0 = +-1, indefinite on the straight line
+// between them (x_0 = 0), so every geodesic solver must fall back.
+class IndefiniteMetric final : public Metric {
+ public:
+  std::string kind() const override { return "indefinite_test"; }
+  int dim() const override { return 2; }
+  Eigen::MatrixXd W(const Eigen::VectorXd& x) const override {
+    return (x[0] * x[0] - 0.25) * Eigen::MatrixXd::Identity(2, 2);
+  }
+  Eigen::MatrixXd WDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const override {
+    return 2 * x[0] * v[0] * Eigen::MatrixXd::Identity(2, 2);
+  }
+  Eigen::VectorXd QuadraticFormGradient(const Eigen::VectorXd& x,
+                                        const Eigen::VectorXd& v) const override {
+    return Eigen::Vector2d(2 * x[0] * v.squaredNorm(), 0);
+  }
+  bool is_constant() const override { return false; }
+  std::vector<int> input_indices() const override { return {0}; }
+};
+
+TEST(Geodesic, OptionsValidation) {
+  std::string error;
+  GeodesicOptions o;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.num_nodes = o.degree;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = GeodesicOptions();
+  o.tolerance = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = GeodesicOptions();
+  o.max_iterations = 0;  // allowed for quasi-Newton: the better of line and warm start
+  EXPECT_TRUE(o.IsValid(&error));
+  o.method = GeodesicMethod::kIpopt;
+  EXPECT_FALSE(o.IsValid(&error));
+  o.max_iterations = -1;
+  o.method = GeodesicMethod::kQuasiNewton;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THROW(GeodesicSolver(ConstantMetric(Eigen::MatrixXd::Identity(2, 2)), o), InputError);
+}
+
+TEST(Geodesic, QuasiNewtonReachesIpoptsEnergy) {
+  // Tight tolerances: both solvers should find the same local minimum from the straight line.
+  Rng rng(5);
+  const CholeskyNetworkMetric metric = NetworkMetric(rng);
+  const GeodesicSolver fast(metric, Tight()), reference(metric, Tight(GeodesicMethod::kIpopt));
+  int agree = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::VectorXd xs = RandomVector(5, -1.5, 1.5, rng), x = RandomVector(5, -1.5, 1.5, rng);
+    const Geodesic a = fast.Solve(xs, x), b = reference.Solve(xs, x);
+    EXPECT_EQ(a.status, GeodesicStatus::kOptimal);
+    EXPECT_LE(a.energy, a.straight_line_energy);
+    EXPECT_EQ(a.straight_line_energy, b.straight_line_energy);
+    // The quasi-Newton energy is never worse than Ipopt's beyond its tolerance.
+    EXPECT_LE(a.energy, b.energy * (1 + 1e-8)) << "trial " << trial;
+    if (std::abs(a.energy - b.energy) <= 1e-8 * b.energy) ++agree;
+    // The reported energy is the energy of the returned curve.
+    EXPECT_NEAR(fast.Energy(a.coefficients), a.energy, 1e-12 * a.energy);
+  }
+  EXPECT_GE(agree, 9);
+}
+
+TEST(Geodesic, WarmStartAlongADriftingPair) {
+  // A pair drifting as in a control loop: with the previous geodesic as warm start every
+  // solve stays at or below the straight line with exact ends, reaches the cold solve's
+  // energy, and needs fewer iterations in total.
+  Rng rng(6);
+  const CholeskyNetworkMetric metric = NetworkMetric(rng);
+  GeodesicOptions options;
+  options.tolerance = 1e-9;
+  options.max_iterations = 100;
+  const GeodesicSolver solver(metric, options);
+  Eigen::VectorXd xs = RandomVector(5, -1, 1, rng), x = xs + RandomVector(5, -0.5, 0.5, rng);
+  const Eigen::VectorXd drift = RandomVector(5, -0.02, 0.02, rng);
+  Geodesic last = solver.Solve(xs, x);
+  int warm_iterations = 0, cold_iterations = 0;
+  for (int step = 0; step < 30; ++step) {
+    xs += drift;
+    x += drift + 0.01 * Eigen::VectorXd::Constant(5, std::sin(0.3 * step));
+    const Geodesic warm = solver.Solve(xs, x, &last), cold = solver.Solve(xs, x);
+    EXPECT_LE(warm.energy, warm.straight_line_energy);
+    EXPECT_EQ(warm.points.col(0), xs);
+    EXPECT_EQ(warm.points.col(warm.points.cols() - 1), x);
+    EXPECT_LT((warm.coefficients.rowwise().sum() - x).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_NEAR(warm.energy, cold.energy, 1e-6 * cold.energy) << "step " << step;
+    warm_iterations += warm.iterations;
+    cold_iterations += cold.iterations;
+    last = warm;
+  }
+  EXPECT_LT(warm_iterations, cold_iterations);
+}
+
+TEST(Geodesic, IterationCapAndEndTangents) {
+  Rng rng(7);
+  const CholeskyNetworkMetric metric = NetworkMetric(rng);
+  GeodesicOptions capped;
+  capped.max_iterations = 0;
+  const GeodesicSolver none(metric, capped), solver(metric);
+  const Eigen::VectorXd xs = RandomVector(5, -1.5, 1.5, rng), x = RandomVector(5, -1.5, 1.5, rng);
+  const Geodesic line = none.Solve(xs, x);
+  EXPECT_EQ(line.iterations, 0);
+  EXPECT_EQ(line.status, GeodesicStatus::kOptimal);
+  EXPECT_EQ(line.message, "iteration limit");
+  EXPECT_EQ(line.energy, line.straight_line_energy);
+  const Geodesic g = solver.Solve(xs, x);
+  EXPECT_LE(g.iterations, GeodesicOptions().max_iterations);
+  EXPECT_LT(g.energy, line.energy);
+  // The recorded M gamma_s at the ends are M(x*) gamma_s(0) and M(x) gamma_s(1).
+  const Eigen::VectorXd m0 = metric.M(xs) * g.tangents.col(0);
+  const Eigen::VectorXd m1 = metric.M(x) * g.tangents.col(g.tangents.cols() - 1);
+  EXPECT_LT((g.m_tangent_start - m0).norm(), 1e-10 * m0.norm());
+  EXPECT_LT((g.m_tangent_end - m1).norm(), 1e-10 * m1.norm());
+}
+
+TEST(Geodesic, FallsBackToTheStraightLineWhenWIsNotPositiveDefinite) {
+  const IndefiniteMetric metric;
+  const Eigen::Vector2d xs(-1, 0.5), x(1, -0.5);
+  for (GeodesicMethod method : {GeodesicMethod::kQuasiNewton, GeodesicMethod::kIpopt}) {
+    GeodesicOptions options;
+    options.method = method;
+    const GeodesicSolver solver(metric, options);
+    const Geodesic g = solver.Solve(xs, x);
+    EXPECT_EQ(g.status, GeodesicStatus::kFallback) << GeodesicMethodName(method);
+    EXPECT_NE(g.message, "");
+    EXPECT_EQ(g.energy, g.straight_line_energy);
+    EXPECT_EQ(g.points.col(0), xs);
+    EXPECT_EQ(g.points.col(g.points.cols() - 1), x);
+    EXPECT_EQ(g.coefficients.rightCols(g.coefficients.cols() - 2).norm(), 0.0);
+  }
+  // An end where W is indefinite: no feedback can be computed, and the result says so.
+  const GeodesicSolver solver(metric);
+  const Geodesic g = solver.Solve(Eigen::Vector2d(0, 0), x);
+  EXPECT_EQ(g.status, GeodesicStatus::kFallback);
+  const ModelBundle sys = DoubleIntegratorBundle();
+  const FeedbackResult fb = MinNormFeedback(*sys.dynamics, metric, g, Eigen::Vector2d(0, 0),
+                                            Eigen::VectorXd::Zero(1), x, 1.0);
+  EXPECT_FALSE(fb.feasible);
+  EXPECT_EQ(fb.u_fb.norm(), 0.0);
+  // Both ends positive definite (x0 = -1 and 1), W indefinite between them (|x0| < 0.5): the
+  // energy is not finite, so no correction is valid; never an infinite or NaN control.
+  const Geodesic gi = solver.Solve(xs, x);
+  ASSERT_EQ(gi.status, GeodesicStatus::kFallback);
+  const FeedbackResult fi = MinNormFeedback(*sys.dynamics, metric, gi, xs,
+                                            Eigen::VectorXd::Zero(1), x, 1.0);
+  EXPECT_FALSE(fi.feasible);
+  EXPECT_TRUE(fi.u_fb.allFinite());
+}
 
 TEST(Feedback, ZeroOnTheNominalTrajectory) {
   const ModelBundle sys = DoubleIntegratorBundle();
@@ -149,6 +311,53 @@ TEST(Feedback, ClosedLoopContractsAtRateLambda) {
       }
     }
   }
+}
+
+TEST(Feedback, RecordedEndTangentsGiveTheSameCorrection) {
+  // MinNormFeedback with the solver's recorded M gamma_s equals the one that factors W again.
+  Rng rng(8);
+  const CholeskyNetworkMetric metric = NetworkMetric(rng);
+  const NetworkConstantGDynamics dyn = JackalLikeDynamics(rng);
+  const GeodesicSolver solver(metric);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Eigen::VectorXd xs = RandomVector(5, -1, 1, rng), x = xs + RandomVector(5, -0.3, 0.3, rng);
+    const Eigen::VectorXd u = RandomVector(2, -1, 1, rng);
+    const Geodesic geo = solver.Solve(xs, x);
+    Geodesic bare = geo;
+    bare.m_tangent_start.resize(0);
+    bare.m_tangent_end.resize(0);
+    const FeedbackResult a = MinNormFeedback(dyn, metric, geo, xs, u, x, 0.5);
+    const FeedbackResult b = MinNormFeedback(dyn, metric, bare, xs, u, x, 0.5);
+    EXPECT_LT((a.u_fb - b.u_fb).norm(), 1e-10 * std::max(1.0, b.u_fb.norm()));
+    EXPECT_NEAR(a.slack, b.slack, 1e-10 * std::max(1.0, std::abs(b.slack)));
+  }
+}
+
+TEST(CcmController, WarmStartsAndAddsTheFeedback) {
+  Rng rng(9);
+  const CholeskyNetworkMetric metric = NetworkMetric(rng);
+  const NetworkConstantGDynamics dyn = JackalLikeDynamics(rng);
+  CcmController controller(dyn, metric, 0.5);
+  const GeodesicSolver solver(metric);
+  Eigen::VectorXd xs = RandomVector(5, -1, 1, rng), x = xs + RandomVector(5, -0.2, 0.2, rng);
+  const Eigen::VectorXd u = RandomVector(2, -1, 1, rng);
+  Geodesic previous;
+  for (int step = 0; step < 5; ++step) {
+    xs[0] += 0.01;
+    x[0] += 0.012;
+    const ControlStep c = controller.Compute(xs, u, x);
+    // The same as solving by hand with the previous geodesic as warm start.
+    const Geodesic geo = solver.Solve(xs, x, step > 0 ? &previous : nullptr);
+    EXPECT_EQ(c.energy, geo.energy);
+    const FeedbackResult fb = MinNormFeedback(dyn, metric, geo, xs, u, x, 0.5);
+    EXPECT_EQ(c.u, u + fb.u_fb);
+    EXPECT_EQ(c.distance(), std::sqrt(geo.energy));
+    previous = geo;
+  }
+  controller.Reset();
+  EXPECT_EQ(controller.Compute(xs, u, x).energy, solver.Solve(xs, x).energy);
+  EXPECT_THROW(CcmController(dyn, metric, 0.0), InputError);
+  EXPECT_THROW(CcmController(dyn, ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0), InputError);
 }
 
 TEST(Tube, RungeKuttaMatchesTheClosedFormForConstantInputs) {

@@ -101,6 +101,51 @@ TEST(CholeskyMetric, QuadraticFormGradientMatchesFiniteDifferences) {
   }
 }
 
+TEST(CholeskyMetric, BatchMatchesPointwiseAndFiniteDifferences) {
+  // WBatch (one forward pass over all points) equals W point by point; the batched gradient
+  // of v^T W v from the recorded pass equals QuadraticFormGradient and finite differences,
+  // also for a column range (`first`). Tanh, ReLU and softplus layers as in JackalLikeMetric.
+  Rng rng(14);
+  const CholeskyNetworkMetric metric = JackalLikeMetric(rng);
+  const Eigen::MatrixXd x = Eigen::MatrixXd::NullaryExpr(5, 12, [&]() { return rng.Uniform(-2, 2); });
+  const Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(5, 12, [&]() { return rng.Uniform(-1, 1); });
+  MetricBatch batch;
+  metric.WBatch(x, &batch);
+  ASSERT_EQ(batch.size(), 12);
+  Eigen::MatrixXd grad, tail;
+  metric.QuadraticFormGradientBatch(batch, v, &grad);
+  metric.QuadraticFormGradientBatch(batch, v.rightCols(4), &tail, 8);
+  for (int k = 0; k < 12; ++k) {
+    const Eigen::MatrixXd w = metric.W(x.col(k));
+    EXPECT_LT((batch.W(k) - w).cwiseAbs().maxCoeff(), 1e-13 * w.cwiseAbs().maxCoeff()) << k;
+    const Eigen::VectorXd pointwise = metric.QuadraticFormGradient(x.col(k), v.col(k));
+    EXPECT_LT((grad.col(k) - pointwise).cwiseAbs().maxCoeff(), 1e-13 * std::max(1.0, pointwise.norm())) << k;
+    if (k >= 8) {
+      EXPECT_EQ(tail.col(k - 8), grad.col(k)) << k;
+    }
+    auto q = [&](const Eigen::VectorXd& p) {
+      return Eigen::VectorXd::Constant(1, v.col(k).dot(metric.W(p) * v.col(k)));
+    };
+    EXPECT_TRUE(JacobiansAgree(grad.col(k).transpose(), NumericJacobian(q, x.col(k)), kFdTol)) << k;
+  }
+  // The same batch object is reused at another size (buffers resized, results still exact).
+  metric.WBatch(x.leftCols(3), &batch);
+  metric.QuadraticFormGradientBatch(batch, v.leftCols(3), &grad);
+  ASSERT_EQ(grad.cols(), 3);
+  EXPECT_LT((grad.col(2) - metric.QuadraticFormGradient(x.col(2), v.col(2))).norm(), 1e-12);
+}
+
+TEST(ConstantMetric, BatchIsConstantWithZeroGradient) {
+  const ConstantMetric metric((Eigen::MatrixXd(2, 2) << 2, 0.5, 0.5, 1).finished());
+  MetricBatch batch;
+  const Eigen::MatrixXd x = Eigen::MatrixXd::Random(2, 3);
+  metric.WBatch(x, &batch);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(batch.W(k), metric.W(x.col(k)));
+  Eigen::MatrixXd grad;
+  metric.QuadraticFormGradientBatch(batch, Eigen::MatrixXd::Ones(2, 2), &grad, 1);
+  EXPECT_EQ(grad, Eigen::MatrixXd::Zero(2, 2));
+}
+
 TEST(CholeskyMetric, FactorsAndEigenvalues) {
   Rng rng(4);
   const CholeskyNetworkMetric metric = JackalLikeMetric(rng);

@@ -37,6 +37,12 @@ nlohmann::json Results() {
           {"constants", {{"phi", evt}, {"C1bar", exact}, {"delta_u", bad}, {"L_Thetaw", evt}, {"lambda_min_M", lower}}}};
 }
 
+int Count(const std::string& html, const std::string& what) {
+  int n = 0;
+  for (std::size_t pos = html.find(what); pos != std::string::npos; pos = html.find(what, pos + 1)) ++n;
+  return n;
+}
+
 TEST(Report, StructureAndSelfContainment) {
   const std::string html = RenderCertificationReport(Results(), {{"system", "jackal"}, {"seed", "7"}});
   EXPECT_EQ(html.rfind("<!DOCTYPE html>", 0), 0u);
@@ -46,9 +52,7 @@ TEST(Report, StructureAndSelfContainment) {
   EXPECT_NE(html.find("Lipschitz baseline"), std::string::npos);
   EXPECT_NE(html.find("Provenance"), std::string::npos);
   // Three plots for each of the three EVT fits (phi, L_Thetaw, lambda_min_M).
-  int svgs = 0;
-  for (std::size_t pos = html.find("<svg "); pos != std::string::npos; pos = html.find("<svg ", pos + 1)) ++svgs;
-  EXPECT_EQ(svgs, 9);
+  EXPECT_EQ(Count(html, "<svg "), 9);
   EXPECT_NE(html.find("(fitted to -x)"), std::string::npos);
   // Nothing is fetched: no src=, no href=, no http(s) URL except the SVG namespace.
   EXPECT_EQ(html.find("src="), std::string::npos);
@@ -58,6 +62,24 @@ TEST(Report, StructureAndSelfContainment) {
   // Text from the results is escaped.
   EXPECT_EQ(html.find("<script>"), std::string::npos);
   EXPECT_NE(html.find("&lt;script&gt;"), std::string::npos);
+}
+
+// Each EVT fit: a probability plot, a quantile plot, and a histogram with the GEV density
+// (#ff7f0e polyline) and the bound (#d62728 dashed line); provenance lists every entry.
+TEST(Report, FitPlotsAndProvenance) {
+  const nlohmann::json provenance = {{"system", "jackal"}, {"model_sha256", "d1g357"},
+                                     {"validation", {{"sha256", "v4l1d"}}}, {"seed", "7"},
+                                     {"tool_version", "safed 0.1.0"}};
+  const std::string html = RenderCertificationReport(Results(), provenance);
+  EXPECT_EQ(Count(html, ">probability plot<"), 3);
+  EXPECT_EQ(Count(html, ">quantile plot<"), 3);
+  EXPECT_EQ(Count(html, ">maxima and fitted density<"), 3);
+  EXPECT_EQ(Count(html, "stroke=\"#ff7f0e\""), 3);
+  EXPECT_EQ(Count(html, "stroke=\"#d62728\" stroke-dasharray"), 3);
+  for (const char* item : {"model_sha256: d1g357", "validation sha256: v4l1d", "seed: 7",
+                           "tool_version: safed 0.1.0", "validation rows: 10 (9 inside D)"}) {
+    EXPECT_NE(html.find(item), std::string::npos) << item;
+  }
 }
 
 TEST(Report, PlotHandlesDegenerateRanges) {

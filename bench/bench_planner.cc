@@ -1,0 +1,365 @@
+// Planning time (issue 8): SAFED RRT, the unsafe and the naive planner on the shipped scenarios
+// (datasets/scenarios/*.json) with the synthetic certified models of the planner tests
+// (tests/planner/synthetic_models.h: quad10d's known nominal model, the crazyflie linearised at
+// hover, the jackal's shipped learned dynamics with a w that grows on the rough patch), over
+// seeds 1..N, and OMPL's ompl::control::RRT (Debian libompl-dev) on the same naive problem:
+//   - the same propagator: planner/propagate.h Rk4Step, one OMPL propagation step = one RK4
+//     substep (dt_s / substeps_per_edge), every control held for exactly substeps_per_edge
+//     steps, so an OMPL edge is the naive planner's edge;
+//   - the same state validity: the nominal position collision-free (robot radius included),
+//     checked by OMPL at every substep state;
+//   - the same sampling box (D_x; U for the controls), goal bias (goal coordinates set to the
+//     goal centre), best-of-k controls (SimpleDirectedControlSampler with k candidates), the
+//     same weighted nearest-neighbour distance (OMPL's default GNAT over it), the goal ball
+//     tested at edge ends, and the same iteration and wall-time budgets.
+// What differs is the algorithm: OMPL's RRT keeps any valid edge, with no progress test (with
+// the control duration fixed it never keeps part of an edge). The row "naive-noprog" is the
+// naive planner without its progress test (PlannerOptions::require_progress = false): the same
+// algorithm as OMPL's, so its ratio compares the implementations; "safed-noprog" is SAFED RRT
+// without it. Every run counts, solved or not (an unsolved run
+// counts the time it took to use up its budget). Prints per scenario and planner: solved runs,
+// median and 90th-percentile planning time, median iterations, the median time of the solved
+// runs, the mean time per iteration, and the ratios OMPL / naive and SAFED / naive of the
+// median times. One thread.
+//
+// Run from the repository root:
+//   build/bench/bench_planner [--seeds N] [--scenarios quad10d,crazyflie,jackal]
+//                              [--max-iterations M] [--planners safed,naive,...]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <ompl/base/goals/GoalSampleableRegion.h>
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/base/terminationconditions/IterationTerminationCondition.h>
+#include <ompl/control/SimpleDirectedControlSampler.h>
+#include <ompl/control/SpaceInformation.h>
+#include <ompl/control/planners/rrt/RRT.h>
+#include <ompl/control/spaces/RealVectorControlSpace.h>
+#include <ompl/util/Console.h>
+#include <ompl/util/RandomNumbers.h>
+
+#include "planner/propagate.h"
+#include "planner/rrt.h"
+#include "planner/scenario.h"
+#include "tests/planner/synthetic_models.h"
+
+namespace {
+
+namespace ob = ompl::base;
+namespace oc = ompl::control;
+namespace fs = std::filesystem;
+using safed::planner::PlannerKind;
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+Eigen::VectorXd ToEigen(const ob::State* s, int n) {
+  const auto* r = s->as<ob::RealVectorStateSpace::StateType>();
+  return Eigen::Map<const Eigen::VectorXd>(r->values, n);
+}
+
+// The weighted Euclidean distance on a subset of coordinates (planner/nearest.h's).
+class WeightedSubsetSpace : public ob::RealVectorStateSpace {
+ public:
+  WeightedSubsetSpace(int n, std::vector<int> idx, std::vector<double> w)
+      : ob::RealVectorStateSpace(n), idx_(std::move(idx)), w_(std::move(w)) {
+    if (w_.empty()) w_.assign(idx_.size(), 1.0);
+  }
+  double distance(const ob::State* a, const ob::State* b) const override {
+    const double* x = a->as<StateType>()->values;
+    const double* y = b->as<StateType>()->values;
+    double s = 0.0;
+    for (std::size_t k = 0; k < idx_.size(); ++k) {
+      const double d = w_[k] * x[idx_[k]] - w_[k] * y[idx_[k]];
+      s += d * d;
+    }
+    return std::sqrt(s);
+  }
+
+ private:
+  std::vector<int> idx_;
+  std::vector<double> w_;
+};
+
+class Rk4Propagator : public oc::StatePropagator {
+ public:
+  Rk4Propagator(const oc::SpaceInformationPtr& si, const safed::Dynamics& d)
+      : oc::StatePropagator(si), d_(d) {}
+  void propagate(const ob::State* state, const oc::Control* control, double duration,
+                 ob::State* result) const override {
+    const int nx = d_.state_dim(), nu = d_.input_dim();
+    const double* c = control->as<oc::RealVectorControlSpace::ControlType>()->values;
+    const Eigen::VectorXd x = safed::planner::Rk4Step(
+        d_, ToEigen(state, nx), Eigen::Map<const Eigen::VectorXd>(c, nu), duration);
+    double* out = result->as<ob::RealVectorStateSpace::StateType>()->values;
+    for (int i = 0; i < nx; ++i) out[i] = x[i];
+  }
+
+ private:
+  const safed::Dynamics& d_;
+};
+
+// The goal ball in the goal coordinates; goal samples are D_x samples with the goal
+// coordinates set to the centre (the naive planner's goal bias).
+class GoalBall : public ob::GoalSampleableRegion {
+ public:
+  GoalBall(const ob::SpaceInformationPtr& si, const safed::planner::PlanGoal& g)
+      : ob::GoalSampleableRegion(si), g_(g), sampler_(si->allocStateSampler()) {
+    setThreshold(g.mu);
+  }
+  double distanceGoal(const ob::State* s) const override {
+    const double* x = s->as<ob::RealVectorStateSpace::StateType>()->values;
+    double d2 = 0.0;
+    for (std::size_t i = 0; i < g_.indices.size(); ++i) {
+      const double d = x[g_.indices[i]] - g_.center[static_cast<Eigen::Index>(i)];
+      d2 += d * d;
+    }
+    return std::sqrt(d2);
+  }
+  void sampleGoal(ob::State* s) const override {
+    sampler_->sampleUniform(s);
+    double* x = s->as<ob::RealVectorStateSpace::StateType>()->values;
+    for (std::size_t i = 0; i < g_.indices.size(); ++i) {
+      x[g_.indices[i]] = g_.center[static_cast<Eigen::Index>(i)];
+    }
+  }
+  unsigned int maxSampleCount() const override { return 1000000000u; }
+
+ private:
+  safed::planner::PlanGoal g_;
+  ob::StateSamplerPtr sampler_;
+};
+
+struct Run {
+  bool solved = false;
+  double seconds = 0.0;
+  double iterations = 0.0;
+};
+
+Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
+             std::int64_t max_iterations) {
+  safed::planner::PlannerOptions o = p.Options(PlannerKind::kNaive);
+  if (max_iterations > 0) o.max_iterations = max_iterations;
+  const safed::planner::PlanProblem prob = p.Problem(PlannerKind::kNaive, seed);
+  const int nx = p.model.nx, nu = p.model.nu;
+  const std::vector<int> nn =
+      o.nearest_indices.empty() ? p.scenario.workspace.position_indices : o.nearest_indices;
+  auto space = std::make_shared<WeightedSubsetSpace>(nx, nn, o.nearest_weights);
+  ob::RealVectorBounds sb(nx);
+  const safed::Region& dx = p.admitted->domain.x;
+  for (int i = 0; i < nx; ++i) {
+    sb.setLow(i, dx.lower()[i]);
+    sb.setHigh(i, dx.upper()[i]);
+  }
+  space->setBounds(sb);
+  auto cspace = std::make_shared<oc::RealVectorControlSpace>(space, nu);
+  ob::RealVectorBounds cb(nu);
+  for (int i = 0; i < nu; ++i) {
+    cb.setLow(i, p.u_lower[i]);
+    cb.setHigh(i, p.u_upper[i]);
+  }
+  cspace->setBounds(cb);
+  auto si = std::make_shared<oc::SpaceInformation>(space, cspace);
+  si->setStatePropagator(std::make_shared<Rk4Propagator>(si, *p.model.dynamics));
+  si->setPropagationStepSize(o.dt_s / o.substeps_per_edge);
+  si->setMinMaxControlDuration(o.substeps_per_edge, o.substeps_per_edge);
+  const safed::planner::Workspace& w = p.scenario.workspace;
+  si->setStateValidityChecker([&w, nx](const ob::State* s) {
+    return w.BallFree(w.Position(ToEigen(s, nx)), 0.0);
+  });
+  const unsigned k = static_cast<unsigned>(o.num_candidate_controls);
+  si->setDirectedControlSamplerAllocator([k](const oc::SpaceInformation* s) {
+    return std::make_shared<oc::SimpleDirectedControlSampler>(s, k);
+  });
+  si->setup();
+  auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+  ob::ScopedState<> start(space);
+  for (int i = 0; i < nx; ++i) start[i] = prob.start[i];
+  pdef->addStartState(start);
+  pdef->setGoal(std::make_shared<GoalBall>(si, prob.goal));
+  oc::RRT rrt(si);
+  rrt.setGoalBias(o.goal_bias);
+  rrt.setProblemDefinition(pdef);
+  rrt.setup();
+  ob::IterationTerminationCondition iterations(static_cast<unsigned>(o.max_iterations));
+  const auto t0 = std::chrono::steady_clock::now();
+  const ob::PlannerStatus status = rrt.solve(ob::plannerOrTerminationCondition(
+      ob::timedPlannerTerminationCondition(o.max_wall_time_s > 0 ? o.max_wall_time_s : 1e9),
+      iterations));
+  Run r;
+  r.seconds = Seconds(t0);
+  // Only an exact solution counts (an approximate one converts to true: a known trap).
+  r.solved = status == ob::PlannerStatus::EXACT_SOLUTION;
+  r.iterations = iterations.getTimesCalled();
+  return r;
+}
+
+Run RunSafed(const safed::testing::CertifiedProblem& p, PlannerKind kind, std::uint64_t seed,
+             std::int64_t max_iterations, bool require_progress = true) {
+  safed::planner::PlannerOptions o = p.Options(kind);
+  if (max_iterations > 0) o.max_iterations = max_iterations;
+  o.require_progress = require_progress;
+  safed::Rng rng(seed);
+  const auto t0 = std::chrono::steady_clock::now();
+  const safed::planner::PlanResult r = safed::planner::PlanRrt(p.Problem(kind, seed), o, rng);
+  return {r.summary.status == safed::planner::PlanStatus::kSolved, Seconds(t0),
+          static_cast<double>(r.summary.iterations)};
+}
+
+double Quantile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const std::size_t lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+struct Row {
+  std::string name;
+  std::function<Run(const safed::testing::CertifiedProblem&, std::uint64_t)> run;
+  std::vector<Run> runs;
+  std::vector<double> Seconds() const {
+    std::vector<double> s;
+    for (const Run& r : runs) s.push_back(r.seconds);
+    return s;
+  }
+  double Median() const { return Quantile(Seconds(), 0.5); }
+};
+
+// The planners, in the order printed. The "-noprog" rows drop Algorithm 1's progress test.
+std::vector<Row> Planners(std::int64_t max_iterations) {
+  auto ours = [max_iterations](PlannerKind kind, bool progress) {
+    return [=](const safed::testing::CertifiedProblem& p, std::uint64_t seed) {
+      return RunSafed(p, kind, seed, max_iterations, progress);
+    };
+  };
+  return {{"safed", ours(PlannerKind::kSafed, true), {}},
+          {"unsafe", ours(PlannerKind::kUnsafe, true), {}},
+          {"naive", ours(PlannerKind::kNaive, true), {}},
+          {"ompl-rrt",
+           [max_iterations](const safed::testing::CertifiedProblem& p, std::uint64_t seed) {
+             return RunOmpl(p, seed, max_iterations);
+           },
+           {}},
+          {"safed-noprog", ours(PlannerKind::kSafed, false), {}},
+          {"naive-noprog", ours(PlannerKind::kNaive, false), {}}};
+}
+
+const Row* Find(const std::vector<Row>& rows, const std::string& name) {
+  for (const Row& r : rows) {
+    if (r.name == name) return &r;
+  }
+  return nullptr;
+}
+
+void Print(const std::string& scenario, const std::vector<Row>& rows) {
+  std::printf("\n%s\n", scenario.c_str());
+  std::printf("  %-12s %8s %12s %12s %12s %16s %10s\n", "planner", "solved", "median s", "p90 s",
+              "median iter", "median solved s", "us/iter");
+  for (const Row& row : rows) {
+    std::vector<double> it, solved_s;
+    int solved = 0;
+    double total_s = 0.0, total_it = 0.0;
+    for (const Run& r : row.runs) {
+      it.push_back(r.iterations);
+      total_s += r.seconds;
+      total_it += r.iterations;
+      if (r.solved) {
+        ++solved;
+        solved_s.push_back(r.seconds);
+      }
+    }
+    char solved_median[32] = "-";
+    if (!solved_s.empty()) std::snprintf(solved_median, sizeof solved_median, "%.4f", Quantile(solved_s, 0.5));
+    std::printf("  %-12s %4d/%-3zu %12.4f %12.4f %12.0f %16s %10.1f\n", row.name.c_str(), solved,
+                row.runs.size(), row.Median(), Quantile(row.Seconds(), 0.9), Quantile(it, 0.5),
+                solved_median, 1e6 * total_s / std::max(total_it, 1.0));
+  }
+  auto ratio = [&rows](const char* a, const char* b, const char* label) {
+    const Row *ra = Find(rows, a), *rb = Find(rows, b);
+    if (ra && rb) std::printf("  median time %s / %s = %.2f%s\n", a, b, ra->Median() / rb->Median(), label);
+  };
+  ratio("ompl-rrt", "naive", " (target >= 1)");
+  ratio("safed", "naive", " (target <= 2)");
+  ratio("unsafe", "naive", "");
+  ratio("ompl-rrt", "naive-noprog", " (the same algorithm: the implementations compared)");
+  ratio("safed-noprog", "naive-noprog", "");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int seeds = 20;
+  std::int64_t max_iterations = 0;
+  std::string scenarios = "quad10d,crazyflie,jackal", only;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--seeds") {
+      seeds = std::atoi(argv[i + 1]);
+    } else if (a == "--scenarios") {
+      scenarios = argv[i + 1];
+    } else if (a == "--planners") {
+      only = argv[i + 1];
+    } else if (a == "--max-iterations") {
+      max_iterations = std::atoll(argv[i + 1]);
+    } else {
+      std::fprintf(stderr, "unknown option %s\n", a.c_str());
+      return 2;
+    }
+  }
+  if (seeds < 1) return 2;
+  ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+  ompl::RNG::setSeed(20261213);  // OMPL seeds every RNG from this one sequence
+  const std::string tmp = (fs::temp_directory_path() / ("safed_bench_planner_" +
+                                                        std::to_string(::getpid())))
+                              .string();
+  std::stringstream list(scenarios);
+  std::string name;
+  while (std::getline(list, name, ',')) {
+    const std::string dir = tmp + "/" + name;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    safed::TubeConstants k;
+    if (name == "quad10d") {
+      safed::testing::WriteQuad10dBundle(dir + "/bundle");
+      k = safed::testing::Quad10dConstants();
+    } else if (name == "crazyflie") {
+      safed::testing::WriteCrazyflieBundle(dir + "/bundle");
+      k = safed::testing::CrazyflieConstants();
+    } else if (name == "jackal") {
+      safed::testing::WriteJackalBundle(dir + "/bundle", "models/jackal");
+      k = safed::testing::JackalConstants();
+    } else {
+      std::fprintf(stderr, "unknown scenario %s\n", name.c_str());
+      return 2;
+    }
+    const safed::testing::CertifiedProblem p(dir, k, "",
+                                             "datasets/scenarios/" + name + ".json");
+    std::vector<Row> rows;
+    for (Row& r : Planners(max_iterations)) {
+      if (only.empty() || ("," + only + ",").find("," + r.name + ",") != std::string::npos) {
+        rows.push_back(std::move(r));
+      }
+    }
+    for (int seed = 1; seed <= seeds; ++seed) {
+      for (Row& r : rows) r.runs.push_back(r.run(p, static_cast<std::uint64_t>(seed)));
+      std::fprintf(stderr, "\r%s: seed %d of %d", name.c_str(), seed, seeds);
+    }
+    std::fprintf(stderr, "\n");
+    Print(p.scenario.name + " (" + name + ", " + std::to_string(seeds) + " seeds)", rows);
+  }
+  fs::remove_all(tmp);
+  return 0;
+}

@@ -1,0 +1,53 @@
+#include "controller/ccm_controller.h"
+
+#include <cmath>
+
+#include "common/error.h"
+
+namespace safed {
+
+bool CcmControllerOptions::IsValid(std::string* error) const { return geodesic.IsValid(error); }
+
+double ControlStep::distance() const { return std::sqrt(energy); }
+
+namespace {
+const GeodesicOptions& CheckedGeodesicOptions(const CcmControllerOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error, "controller options");
+  return options.geodesic;
+}
+}  // namespace
+
+CcmController::CcmController(const Dynamics& dynamics, const Metric& metric, double lambda,
+                             const CcmControllerOptions& options)
+    : dynamics_(dynamics),
+      metric_(metric),
+      lambda_(lambda),
+      options_(options),
+      solver_(metric, CheckedGeodesicOptions(options)) {
+  if (!(lambda_ > 0) || !std::isfinite(lambda_)) {
+    throw InputError("contraction rate lambda must be positive and finite, got " +
+                         std::to_string(lambda_),
+                     "controller");
+  }
+  if (metric_.dim() != dynamics_.state_dim()) {
+    throw InputError("metric has dimension " + std::to_string(metric_.dim()) +
+                         ", dynamics state dimension " + std::to_string(dynamics_.state_dim()),
+                     "controller");
+  }
+}
+
+ControlStep CcmController::Compute(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
+                                   const Eigen::VectorXd& x) {
+  last_ = solver_.Solve(x_star, x, options_.warm_start && have_last_ ? &last_ : nullptr);
+  have_last_ = true;
+  ControlStep step;
+  step.feedback = MinNormFeedback(dynamics_, metric_, last_, x_star, u_star, x, lambda_);
+  step.u = u_star + step.feedback.u_fb;
+  step.energy = last_.energy;
+  step.geodesic_status = last_.status;
+  step.geodesic_iterations = last_.iterations;
+  return step;
+}
+
+}  // namespace safed

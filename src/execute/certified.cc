@@ -1,0 +1,107 @@
+#include "execute/certified.h"
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/sha256.h"
+
+namespace safed::execute {
+namespace {
+
+bool SameTube(const TubeConstants& a, const TubeConstants& b) {
+  return a.lambda == b.lambda && a.phi == b.phi && a.l_theta_w == b.l_theta_w &&
+         a.delta_u == b.delta_u && a.lambda_min_m == b.lambda_min_m;
+}
+
+planner::AdmittedModel Admit(const ModelBundle& model, const CertifiedInputs& in) {
+  if (in.trusted_keys.empty()) throw InputError("no trusted key", "--trust");
+  return planner::AdmitCertificate(model, ReadFileBytes(in.certificate_path), in.certificate_path,
+                                   in.trusted_keys, in.now_unix_s, in.min_confidence);
+}
+
+}  // namespace
+
+CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_ptr<TrueSystem> sys)
+    : inputs(in),
+      model(LoadModelBundle(in.model_dir)),
+      admitted(Admit(model, in)),
+      plan(planner::ReadPlan(in.plan_path)),
+      system(std::move(sys)) {
+  plan_sha256 = Sha256HexOfFile(in.plan_path);
+
+  const std::string& where = in.plan_path;
+  if (plan.system != model.system) {
+    throw CheckRefused("the plan is for system '" + plan.system + "', the model for '" +
+                           model.system + "'",
+                       where + ": field 'system'");
+  }
+  if (plan.model_sha256 != model.manifest_sha256) {
+    throw CheckRefused("the plan was made with another model (model.json sha256 " +
+                           plan.model_sha256 + ", the bundle's is " + model.manifest_sha256 + ")",
+                       where + ": field 'model.sha256'");
+  }
+  if (plan.certificate && plan.certificate->sha256 != admitted.certificate.sha256) {
+    throw CheckRefused("the plan was made under certificate '" + plan.certificate->certificate_id +
+                           "' (sha256 " + plan.certificate->sha256 + "), not the given '" +
+                           admitted.certificate.certificate_id + "'",
+                       where + ": field 'certificate.sha256'");
+  }
+  if (plan.tube && !SameTube(*plan.tube, admitted.tube)) {
+    throw CheckRefused("the plan's tube constants are not the certificate's", where + ": field 'tube'");
+  }
+  if (!in.scenario_path.empty()) {
+    scenario.emplace(planner::ReadScenario(in.scenario_path, model.nx, model.nu));
+    if (scenario->sha256 != plan.scenario.sha256) {
+      throw CheckRefused("the plan was made for scenario '" + plan.scenario.name + "' (sha256 " +
+                             plan.scenario.sha256 + "), this file's sha256 is " + scenario->sha256,
+                         in.scenario_path);
+    }
+    if (scenario->system != plan.system) {
+      throw CheckRefused("the scenario is for system '" + scenario->system + "', the plan for '" +
+                             plan.system + "'",
+                         in.scenario_path + ": field 'system'");
+    }
+  }
+  eta0 = plan.tube ? plan.eta0 : (scenario ? scenario->eta0 : 0.0);
+  if (!system) {
+    system = MakeTrueSystem(plan.system, in.terrain);
+  } else if (system->name() != plan.system) {
+    throw CheckRefused("the true system is '" + system->name() + "', the plan is for '" +
+                           plan.system + "'",
+                       where + ": field 'system'");
+  }
+}
+
+ExecuteProblem CertifiedExecution::Problem() const {
+  ExecuteProblem p;
+  p.plan = &plan;
+  p.model = &model;
+  p.system = system.get();
+  p.domain = &admitted.domain;
+  p.tube = admitted.tube;
+  p.eta0 = eta0;
+  p.workspace = scenario ? &scenario->workspace : nullptr;
+  return p;
+}
+
+nlohmann::json CertifiedExecution::Provenance() const {
+  nlohmann::json j;
+  j["plan"] = {{"file", inputs.plan_path},
+               {"sha256", plan_sha256},
+               {"planner", planner::PlannerKindName(plan.planner)},
+               {"seed", std::to_string(plan.seed)}};
+  j["model"] = {{"dir", inputs.model_dir}, {"sha256", model.manifest_sha256}};
+  j["certificate"] = {{"file", inputs.certificate_path},
+                      {"sha256", admitted.certificate.sha256},
+                      {"id", admitted.certificate.certificate_id},
+                      {"joint_confidence", admitted.joint_confidence},
+                      {"signer_keyid", admitted.signer_keyid}};
+  j["scenario"] = scenario ? nlohmann::json{{"file", inputs.scenario_path},
+                                            {"name", scenario->name},
+                                            {"sha256", scenario->sha256}}
+                           : nlohmann::json(nullptr);
+  j["true_system"] = system->name();
+  if (plan.system == "jackal") j["terrain"] = JackalTerrainName(inputs.terrain);
+  return j;
+}
+
+}  // namespace safed::execute

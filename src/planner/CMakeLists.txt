@@ -1,0 +1,17 @@
+# safed::planner — SAFED RRT (paper Algorithm 1), its naive and unsafe baselines, scenarios,
+# the plan file and the independent plan checker. Lightweight: Eigen, nanoflann, models,
+# domain, the controller's tube code and the certificate gate; never Ceres or libtorch.
+add_library(safed_planner
+  strict_json.cc
+  plan.cc
+  scenario.cc
+  nearest.cc
+  propagate.cc
+  rrt.cc
+  admission.cc
+  check.cc
+)
+add_library(safed::planner ALIAS safed_planner)
+target_link_libraries(safed_planner
+  PUBLIC safed::models safed::domain safed::controller safed::gate
+  PRIVATE nanoflann::nanoflann)

@@ -1,0 +1,87 @@
+#include "planner/admission.h"
+
+#include "common/file_io.h"
+
+#include <optional>
+
+#include "certificates/certificate.h"
+#include "certificates/gate.h"
+#include "common/error.h"
+#include "common/sha256.h"
+
+namespace safed::planner {
+
+namespace cert = safed::certificates;
+
+TrustedDomain DomainFromSpec(const nlohmann::json& spec, const std::string& where) {
+  if (!spec.is_object() || !spec.contains("x") || !spec.contains("u")) {
+    throw InputError("a domain needs members 'x' and 'u'", where);
+  }
+  return {Region::FromJson(spec["x"], where + ".x"), Region::FromJson(spec["u"], where + ".u")};
+}
+
+TrustedDomain BundleDomain(const ModelBundle& model) {
+  if (model.domain.is_null()) {
+    throw InputError("the bundle names no trusted domain ('domain' in model.json), which the "
+                     "planners sample",
+                     model.dir + "/model.json");
+  }
+  return DomainFromSpec(model.domain, model.dir + "/model.json: domain");
+}
+
+AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& bytes,
+                               const std::string& path,
+                               const std::vector<cert::PublicKey>& trusted_keys,
+                               std::int64_t now_unix_s, double min_confidence) {
+  cert::GatePolicy policy;
+  policy.trusted_keys = trusted_keys;
+  policy.min_confidence = min_confidence;
+  policy.now_unix_s = now_unix_s;
+  policy.model_files.push_back({"model.json", model.manifest_sha256});
+  for (const auto& [name, sha] : model.file_sha256) policy.model_files.push_back({name, sha});
+  policy.model_files_complete = true;
+  std::string error;
+  if (!policy.IsValid(&error)) throw InputError(error, "certificate policy");
+  const cert::GateVerdict v = cert::CheckCertificate(bytes, policy);
+  auto refuse = [&path](const std::string& check, const std::string& message) {
+    throw CheckRefused("certificate invalid (" + check + "): " + message, path);
+  };
+  if (!v.valid()) refuse(v.check_name(), v.message);
+  const cert::Certificate& c = v.statement->certificate;
+  if (c.system != model.system) {
+    refuse("system", "the certificate is for system '" + cert::PrintableText(c.system) +
+                         "', the model bundle is '" + model.system + "'");
+  }
+  std::optional<TrustedDomain> domain;
+  try {
+    domain.emplace(DomainFromSpec(c.domain.spec, path + ": predicate/domain/spec"));
+  } catch (const InputError& e) {
+    refuse("domain", e.what());
+  }
+  if (domain->x.dim() != model.nx || domain->u.dim() != model.nu) {
+    refuse("domain", "the certified domain's dimensions differ from the model's");
+  }
+  // The constants were certified for the bundle's contraction rate (C1bar at model.lambda,
+  // delta_u with the controller at model.lambda): a certificate stating another rate does not
+  // describe this controller.
+  if (c.lambda != model.lambda) {
+    refuse("lambda", "the certificate's lambda " + FormatDouble(c.lambda) +
+                         " is not the model bundle's " + FormatDouble(model.lambda));
+  }
+  TubeConstants tube;
+  tube.lambda = c.lambda;
+  tube.phi = c.constant(cert::ConstantId::kPhi).value;
+  tube.l_theta_w = c.constant(cert::ConstantId::kLThetaw).value;
+  tube.delta_u = c.constant(cert::ConstantId::kDeltaU).value;
+  tube.lambda_min_m = c.constant(cert::ConstantId::kLambdaMinM).value;
+  if (!tube.IsValid(&error)) refuse("constant_out_of_range", error);
+  AdmittedModel a{tube,
+                  std::move(*domain),
+                  {Sha256Hex(bytes), c.certificate_id},
+                  c.joint_confidence.value,
+                  v.signer_keyid,
+                  c.expires_at};
+  return a;
+}
+
+}  // namespace safed::planner

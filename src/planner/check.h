@@ -1,0 +1,81 @@
+// The independent plan checker (issue 8 item 5, `safed plan check`): re-verifies a plan from
+// scratch so that a planner bug cannot certify its own output. It trusts nothing the plan
+// computed: it re-integrates every edge of the nominal trajectory with RK4 at `refine` times
+// the plan's resolution (from the plan's state at the edge start, with the plan's u*), re-runs
+// the tube ODE from the scenario's eta0 over the whole plan on that finer grid with the
+// constants of the certificate it is given (not the plan's), and runs every check at every
+// fine grid point with the exact ball radius (no covering balls):
+//
+//   provenance       system, model.json digest, scenario digest, certificate digest and id,
+//                    the plan's tube constants and eta0 equal the certificate's / scenario's
+//   start            x*(0) is the scenario's start (for this seed, if drawn at random)
+//   goal             the plan's goal is the scenario's; x*(T) lies in the goal ball
+//   control_set      u* is inside U at every edge
+//   dynamics         the plan's x* is within state_tolerance of the re-integration
+//   tube_understated the plan's eta is not below the re-integrated eta (relative tolerance)
+//   collision_nominal  the nominal position (plus the robot radius) is collision-free
+//   collision_tube   the tube ball B(p*, eta / sqrt(lambda_min_M)) is collision-free
+//   domain_tube      the tube ball around x* is inside D_x
+//   feedback_ball    B(u*, delta_u eta / sqrt(lambda_min_M)) is inside D_u
+// The tube checks run whenever the certificate's constants are given (naive plans included:
+// that is how their plans are shown to fail them); without them only the nominal checks run
+// (tube_checked = false). The first failure of each check is reported, in the order above.
+// Thread safety: no shared state.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "controller/tube.h"
+#include "domain/domain.h"
+#include "models/bundle.h"
+#include "planner/plan.h"
+#include "planner/scenario.h"
+
+namespace safed::planner {
+
+struct CheckOptions {
+  int refine = 8;                // fine RK4 steps per plan grid interval
+  double state_tolerance = 1e-4; // max |x_fine - x*|_inf / (1 + |x*|_inf) at the plan's points
+  double eta_tolerance = 1e-3;   // the plan's eta may be below the fine eta by this fraction
+  bool IsValid(std::string* error) const;
+};
+
+// What the plan is checked against. Non-owning; all must outlive CheckPlan.
+struct CheckInputs {
+  const ModelBundle* model = nullptr;
+  const Scenario* scenario = nullptr;
+  Eigen::VectorXd input_lower, input_upper;  // U
+  // From an admitted certificate (planner/admission.h): required to check a safed or unsafe
+  // plan; optional for a naive one (then its tube is checked too).
+  const TrustedDomain* domain = nullptr;
+  std::optional<TubeConstants> tube;
+  std::optional<PlanCertificateRef> certificate;
+};
+
+struct CheckFinding {
+  std::string check;  // the stable name above
+  int index = -1;     // plan grid index (or fine-grid time below), -1 when not about a point
+  double t_s = 0.0;
+  std::string message;
+};
+
+struct CheckReport {
+  std::vector<CheckFinding> failures;  // first failure of each failed check
+  bool tube_checked = false;
+  int fine_points = 0;
+  double max_state_deviation = 0.0;     // max over the plan's points, relative as above
+  double max_eta_understatement = 0.0;  // max (eta_fine - eta_plan) / max(eta_fine, tiny)
+  double max_eta = 0.0;                 // of the re-integrated tube
+  double min_clearance_m = 0.0;         // min over fine points of clearance - tube radius
+  bool passed() const { return failures.empty(); }
+  std::string BriefReport() const;
+};
+
+// Checks `plan`. Throws InputError when a safed or unsafe plan is checked without the
+// certificate's constants and domain, or the inputs' dimensions differ from the plan's.
+CheckReport CheckPlan(const Plan& plan, const CheckInputs& inputs, const CheckOptions& options);
+
+}  // namespace safed::planner

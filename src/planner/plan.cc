@@ -1,0 +1,282 @@
+#include "planner/plan.h"
+
+#include <cmath>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "planner/strict_json.h"
+
+namespace safed::planner {
+
+using internal::StrictObject;
+using nlohmann::json;
+
+const char* PlannerKindName(PlannerKind kind) {
+  switch (kind) {
+    case PlannerKind::kSafed: return "safed";
+    case PlannerKind::kUnsafe: return "unsafe";
+    case PlannerKind::kNaive: return "naive";
+  }
+  return "?";
+}
+
+PlannerKind ParsePlannerKind(const std::string& text, const std::string& where) {
+  for (PlannerKind k : {PlannerKind::kSafed, PlannerKind::kUnsafe, PlannerKind::kNaive}) {
+    if (text == PlannerKindName(k)) return k;
+  }
+  throw InputError("unknown planner '" + text + "' (safed, unsafe, naive)", where);
+}
+
+const char* PlanStatusName(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kSolved: return "solved";
+    case PlanStatus::kNoPlanWithinBudget: return "no_plan_within_budget";
+    case PlanStatus::kStartInvalid: return "start_invalid";
+    case PlanStatus::kGoalInvalid: return "goal_invalid";
+  }
+  return "?";
+}
+
+namespace {
+
+bool IsHex64(const std::string& s) {
+  if (s.size() != 64) return false;
+  for (char c : s) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
+json Row(const Eigen::MatrixXd& m, Eigen::Index i) {
+  json r = json::array();
+  for (Eigen::Index j = 0; j < m.cols(); ++j) r.push_back(m(i, j));
+  return r;
+}
+
+json Rows(const Eigen::MatrixXd& m) {
+  json rows = json::array();
+  for (Eigen::Index i = 0; i < m.rows(); ++i) rows.push_back(Row(m, i));
+  return rows;
+}
+
+}  // namespace
+
+bool IsValidPlan(const Plan& p, std::string* error) {
+  auto fail = [error](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  const bool naive = p.planner == PlannerKind::kNaive;
+  if (p.system.empty()) return fail("system: empty");
+  if (!IsHex64(p.model_sha256)) return fail("model.sha256: not a lowercase sha256 hex digest");
+  if (!IsHex64(p.scenario.sha256)) return fail("scenario.sha256: not a sha256 hex digest");
+  if (p.certificate.has_value() == naive) {
+    return fail(naive ? "certificate: a naive plan has no certificate"
+                      : "certificate: required for a safed or unsafe plan");
+  }
+  if (p.certificate && !IsHex64(p.certificate->sha256)) {
+    return fail("certificate.sha256: not a sha256 hex digest");
+  }
+  if (p.tube.has_value() == naive) {
+    return fail(naive ? "tube: a naive plan has no tube" : "tube: required for a safed or unsafe plan");
+  }
+  std::string why;
+  if (p.tube && !p.tube->IsValid(&why)) return fail("tube: " + why);
+  if (p.iterations < 0) return fail("iterations: negative");
+  if (!(p.dt_s > 0) || !std::isfinite(p.dt_s)) return fail("dt_s: must be positive");
+  if (p.substeps_per_edge < 1) return fail("substeps_per_edge: must be at least 1");
+  const int n = p.num_points();
+  if (n < 2 || (n - 1) % p.substeps_per_edge != 0) {
+    return fail("t_s: the number of points minus one must be a positive multiple of "
+                "substeps_per_edge");
+  }
+  if (p.x_star.rows() != n || p.u_star.rows() != n || static_cast<int>(p.eta.size()) != n) {
+    return fail("x_star, u_star, eta: need as many rows as t_s");
+  }
+  if (p.x_star.cols() < 1 || p.u_star.cols() < 1) return fail("x_star, u_star: no columns");
+  if (!p.x_star.allFinite() || !p.u_star.allFinite()) return fail("x_star, u_star: not finite");
+  if (p.t_s[0] != 0.0) return fail("t_s[0]: must be 0");
+  const double h = p.dt_s / p.substeps_per_edge;
+  for (int i = 1; i < n; ++i) {
+    if (!(p.t_s[i] > p.t_s[i - 1]) || !std::isfinite(p.t_s[i])) {
+      return fail("t_s[" + std::to_string(i) + "]: the grid must increase");
+    }
+    if (std::abs(p.t_s[i] - i * h) > 1e-9 * (1.0 + i * h)) {
+      return fail("t_s[" + std::to_string(i) + "]: not i * dt_s / substeps_per_edge");
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(p.eta[i]) || p.eta[i] < 0) {
+      return fail("eta[" + std::to_string(i) + "]: must be finite and >= 0");
+    }
+    if (naive && p.eta[i] != 0) return fail("eta[" + std::to_string(i) + "]: 0 for a naive plan");
+  }
+  for (int i = 0; i + 1 < n; ++i) {
+    const int edge_start = (i / p.substeps_per_edge) * p.substeps_per_edge;
+    if (p.u_star.row(i) != p.u_star.row(edge_start)) {
+      return fail("u_star[" + std::to_string(i) + "]: u* must be constant over each edge");
+    }
+  }
+  if (p.u_star.row(n - 1) != p.u_star.row(n - 2)) {
+    return fail("u_star[" + std::to_string(n - 1) + "]: the last row must repeat the one before");
+  }
+  if (p.goal.indices.empty() || static_cast<int>(p.goal.indices.size()) != p.goal.center.size()) {
+    return fail("goal: indices and center must have the same, positive, size");
+  }
+  for (int k : p.goal.indices) {
+    if (k < 0 || k >= p.state_dim()) return fail("goal.indices: out of range " + std::to_string(k));
+  }
+  if (!p.goal.center.allFinite() || !(p.goal.mu > 0) || !std::isfinite(p.goal.mu)) {
+    return fail("goal: center must be finite and mu positive");
+  }
+  if (!std::isfinite(p.eta0) || p.eta0 < 0 || p.eta0 != p.eta[0]) {
+    return fail("tube.eta0: must be finite, >= 0 and equal eta[0]");
+  }
+  if (p.tree) {
+    const int m = static_cast<int>(p.tree->parent.size());
+    if (m < 1 || p.tree->states.rows() != m || static_cast<int>(p.tree->eta.size()) != m ||
+        p.tree->states.cols() != p.state_dim()) {
+      return fail("tree: parent, states and eta need the same number of nodes, states nx wide");
+    }
+    if (!p.tree->states.allFinite()) return fail("tree.states: not finite");
+    for (int i = 0; i < m; ++i) {
+      const int par = p.tree->parent[i];
+      if ((i == 0 && par != -1) || (i > 0 && (par < 0 || par >= i))) {
+        return fail("tree.parent[" + std::to_string(i) + "]: the root is node 0 (parent -1); " +
+                    "every other parent precedes its node");
+      }
+      if (!std::isfinite(p.tree->eta[i]) || p.tree->eta[i] < 0) {
+        return fail("tree.eta[" + std::to_string(i) + "]: must be finite and >= 0");
+      }
+    }
+  }
+  return true;
+}
+
+std::string PlanToJsonText(const Plan& p) {
+  std::string error;
+  SAFED_CHECK(IsValidPlan(p, &error), "writing an invalid plan: " + error);
+  json j = {{"format", kPlanFormat},
+            {"system", p.system},
+            {"planner", PlannerKindName(p.planner)},
+            {"seed", std::to_string(p.seed)},
+            {"status", PlanStatusName(p.status)},
+            {"iterations", p.iterations},
+            {"model", {{"sha256", p.model_sha256}}},
+            {"scenario", {{"name", p.scenario.name}, {"sha256", p.scenario.sha256}}},
+            {"dt_s", p.dt_s},
+            {"substeps_per_edge", p.substeps_per_edge},
+            {"t_s", p.t_s},
+            {"x_star", Rows(p.x_star)},
+            {"u_star", Rows(p.u_star)},
+            {"eta", p.eta}};
+  if (p.certificate) {
+    j["certificate"] = {{"sha256", p.certificate->sha256}, {"id", p.certificate->certificate_id}};
+  }
+  if (p.tube) {
+    j["tube"] = {{"lambda", p.tube->lambda},   {"phi", p.tube->phi},
+                 {"L_Thetaw", p.tube->l_theta_w}, {"delta_u", p.tube->delta_u},
+                 {"lambda_min_M", p.tube->lambda_min_m}, {"eta0", p.eta0}};
+  }
+  j["goal"] = {{"indices", p.goal.indices},
+               {"center", std::vector<double>(p.goal.center.data(),
+                                              p.goal.center.data() + p.goal.center.size())},
+               {"mu", p.goal.mu}};
+  if (p.tree) {
+    j["tree"] = {{"parent", p.tree->parent}, {"states", Rows(p.tree->states)}, {"eta", p.tree->eta}};
+  }
+  return internal::JsonText(j);
+}
+
+Plan PlanFromJsonText(const std::string& text, const std::string& where) {
+  const json j = internal::ParseJsonText(text, where);
+  StrictObject o(j, where, "");
+  if (o.String("format") != kPlanFormat) {
+    o.Fail("format", std::string("not '") + kPlanFormat + "'");
+  }
+  Plan p;
+  p.system = o.String("system");
+  p.planner = ParsePlannerKind(o.String("planner"), o.Where("planner"));
+  p.seed = o.Uint64String("seed");
+  const std::string status = o.String("status");
+  bool known = false;
+  for (PlanStatus s : {PlanStatus::kSolved, PlanStatus::kNoPlanWithinBudget,
+                       PlanStatus::kStartInvalid, PlanStatus::kGoalInvalid}) {
+    if (status == PlanStatusName(s)) {
+      p.status = s;
+      known = true;
+    }
+  }
+  if (!known) o.Fail("status", "unknown status '" + status + "'");
+  p.iterations = o.Integer("iterations");
+  {
+    StrictObject m = o.Object("model");
+    p.model_sha256 = m.String("sha256");
+    m.Finish();
+  }
+  {
+    StrictObject s = o.Object("scenario");
+    p.scenario.name = s.String("name");
+    p.scenario.sha256 = s.String("sha256");
+    s.Finish();
+  }
+  if (o.Has("certificate")) {
+    StrictObject c = o.Object("certificate");
+    p.certificate = PlanCertificateRef{c.String("sha256"), c.String("id")};
+    c.Finish();
+  }
+  p.dt_s = o.Number("dt_s");
+  const std::int64_t substeps = o.Integer("substeps_per_edge");
+  if (substeps < 1 || substeps > 1000000) o.Fail("substeps_per_edge", "must be in [1, 10^6]");
+  p.substeps_per_edge = static_cast<int>(substeps);
+  p.t_s = o.Numbers("t_s");
+  const int n = static_cast<int>(p.t_s.size());
+  p.x_star = o.Rows("x_star", n);
+  p.u_star = o.Rows("u_star", n);
+  p.eta = o.Numbers("eta", n);
+  if (o.Has("tube")) {
+    StrictObject t = o.Object("tube");
+    TubeConstants c;
+    c.lambda = t.Number("lambda");
+    c.phi = t.Number("phi");
+    c.l_theta_w = t.Number("L_Thetaw");
+    c.delta_u = t.Number("delta_u");
+    c.lambda_min_m = t.Number("lambda_min_M");
+    p.eta0 = t.Number("eta0");
+    t.Finish();
+    p.tube = c;
+  }
+  {
+    StrictObject g = o.Object("goal");
+    p.goal.indices = g.Integers("indices");
+    p.goal.center = g.Vector("center", static_cast<int>(p.goal.indices.size()));
+    p.goal.mu = g.Number("mu");
+    g.Finish();
+  }
+  if (o.Has("tree")) {
+    StrictObject t = o.Object("tree");
+    PlanTree tree;
+    tree.parent = t.Integers("parent");
+    const int m = static_cast<int>(tree.parent.size());
+    tree.states = t.Rows("states", m, static_cast<int>(p.x_star.cols()));
+    tree.eta = t.Numbers("eta", m);
+    t.Finish();
+    p.tree = std::move(tree);
+  }
+  o.Finish();
+  std::string error;
+  if (!IsValidPlan(p, &error)) {
+    const auto colon = error.find(':');
+    throw InputError(error.substr(colon == std::string::npos ? 0 : colon + 2),
+                     where + ": field '" + error.substr(0, colon) + "'");
+  }
+  return p;
+}
+
+Plan ReadPlan(const std::string& path) { return PlanFromJsonText(ReadFileBytes(path), path); }
+
+void WritePlan(const std::string& path, const Plan& plan) {
+  WriteFileAtomic(path, PlanToJsonText(plan));
+}
+
+}  // namespace safed::planner

@@ -1,0 +1,16 @@
+# Closed-loop execution (issue 7 item 4): the library on a certified synthetic model, and
+# `safed execute` end to end. (test_controller itself is declared in tests/CMakeLists.txt.)
+safed_add_test(test_execute test_execute.cc)
+target_link_libraries(test_execute PRIVATE safed::execute safed::certificates)
+target_include_directories(test_execute PRIVATE ${PROJECT_SOURCE_DIR})
+
+# Execution is lightweight: no Ceres, glog or libtorch among its shared libraries.
+add_test(NAME execute_links_nothing_heavy
+  COMMAND sh -c "! ldd \"$1\" | grep -Ei 'ceres|glog|gflags|torch|c10'" sh
+          $<TARGET_FILE:test_execute>)
+
+safed_add_test(test_execute_cli test_execute_cli.cc)
+target_link_libraries(test_execute_cli PRIVATE safed::execute safed::certificates)
+target_include_directories(test_execute_cli PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_execute_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+add_dependencies(test_execute_cli safed)

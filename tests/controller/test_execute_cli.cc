@@ -1,0 +1,162 @@
+// `safed execute` end to end on toy1d (paper Figure 1's system) with a synthetic certified
+// model: hhat = 0.5 x + u (the linearisation of -0.5 x + sin x at 0), a constant metric, and a
+// constant w = 0.4 covering |h - hhat| + b <= 0.16 + 0.2 on D_x = [-1, 1]. Fully actuated, so
+// any constant metric is a CCM; the feedback is u_fb = -(lambda + 0.5) e, so delta_u = 2.5.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "common/file_io.h"
+#include "tests/cli_test_util.h"
+#include "tests/controller/execute_test_util.h"
+
+namespace safed {
+namespace {
+
+using testing::ExpectCliError;
+using testing::RunSafed;
+
+// lambda 2 (the bundle's), phi 0.01 (slack: w already covers the error), L_Thetaw 0 (Theta w
+// constant), delta_u 2.6 (>= 2.5), lambda_min(M) 1.
+TubeConstants Toy1dConstants() { return TubeConstants{2.0, 0.01, 0.0, 2.6, 1.0}; }
+
+std::string WriteToy1dBundle(const std::string& dir, double w_bound = 0.4) {
+  std::filesystem::create_directories(dir);
+  const LinearDynamics dyn(Eigen::MatrixXd::Constant(1, 1, 0.5), Eigen::MatrixXd::Ones(1, 1),
+                           Eigen::VectorXd::Zero(1));
+  const ConstantDisturbanceBound w(Eigen::VectorXd::Constant(1, w_bound), 1);
+  const ConstantMetric metric(Eigen::MatrixXd::Ones(1, 1));
+  const nlohmann::json domain = {
+      {"x", testing::BoxJson(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))},
+      {"u", testing::BoxJson(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))}};
+  WriteModelBundle(dir, "toy1d", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
+                   domain);
+  return dir;
+}
+
+constexpr char kScenario[] = R"({"format": "safed-scenario/1", "name": "toy1d-line",
+  "system": "toy1d", "position_indices": [0], "bounds": {"lower": [-2], "upper": [2]},
+  "obstacles": [{"kind": "box", "lower": [1.5], "upper": [1.8]}],
+  "start": [-0.5], "goal": {"indices": [0], "center": [-0.54], "mu": 0.1}}
+)";
+
+// A certified toy1d bundle, its certificate, the signer's key, a scenario and a plan
+// (-0.5 -> 0.19 -> -0.54 over 5 s, a 0.1 s grid) in a folder unique to the test.
+struct Toy1dCase {
+  explicit Toy1dCase(std::vector<double> inputs = {0.45, 0.45, -0.1, -0.3, -0.3}, double x0 = -0.5)
+      : dir(testing::PlannerTestDir()) {
+    bundle = WriteToy1dBundle(dir + "/bundle");
+    cert = testing::IssueTestCertificate(bundle, Toy1dConstants(), dir + "/cert.json",
+                                         testing::PlannerTestKey());
+    pub = testing::WriteTestPublicKey(dir, testing::PlannerTestKey());
+    scenario = dir + "/scenario.json";
+    WriteFileAtomic(scenario, kScenario);
+    plan = dir + "/plan.json";
+    std::vector<Eigen::VectorXd> u;
+    for (double a : inputs) u.push_back(Eigen::VectorXd::Constant(1, a));
+    nominal = testing::NominalPlan(LoadModelBundle(bundle), Toy1dConstants(),
+                                   testing::CertificateRef(cert, "planner-test-toy1d"),
+                                   Eigen::VectorXd::Constant(1, x0), u, 1.0, 10, 0.0, {0}, 0.1,
+                                   {"toy1d-line", Sha256HexOfFile(scenario)});
+    planner::WritePlan(plan, nominal);
+  }
+  std::string Args(const std::string& extra = "") const {
+    return "execute --plan " + plan + " --model " + bundle + " --cert " + cert + " --trust " +
+           pub + " --now " + testing::kPlanTestNow + " --quiet --out " + dir + "/rollouts.json " +
+           extra;
+  }
+  nlohmann::json Rollouts() const { return nlohmann::json::parse(ReadFileBytes(dir + "/rollouts.json")); }
+
+  std::string dir, bundle, cert, pub, scenario, plan;
+  planner::Plan nominal;
+};
+
+TEST(ExecuteCli, CertifiedPlanStaysInsideTheTube) {
+  const Toy1dCase c;
+  const testing::CliResult r = RunSafed(c.Args("--runs 20 --seed 5 --scenario " + c.scenario));
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("execution: inside_tube"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("controller time per step: median"), std::string::npos) << r.out;
+  const nlohmann::json j = c.Rollouts();
+  EXPECT_EQ(j["format"], "safed-rollouts/1");
+  EXPECT_EQ(j["summary"]["status"], "inside_tube");
+  EXPECT_EQ(j["summary"]["tube_violations"], 0);
+  EXPECT_EQ(j["summary"]["collisions_checked"], true);
+  EXPECT_EQ(j["summary"]["collisions"], 0);
+  EXPECT_EQ(j["summary"]["goals_reached"], 20);
+  EXPECT_LT(j["summary"]["worst_distance_ratio"].get<double>(), 1.0);
+  EXPECT_GT(j["summary"]["tracking_error"]["worst"].get<double>(), 0.0);
+  EXPECT_EQ(j["runs"].size(), 20u);
+  EXPECT_EQ(j["runs"][0]["trajectory"]["t_s"].size(), 51u);  // 500 control steps / 10 + 1
+  EXPECT_EQ(j["options"]["seed"], "5");
+  EXPECT_EQ(j["provenance"]["scenario"]["name"], "toy1d-line");
+}
+
+TEST(ExecuteCli, NoiseBeyondTheCertifiedBoundShowsViolations) {
+  const Toy1dCase c;
+  const testing::CliResult r = RunSafed(c.Args("--runs 20 --noise-scale 20"));
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("execution: violated"), std::string::npos) << r.out;
+  const nlohmann::json j = c.Rollouts();
+  EXPECT_EQ(j["summary"]["status"], "violated");
+  EXPECT_GT(j["summary"]["tube_violations"].get<int>(), 0);
+  EXPECT_GT(j["summary"]["runs_with_tube_violation"].get<int>(), 0);
+  EXPECT_EQ(j["summary"]["collisions_checked"], false);
+}
+
+TEST(ExecuteCli, RefusesAPlanForAnotherSystem) {
+  Toy1dCase c;
+  planner::Plan other = c.nominal;
+  other.system = "jackal";
+  planner::WritePlan(c.plan, other);
+  ExpectCliError(c.Args(), 3, "the plan is for system 'jackal', the model for 'toy1d'");
+}
+
+TEST(ExecuteCli, RefusesAPlanOutsideTheCertifiedDomain) {
+  const Toy1dCase c({0.5, 0.5}, 0.5);  // x* = -1 + 1.5 e^{t/2} reaches 1 at t = 0.58 s
+  ExpectCliError(c.Args(), 3, "the plan leaves the certified domain: nominal state x*");
+  EXPECT_EQ(RunSafed(c.Args("--runs 2 --allow-outside-domain")).exit_code, 0);
+}
+
+TEST(ExecuteCli, RefusesACertificateWhoseDigestsDoNotMatchTheModel) {
+  // The certificate is for the 0.4-bound bundle; this bundle (w = 0.5) is another one.
+  const Toy1dCase c;
+  const std::string other = WriteToy1dBundle(c.dir + "/other", 0.5);
+  planner::Plan p = c.nominal;
+  p.model_sha256 = LoadModelBundle(other).manifest_sha256;
+  planner::WritePlan(c.plan, p);
+  ExpectCliError("execute --plan " + c.plan + " --model " + other + " --cert " + c.cert +
+                     " --trust " + c.pub + " --now " + testing::kPlanTestNow + " --out " + c.dir +
+                     "/r.json",
+                 3, "certificate invalid (");
+}
+
+TEST(ExecuteCli, RefusesAScenarioOtherThanThePlans) {
+  const Toy1dCase c;
+  WriteFileAtomic(c.scenario, std::string(kScenario) + " ");
+  ExpectCliError(c.Args("--scenario " + c.scenario), 3, "the plan was made for scenario 'toy1d-line'");
+}
+
+TEST(ExecuteCli, MalformedPlansExit2WithALocatedMessage) {
+  const Toy1dCase c;
+  nlohmann::json j = nlohmann::json::parse(ReadFileBytes(c.plan));
+  j["substeps_per_edge"] = "ten";
+  WriteFileAtomic(c.plan, j.dump());
+  ExpectCliError(c.Args(), 2, "substeps_per_edge");
+  WriteFileAtomic(c.plan, "{\"format\": \"safed-plan/1\", ");
+  ExpectCliError(c.Args(), 2, c.plan);
+}
+
+TEST(ExecuteCli, UsageErrorsExit2) {
+  const Toy1dCase c;
+  ExpectCliError("execute --plan " + c.plan + " --model " + c.bundle + " --out x.json", 2, "--cert");
+  ExpectCliError(c.Args("--control-rate 30"), 2, "control period");
+  ExpectCliError(c.Args("--terrain muddy"), 2, "muddy");
+}
+
+}  // namespace
+}  // namespace safed

@@ -1,0 +1,426 @@
+// The planner library: plan files, scenarios, the KD-tree, SAFED RRT and its baselines, the
+// gate in front of it and the independent checker, on a synthetic certified planar double
+// integrator (tests/planner/planner_test_util.h).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "certificates/gate.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/rng.h"
+#include "planner/admission.h"
+#include "planner/check.h"
+#include "planner/nearest.h"
+#include "planner/plan.h"
+#include "planner/propagate.h"
+#include "planner/rrt.h"
+#include "planner/scenario.h"
+#include "tests/planner/planner_test_util.h"
+
+namespace safed::planner {
+namespace {
+
+using safed::testing::FailedCheck;
+using safed::testing::PlannerTestDir;
+
+// ---- a certified planar problem ---------------------------------------------------------
+
+// The planar bundle, its certificate and a planar scenario in a fresh folder.
+struct PlanarFixture : safed::testing::CertifiedProblem {
+  explicit PlanarFixture(const std::string& scenario_text = safed::testing::PlanarScenarioText())
+      : CertifiedProblem(Prepare(scenario_text), safed::testing::PlanarConstants()) {}
+  static std::string Prepare(const std::string& scenario_text) {
+    const std::string dir = PlannerTestDir();
+    safed::testing::WritePlanarBundle(dir + "/bundle");
+    WriteFileAtomic(dir + "/scenario.json", scenario_text);
+    return dir;
+  }
+};
+
+// ---- plan files ---------------------------------------------------------------------------
+
+TEST(PlanFile, RoundTripsExactlyAndRefusesWithTheJsonPathNamed) {
+  const PlanarFixture fx;
+  const PlanResult r = fx.Run(PlannerKind::kSafed, 3);
+  ASSERT_EQ(r.summary.status, PlanStatus::kSolved) << r.summary.BriefReport();
+  const std::string text = PlanToJsonText(*r.plan);
+  const std::string path = fx.dir + "/plan.json";
+  WritePlan(path, *r.plan);
+  EXPECT_EQ(ReadFileBytes(path), text);
+  const Plan back = ReadPlan(path);
+  EXPECT_EQ(PlanToJsonText(back), text);  // every double round-trips
+  EXPECT_EQ(back.x_star, r.plan->x_star);
+  EXPECT_EQ(back.eta, r.plan->eta);
+  ASSERT_TRUE(back.tree.has_value());
+  EXPECT_EQ(back.tree->parent, r.plan->tree->parent);
+
+  auto expect_refused = [&](const std::string& bad, const std::string& fragment) {
+    SCOPED_TRACE(fragment);
+    try {
+      PlanFromJsonText(bad, "p.json");
+      ADD_FAILURE() << "accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  nlohmann::json j = nlohmann::json::parse(text);
+  nlohmann::json bad = j;
+  bad["x_star"][1][2] = "x";
+  expect_refused(bad.dump(), "p.json: field 'x_star[1][2]'");
+  bad = j;
+  bad["extra"] = 1;
+  expect_refused(bad.dump(), "p.json: field 'extra'");
+  bad = j;
+  bad.erase("eta");
+  expect_refused(bad.dump(), "field 'eta'");
+  bad = j;
+  bad["u_star"][0][0] = 0.123456;
+  expect_refused(bad.dump(), "u_star[1]");  // not constant over the edge
+  bad = j;
+  bad.erase("certificate");
+  expect_refused(bad.dump(), "field 'certificate'");
+  bad = j;
+  bad["tube"]["lambda_min_M"] = -1;
+  expect_refused(bad.dump(), "field 'tube'");
+  bad = j;
+  bad["seed"] = 3;
+  expect_refused(bad.dump(), "field 'seed'");
+  bad = j;
+  bad["tree"]["parent"][2] = 7;
+  expect_refused(bad.dump(), "tree.parent[2]");
+  // Duplicate members are refused too (nlohmann alone would keep the last).
+  std::string dup = text;
+  dup.insert(dup.find("\"format\""), "\"dt_s\": 1, ");
+  expect_refused(dup, "p.json");
+}
+
+// ---- scenarios ----------------------------------------------------------------------------
+
+TEST(Scenario, GeometryOfObstaclesAndBounds) {
+  Workspace w;
+  w.position_indices = {0, 1, 2};
+  w.lower = Eigen::Vector3d(-5, -5, -5);
+  w.upper = Eigen::Vector3d(5, 5, 5);
+  Obstacle box;
+  box.kind = Obstacle::Kind::kBox;
+  box.lower = Eigen::Vector3d(1, 1, 1);
+  box.upper = Eigen::Vector3d(2, 2, 2);
+  Obstacle cyl;
+  cyl.kind = Obstacle::Kind::kCylinder;
+  cyl.center = Eigen::Vector2d(-2, 0);
+  cyl.radius_m = 0.5;
+  cyl.axis_lower = 0;
+  cyl.axis_upper = 1;
+  Obstacle sphere;
+  sphere.kind = Obstacle::Kind::kSphere;
+  sphere.center = Eigen::Vector3d(0, -3, 0);
+  sphere.radius_m = 1;
+  EXPECT_DOUBLE_EQ(box.Distance(Eigen::Vector3d(3, 1.5, 1.5)), 1.0);
+  EXPECT_DOUBLE_EQ(box.Distance(Eigen::Vector3d(3, 3, 1.5)), std::sqrt(2.0));
+  EXPECT_DOUBLE_EQ(box.Distance(Eigen::Vector3d(1.5, 1.5, 1.5)), 0.0);
+  EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 1.5, 0.5)), 1.0);
+  EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 0, 3)), 2.0);    // above the cap
+  EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 1.5, 4)), std::hypot(1.0, 3.0));
+  EXPECT_DOUBLE_EQ(sphere.Distance(Eigen::Vector3d(0, 0, 0)), 2.0);
+  w.obstacles = {box, cyl, sphere};
+  w.robot_radius_m = 0.25;
+  EXPECT_DOUBLE_EQ(w.Clearance(Eigen::Vector3d(4.5, 4, 4)), 0.5);  // the bounds
+  EXPECT_TRUE(w.BallFree(Eigen::Vector3d(3, 1.5, 1.5), 0.7));
+  EXPECT_FALSE(w.BallFree(Eigen::Vector3d(3, 1.5, 1.5), 0.75));  // 0.75 + 0.25 = distance
+  EXPECT_FALSE(w.BallFree(Eigen::Vector3d(6, 0, 0), 0.0));        // outside the bounds
+}
+
+TEST(Scenario, ShippedScenariosReadAndRefusalsNameTheField) {
+  for (const char* name : {"quad10d", "crazyflie", "jackal"}) {
+    SCOPED_TRACE(name);
+    const Scenario s = ReadScenario(std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/" +
+                                    name + ".json");
+    EXPECT_EQ(s.system, name);
+    EXPECT_FALSE(s.workspace.obstacles.empty());
+    const PlannerOptions o = PlannerOptionsFromJson(s.planner_options, s.source);
+    EXPECT_TRUE(o.IsValid(nullptr));
+    for (std::uint64_t seed : {1, 2, 3}) {
+      const StartGoal sg = ResolveStartGoal(s, seed);
+      EXPECT_TRUE(s.workspace.BallFree(s.workspace.Position(sg.start), 0.0));
+    }
+  }
+  const Scenario jackal = ReadScenario(std::string(SAFED_SOURCE_DIR) +
+                                       "/datasets/scenarios/jackal.json");
+  ASSERT_EQ(jackal.regions.size(), 1u);
+  EXPECT_EQ(jackal.regions[0].lower, Eigen::Vector2d(-2.5, -2.1));
+  EXPECT_EQ(jackal.workspace.obstacles.size(), 5u);  // two barrels plus three more
+
+  auto expect_refused = [](const std::string& text, const std::string& fragment) {
+    SCOPED_TRACE(fragment);
+    try {
+      ScenarioFromJsonText(text, "s.json", 4, 2);
+      ADD_FAILURE() << "accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  nlohmann::json j = nlohmann::json::parse(safed::testing::PlanarScenarioText());
+  nlohmann::json bad = j;
+  bad["obstacles"][2]["radius_m"] = -1;
+  expect_refused(bad.dump(), "s.json: field 'obstacles[2].radius_m'");
+  bad = j;
+  bad["obstacles"][0]["kind"] = "cone";
+  expect_refused(bad.dump(), "field 'obstacles[0].kind'");
+  bad = j;
+  bad["start"] = {1, 2, 3};
+  expect_refused(bad.dump(), "field 'start'");
+  bad = j;
+  bad["goal"]["mu"] = 0;
+  expect_refused(bad.dump(), "field 'goal.mu'");
+  bad = j;
+  bad["planner"]["num_candidate_controls"] = 0;
+  bad["colour"] = "red";
+  expect_refused(bad.dump(), "field 'colour'");
+  bad = j;
+  bad["bounds"]["upper"][0] = -6;
+  expect_refused(bad.dump(), "field 'bounds.upper'");
+  // Planner options are checked member by member too.
+  EXPECT_THROW(PlannerOptionsFromJson({{"dt_s", -1}}, "s.json"), InputError);
+  EXPECT_THROW(PlannerOptionsFromJson({{"speed", 1}}, "s.json"), InputError);
+}
+
+// ---- nearest neighbours -------------------------------------------------------------------
+
+TEST(NearestIndex, AgreesWithBruteForce) {
+  Rng rng(11);
+  const std::vector<int> indices = {0, 2, 3};
+  const std::vector<double> weights = {1.0, 0.5, 2.0};
+  NearestIndex index(indices, weights, 3000);
+  Eigen::MatrixXd nodes(3000, 5);
+  int checked = 0;
+  for (int i = 0; i < 3000; ++i) {
+    Eigen::VectorXd x(5);
+    for (int k = 0; k < 5; ++k) x[k] = rng.Uniform(-1, 1);
+    nodes.row(i) = x.transpose();
+    index.Add(x);
+    if (i % 100 != 0) continue;
+    for (int q = 0; q < 20; ++q) {
+      Eigen::VectorXd y(5);
+      for (int k = 0; k < 5; ++k) y[k] = rng.Uniform(-1.2, 1.2);
+      double d_tree = 0, d_brute = 0;
+      const int a = index.Nearest(y, &d_tree);
+      const int b = BruteForceNearest(nodes.topRows(i + 1), indices, weights, y, &d_brute);
+      EXPECT_EQ(d_tree, d_brute);
+      EXPECT_EQ(a, b);  // ties have probability zero here
+      EXPECT_EQ(index.SquaredDistance(nodes.row(a).transpose(), y), d_tree);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 600);
+  EXPECT_EQ(index.size(), 3000u);
+  // Retired nodes (the planner's dead ends) are never returned.
+  std::vector<bool> active(3000, true);
+  for (int i = 0; i < 3000; i += 3) {
+    index.Remove(i);
+    active[i] = false;
+  }
+  EXPECT_EQ(index.active_size(), 2000u);
+  for (int q = 0; q < 200; ++q) {
+    Eigen::VectorXd y(5);
+    for (int k = 0; k < 5; ++k) y[k] = rng.Uniform(-1.2, 1.2);
+    double d_tree = 0, d_brute = 0;
+    const int a = index.Nearest(y, &d_tree);
+    EXPECT_EQ(a, BruteForceNearest(nodes, indices, weights, y, &d_brute, active));
+    EXPECT_EQ(d_tree, d_brute);
+    EXPECT_NE(a % 3, 0);
+  }
+}
+
+// ---- the tube along an edge ---------------------------------------------------------------
+
+TEST(Propagate, TubeMatchesTheClosedFormForAConstantDisturbanceTerm) {
+  const PlanarFixture fx;
+  const TubeConstants k = fx.admitted->tube;
+  const EdgeTrajectory e = IntegrateLearnedDyn(*fx.model.dynamics, Eigen::Vector4d(0, 0, 0.5, 0),
+                                               Eigen::Vector2d(0.2, -0.1), 0.5, 5);
+  // Exact for a double integrator: RK4 integrates polynomials of degree <= 4 exactly.
+  EXPECT_NEAR(e.x(5, 0), 0.5 * 0.5 + 0.5 * 0.2 * 0.25, 1e-15);
+  EXPECT_NEAR(e.x(5, 3), -0.05, 1e-15);
+  const std::vector<double> eta =
+      TrkErrBnd(*fx.model.metric, *fx.model.disturbance, k, e.x, Eigen::Vector2d(0.2, -0.1), 0.5, 0.01);
+  const double b = TubeDisturbanceTerm(*fx.model.metric, *fx.model.disturbance, e.x.row(0).transpose(),
+                                       Eigen::Vector2d(0.2, -0.1), k.phi);
+  // RK4 on the scalar ODE: fourth order, |a h| = 0.08.
+  for (int i = 0; i <= 5; ++i) EXPECT_NEAR(eta[i], TubeClosedForm(0.01, b, 0.1 * i, k), 1e-6 * eta[i]);
+}
+
+// ---- planning -----------------------------------------------------------------------------
+
+TEST(SafedRrt, PlansPassTheIndependentCheckerForEverySeed) {
+  const PlanarFixture fx;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    SCOPED_TRACE(seed);
+    const PlanResult r = fx.Run(PlannerKind::kSafed, seed);
+    ASSERT_EQ(r.summary.status, PlanStatus::kSolved) << r.summary.BriefReport();
+    const CheckReport c = fx.Check(*r.plan);
+    EXPECT_TRUE(c.passed()) << c.BriefReport();
+    EXPECT_TRUE(c.tube_checked);
+    EXPECT_LT(c.max_state_deviation, 1e-12);  // linear dynamics: RK4 is exact
+    EXPECT_GT(c.min_clearance_m, 0.0);
+    EXPECT_EQ(r.plan->planner, PlannerKind::kSafed);
+    EXPECT_EQ(r.plan->certificate->sha256, fx.admitted->certificate.sha256);
+    EXPECT_EQ(r.plan->eta[0], 0.01);
+  }
+}
+
+TEST(SafedRrt, IsDeterministicForASeed) {
+  const PlanarFixture fx;
+  const PlanResult a = fx.Run(PlannerKind::kSafed, 7), b = fx.Run(PlannerKind::kSafed, 7);
+  ASSERT_EQ(a.summary.status, PlanStatus::kSolved);
+  EXPECT_EQ(PlanToJsonText(*a.plan), PlanToJsonText(*b.plan));
+  EXPECT_EQ(a.summary.iterations, b.summary.iterations);
+  const PlanResult c = fx.Run(PlannerKind::kSafed, 8);
+  ASSERT_EQ(c.summary.status, PlanStatus::kSolved);
+  EXPECT_NE(PlanToJsonText(*a.plan), PlanToJsonText(*c.plan));
+}
+
+TEST(SafedRrt, UnreachableGoalEndsWithNoPlanWithinBudget) {
+  // A closed box around the goal.
+  const PlanarFixture fx(safed::testing::PlanarScenarioText(
+      R"(, {"kind": "box", "lower": [3, -1.5], "upper": [4.8, -1.2]},
+         {"kind": "box", "lower": [3, 1.2], "upper": [4.8, 1.5]},
+         {"kind": "box", "lower": [3, -1.5], "upper": [3.3, 1.5]},
+         {"kind": "box", "lower": [4.5, -1.5], "upper": [4.8, 1.5]})"));
+  const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 1500);
+  EXPECT_EQ(r.summary.status, PlanStatus::kNoPlanWithinBudget);
+  EXPECT_FALSE(r.plan.has_value());
+  EXPECT_EQ(r.summary.iterations, 1500);
+  EXPECT_NE(r.summary.reason.find("1500 iterations"), std::string::npos) << r.summary.reason;
+  EXPECT_GT(r.summary.rejected_collision, 0);
+}
+
+TEST(SafedRrt, StartInCollisionOrOutsideDIsRefused) {
+  {
+    const PlanarFixture fx(safed::testing::PlanarScenarioText("", "[0, 2, 0, 0]"));  // in a wall
+    for (PlannerKind k : {PlannerKind::kSafed, PlannerKind::kUnsafe, PlannerKind::kNaive}) {
+      const PlanResult r = fx.Run(k, 1);
+      EXPECT_EQ(r.summary.status, PlanStatus::kStartInvalid) << PlannerKindName(k);
+      EXPECT_NE(r.summary.reason.find("collision"), std::string::npos);
+    }
+  }
+  {
+    const PlanarFixture fx(safed::testing::PlanarScenarioText("", "[-4, 0, 1.5, 0]"));  // vx > 1
+    EXPECT_EQ(fx.Run(PlannerKind::kSafed, 1).summary.status, PlanStatus::kStartInvalid);
+    EXPECT_NE(fx.Run(PlannerKind::kUnsafe, 1).summary.reason.find("D_x"), std::string::npos);
+    // The naive planner does not check D.
+    EXPECT_NE(fx.Run(PlannerKind::kNaive, 1).summary.status, PlanStatus::kStartInvalid);
+  }
+  {
+    const PlanarFixture fx(safed::testing::PlanarScenarioText("", "[-4, 0, 0, 0]", "[0, 3]"));
+    EXPECT_EQ(fx.Run(PlannerKind::kSafed, 1).summary.status, PlanStatus::kGoalInvalid);
+  }
+}
+
+TEST(Baselines, NaivePlansFailTheTubeChecksWhereTheyDo) {
+  const PlanarFixture fx;
+  int naive_tube_failures = 0, unsafe_collision_failures = 0;
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    SCOPED_TRACE(seed);
+    const PlanResult naive = fx.Run(PlannerKind::kNaive, seed);
+    ASSERT_EQ(naive.summary.status, PlanStatus::kSolved) << naive.summary.BriefReport();
+    EXPECT_FALSE(naive.plan->certificate.has_value());
+    EXPECT_FALSE(naive.plan->tube.has_value());
+    // Without the certificate only the nominal checks run, and the naive plan passes them.
+    const CheckReport nominal = fx.Check(*naive.plan, false);
+    EXPECT_TRUE(nominal.passed()) << nominal.BriefReport();
+    EXPECT_FALSE(nominal.tube_checked);
+    // With the certificate the tube is checked too.
+    const CheckReport full = fx.Check(*naive.plan, true);
+    EXPECT_FALSE(FailedCheck(full, "dynamics"));
+    EXPECT_FALSE(FailedCheck(full, "collision_nominal"));
+    EXPECT_FALSE(FailedCheck(full, "tube_understated"));  // a naive plan claims no tube
+    if (FailedCheck(full, "collision_tube") || FailedCheck(full, "domain_tube") ||
+        FailedCheck(full, "feedback_ball")) {
+      ++naive_tube_failures;
+    }
+    const PlanResult unsafe = fx.Run(PlannerKind::kUnsafe, seed);
+    ASSERT_EQ(unsafe.summary.status, PlanStatus::kSolved) << unsafe.summary.BriefReport();
+    const CheckReport u = fx.Check(*unsafe.plan);
+    EXPECT_FALSE(FailedCheck(u, "domain_tube")) << u.BriefReport();
+    EXPECT_FALSE(FailedCheck(u, "feedback_ball")) << u.BriefReport();
+    if (FailedCheck(u, "collision_tube")) ++unsafe_collision_failures;
+  }
+  EXPECT_GE(naive_tube_failures, 4);
+  std::printf("naive plans failing a tube check: %d of 8; unsafe plans whose tube collides: %d of 8\n",
+              naive_tube_failures, unsafe_collision_failures);
+}
+
+TEST(Checker, FindsATamperedPlan) {
+  const PlanarFixture fx;
+  const PlanResult r = fx.Run(PlannerKind::kSafed, 2);
+  ASSERT_EQ(r.summary.status, PlanStatus::kSolved);
+  {
+    Plan p = *r.plan;
+    p.x_star(3, 0) += 1e-3;
+    EXPECT_TRUE(FailedCheck(fx.Check(p), "dynamics"));
+  }
+  {
+    Plan p = *r.plan;
+    for (double& e : p.eta) e *= 0.5;
+    p.eta[0] = p.eta0 = r.plan->eta0 * 0.5;
+    const CheckReport c = fx.Check(p);
+    EXPECT_TRUE(FailedCheck(c, "tube_understated")) << c.BriefReport();
+    EXPECT_TRUE(FailedCheck(c, "provenance"));  // eta0 is not the scenario's
+  }
+  {
+    Plan p = *r.plan;
+    p.tube->phi = 0;  // constants other than the certificate's
+    EXPECT_TRUE(FailedCheck(fx.Check(p), "provenance"));
+  }
+  {
+    Plan p = *r.plan;
+    p.u_star.bottomRows(p.substeps_per_edge + 1).array() += 5.0;  // outside U, and off course
+    const CheckReport c = fx.Check(p);
+    EXPECT_TRUE(FailedCheck(c, "control_set"));
+    EXPECT_TRUE(FailedCheck(c, "dynamics"));
+  }
+  {
+    Plan p = *r.plan;
+    EXPECT_THROW(fx.Check(p, false), InputError);  // a safed plan needs its certificate
+  }
+}
+
+// ---- the gate in front of the planner -------------------------------------------------------
+
+TEST(Admission, RefusesWithTheFailedCheckNamed) {
+  const PlanarFixture fx;
+  const std::string bytes = ReadFileBytes(fx.dir + "/cert.json");
+  auto expect_refused = [&](const ModelBundle& model, const std::string& cert,
+                            const std::vector<certificates::PublicKey>& keys, std::int64_t now,
+                            double min_conf, const std::string& fragment) {
+    SCOPED_TRACE(fragment);
+    try {
+      AdmitCertificate(model, cert, "cert.json", keys, now, min_conf);
+      ADD_FAILURE() << "admitted";
+    } catch (const CheckRefused& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  const auto key = fx.key.public_key();
+  const auto other = safed::testing::PlannerTestKey(0x11).public_key();
+  expect_refused(fx.model, bytes, {other}, safed::testing::kPlanTestNowUnix, 0, "(signature)");
+  expect_refused(fx.model, bytes, {key}, 2200000000, 0, "(expired)");
+  expect_refused(fx.model, bytes, {key}, 1000000000, 0, "(not_yet_valid)");
+  // Another bundle of the same system: its model.json digest is not the certificate's.
+  safed::testing::WritePlanarBundle(fx.dir + "/other", 0.02);
+  const ModelBundle other_model = LoadModelBundle(fx.dir + "/other");
+  expect_refused(other_model, bytes, {key}, safed::testing::kPlanTestNowUnix, 0,
+                 "(subject_digest_mismatch)");
+  std::string tampered = bytes;
+  tampered[tampered.size() / 2] ^= 1;
+  expect_refused(fx.model, tampered, {key}, safed::testing::kPlanTestNowUnix, 0, "certificate invalid");
+  const AdmittedModel& a = *fx.admitted;
+  EXPECT_EQ(a.tube.lambda, 1.0);
+  EXPECT_EQ(a.tube.phi, 0.005);
+  EXPECT_TRUE(a.domain.x.is_box());
+}
+
+}  // namespace
+}  // namespace safed::planner
