@@ -3,6 +3,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "planner/check.h"
 
 namespace safed::execute {
 namespace {
@@ -24,9 +25,10 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
     : inputs(in),
       model(LoadModelBundle(in.model_dir)),
       admitted(Admit(model, in)),
-      plan(planner::ReadPlan(in.plan_path)),
+      plan_bytes(ReadFileBytes(in.plan_path)),
+      plan(planner::PlanFromJsonText(plan_bytes, in.plan_path)),
       system(std::move(sys)) {
-  plan_sha256 = Sha256HexOfFile(in.plan_path);
+  plan_sha256 = Sha256Hex(plan_bytes);
 
   const std::string& where = in.plan_path;
   if (plan.system != model.system) {
@@ -68,6 +70,25 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
     throw CheckRefused("the true system is '" + system->name() + "', the plan is for '" +
                            plan.system + "'",
                        where + ": field 'system'");
+  }
+  // With the scenario, a safed or unsafe plan is re-verified from scratch by the planner's
+  // independent checker (planner/check.h: dynamics, the tube against the certificate's
+  // constants, tube ball in D_x, feedback ball in D_u, collisions) before anything runs.
+  if (scenario && plan.tube) {
+    planner::CheckInputs ci;
+    ci.model = &model;
+    ci.scenario = &*scenario;
+    const Box u = system->input_set();
+    ci.input_lower = u.lower;
+    ci.input_upper = u.upper;
+    ci.domain = &admitted.domain;
+    ci.tube = admitted.tube;
+    ci.certificate = admitted.certificate;
+    const planner::CheckReport report = planner::CheckPlan(plan, ci, planner::CheckOptions());
+    if (!report.passed()) {
+      const planner::CheckFinding& f = report.failures.front();
+      throw CheckRefused("plan check failed (" + f.check + "): " + f.message, where);
+    }
   }
 }
 

@@ -62,6 +62,7 @@ class CertifiedExecution {
   CertifiedInputs inputs;
   ModelBundle model;
   planner::AdmittedModel admitted;
+  std::string plan_bytes;   // the plan file as read once: parsed and hashed from these bytes
   planner::Plan plan;
   std::string plan_sha256;
   std::optional<planner::Scenario> scenario;

@@ -38,11 +38,16 @@ std::string WriteToy1dBundle(const std::string& dir, double w_bound = 0.4) {
   return dir;
 }
 
-constexpr char kScenario[] = R"({"format": "safed-scenario/1", "name": "toy1d-line",
+// The scenario, its goal centre the plan's final state (the independent checker that
+// `safed execute --scenario` runs requires the plan's goal ball to be the scenario's).
+std::string ScenarioText(double goal_center) {
+  return R"({"format": "safed-scenario/1", "name": "toy1d-line",
   "system": "toy1d", "position_indices": [0], "bounds": {"lower": [-2], "upper": [2]},
   "obstacles": [{"kind": "box", "lower": [1.5], "upper": [1.8]}],
-  "start": [-0.5], "goal": {"indices": [0], "center": [-0.54], "mu": 0.1}}
+  "start": [-0.5], "goal": {"indices": [0], "center": [)" +
+         FormatDouble(goal_center) + R"(], "mu": 0.1}}
 )";
+}
 
 // A certified toy1d bundle, its certificate, the signer's key, a scenario and a plan
 // (-0.5 -> 0.19 -> -0.54 over 5 s, a 0.1 s grid) in a folder unique to the test.
@@ -54,14 +59,18 @@ struct Toy1dCase {
                                          testing::PlannerTestKey());
     pub = testing::WriteTestPublicKey(dir, testing::PlannerTestKey());
     scenario = dir + "/scenario.json";
-    WriteFileAtomic(scenario, kScenario);
     plan = dir + "/plan.json";
     std::vector<Eigen::VectorXd> u;
     for (double a : inputs) u.push_back(Eigen::VectorXd::Constant(1, a));
-    nominal = testing::NominalPlan(LoadModelBundle(bundle), Toy1dConstants(),
-                                   testing::CertificateRef(cert, "planner-test-toy1d"),
-                                   Eigen::VectorXd::Constant(1, x0), u, 1.0, 10, 0.0, {0}, 0.1,
-                                   {"toy1d-line", Sha256HexOfFile(scenario)});
+    auto make = [&](const std::string& scenario_sha256) {
+      return testing::NominalPlan(LoadModelBundle(bundle), Toy1dConstants(),
+                                  testing::CertificateRef(cert, "planner-test-toy1d"),
+                                  Eigen::VectorXd::Constant(1, x0), u, 1.0, 10, 0.0, {0}, 0.1,
+                                  {"toy1d-line", scenario_sha256});
+    };
+    scenario_text = ScenarioText(make("").goal.center[0]);
+    WriteFileAtomic(scenario, scenario_text);
+    nominal = make(Sha256HexOfFile(scenario));
     planner::WritePlan(plan, nominal);
   }
   std::string Args(const std::string& extra = "") const {
@@ -71,7 +80,7 @@ struct Toy1dCase {
   }
   nlohmann::json Rollouts() const { return nlohmann::json::parse(ReadFileBytes(dir + "/rollouts.json")); }
 
-  std::string dir, bundle, cert, pub, scenario, plan;
+  std::string dir, bundle, cert, pub, scenario, scenario_text, plan;
   planner::Plan nominal;
 };
 
@@ -137,8 +146,19 @@ TEST(ExecuteCli, RefusesACertificateWhoseDigestsDoNotMatchTheModel) {
 
 TEST(ExecuteCli, RefusesAScenarioOtherThanThePlans) {
   const Toy1dCase c;
-  WriteFileAtomic(c.scenario, std::string(kScenario) + " ");
+  WriteFileAtomic(c.scenario, c.scenario_text + " ");
   ExpectCliError(c.Args("--scenario " + c.scenario), 3, "the plan was made for scenario 'toy1d-line'");
+}
+
+TEST(ExecuteCli, WithTheScenarioAPlanFailingTheIndependentCheckIsRefused) {
+  // The same plan with its tube halved after t = 0: the checker recomputes eta from the
+  // certificate's constants and finds it understated, so nothing is executed.
+  Toy1dCase c;
+  planner::Plan understated = c.nominal;
+  for (std::size_t i = 1; i < understated.eta.size(); ++i) understated.eta[i] *= 0.5;
+  planner::WritePlan(c.plan, understated);
+  ExpectCliError(c.Args("--scenario " + c.scenario), 3, "plan check failed (tube_understated)");
+  EXPECT_FALSE(std::filesystem::exists(c.dir + "/rollouts.json"));
 }
 
 TEST(ExecuteCli, MalformedPlansExit2WithALocatedMessage) {
