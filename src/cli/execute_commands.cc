@@ -15,6 +15,7 @@
 #include "certificates/keys.h"
 #include "certificates/rfc3339.h"
 #include "cli/commands.h"
+#include "cli/gate_options.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/progress.h"
@@ -24,10 +25,8 @@
 namespace safed::cli {
 namespace {
 
-struct ExecuteArgs {
-  std::string plan, model, cert, scenario, out, now, terrain = "mixed";
-  std::vector<std::string> trust;
-  double min_confidence = 0.0;
+struct ExecuteArgs : GateArgs {
+  std::string plan, scenario, out, terrain = "mixed";
   int runs = 20;
   std::uint64_t seed = 1;
   double sim_dt_s = 0.01;
@@ -41,10 +40,6 @@ struct ExecuteArgs {
   double geodesic_tolerance = GeodesicOptions().tolerance;
   bool quiet = false;
 };
-
-void Require(const std::string& value, const char* option) {
-  if (value.empty()) throw InputError(std::string("missing ") + option, "command line");
-}
 
 void Run(const ExecuteArgs& a) {
   Require(a.plan, "--plan");
@@ -113,14 +108,13 @@ void RegisterExecuteCommand(CLI::App& app) {
       "Execute a plan K times on the true simulated system with the CCM tracking controller; "
       "the certificate must pass the gate for the bundle (exit 3 naming the failed check)");
   cmd->add_option("--plan", a->plan, "Plan file (safed-plan/1)");
-  cmd->add_option("--model", a->model, "Model bundle folder (with model.json)");
-  cmd->add_option("--cert", a->cert, "The model's certificate (DSSE envelope)");
-  cmd->add_option("--trust", a->trust, "Trusted public key file (PREFIX.pub); repeatable");
+  AddGateOptions(cmd, a.get());
   cmd->add_option("--out", a->out, "Write the rollouts here (format safed-rollouts/1)");
   cmd->add_option("--runs", a->runs, "Number of executions K (default 20)")->check(CLI::Range(1, 1000000));
   cmd->add_option("--seed", a->seed, "Seed of the noise draws (default 1)");
   cmd->add_option("--scenario", a->scenario,
-                  "The plan's scenario file: obstacles for the collision count (optional)");
+                  "The plan's scenario file (optional): obstacles for the collision count, and "
+                  "the independent plan check before running");
   cmd->add_option("--sim-dt", a->sim_dt_s, "Simulation step of the true system, s (default 0.01)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--control-rate", a->control_rate_hz,
@@ -134,12 +128,6 @@ void RegisterExecuteCommand(CLI::App& app) {
                   "Keep one control step in N in the trajectories (default 10)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--terrain", a->terrain, "jackal floor: smooth, mixed (default), rough");
-  cmd->add_option("--now", a->now,
-                  "Check the certificate's validity window at this time "
-                  "(YYYY-MM-DDTHH:MM:SSZ; default: now)");
-  cmd->add_option("--min-confidence", a->min_confidence,
-                  "Required joint confidence of the certificate (default 0: any)")
-      ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--allow-outside-domain", a->allow_outside_domain,
                 "Execute a plan whose nominal leaves the certified domain (naive plans) "
                 "instead of refusing it");

@@ -14,6 +14,7 @@
 #include "certificates/keys.h"
 #include "certificates/rfc3339.h"
 #include "cli/commands.h"
+#include "cli/gate_options.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
@@ -31,11 +32,8 @@ namespace {
 using namespace safed::planner;  // NOLINT: the CLI is the planner's front end
 
 // What `plan` and `plan check` both load.
-struct CommonArgs {
-  std::string scenario, model, cert;
-  std::vector<std::string> trust;
-  std::string now;
-  double min_confidence = 0.0;
+struct CommonArgs : GateArgs {
+  std::string scenario;
 };
 
 struct PlanArgs {
@@ -62,19 +60,7 @@ struct Loaded {
 
 void AddCommonOptions(CLI::App* cmd, CommonArgs* a) {
   cmd->add_option("--scenario", a->scenario, "Scenario file (datasets/scenarios/*.json)");
-  cmd->add_option("--model", a->model, "Model bundle folder (with model.json)");
-  cmd->add_option("--cert", a->cert, "The model's certificate (DSSE envelope)");
-  cmd->add_option("--trust", a->trust, "Trusted public key file (PREFIX.pub); repeatable");
-  cmd->add_option("--now", a->now,
-                  "Check the certificate's validity window at this time "
-                  "(YYYY-MM-DDTHH:MM:SSZ; default: now)");
-  cmd->add_option("--min-confidence", a->min_confidence,
-                  "Required joint confidence of the certificate (default 0: any)")
-      ->check(CLI::Range(0.0, 1.0));
-}
-
-void Require(const std::string& value, const char* option) {
-  if (value.empty()) throw InputError(std::string("missing ") + option, "command line");
+  AddGateOptions(cmd, a);
 }
 
 // Loads the model, the scenario and (when given) admits the certificate.
