@@ -59,7 +59,8 @@ std::vector<double> IntegrateTube(const std::vector<double>& times_s,
 double TubeClosedForm(double eta0, double disturbance_term, double t_s, const TubeConstants& c) {
   const double a = TubeGrowthRate(c), b = disturbance_term;
   if (a == 0.0) return eta0 + b * t_s;
-  return (eta0 + b / a) * std::exp(a * t_s) - b / a;
+  // eta0 e^{a t} + b (e^{a t} - 1) / a, with expm1: no cancellation for small a t.
+  return eta0 * std::exp(a * t_s) + b * (std::expm1(a * t_s) / a);
 }
 
 double EuclideanRadius(double eta, double lambda_min_m) {

@@ -163,10 +163,18 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       f.Fail("control_set", i0, plan.t_s[i0], "u* = " + Vec(u) + " is outside U");
     }
     const EdgeTrajectory fine = IntegrateLearnedDyn(*model.dynamics, x0, u, plan.dt_s, fine_per_edge);
+    if (!fine.x.allFinite()) {  // a hostile or diverging plan: refuse, never abort
+      f.Fail("dynamics", i0, plan.t_s[i0], "the re-integrated dynamics are not finite on this edge");
+      break;
+    }
     std::vector<double> eta(fine.x.rows(), 0.0);
     if (tube) {
       eta = TrkErrBnd(*model.metric, *model.disturbance, *in.tube, fine.x, u, plan.dt_s,
                       eta_edge_start);
+      if (!std::all_of(eta.begin(), eta.end(), [](double v) { return std::isfinite(v); })) {
+        f.Fail("tube_understated", i0, plan.t_s[i0], "the re-integrated tube is not finite");
+        break;
+      }
       eta_edge_start = eta.back();
     }
     // The plan's points against the re-integration.

@@ -1,5 +1,8 @@
 #include "planner/propagate.h"
 
+#include <cmath>
+#include <limits>
+
 #include <algorithm>
 
 #include "common/error.h"
@@ -81,13 +84,18 @@ std::vector<double> TrkErrBnd(const Metric& metric, const DisturbanceBound& w,
                    ? terms[0]
                    : TubeDisturbanceTerm(metric, w, x.row(k).transpose(), u, constants.phi);
   }
-  // Each step holds the larger end value (IntegrateTube on the step alone).
+  // Each step holds the larger end value b and takes the exact solution of eta' = a eta + b
+  // over it (TubeClosedForm; RK4 would drop the (a h)^4 b h / 120 term and understate a
+  // tube that starts at 0 or grows). A non-finite term makes the tube non-finite (never
+  // silently replaced: std::max drops NaN).
   const double h = dt_s / static_cast<double>(n - 1);
   std::vector<double> eta(n);
   eta[0] = eta0;
   for (Eigen::Index k = 0; k + 1 < n; ++k) {
-    const double b = std::max(terms[k], terms[k + 1]);
-    eta[k + 1] = IntegrateTube({k * h, (k + 1) * h}, {b, b}, eta[k], constants)[1];
+    const double b = std::isfinite(terms[k]) && std::isfinite(terms[k + 1])
+                         ? std::max(terms[k], terms[k + 1])
+                         : std::numeric_limits<double>::quiet_NaN();
+    eta[k + 1] = TubeClosedForm(eta[k], b, h, constants);
   }
   return eta;
 }

@@ -375,6 +375,14 @@ TEST(Checker, FindsATamperedPlan) {
     EXPECT_TRUE(FailedCheck(fx.Check(p), "provenance"));
   }
   {
+    // A hostile control (finite, parses) whose integration overflows: refused, not aborted.
+    Plan p = *r.plan;
+    p.u_star.topRows(p.substeps_per_edge).setConstant(1e300);  // the first edge's rows
+    const CheckReport c = fx.Check(p);
+    EXPECT_TRUE(FailedCheck(c, "control_set"));
+    EXPECT_TRUE(FailedCheck(c, "dynamics")) << c.BriefReport();
+  }
+  {
     Plan p = *r.plan;
     p.u_star.bottomRows(p.substeps_per_edge + 1).array() += 5.0;  // outside U, and off course
     const CheckReport c = fx.Check(p);

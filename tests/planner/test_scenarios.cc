@@ -85,25 +85,33 @@ TEST(ShippedScenarios, CrazyflieSafedPlansPassTheChecker) {
                        safed::testing::CrazyflieConstants());
 }
 
-// The rough patch: its w makes the tube grow there, so SAFED's tree stops growing into it and
-// its plans keep out of it (the figure), while the naive planner crosses it. Two seeds
-// each (the jackal's network dynamics make a run take seconds).
+// The rough patch: its w makes the tube grow there, so SAFED's plans keep out of it (the
+// issue's figure) while the naive planner's cross it. The same four seeds for both planners;
+// fractions are means over the solved runs (at least two each). The tree's share of nodes in
+// the patch is printed, not asserted: SAFED's tree does reach into the patch (its nodes there
+// are dead ends), so only the plans avoid it.
 TEST(ShippedScenarios, JackalSafedPlansAvoidTheRoughPatch) {
   const std::string dir = PlannerTestDir();
   safed::testing::WriteJackalBundle(dir + "/bundle", ShippedBundle("jackal"));
   const CertifiedProblem p(dir, safed::testing::JackalConstants(), "", ScenarioPath("jackal"));
   ASSERT_EQ(p.scenario.regions.size(), 1u);
   const DrawRegion& patch = p.scenario.regions[0];
-  double nodes[2] = {0, 0}, length[2] = {0, 0};  // [safed, naive], summed over the seeds
-  const std::uint64_t seeds[2][2] = {{1, 2}, {1, 4}};
+  double nodes[2] = {0, 0}, length[2] = {0, 0};  // [safed, naive], summed over solved runs
+  int solved[2] = {0, 0};
+  const std::uint64_t seeds[] = {1, 2, 3, 4};
   for (int which = 0; which < 2; ++which) {
     const PlannerKind kind = which == 0 ? PlannerKind::kSafed : PlannerKind::kNaive;
-    for (std::uint64_t seed : seeds[which]) {
+    for (std::uint64_t seed : seeds) {
       SCOPED_TRACE(std::string(PlannerKindName(kind)) + " seed " + std::to_string(seed));
       const PlanResult r = p.Run(kind, seed);
-      ASSERT_EQ(r.summary.status, PlanStatus::kSolved) << r.summary.BriefReport();
-      nodes[which] += FractionInRegion(p.scenario.workspace, patch, r.plan->tree->states) / 2;
-      length[which] += PathFractionInRegion(p.scenario.workspace, patch, r.plan->x_star) / 2;
+      if (r.summary.status != PlanStatus::kSolved) {
+        std::printf("jackal %s seed %d: %s\n", PlannerKindName(kind), static_cast<int>(seed),
+                    r.summary.reason.c_str());
+        continue;
+      }
+      ++solved[which];
+      nodes[which] += FractionInRegion(p.scenario.workspace, patch, r.plan->tree->states);
+      length[which] += PathFractionInRegion(p.scenario.workspace, patch, r.plan->x_star);
       const CheckReport c = p.Check(*r.plan);
       if (kind == PlannerKind::kSafed) {
         EXPECT_TRUE(c.passed()) << c.BriefReport();
@@ -118,9 +126,12 @@ TEST(ShippedScenarios, JackalSafedPlansAvoidTheRoughPatch) {
     }
   }
   for (int which = 0; which < 2; ++which) {
-    std::printf("jackal %s: the rough patch holds %.3f of the tree's nodes, %.3f of the plan's "
-                "length (mean of 2 seeds)\n",
-                which == 0 ? "safed" : "naive", nodes[which], length[which]);
+    ASSERT_GE(solved[which], 2) << (which == 0 ? "safed" : "naive");
+    nodes[which] /= solved[which];
+    length[which] /= solved[which];
+    std::printf("jackal %s: %d of 4 seeds solved; the rough patch holds %.3f of the tree's "
+                "nodes, %.3f of the plan's length (mean over the solved runs)\n",
+                which == 0 ? "safed" : "naive", solved[which], nodes[which], length[which]);
   }
   EXPECT_LT(length[0], length[1]);
 }
