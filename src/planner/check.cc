@@ -230,6 +230,10 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       if (!in.domain->u.ContainsBall(u, r_fb)) {
         f.Fail("feedback_ball", i0, t, "the feedback ball of radius " + FormatDouble(r_fb) +
                                            " around u* = " + Vec(u) + " leaves D_u");
+      } else if (((u.array() - r_fb) < in.input_lower.array()).any() ||
+                 ((u.array() + r_fb) > in.input_upper.array()).any()) {
+        f.Fail("feedback_ball", i0, t, "the feedback ball of radius " + FormatDouble(r_fb) +
+                                           " around u* = " + Vec(u) + " leaves U");
       }
     }
     report.fine_points += fine_per_edge;

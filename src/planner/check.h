@@ -16,7 +16,7 @@
 //   collision_nominal  the nominal position (plus the robot radius) is collision-free
 //   collision_tube   the tube ball B(p*, eta / sqrt(lambda_min_M)) is collision-free
 //   domain_tube      the tube ball around x* is inside D_x
-//   feedback_ball    B(u*, delta_u eta / sqrt(lambda_min_M)) is inside D_u
+//   feedback_ball    B(u*, delta_u eta / sqrt(lambda_min_M)) is inside D_u and inside U
 // The tube checks run whenever the certificate's constants are given (naive plans included:
 // that is how their plans are shown to fail them); without them only the nominal checks run
 // (tube_checked = false). The first failure of each check is reported, in the order above.

@@ -227,8 +227,15 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
   if ((u.array() < p_.input_lower.array()).any() || (u.array() > p_.input_upper.array()).any()) {
     return EdgeCheck::kFeedback;  // outside U (D_u is sampled for safed and unsafe)
   }
-  if (tube_ && !p_.domain->u.ContainsBall(u, inflate * FeedbackBallRadius(eta_max, *p_.tube))) {
-    return EdgeCheck::kFeedback;
+  if (tube_) {
+    // The feedback ball must lie in D_u and in U (a ball-union D_u can reach past the
+    // actuator limits, and the controller never clips).
+    const double r_fb = inflate * FeedbackBallRadius(eta_max, *p_.tube);
+    if (!p_.domain->u.ContainsBall(u, r_fb) ||
+        ((u.array() - r_fb) < p_.input_lower.array()).any() ||
+        ((u.array() + r_fb) > p_.input_upper.array()).any()) {
+      return EdgeCheck::kFeedback;
+    }
   }
   return EdgeCheck::kPass;
 }

@@ -11,7 +11,7 @@
 // (d(x_c(dt), x_d) < d(x_n, x_d), algorithm line 11), its u_c is in U, and at every check
 // interval [t_k, t_k+1] of its grid (lines 8-10, "InCollision", "InDU", "InDX"):
 //   safed:  the tube ball is collision-free, the tube ball is inside D_x, the feedback ball
-//           B(u_c, FeedbackBallRadius(eta)) is inside D_u;
+//           B(u_c, FeedbackBallRadius(eta)) is inside D_u and U;
 //   unsafe: the nominal path is collision-free, tube ball in D_x, feedback ball in D_u;
 //   naive:  the nominal path is collision-free (no tube, no trusted-domain check).
 // The tube: eta(t) = TrkErrBnd(eta_n, x_c(t), u_c) (line 7; planner/propagate.h, on the
