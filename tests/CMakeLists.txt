@@ -6,6 +6,15 @@ function(safed_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+# A test that `target`'s shared libraries include no Ceres, glog, gflags or libtorch: the
+# library names only (ldd's first column; load addresses are random hex and may contain
+# "c10"), and ldd itself must succeed.
+function(safed_add_links_nothing_heavy_test name target)
+  add_test(NAME ${name}
+    COMMAND sh -c "ldd \"$1\" > /dev/null && ! ldd \"$1\" | awk '{print $1}' | grep -Eiq 'ceres|glog|gflags|torch|c10'" sh
+            $<TARGET_FILE:${target}>)
+endfunction()
+
 safed_add_test(test_common test_csv.cc test_common.cc)
 target_link_libraries(test_common PRIVATE safed::common)
 
@@ -46,9 +55,7 @@ target_include_directories(test_certificates PRIVATE ${PROJECT_SOURCE_DIR})
 # glog or libtorch.
 safed_add_test(test_gate_only certificates/test_gate_only.cc)
 target_link_libraries(test_gate_only PRIVATE safed::gate)
-add_test(NAME gate_links_nothing_heavy
-  COMMAND sh -c "! ldd \"$1\" | grep -Ei 'ceres|glog|gflags|torch|c10'" sh
-          $<TARGET_FILE:test_gate_only>)
+safed_add_links_nothing_heavy_test(gate_links_nothing_heavy test_gate_only)
 
 safed_add_test(test_cert_cli certificates/test_cert_cli.cc)
 target_link_libraries(test_cert_cli PRIVATE safed::certificates)

@@ -5,9 +5,7 @@ target_link_libraries(test_execute PRIVATE safed::execute safed::certificates)
 target_include_directories(test_execute PRIVATE ${PROJECT_SOURCE_DIR})
 
 # Execution is lightweight: no Ceres, glog or libtorch among its shared libraries.
-add_test(NAME execute_links_nothing_heavy
-  COMMAND sh -c "! ldd \"$1\" | grep -Ei 'ceres|glog|gflags|torch|c10'" sh
-          $<TARGET_FILE:test_execute>)
+safed_add_links_nothing_heavy_test(execute_links_nothing_heavy test_execute)
 
 safed_add_test(test_execute_cli test_execute_cli.cc)
 target_link_libraries(test_execute_cli PRIVATE safed::execute safed::certificates)

@@ -6,9 +6,7 @@ target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_planner PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The planner is lightweight: no Ceres, glog or libtorch among its shared libraries.
-add_test(NAME planner_links_nothing_heavy
-  COMMAND sh -c "! ldd \"$1\" | grep -Ei 'ceres|glog|gflags|torch|c10'" sh
-          $<TARGET_FILE:test_planner>)
+safed_add_links_nothing_heavy_test(planner_links_nothing_heavy test_planner)
 
 safed_add_test(test_plan_cli test_plan_cli.cc)
 target_link_libraries(test_plan_cli PRIVATE safed::planner safed::certificates)
