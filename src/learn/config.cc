@@ -2,13 +2,15 @@
 //
 // Where the defaults follow the paper and where this project chose (README, "Training"):
 //   crazyflie w: paper 5 x 1024; here 2 x 128 (repository size and 2-core training time).
-//   jackal f: paper 128-256-128 ReLU (kept). w: paper one hidden layer of 128 (kept).
-//   jackal W: paper diag and off-diagonal nets 256-512-256; here 64-64 each (training time on
-//   2 cores, 10-minute budget); lambda(x) net 32-32 (paper: unspecified), used only with
-//   lambda_fixed = 0: by default lambda is a constant 0.05 (a learned lambda(x) collapsed
-//   towards 0 at its minimum, and lambda = 0.3 left 22 % of D_x violating C1).
-//   tau: -0.05 for the jackal (paper: -0.01; with -0.01 the check found C1 < 0 on 99.46 % of
-//   D_x, with -0.05 on 99.906 %: the extra margin carries over to fresh points).
+//   jackal f: paper 128-256-128 ReLU; here softplus (C1 is built from df/dx, which a ReLU
+//   network makes discontinuous). w: paper one hidden layer of 128 (kept, softplus).
+//   jackal metric: "planar" by default (W = T(theta) P T(theta)^T by the robust SDP,
+//   models/planar_metric.h; project choice, C1 < 0 on every sampled state at lambda 0.107);
+//   "neural" is the paper's W from networks: diag and off-diagonal nets 64-64 here (paper
+//   256-512-256; training time on 2 cores), lambda a constant 0.05 (a learned lambda(x)
+//   collapsed towards 0 at its minimum, and lambda = 0.3 left 22 % of D_x violating C1),
+//   tau -0.05 (paper -0.01; with -0.01 C1 < 0 on 99.46 % of D_x, with -0.05 on 99.906 %).
+//   jackal w: size penalty 0.05 and calibration to 90 % coverage (see the jackal defaults).
 //   Loss weights, learning rates and epochs: this project's choice.
 #include <cmath>
 #include <set>
