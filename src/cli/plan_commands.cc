@@ -211,10 +211,7 @@ void RunCheck(const CheckArgs& args) {
   std::printf("safed plan check: %s (%s plan, %d edges)\n", args.plan.c_str(),
               PlannerKindName(plan.planner), plan.num_edges());
   std::printf("%s", report.BriefReport().c_str());
-  if (!report.passed()) {
-    const CheckFinding& f = report.failures.front();
-    throw CheckRefused("plan check failed (" + f.check + "): " + f.message, args.plan);
-  }
+  RefuseIfFailed(report, args.plan);
 }
 
 }  // namespace

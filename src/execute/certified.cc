@@ -84,11 +84,7 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
     ci.domain = &admitted.domain;
     ci.tube = admitted.tube;
     ci.certificate = admitted.certificate;
-    const planner::CheckReport report = planner::CheckPlan(plan, ci, planner::CheckOptions());
-    if (!report.passed()) {
-      const planner::CheckFinding& f = report.failures.front();
-      throw CheckRefused("plan check failed (" + f.check + "): " + f.message, where);
-    }
+    planner::RefuseIfFailed(planner::CheckPlan(plan, ci, planner::CheckOptions()), where);
   }
 }
 

@@ -199,7 +199,6 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   s.control_steps = steps;
   s.sim_steps_per_control = sim_per_control;
   s.collisions_checked = p.workspace != nullptr;
-  const double sqrt_lambda_min = std::sqrt(p.tube.lambda_min_m);
   const planner::PlanGoal& goal = plan.goal;
 
   std::vector<double> all_errors, all_times;
@@ -251,7 +250,7 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
         Eigen::VectorXd at(goal.indices.size());
         for (std::size_t i = 0; i < goal.indices.size(); ++i) at[i] = x[goal.indices[i]];
         run.goal_error = (at - center).norm();
-        run.goal_reached = run.goal_error <= goal.mu + eta / sqrt_lambda_min;
+        run.goal_reached = run.goal_error <= goal.mu + EuclideanRadius(eta, p.tube.lambda_min_m);
         break;
       }
       if (!domain.u.Contains(u)) ++run.events.domain_u_exits;

@@ -70,6 +70,12 @@ bool SameConstants(const TubeConstants& a, const TubeConstants& b) {
 
 }  // namespace
 
+void RefuseIfFailed(const CheckReport& report, const std::string& where) {
+  if (report.passed()) return;
+  const CheckFinding& f = report.failures.front();
+  throw CheckRefused("plan check failed (" + f.check + "): " + f.message, where);
+}
+
 CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOptions& o) {
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "plan check options");

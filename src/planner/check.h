@@ -78,4 +78,8 @@ struct CheckReport {
 // certificate's constants and domain, or the inputs' dimensions differ from the plan's.
 CheckReport CheckPlan(const Plan& plan, const CheckInputs& inputs, const CheckOptions& options);
 
+// Throws CheckRefused "plan check failed (<check>): <message>" naming `where` for the report's
+// first failure; returns when the report passed.
+void RefuseIfFailed(const CheckReport& report, const std::string& where);
+
 }  // namespace safed::planner
