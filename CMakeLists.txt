@@ -57,6 +57,7 @@ if(SAFED_WITH_TORCH)
 endif()
 add_subdirectory(verify)
 add_subdirectory(reports)
+add_subdirectory(src/experiment)
 add_subdirectory(src/cli)
 
 # ---- tests and benchmarks -------------------------------------------------------------------

@@ -88,7 +88,19 @@ GeneratedDataset GenerateDataset(const GenerateOptions& options,
                                  const std::function<void(std::int64_t)>& on_progress) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "dataset options");
-  const std::unique_ptr<TrueSystem> system = MakeTrueSystem(options.system, options.terrain);
+  return GenerateDataset(*MakeTrueSystem(options.system, options.terrain), options, on_progress);
+}
+
+GeneratedDataset GenerateDataset(const TrueSystem& true_system, const GenerateOptions& options,
+                                 const std::function<void(std::int64_t)>& on_progress) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error, "dataset options");
+  if (options.system != true_system.name()) {
+    throw InputError("dataset options name system '" + options.system + "', the true system is '" +
+                         true_system.name() + "'",
+                     "dataset options");
+  }
+  const TrueSystem* system = &true_system;
   const int n = system->state_dim(), m = system->input_dim();
   const bool rollout = options.mode == SampleMode::kRollout;
   const Box domain = system->data_domain(), inputs = system->input_set();

@@ -58,6 +58,10 @@ struct GeneratedDataset {
 // called now and then when given.
 GeneratedDataset GenerateDataset(const GenerateOptions& options,
                                  const std::function<void(std::int64_t)>& on_progress = {});
+// The same on a given true system (synthetic systems in tests and experiments); options.system
+// must be system.name() (InputError otherwise), options.terrain is not used.
+GeneratedDataset GenerateDataset(const TrueSystem& system, const GenerateOptions& options,
+                                 const std::function<void(std::int64_t)>& on_progress = {});
 
 // Writes the CSV to `csv_path` and the manifest to `csv_path + ".json"`, each atomically (a
 // failure leaves neither a partial CSV nor a manifest for a CSV that does not exist).

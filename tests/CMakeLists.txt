@@ -121,3 +121,4 @@ endif()
 add_subdirectory(planner)
 add_subdirectory(controller)  # test_execute, test_execute_cli
 add_subdirectory(reports)     # test_report_render (headless Chromium)
+add_subdirectory(experiment)  # test_experiment, test_experiment_cli, test_experiment_render

@@ -14,3 +14,9 @@ target_link_libraries(safed_verify PRIVATE Threads::Threads)
 add_library(safed_certify certify.cc)
 add_library(safed::certify ALIAS safed_certify)
 target_link_libraries(safed_certify PUBLIC safed::verify safed::verify_evt)
+
+# safed::certificate_issue — from a certified summary to a signed certificate (what `safed
+# certify` and `safed experiment` both do; verify/certificate_from_summary.h).
+add_library(safed_certificate_issue certificate_from_summary.cc)
+add_library(safed::certificate_issue ALIAS safed_certificate_issue)
+target_link_libraries(safed_certificate_issue PUBLIC safed::certify safed::certificates)

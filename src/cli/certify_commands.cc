@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <map>
 #include <cstdio>
 #include <ctime>
 #include <memory>
@@ -23,6 +22,7 @@
 #include "datasets/true_system.h"
 #include "models/bundle.h"
 #include "reports/certification_report.h"
+#include "verify/certificate_from_summary.h"
 #include "verify/certify.h"
 
 namespace safed::cli {
@@ -38,6 +38,7 @@ struct CertifyArgs {
   int threads = 2;
   std::string issued_at;  // RFC 3339 UTC; default now
   std::vector<std::string> plans;  // NAME=BATCHESxSIZE
+  std::int64_t phi_batches = CertifyOptions{}.phi_num_batches;
 };
 
 // "--plan delta_u=100x200": N_s batches of N_b samples for one sampled constant.
@@ -72,28 +73,6 @@ std::string Basename(const std::string& path) {
   return slash == std::string::npos ? path : path.substr(slash + 1);
 }
 
-cert::ConstantBound ToBound(const ConstantEstimate& c) {
-  cert::ConstantBound b;
-  b.value = c.value;
-  b.sense = c.upper ? cert::BoundSense::kUpper : cert::BoundSense::kLower;
-  b.confidence = c.confidence;
-  b.method = c.method;
-  if (c.method != "exact") {
-    b.sample_plan = cert::SamplePlan{c.num_samples, c.num_batches, c.batch_size, c.sampler};
-    b.gev = cert::GevParameters{c.mu, c.sigma, c.xi};
-    b.gof_p_value = c.gof_pvalue;
-    b.seed = c.seed;
-  }
-  return b;
-}
-
-cert::ConstantId IdOf(const std::string& name) {
-  for (cert::ConstantId id : cert::kAllConstants) {
-    if (name == cert::ConstantName(id)) return id;
-  }
-  SAFED_CHECK(false, "unknown constant " + name);
-}
-
 nlohmann::json Provenance(const ModelBundle& model, const CertifyArgs& args,
                           const std::string& validation_sha) {
   return {{"system", model.system},
@@ -113,9 +92,7 @@ void RunCertify(const CertifyArgs& args) {
   const TrustedDomain domain = DomainOfBundle(model);
   CheckWritablePath(args.out);
   if (!args.report.empty()) CheckWritablePath(args.report);
-  // The certificate's subjects are every file of the bundle folder, taken now and checked to be
-  // exactly the bundle that was loaded (model.json and the files it lists, same digests), so
-  // the certificate vouches for the bytes that were certified. Outputs may not go inside it.
+  // Outputs may not go inside the bundle (the certificate's subjects are its files).
   const auto inside_model = [&](const std::string& path) {
     const auto dir = std::filesystem::weakly_canonical(args.model);
     const auto parent = std::filesystem::weakly_canonical(std::filesystem::absolute(path)).parent_path();
@@ -126,24 +103,7 @@ void RunCertify(const CertifyArgs& args) {
   if (!args.report.empty() && inside_model(args.report)) {
     throw InputError("the report may not be written inside the bundle", args.report);
   }
-  std::vector<cert::Subject> subjects;
-  {
-    std::map<std::string, std::string> expected = model.file_sha256;
-    expected["model.json"] = model.manifest_sha256;
-    for (const auto& f : cert::ModelDirectoryDigests(args.model)) {
-      const auto it = expected.find(f.name);
-      if (it == expected.end() || it->second != f.sha256) {
-        throw InputError("file '" + f.name + "' is not part of the loaded bundle (or changed since it was loaded)",
-                         args.model);
-      }
-      expected.erase(it);
-      subjects.push_back({f.name, f.sha256});
-    }
-    if (!expected.empty()) {
-      throw InputError("bundle file '" + expected.begin()->first + "' vanished since it was loaded",
-                       args.model);
-    }
-  }
+  const auto subjects = BundleSubjects(model, args.model);
   if (args.valid_days < 1 || args.valid_days > 36500) {
     throw InputError("--valid-days must be in [1, 36500]", "--valid-days");
   }
@@ -158,6 +118,7 @@ void RunCertify(const CertifyArgs& args) {
   options.seed = args.seed;
   options.num_threads = args.threads;
   for (const auto& plan : args.plans) ApplyPlan(plan, &options);
+  options.phi_num_batches = args.phi_batches;
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "command line");
   const CertifySummary s = Certify(model, domain, validation, options);
@@ -174,29 +135,9 @@ void RunCertify(const CertifyArgs& args) {
     throw CheckRefused("certification refused (" + reasons + ")", args.model);
   }
 
-  cert::Certificate c;
-  c.serial = 1;
-  c.issuer = "safed certify (key " + key.public_key().keyid.substr(0, 16) + ")";
-  c.tool_version = std::string("safed ") + SAFED_VERSION;
-  const std::int64_t now = issued_at;
-  c.issued_at = cert::FormatRfc3339Utc(now);
-  c.not_before = c.issued_at;
-  c.expires_at = cert::FormatRfc3339Utc(now + 86400LL * args.valid_days);
-  c.system = model.system;
-  c.validation_data = {Basename(args.validation), validation_sha, s.validation_rows_in_domain};
-  c.domain.spec = model.domain;
-  if (domain.x.is_box() && domain.u.is_box()) {
-    auto v = [](const Eigen::VectorXd& e) { return std::vector<double>(e.data(), e.data() + e.size()); };
-    c.domain.box = cert::DomainBox{v(domain.x.lower()), v(domain.x.upper()), v(domain.u.lower()),
-                                   v(domain.u.upper())};
-  }
-  c.lambda = model.lambda;
-  for (const auto& est : s.constants) c.constant(IdOf(est.name)) = ToBound(est);
-  c.joint_confidence = {s.joint_confidence, cert::JointComposition::kProduct,
-                        "product of the five confidences: independent sample streams per constant; "
-                        "exact constants count 1"};
-  c.seed = args.seed;
-  c.certificate_id = cert::MakeCertificateId(c, subjects);
+  const CertificateIssueOptions io{Basename(args.validation), validation_sha, issued_at,
+                                   args.valid_days, args.seed, std::string("safed ") + SAFED_VERSION};
+  const cert::Certificate c = CertificateFromSummary(model, domain, s, subjects, io, key);
   WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
   std::printf("wrote %s (certificate %s)\n", args.out.c_str(), c.certificate_id.c_str());
 }
@@ -228,6 +169,10 @@ void RegisterCertifyCommand(CLI::App& app) {
                     plan("C1bar", defaults.c1) + " " + plan("delta_u", defaults.delta_u) + " " +
                     plan("L_Thetaw", defaults.l_theta_w) + " " +
                     plan("lambda_min_M", defaults.lambda_min_m) + ")");
+  c->add_option("--phi-batches", args->phi_batches,
+                "N_s for phi: the validation rows in D are split into this many batches of "
+                "floor(rows / N_s)")
+      ->capture_default_str();
   c->add_option("--threads", args->threads, "Sampling threads (results do not depend on it)")
       ->capture_default_str();
   c->callback([args] { RunCertify(*args); });

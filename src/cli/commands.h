@@ -14,5 +14,6 @@ void RegisterCertifyCommand(CLI::App& app);   // safed certify
 void RegisterTrainCommand(CLI::App& app);     // safed train (libtorch builds; else exit 2)
 void RegisterPlanCommands(CLI::App& app);     // safed plan, safed plan check
 void RegisterExecuteCommand(CLI::App& app);   // safed execute (src/execute)
+void RegisterExperimentCommand(CLI::App& app);  // safed experiment (src/experiment)
 
 }  // namespace safed::cli

@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   safed::cli::RegisterTrainCommand(app);
   safed::cli::RegisterPlanCommands(app);
   safed::cli::RegisterExecuteCommand(app);
+  safed::cli::RegisterExperimentCommand(app);
 
   try {
     app.parse(argc, argv);

@@ -11,6 +11,12 @@
 //   collapsed towards 0 at its minimum, and lambda = 0.3 left 22 % of D_x violating C1),
 //   tau -0.05 (paper -0.01; with -0.01 C1 < 0 on 99.46 % of D_x, with -0.05 on 99.906 %).
 //   jackal w: size penalty 0.05 and calibration to 90 % coverage (see the jackal defaults).
+//   quad10d: the paper learns w (3 x 256) and a neural CCM on the known nominal model over
+//   the data domain; here w is a constant (per-component largest |xdot - hhat| on the rows in
+//   D, times 1 + margin, with a floor) and W a constant CCM by the robust SDP, on a trusted domain that is the
+//   near-hover part of the data domain (thrust in [0.8 g, 1.25 g], roll and pitch within
+//   pi/6): over the data domain's +-pi/3 and [0.5 g, 2 g] no constant W contracts (lambda
+//   collapses to 0). With W and w constant, Theta w is constant: L_Thetaw = 0 exactly.
 //   Loss weights, learning rates and epochs: this project's choice.
 #include <cmath>
 #include <set>
@@ -139,7 +145,7 @@ void CheckAll(const json& j, const std::string& prefix, const std::string& where
 }  // namespace
 
 bool TrainSupported(const std::string& system) {
-  return system == "crazyflie" || system == "jackal";
+  return system == "crazyflie" || system == "jackal" || system == "quad10d";
 }
 
 nlohmann::json DefaultTrainConfig(const std::string& system) {
@@ -179,8 +185,17 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
                      {"lambda_cap", 2.0}, {"lambda_fixed", 0.05}, {"epochs", 300}, {"points_per_epoch", 4096},
                      {"batch_size", 256}, {"lr", 2e-3}}}};
   }
+  if (system == "quad10d") {
+    return {{"w", {{"floor", 1e-3}, {"margin", 0.02}}},
+            {"ccm", {{"cond_max", 200.0}, {"margin", 0.01}, {"lambda_upper", 5.0},
+                     {"lambda_tol", 1e-2}, {"max_iterations", 500}, {"lambda_fraction", 0.8},
+                     {"initial_points", 32}, {"check_points", 20000}, {"add_per_round", 16},
+                     {"rounds", 5}}},
+            {"domain", {{"thrust_min_over_g", 0.8}, {"thrust_max_over_g", 1.25},
+                        {"max_tilt_rad", M_PI / 6}}}};
+  }
   throw InputError("training is not implemented for system '" + system +
-                       "' (supported: crazyflie, jackal)",
+                       "' (supported: crazyflie, jackal, quad10d)",
                    "--system");
 }
 

@@ -106,6 +106,21 @@ struct PlanarCcmResult {
 PlanarCcmResult TrainPlanarCcm(const Dynamics& dynamics, const Box& state_box,
                                const PlanarCcmOptions& options);
 
+// A constant metric W for nonlinear dynamics with a constant g (quad10d's known nominal model):
+// the same robust SDP and cutting planes with A_i = df/dx(x_i) (for a constant W the
+// contraction condition at x is exactly the LMI at df/dx(x)). The options are the planar
+// ones; half of the sampled states have their actuated coordinates at vertices of the box.
+struct ConstantCcmTrainResult {
+  std::unique_ptr<ConstantMetric> metric;  // null when the SDP was infeasible
+  double lambda = 0.0;
+  int states = 0;
+  nlohmann::json info;
+  std::vector<std::string> log;
+};
+
+ConstantCcmTrainResult TrainRobustConstantCcm(const Dynamics& dynamics, const Box& state_box,
+                                              const PlanarCcmOptions& options);
+
 // ---------------------------------------------------------------- networks (libtorch)
 struct MlpSpec {
   std::vector<int> hidden;          // widths, each >= 1

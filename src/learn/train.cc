@@ -185,7 +185,7 @@ json C1Quality(const Dynamics& dyn, const Metric& metric, double lambda, const B
     }
   }
   return {{"points", count},
-          {"sampled_in", "D_x (data domain box), uniform"},
+          {"sampled_in", "D_x (its box), uniform"},
           {"fraction_negative", static_cast<double>(negative) / count},
           {"max_eig_c1", worst},
           {"lambda", lambda},
@@ -193,10 +193,74 @@ json C1Quality(const Dynamics& dyn, const Metric& metric, double lambda, const B
           {"M_eig_max", m_max}};
 }
 
-json BoxDomain(const TrueSystem& sys) {
-  const Box dx = sys.data_domain(), du = sys.input_set();
+json BoxDomain(const Box& dx, const Box& du) {
   return {{"x", Region::MakeBox(dx.lower, dx.upper).ToJson()},
           {"u", Region::MakeBox(du.lower, du.upper).ToJson()}};
+}
+
+// The robust SDP and its cutting planes (planar metric, or constant metric of quad10d).
+PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
+  PlanarCcmOptions po;
+  po.sdp.cond_max = pj.at("cond_max").get<double>();
+  po.sdp.margin = pj.at("margin").get<double>();
+  po.sdp.lambda_upper = pj.at("lambda_upper").get<double>();
+  po.sdp.lambda_tol = pj.at("lambda_tol").get<double>();
+  po.sdp.max_iterations = pj.at("max_iterations").get<int>();
+  po.sdp.lambda_fraction = pj.at("lambda_fraction").get<double>();
+  po.initial_points = pj.at("initial_points").get<int>();
+  po.check_points = pj.at("check_points").get<int>();
+  po.add_per_round = pj.at("add_per_round").get<int>();
+  po.rounds = pj.at("rounds").get<int>();
+  po.seed = seed;
+  return po;
+}
+
+// quad10d's trusted state box: the data domain with thrust (index 6) and roll, pitch (7, 8)
+// narrowed to the configured near-hover envelope, which must lie inside the data domain.
+Box Quad10dTrustedBox(const json& dj, const Box& data) {
+  Box b = data;
+  const double g = 9.81;
+  b.lower[6] = dj.at("thrust_min_over_g").get<double>() * g;
+  b.upper[6] = dj.at("thrust_max_over_g").get<double>() * g;
+  const double tilt = dj.at("max_tilt_rad").get<double>();
+  for (int k : {7, 8}) {
+    b.lower[k] = -tilt;
+    b.upper[k] = tilt;
+  }
+  for (int k : {6, 7, 8}) {
+    if (!(b.lower[k] < b.upper[k]) || b.lower[k] < data.lower[k] || b.upper[k] > data.upper[k]) {
+      throw InputError("trusted box [" + FormatDouble(b.lower[k]) + ", " + FormatDouble(b.upper[k]) +
+                           "] of state " + std::to_string(k) + " is empty or leaves the data domain [" +
+                           FormatDouble(data.lower[k]) + ", " + FormatDouble(data.upper[k]) + "]",
+                       "config: field 'domain'");
+    }
+  }
+  return b;
+}
+
+// Rows of d inside the box dx x du.
+Dataset RowsInside(const Dataset& d, const Box& dx, const Box& du) {
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    if (dx.Contains(d.x.row(i).transpose()) && du.Contains(d.u.row(i).transpose())) keep.push_back(i);
+  }
+  Dataset out = d;
+  out.x.resize(static_cast<Eigen::Index>(keep.size()), d.x.cols());
+  out.u.resize(static_cast<Eigen::Index>(keep.size()), d.u.cols());
+  out.xdot.resize(static_cast<Eigen::Index>(keep.size()), d.xdot.cols());
+  out.traj.clear();
+  if (d.has_rollout_columns) out.t_s.resize(static_cast<Eigen::Index>(keep.size()));
+  for (std::size_t j = 0; j < keep.size(); ++j) {
+    const auto r = static_cast<Eigen::Index>(j);
+    out.x.row(r) = d.x.row(keep[j]);
+    out.u.row(r) = d.u.row(keep[j]);
+    out.xdot.row(r) = d.xdot.row(keep[j]);
+    if (d.has_rollout_columns) {
+      out.traj.push_back(d.traj[static_cast<std::size_t>(keep[j])]);
+      out.t_s[r] = d.t_s[keep[j]];
+    }
+  }
+  return out;
 }
 
 // Union of balls around (a deterministic subset of) the training points, radii by the
@@ -355,6 +419,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   std::unique_ptr<Dynamics> dynamics;
   std::unique_ptr<Metric> metric;
   double lambda = 0.0;
+  Box trusted_x = sys->data_domain();  // D_x when it is a box (all but the crazyflie's balls)
 
   if (req.system == "crazyflie") {
     auto t = Clock::now();
@@ -396,6 +461,26 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     // The per-step log (Ipopt statuses of rejected steps can differ between runs at the last
     // digits, through the threaded linear algebra) goes to the summary, not into model.json.
     solver_log = ccm.log;
+  } else if (req.system == "quad10d") {
+    // The known nominal model (nothing to train) and a constant CCM over the trusted box.
+    dynamics = std::make_unique<Quad10dNominalDynamics>();
+    trusted_x = Quad10dTrustedBox(config.at("domain"), sys->data_domain());
+    auto t = Clock::now();
+    const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
+    ConstantCcmTrainResult cr = TrainRobustConstantCcm(*dynamics, trusted_x, po);
+    timings["ccm_s"] = Seconds(t);
+    quality["ccm_solver"] = cr.info;
+    if (!cr.metric) {
+      throw InputError("no constant CCM on " + std::to_string(cr.states) +
+                           " sampled states of the trusted box (cond_max " +
+                           FormatDouble(po.sdp.cond_max) + ")",
+                       "config: field 'ccm'");
+    }
+    Say(req.quiet, "ccm: constant W, lambda " + FormatDouble(cr.lambda) + " on " +
+                       std::to_string(cr.states) + " states");
+    solver_log = cr.log;
+    metric = std::move(cr.metric);
+    lambda = cr.lambda;
   } else {  // jackal
     auto t = Clock::now();
     Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
@@ -412,19 +497,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     t = Clock::now();
     dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
     if (config.at("metric").get<std::string>() == "planar") {
-      const json& pj = config.at("planar_ccm");
-      PlanarCcmOptions po;
-      po.sdp.cond_max = pj.at("cond_max").get<double>();
-      po.sdp.margin = pj.at("margin").get<double>();
-      po.sdp.lambda_upper = pj.at("lambda_upper").get<double>();
-      po.sdp.lambda_tol = pj.at("lambda_tol").get<double>();
-      po.sdp.max_iterations = pj.at("max_iterations").get<int>();
-      po.sdp.lambda_fraction = pj.at("lambda_fraction").get<double>();
-      po.initial_points = pj.at("initial_points").get<int>();
-      po.check_points = pj.at("check_points").get<int>();
-      po.add_per_round = pj.at("add_per_round").get<int>();
-      po.rounds = pj.at("rounds").get<int>();
-      po.seed = req.seed + 1;
+      const PlanarCcmOptions po = RobustCcmOptions(config.at("planar_ccm"), req.seed + 1);
       PlanarCcmResult pc = TrainPlanarCcm(*dynamics, sys->data_domain(), po);
       timings["ccm_s"] = Seconds(t);
       quality["ccm_solver"] = pc.info;
@@ -465,67 +538,103 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     }
   }
 
-  // Disturbance bound w by hinge loss on |xdot - hhat|.
-  auto t = Clock::now();
-  const json& wc = config.at("w");
-  EpochPrinter wp("w (hinge)", req.quiet);
-  double w_repro = 0.0;
-  FitOptions wo = Fit(wc, req.seed + 2, req.quiet, "w");
-  wo.reproduction_error = &w_repro;
-  const Eigen::MatrixXd abs_r = AbsResidual(*dynamics, wdata);
-  // Deterministic split into fitting and calibration rows. Rollout data is split by whole
-  // trajectories (rows of one trajectory are correlated; calibration rows must be
-  // independent of the fitting rows); uniform data by rows.
-  const Eigen::Index target_cal = static_cast<Eigen::Index>(
-      std::floor(wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
-  std::vector<Eigen::Index> order;
-  Eigen::Index n_cal = 0;
-  {
-    std::vector<std::vector<Eigen::Index>> groups;
-    if (wdata.has_rollout_columns) {
-      std::map<std::int64_t, std::size_t> index;
-      for (Eigen::Index i = 0; i < wdata.size(); ++i) {
-        auto [it, fresh] = index.emplace(wdata.traj[i], groups.size());
-        if (fresh) groups.emplace_back();
-        groups[it->second].push_back(i);
+  std::unique_ptr<DisturbanceBound> wbound;
+  if (req.system == "quad10d") {
+    // Constant w: per component (1 + margin) times the largest |xdot - hhat| over the w rows
+    // inside D (the minimiser of the hinge term alone is that maximum), at least the floor.
+    // Why both: yaw's row is exact, and without a floor its w would be rounding noise on which
+    // Z of the phi EVT sits; without the margin each component's w falls short of its noise
+    // bound by a different sliver, and Z's upper tail is a mixture of those components (the
+    // GEV fit of the batch maxima is rejected). With it every component's excess ends below
+    // 0 and phi's EVT verifies that.
+    auto t = Clock::now();
+    const Dataset in_d = RowsInside(wdata, trusted_x, sys->input_set());
+    if (in_d.size() < kMinRows) {
+      throw InputError("too few rows inside the trusted domain (" + std::to_string(in_d.size()) +
+                           ", need at least " + std::to_string(kMinRows) + ")",
+                       (dist ? req.disturbance_data : req.data));
+    }
+    const json& wc = config.at("w");
+    const Eigen::VectorXd wb =
+        ((1.0 + wc.at("margin").get<double>()) *
+         AbsResidual(*dynamics, in_d).colwise().maxCoeff().transpose())
+            .cwiseMax(wc.at("floor").get<double>());
+    wbound = std::make_unique<ConstantDisturbanceBound>(wb, m);
+    timings["w_s"] = Seconds(t);
+    quality["w_constant"] = {{"rows_in_domain", in_d.size()},
+                             {"floor", wc.at("floor").get<double>()},
+                             {"margin", wc.at("margin").get<double>()},
+                             {"w", std::vector<double>(wb.data(), wb.data() + wb.size())}};
+  } else {
+    // Disturbance bound w by hinge loss on |xdot - hhat|.
+    auto t = Clock::now();
+    const json& wc = config.at("w");
+    EpochPrinter wp("w (hinge)", req.quiet);
+    double w_repro = 0.0;
+    FitOptions wo = Fit(wc, req.seed + 2, req.quiet, "w");
+    wo.reproduction_error = &w_repro;
+    const Eigen::MatrixXd abs_r = AbsResidual(*dynamics, wdata);
+    // Deterministic split into fitting and calibration rows. Rollout data is split by whole
+    // trajectories (rows of one trajectory are correlated; calibration rows must be
+    // independent of the fitting rows); uniform data by rows.
+    const Eigen::Index target_cal = static_cast<Eigen::Index>(
+        std::floor(wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
+    std::vector<Eigen::Index> order;
+    Eigen::Index n_cal = 0;
+    {
+      std::vector<std::vector<Eigen::Index>> groups;
+      if (wdata.has_rollout_columns) {
+        std::map<std::int64_t, std::size_t> index;
+        for (Eigen::Index i = 0; i < wdata.size(); ++i) {
+          auto [it, fresh] = index.emplace(wdata.traj[i], groups.size());
+          if (fresh) groups.emplace_back();
+          groups[it->second].push_back(i);
+        }
+      } else {
+        for (Eigen::Index i = 0; i < wdata.size(); ++i) groups.push_back({i});
       }
-    } else {
-      for (Eigen::Index i = 0; i < wdata.size(); ++i) groups.push_back({i});
+      Rng rng(req.seed + 6);
+      for (std::size_t i = groups.size() - 1; i > 0; --i) {
+        std::swap(groups[i], groups[static_cast<std::size_t>(rng.UniformIndex(i + 1))]);
+      }
+      // Calibration groups from the back until target_cal rows; fitting rows first in `order`.
+      std::size_t split = groups.size();
+      while (split > 1 && n_cal < target_cal) n_cal += static_cast<Eigen::Index>(groups[--split].size());
+      for (const auto& grp : groups) order.insert(order.end(), grp.begin(), grp.end());
     }
-    Rng rng(req.seed + 6);
-    for (std::size_t i = groups.size() - 1; i > 0; --i) {
-      std::swap(groups[i], groups[static_cast<std::size_t>(rng.UniformIndex(i + 1))]);
-    }
-    // Calibration groups from the back until target_cal rows; fitting rows first in `order`.
-    std::size_t split = groups.size();
-    while (split > 1 && n_cal < target_cal) n_cal += static_cast<Eigen::Index>(groups[--split].size());
-    for (const auto& grp : groups) order.insert(order.end(), grp.begin(), grp.end());
+    auto rows_of = [&](const Eigen::MatrixXd& m, Eigen::Index from, Eigen::Index to) {
+      Eigen::MatrixXd out(to - from, m.cols());
+      for (Eigen::Index i = from; i < to; ++i) out.row(i - from) = m.row(order[i]);
+      return out;
+    };
+    const Eigen::Index n_fit = wdata.size() - n_cal;
+    Mlp wfit = TrainDisturbanceNetwork(rows_of(wdata.x, 0, n_fit), rows_of(wdata.u, 0, n_fit),
+                                       rows_of(abs_r, 0, n_fit), Spec(wc),
+                                       wc.at("size_penalty").get<double>(), wo, std::ref(wp));
+    json calibration;
+    Mlp wnet = CalibrateW(wfit, rows_of(wdata.x, n_fit, wdata.size()),
+                          rows_of(wdata.u, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
+                          wc.at("calibration_coverage").get<double>(), calibration);
+    quality["w_calibration"] = calibration;
+    timings["w_s"] = Seconds(t);
+    quality["w_reproduction_max_abs"] = w_repro;
+    wbound = std::make_unique<NetworkDisturbanceBound>(std::move(wnet), n, m);
   }
-  auto rows_of = [&](const Eigen::MatrixXd& m, Eigen::Index from, Eigen::Index to) {
-    Eigen::MatrixXd out(to - from, m.cols());
-    for (Eigen::Index i = from; i < to; ++i) out.row(i - from) = m.row(order[i]);
-    return out;
-  };
-  const Eigen::Index n_fit = wdata.size() - n_cal;
-  Mlp wfit = TrainDisturbanceNetwork(rows_of(wdata.x, 0, n_fit), rows_of(wdata.u, 0, n_fit),
-                                     rows_of(abs_r, 0, n_fit), Spec(wc),
-                                     wc.at("size_penalty").get<double>(), wo, std::ref(wp));
-  json calibration;
-  Mlp wnet = CalibrateW(wfit, rows_of(wdata.x, n_fit, wdata.size()),
-                        rows_of(wdata.u, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
-                        wc.at("calibration_coverage").get<double>(), calibration);
-  quality["w_calibration"] = calibration;
-  timings["w_s"] = Seconds(t);
-  quality["w_reproduction_max_abs"] = w_repro;
-  const NetworkDisturbanceBound wbound(std::move(wnet), n, m);
 
   // Quality figures.
-  quality["hinge_training"] = HingeCoverage(*dynamics, wbound, wdata, "training (w)");
-  if (val) quality["hinge_validation"] = HingeCoverage(*dynamics, wbound, *val, "validation");
+  // Hinge coverage on the rows inside D (w is a claim about D only; for the crazyflie's ball
+  // domain, rows of its data box).
+  const Box& du = sys->input_set();
+  quality["hinge_training"] =
+      HingeCoverage(*dynamics, *wbound, RowsInside(wdata, trusted_x, du), "training (w), rows in D");
+  if (val) {
+    quality["hinge_validation"] =
+        HingeCoverage(*dynamics, *wbound, RowsInside(*val, trusted_x, du), "validation, rows in D");
+  }
   quality["nominal_error"] = NominalError(*dynamics, *sys, req.seed + 3);
-  t = Clock::now();
-  quality["c1"] = C1Quality(*dynamics, *metric, lambda, sys->data_domain(), 100000, req.seed + 4);
-  timings["c1_check_s"] = Seconds(t);
+  const auto t_c1 = Clock::now();
+  quality["c1"] = C1Quality(*dynamics, *metric, lambda, trusted_x, 100000, req.seed + 4);
+  timings["c1_check_s"] = Seconds(t_c1);
 
   json domain_info;
   json domain;
@@ -533,8 +642,11 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(),
                         req.seed + 5, domain_info);
   } else {
-    domain = BoxDomain(*sys);
-    domain_info = {{"kind", "box"}, {"note", "the system's data domain x U"}};
+    domain = BoxDomain(trusted_x, sys->input_set());
+    domain_info = {{"kind", "box"},
+                   {"note", req.system == "quad10d"
+                                ? "the near-hover part of the data domain (config 'domain') x U"
+                                : "the system's data domain x U"}};
   }
   quality["domain"] = domain_info;
   // Timings go to the summary only, not into model.json: the bundle's bytes depend on the
@@ -542,7 +654,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   provenance["quality"] = quality;
 
   WriteBundleAtomically(req.out_dir, [&](const std::string& dir) {
-    WriteModelBundle(dir, req.system, *dynamics, wbound, *metric, lambda, provenance,
+    WriteModelBundle(dir, req.system, *dynamics, *wbound, *metric, lambda, provenance,
                      DType::kF64, domain);
     LoadModelBundle(dir);  // everything written must load
   });

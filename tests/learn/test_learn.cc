@@ -206,12 +206,13 @@ TEST(Config, StrictWithLocatedErrors) {
 }
 
 void Generate(const std::string& system, std::int64_t rows, std::uint64_t seed,
-              JackalTerrain terrain, const std::string& path) {
+              JackalTerrain terrain, const std::string& path,
+              SampleMode mode = SampleMode::kRollout) {
   GenerateOptions g;
   g.system = system;
   g.num_samples = rows;
   g.seed = seed;
-  g.mode = SampleMode::kRollout;
+  g.mode = mode;
   g.terrain = terrain;
   WriteDataset(GenerateDataset(g), path);
 }
@@ -369,6 +370,74 @@ TEST(PlanarCcm, TrainingRefusesWhenTheSdpIsInfeasible) {
     FAIL() << "expected the planar CCM to be infeasible";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("planar CCM is infeasible"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(out + "/model.json"));
+}
+
+TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
+  // The known nominal model, w constant, W by the robust SDP on a small near-hover box; the
+  // SDP budget is reduced (few states, coarse bisection), not the checks.
+  const std::string train = Tmp("qtrain.csv"), val = Tmp("qval.csv"), cfg = Tmp("qcfg.json"),
+                    out = Tmp("qbundle");
+  Generate("quad10d", 30000, 41, JackalTerrain::kMixed, train, SampleMode::kUniform);
+  Generate("quad10d", 30000, 42, JackalTerrain::kMixed, val, SampleMode::kUniform);
+  WriteFileAtomic(cfg, R"({"ccm": {"cond_max": 20, "initial_points": 8, "check_points": 2000,
+                                   "rounds": 2, "lambda_upper": 1.0, "lambda_tol": 0.25},
+                           "domain": {"max_tilt_rad": 0.35}})");
+  fs::remove_all(out);
+  TrainRequest req;
+  req.system = "quad10d";
+  req.data = train;
+  req.validation_data = val;
+  req.out_dir = out;
+  req.config_path = cfg;
+  req.seed = 5;
+  req.quiet = true;
+  const nlohmann::json q = RunTraining(req);
+  const ModelBundle b = LoadModelBundle(out);
+  EXPECT_EQ(b.dynamics->kind(), "known_nominal");
+  EXPECT_EQ(b.metric->kind(), "constant");
+  ASSERT_EQ(b.disturbance->kind(), "constant");
+  EXPECT_GT(b.lambda, 0.0);
+  // D_x: the data domain with thrust and tilt narrowed as configured.
+  EXPECT_DOUBLE_EQ(b.domain["x"]["upper"][7].get<double>(), 0.35);
+  EXPECT_DOUBLE_EQ(b.domain["x"]["lower"][8].get<double>(), -0.35);
+  EXPECT_DOUBLE_EQ(b.domain["x"]["upper"][6].get<double>(), 1.25 * 9.81);
+  // w: at least the floor; the hinge condition on held-out rows in D (the issue's 99 %).
+  const Eigen::VectorXd w = b.disturbance->Evaluate(Eigen::VectorXd::Zero(10), Eigen::VectorXd::Zero(4));
+  EXPECT_GE(w.minCoeff(), 1e-3);
+  EXPECT_GE(q["hinge_validation"]["fraction_all_components"].get<double>(), 0.99) << q.dump(2);
+  // The CCM on fresh states of D_x, independently of the training's own check.
+  const std::vector<double> lo = b.domain["x"]["lower"], hi = b.domain["x"]["upper"];
+  const Box dx{Eigen::Map<const Eigen::VectorXd>(lo.data(), 10),
+               Eigen::Map<const Eigen::VectorXd>(hi.data(), 10)};
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b.dynamics->G(dx.lower));
+  Rng rng(78);
+  int violations = 0;
+  for (int i = 0; i < 5000; ++i) {
+    if (MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, dx.Sample(rng), gp) >= 0.0) ++violations;
+  }
+  EXPECT_LE(violations, 5);  // the issue's 99.9 %
+  EXPECT_GE(q["c1"]["fraction_negative"].get<double>(), 0.999);
+}
+
+TEST(EndToEnd, Quad10dTrustedBoxOutsideTheDataDomainIsALocatedError) {
+  const std::string train = Tmp("qtrain.csv"), cfg = Tmp("qcfg.json"), out = Tmp("qbundle");
+  Generate("quad10d", 2000, 43, JackalTerrain::kMixed, train, SampleMode::kUniform);
+  WriteFileAtomic(cfg, R"({"domain": {"thrust_max_over_g": 3.0}})");
+  fs::remove_all(out);
+  TrainRequest req;
+  req.system = "quad10d";
+  req.data = train;
+  req.out_dir = out;
+  req.config_path = cfg;
+  req.quiet = true;
+  try {
+    RunTraining(req);
+    FAIL() << "expected a located error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("leaves the data domain"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'domain'"), std::string::npos) << e.what();
   }
   EXPECT_FALSE(fs::exists(out + "/model.json"));
 }

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "reports/certification_report.h"
+#include "tests/reports/render_test_util.h"
 
 namespace safed::reports {
 namespace {
@@ -97,110 +98,7 @@ nlohmann::json Provenance() {
           {"seed", "17"}, {"confidence", 0.99}, {"tool_version", "safed 0.1.0"}};
 }
 
-// ---- PNG decoding (8-bit RGB or RGBA, not interlaced; what Chromium writes) ---------------
-
-struct Image {
-  int width = 0, height = 0;
-  std::vector<std::uint8_t> rgb;  // width * height * 3
-  const std::uint8_t* At(int x, int y) const { return &rgb[3 * (static_cast<std::size_t>(y) * width + x)]; }
-};
-
-std::uint32_t Be32(const std::uint8_t* p) {
-  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) | p[3];
-}
-
-int Paeth(int a, int b, int c) {
-  const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
-  return (pa <= pb && pa <= pc) ? a : (pb <= pc ? b : c);
-}
-
-// Returns an empty string on success, otherwise what is wrong with the file.
-std::string DecodePng(const std::string& path, Image* img) {
-  std::ifstream in(path, std::ios::binary);
-  const std::vector<std::uint8_t> f((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  static const std::uint8_t kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (f.size() < 8 || !std::equal(kSig, kSig + 8, f.begin())) return "not a PNG file: " + path;
-  int depth = 0, type = -1, interlace = -1;
-  std::vector<std::uint8_t> idat;
-  bool ended = false;
-  for (std::size_t pos = 8; !ended;) {
-    if (pos + 12 > f.size()) return "truncated PNG (no IEND)";
-    const std::uint32_t len = Be32(&f[pos]);
-    if (len > f.size() - pos - 12) return "truncated PNG chunk";
-    const std::uint8_t* chunk = &f[pos + 4];  // type, then data
-    if (crc32(0, chunk, len + 4) != Be32(chunk + 4 + len)) return "PNG chunk CRC mismatch";
-    const std::string name(reinterpret_cast<const char*>(chunk), 4);
-    const std::uint8_t* data = chunk + 4;
-    if (name == "IHDR" && len == 13) {
-      img->width = static_cast<int>(Be32(data));
-      img->height = static_cast<int>(Be32(data + 4));
-      depth = data[8], type = data[9], interlace = data[12];
-    } else if (name == "IDAT") {
-      idat.insert(idat.end(), data, data + len);
-    } else if (name == "IEND") {
-      ended = true;
-    }
-    pos += 12 + len;
-  }
-  if (depth != 8 || (type != 2 && type != 6) || interlace != 0) return "unsupported PNG format";
-  const int channels = type == 6 ? 4 : 3;
-  const std::size_t stride = static_cast<std::size_t>(img->width) * channels;
-  std::vector<std::uint8_t> raw((stride + 1) * img->height);
-  uLongf raw_len = raw.size();
-  if (uncompress(raw.data(), &raw_len, idat.data(), idat.size()) != Z_OK || raw_len != raw.size()) {
-    return "PNG image data does not inflate to " + std::to_string(raw.size()) + " bytes";
-  }
-  std::vector<std::uint8_t> prev(stride, 0), cur(stride);
-  img->rgb.resize(static_cast<std::size_t>(img->width) * img->height * 3);
-  for (int y = 0; y < img->height; ++y) {
-    const std::uint8_t* row = &raw[y * (stride + 1)];
-    const int filter = row[0];
-    if (filter > 4) return "bad PNG filter type " + std::to_string(filter);
-    for (std::size_t i = 0; i < stride; ++i) {
-      const int a = i >= static_cast<std::size_t>(channels) ? cur[i - channels] : 0, b = prev[i],
-                c = i >= static_cast<std::size_t>(channels) ? prev[i - channels] : 0;
-      const int pred = filter == 0 ? 0 : filter == 1 ? a : filter == 2 ? b : filter == 3 ? (a + b) / 2 : Paeth(a, b, c);
-      cur[i] = static_cast<std::uint8_t>(row[1 + i] + pred);
-    }
-    for (int x = 0; x < img->width; ++x) {
-      for (int k = 0; k < 3; ++k) img->rgb[3 * (static_cast<std::size_t>(y) * img->width + x) + k] = cur[x * channels + k];
-    }
-    std::swap(prev, cur);
-  }
-  return "";
-}
-
-// ---- what the screenshot shows ---------------------------------------------------------------
-
-// Colour families, tolerant of anti-aliasing (blends with the white page) and of the 50 %
-// opacity histogram bars. Text is black, grey or the verdict's #b00 / #070, whose blends with
-// white keep g == b or r == b, so none of them is blue or orange.
-bool Blue(const std::uint8_t* p) { return p[2] > p[0] + 40 && p[2] > p[1] + 15; }           // #1f77b4
-bool Orange(const std::uint8_t* p) { return p[0] > 200 && p[1] > p[2] + 60 && p[0] > p[1] + 40; }  // #ff7f0e
-bool Red(const std::uint8_t* p) { return p[0] > 180 && p[0] > p[1] + 60 && std::abs(p[1] - p[2]) < 25; }  // #d62728
-bool VerdictRed(const std::uint8_t* p) { return p[0] > 150 && p[1] < 60 && p[2] < 60; }  // #b00
-bool Dark(const std::uint8_t* p) { return p[0] < 80 && p[1] < 80 && p[2] < 80; }
-bool Ink(const std::uint8_t* p) { return p[0] < 245 || p[1] < 245 || p[2] < 245; }
-
-// Runs of indices whose count is at least `min_count`, merged across gaps up to `gap`; returns
-// [begin, end) pairs of runs at least `min_len` long.
-std::vector<std::pair<int, int>> Bands(const std::vector<int>& count, int min_count, int gap, int min_len) {
-  std::vector<std::pair<int, int>> bands;
-  int begin = -1, last = -1;
-  for (int i = 0; i <= static_cast<int>(count.size()); ++i) {
-    const bool on = i < static_cast<int>(count.size()) && count[i] >= min_count;
-    if (on && begin >= 0 && i - last > gap) {
-      if (last + 1 - begin >= min_len) bands.push_back({begin, last + 1});
-      begin = -1;
-    }
-    if (on) {
-      if (begin < 0) begin = i;
-      last = i;
-    }
-  }
-  if (begin >= 0 && last + 1 - begin >= min_len) bands.push_back({begin, last + 1});
-  return bands;
-}
+using namespace safed::testing::render;  // NOLINT: Image, DecodePng, colours, Bands
 
 struct Findings {
   double ink_fraction = 0;     // non-background pixels over the whole screenshot
@@ -292,42 +190,10 @@ class Render : public ::testing::Test {
     fs::remove_all(dir_, ec);
   }
 
-  // Debian's chromium from PATH, or SAFED_CHROMIUM; empty when there is none.
-  static std::string Chromium() {
-    if (const char* env = std::getenv("SAFED_CHROMIUM")) return fs::exists(env) ? env : "";
-    std::stringstream path(std::getenv("PATH") ? std::getenv("PATH") : "");
-    for (std::string d; std::getline(path, d, ':');) {
-      if (!d.empty() && fs::exists(fs::path(d) / "chromium")) return (fs::path(d) / "chromium").string();
-    }
-    return "";
-  }
-
   // Writes `html`, screenshots it, decodes the PNG into *img (fatal failures on any error).
   void Screenshot(const std::string& name, const std::string& html, Image* img) {
-    const std::string chromium = Chromium();
-    ASSERT_FALSE(chromium.empty())
-        << "chromium not found (PATH, or SAFED_CHROMIUM): this test renders the certification "
-           "report in headless Chromium; install Debian's chromium with scripts/setup";
-    const fs::path page = dir_ / (name + ".html"), png = dir_ / (name + ".png"), log = dir_ / (name + ".log");
-    std::ofstream(page) << html;
-    // Its own profile per run (tests run in parallel); every host name resolves to nothing, so
-    // the page can only show what the file holds.
-    const std::string cmd =
-        "timeout 120 '" + chromium + "' --headless --no-sandbox --disable-gpu --hide-scrollbars "
-        "--no-first-run --disable-background-networking --disable-dev-shm-usage "
-        "--force-device-scale-factor=1 --host-resolver-rules='MAP * ~NOTFOUND' "
-        "--user-data-dir='" + (dir_ / (name + ".profile")).string() + "' --window-size=" +
-        std::to_string(kWidth) + "," + std::to_string(kHeight) + " --screenshot='" + png.string() +
-        "' 'file://" + page.string() + "' >'" + log.string() + "' 2>&1";
-    const int rc = std::system(cmd.c_str());
-    std::ifstream log_in(log);
-    const std::string output((std::istreambuf_iterator<char>(log_in)), std::istreambuf_iterator<char>());
-    ASSERT_EQ(rc, 0) << "chromium failed: " << cmd << "\n" << output.substr(output.size() > 4000 ? output.size() - 4000 : 0);
-    ASSERT_TRUE(fs::exists(png)) << "chromium wrote no screenshot: " << cmd << "\n" << output;
-    const std::string error = DecodePng(png.string(), img);
+    const std::string error = ScreenshotPage(FindChromium(), dir_, name, html, kWidth, kHeight, img);
     ASSERT_EQ(error, "");
-    ASSERT_EQ(img->width, kWidth);
-    ASSERT_EQ(img->height, kHeight);
   }
 
   fs::path dir_;

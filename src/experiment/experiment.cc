@@ -1,0 +1,799 @@
+#include "experiment/experiment.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <map>
+#include <optional>
+
+#include "certificates/keys.h"
+#include "certificates/rfc3339.h"
+#include "certificates/signing.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/progress.h"
+#include "common/rng.h"
+#include "common/sha256.h"
+#include "datasets/dataset.h"
+#include "datasets/generate.h"
+#include "models/bundle.h"
+#include "planner/admission.h"
+#include "planner/check.h"
+#include "planner/plan.h"
+#include "planner/rrt.h"
+#include "planner/scenario.h"
+#include "reports/certification_report.h"
+#include "reports/experiment_report.h"
+#include "verify/certificate_from_summary.h"
+
+#ifndef SAFED_VERSION
+#define SAFED_VERSION "unknown"
+#endif
+
+namespace safed::experiment {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using planner::PlannerKind;
+
+constexpr PlannerKind kKinds[] = {PlannerKind::kSafed, PlannerKind::kUnsafe, PlannerKind::kNaive};
+
+json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json Seed(std::uint64_t s) { return std::to_string(s); }
+
+json Vec(const Eigen::VectorXd& v) {
+  json a = json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(Num(v[i]));
+  return a;
+}
+
+// mean, population std and worst (largest) over `values`; null when any value is not finite
+// (non_finite counts them) or there is none.
+json Stats(const std::vector<double>& values) {
+  int non_finite = 0;
+  double sum = 0.0, worst = -std::numeric_limits<double>::infinity();
+  for (double v : values) {
+    if (!std::isfinite(v)) ++non_finite;
+    sum += v;
+    worst = std::max(worst, v);
+  }
+  const double n = static_cast<double>(values.size());
+  const double mean = values.empty() ? std::nan("") : sum / n;
+  double ss = 0.0;
+  for (double v : values) ss += (v - mean) * (v - mean);
+  const bool ok = !values.empty() && non_finite == 0;
+  return {{"mean", ok ? Num(mean) : json(nullptr)},
+          {"std", ok ? Num(std::sqrt(ss / n)) : json(nullptr)},
+          {"worst", ok ? Num(worst) : json(nullptr)},
+          {"count", static_cast<int>(values.size())},
+          {"non_finite", non_finite}};
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
+// `count` indices spread evenly over [0, n), always including the first and the last.
+std::vector<Eigen::Index> Spread(Eigen::Index n, int count) {
+  std::vector<Eigen::Index> idx;
+  if (n <= 0) return idx;
+  if (n <= count || count < 2) {
+    for (Eigen::Index i = 0; i < n; ++i) idx.push_back(i);
+    return idx;
+  }
+  for (int k = 0; k < count; ++k) {
+    idx.push_back(static_cast<Eigen::Index>(std::llround(static_cast<double>(k) * (n - 1) / (count - 1))));
+  }
+  idx.erase(std::unique(idx.begin(), idx.end()), idx.end());
+  return idx;
+}
+
+json Positions(const planner::Workspace& w, const Eigen::MatrixXd& states, const std::vector<Eigen::Index>& idx) {
+  json a = json::array();
+  for (Eigen::Index i : idx) a.push_back(Vec(w.Position(states.row(i).transpose())));
+  return a;
+}
+
+json Pick(const std::vector<double>& v, const std::vector<Eigen::Index>& idx) {
+  json a = json::array();
+  for (Eigen::Index i : idx) a.push_back(Num(v[static_cast<std::size_t>(i)]));
+  return a;
+}
+
+json WorkspaceJson(const planner::Scenario& s, const TrueSystem& system) {
+  const planner::Workspace& w = s.workspace;
+  json obstacles = json::array();
+  for (const planner::Obstacle& o : w.obstacles) {
+    switch (o.kind) {
+      case planner::Obstacle::Kind::kBox:
+        obstacles.push_back({{"kind", "box"}, {"lower", Vec(o.lower)}, {"upper", Vec(o.upper)}});
+        break;
+      case planner::Obstacle::Kind::kSphere:
+        obstacles.push_back({{"kind", "sphere"}, {"center", Vec(o.center)}, {"radius_m", o.radius_m}});
+        break;
+      case planner::Obstacle::Kind::kCylinder:
+        obstacles.push_back({{"kind", "cylinder"}, {"center", Vec(o.center)}, {"radius_m", o.radius_m},
+                             {"axis_range", {Num(o.axis_lower), Num(o.axis_upper)}}});
+        break;
+    }
+  }
+  json regions = json::array();
+  for (const planner::DrawRegion& r : s.regions) {
+    regions.push_back({{"name", r.name}, {"lower", Vec(r.lower)}, {"upper", Vec(r.upper)}});
+  }
+  json names = json::array();
+  const std::vector<std::string> state_names = system.state_names();
+  for (int i : w.position_indices) {
+    names.push_back(i < static_cast<int>(state_names.size()) ? state_names[i] : "x" + std::to_string(i));
+  }
+  return {{"position_indices", w.position_indices}, {"position_names", names},
+          {"lower", Vec(w.lower)}, {"upper", Vec(w.upper)}, {"robot_radius_m", w.robot_radius_m},
+          {"obstacles", obstacles}, {"regions", regions}};
+}
+
+json ConstantsJson(const CertifySummary& s, double lambda) {
+  json c = json::object();
+  for (const ConstantEstimate& e : s.constants) {
+    json j = {{"value", Num(e.value)}, {"sense", e.upper ? "upper" : "lower"},
+              {"certified", e.certified}, {"reason", e.reason}, {"confidence", e.confidence},
+              {"method", e.method}, {"seed", Seed(e.seed)}};
+    if (e.has_gev) j["gev"] = {{"mu", Num(e.mu)}, {"sigma", Num(e.sigma)}, {"xi", Num(e.xi)}};
+    c[e.name] = j;
+  }
+  c["lambda"] = {{"value", lambda}, {"source", "the bundle's contraction rate (model.json)"}};
+  return c;
+}
+
+// What every planner's runs share.
+struct Context {
+  const ExperimentOptions* options = nullptr;
+  const ModelBundle* model = nullptr;
+  const planner::Scenario* scenario = nullptr;
+  const TrueSystem* system = nullptr;
+  std::string scenario_path, plans_dir;
+  Eigen::VectorXd u_lower, u_upper;
+  std::optional<planner::AdmittedModel> admitted;  // set when certified
+  std::optional<TrustedDomain> bundle_domain;      // D for the naive planner without certificate
+  std::string refusal;                             // why safed/unsafe cannot plan ("" when certified)
+  Progress* progress = nullptr;
+  std::int64_t progress_done = 0;
+};
+
+struct PlannerRecord {
+  json results;
+  json figure;
+  // For the invariants (SAFED).
+  int executions = 0, tube_violations = 0, collisions = 0, domain_exits = 0, goals_missed = 0;
+  int plans_found = 0, checks_passed = 0, execution_refusals = 0;
+};
+
+PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const PlannerBudget& budget) {
+  const ExperimentOptions& o = *c.options;
+  const bool naive = kind == PlannerKind::kNaive;
+  const bool tube_checked = c.admitted.has_value();
+  PlannerRecord rec;
+  json plans = json::array(), figure_plans = json::array();
+  std::vector<double> plan_times, tracking, tracking_instant_worst, goal_errors;
+  std::map<std::string, int> status_counts, check_failures;
+  std::vector<std::string> refusal_reasons;
+  std::vector<std::vector<double>> region_path(c.scenario->regions.size()),
+      region_tree(c.scenario->regions.size());
+  execute::EventCounts steps;
+  int goals_reached = 0, goals_within_mu = 0;
+  json tree_figure = nullptr;
+
+  if (!naive && !c.admitted) {
+    rec.results = {{"plans_requested", budget.plans}, {"plans_found", 0}, {"runs_per_plan", budget.runs},
+                   {"executions", 0}, {"tube_checked", false}, {"tube_violations", 0},
+                   {"collisions", 0}, {"domain_exits", 0}, {"goals_reached", 0}, {"goals_within_mu", 0},
+                   {"tracking_error", Stats({})}, {"goal_error", Stats({})},
+                   {"plan_time_s", Stats({})}, {"found_within_budget_fraction", 0.0},
+                   {"plan_check", {{"checked", 0}, {"passed", 0}, {"failures", json::object()}}},
+                   {"reason", "refused: " + c.refusal}, {"plans", json::array()}};
+    rec.figure = {{"plans", json::array()}, {"tree", nullptr}, {"tube_checked", false}};
+    c.progress_done += budget.plans;
+    if (c.progress) c.progress->Update(c.progress_done);
+    return rec;
+  }
+
+  const TrustedDomain& domain = c.admitted ? c.admitted->domain : *c.bundle_domain;
+  // Without a certificate the controller still needs its rate; the other constants only size
+  // a tube, which is then not reported (see the header).
+  TubeConstants tube;
+  if (c.admitted) {
+    tube = c.admitted->tube;
+  } else {
+    tube.lambda = c.model->lambda;
+    tube.lambda_min_m = 1.0;
+  }
+
+  for (int i = 0; i < budget.plans; ++i) {
+    const std::uint64_t seed = StreamSeed(o.seed, kPlanStream, static_cast<std::uint64_t>(i));
+    const std::uint64_t exec_seed =
+        StreamSeed(o.seed, kExecuteStream + static_cast<std::uint64_t>(kind_index), static_cast<std::uint64_t>(i));
+    planner::PlannerOptions po;
+    po.kind = kind;
+    po = planner::PlannerOptionsFromJson(c.scenario->planner_options, c.scenario_path, po);
+    if (o.max_iterations > 0) po.max_iterations = o.max_iterations;
+    if (o.max_wall_time_s > 0) po.max_wall_time_s = o.max_wall_time_s;
+    po.keep_tree = true;
+    const planner::StartGoal sg = planner::ResolveStartGoal(*c.scenario, seed);
+    planner::PlanProblem problem;
+    problem.model = c.model;
+    problem.domain = &domain;
+    if (!naive) {
+      problem.tube = c.admitted->tube;
+      problem.certificate = c.admitted->certificate;
+    }
+    problem.scenario = c.scenario;
+    problem.start = sg.start;
+    problem.goal = sg.goal;
+    problem.input_lower = c.u_lower;
+    problem.input_upper = c.u_upper;
+    problem.seed = seed;
+    problem.model_sha256 = c.model->manifest_sha256;
+    Rng rng(seed);
+    const planner::PlanResult r = planner::PlanRrt(problem, po, rng);
+    plan_times.push_back(r.summary.wall_time_s);
+    ++status_counts[planner::PlanStatusName(r.summary.status)];
+    json entry = {{"index", i}, {"seed", Seed(seed)}, {"status", planner::PlanStatusName(r.summary.status)},
+                  {"reason", r.summary.reason}, {"iterations", r.summary.iterations},
+                  {"tree_nodes", r.summary.tree_nodes}, {"plan_time_s", r.summary.wall_time_s}};
+    if (r.tree && tree_figure.is_null() && !c.scenario->regions.empty()) {
+      // One tree per planner, for scenarios with regions to see it against (the jackal's patch).
+      const planner::PlanTree& t = *r.tree;
+      const std::vector<Eigen::Index> idx =
+          Spread(static_cast<Eigen::Index>(t.parent.size()) - 1, o.figure_tree_edges);
+      json segments = json::array();
+      for (Eigen::Index k : idx) {
+        const Eigen::Index node = k + 1;
+        const int parent = t.parent[static_cast<std::size_t>(node)];
+        if (parent < 0) continue;
+        json seg = Vec(c.scenario->workspace.Position(t.states.row(parent).transpose()));
+        for (const auto& v : Vec(c.scenario->workspace.Position(t.states.row(node).transpose()))) seg.push_back(v);
+        segments.push_back(seg);
+      }
+      tree_figure = {{"plan_index", i}, {"nodes", static_cast<int>(t.parent.size())}, {"segments", segments}};
+    }
+    for (std::size_t g = 0; g < c.scenario->regions.size(); ++g) {
+      if (r.tree) region_tree[g].push_back(planner::FractionInRegion(c.scenario->workspace, c.scenario->regions[g], r.tree->states));
+    }
+    if (r.summary.status != planner::PlanStatus::kSolved) {
+      plans.push_back(entry);
+      c.progress_done += 1;
+      if (c.progress) c.progress->Update(c.progress_done);
+      continue;
+    }
+    ++rec.plans_found;
+    planner::Plan plan = *r.plan;
+    plan.tree.reset();
+    const std::string plan_file = std::string(planner::PlannerKindName(kind)) + "-" + std::to_string(i) + ".json";
+    planner::WritePlan(c.plans_dir + "/" + plan_file, plan);
+    entry["file"] = "plans/" + plan_file;
+    entry["duration_s"] = plan.t_s.back();
+    for (std::size_t g = 0; g < c.scenario->regions.size(); ++g) {
+      region_path[g].push_back(planner::PathFractionInRegion(c.scenario->workspace, c.scenario->regions[g], plan.x_star));
+    }
+
+    // The independent check, with the certificate's constants when there is one.
+    planner::CheckInputs ci;
+    ci.model = c.model;
+    ci.scenario = c.scenario;
+    ci.input_lower = c.u_lower;
+    ci.input_upper = c.u_upper;
+    if (c.admitted) {
+      ci.domain = &c.admitted->domain;
+      ci.tube = c.admitted->tube;
+      ci.certificate = c.admitted->certificate;
+    }
+    const planner::CheckReport check = planner::CheckPlan(plan, ci, planner::CheckOptions());
+    json failed = json::array();
+    for (const auto& f : check.failures) {
+      ++check_failures[f.check];
+      failed.push_back(f.check);
+    }
+    rec.checks_passed += check.passed();
+    entry["check"] = {{"passed", check.passed()}, {"tube_checked", check.tube_checked}, {"failed", failed}};
+
+    // Executions on the true system.
+    execute::ExecuteProblem ep;
+    ep.plan = &plan;
+    ep.model = c.model;
+    ep.system = c.system;
+    ep.domain = &domain;
+    ep.tube = tube;
+    ep.eta0 = plan.tube ? plan.eta0 : c.scenario->eta0;
+    ep.workspace = &c.scenario->workspace;
+    execute::ExecuteOptions eo = o.execute;
+    eo.runs = budget.runs;
+    eo.seed = exec_seed;
+    eo.allow_outside_domain = naive;
+    entry["execution_seed"] = Seed(exec_seed);
+    json fig_plan = {{"index", i}, {"seed", Seed(seed)}};
+    {
+      const std::vector<Eigen::Index> idx = Spread(plan.num_points(), o.figure_points);
+      fig_plan["positions"] = Positions(c.scenario->workspace, plan.x_star, idx);
+      if (plan.tube) {
+        std::vector<double> radius;
+        for (double e : plan.eta) radius.push_back(EuclideanRadius(e, plan.tube->lambda_min_m));
+        fig_plan["tube_radius"] = Pick(radius, idx);
+      } else {
+        fig_plan["tube_radius"] = nullptr;
+      }
+      fig_plan["goal"] = {{"indices", plan.goal.indices}, {"center", Vec(plan.goal.center)}, {"mu", plan.goal.mu}};
+    }
+    json fig_runs = json::array(), run_goal = json::array(), run_tracking = json::array();
+    try {
+      const execute::ExecutionSummary es = execute::ExecutePlan(ep, eo);
+      entry["execution_status"] = execute::ExecuteStatusName(es.status);
+      entry["nominal_inside_domain"] = es.nominal_inside_domain;
+      steps += es.events;
+      for (const execute::RunResult& run : es.runs) {
+        ++rec.executions;
+        tracking.push_back(run.tracking_error.mean);
+        tracking_instant_worst.push_back(run.tracking_error.worst);
+        goal_errors.push_back(run.goal_error);
+        goals_reached += run.goal_reached;
+        rec.goals_missed += !run.goal_reached;
+        goals_within_mu += run.goal_error <= plan.goal.mu;
+        run_goal.push_back(Num(run.goal_error));
+        run_tracking.push_back(Num(run.tracking_error.mean));
+        const execute::EventCounts& e = run.events;
+        rec.tube_violations += (e.tube_violations + e.euclidean_violations + e.non_finite) > 0;
+        rec.collisions += e.collisions > 0;
+        rec.domain_exits += (e.domain_x_exits + e.domain_u_exits) > 0;
+        const execute::RunTrajectory& tr = run.trajectory;
+        const std::vector<Eigen::Index> idx = Spread(static_cast<Eigen::Index>(tr.t_s.size()), o.figure_points);
+        std::vector<double> err;
+        for (Eigen::Index k = 0; k < tr.x.rows(); ++k) err.push_back((tr.x.row(k) - tr.x_star.row(k)).norm());
+        json fr = {{"run", run.run}, {"t_s", Pick(tr.t_s, idx)},
+                   {"positions", Positions(c.scenario->workspace, tr.x, idx)},
+                   {"tracking_error", Pick(err, idx)}};
+        if (tube_checked) {
+          fr["distance"] = Pick(tr.distance, idx);
+          fr["eta"] = Pick(tr.eta, idx);
+        }
+        fig_runs.push_back(fr);
+      }
+    } catch (const CheckRefused& e) {
+      ++rec.execution_refusals;
+      refusal_reasons.push_back(e.what());
+      entry["execution_status"] = "refused";
+      entry["execution_reason"] = e.what();
+    }
+    entry["goal_errors"] = run_goal;
+    entry["tracking_errors"] = run_tracking;
+    fig_plan["executions"] = fig_runs;
+    figure_plans.push_back(fig_plan);
+    plans.push_back(entry);
+    c.progress_done += 1;
+    if (c.progress) c.progress->Update(c.progress_done);
+  }
+
+  json regions = json::array();
+  for (std::size_t g = 0; g < c.scenario->regions.size(); ++g) {
+    regions.push_back({{"name", c.scenario->regions[g].name},
+                       {"plan_length_fraction", Stats(region_path[g])},
+                       {"tree_node_fraction", Stats(region_tree[g])}});
+  }
+  json checks = json::object();
+  for (const auto& [name, n] : check_failures) checks[name] = n;
+  json statuses = json::object();
+  for (const auto& [name, n] : status_counts) statuses[name] = n;
+  json plan_time = Stats(plan_times);
+  plan_time["median"] = Num(Median(plan_times));
+  rec.results = {
+      {"plans_requested", budget.plans},
+      {"plans_found", rec.plans_found},
+      {"runs_per_plan", budget.runs},
+      {"executions", rec.executions},
+      {"tube_checked", tube_checked},
+      {"tube_violations", tube_checked ? json(rec.tube_violations) : json(nullptr)},
+      {"collisions", rec.collisions},
+      {"domain_exits", rec.domain_exits},
+      {"goals_reached", tube_checked ? json(goals_reached) : json(nullptr)},
+      {"goals_within_mu", goals_within_mu},
+      {"tracking_error", Stats(tracking)},
+      {"tracking_error_instant_worst", Stats(tracking_instant_worst)},
+      {"goal_error", Stats(goal_errors)},
+      {"plan_time_s", plan_time},
+      {"found_within_budget_fraction", static_cast<double>(rec.plans_found) / budget.plans},
+      {"plan_status", statuses},
+      {"plan_check", {{"checked", rec.plans_found}, {"passed", rec.checks_passed}, {"failures", checks}}},
+      {"execution_refusals", rec.execution_refusals},
+      {"event_steps",
+       {{"tube_violations", tube_checked ? json(steps.tube_violations) : json(nullptr)},
+        {"euclidean_violations", tube_checked ? json(steps.euclidean_violations) : json(nullptr)},
+        {"collisions", steps.collisions},
+        {"domain_x_exits", steps.domain_x_exits},
+        {"domain_u_exits", steps.domain_u_exits},
+        {"non_finite", steps.non_finite},
+        {"geodesic_fallbacks", steps.geodesic_fallbacks},
+        {"infeasible_feedback", steps.infeasible_feedback},
+        {"delta_u_exceeded", tube_checked ? json(steps.delta_u_exceeded) : json(nullptr)}}},
+      {"regions", regions},
+      {"reason", rec.plans_found == budget.plans ? "" : std::to_string(budget.plans - rec.plans_found) + " of " +
+                                                           std::to_string(budget.plans) + " plans not found within budget"},
+      {"plans", plans}};
+  if (!tube_checked) {
+    rec.results["tube_note"] =
+        "no certificate: executions ran with the bundle's lambda and no certified tube, so tube "
+        "violations are not reported";
+  }
+  if (!refusal_reasons.empty()) rec.results["execution_refusal_reasons"] = refusal_reasons;
+  rec.figure = {{"plans", figure_plans}, {"tree", tree_figure}, {"tube_checked", tube_checked}};
+  return rec;
+}
+
+void WriteJson(const std::string& path, const json& j) { WriteFileAtomic(path, j.dump(1) + "\n"); }
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+}  // namespace
+
+const char* ExperimentStatusName(ExperimentStatus status) {
+  switch (status) {
+    case ExperimentStatus::kInvariantsHold:
+      return "invariants_hold";
+    case ExperimentStatus::kInvariantViolated:
+      return "invariant_violated";
+    case ExperimentStatus::kRefused:
+      return "certification_refused";
+  }
+  return "?";
+}
+
+bool ExperimentOptions::IsValid(std::string* error) const {
+  auto fail = [error](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (validation_rows < 1) return fail("validation rows must be >= 1, got " + std::to_string(validation_rows));
+  const std::pair<const char*, const PlannerBudget*> budgets[] = {{"safed", &safed}, {"unsafe", &unsafe}, {"naive", &naive}};
+  for (const auto& [name, b] : budgets) {
+    if (b->plans < 1) return fail(std::string(name) + " plans must be >= 1, got " + std::to_string(b->plans));
+    if (b->runs < 1) return fail(std::string(name) + " runs must be >= 1, got " + std::to_string(b->runs));
+  }
+  if (valid_days < 1 || valid_days > 36500) return fail("valid days must be in [1, 36500], got " + std::to_string(valid_days));
+  if (issued_at_unix_s < 0) return fail("issued_at must be >= 0, got " + std::to_string(issued_at_unix_s));
+  if (max_iterations < 0) return fail("max iterations must be >= 0, got " + std::to_string(max_iterations));
+  if (!(max_wall_time_s >= 0) || !std::isfinite(max_wall_time_s)) {
+    return fail("max wall time must be finite and >= 0, got " + std::to_string(max_wall_time_s));
+  }
+  if (figure_points < 2) return fail("figure points must be >= 2, got " + std::to_string(figure_points));
+  if (figure_time_series < 0) return fail("figure time series must be >= 0, got " + std::to_string(figure_time_series));
+  if (figure_tree_edges < 0) return fail("figure tree edges must be >= 0, got " + std::to_string(figure_tree_edges));
+  std::string sub;
+  if (!certify.IsValid(&sub)) return fail("certification: " + sub);
+  if (!execute.IsValid(&sub)) return fail("execution: " + sub);
+  return true;
+}
+
+std::string ExperimentSummary::BriefReport() const {
+  std::string s = std::string("experiment: ") + ExperimentStatusName(status) + (reason.empty() ? "" : " (" + reason + ")") + "\n";
+  if (results.contains("planners")) {
+    for (const char* name : {"safed", "unsafe", "naive"}) {
+      const json& p = results["planners"][name];
+      auto stat = [](const json& j) {
+        return j["mean"].is_number() ? FormatDouble(j["mean"].get<double>()) + " +- " +
+                                           FormatDouble(j["std"].get<double>()) + " (" +
+                                           FormatDouble(j["worst"].get<double>()) + ")"
+                                     : std::string("-");
+      };
+      s += std::string("  ") + name + ": " + std::to_string(p["plans_found"].get<int>()) + "/" +
+           std::to_string(p["plans_requested"].get<int>()) + " plans, " +
+           std::to_string(p["executions"].get<int>()) + " executions, tube violations " +
+           (p["tube_violations"].is_null() ? "-" : std::to_string(p["tube_violations"].get<int>())) +
+           ", collisions " + std::to_string(p["collisions"].get<int>()) + ", domain exits " +
+           std::to_string(p["domain_exits"].get<int>()) + "; tracking " + stat(p["tracking_error"]) +
+           ", goal " + stat(p["goal_error"]) + "\n";
+    }
+  }
+  s += "wrote " + results_path + ", " + report_path + (certificate_path.empty() ? "" : ", " + certificate_path) + "\n";
+  return s;
+}
+
+ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOptions& o) {
+  const auto t_start = std::chrono::steady_clock::now();
+  std::string error;
+  if (!o.IsValid(&error)) throw InputError(error, "experiment options");
+  if (in.system == nullptr) throw InputError("no true system given", "experiment inputs");
+  if (in.out_dir.empty()) throw InputError("no output folder given", "--out");
+  // The output folder may not be inside the bundle (the certificate's subjects are every file
+  // of the bundle folder), and an unwritable one fails before any work.
+  {
+    const auto dir = fs::weakly_canonical(fs::absolute(in.model_dir));
+    const auto target = fs::weakly_canonical(fs::absolute(in.out_dir));
+    const auto mismatch = std::mismatch(dir.begin(), dir.end(), target.begin(), target.end());
+    if (mismatch.first == dir.end()) throw InputError("the output folder may not be inside the bundle", in.out_dir);
+  }
+  {
+    std::error_code ec;
+    fs::create_directories(in.out_dir, ec);
+    if (ec || !fs::is_directory(in.out_dir)) {
+      throw InputError("cannot create the output folder (" + (ec ? ec.message() : std::string("not a folder")) + ")",
+                       in.out_dir);
+    }
+    CheckWritablePath(in.out_dir + "/results.json");
+    fs::create_directories(in.out_dir + "/plans", ec);
+    if (ec) throw InputError("cannot create the plans folder (" + ec.message() + ")", in.out_dir + "/plans");
+  }
+  const std::string out = in.out_dir;
+  const ModelBundle model = LoadModelBundle(in.model_dir);
+  if (model.system != in.system->name()) {
+    throw InputError("the bundle is for system '" + model.system + "', the true system is '" + in.system->name() + "'",
+                     in.model_dir + "/model.json: field 'system'");
+  }
+  const planner::Scenario scenario = planner::ReadScenario(in.scenario_path, model.nx, model.nu);
+  if (scenario.system != model.system) {
+    throw InputError("the scenario is for system '" + scenario.system + "', the model for '" + model.system + "'",
+                     in.scenario_path + ": field 'system'");
+  }
+  const TrustedDomain bundle_domain = DomainOfBundle(model);
+
+  // 1. Fresh validation data, i.i.d. uniform (the jackal on its mixed floor: the system given).
+  const std::uint64_t validation_seed = StreamSeed(o.seed, kValidationStream, 0);
+  const std::string validation_path = out + "/validation.csv";
+  {
+    GenerateOptions g;
+    g.system = in.system->name();
+    g.num_samples = o.validation_rows;
+    g.seed = validation_seed;
+    g.mode = SampleMode::kUniform;
+    g.terrain = o.terrain;
+    Progress progress("validation data", o.validation_rows, o.progress);
+    WriteDataset(GenerateDataset(*in.system, g, [&](std::int64_t rows) { progress.Update(rows); }), validation_path);
+    progress.Finish();
+  }
+  const Dataset validation = ReadDataset(validation_path, *in.system);
+  const std::string validation_sha = Sha256HexOfFile(validation_path);
+  const double t_data = Seconds(t_start);
+
+  // 2. A fresh key, certification, the report; the certificate only when certified.
+  const std::string key_prefix = out + "/auditor";
+  fs::remove(key_prefix + ".key");
+  fs::remove(key_prefix + ".pub");
+  const certificates::PublicKey public_key = certificates::GenerateKeyFiles(key_prefix);
+  const certificates::SecretKey secret_key = certificates::LoadSecretKey(key_prefix + ".key");
+  CertifyOptions co = o.certify;
+  co.seed = StreamSeed(o.seed, kCertifyStream, 0);
+  if (o.progress) std::fprintf(stderr, "certifying %s (seed %llu)...\n", model.dir.c_str(), static_cast<unsigned long long>(co.seed));
+  const auto t_certify = std::chrono::steady_clock::now();
+  const CertifySummary cs = Certify(model, bundle_domain, validation, co);
+  const double certify_s = Seconds(t_certify);
+  const bool certified = cs.status == CertifyStatus::kCertified;
+  const std::int64_t now =
+      o.issued_at_unix_s > 0 ? o.issued_at_unix_s : static_cast<std::int64_t>(std::time(nullptr));
+  const std::string certificate_path = out + "/certificate.json";
+  fs::remove(certificate_path);  // never leave an earlier run's certificate beside new results
+  std::string certificate_sha, certificate_id;
+  Context ctx;
+  if (certified) {
+    const std::vector<certificates::Subject> subjects = BundleSubjects(model, in.model_dir);
+    CertificateIssueOptions io;
+    io.validation_name = "validation.csv";
+    io.validation_sha256 = validation_sha;
+    io.issued_at_unix_s = now;
+    io.valid_days = o.valid_days;
+    io.seed = co.seed;
+    io.tool_version = std::string("safed ") + SAFED_VERSION;
+    const certificates::Certificate cert = CertificateFromSummary(model, bundle_domain, cs, subjects, io, secret_key);
+    const std::string bytes = certificates::SignCertificate(cert, subjects, secret_key);
+    WriteFileAtomic(certificate_path, bytes);
+    certificate_sha = Sha256Hex(bytes);
+    certificate_id = cert.certificate_id;
+    // Through the gate, as every planner admits a certificate.
+    ctx.admitted.emplace(planner::AdmitCertificate(model, ReadFileBytes(certificate_path), certificate_path,
+                                                   {public_key}, now, 0.0));
+  } else {
+    for (const auto& r : cs.reasons) ctx.refusal += (ctx.refusal.empty() ? "" : "; ") + r;
+    ctx.refusal = "certification refused (" + ctx.refusal + ")";
+  }
+  const nlohmann::json cert_provenance = {
+      {"system", model.system}, {"model_dir", model.dir}, {"model_sha256", model.manifest_sha256},
+      {"files", model.file_sha256},
+      {"validation", {{"path", validation_path}, {"sha256", validation_sha}}},
+      {"seed", std::to_string(co.seed)}, {"confidence", co.confidence},
+      {"tool_version", std::string("safed ") + SAFED_VERSION},
+      {"certificate_sha256", certified ? json(certificate_sha) : json("none (refused)")}};
+  WriteFileAtomic(out + "/certification_report.html",
+                  reports::RenderCertificationReport(CertifySummaryToJson(cs), cert_provenance));
+
+  // 3. Plans and executions.
+  ctx.options = &o;
+  ctx.model = &model;
+  ctx.scenario = &scenario;
+  ctx.system = in.system;
+  ctx.scenario_path = in.scenario_path;
+  ctx.plans_dir = out + "/plans";
+  if (scenario.input_set) {
+    std::tie(ctx.u_lower, ctx.u_upper) = *scenario.input_set;
+  } else {
+    const Box u = in.system->input_set();
+    ctx.u_lower = u.lower;
+    ctx.u_upper = u.upper;
+  }
+  if (!certified) ctx.bundle_domain.emplace(planner::BundleDomain(model));
+  const PlannerBudget budgets[] = {o.safed, o.unsafe, o.naive};
+  Progress progress("planning and executing", o.safed.plans + o.unsafe.plans + o.naive.plans, o.progress);
+  ctx.progress = &progress;
+  json planners = json::object(), figure_planners = json::object();
+  PlannerRecord safed_record;
+  const auto t_plan = std::chrono::steady_clock::now();
+  for (int k = 0; k < 3; ++k) {
+    PlannerRecord rec = RunPlanner(ctx, kKinds[k], k, budgets[k]);
+    planners[planner::PlannerKindName(kKinds[k])] = rec.results;
+    figure_planners[planner::PlannerKindName(kKinds[k])] = rec.figure;
+    if (k == 0) safed_record = rec;
+  }
+  progress.Finish();
+  const double plan_s = Seconds(t_plan);
+
+  // The invariants of the guarantee, on the SAFED executions (vacuous without any).
+  json inv = {{"safed_executions", safed_record.executions},
+              {"safed_zero_tube_violations", safed_record.tube_violations == 0},
+              {"safed_zero_collisions", safed_record.collisions == 0},
+              {"safed_zero_domain_exits", safed_record.domain_exits == 0},
+              {"safed_goal_error_within_eta_plus_mu", safed_record.goals_missed == 0},
+              {"safed_plans_pass_check", safed_record.checks_passed == safed_record.plans_found},
+              {"safed_no_execution_refused", safed_record.execution_refusals == 0}};
+  bool all_hold = true;
+  for (auto it = inv.begin(); it != inv.end(); ++it) {
+    if (it.value().is_boolean()) all_hold = all_hold && it.value().get<bool>();
+  }
+  inv["all_hold"] = all_hold;
+  inv["note"] =
+      "goal error within eta + mu: ||x(T)[goal] - goal|| <= mu + eta(T) / sqrt(lambda_min_M) per "
+      "execution; tube violations: sqrt(E) > eta or ||x - x*|| > eta / sqrt(lambda_min_M) at a "
+      "control step";
+
+  ExperimentSummary summary;
+  if (!certified) {
+    summary.status = ExperimentStatus::kRefused;
+    summary.reason = ctx.refusal;
+  } else if (!all_hold) {
+    summary.status = ExperimentStatus::kInvariantViolated;
+    std::string failed;
+    for (auto it = inv.begin(); it != inv.end(); ++it) {
+      if (it.value().is_boolean() && !it.value().get<bool>() && it.key() != "all_hold") {
+        failed += (failed.empty() ? "" : ", ") + it.key();
+      }
+    }
+    summary.reason = "does not hold: " + failed;
+  } else {
+    summary.status = ExperimentStatus::kInvariantsHold;
+    summary.reason = safed_record.executions > 0 ? "" : "no SAFED execution (no plan found): the invariants hold vacuously";
+  }
+
+  // 4. results.json, figures.json, report.html.
+  json seeds = {{"experiment", Seed(o.seed)}, {"validation", Seed(validation_seed)}, {"certify", Seed(co.seed)}};
+  {
+    json plan_seeds = json::array(), exec_seeds = json::object();
+    int most = std::max({o.safed.plans, o.unsafe.plans, o.naive.plans});
+    for (int i = 0; i < most; ++i) plan_seeds.push_back(Seed(StreamSeed(o.seed, kPlanStream, static_cast<std::uint64_t>(i))));
+    for (int k = 0; k < 3; ++k) {
+      json s = json::array();
+      for (int i = 0; i < budgets[k].plans; ++i) {
+        s.push_back(Seed(StreamSeed(o.seed, kExecuteStream + static_cast<std::uint64_t>(k), static_cast<std::uint64_t>(i))));
+      }
+      exec_seeds[planner::PlannerKindName(kKinds[k])] = s;
+    }
+    seeds["plans"] = plan_seeds;
+    seeds["executions"] = exec_seeds;
+    seeds["derivation"] =
+        "validation: StreamSeed(seed, 'valid', 0); certify: StreamSeed(seed, 'cert', 0); plan i (every "
+        "planner): StreamSeed(seed, 'plan', i); executions of plan i of planner k (safed 0, unsafe 1, "
+        "naive 2): StreamSeed(seed, 'exec' + k, i), run r then StreamSeed(that, execute stream, r)";
+  }
+  const LipschitzBaseline& lb = cs.lipschitz;
+  json results = {
+      {"format", kResultsFormat},
+      {"system", model.system},
+      {"status", ExperimentStatusName(summary.status)},
+      {"reason", summary.reason},
+      {"certified", certified},
+      {"certification",
+       {{"status", CertifyStatusName(cs.status)},
+        {"reasons", cs.reasons},
+        {"joint_confidence", Num(cs.joint_confidence)},
+        {"confidence_per_constant", co.confidence},
+        {"orthogonality_residual", Num(cs.orthogonality_residual)},
+        {"certificate", certified ? json{{"file", "certificate.json"}, {"sha256", certificate_sha},
+                                         {"id", certificate_id}, {"signer_keyid", public_key.keyid},
+                                         {"public_key", "auditor.pub"}, {"issued_at", certificates::FormatRfc3339Utc(now)},
+                                         {"valid_days", o.valid_days}}
+                                  : json(nullptr)},
+        {"report", "certification_report.html"},
+        {"validation", {{"file", "validation.csv"}, {"sha256", validation_sha}, {"rows", cs.validation_rows},
+                        {"rows_in_domain", cs.validation_rows_in_domain}, {"mode", "uniform"},
+                        {"terrain", model.system == "jackal" ? json(JackalTerrainName(o.terrain)) : json(nullptr)}}}}},
+      {"constants", ConstantsJson(cs, model.lambda)},
+      {"lipschitz_baseline", {{"xi", Num(lb.xi)}, {"finite", lb.finite}, {"bound", Num(lb.bound)}, {"reason", lb.reason}}},
+      {"planners", planners},
+      {"invariants", inv},
+      {"seeds", seeds},
+      {"paper", in.paper},
+      {"options",
+       {{"validation_rows", o.validation_rows},
+        {"budgets", {{"safed", {{"plans", o.safed.plans}, {"runs", o.safed.runs}}},
+                     {"unsafe", {{"plans", o.unsafe.plans}, {"runs", o.unsafe.runs}}},
+                     {"naive", {{"plans", o.naive.plans}, {"runs", o.naive.runs}}}}},
+        {"max_iterations", o.max_iterations},
+        {"max_wall_time_s", o.max_wall_time_s},
+        {"sim_dt_s", o.execute.sim_dt_s},
+        {"control_period_s", o.execute.control_period_s},
+        {"noise_scale", o.execute.noise_scale},
+        {"certify_threads", co.num_threads}}},
+      {"provenance",
+       {{"model_dir", in.model_dir}, {"model_sha256", model.manifest_sha256},
+        {"scenario", {{"file", in.scenario_path}, {"name", scenario.name}, {"sha256", scenario.sha256}}},
+        {"true_system", in.system->name()}, {"tool_version", std::string("safed ") + SAFED_VERSION}}},
+      {"timing_s", {{"validation_data", t_data}, {"certify", certify_s}, {"plan_and_execute", plan_s}, {"total", Seconds(t_start)}}}};
+  const json figures = {{"format", "safed-experiment-figures/1"},
+                        {"system", model.system},
+                        {"workspace", WorkspaceJson(scenario, *in.system)},
+                        {"figure_time_series", o.figure_time_series},
+                        {"planners", figure_planners}};
+  summary.results = results;
+  summary.results_path = out + "/results.json";
+  summary.report_path = out + "/report.html";
+  summary.certificate_path = certified ? certificate_path : "";
+  WriteJson(out + "/figures.json", figures);
+  WriteJson(summary.results_path, results);
+  WriteFileAtomic(summary.report_path, reports::RenderExperimentReport(results, figures));
+  return summary;
+}
+
+json PaperResults(const std::string& system) {
+  auto stat = [](double mean, double sd, double worst) { return json{{"mean", mean}, {"std", sd}, {"worst", worst}}; };
+  const char* source = "paper result tables (shared/notes/systems.md): tracking error ||x* - x||_2, mean +- std (worst)";
+  if (system == "quad10d") {
+    return {{"source", source}, {"plans", 20}, {"runs", 5},
+            {"safed", {{"tracking_error", stat(0.021, 0.009, 0.052)}, {"goal_error", stat(0.038, 0.025, 0.117)}}},
+            {"naive", {{"tracking_error", stat(5.47e3, 2.88e4, 2.48e5)}, {"goal_error", stat(7.24e3, 3.52e4, 3.95e5)}}}};
+  }
+  if (system == "crazyflie") {
+    return {{"source", source}, {"plans", 20}, {"runs", 3},
+            {"safed", {{"tracking_error", stat(0.066, 0.012, 0.121)}, {"goal_error", stat(0.107, 0.042, 0.203)}}},
+            {"naive", {{"tracking_error", stat(0.198, 0.044, 0.294)}, {"goal_error", "aborted"}}}};
+  }
+  if (system == "jackal") {
+    return {{"source", source}, {"plans", 8}, {"runs", 3},
+            {"safed", {{"tracking_error", stat(0.193, 0.0529, 0.256)}, {"goal_error", stat(0.187, 0.0556, 0.262)}}},
+            {"naive", {{"tracking_error", stat(0.512, 0.450, 1.514)}, {"goal_error", stat(1.24, 1.06, 3.60)}}},
+            {"unsafe", {{"note", "tracking like SAFED, but 40 % of executions hit a barrel; SAFED none"},
+                        {"collision_fraction", 0.4}}}};
+  }
+  return nullptr;
+}
+
+void PaperBudgets(const std::string& system, ExperimentOptions* o) {
+  if (system == "quad10d") {
+    o->safed = o->unsafe = o->naive = {20, 5};
+  } else if (system == "crazyflie") {
+    o->safed = o->unsafe = o->naive = {20, 3};
+  } else if (system == "jackal") {
+    o->safed = {8, 3};
+    o->unsafe = o->naive = {5, 3};
+  } else {
+    throw InputError("no paper budget for system '" + system + "' (quad10d, crazyflie, jackal)", "--system");
+  }
+}
+
+std::int64_t PaperValidationRows(const std::string& system) {
+  if (system == "quad10d") return 100000;
+  if (system == "crazyflie") return 10800;
+  if (system == "jackal") return 1100;
+  throw InputError("no paper validation size for system '" + system + "' (quad10d, crazyflie, jackal)", "--system");
+}
+
+}  // namespace safed::experiment
