@@ -89,9 +89,10 @@ target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})
 safed_add_test(test_domain domain/test_domain.cc)
 target_link_libraries(test_domain PRIVATE safed::domain)
 
-safed_add_test(test_verify verify/test_ccm_samples.cc)
+safed_add_test(test_verify verify/test_ccm_samples.cc verify/test_shipped_quad10d.cc)
 target_link_libraries(test_verify PRIVATE safed::verify)
 target_include_directories(test_verify PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_verify PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 safed_add_test(test_certify verify/test_certify.cc)
 target_link_libraries(test_certify PRIVATE safed::certify)

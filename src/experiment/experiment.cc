@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <map>
@@ -483,10 +484,15 @@ std::string ExperimentSummary::BriefReport() const {
   if (results.contains("planners")) {
     for (const char* name : {"safed", "unsafe", "naive"}) {
       const json& p = results["planners"][name];
-      auto stat = [](const json& j) {
-        return j["mean"].is_number() ? FormatDouble(j["mean"].get<double>()) + " +- " +
-                                           FormatDouble(j["std"].get<double>()) + " (" +
-                                           FormatDouble(j["worst"].get<double>()) + ")"
+      auto g3 = [](double v) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.3g", v);
+        return std::string(buf);
+      };
+      auto stat = [&](const json& j) {
+        return j["mean"].is_number() ? g3(j["mean"].get<double>()) + " +- " +
+                                           g3(j["std"].get<double>()) + " (" +
+                                           g3(j["worst"].get<double>()) + ")"
                                      : std::string("-");
       };
       s += std::string("  ") + name + ": " + std::to_string(p["plans_found"].get<int>()) + "/" +
