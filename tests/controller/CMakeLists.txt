@@ -10,5 +10,6 @@ safed_add_links_nothing_heavy_test(execute_links_nothing_heavy test_execute)
 safed_add_test(test_execute_cli test_execute_cli.cc)
 target_link_libraries(test_execute_cli PRIVATE safed::execute safed::certificates)
 target_include_directories(test_execute_cli PRIVATE ${PROJECT_SOURCE_DIR})
-target_compile_definitions(test_execute_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
+target_compile_definitions(test_execute_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>"
+                           SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_execute_cli safed)

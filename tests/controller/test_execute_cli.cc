@@ -178,5 +178,44 @@ TEST(ExecuteCli, UsageErrorsExit2) {
   ExpectCliError(c.Args("--terrain muddy"), 2, "muddy");
 }
 
+TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
+  // The shipped quad10d bundle certified here exactly as models/README.md documents it (its
+  // validation command: 100,000 i.i.d. rows, seed 32; certify seed 1: certified. Of 7
+  // validation seeds 4 certify, so this pins the documented run, not the rate), then a
+  // hand-written hover nominal inside its trusted box (x* fixed at hover, u* = 0, 8 s)
+  // executed 20 times on the true quad10d: every run inside the certified tube. With the
+  // noise 30 times its declared bound, runs leave it (the check can fail).
+  const std::string dir = testing::TestTmpPath("quad10d_cert");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string bundle = std::string(SAFED_SOURCE_DIR) + "/models/quad10d";
+  ASSERT_EQ(RunSafed("data generate --system quad10d --mode uniform --samples 100000 --seed 32 "
+                     "--quiet --out " + dir + "/val.csv").exit_code, 0);
+  ASSERT_EQ(RunSafed("key generate --out " + dir + "/k").exit_code, 0);
+  const testing::CliResult r =
+      RunSafed("certify --model " + bundle + " --validation " + dir + "/val.csv --key " + dir +
+               "/k.key --seed 1 --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
+               dir + "/cert.json");
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  testing::CertifiedCase c;
+  c.bundle_dir = bundle;
+  c.certificate_path = dir + "/cert.json";
+  c.public_key_path = dir + "/k.pub";
+  c.now_unix_s = 1797206400;  // 2026-12-14T00:00:00Z
+  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
+  x0[6] = 9.81;
+  const std::vector<Eigen::VectorXd> u(4, Eigen::VectorXd::Zero(4));
+  const planner::Plan plan = testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5);
+  const auto loaded = testing::LoadCertified(c, plan, dir);
+  execute::ExecuteOptions o;
+  o.runs = 20;
+  o.seed = 7;
+  const execute::ExecutionSummary s = execute::ExecutePlan(loaded->Problem(), o);
+  EXPECT_EQ(s.status, execute::ExecuteStatus::kInsideTube) << s.BriefReport();
+  EXPECT_EQ(s.runs_with_tube_violation, 0);
+  o.noise_scale = 30.0;
+  EXPECT_GT(execute::ExecutePlan(loaded->Problem(), o).runs_with_tube_violation, 0);
+}
+
 }  // namespace
 }  // namespace safed
