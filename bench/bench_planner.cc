@@ -3,11 +3,12 @@
 // (tests/planner/synthetic_models.h: quad10d's known nominal model, the crazyflie linearised at
 // hover, the jackal's shipped learned dynamics with a w that grows on the rough patch), over
 // seeds 1..N, and OMPL's ompl::control::RRT (Debian libompl-dev) on the same naive problem:
-//   - the same propagator: planner/propagate.h Rk4Step, one OMPL propagation step = one RK4
-//     substep (dt_s / substeps_per_edge), every control held for exactly substeps_per_edge
-//     steps, so an OMPL edge is the naive planner's edge;
+//   - the same propagator: planner/propagate.h Rk4Integrator (one object kept by the OMPL
+//     propagator, so its work vectors persist as the planner's do), one OMPL propagation step =
+//     one RK4 substep (dt_s / substeps_per_edge), every control held for exactly
+//     substeps_per_edge steps, so an OMPL edge is the naive planner's edge;
 //   - the same state validity: the nominal position collision-free (robot radius included),
-//     checked by OMPL at every substep state;
+//     checked by OMPL at every substep state (without temporaries);
 //   - the same sampling box (D_x; U for the controls), goal bias (goal coordinates set to the
 //     goal centre), best-of-k controls (SimpleDirectedControlSampler with k candidates), the
 //     same weighted nearest-neighbour distance (OMPL's default GNAT over it), the goal ball
@@ -20,11 +21,15 @@
 // counts the time it took to use up its budget). Prints per scenario and planner: solved runs,
 // median and 90th-percentile planning time, median iterations, the median time of the solved
 // runs, the mean time per iteration, and the ratios OMPL / naive and SAFED / naive of the
-// median times. One thread.
+// median times. One thread. --stats 1 adds the mean refusal counts of our planners (by the
+// first failed check); --check 1 runs the independent checker (planner/check.h, not timed) on
+// every safed and unsafe plan and counts the plans that fail it (an unsafe plan: any check
+// but collision_tube).
 //
 // Run from the repository root:
 //   build/bench/bench_planner [--seeds N] [--scenarios quad10d,crazyflie,jackal]
-//                              [--max-iterations M] [--planners safed,naive,...]
+//                              [--max-iterations M] [--planners safed,naive,...] [--stats 1]
+//                              [--check 1]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -65,11 +70,6 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-Eigen::VectorXd ToEigen(const ob::State* s, int n) {
-  const auto* r = s->as<ob::RealVectorStateSpace::StateType>();
-  return Eigen::Map<const Eigen::VectorXd>(r->values, n);
-}
-
 // The weighted Euclidean distance on a subset of coordinates (planner/nearest.h's).
 class WeightedSubsetSpace : public ob::RealVectorStateSpace {
  public:
@@ -93,22 +93,31 @@ class WeightedSubsetSpace : public ob::RealVectorStateSpace {
   std::vector<double> w_;
 };
 
+// One RK4 step per call, by the planner's own integrator object (planner/propagate.h
+// Rk4Integrator: the same arithmetic and the same work vectors kept between calls).
 class Rk4Propagator : public oc::StatePropagator {
  public:
   Rk4Propagator(const oc::SpaceInformationPtr& si, const safed::Dynamics& d)
-      : oc::StatePropagator(si), d_(d) {}
+      : oc::StatePropagator(si), d_(d), rk4_(d), x_(d.state_dim()), u_(d.input_dim()),
+        k1_(d.state_dim()), out_(d.state_dim()) {}
   void propagate(const ob::State* state, const oc::Control* control, double duration,
                  ob::State* result) const override {
     const int nx = d_.state_dim(), nu = d_.input_dim();
     const double* c = control->as<oc::RealVectorControlSpace::ControlType>()->values;
-    const Eigen::VectorXd x = safed::planner::Rk4Step(
-        d_, ToEigen(state, nx), Eigen::Map<const Eigen::VectorXd>(c, nu), duration);
+    const double* in = state->as<ob::RealVectorStateSpace::StateType>()->values;
+    for (int i = 0; i < nx; ++i) x_[i] = in[i];
+    for (int i = 0; i < nu; ++i) u_[i] = c[i];
+    rk4_.SetInput(u_);
+    rk4_.Evaluate(x_, &k1_);
+    rk4_.Step(x_, k1_, duration, &out_);
     double* out = result->as<ob::RealVectorStateSpace::StateType>()->values;
-    for (int i = 0; i < nx; ++i) out[i] = x[i];
+    for (int i = 0; i < nx; ++i) out[i] = out_[i];
   }
 
  private:
   const safed::Dynamics& d_;
+  mutable safed::planner::Rk4Integrator rk4_;  // OMPL plans on one thread here
+  mutable Eigen::VectorXd x_, u_, k1_, out_;
 };
 
 // The goal ball in the goal coordinates; goal samples are D_x samples with the goal
@@ -146,6 +155,8 @@ struct Run {
   bool solved = false;
   double seconds = 0.0;
   double iterations = 0.0;
+  // Ours only: candidate edges refused, by the first failed check (PlanSummary).
+  double no_progress = 0, collision = 0, domain = 0, feedback = 0;
 };
 
 Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
@@ -176,8 +187,12 @@ Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
   si->setPropagationStepSize(o.dt_s / o.substeps_per_edge);
   si->setMinMaxControlDuration(o.substeps_per_edge, o.substeps_per_edge);
   const safed::planner::Workspace& w = p.scenario.workspace;
-  si->setStateValidityChecker([&w, nx](const ob::State* s) {
-    return w.BallFree(w.Position(ToEigen(s, nx)), 0.0);
+  // Without temporaries (the position in a buffer kept by the checker), as ours.
+  auto position = std::make_shared<Eigen::VectorXd>(w.dim());
+  si->setStateValidityChecker([&w, position](const ob::State* s) {
+    const double* x = s->as<ob::RealVectorStateSpace::StateType>()->values;
+    for (int j = 0; j < w.dim(); ++j) (*position)[j] = x[w.position_indices[j]];
+    return w.BallFree(*position, 0.0);
   });
   const unsigned k = static_cast<unsigned>(o.num_candidate_controls);
   si->setDirectedControlSamplerAllocator([k](const oc::SpaceInformation* s) {
@@ -206,6 +221,9 @@ Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
   return r;
 }
 
+bool g_check = false;  // --check 1: the independent checker on every safed and unsafe plan
+int g_checked = 0, g_check_failures = 0;
+
 Run RunSafed(const safed::testing::CertifiedProblem& p, PlannerKind kind, std::uint64_t seed,
              std::int64_t max_iterations, bool require_progress = true) {
   safed::planner::PlannerOptions o = p.Options(kind);
@@ -214,8 +232,29 @@ Run RunSafed(const safed::testing::CertifiedProblem& p, PlannerKind kind, std::u
   safed::Rng rng(seed);
   const auto t0 = std::chrono::steady_clock::now();
   const safed::planner::PlanResult r = safed::planner::PlanRrt(p.Problem(kind, seed), o, rng);
-  return {r.summary.status == safed::planner::PlanStatus::kSolved, Seconds(t0),
-          static_cast<double>(r.summary.iterations)};
+  Run run;
+  run.seconds = Seconds(t0);
+  if (g_check && r.plan && kind != PlannerKind::kNaive) {  // not timed
+    const safed::planner::CheckReport c = p.Check(*r.plan);
+    // An unsafe plan checks collisions on the nominal path only: its tube may collide.
+    bool failed = false;
+    for (const auto& finding : c.failures) {
+      failed = failed || kind == PlannerKind::kSafed || finding.check != "collision_tube";
+    }
+    if (failed) {
+      ++g_check_failures;
+      std::fprintf(stderr, "\n%s seed %d: %s", safed::planner::PlannerKindName(kind),
+                   static_cast<int>(seed), c.BriefReport().c_str());
+    }
+    ++g_checked;
+  }
+  run.solved = r.summary.status == safed::planner::PlanStatus::kSolved;
+  run.iterations = static_cast<double>(r.summary.iterations);
+  run.no_progress = static_cast<double>(r.summary.rejected_no_progress);
+  run.collision = static_cast<double>(r.summary.rejected_collision);
+  run.domain = static_cast<double>(r.summary.rejected_domain);
+  run.feedback = static_cast<double>(r.summary.rejected_feedback);
+  return run;
 }
 
 double Quantile(std::vector<double> v, double q) {
@@ -264,6 +303,8 @@ const Row* Find(const std::vector<Row>& rows, const std::string& name) {
   return nullptr;
 }
 
+bool g_stats = false;  // --stats 1: also the refusal counts of our planners
+
 void Print(const std::string& scenario, const std::vector<Row>& rows) {
   std::printf("\n%s\n", scenario.c_str());
   std::printf("  %-12s %8s %12s %12s %12s %16s %10s\n", "planner", "solved", "median s", "p90 s",
@@ -286,6 +327,23 @@ void Print(const std::string& scenario, const std::vector<Row>& rows) {
     std::printf("  %-12s %4d/%-3zu %12.4f %12.4f %12.0f %16s %10.1f\n", row.name.c_str(), solved,
                 row.runs.size(), row.Median(), Quantile(row.Seconds(), 0.9), Quantile(it, 0.5),
                 solved_median, 1e6 * total_s / std::max(total_it, 1.0));
+  }
+  if (g_stats) {
+    std::printf("  mean per run, candidate edges refused by: no progress / collision / D_x / "
+                "feedback (ours only)\n");
+    for (const Row& row : rows) {
+      double n = 0, c = 0, d = 0, f = 0, it = 0;
+      for (const Run& r : row.runs) {
+        n += r.no_progress;
+        c += r.collision;
+        d += r.domain;
+        f += r.feedback;
+        it += r.iterations;
+      }
+      const double m = static_cast<double>(std::max<std::size_t>(row.runs.size(), 1));
+      std::printf("  %-12s iterations %.0f: %.0f / %.0f / %.0f / %.0f\n", row.name.c_str(),
+                  it / m, n / m, c / m, d / m, f / m);
+    }
   }
   auto ratio = [&rows](const char* a, const char* b, const char* label) {
     const Row *ra = Find(rows, a), *rb = Find(rows, b);
@@ -312,6 +370,10 @@ int main(int argc, char** argv) {
       scenarios = argv[i + 1];
     } else if (a == "--planners") {
       only = argv[i + 1];
+    } else if (a == "--check") {
+      g_check = std::atoi(argv[i + 1]) != 0;
+    } else if (a == "--stats") {
+      g_stats = std::atoi(argv[i + 1]) != 0;
     } else if (a == "--max-iterations") {
       max_iterations = std::atoll(argv[i + 1]);
     } else {
@@ -361,5 +423,10 @@ int main(int argc, char** argv) {
     Print(p.scenario.name + " (" + name + ", " + std::to_string(seeds) + " seeds)", rows);
   }
   fs::remove_all(tmp);
+  if (g_check) {
+    std::printf("\nindependent checker: %d of %d safed/unsafe plans failed (unsafe: a check other "
+                "than collision_tube)\n", g_check_failures,
+                g_checked);
+  }
   return 0;
 }

@@ -1,5 +1,6 @@
 #include "planner/check.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -7,7 +8,6 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
-#include "planner/propagate.h"
 
 namespace safed::planner {
 
@@ -66,6 +66,158 @@ std::string Vec(const Eigen::VectorXd& v) {
 bool SameConstants(const TubeConstants& a, const TubeConstants& b) {
   return a.lambda == b.lambda && a.phi == b.phi && a.l_theta_w == b.l_theta_w &&
          a.delta_u == b.delta_u && a.lambda_min_m == b.lambda_min_m;
+}
+
+// ---- The checker's own numerics. Nothing below calls the planner's integrator, tube,
+// geometry or domain tests (planner/propagate.h, Workspace::Clearance, Region::ContainsBall):
+// only the data types and the models' evaluations are shared.
+
+// Classical RK4 on hhat(x, u) = f(x) + g(x) u (Dynamics::Evaluate, no constant-g shortcut),
+// `steps` equal steps over [0, dt_s]; rows of *x and *xdot are the grid points.
+void IntegrateRk4(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::VectorXd& u,
+                  double dt_s, int steps, Eigen::MatrixXd* x, Eigen::MatrixXd* xdot) {
+  const double h = dt_s / steps;
+  x->resize(steps + 1, x0.size());
+  xdot->resize(steps + 1, x0.size());
+  Eigen::VectorXd y = x0;
+  for (int k = 0; k < steps; ++k) {
+    const Eigen::VectorXd k1 = d.Evaluate(y, u);
+    const Eigen::VectorXd k2 = d.Evaluate(y + (h / 2) * k1, u);
+    const Eigen::VectorXd k3 = d.Evaluate(y + (h / 2) * k2, u);
+    const Eigen::VectorXd k4 = d.Evaluate(y + h * k3, u);
+    x->row(k) = y.transpose();
+    xdot->row(k) = k1.transpose();
+    y += (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+  }
+  x->row(steps) = y.transpose();
+  xdot->row(steps) = d.Evaluate(y, u).transpose();
+}
+
+// The tube ODE of shared/notes/method.md item 7,
+//   eta' = a eta + b(t),  a = -lambda + L_Thetaw (1 + delta_u / sqrt(lambda_min_M)),
+//   b(t) = ||Theta(x*(t)) (w(x*(t), u*) + phi 1)||,
+// solved exactly on each fine step with b held at the larger of its two end values:
+//   eta(t + h) = eta(t) e^{a h} + b (e^{a h} - 1) / a   (eta(t) + b h when a = 0).
+double DisturbanceTermAt(const ModelBundle& m, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                         double phi) {
+  const Eigen::VectorXd wb = m.disturbance->Evaluate(x, u).array() + phi;
+  return (m.metric->Theta(x) * wb).norm();
+}
+// sqrt of the largest eigenvalue of M(x) (what converts a Euclidean distance into a bound
+// of the Riemannian one, d(x, y) <= sqrt(lambda_max) |x - y| for a constant metric).
+double RootLambdaMaxOf(const ModelBundle& m, const Eigen::VectorXd& x) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m.metric->M(x), Eigen::EigenvaluesOnly);
+  return std::sqrt(std::max(es.eigenvalues().maxCoeff(), 0.0));
+}
+double GrowthRate(const TubeConstants& c) {
+  return -c.lambda + c.l_theta_w * (1.0 + c.delta_u / std::sqrt(c.lambda_min_m));
+}
+double ExactTubeStep(double eta, double b, double h, double a) {
+  if (a == 0.0) return eta + b * h;
+  const double e = std::exp(a * h);
+  return eta * e + b * (std::expm1(a * h) / a);
+}
+
+// Euclidean distance from p (position coordinates) to an obstacle (0 inside), and the
+// clearance: the distance to the nearest obstacle or to the outside of the bounds box.
+double DistanceTo(const Obstacle& o, const Eigen::VectorXd& p) {
+  switch (o.kind) {
+    case Obstacle::Kind::kBox: {
+      double s = 0.0;
+      for (Eigen::Index i = 0; i < p.size(); ++i) {
+        const double below = o.lower[i] - p[i], above = p[i] - o.upper[i];
+        const double e = below > 0 ? below : (above > 0 ? above : 0.0);
+        s += e * e;
+      }
+      return std::sqrt(s);
+    }
+    case Obstacle::Kind::kSphere: {
+      double s = 0.0;
+      for (Eigen::Index i = 0; i < p.size(); ++i) s += (p[i] - o.center[i]) * (p[i] - o.center[i]);
+      return std::max(std::sqrt(s) - o.radius_m, 0.0);
+    }
+    case Obstacle::Kind::kCylinder: {
+      const double dx = p[0] - o.center[0], dy = p[1] - o.center[1];
+      const double radial = std::max(std::sqrt(dx * dx + dy * dy) - o.radius_m, 0.0);
+      if (p.size() < 3) return radial;
+      double axial = 0.0;
+      if (p[2] < o.axis_lower) axial = o.axis_lower - p[2];
+      if (p[2] > o.axis_upper) axial = p[2] - o.axis_upper;
+      return std::sqrt(radial * radial + axial * axial);
+    }
+  }
+  return 0.0;
+}
+double ClearanceOf(const Workspace& w, const Eigen::VectorXd& p) {
+  double c = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < p.size(); ++i) {
+    c = std::min({c, p[i] - w.lower[i], w.upper[i] - p[i]});
+  }
+  c = std::max(c, 0.0);
+  for (const Obstacle& o : w.obstacles) c = std::min(c, DistanceTo(o, p));
+  return c;
+}
+
+// B(c, r) inside a region: per coordinate for a box; for a union of balls, inside one of them
+// (by brute force over the centres; sound, conservative where only several balls cover it).
+bool BallInside(const Region& region, const Eigen::VectorXd& c, double r) {
+  if (!(r >= 0) || !c.allFinite()) return false;
+  if (region.is_box()) {
+    for (Eigen::Index i = 0; i < c.size(); ++i) {
+      if (!(c[i] - r >= region.lower()[i] && c[i] + r <= region.upper()[i])) return false;
+    }
+    return true;
+  }
+  const Eigen::MatrixXd& centers = region.centers();
+  for (Eigen::Index j = 0; j < centers.rows(); ++j) {
+    if ((centers.row(j).transpose() - c).norm() + r <= region.radius()) return true;
+  }
+  return false;
+}
+
+// Between two fine grid points t_k, t_k+1 = t_k + h the path is taken to be within
+//   bow = h^2/8 max|x''|
+// of the chord (the error bound of linear interpolation), with max|x''| over the interval
+// bounded by twice the largest divided difference |xdot_j+1 - xdot_j| / h of the interval and
+// its neighbours on the same edge (coordinate `i`, or the norm over `coords` when i < 0):
+// bow = h/4 max_j |xdot_j+1 - xdot_j|. At the default refine of 8 this allowance is 1/64 of the
+// planner's (its bow is quadratic in the step).
+double Bow(const Eigen::MatrixXd& xdot, Eigen::Index k, double h, const std::vector<int>& coords) {
+  double m = 0.0;
+  for (Eigen::Index j = std::max<Eigen::Index>(k - 1, 0);
+       j <= std::min<Eigen::Index>(k + 1, xdot.rows() - 2); ++j) {
+    double s = 0.0;
+    for (int i : coords) s += (xdot(j + 1, i) - xdot(j, i)) * (xdot(j + 1, i) - xdot(j, i));
+    m = std::max(m, std::sqrt(s));
+  }
+  return 0.25 * h * m;
+}
+
+// The ball B(p(t), radius) is free for every t of the interval [a, b] (positions, bow as
+// above): by one covering ball at the midpoint, or by the endpoints' clearances
+// (c_a + c_b - L)/2 - bow > radius (clearance is 1-Lipschitz).
+bool IntervalFree(const Workspace& w, const Eigen::VectorXd& pa, const Eigen::VectorXd& pb,
+                  double ca, double cb, double bow, double radius) {
+  const double half = 0.5 * (pb - pa).norm();
+  if (0.5 * (ca + cb) - half - bow > radius) return true;
+  return ClearanceOf(w, 0.5 * (pa + pb)) - half - bow > radius;
+}
+
+// The tube ball of radius r over the interval [k, k+1] lies in D_x: per coordinate (box: the
+// chord's range widened by r and that coordinate's bow) or by one covering ball.
+bool IntervalInside(const Region& dx, const Eigen::MatrixXd& x, const Eigen::MatrixXd& xdot,
+                    Eigen::Index k, double h, double r, const std::vector<int>& all) {
+  if (dx.is_box()) {
+    for (Eigen::Index i = 0; i < x.cols(); ++i) {
+      const double bow = Bow(xdot, k, h, {static_cast<int>(i)});
+      const double lo = std::min(x(k, i), x(k + 1, i)) - r - bow;
+      const double hi = std::max(x(k, i), x(k + 1, i)) + r + bow;
+      if (!(lo >= dx.lower()[i] && hi <= dx.upper()[i])) return false;
+    }
+    return true;
+  }
+  const Eigen::VectorXd a = x.row(k).transpose(), b = x.row(k + 1).transpose();
+  return BallInside(dx, 0.5 * (a + b), r + 0.5 * (b - a).norm() + Bow(xdot, k, h, all));
 }
 
 }  // namespace
@@ -158,9 +310,15 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
   // ---- every edge on the fine grid
   const int s = plan.substeps_per_edge, fine_per_edge = s * o.refine;
   const double h_fine = plan.dt_s / fine_per_edge;
+  const double a = tube ? GrowthRate(*in.tube) : 0.0;
+  const double root_lambda = tube ? std::sqrt(in.tube->lambda_min_m) : 1.0;
+  std::vector<int> pos = w.position_indices, all(model.nx);
+  for (int i = 0; i < model.nx; ++i) all[i] = i;
+  const bool constant_term = model.metric->is_constant() && model.disturbance->kind() == "constant";
   double eta_edge_start = eta0;
   report.min_clearance_m = std::numeric_limits<double>::infinity();
   report.fine_points = 1;
+  Eigen::MatrixXd fx, fxdot;
   for (int e = 0; e < plan.num_edges(); ++e) {
     const int i0 = e * s;
     const Eigen::VectorXd x0 = plan.x_star.row(i0).transpose();
@@ -168,16 +326,36 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     if ((u.array() < in.input_lower.array()).any() || (u.array() > in.input_upper.array()).any()) {
       f.Fail("control_set", i0, plan.t_s[i0], "u* = " + Vec(u) + " is outside U");
     }
-    const EdgeTrajectory fine = IntegrateLearnedDyn(*model.dynamics, x0, u, plan.dt_s, fine_per_edge);
-    if (!fine.x.allFinite()) {  // a hostile or diverging plan: refuse, never abort
+    IntegrateRk4(*model.dynamics, x0, u, plan.dt_s, fine_per_edge, &fx, &fxdot);
+    if (!fx.allFinite() || !fxdot.allFinite()) {  // a hostile or diverging plan: refuse, never abort
       f.Fail("dynamics", i0, plan.t_s[i0], "the re-integrated dynamics are not finite on this edge");
       break;
     }
-    std::vector<double> eta(fine.x.rows(), 0.0);
+    std::vector<double> eta(fx.rows(), 0.0);
     if (tube) {
-      eta = TrkErrBnd(*model.metric, *model.disturbance, *in.tube, fine.x, u, plan.dt_s,
-                      eta_edge_start);
-      if (!std::all_of(eta.begin(), eta.end(), [](double v) { return std::isfinite(v); })) {
+      std::vector<double> b(fx.rows()), root_lmax(fx.rows(), 0.0);
+      for (Eigen::Index k = 0; k < fx.rows(); ++k) {
+        b[k] = DisturbanceTermAt(model, fx.row(k).transpose(), u, in.tube->phi);
+        if (!constant_term) root_lmax[k] = RootLambdaMaxOf(model, fx.row(k).transpose());
+      }
+      eta[0] = eta_edge_start;
+      for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
+        // The term's excursion between the fine points: L_Thetaw sqrt(lambda_max(M)) times
+        // the distance to the nearer point, at most half the chord plus the bow (as above);
+        // none when the term is constant (a constant metric and a constant w).
+        double margin = 0.0;
+        if (!constant_term) {
+          const double reach =
+              0.5 * (fx.row(k + 1) - fx.row(k)).norm() + Bow(fxdot, k, h_fine, all);
+          margin = in.tube->l_theta_w * std::max(root_lmax[k], root_lmax[k + 1]) * reach;
+        }
+        const double bk = std::isfinite(b[k]) && std::isfinite(b[k + 1])
+                              ? std::max(b[k], b[k + 1]) + margin
+                              : std::numeric_limits<double>::quiet_NaN();
+        eta[k + 1] = ExactTubeStep(eta[k], bk, h_fine, a);
+      }
+      if (!std::all_of(eta.begin(), eta.end(),
+                       [](double v) { return std::isfinite(v) && v >= 0; })) {
         f.Fail("tube_understated", i0, plan.t_s[i0], "the re-integrated tube is not finite");
         break;
       }
@@ -186,7 +364,7 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     // The plan's points against the re-integration.
     for (int k = 1; k <= s; ++k) {
       const int i = i0 + k;
-      const Eigen::VectorXd xf = fine.x.row(k * o.refine).transpose();
+      const Eigen::VectorXd xf = fx.row(k * o.refine).transpose();
       const Eigen::VectorXd xp = plan.x_star.row(i).transpose();
       const double dev = (xf - xp).lpNorm<Eigen::Infinity>() / (1.0 + xp.lpNorm<Eigen::Infinity>());
       report.max_state_deviation = std::max(report.max_state_deviation, dev);
@@ -206,34 +384,51 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
         }
       }
     }
-    // Every fine point (the edge's first point is the previous edge's last: checked there,
-    // except for the first edge).
+    // Every fine point and every fine interval between them (the edge's first point is the
+    // previous edge's last: checked there, except for the first edge).
+    std::vector<double> clearance(fx.rows());
+    std::vector<Eigen::VectorXd> p(fx.rows());
+    for (Eigen::Index k = 0; k < fx.rows(); ++k) {
+      p[k].resize(static_cast<Eigen::Index>(pos.size()));
+      for (std::size_t j = 0; j < pos.size(); ++j) p[k][j] = fx(k, pos[j]);
+      clearance[k] = ClearanceOf(w, p[k]);
+    }
     for (int k = (e == 0 ? 0 : 1); k <= fine_per_edge; ++k) {
       const double t = plan.t_s[i0] + k * h_fine;
-      const Eigen::VectorXd x = fine.x.row(k).transpose();
-      const Eigen::VectorXd p = w.Position(x);
-      const double clearance = w.Clearance(p) - w.robot_radius_m;
-      if (!(clearance > 0)) {
-        f.Fail("collision_nominal", i0, t, "the nominal path at " + Vec(p) +
+      const double free_m = clearance[k] - w.robot_radius_m;
+      if (!(free_m > 0)) {
+        f.Fail("collision_nominal", i0, t, "the nominal path at " + Vec(p[k]) +
                                                " is in collision or outside the bounds");
       }
-      if (!tube) {
-        report.min_clearance_m = std::min(report.min_clearance_m, clearance);
-        continue;
-      }
-      const double r = EuclideanRadius(eta[k], in.tube->lambda_min_m);
+      const double r = tube ? eta[k] / root_lambda : 0.0;
       report.max_eta = std::max(report.max_eta, eta[k]);
-      report.min_clearance_m = std::min(report.min_clearance_m, clearance - r);
-      if (!(clearance > r)) {
-        f.Fail("collision_tube", i0, t, "the tube ball of radius " + FormatDouble(r) + " at " +
-                                            Vec(p) + " touches an obstacle or the bounds");
+      report.min_clearance_m = std::min(report.min_clearance_m, free_m - r);
+    }
+    for (int k = 0; k < fine_per_edge; ++k) {
+      const double t = plan.t_s[i0] + k * h_fine;
+      const double bow = Bow(fxdot, k, h_fine, pos);
+      if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
+                        w.robot_radius_m)) {
+        f.Fail("collision_nominal", i0, t,
+               "the nominal path between " + Vec(p[k]) + " and " + Vec(p[k + 1]) +
+                   " may touch an obstacle or the bounds");
       }
-      if (!in.domain->x.ContainsBall(x, r)) {
+      if (!tube) continue;
+      const double eta_max = std::max(eta[k], eta[k + 1]);
+      const double r = eta_max / root_lambda;  // Euclidean radius eta / sqrt(lambda_min_M)
+      if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
+                        r + w.robot_radius_m)) {
+        f.Fail("collision_tube", i0, t, "the tube ball of radius " + FormatDouble(r) +
+                                            " between " + Vec(p[k]) + " and " + Vec(p[k + 1]) +
+                                            " touches an obstacle or the bounds");
+      }
+      if (!IntervalInside(in.domain->x, fx, fxdot, k, h_fine, r, all)) {
         f.Fail("domain_tube", i0, t, "the tube ball of radius " + FormatDouble(r) +
-                                         " around x* = " + Vec(x) + " leaves D_x");
+                                         " around x* = " + Vec(fx.row(k).transpose()) +
+                                         " leaves D_x");
       }
-      const double r_fb = FeedbackBallRadius(eta[k], *in.tube);
-      if (!in.domain->u.ContainsBall(u, r_fb)) {
+      const double r_fb = in.tube->delta_u * r;  // delta_u eta / sqrt(lambda_min_M)
+      if (!BallInside(in.domain->u, u, r_fb)) {
         f.Fail("feedback_ball", i0, t, "the feedback ball of radius " + FormatDouble(r_fb) +
                                            " around u* = " + Vec(u) + " leaves D_u");
       } else if (((u.array() - r_fb) < in.input_lower.array()).any() ||

@@ -1,10 +1,17 @@
 // The independent plan checker (issue 8 item 5, `safed plan check`): re-verifies a plan from
 // scratch so that a planner bug cannot certify its own output. It trusts nothing the plan
-// computed: it re-integrates every edge of the nominal trajectory with RK4 at `refine` times
-// the plan's resolution (from the plan's state at the edge start, with the plan's u*), re-runs
-// the tube ODE from the scenario's eta0 over the whole plan on that finer grid with the
-// constants of the certificate it is given (not the plan's), and runs every check at every
-// fine grid point with the exact ball radius (no covering balls):
+// computed and shares no numerical code with the planner (only data types and the models'
+// evaluations): its own RK4 re-integrates every edge of the nominal trajectory at `refine`
+// times the plan's resolution (from the plan's state at the edge start, with the plan's u*,
+// through Dynamics::Evaluate); its own solution of the tube ODE (shared/notes/method.md item
+// 7: eta' = a eta + ||Theta(x*)(w(x*, u*) + phi)||, exact on each fine step with the
+// disturbance term held at the larger of its end values) runs from the scenario's eta0 over
+// the whole plan with the constants of the certificate it is given (not the plan's), the term
+// raised by the Lipschitz bound L_Thetaw sqrt(lambda_max(M)) (L/2 + bow) of its excursion
+// between fine points where it is not constant (as the planner does on its coarse grid); its own
+// geometry (distances to boxes, spheres and cylinders, the bounds, ball-in-box, ball-in-union
+// by brute force over the centres) runs every check at every fine grid point and over every
+// fine interval between two of them:
 //
 //   provenance       system, model.json digest, scenario digest, certificate digest and id,
 //                    the plan's tube constants and eta0 equal the certificate's / scenario's
@@ -17,6 +24,22 @@
 //   collision_tube   the tube ball B(p*, eta / sqrt(lambda_min_M)) is collision-free
 //   domain_tube      the tube ball around x* is inside D_x
 //   feedback_ball    B(u*, delta_u eta / sqrt(lambda_min_M)) is inside D_u and inside U
+//
+// Between fine points (the stated bound). On a fine interval [t_k, t_k + h] the path is taken
+// to stay within bow = h^2/8 max|x''| of the chord between the two fine points (the error
+// bound of linear interpolation), with max|x''| bounded by twice the largest divided
+// difference |xdot_j+1 - xdot_j| / h over the interval and its neighbours on the same edge
+// (bow = h/4 max |Delta xdot|; per coordinate for a box D_x, over the position coordinates
+// for collisions); the tube radius on the interval is the larger of its ends' (eta is
+// monotone on a step with a constant disturbance term). An interval's tube is collision-free
+// when one ball at the chord's midpoint of radius r + L/2 + bow is, or when the endpoint
+// clearances give (c_a + c_b - L)/2 - bow > r (clearance is 1-Lipschitz); it is in a box D_x
+// when each coordinate's chord range widened by r and its bow is; in a ball union when one
+// covering ball is inside one ball. So every point of the continuous nominal path, not only
+// the sampled ones, is covered, up to that bound on x''; a fine point's own checks need no
+// such bound. With refine = 8 the allowance is 1/64 of the planner's, whose checks are on the
+// coarse intervals (planner/rrt.h "Between grid points").
+//
 // The tube checks run whenever the certificate's constants are given (naive plans included:
 // that is how their plans are shown to fail them); without them only the nominal checks run
 // (tube_checked = false). The first failure of each check is reported, in the order above.
@@ -69,7 +92,8 @@ struct CheckReport {
   double max_state_deviation = 0.0;     // max over the plan's points, relative as above
   double max_eta_understatement = 0.0;  // max (eta_fine - eta_plan) / max(eta_fine, tiny)
   double max_eta = 0.0;                 // of the re-integrated tube
-  double min_clearance_m = 0.0;         // min over fine points of clearance - tube radius
+  double min_clearance_m = 0.0;         // min over fine points of clearance - robot radius -
+                                        // tube radius
   bool passed() const { return failures.empty(); }
   std::string BriefReport() const;
 };

@@ -87,13 +87,21 @@ std::size_t NearestIndex::active_size() const { return impl_->num_active; }
 
 int NearestIndex::Nearest(const Eigen::VectorXd& x, double* squared_distance) const {
   SAFED_CHECK(active_size() > 0, "nearest neighbour of an empty tree");
-  std::vector<double> q(impl_->indices.size());
-  Project(impl_->indices, impl_->weights, x, q.data());
+  // The projected query on the stack for the usual few coordinates (no allocation).
+  constexpr std::size_t kStack = 16;
+  double stack_q[kStack];
+  std::vector<double> heap_q;
+  double* q = stack_q;
+  if (impl_->indices.size() > kStack) {
+    heap_q.resize(impl_->indices.size());
+    q = heap_q.data();
+  }
+  Project(impl_->indices, impl_->weights, x, q);
   std::size_t id = 0;
   double d2 = std::numeric_limits<double>::infinity();
   nanoflann::KNNResultSet<double, std::size_t> result(1);
   result.init(&id, &d2);
-  impl_->forest->findNeighbors(result, q.data(), nanoflann::SearchParams());
+  impl_->forest->findNeighbors(result, q, nanoflann::SearchParams());
   if (squared_distance) *squared_distance = d2;
   return static_cast<int>(id);
 }

@@ -11,63 +11,129 @@ namespace safed::planner {
 
 namespace {
 
-// hhat(x, u) = f(x) + g(x) u, with g(x) u computed once when g is constant.
-class MeanDynamics {
- public:
-  MeanDynamics(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::VectorXd& u)
-      : d_(d), u_(u), constant_g_(d.g_is_constant()) {
-    if (constant_g_) gu_ = d.G(x0) * u;
-  }
-  Eigen::VectorXd operator()(const Eigen::VectorXd& x) const {
-    return constant_g_ ? Eigen::VectorXd(d_.F(x) + gu_) : d_.Evaluate(x, u_);
-  }
-
- private:
-  const Dynamics& d_;
-  const Eigen::VectorXd& u_;
-  bool constant_g_;
-  Eigen::VectorXd gu_;
-};
-
-Eigen::VectorXd Step(const MeanDynamics& hhat, const Eigen::VectorXd& x, const Eigen::VectorXd& k1,
-                     double h) {
-  const Eigen::VectorXd k2 = hhat(x + 0.5 * h * k1);
-  const Eigen::VectorXd k3 = hhat(x + 0.5 * h * k2);
-  const Eigen::VectorXd k4 = hhat(x + h * k3);
-  return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-}
-
 void CheckDimensions(const Dynamics& d, const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
   SAFED_CHECK(x.size() == d.state_dim() && u.size() == d.input_dim(), "integration dimensions");
 }
 
 }  // namespace
 
+Rk4Integrator::Rk4Integrator(const Dynamics& dynamics)
+    : d_(dynamics),
+      linear_(dynamic_cast<const LinearDynamics*>(&dynamics)),
+      constant_g_(dynamics.g_is_constant()) {
+  const int n = d_.state_dim();
+  if (constant_g_) g_ = d_.G(Eigen::VectorXd::Zero(n));
+  gu_.resize(n);
+  cgu_.resize(n);
+  k2_.resize(n);
+  k3_.resize(n);
+  k4_.resize(n);
+  tmp_.resize(n);
+  x_.resize(n);
+  k_.resize(n);
+}
+
+void Rk4Integrator::SetInput(const Eigen::VectorXd& u) {
+  SAFED_CHECK(u.size() == d_.input_dim(), "integration input dimension");
+  u_ = u;
+  if (constant_g_) {
+    gu_.noalias() = g_ * u_;
+    if (linear_) cgu_ = linear_->c() + gu_;
+  }
+}
+
+void Rk4Integrator::Evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* out) {
+  if (linear_) {
+    // (A x + c) + B u, in the order F(x) + G u adds them.
+    out->noalias() = linear_->a() * x;
+    *out += linear_->c();
+    *out += gu_;
+  } else if (constant_g_) {
+    *out = d_.F(x);
+    *out += gu_;
+  } else {
+    *out = d_.Evaluate(x, u_);
+  }
+}
+
+void Rk4Integrator::FreeDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
+  SAFED_CHECK(constant_g_, "FreeDrift needs a constant g");
+  if (linear_) {
+    out->noalias() = linear_->a() * x;
+    *out += linear_->c();
+  } else {
+    *out = d_.F(x);
+  }
+}
+
+void Rk4Integrator::Step(const Eigen::VectorXd& x, const Eigen::VectorXd& k1, double h,
+                         Eigen::VectorXd* out) {
+  tmp_ = x + 0.5 * h * k1;
+  Evaluate(tmp_, &k2_);
+  tmp_ = x + 0.5 * h * k2_;
+  Evaluate(tmp_, &k3_);
+  tmp_ = x + h * k3_;
+  Evaluate(tmp_, &k4_);
+  out->noalias() = x + h / 6.0 * (k1 + 2.0 * k2_ + 2.0 * k3_ + k4_);
+}
+
+void Rk4Integrator::Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s,
+                              int substeps, EdgeTrajectory* e, const Eigen::VectorXd* f0,
+                              bool end_derivative) {
+  SAFED_CHECK(!f0 || (constant_g_ && f0->size() == x0.size()), "Integrate: f0 needs a constant g");
+  SAFED_CHECK(substeps >= 1 && dt_s > 0, "edge integration needs dt_s > 0 and substeps >= 1");
+  CheckDimensions(d_, x0, u);
+  SetInput(u);
+  const double h = dt_s / substeps;
+  const Eigen::Index n = x0.size();
+  if (e->x.rows() != substeps + 1 || e->x.cols() != n) e->x.resize(substeps + 1, n);
+  if (e->xdot.rows() != substeps + 1 || e->xdot.cols() != n) e->xdot.resize(substeps + 1, n);
+  x_ = x0;
+  e->x.row(0) = x_.transpose();
+  for (int k = 0; k < substeps; ++k) {
+    if (k == 0 && f0) {
+      k_ = *f0;
+      k_ += gu_;
+    } else {
+      Evaluate(x_, &k_);
+    }
+    e->xdot.row(k) = k_.transpose();
+    Step(x_, k_, h, &tmp_);  // tmp_ is free again once Step has formed its last stage
+    x_.swap(tmp_);
+    e->x.row(k + 1) = x_.transpose();
+  }
+  if (!end_derivative) return;
+  Evaluate(x_, &k_);
+  e->xdot.row(substeps) = k_.transpose();
+}
+
+void Rk4Integrator::EndDerivative(const Eigen::VectorXd& u, EdgeTrajectory* e) {
+  const Eigen::Index last = e->x.rows() - 1;
+  SetInput(u);
+  x_ = e->x.row(last).transpose();
+  Evaluate(x_, &k_);
+  e->xdot.row(last) = k_.transpose();
+}
+
 Eigen::VectorXd Rk4Step(const Dynamics& dynamics, const Eigen::VectorXd& x,
                         const Eigen::VectorXd& u, double h_s, const Eigen::VectorXd* k1) {
   CheckDimensions(dynamics, x, u);
-  const MeanDynamics hhat(dynamics, x, u);
-  return Step(hhat, x, k1 ? *k1 : hhat(x), h_s);
+  Rk4Integrator rk4(dynamics);
+  rk4.SetInput(u);
+  Eigen::VectorXd first, out(x.size());
+  if (!k1) {
+    rk4.Evaluate(x, &first);
+    k1 = &first;
+  }
+  rk4.Step(x, *k1, h_s, &out);
+  return out;
 }
 
 EdgeTrajectory IntegrateLearnedDyn(const Dynamics& dynamics, const Eigen::VectorXd& x0,
                                    const Eigen::VectorXd& u, double dt_s, int substeps) {
-  SAFED_CHECK(substeps >= 1 && dt_s > 0, "edge integration needs dt_s > 0 and substeps >= 1");
-  CheckDimensions(dynamics, x0, u);
-  const MeanDynamics hhat(dynamics, x0, u);
-  const double h = dt_s / substeps;
+  Rk4Integrator rk4(dynamics);
   EdgeTrajectory e;
-  e.x.resize(substeps + 1, x0.size());
-  e.xdot.resize(substeps + 1, x0.size());
-  Eigen::VectorXd x = x0;
-  e.x.row(0) = x.transpose();
-  for (int k = 0; k < substeps; ++k) {
-    const Eigen::VectorXd k1 = hhat(x);
-    e.xdot.row(k) = k1.transpose();
-    x = Step(hhat, x, k1, h);
-    e.x.row(k + 1) = x.transpose();
-  }
-  e.xdot.row(substeps) = hhat(x).transpose();
+  rk4.Integrate(x0, u, dt_s, substeps, &e);
   return e;
 }
 

@@ -1,12 +1,13 @@
-// IntegrateLearnedDyn and TrkErrBnd of paper Algorithm 1 (lines 6 and 7), shared by the
-// planner and the independent plan checker (which calls them on a finer grid).
+// IntegrateLearnedDyn and TrkErrBnd of paper Algorithm 1 (lines 6 and 7), used by the planner
+// and the executor (the independent plan checker has its own implementations, check.cc).
 //
 // IntegrateLearnedDyn: classical RK4 on the learned mean dynamics xdot = hhat(x, u) =
 // f(x) + g(x) u with u held constant, `substeps` equal steps over [0, dt_s].
 // TrkErrBnd: the tube bound eta along that trajectory, paper eqs. (plantrackerr),
 // (track_dist_bound), (trk_bnd) with the square-root departure, by the controller library's one
 // implementation (controller/tube.h: TubeDisturbanceTerm at every grid point, IntegrateTube).
-// Thread safety: free functions; the models' const methods are reentrant.
+// Thread safety: the free functions have no shared state (the models' const methods are
+// reentrant); an Rk4Integrator is not shared between threads.
 #pragma once
 
 #include <Eigen/Core>
@@ -22,12 +23,50 @@ struct EdgeTrajectory {
   Eigen::MatrixXd xdot;  // (substeps + 1) x nx, hhat(x_k, u) at the grid points
 };
 
+// The RK4 integrator behind IntegrateLearnedDyn and Rk4Step, with its work vectors kept
+// between calls, so that repeated integrations allocate nothing of their own (the model's F
+// may still allocate its result). hhat(x, u) = f(x) + g u with g u formed once per input when
+// g is constant, and f(x) = A x + c evaluated in place for LinearDynamics. The arithmetic is
+// the classical RK4 step, operation for operation, whatever the path (results are the same
+// bits as a plain implementation's). Not thread-safe: one object per thread.
+class Rk4Integrator {
+ public:
+  explicit Rk4Integrator(const Dynamics& dynamics);
+  const Dynamics& dynamics() const { return d_; }
+  // Sets u (held constant) for the following calls.
+  void SetInput(const Eigen::VectorXd& u);
+  // hhat(x, u) into *out.
+  void Evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* out);
+  // One RK4 step of length h_s from x with k1 = hhat(x, u) given; the result into *out
+  // (which must not alias x or k1).
+  void Step(const Eigen::VectorXd& x, const Eigen::VectorXd& k1, double h_s, Eigen::VectorXd* out);
+  // `substeps` equal steps over [0, dt_s] from x0 into *e (resized only when its shape differs).
+  // `f0`, when given, is f(x0) (FreeDrift), shared by every input tried from x0: the first
+  // stage is then f0 + g u, with the same bits as evaluating it (g constant only).
+  // With end_derivative false the last row of e->xdot is left unset (EndDerivative fills it
+  // when it is needed: the planner needs it only for the candidates it checks).
+  void Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s, int substeps,
+                 EdgeTrajectory* e, const Eigen::VectorXd* f0 = nullptr,
+                 bool end_derivative = true);
+  // Sets the last row of e->xdot to hhat(x_end, u).
+  void EndDerivative(const Eigen::VectorXd& u, EdgeTrajectory* e);
+  // f(x) into *out (the drift, u = 0 in f + g u); requires dynamics().g_is_constant().
+  void FreeDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out) const;
+
+ private:
+  const Dynamics& d_;
+  const LinearDynamics* linear_ = nullptr;
+  bool constant_g_ = false;
+  Eigen::MatrixXd g_;
+  Eigen::VectorXd u_, gu_, cgu_, k2_, k3_, k4_, tmp_, x_, k_;
+};
+
 EdgeTrajectory IntegrateLearnedDyn(const Dynamics& dynamics, const Eigen::VectorXd& x0,
                                    const Eigen::VectorXd& u, double dt_s, int substeps);
 
-// One classical RK4 step of length h_s from x (the step IntegrateLearnedDyn repeats; a
-// propagator for other planners, bench/bench_planner.cc's OMPL one, takes the same). `k1`, when
-// given, is hhat(x, u), already evaluated.
+// One classical RK4 step of length h_s from x (the step IntegrateLearnedDyn repeats). `k1`, when
+// given, is hhat(x, u), already evaluated. A convenience: it builds an Rk4Integrator per call
+// (a propagator called in a loop, bench/bench_planner.cc's OMPL one, keeps one instead).
 Eigen::VectorXd Rk4Step(const Dynamics& dynamics, const Eigen::VectorXd& x,
                         const Eigen::VectorXd& u, double h_s, const Eigen::VectorXd* k1 = nullptr);
 

@@ -1,7 +1,10 @@
 #include "planner/rrt.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <numeric>
 
@@ -135,11 +138,35 @@ struct Node {
   Eigen::VectorXd x() const { return edge.x.row(edge.x.rows() - 1).transpose(); }
 };
 
+// A candidate edge; its buffers persist across iterations (no allocation per candidate).
+struct Candidate {
+  Eigen::VectorXd u;
+  EdgeTrajectory edge;
+  double d2 = 0.0;
+};
+
 class Rrt {
  public:
-  Rrt(const PlanProblem& p, const PlannerOptions& o) : p_(p), o_(o), w_(p.scenario->workspace) {
+  Rrt(const PlanProblem& p, const PlannerOptions& o)
+      : p_(p), o_(o), w_(p.scenario->workspace), rk4_(*p.model->dynamics) {
     tube_ = o.kind != PlannerKind::kNaive;
     tube_collisions_ = o.kind == PlannerKind::kSafed;
+    // With a constant metric and a constant w the tube's disturbance term is one number
+    // (TrkErrBnd's shortcut, taken once for the run).
+    if (tube_ && p.model->metric->is_constant() && p.model->disturbance->kind() == "constant") {
+      const Eigen::VectorXd x0 = p.start;
+      const Eigen::VectorXd u0 = Eigen::VectorXd::Zero(p.model->nu);
+      constant_term_ = TubeDisturbanceTerm(*p.model->metric, *p.model->disturbance, x0, u0,
+                                           p.tube->phi);
+    }
+    if (tube_ && p.model->metric->is_constant()) {
+      metric_root_lmax_ = RootLambdaMax(p.start);
+    }
+    root_lmax_.resize(o.substeps_per_edge + 1);
+    const int d = w_.dim();
+    pa_.resize(d);
+    pb_.resize(d);
+    pm_.resize(d);
   }
 
   PlanResult Run(Rng& rng);
@@ -156,22 +183,49 @@ class Rrt {
     }
     return std::sqrt(s);
   }
+  // The nearest-neighbour distance (planner/nearest.h's arithmetic) between row `row` of `m`
+  // and the full state `b`.
+  double SquaredDistance(const Eigen::MatrixXd& m, Eigen::Index row,
+                         const Eigen::VectorXd& b) const {
+    double s = 0.0;
+    for (std::size_t k = 0; k < nn_.size(); ++k) {
+      const double w = nn_weights_[k];
+      const double d = w * m(row, nn_[k]) - w * b[nn_[k]];
+      s += d * d;
+    }
+    return s;
+  }
   Eigen::VectorXd SampleState(Rng& rng) const;
-  Eigen::VectorXd SampleControl(Rng& rng) const;
+  void SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const;
+  // eta along the edge from eta_start (TrkErrBnd) into *eta.
+  void Tube(const Candidate& c, double eta_start, std::vector<double>* eta);
   EdgeCheck CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta,
-                      const Eigen::VectorXd& u) const;
-  // The tube ball of radius r along the interval [a, b] (state derivatives differing by dxdot,
-  // step h) lies in D_x: exactly per coordinate for a box, by one covering ball otherwise.
-  bool IntervalInDomain(const Eigen::VectorXd& a, const Eigen::VectorXd& b,
-                        const Eigen::VectorXd& dxdot, double h, double r) const;
+                      const Eigen::VectorXd& u);
+  // The tube ball of radius r along the interval [k, k+1] of e lies in D_x: exactly per
+  // coordinate for a box, by one covering ball otherwise.
+  bool IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double r) const;
   Plan Extract(int goal_node, std::int64_t iterations) const;
   PlanTree Tree() const;
 
   const PlanProblem& p_;
   const PlannerOptions& o_;
   const Workspace& w_;
+  Rk4Integrator rk4_;
   bool tube_ = true, tube_collisions_ = true;
+  std::optional<double> constant_term_;
+  std::vector<int> nn_;
+  std::vector<double> nn_weights_;
   std::vector<Node> nodes_;
+  // Work vectors of CheckEdge and Tube.
+  Eigen::VectorXd pa_, pb_, pm_, xa_;
+  std::vector<double> clearance_, terms_;
+  std::vector<double> root_lmax_;
+  double metric_root_lmax_ = 0.0;  // sqrt(lambda_max(M)) of a constant metric (0: not constant)
+  double RootLambdaMax(const Eigen::VectorXd& x) const {
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(p_.model->metric->M(x),
+                                                             Eigen::EigenvaluesOnly);
+    return std::sqrt(std::max(es.eigenvalues().maxCoeff(), 0.0));
+  }
 };
 
 Eigen::VectorXd Rrt::SampleState(Rng& rng) const {
@@ -184,58 +238,191 @@ Eigen::VectorXd Rrt::SampleState(Rng& rng) const {
   return x;
 }
 
-Eigen::VectorXd Rrt::SampleControl(Rng& rng) const {
-  if (tube_) return p_.domain->u.Sample(rng);
-  Eigen::VectorXd u(p_.input_lower.size());
-  for (Eigen::Index i = 0; i < u.size(); ++i) u[i] = rng.Uniform(p_.input_lower[i], p_.input_upper[i]);
-  return u;
+// SampleCandidateControl. Naive: uniform in U. Safed and unsafe: uniform in D_u, but only
+// among the controls that can pass the feedback test from this node: an edge's feedback ball
+// has radius r_fb >= r0 = (1 + tube_margin_fraction) FeedbackBallRadius(eta_n) (eta starts at
+// the node's eta_n), and the ball must lie in D_u and in U, so a control outside
+// (D_u and U) shrunk by r0 fails whatever the edge. For a box D_u that set is a box, sampled
+// uniformly (when it is empty every control fails: D_u is sampled as it is); for a union of
+// balls, D_u is sampled until a draw qualifies (at most 64 draws, then the last is kept). The
+// draws that remain are the same distribution as D_u's conditioned on not failing for sure.
+void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const {
+  if (tube_) {
+    const Region& du = p_.domain->u;
+    const double r0 = (1.0 + o_.tube_margin_fraction) * FeedbackBallRadius(eta_n, *p_.tube);
+    const Eigen::Index m = p_.input_lower.size();
+    if (du.is_box()) {
+      bool empty = false;
+      u->resize(m);
+      for (Eigen::Index i = 0; i < m && !empty; ++i) {
+        empty = !(std::max(du.lower()[i], p_.input_lower[i]) + r0 <=
+                  std::min(du.upper()[i], p_.input_upper[i]) - r0);
+      }
+      if (empty) {
+        *u = du.Sample(rng);
+        return;
+      }
+      for (Eigen::Index i = 0; i < m; ++i) {
+        (*u)[i] = rng.Uniform(std::max(du.lower()[i], p_.input_lower[i]) + r0,
+                              std::min(du.upper()[i], p_.input_upper[i]) - r0);
+      }
+      return;
+    }
+    for (int tries = 0; tries < 64; ++tries) {
+      *u = du.Sample(rng);
+      bool in_u = true;
+      for (Eigen::Index i = 0; i < m; ++i) {
+        in_u = in_u && (*u)[i] - r0 >= p_.input_lower[i] && (*u)[i] + r0 <= p_.input_upper[i];
+      }
+      if (in_u && du.ContainsBall(*u, r0)) return;
+    }
+    return;
+  }
+  u->resize(p_.input_lower.size());
+  for (Eigen::Index i = 0; i < u->size(); ++i) {
+    (*u)[i] = rng.Uniform(p_.input_lower[i], p_.input_upper[i]);
+  }
 }
 
-bool Rrt::IntervalInDomain(const Eigen::VectorXd& a, const Eigen::VectorXd& b,
-                           const Eigen::VectorXd& dxdot, double h, double r) const {
+void Rrt::Tube(const Candidate& c, double eta_start, std::vector<double>* eta) {
+  const Eigen::Index n = c.edge.x.rows();
+  if (!tube_) {
+    eta->assign(n, 0.0);
+    return;
+  }
+  if (!constant_term_) {
+    // TrkErrBnd's step (the larger end value of the term, the exact solution over the step)
+    // plus a Lipschitz margin for the term's excursion between the grid points:
+    //   b(y) <= b(x_k) + L_Thetaw d(y, x_k),  d(y, x_k) <= sqrt(lambda_max(M)) |y - x_k|,
+    // with |y - x_k| at most half the interval's chord plus its bow (the nearer end), so
+    //   b on [t_k, t_k+1] <= max(b_k, b_k+1) + L_Thetaw sqrt(lambda_max(M)) (L/2 + bow).
+    // (The finer independent checker otherwise finds the tube understated where a ReLU w
+    // turns a corner between grid points.) lambda_max(M) is exact for a constant metric; for
+    // another it is the larger of its values at the interval's ends (an estimate: no
+    // certificate bounds M from above).
+    const Eigen::Index nx = c.edge.x.cols();
+    const double h = o_.dt_s / static_cast<double>(n - 1);
+    terms_.resize(n);
+    for (Eigen::Index k = 0; k < n; ++k) {
+      xa_ = c.edge.x.row(k).transpose();
+      terms_[k] = TubeDisturbanceTerm(*p_.model->metric, *p_.model->disturbance, xa_, c.u,
+                                      p_.tube->phi);
+      root_lmax_[k] = metric_root_lmax_ > 0 ? metric_root_lmax_ : RootLambdaMax(xa_);
+    }
+    eta->resize(n);
+    (*eta)[0] = eta_start;
+    for (Eigen::Index k = 0; k + 1 < n; ++k) {
+      double chord2 = 0.0, dv2 = 0.0;
+      for (Eigen::Index i = 0; i < nx; ++i) {
+        const double dc = c.edge.x(k + 1, i) - c.edge.x(k, i);
+        const double dv = c.edge.xdot(k + 1, i) - c.edge.xdot(k, i);
+        chord2 += dc * dc;
+        dv2 += dv * dv;
+      }
+      const double reach = 0.5 * std::sqrt(chord2) + 0.25 * h * std::sqrt(dv2);
+      const double margin =
+          p_.tube->l_theta_w * std::max(root_lmax_[k], root_lmax_[k + 1]) * reach;
+      const double b = std::isfinite(terms_[k]) && std::isfinite(terms_[k + 1])
+                           ? std::max(terms_[k], terms_[k + 1]) + margin
+                           : std::numeric_limits<double>::quiet_NaN();
+      (*eta)[k + 1] = TubeClosedForm((*eta)[k], b, h, *p_.tube);
+    }
+    return;
+  }
+  // TrkErrBnd with its constant term: the closed form step by step.
+  const double h = o_.dt_s / static_cast<double>(n - 1);
+  eta->resize(n);
+  (*eta)[0] = eta_start;
+  for (Eigen::Index k = 0; k + 1 < n; ++k) {
+    (*eta)[k + 1] = TubeClosedForm((*eta)[k], *constant_term_, h, *p_.tube);
+  }
+}
+
+bool Rrt::IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double r) const {
   const Region& dx = p_.domain->x;
   if (dx.is_box()) {  // per coordinate: the interval's range, widened by r and the bow
-    const Eigen::ArrayXd bow = 0.25 * h * dxdot.array().abs();
-    return ((a.array().min(b.array()) - r - bow) >= dx.lower().array()).all() &&
-           ((a.array().max(b.array()) + r + bow) <= dx.upper().array()).all();
+    const Eigen::VectorXd& lo = dx.lower();
+    const Eigen::VectorXd& hi = dx.upper();
+    for (Eigen::Index i = 0; i < e.x.cols(); ++i) {
+      const double a = e.x(k, i), b = e.x(k + 1, i);
+      const double bow = 0.25 * h * std::abs(e.xdot(k + 1, i) - e.xdot(k, i));
+      if (!(std::min(a, b) - r - bow >= lo[i]) || !(std::max(a, b) + r + bow <= hi[i])) {
+        return false;
+      }
+    }
+    return true;
   }
-  return dx.ContainsBall(0.5 * (a + b), r + 0.5 * (b - a).norm() + 0.25 * h * dxdot.norm());
+  const Eigen::VectorXd a = e.x.row(k).transpose(), b = e.x.row(k + 1).transpose();
+  const double bow = 0.25 * h * (e.xdot.row(k + 1) - e.xdot.row(k)).norm();
+  return dx.ContainsBall(0.5 * (a + b), r + 0.5 * (b - a).norm() + bow);
 }
 
+// The checks, cheapest and likeliest to fail first (the verdict does not depend on the order;
+// only which refusal counter an edge lands in does): u in U, the feedback ball (one test per
+// edge), then D_x over every interval, then collisions, each from the edge's end backwards
+// (the tube and the drift grow along the edge; its start is an accepted node).
+//
+// Collision of an interval [a, b] (positions, chord length L, bow beta, tube radius r, robot
+// radius included in R = r + robot_radius_m): the interval's tube is free when either
+//   (1) Clearance(midpoint) > R + L/2 + beta  (one ball covering the interval), or
+//   (2) (Clearance(a) + Clearance(b) - L)/2 - beta > R.
+// (2): Clearance is 1-Lipschitz, so at a point within beta of the chord point at distance s
+// from a it is at least max(c_a - s, c_b - (L - s)) - beta >= (c_a + c_b - L)/2 - beta.
+// Either is sufficient; (2) needs no extra clearance evaluation (the grid points' are
+// computed once per edge) and is tighter near one convex obstacle, (1) is tried when (2)
+// fails.
 EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta,
-                         const Eigen::VectorXd& u) const {
+                         const Eigen::VectorXd& u) {
   const Eigen::Index n = e.x.rows();
   const double h = o_.dt_s / static_cast<double>(n - 1);
   const double inflate = 1.0 + o_.tube_margin_fraction;
-  double eta_max = 0.0;
-  for (Eigen::Index k = 0; k + 1 < n; ++k) {
-    const Eigen::VectorXd a = e.x.row(k).transpose(), b = e.x.row(k + 1).transpose();
-    const double r = inflate * Radius(std::max(eta[k], eta[k + 1]));
-    eta_max = std::max({eta_max, eta[k], eta[k + 1]});
-    // Collision: the ball covering the interval's tube (or nominal path) in position space.
-    const Eigen::VectorXd pa = w_.Position(a), pb = w_.Position(b);
-    const Eigen::VectorXd dpa = w_.Position(e.xdot.row(k).transpose());
-    const Eigen::VectorXd dpb = w_.Position(e.xdot.row(k + 1).transpose());
-    const double cover_p = 0.5 * (pb - pa).norm() + 0.25 * h * (dpb - dpa).norm();
-    if (!w_.BallFree(0.5 * (pa + pb), (tube_collisions_ ? r : 0.0) + cover_p)) {
-      return EdgeCheck::kCollision;
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    if (!(u[i] >= p_.input_lower[i]) || !(u[i] <= p_.input_upper[i])) {
+      return EdgeCheck::kFeedback;  // outside U (D_u is sampled for safed and unsafe)
     }
-    if (tube_ && !IntervalInDomain(a, b, (e.xdot.row(k + 1) - e.xdot.row(k)).transpose(), h, r)) {
-      return EdgeCheck::kDomain;
-    }
-  }
-  if ((u.array() < p_.input_lower.array()).any() || (u.array() > p_.input_upper.array()).any()) {
-    return EdgeCheck::kFeedback;  // outside U (D_u is sampled for safed and unsafe)
   }
   if (tube_) {
+    double eta_max = 0.0;
+    for (double v : eta) {
+      if (!(v >= 0) || !std::isfinite(v)) return EdgeCheck::kDomain;  // a non-finite tube
+      eta_max = std::max(eta_max, v);
+    }
     // The feedback ball must lie in D_u and in U (a ball-union D_u can reach past the
     // actuator limits, and the controller never clips).
     const double r_fb = inflate * FeedbackBallRadius(eta_max, *p_.tube);
-    if (!p_.domain->u.ContainsBall(u, r_fb) ||
-        ((u.array() - r_fb) < p_.input_lower.array()).any() ||
-        ((u.array() + r_fb) > p_.input_upper.array()).any()) {
-      return EdgeCheck::kFeedback;
+    for (Eigen::Index i = 0; i < u.size(); ++i) {
+      if (!(u[i] - r_fb >= p_.input_lower[i]) || !(u[i] + r_fb <= p_.input_upper[i])) {
+        return EdgeCheck::kFeedback;
+      }
     }
+    if (!p_.domain->u.ContainsBall(u, r_fb)) return EdgeCheck::kFeedback;
+    for (Eigen::Index k = n - 2; k >= 0; --k) {
+      const double r = inflate * Radius(std::max(eta[k], eta[k + 1]));
+      if (!IntervalInDomain(e, k, h, r)) return EdgeCheck::kDomain;
+    }
+  }
+  const int d = w_.dim();
+  clearance_.resize(n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    for (int j = 0; j < d; ++j) pa_[j] = e.x(k, w_.position_indices[j]);
+    clearance_[k] = w_.Clearance(pa_);
+  }
+  for (Eigen::Index k = n - 2; k >= 0; --k) {
+    const double r = tube_collisions_ ? inflate * Radius(std::max(eta[k], eta[k + 1])) : 0.0;
+    const double radius = r + w_.robot_radius_m;
+    double chord2 = 0.0, bow2 = 0.0;
+    for (int j = 0; j < d; ++j) {
+      const int i = w_.position_indices[j];
+      pa_[j] = e.x(k, i);
+      pb_[j] = e.x(k + 1, i);
+      const double c = pb_[j] - pa_[j], dv = e.xdot(k + 1, i) - e.xdot(k, i);
+      chord2 += c * c;
+      bow2 += dv * dv;
+    }
+    const double half_chord = 0.5 * std::sqrt(chord2), bow = 0.25 * h * std::sqrt(bow2);
+    if (0.5 * (clearance_[k] + clearance_[k + 1]) - half_chord - bow > radius) continue;  // (2)
+    pm_ = 0.5 * (pa_ + pb_);
+    if (!w_.BallFree(pm_, r + half_chord + bow)) return EdgeCheck::kCollision;  // (1)
   }
   return EdgeCheck::kPass;
 }
@@ -330,12 +517,14 @@ PlanResult Rrt::Run(Rng& rng) {
     return finish(PlanStatus::kGoalInvalid, "the goal centre is in collision or outside the bounds");
   }
 
-  std::vector<int> nn = o_.nearest_indices.empty() ? w_.position_indices : o_.nearest_indices;
-  for (int k : nn) {
+  nn_ = o_.nearest_indices.empty() ? w_.position_indices : o_.nearest_indices;
+  for (int k : nn_) {
     if (k < 0 || k >= p_.model->nx) throw InputError("nearest_indices: " + std::to_string(k) +
                                                      " is not a state coordinate", "planner options");
   }
-  NearestIndex index(nn, o_.nearest_weights, static_cast<std::size_t>(o_.max_iterations) + 1);
+  nn_weights_ =
+      o_.nearest_weights.empty() ? std::vector<double>(nn_.size(), 1.0) : o_.nearest_weights;
+  NearestIndex index(nn_, o_.nearest_weights, static_cast<std::size_t>(o_.max_iterations) + 1);
   Node root;
   root.edge.x = p_.start.transpose();
   root.eta = {eta0};
@@ -346,13 +535,12 @@ PlanResult Rrt::Run(Rng& rng) {
     return finish(PlanStatus::kStartInvalid, "the start is already inside the goal ball");
   }
 
-  struct Candidate {
-    Eigen::VectorXd u;
-    EdgeTrajectory edge;
-    double d2 = 0.0;
-  };
   std::vector<Candidate> candidates(o_.num_candidate_controls);
   std::vector<int> order(candidates.size());
+  std::vector<double> eta;
+  Eigen::VectorXd xn(p_.model->nx), fn(p_.model->nx);
+  const bool shared_drift = p_.model->dynamics->g_is_constant();
+  const int last = o_.substeps_per_edge;
   for (std::int64_t it = 1; it <= o_.max_iterations; ++it) {
     s.iterations = it;
     if (index.active_size() == 0) {
@@ -367,15 +555,27 @@ PlanResult Rrt::Run(Rng& rng) {
     const Eigen::VectorXd xd = SampleState(rng);
     double d2_near = 0.0;
     const int near = index.Nearest(xd, &d2_near);
-    const Eigen::VectorXd xn = nodes_[near].x();
-    for (Candidate& c : candidates) {
-      c.u = SampleControl(rng);
-      c.edge = IntegrateLearnedDyn(*p_.model->dynamics, xn, c.u, o_.dt_s, o_.substeps_per_edge);
-      c.d2 = index.SquaredDistance(c.edge.x.row(o_.substeps_per_edge).transpose(), xd);
+    {
+      const EdgeTrajectory& ne = nodes_[near].edge;
+      xn = ne.x.row(ne.x.rows() - 1).transpose();
     }
-    std::iota(order.begin(), order.end(), 0);
-    std::stable_sort(order.begin(), order.end(),
-                     [&](int a, int b) { return candidates[a].d2 < candidates[b].d2; });
+    if (shared_drift) rk4_.FreeDrift(xn, &fn);  // f(x_n): one evaluation for all candidates
+    for (Candidate& c : candidates) {
+      SampleControl(rng, &c.u, nodes_[near].eta.back());
+      rk4_.Integrate(xn, c.u, o_.dt_s, o_.substeps_per_edge, &c.edge,
+                     shared_drift ? &fn : nullptr, /*end_derivative=*/false);
+      c.d2 = SquaredDistance(c.edge.x, last, xd);
+    }
+    // Nearest to x_d first; a stable insertion sort (k is small; no allocation).
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      const int ci = static_cast<int>(i);
+      std::size_t j = i;
+      while (j > 0 && candidates[ci].d2 < candidates[order[j - 1]].d2) {
+        order[j] = order[j - 1];
+        --j;
+      }
+      order[j] = ci;
+    }
     bool extended = false, refused = false;  // refused: progress made, but a check failed
     for (int ci : order) {
       Candidate& c = candidates[ci];
@@ -384,13 +584,8 @@ PlanResult Rrt::Run(Rng& rng) {
         ++s.rejected_no_progress;
         break;  // the rest are farther still
       }
-      std::vector<double> eta;
-      if (tube_) {
-        eta = TrkErrBnd(*p_.model->metric, *p_.model->disturbance, *p_.tube, c.edge.x, c.u,
-                        o_.dt_s, nodes_[near].eta.back());
-      } else {
-        eta.assign(c.edge.x.rows(), 0.0);
-      }
+      rk4_.EndDerivative(c.u, &c.edge);  // only the candidates checked need it
+      Tube(c, nodes_[near].eta.back(), &eta);
       const EdgeCheck verdict = CheckEdge(c.edge, eta, c.u);
       if (verdict != EdgeCheck::kPass) {
         refused = true;

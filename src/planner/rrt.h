@@ -4,9 +4,13 @@
 // coordinates are set to the goal centre); x_n, eta_n = NearestNeighbor(T, x_d) (the weighted
 // Euclidean distance d on `nearest_indices`, incremental KD-tree, planner/nearest.h; the paper
 // uses the plain Euclidean norm, here a choice of coordinates and weights per scenario);
-// num_candidate_controls draws u_c = SampleCandidateControl() (uniform in D_u for safed and
-// unsafe, in U for naive), each integrated over dt_s by IntegrateLearnedDyn (RK4,
-// substeps_per_edge steps, planner/propagate.h) and tried nearest-to-x_d first; the first that
+// num_candidate_controls draws u_c = SampleCandidateControl() (uniform in U for naive; for
+// safed and unsafe uniform in D_u among the controls that can pass the feedback test from
+// x_n, i.e. in D_u and U shrunk by the feedback radius of eta_n, which every edge from x_n
+// needs at least: the draws a certain refusal would waste are not made), each integrated over
+// dt_s by IntegrateLearnedDyn's RK4 (substeps_per_edge steps, planner/propagate.h
+// Rk4Integrator, its work vectors and f(x_n) shared by the k candidates) and tried
+// nearest-to-x_d first; the first that
 // passes joins the tree as the node (x_c(dt), eta(dt)). An edge passes when it makes progress
 // (d(x_c(dt), x_d) < d(x_n, x_d), algorithm line 11), its u_c is in U, and at every check
 // interval [t_k, t_k+1] of its grid (lines 8-10, "InCollision", "InDU", "InDX"):
@@ -17,6 +21,10 @@
 // The tube: eta(t) = TrkErrBnd(eta_n, x_c(t), u_c) (line 7; planner/propagate.h, on the
 // controller library's tube ODE), Euclidean radius r = eta / sqrt(lambda_min_M)
 // (controller/tube.h EuclideanRadius, the square-root departure of shared/notes/method.md).
+// Where the disturbance term is not constant (a non-constant metric or w), each step's term
+// is raised by L_Thetaw sqrt(lambda_max(M)) (L/2 + bow), a Lipschitz bound of its excursion
+// between the grid points (rrt.cc Rrt::Tube), so that a w that turns a corner between them is
+// not understated (the independent checker found 5 % on the jackal otherwise).
 //
 // Mbar. The paper checks B_Mbar(x*(t), eta / lambda_min) with Mbar a constant bound of M(x).
 // Containment needs Mbar <= M(x) on D_x: then ||x - x*||_Mbar <= d(x, x*) <= eta. The only
@@ -27,11 +35,15 @@
 //
 // Between grid points. Each interval [t_k, t_k+1] is checked as a whole, with the tube radius
 // r = (1 + tube_margin_fraction) max(r_k, r_k+1) and the bow h/4 |xdot_k+1 - xdot_k| (the RK4
-// path's distance from the chord is about h^2/8 |x''|; twice that): for obstacles, one ball
-// centred at the chord's midpoint (position coordinates) of radius r + half the chord + the
-// bow; for a box D_x, per coordinate, the chord's range widened by r and the bow; for a ball
+// path's distance from the chord is about h^2/8 |x''|; twice that): for obstacles, either the
+// endpoint clearances give (c_a + c_b - L)/2 - bow > r (clearance is 1-Lipschitz), or one
+// ball centred at the chord's midpoint (position coordinates) of radius r + L/2 + the bow is
+// free; for a box D_x, per coordinate, the chord's range widened by r and the bow; for a ball
 // union D_x, one covering ball as for obstacles. So the independent checker (planner/check.h),
-// which re-runs every check at a finer grid with exact radii, finds the same plan safe.
+// which re-runs every check on intervals 8 times finer with its own code, finds the same plan
+// safe. The checks run cheapest and likeliest first (u in U, the feedback ball, D_x, then
+// collisions, from the edge's end backwards); the verdict does not depend on the order, only
+// which refusal counter of PlanSummary an edge lands in.
 //
 // Dead ends (project choice). A node from which max_extension_failures consecutive iterations
 // found no admissible edge among the candidates that made progress (a tube grown too wide for

@@ -15,10 +15,13 @@ using internal::StrictObject;
 
 double Obstacle::Distance(const Eigen::VectorXd& p) const {
   switch (kind) {
-    case Kind::kBox: {
-      const Eigen::ArrayXd outside =
-          (lower.array() - p.array()).max(p.array() - upper.array()).max(0.0);
-      return outside.matrix().norm();
+    case Kind::kBox: {  // the norm of the per-coordinate excess (no temporaries)
+      double s = 0.0;
+      for (Eigen::Index i = 0; i < p.size(); ++i) {
+        const double e = std::max({lower[i] - p[i], p[i] - upper[i], 0.0});
+        s += e * e;
+      }
+      return std::sqrt(s);
     }
     case Kind::kSphere:
       return std::max((p - center).norm() - radius_m, 0.0);

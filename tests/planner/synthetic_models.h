@@ -82,16 +82,19 @@ inline nlohmann::json BoxJson(const Eigen::VectorXd& lo, const Eigen::VectorXd& 
 }
 
 // A planar double integrator, x = [px, py, vx, vy], u = [ax, ay], xdot = A x + B u, with a
-// constant metric W = diag(1, 1, 0.5, 0.5) (so lambda_min(M) = 1), a constant disturbance
-// bound and the box domain D_x = [-5, 5]^2 x [-1, 1]^2, D_u = [-1, 1]^2.
-inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.01) {
+// constant metric W = diag(1, 1, 0.5, 0.5) / lambda_min_m (so M = lambda_min_m diag(1, 1, 2, 2)
+// and lambda_min(M) = lambda_min_m), a constant disturbance bound and the box domain
+// D_x = [-5, 5]^2 x [-1, 1]^2, D_u = [-1, 1]^2.
+inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.01,
+                                     double lambda_min_m = 1.0) {
   fs::create_directories(dir);
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4), b = Eigen::MatrixXd::Zero(4, 2);
   a(0, 2) = a(1, 3) = 1.0;
   b(2, 0) = b(3, 1) = 1.0;
   const LinearDynamics dyn(a, b, Eigen::VectorXd::Zero(4));
   const ConstantDisturbanceBound w(Eigen::VectorXd::Constant(4, w_bound), 2);
-  const ConstantMetric metric(Eigen::Vector4d(1, 1, 0.5, 0.5).asDiagonal().toDenseMatrix());
+  const ConstantMetric metric(
+      (Eigen::Vector4d(1, 1, 0.5, 0.5) / lambda_min_m).asDiagonal().toDenseMatrix());
   const nlohmann::json domain = {
       {"x", BoxJson(Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1))},
       {"u", BoxJson(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1))}};
@@ -100,9 +103,10 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
   return dir;
 }
 
-// The planar bundle's tube constants: eta' = -0.8 eta + ||Theta (w + phi)||.
-inline TubeConstants PlanarConstants() {
-  return {1.0, 0.005, 0.1, 1.0, 1.0};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
+// The planar bundle's tube constants: eta' = -0.8 eta + ||Theta (w + phi)|| (lambda_min_M = 1;
+// with another lambda_min_M, the bundle written with the same one).
+inline TubeConstants PlanarConstants(double lambda_min_m = 1.0, double delta_u = 1.0) {
+  return {1.0, 0.005, 0.1, delta_u, lambda_min_m};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
 }
 
 // quad10d with its known nominal model (paper Sec. V-A), a constant metric W = I, the paper's
