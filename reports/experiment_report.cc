@@ -278,7 +278,7 @@ std::string RenderExperimentReport(const json& r, const json& f) {
   if (inv.is_object()) {
     const bool vacuous = At(inv, "safed_executions").is_number() && inv["safed_executions"].get<int>() == 0;
     for (auto it = inv.begin(); it != inv.end(); ++it) {
-      if (!it.value().is_boolean()) continue;
+      if (!it.value().is_boolean() || it.key() == "vacuous") continue;
       const bool ok = it.value().get<bool>();
       h += std::string("<li class=\"") + (vacuous ? "note" : ok ? "good" : "bad") + "\">" + HtmlEscape(it.key()) + ": " +
            (!ok ? "violated" : vacuous ? "holds vacuously (no SAFED execution)" : "holds") + "</li>";

@@ -192,8 +192,9 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
 
   if (!naive && !c.admitted) {
     rec.results = {{"plans_requested", budget.plans}, {"plans_found", 0}, {"runs_per_plan", budget.runs},
-                   {"executions", 0}, {"tube_checked", false}, {"tube_violations", 0},
-                   {"collisions", 0}, {"domain_exits", 0}, {"goals_reached", 0}, {"goals_within_mu", 0},
+                   {"executions", 0}, {"tube_checked", false}, {"tube_violations", nullptr},
+                   {"collisions", 0}, {"domain_exits", 0}, {"goals_reached", nullptr},
+                   {"goals_within_mu", 0},
                    {"tracking_error", Stats({})}, {"goal_error", Stats({})},
                    {"plan_time_s", Stats({})}, {"found_within_budget_fraction", 0.0},
                    {"plan_check", {{"checked", 0}, {"passed", 0}, {"failures", json::object()}}},
@@ -449,6 +450,8 @@ const char* ExperimentStatusName(ExperimentStatus status) {
       return "invariant_violated";
     case ExperimentStatus::kRefused:
       return "certification_refused";
+    case ExperimentStatus::kNoSafedExecution:
+      return "no_safed_execution";
   }
   return "?";
 }
@@ -530,6 +533,12 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
                        in.out_dir);
     }
     CheckWritablePath(in.out_dir + "/results.json");
+    // An earlier run's outputs go first: none may sit beside this run's data and key.
+    for (const char* f : {"results.json", "figures.json", "report.html", "certificate.json",
+                          "certification_report.html"}) {
+      fs::remove(in.out_dir + "/" + f, ec);
+    }
+    fs::remove_all(in.out_dir + "/plans", ec);
     fs::create_directories(in.out_dir + "/plans", ec);
     if (ec) throw InputError("cannot create the plans folder (" + ec.message() + ")", in.out_dir + "/plans");
   }
@@ -656,7 +665,10 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
   for (auto it = inv.begin(); it != inv.end(); ++it) {
     if (it.value().is_boolean()) all_hold = all_hold && it.value().get<bool>();
   }
-  inv["all_hold"] = all_hold;
+  // Without a SAFED execution nothing was shown: all_hold is null, not true.
+  const bool vacuous = safed_record.executions == 0;
+  inv["all_hold"] = vacuous ? json(nullptr) : json(all_hold);
+  inv["vacuous"] = vacuous;
   inv["note"] =
       "goal error within eta + mu: ||x(T)[goal] - goal|| <= mu + eta(T) / sqrt(lambda_min_M) per "
       "execution; tube violations: sqrt(E) > eta or ||x - x*|| > eta / sqrt(lambda_min_M) at a "
@@ -670,14 +682,17 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     summary.status = ExperimentStatus::kInvariantViolated;
     std::string failed;
     for (auto it = inv.begin(); it != inv.end(); ++it) {
-      if (it.value().is_boolean() && !it.value().get<bool>() && it.key() != "all_hold") {
+      if (it.value().is_boolean() && !it.value().get<bool>() && it.key() != "all_hold" &&
+          it.key() != "vacuous") {
         failed += (failed.empty() ? "" : ", ") + it.key();
       }
     }
     summary.reason = "does not hold: " + failed;
+  } else if (vacuous) {
+    summary.status = ExperimentStatus::kNoSafedExecution;
+    summary.reason = "certified, but SAFED RRT found no plan: nothing to show the invariants on";
   } else {
     summary.status = ExperimentStatus::kInvariantsHold;
-    summary.reason = safed_record.executions > 0 ? "" : "no SAFED execution (no plan found): the invariants hold vacuously";
   }
 
   // 4. results.json, figures.json, report.html.

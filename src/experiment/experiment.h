@@ -100,6 +100,7 @@ enum class ExperimentStatus {
   kInvariantsHold,      // certified, and every SAFED invariant holds
   kInvariantViolated,   // certified, and some SAFED invariant does not hold
   kRefused,             // certification refused: only the naive baseline ran
+  kNoSafedExecution,    // certified, but SAFED RRT found no plan (the invariants are vacuous)
 };
 const char* ExperimentStatusName(ExperimentStatus status);  // "invariants_hold", ...
 

@@ -27,7 +27,7 @@ template <class Jacobian, class MakeMetric>
 LoopResult CuttingPlanes(const Dynamics& dyn, const Box& dx, const PlanarCcmOptions& o,
                          Jacobian jacobian, MakeMetric make) {
   const int n = dyn.state_dim(), m = dyn.input_dim();
-  SAFED_CHECK(dx.lower.size() == n && o.initial_points >= 1 && o.rounds >= 1 &&
+  SAFED_CHECK(dyn.g_is_constant() && dx.lower.size() == n && o.initial_points >= 1 && o.rounds >= 1 &&
                   o.check_points >= 0 && o.add_per_round >= 0,
               "robust CCM options");
   const Eigen::MatrixXd g = dyn.G(dx.lower);
@@ -73,7 +73,10 @@ LoopResult CuttingPlanes(const Dynamics& dyn, const Box& dx, const PlanarCcmOpti
   return out;
 }
 
-nlohmann::json Info(const std::string& kind, const LoopResult& l, const PlanarCcmOptions& o) {
+// `matrix`: the SDP variable's name in the metric ("P" for the planar metric, "W" for a
+// constant one), for the eigenvalue keys.
+nlohmann::json Info(const std::string& kind, const std::string& matrix, const LoopResult& l,
+                    const PlanarCcmOptions& o) {
   if (!l.r.feasible) {
     return {{"feasible", false}, {"states_in_sdp", l.states}, {"rounds", l.history}};
   }
@@ -85,8 +88,8 @@ nlohmann::json Info(const std::string& kind, const LoopResult& l, const PlanarCc
           {"cond_max", o.sdp.cond_max},
           {"margin", o.sdp.margin},
           {"states_in_sdp", l.states},
-          {"W_eig_min", l.r.w_eig_min},
-          {"W_eig_max", l.r.w_eig_max},
+          {matrix + "_eig_min", l.r.w_eig_min},
+          {matrix + "_eig_max", l.r.w_eig_max},
           {"rounds", l.history}};
 }
 
@@ -104,7 +107,7 @@ PlanarCcmResult TrainPlanarCcm(const Dynamics& dyn, const Box& dx, const PlanarC
   PlanarCcmResult out;
   out.states = l.states;
   out.log = std::move(l.log);
-  out.info = Info("planar_rotation (robust SDP over sampled body-frame Jacobians)", l, o);
+  out.info = Info("planar_rotation (robust SDP over sampled body-frame Jacobians)", "P", l, o);
   if (!l.r.feasible) return out;
   out.metric = std::make_unique<PlanarRotationMetric>(l.r.w, 0, 1, 2);
   out.lambda = l.r.lambda;
@@ -119,7 +122,7 @@ ConstantCcmTrainResult TrainRobustConstantCcm(const Dynamics& dyn, const Box& dx
   ConstantCcmTrainResult out;
   out.states = l.states;
   out.log = std::move(l.log);
-  out.info = Info("constant (robust SDP over sampled Jacobians df/dx)", l, o);
+  out.info = Info("constant (robust SDP over sampled Jacobians df/dx)", "W", l, o);
   if (!l.r.feasible) return out;
   out.metric = std::make_unique<ConstantMetric>(l.r.w);
   out.lambda = l.r.lambda;

@@ -16,6 +16,7 @@
 #include "common/rng.h"
 #include "common/sha256.h"
 #include "datasets/dataset.h"
+#include "datasets/systems.h"
 #include "datasets/true_system.h"
 #include "domain/domain.h"
 #include "learn/learn.h"
@@ -219,7 +220,7 @@ PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
 // narrowed to the configured near-hover envelope, which must lie inside the data domain.
 Box Quad10dTrustedBox(const json& dj, const Box& data) {
   Box b = data;
-  const double g = 9.81;
+  const double g = kGravity_mps2;
   b.lower[6] = dj.at("thrust_min_over_g").get<double>() * g;
   b.upper[6] = dj.at("thrust_max_over_g").get<double>() * g;
   const double tilt = dj.at("max_tilt_rad").get<double>();

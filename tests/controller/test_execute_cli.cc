@@ -179,9 +179,10 @@ TEST(ExecuteCli, UsageErrorsExit2) {
 }
 
 TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
-  // The shipped quad10d bundle certified here exactly as models/README.md documents it (its
-  // validation command: 100,000 i.i.d. rows, seed 32; certify seed 1: certified. Of 7
-  // validation seeds 4 certify, so this pins the documented run, not the rate), then a
+  // The shipped quad10d bundle certified here exactly as models/README.md documents it (fresh
+  // validation data: 100,000 i.i.d. rows, seed 33, not the training's validation file;
+  // certify seed 33: certified. Of 7 fresh validation draws 4 certify, so this pins the
+  // documented run, not the rate), then a
   // hand-written hover nominal inside its trusted box (x* fixed at hover, u* = 0, 8 s)
   // executed 20 times on the true quad10d: every run inside the certified tube. With the
   // noise 30 times its declared bound, runs leave it (the check can fail).
@@ -189,12 +190,12 @@ TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const std::string bundle = std::string(SAFED_SOURCE_DIR) + "/models/quad10d";
-  ASSERT_EQ(RunSafed("data generate --system quad10d --mode uniform --samples 100000 --seed 32 "
+  ASSERT_EQ(RunSafed("data generate --system quad10d --mode uniform --samples 100000 --seed 33 "
                      "--quiet --out " + dir + "/val.csv").exit_code, 0);
   ASSERT_EQ(RunSafed("key generate --out " + dir + "/k").exit_code, 0);
   const testing::CliResult r =
       RunSafed("certify --model " + bundle + " --validation " + dir + "/val.csv --key " + dir +
-               "/k.key --seed 1 --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
+               "/k.key --seed 33 --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
                dir + "/cert.json");
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   testing::CertifiedCase c;

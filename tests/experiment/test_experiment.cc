@@ -95,8 +95,10 @@ TEST(Experiment, CertifiedPlanarEndToEndKeepsTheGuarantee) {
   EXPECT_TRUE(r["seeds"]["experiment"].is_string());
   EXPECT_EQ(r["seeds"]["plans"].size(), 3u);
   EXPECT_TRUE(r.contains("paper"));
+  EXPECT_EQ(r["invariants"]["vacuous"], false);  // SAFED executions exist
+  EXPECT_EQ(r["invariants"]["all_hold"], true);
   for (auto it = r["invariants"].begin(); it != r["invariants"].end(); ++it) {
-    if (it.value().is_boolean()) {
+    if (it.value().is_boolean() && it.key() != "vacuous") {
       EXPECT_TRUE(it.value().get<bool>()) << it.key();
     }
   }
@@ -182,7 +184,11 @@ TEST(Experiment, RefusedCertificationRunsOnlyTheNaiveBaseline) {
   for (const char* name : {"safed", "unsafe"}) {
     EXPECT_EQ(r["planners"][name]["plans_found"], 0) << name;
     EXPECT_EQ(r["planners"][name]["reason"].get<std::string>().rfind("refused: certification refused", 0), 0u) << name;
+    EXPECT_TRUE(r["planners"][name]["tube_violations"].is_null()) << name;  // nothing checked
   }
+  // No SAFED execution: the invariants are vacuous, all_hold is null (not true).
+  EXPECT_EQ(r["invariants"]["vacuous"], true);
+  EXPECT_TRUE(r["invariants"]["all_hold"].is_null());
   EXPECT_EQ(r["planners"]["naive"]["plans_found"], 1);
   EXPECT_EQ(r["planners"]["naive"]["executions"], 1);
   EXPECT_TRUE(r["planners"]["naive"]["tube_violations"].is_null());  // no certified tube
