@@ -316,7 +316,15 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     s.constants.push_back(EvtUpper(
         "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
         o.delta_u.batch_size,
-        "x*, u* on D, x within pair_radius = " + FormatDouble(o.pair_radius) + " of x*", du.seed, o));
+        "x*, u* on D, x within pair_radius = " + FormatDouble(o.pair_radius) +
+            " of x*; feedback on the geodesic of " +
+            (constant_metric ? std::string("a constant metric (the straight line)")
+                             : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
+                                   std::to_string(o.geodesic.degree) + ", " +
+                                   std::to_string(o.geodesic.num_nodes) + " nodes, <= " +
+                                   std::to_string(o.geodesic.max_iterations) +
+                                   " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
+        du.seed, o));
   }
   if (constant_metric && constant_w) {
     s.constants.push_back(Exact("L_Thetaw", true, 0.0, "Theta w is constant"));
