@@ -18,12 +18,6 @@ std::string G(double v) {
   return buf;
 }
 
-std::string Px(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.1f", v);
-  return buf;
-}
-
 // A number, "&ndash;" for null or absent, the text for strings.
 std::string T(const json& j) {
   if (j.is_number_integer()) return std::to_string(j.get<long long>());

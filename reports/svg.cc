@@ -14,12 +14,6 @@ std::string Num(double v) {
   return buf;
 }
 
-std::string Px(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.1f", v);
-  return buf;
-}
-
 }  // namespace
 
 std::string HtmlEscape(const std::string& text) {
@@ -34,6 +28,12 @@ std::string HtmlEscape(const std::string& text) {
     }
   }
   return out;
+}
+
+std::string Px(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f", v);
+  return buf;
 }
 
 std::string RenderPlot(const PlotSpec& spec) {

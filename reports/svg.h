@@ -24,6 +24,9 @@ struct PlotSpec {
 
 std::string RenderPlot(const PlotSpec& spec);
 
+// An SVG coordinate or length: "%.1f".
+std::string Px(double v);
+
 // Escapes &, <, >, " for HTML text and attributes.
 std::string HtmlEscape(const std::string& text);
 

@@ -200,11 +200,7 @@ void RunCheck(const CheckArgs& args) {
   in.scenario = &l.scenario;
   in.input_lower = l.u_lower;
   in.input_upper = l.u_upper;
-  if (l.admitted) {
-    in.domain = &l.admitted->domain;
-    in.tube = l.admitted->tube;
-    in.certificate = l.admitted->certificate;
-  }
+  if (l.admitted) in.UseCertificate(*l.admitted);
   CheckOptions options;
   options.refine = args.refine;
   const CheckReport report = CheckPlan(plan, in, options);

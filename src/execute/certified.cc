@@ -81,9 +81,7 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
     const Box u = system->input_set();
     ci.input_lower = u.lower;
     ci.input_upper = u.upper;
-    ci.domain = &admitted.domain;
-    ci.tube = admitted.tube;
-    ci.certificate = admitted.certificate;
+    ci.UseCertificate(admitted);
     planner::RefuseIfFailed(planner::CheckPlan(plan, ci, planner::CheckOptions()), where);
   }
 }

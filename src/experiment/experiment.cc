@@ -290,11 +290,7 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
     ci.scenario = c.scenario;
     ci.input_lower = c.u_lower;
     ci.input_upper = c.u_upper;
-    if (c.admitted) {
-      ci.domain = &c.admitted->domain;
-      ci.tube = c.admitted->tube;
-      ci.certificate = c.admitted->certificate;
-    }
+    if (c.admitted) ci.UseCertificate(*c.admitted);
     const planner::CheckReport check = planner::CheckPlan(plan, ci, planner::CheckOptions());
     json failed = json::array();
     for (const auto& f : check.failures) {

@@ -54,6 +54,7 @@
 #include "controller/tube.h"
 #include "domain/domain.h"
 #include "models/bundle.h"
+#include "planner/admission.h"
 #include "planner/plan.h"
 #include "planner/scenario.h"
 
@@ -76,6 +77,12 @@ struct CheckInputs {
   const TrustedDomain* domain = nullptr;
   std::optional<TubeConstants> tube;
   std::optional<PlanCertificateRef> certificate;
+  // The three above from an admitted certificate (which must outlive CheckPlan).
+  void UseCertificate(const AdmittedModel& admitted) {
+    domain = &admitted.domain;
+    tube = admitted.tube;
+    certificate = admitted.certificate;
+  }
 };
 
 struct CheckFinding {

@@ -217,6 +217,33 @@ void Generate(const std::string& system, std::int64_t rows, std::uint64_t seed,
   WriteDataset(GenerateDataset(g), path);
 }
 
+// A quiet training request for `system` on `data` with the config file `cfg`, into `out`
+// (removed first).
+TrainRequest Request(const std::string& system, const std::string& data, const std::string& cfg,
+                     const std::string& out) {
+  fs::remove_all(out);
+  TrainRequest req;
+  req.system = system;
+  req.data = data;
+  req.out_dir = out;
+  req.config_path = cfg;
+  req.quiet = true;
+  return req;
+}
+
+// RunTraining(req) must throw an InputError containing every fragment and leave no bundle.
+void ExpectRefusedWithoutBundle(const TrainRequest& req, const std::vector<std::string>& fragments) {
+  try {
+    RunTraining(req);
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    for (const std::string& f : fragments) {
+      EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_FALSE(fs::exists(req.out_dir + "/model.json"));
+}
+
 TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
   const std::string train = Tmp("train.csv"), val = Tmp("val.csv"), cfg = Tmp("cfg.json"),
                     out = Tmp("bundle");
@@ -226,15 +253,9 @@ TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
   Generate("crazyflie", 5700, 11, JackalTerrain::kMixed, train);
   Generate("crazyflie", 10800, 12, JackalTerrain::kMixed, val);
   WriteFileAtomic(cfg, R"({"ccm": {"lambda_tol": 0.05}, "domain": {"max_centers": 300}})");
-  fs::remove_all(out);
-  TrainRequest req;
-  req.system = "crazyflie";
-  req.data = train;
+  TrainRequest req = Request("crazyflie", train, cfg, out);
   req.validation_data = val;
-  req.out_dir = out;
-  req.config_path = cfg;
   req.seed = 3;
-  req.quiet = true;
   const nlohmann::json q = RunTraining(req);
   const ModelBundle b = LoadModelBundle(out);
   EXPECT_EQ(b.system, "crazyflie");
@@ -265,14 +286,8 @@ TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
                            "w": {"hidden": [16], "epochs": 5}, "metric": "neural",
                            "ccm": {"diag_hidden": [16], "offdiag_hidden": [16],
                                    "lambda_hidden": [8], "epochs": 3, "points_per_epoch": 512}})");
-  fs::remove_all(out);
-  TrainRequest req;
-  req.system = "jackal";
-  req.data = train;
+  TrainRequest req = Request("jackal", train, cfg, out);
   req.disturbance_data = wtrain;
-  req.out_dir = out;
-  req.config_path = cfg;
-  req.quiet = true;
   const nlohmann::json q = RunTraining(req);
   const ModelBundle b = LoadModelBundle(out);
   EXPECT_EQ(b.dynamics->kind(), "network_f_constant_g");
@@ -358,20 +373,7 @@ TEST(PlanarCcm, TrainingRefusesWhenTheSdpIsInfeasible) {
   WriteFileAtomic(cfg, R"({"f": {"hidden": [16], "epochs": 2}, "w": {"hidden": [8], "epochs": 2},
                            "planar_ccm": {"initial_points": 8, "check_points": 500, "rounds": 2,
                                           "lambda_tol": 0.05}})");
-  fs::remove_all(out);
-  TrainRequest req;
-  req.system = "jackal";
-  req.data = train;
-  req.out_dir = out;
-  req.config_path = cfg;
-  req.quiet = true;
-  try {
-    RunTraining(req);
-    FAIL() << "expected the planar CCM to be infeasible";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("planar CCM is infeasible"), std::string::npos) << e.what();
-  }
-  EXPECT_FALSE(fs::exists(out + "/model.json"));
+  ExpectRefusedWithoutBundle(Request("jackal", train, cfg, out), {"planar CCM is infeasible"});
 }
 
 TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
@@ -384,15 +386,9 @@ TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
   WriteFileAtomic(cfg, R"({"ccm": {"cond_max": 20, "initial_points": 8, "check_points": 2000,
                                    "rounds": 2, "lambda_upper": 1.0, "lambda_tol": 0.25},
                            "domain": {"max_tilt_rad": 0.35}})");
-  fs::remove_all(out);
-  TrainRequest req;
-  req.system = "quad10d";
-  req.data = train;
+  TrainRequest req = Request("quad10d", train, cfg, out);
   req.validation_data = val;
-  req.out_dir = out;
-  req.config_path = cfg;
   req.seed = 5;
-  req.quiet = true;
   const nlohmann::json q = RunTraining(req);
   const ModelBundle b = LoadModelBundle(out);
   EXPECT_EQ(b.dynamics->kind(), "known_nominal");
@@ -425,21 +421,8 @@ TEST(EndToEnd, Quad10dTrustedBoxOutsideTheDataDomainIsALocatedError) {
   const std::string train = Tmp("qtrain.csv"), cfg = Tmp("qcfg.json"), out = Tmp("qbundle");
   Generate("quad10d", 2000, 43, JackalTerrain::kMixed, train, SampleMode::kUniform);
   WriteFileAtomic(cfg, R"({"domain": {"thrust_max_over_g": 3.0}})");
-  fs::remove_all(out);
-  TrainRequest req;
-  req.system = "quad10d";
-  req.data = train;
-  req.out_dir = out;
-  req.config_path = cfg;
-  req.quiet = true;
-  try {
-    RunTraining(req);
-    FAIL() << "expected a located error";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("leaves the data domain"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("'domain'"), std::string::npos) << e.what();
-  }
-  EXPECT_FALSE(fs::exists(out + "/model.json"));
+  ExpectRefusedWithoutBundle(Request("quad10d", train, cfg, out),
+                             {"leaves the data domain", "'domain'"});
 }
 
 }  // namespace
