@@ -3,7 +3,7 @@
 //
 //   {"_type": "https://in-toto.io/Statement/v1",
 //    "subject": [{"name": "<file path in the bundle>", "digest": {"sha256": "<hex>"}}, ...],
-//    "predicateType": "https://safed.dev/certificate/v1",
+//    "predicateType": "https://safed.dev/certificate/v2",
 //    "predicate": <Certificate>}
 //
 // The predicate (member names camelCase, as in-toto's):
@@ -35,7 +35,7 @@
 namespace safed::certificates {
 
 inline constexpr char kStatementType[] = "https://in-toto.io/Statement/v1";
-inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v1";
+inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v2";
 inline constexpr char kPredicateTypePrefix[] = "https://safed.dev/certificate/";
 inline constexpr char kPayloadType[] = "application/vnd.in-toto+json";
 

@@ -19,7 +19,7 @@
 //   payload_malformed         the payload is not JSON (or nested too deeply)
 //   payload_not_canonical     the payload bytes are not their own RFC 8785 form
 //   statement_type            _type is not "https://in-toto.io/Statement/v1"
-//   predicate_type            predicateType is not "https://safed.dev/certificate/v1"
+//   predicate_type            predicateType is not "https://safed.dev/certificate/v2"
 //                             (another version of this project's format included)
 //   certificate_schema        a member missing, unknown, of the wrong type or format
 //   subject_missing           a model file the caller checks is not among the subjects

@@ -326,19 +326,30 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
                                    " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
         du.seed, o));
   }
-  if (constant_metric && constant_w) {
-    s.constants.push_back(Exact("L_Thetaw", true, 0.0, "Theta w is constant"));
+  if (constant_w && (constant_metric || model.metric->kind() == "planar_rotation")) {
+    s.constants.push_back(Exact(
+        "L_Thetaw", true, 0.0,
+        constant_metric ? "the disturbance term is constant (constant metric and w)"
+                        : "the disturbance term is constant (constant w; the rotation-invariant "
+                          "metric's enclosure does not turn with theta)"));
   } else {
+    // b(x, u) = sup over |d| <= w + phi of ||Theta d|| with the certified phi (0 when phi is
+    // not certified: the certificate is refused then, and L_Thetaw is still reported).
     SamplingOptions lo = so;
     lo.seed = Stream(o.seed, ConstantStream::kLThetaW);
+    const ConstantEstimate& phi_c = s.constants.front();
+    SAFED_CHECK(phi_c.name == "phi", "phi is estimated first");
+    lo.phi = phi_c.certified && std::isfinite(phi_c.value) ? phi_c.value : 0.0;
+    const std::string term = "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
+                             FormatDouble(lo.phi) + ") of ||Theta d||";
     s.constants.push_back(EvtUpper(
         "L_Thetaw",
         SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
         o.l_theta_w.batch_size,
         LThetaWIsLocal(model)
-            ? "local Lipschitz constant of Theta w (exact Jacobian) at (x, u) uniform on D"
-            : "pairs in D within pair_radius = " + FormatDouble(o.pair_radius) +
-                  ", local length sqrt(dx^T M(mid) dx)",
+            ? "local Lipschitz constant of " + term + " (exact gradient) at (x, u) uniform on D"
+            : "slopes of " + term + " over pairs in D within pair_radius = " +
+                  FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
         lo.seed, o));
   }
   if (constant_metric || model.metric->kind() == "planar_rotation") {

@@ -4,11 +4,14 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <cmath>
 #include <exception>
+#include <string>
 #include <thread>
 
 #include "common/error.h"
 #include "controller/feedback.h"
+#include "controller/tube.h"
 #include "models/planar_metric.h"
 #include "verify/ccm.h"
 
@@ -53,6 +56,7 @@ bool SamplingOptions::IsValid(std::string* error) const {
   };
   if (num_threads < 1 || num_threads > 256) return fail("num_threads must be in [1, 256]");
   if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
+  if (!(std::isfinite(phi) && phi >= 0)) return fail("phi must be finite and >= 0, got " + std::to_string(phi));
   return geodesic.IsValid(error);
 }
 
@@ -164,11 +168,17 @@ double SpectralNorm(const Eigen::MatrixXd& a) {
   return Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues()(0);
 }
 
-// sup over (dx, du) of |J_x dx + J_u du| / (|Theta dx| + |du|) = max(|J_x Theta^-1|, |J_u|):
-// the numerator is at most |J_x Theta^-1| |Theta dx| + |J_u| |du|, with equality along the
-// top singular directions of either part alone.
+// The local Lipschitz constant of b at (x, u) with respect to ||Theta dx|| + ||du||. With the
+// box (Q, v') of TubeDisturbanceBox (constant metric: Q = M, v' = v = w + phi; rotation-
+// invariant: Q = P^-1, v' the enclosure, which depends on (x, u) only through w), b is
+// ||y||, y = U (s.v'(x, u)), U^T U = Q, near (x, u) (s the maximising vertex), with gradient
+// g = J^T y / ||y|| (J the Jacobian of y), and
+// sup over (dx, du) of |g_x dx + g_u du| / (|Theta dx| + |du|) = max(|Theta^-T g_x|, |g_u|),
+// |Theta^-T g|^2 = g^T W(x) g. Where b = 0 or the enclosure's planar norm is 0 (not
+// differentiable), the bound sqrt(2) ||U|| max(||J_w,x Theta^-1||, ||J_w,u||): |b - b'| <=
+// ||U|| ||v' - v'_2|| and ||v' - v'_2|| <= sqrt(2) ||w - w_2||.
 double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eigen::VectorXd& x,
-                      const Eigen::VectorXd& u) {
+                      const Eigen::VectorXd& u, double phi) {
   const int n = model.nx, m = model.nu;
   Eigen::MatrixXd jw = Eigen::MatrixXd::Zero(n, n + m);  // d w / d(x, u)
   Eigen::VectorXd w;
@@ -179,15 +189,36 @@ double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eig
   } else {
     w = model.disturbance->Evaluate(x, u);  // constant: zero Jacobian
   }
+  if (jw.isZero(0.0)) return 0.0;  // b depends on (x, u) only through w
+  const Eigen::VectorXd v = w.array() + phi;
+  const DisturbanceBox box = TubeDisturbanceBox(*model.metric, x, v);
+  Eigen::VectorXd s;
+  const double b = MaxMNormOverBox(box.m, box.half_widths, &s);
   Eigen::MatrixXd tt = Eigen::MatrixXd::Identity(n, n);  // T(theta)^T
   if (f.planar) tt = f.planar->T(x[f.planar->angle_index()]).transpose();
-  Eigen::MatrixXd jx = f.u * tt * jw.leftCols(n);
-  if (f.planar) {  // d/dtheta (U T^T w) = U (dT^T/dtheta) w = -U S T^T w
-    jx.col(f.planar->angle_index()) -= f.u * (f.planar->S() * (tt * w));
+  const Eigen::MatrixXd theta_inv = tt.transpose() * f.u_inv;  // (U T^T)^-1
+  Eigen::MatrixXd jv = jw;  // d v' / d(x, u)
+  bool smooth = b > 0;
+  if (f.planar) {
+    const int px = f.planar->px_index(), py = f.planar->py_index();
+    const double rho = box.half_widths[px];
+    if (rho > 0) {
+      const Eigen::RowVectorXd row = (v[px] * jw.row(px) + v[py] * jw.row(py)) / rho;
+      jv.row(px) = row;
+      jv.row(py) = row;
+    } else {
+      smooth = false;
+    }
   }
-  const Eigen::MatrixXd ju = f.u * tt * jw.rightCols(m);
-  const Eigen::MatrixXd theta_inv = tt.transpose() * f.u_inv;
-  return std::max(SpectralNorm(jx * theta_inv), SpectralNorm(ju));
+  if (!smooth) {
+    return std::sqrt(2.0) * SpectralNorm(f.u) *
+           std::max(SpectralNorm(jw.leftCols(n) * theta_inv), SpectralNorm(jw.rightCols(m)));
+  }
+  const Eigen::VectorXd y = f.u * s.cwiseProduct(box.half_widths);
+  const Eigen::MatrixXd jy = f.u * s.asDiagonal() * jv;
+  const Eigen::VectorXd g = jy.transpose() * y / y.norm();
+  const Eigen::VectorXd gx = g.head(n), gu = g.tail(m);
+  return std::max(std::sqrt(std::max(gx.dot(model.metric->W(x) * gx), 0.0)), gu.norm());
 }
 
 }  // namespace
@@ -202,7 +233,7 @@ std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain&
     return ParallelSamples(count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
                            options.num_threads, [&](Rng& rng) {
                              const Eigen::VectorXd x = domain.x.Sample(rng), u = domain.u.Sample(rng);
-                             return LocalLipschitz(model, f, x, u);
+                             return LocalLipschitz(model, f, x, u, options.phi);
                            });
   }
   return ParallelSamples(
@@ -211,11 +242,11 @@ std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain&
         const Eigen::VectorXd x = domain.x.Sample(rng), u = domain.u.Sample(rng);
         const Eigen::VectorXd x2 = NearbyPoint(domain.x, x, options.pair_radius, rng);
         const Eigen::VectorXd u2 = NearbyPoint(domain.u, u, options.pair_radius, rng);
-        const Eigen::VectorXd tw1 = model.metric->Theta(x) * model.disturbance->Evaluate(x, u);
-        const Eigen::VectorXd tw2 = model.metric->Theta(x2) * model.disturbance->Evaluate(x2, u2);
+        const double b1 = TubeDisturbanceTerm(*model.metric, *model.disturbance, x, u, options.phi);
+        const double b2 = TubeDisturbanceTerm(*model.metric, *model.disturbance, x2, u2, options.phi);
         const Eigen::VectorXd dx = x2 - x;
         const double d = std::sqrt(dx.dot(model.metric->M(0.5 * (x + x2)) * dx));
-        return (tw1 - tw2).norm() / (d + (u2 - u).norm());
+        return std::abs(b1 - b2) / (d + (u2 - u).norm());
       });
 }
 

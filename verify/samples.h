@@ -6,13 +6,18 @@
 //   phi           Z = max_k (|xdot - hhat(x,u)| - w(x,u))_k over validation rows inside D
 //   C1bar         lambda_max(C1(x)), x ~ D_x                                  (verify/ccm.h)
 //   delta_u       ||u_fb|| / ||x - x*||, x* ~ D_x, u* ~ D_u, x ~ D_x within `pair_radius` of x*
-//   L_Thetaw      the Lipschitz constant of Theta w with respect to d(x,x') + ||u - u'||.
+//   L_Thetaw      the Lipschitz constant, with respect to d(x,x') + ||u - u'||, of the tube's
+//                 disturbance term b(x,u) = sup over |d| <= w(x,u) + phi 1 of ||Theta(x) d||
+//                 (controller/tube.h TubeDisturbanceTerm, with its rotation-invariant
+//                 enclosure for a rotation-invariant metric; phi the certified value, passed
+//                 in SamplingOptions::phi; the paper's Theta w, see tube.h for why the scalar).
 //                 Constant and rotation-invariant metrics (LThetaWIsLocal): the local constant
-//                 at (x,u) ~ D, max(||J_x Theta^-1||, ||J_u||) with J the exact Jacobian of
-//                 Theta(x) w(x,u) for the smooth factor Theta = U T(theta)^T (any factor with
-//                 Theta^T Theta = M serves the tube's chain); the Lipschitz constant over a
-//                 length space is the supremum of the local ones. Other metrics: the slope
-//                 ||Theta(x) w(x,u) - Theta(x') w(x',u')|| / (d + ||u - u'||) of pairs within
+//                 at (x,u) ~ D, max(||Theta^-T g_x||, ||g_u||) with g the exact gradient of b,
+//                 that is of ||U (s.v')|| at the maximising vertex s of the box (b equals it
+//                 near (x,u) unless two vertices tie, a null set but where the tied terms are
+//                 the same function); the Lipschitz constant over a length space is the
+//                 supremum of the local ones. Other metrics: the slope
+//                 |b(x,u) - b(x',u')| / (d + ||u - u'||) of pairs within
 //                 `pair_radius`, d approximated by the local Riemannian length
 //                 sqrt(dx^T M(mid) dx) at the midpoint (second-order accurate), and a random
 //                 direction is seldom the steepest one, so those samples approach the supremum
@@ -42,6 +47,7 @@ struct SamplingOptions {
   int num_threads = 2;
   double pair_radius = 0.05;  // for delta_u and L_Thetaw pairs (state units)
   GeodesicOptions geodesic;   // the controller's geodesic, for delta_u
+  double phi = 0.0;           // the certified phi, in L_Thetaw's disturbance term (>= 0)
   bool IsValid(std::string* error) const;
 };
 

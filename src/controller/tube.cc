@@ -1,8 +1,12 @@
 #include "controller/tube.h"
 
 #include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
 
 #include "common/error.h"
+#include "models/planar_metric.h"
 
 namespace safed {
 
@@ -23,11 +27,73 @@ bool TubeConstants::IsValid(std::string* error) const {
   return true;
 }
 
+double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_widths,
+                       Eigen::VectorXd* signs) {
+  const Eigen::Index n = half_widths.size();
+  SAFED_CHECK(m.rows() == n && m.cols() == n, "MaxMNormOverBox: M must be n x n");
+  std::vector<Eigen::Index> active;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double v = half_widths[i];
+    if (!std::isfinite(v) || v < 0) {
+      throw InputError("disturbance half-width " + std::to_string(i) + " must be finite and >= 0, got " +
+                       std::to_string(v), "tube disturbance term");
+    }
+    if (v > 0) active.push_back(i);
+  }
+  constexpr std::size_t kMaxActive = 24;
+  if (active.size() > kMaxActive) {
+    throw InputError(std::to_string(active.size()) + " disturbed components; the exact box supremum enumerates 2^(k-1) vertices and is limited to k <= " +
+                     std::to_string(kMaxActive), "tube disturbance term");
+  }
+  Eigen::VectorXd s = Eigen::VectorXd::Ones(n);
+  if (signs) *signs = s;
+  if (active.empty()) return 0.0;
+  // r = M (s.v) and q = (s.v)^T M (s.v); flipping s_j changes (s.v) by -2 s_j v_j e_j.
+  const Eigen::MatrixXd ms = 0.5 * (m + m.transpose());
+  const Eigen::VectorXd sv0 = half_widths;
+  Eigen::VectorXd r = ms * sv0;
+  double q = sv0.dot(r), best = q;
+  Eigen::VectorXd best_s = s;
+  const std::uint64_t count = std::uint64_t{1} << (active.size() - 1);
+  for (std::uint64_t k = 1; k < count; ++k) {
+    // Gray code: step k flips bit ctz(k); bit b is component active[b + 1] (the first stays +).
+    int bit = 0;
+    while (((k >> bit) & 1u) == 0) ++bit;
+    const Eigen::Index j = active[static_cast<std::size_t>(bit) + 1];
+    const double delta = -2.0 * s[j] * half_widths[j];
+    q += 2.0 * delta * r[j] + delta * delta * ms(j, j);
+    r += delta * ms.col(j);
+    s[j] = -s[j];
+    if (q > best) {
+      best = q;
+      best_s = s;
+    }
+  }
+  if (signs) *signs = best_s;
+  // The maximiser's value afresh, free of the updates' rounding.
+  const Eigen::VectorXd sv = best_s.cwiseProduct(half_widths);
+  return std::sqrt(std::max(sv.dot(ms * sv), 0.0));
+}
+
+DisturbanceBox TubeDisturbanceBox(const Metric& metric, const Eigen::VectorXd& x,
+                                  const Eigen::VectorXd& half_widths) {
+  const auto* planar = dynamic_cast<const PlanarRotationMetric*>(&metric);
+  if (!planar) return {metric.M(x), half_widths};
+  Eigen::VectorXd x0 = x;
+  x0[planar->angle_index()] = 0.0;  // M(x0) = T(0) Q T(0)^T = Q
+  DisturbanceBox box{metric.M(x0), half_widths};
+  const double rho = std::hypot(half_widths[planar->px_index()], half_widths[planar->py_index()]);
+  box.half_widths[planar->px_index()] = rho;
+  box.half_widths[planar->py_index()] = rho;
+  return box;
+}
+
 double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
                            const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                            double phi) {
   const Eigen::VectorXd bound = w.Evaluate(x_star, u_star).array() + phi;
-  return (metric.Theta(x_star) * bound).norm();
+  const DisturbanceBox box = TubeDisturbanceBox(metric, x_star, bound);
+  return MaxMNormOverBox(box.m, box.half_widths);
 }
 
 double TubeGrowthRate(const TubeConstants& c) {

@@ -28,7 +28,37 @@ struct TubeConstants {
   bool IsValid(std::string* error) const;
 };
 
-// ||Theta(x*)(w(x*, u*) + phi 1)||, the disturbance term at a nominal point.
+// sup over the box |d_k| <= half_widths_k of ||d||_M = sqrt(d^T M d), M symmetric positive
+// semidefinite. A convex function attains its maximum over a box at a vertex, so this is the
+// largest sqrt((s.v)^T M (s.v)) over sign vectors s; the k nonzero half-widths give 2^(k-1)
+// vertices up to s -> -s, enumerated in Gray-code order (one column update each, O(2^(k-1) n)).
+// Throws InputError for a negative or non-finite half-width or more than 24 nonzero ones.
+// `signs`, when given, receives a maximising sign vector (+1 where the half-width is 0).
+double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_widths,
+                       Eigen::VectorXd* signs = nullptr);
+
+// The disturbance term at a nominal point, b(x*, u*), a bound of ||Theta(x*) d|| over every
+// disturbance |d| <= v = w(x*, u*) + phi 1 (elementwise):
+//   - in general the exact supremum, MaxMNormOverBox(M(x*), v);
+//   - for a rotation-invariant metric M(x) = T(theta) Q T(theta)^T (models/planar_metric.h,
+//     Q = P^-1) the rotation-invariant enclosure MaxMNormOverBox(Q, v') with v' = v but
+//     v'_px = v'_py = ||(v_px, v_py)||: ||Theta d||^2 = (T^T d)^T Q (T^T d), and T^T d keeps
+//     the other components and turns the planar pair, whose components then stay within its
+//     norm. It depends on x only through w, so a constant w gives a constant b and
+//     L_Thetaw = 0, where the supremum itself would turn with theta (a box does not rotate).
+// Project departure (README, "Departures"): the paper writes ||Theta(x*)(w + phi)||, the norm
+// at the one vertex d = w + phi, which is below the supremum whenever M couples two disturbed
+// components with a negative entry (M = [[1, -0.5], [-0.5, 1]], w = (1, 1): 1 at that vertex,
+// sqrt(3) at (1, -1)), so it is not a bound of ||Theta (h - hhat)||. L_Thetaw is the
+// Lipschitz constant of this scalar b (verify/samples.h), so the tube's chain
+//   b(x, u) <= b(x*, u*) + L_Thetaw (d(x, x*) + ||u - u*||)
+// holds as written.
+struct DisturbanceBox {
+  Eigen::MatrixXd m;            // the quadratic form: M(x), or Q for a rotation-invariant metric
+  Eigen::VectorXd half_widths;  // v, or the enclosure v'
+};
+DisturbanceBox TubeDisturbanceBox(const Metric& metric, const Eigen::VectorXd& x,
+                                  const Eigen::VectorXd& half_widths);
 double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
                            const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                            double phi);

@@ -1,13 +1,16 @@
 #include "planner/check.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <map>
 
 #include "common/error.h"
 #include "common/file_io.h"
+#include "models/planar_metric.h"
 
 namespace safed::planner {
 
@@ -95,13 +98,34 @@ void IntegrateRk4(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::Vec
 
 // The tube ODE of shared/notes/method.md item 7,
 //   eta' = a eta + b(t),  a = -lambda + L_Thetaw (1 + delta_u / sqrt(lambda_min_M)),
-//   b(t) = ||Theta(x*(t)) (w(x*(t), u*) + phi 1)||,
+//   b(t) = sup over |d| <= w(x*(t), u*) + phi 1 of ||Theta(x*(t)) d||,
 // solved exactly on each fine step with b held at the larger of its two end values:
 //   eta(t + h) = eta(t) e^{a h} + b (e^{a h} - 1) / a   (eta(t) + b h when a = 0).
+// b by brute force over every vertex s.(w + phi) of the box, for a rotation-invariant metric
+// W = T P T^T over the enclosure (the planar pair's half-widths both set to their norm) under
+// P^-1 (the planner uses the controller library's Gray-code enumeration; this is the
+// checker's own).
 double DisturbanceTermAt(const ModelBundle& m, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
                          double phi) {
-  const Eigen::VectorXd wb = m.disturbance->Evaluate(x, u).array() + phi;
-  return (m.metric->Theta(x) * wb).norm();
+  Eigen::VectorXd wb = m.disturbance->Evaluate(x, u).array() + phi;
+  Eigen::MatrixXd theta;
+  if (const auto* planar = dynamic_cast<const PlanarRotationMetric*>(m.metric.get())) {
+    theta = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(planar->p().inverse())).matrixU();
+    const double rho = std::sqrt(wb[planar->px_index()] * wb[planar->px_index()] +
+                                 wb[planar->py_index()] * wb[planar->py_index()]);
+    wb[planar->px_index()] = wb[planar->py_index()] = rho;
+  } else {
+    theta = m.metric->Theta(x);
+  }
+  const Eigen::Index n = wb.size();
+  SAFED_CHECK(n < 31, "checker: too many disturbed components for the vertex enumeration");
+  double best = 0.0;
+  Eigen::VectorXd d(n);
+  for (std::uint32_t bits = 0; bits < (std::uint32_t{1} << n); ++bits) {
+    for (Eigen::Index i = 0; i < n; ++i) d[i] = ((bits >> i) & 1u) ? -wb[i] : wb[i];
+    best = std::max(best, (theta * d).norm());
+  }
+  return best;
 }
 // sqrt of the largest eigenvalue of M(x) (what converts a Euclidean distance into a bound
 // of the Riemannian one, d(x, y) <= sqrt(lambda_max) |x - y| for a constant metric).

@@ -159,7 +159,7 @@ TEST(Gate, IssuedCertificateVerifies) {
   ASSERT_TRUE(ParseEnvelope(envelope, &env, &error));
   EXPECT_EQ(env.payload_type, "application/vnd.in-toto+json");
   EXPECT_EQ(v.payload_sha256, Sha256Hex(env.payload));
-  EXPECT_NE(env.payload.find("\"predicateType\":\"https://safed.dev/certificate/v1\""),
+  EXPECT_NE(env.payload.find("\"predicateType\":\"https://safed.dev/certificate/v2\""),
             std::string::npos);
   EXPECT_EQ(envelope.back(), '\n');
 }
@@ -463,7 +463,7 @@ TEST(Gate, StatementAndPredicateTypesAreChecked) {
   j["_type"] = "https://in-toto.io/Statement/v0.1";
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kStatementType);
   j = StatementToJson(SampleStatement());
-  j["predicateType"] = "https://safed.dev/certificate/v2";
+  j["predicateType"] = "https://safed.dev/certificate/v1";  // the superseded version (L_Thetaw of Theta w)
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
   j.erase("predicateType");
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);

@@ -419,5 +419,48 @@ TEST(Tube, EuclideanBoundHoldsAtRandomPairs) {
   }
 }
 
+// The disturbance term's box supremum: the Gray-code enumeration against brute force over
+// every vertex, every sampled point of the box below it, and the paper's one-vertex value
+// ||Theta (w + phi)|| below the supremum where M couples two components negatively.
+TEST(Tube, BoxSupremumIsTheLargestVertexAndBoundsTheBox) {
+  Rng rng(41);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int n = 1 + trial % 7;
+    const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(n, n, [&]() { return rng.Uniform(-1, 1); });
+    const Eigen::MatrixXd m = a * a.transpose() + 0.01 * Eigen::MatrixXd::Identity(n, n);
+    Eigen::VectorXd v = RandomVector(n, 0.0, 1.0, rng);
+    if (n > 2 && trial % 3 == 0) v[1] = 0.0;  // an undisturbed component
+    Eigen::VectorXd signs;
+    const double b = MaxMNormOverBox(m, v, &signs);
+    double brute = 0.0;
+    for (int bits = 0; bits < (1 << n); ++bits) {
+      Eigen::VectorXd d = v;
+      for (int i = 0; i < n; ++i) if ((bits >> i) & 1) d[i] = -d[i];
+      brute = std::max(brute, std::sqrt(d.dot(m * d)));
+    }
+    EXPECT_NEAR(b, brute, 1e-12 * (1 + brute));
+    const Eigen::VectorXd sv = signs.cwiseProduct(v);
+    EXPECT_NEAR(std::sqrt(sv.dot(m * sv)), b, 1e-12 * (1 + b));
+    for (int k = 0; k < 200; ++k) {
+      const Eigen::VectorXd d = v.cwiseProduct(RandomVector(n, -1, 1, rng));
+      EXPECT_LE(std::sqrt(d.dot(m * d)), b * (1 + 1e-12));
+    }
+    EXPECT_GE(b * (1 + 1e-12), std::sqrt(v.dot(m * v)));
+  }
+  Eigen::Matrix2d m;
+  m << 1, -0.5, -0.5, 1;
+  EXPECT_NEAR(std::sqrt(Eigen::Vector2d(1, 1).dot(m * Eigen::Vector2d(1, 1))), 1.0, 1e-15);
+  EXPECT_NEAR(MaxMNormOverBox(m, Eigen::Vector2d(1, 1)), std::sqrt(3.0), 1e-15);
+  EXPECT_EQ(MaxMNormOverBox(m, Eigen::Vector2d(0, 0)), 0.0);
+}
+
+TEST(Tube, BoxSupremumRefusesBadHalfWidths) {
+  const Eigen::MatrixXd m = Eigen::MatrixXd::Identity(2, 2);
+  EXPECT_THROW(MaxMNormOverBox(m, Eigen::Vector2d(-0.1, 1)), InputError);
+  EXPECT_THROW(MaxMNormOverBox(m, Eigen::Vector2d(NAN, 1)), InputError);
+  EXPECT_THROW(MaxMNormOverBox(Eigen::MatrixXd::Identity(25, 25), Eigen::VectorXd::Ones(25)),
+               InputError);
+}
+
 }  // namespace
 }  // namespace safed

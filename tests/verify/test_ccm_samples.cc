@@ -9,6 +9,7 @@
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 #include "verify/ccm.h"
+#include "controller/tube.h"
 #include "verify/samples.h"
 #include "models/planar_metric.h"
 
@@ -172,34 +173,9 @@ TEST(Ccm, PlanarMetricC1EqualsTheBodyFrameInequality) {
   }
 }
 
-// The local Lipschitz sampler of L_Thetaw (constant and rotation-invariant metrics): for an
-// affine w(x, u) = A x + B u + c under a constant metric the constant is
-// max(||Theta A Theta^-1||, ||Theta B||) at every point, exactly.
-TEST(Samples, LocalLipschitzOfAnAffineBoundIsExact) {
-  ModelBundle b = DoubleIntegratorBundle();
-  Rng rng(31);
-  DenseLayer layer;
-  layer.weight = Eigen::MatrixXd::NullaryExpr(2, 3, [&]() { return rng.Uniform(-1, 1); });
-  layer.bias = Eigen::Vector2d(10.0, 10.0);  // w = relu(A x + B u + c) > 0 on the box: affine
-  layer.activation = Activation::kReLU;
-  b.disturbance = std::make_unique<NetworkDisturbanceBound>(Mlp({layer}), 2, 1);
-  ASSERT_TRUE(LThetaWIsLocal(b));
-  const Eigen::MatrixXd m = b.metric->M(Eigen::Vector2d::Zero());
-  const Eigen::MatrixXd theta = Eigen::LLT<Eigen::MatrixXd>(m).matrixU();
-  auto norm2 = [](const Eigen::MatrixXd& a) { return Eigen::JacobiSVD<Eigen::MatrixXd>(a).singularValues()(0); };
-  const double expected = std::max(norm2(theta * layer.weight.leftCols(2) * theta.inverse()),
-                                   norm2(theta * layer.weight.rightCols(1)));
-  SamplingOptions so;
-  so.seed = 5;
-  for (double v : SampleLThetaW(b, BoxDomain(2, 1, 2.0), 200, so)) {
-    EXPECT_NEAR(v, expected, 1e-12 * expected);
-  }
-}
-
-// Rotation-invariant metric and a network w: the local constant bounds every finite-difference
-// slope of Theta w (with the smooth factor U T^T) and is approached by the steepest of many.
-TEST(Samples, LocalLipschitzBoundsSlopesUnderAPlanarMetric) {
-  Rng rng(32);
+// A jackal-shaped synthetic bundle: network f with g = [0; I], a rotation-invariant metric
+// with a random P, and the given w.
+ModelBundle PlanarBundle(Rng& rng, std::unique_ptr<DisturbanceBound> w) {
   ModelBundle b;
   b.dir = "synthetic";
   b.system = "jackal";
@@ -210,36 +186,87 @@ TEST(Samples, LocalLipschitzBoundsSlopesUnderAPlanarMetric) {
   g.bottomRows(2).setIdentity();
   b.dynamics = std::make_unique<NetworkConstantGDynamics>(
       RandomMlp({5, 8, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
-  b.disturbance = std::make_unique<NetworkDisturbanceBound>(
-      RandomMlp({7, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2);
+  b.disturbance = std::move(w);
   const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
-  const Eigen::MatrixXd p = a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
-  b.metric = std::make_unique<PlanarRotationMetric>(p, 0, 1, 2);
+  b.metric = std::make_unique<PlanarRotationMetric>(a * a.transpose() + Eigen::MatrixXd::Identity(5, 5), 0, 1, 2);
+  return b;
+}
+
+// The local Lipschitz sampler of L_Thetaw (constant and rotation-invariant metrics) against
+// finite differences: at each sampled (x, u) the constant is the dual norm of the gradient of
+// b(x, u) = TubeDisturbanceTerm (the box supremum, with phi), max(sqrt(g_x^T W g_x), ||g_u||)
+// for the length ||Theta dx|| + ||du|| (factor-free: ||Theta^-T g||^2 = g^T M^-1 g). The
+// gradient by central differences of b; the points are the sampler's own (sample i uses
+// Rng(StreamSeed(seed, stream, i))).
+void ExpectLocalLipschitzMatchesFiniteDifferences(const ModelBundle& b, const TrustedDomain& d,
+                                                  double phi) {
   ASSERT_TRUE(LThetaWIsLocal(b));
-  const auto& pm = static_cast<const PlanarRotationMetric&>(*b.metric);
-  const Eigen::MatrixXd u_p = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(p.inverse())).matrixU();
-  auto tw = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
-    return Eigen::VectorXd(u_p * pm.T(x[2]).transpose() * b.disturbance->Evaluate(x, u));
-  };
-  const TrustedDomain d = BoxDomain(5, 2, 2.0);
   SamplingOptions so;
   so.seed = 6;
-  const std::vector<double> local = SampleLThetaW(b, d, 5, so);
-  // Recreate the sampler's points: sample i uses Rng(StreamSeed(seed, stream, i)).
-  for (int i = 0; i < 5; ++i) {
+  so.phi = phi;
+  const int count = 20;
+  const std::vector<double> local = SampleLThetaW(b, d, count, so);
+  auto term = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
+    return TubeDisturbanceTerm(*b.metric, *b.disturbance, x, u, phi);
+  };
+  for (int i = 0; i < count; ++i) {
     Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW), static_cast<std::uint64_t>(i)));
     const Eigen::VectorXd x = d.x.Sample(r), u = d.u.Sample(r);
-    double steepest = 0.0;
-    for (int k = 0; k < 4000; ++k) {
-      Eigen::VectorXd dx = RandomVector(5, -1, 1, rng), du = RandomVector(2, -1, 1, rng);
-      if (k % 2 == 0) du.setZero(); else dx.setZero();
-      const double h = 1e-6;
-      const double dist = (u_p * pm.T(x[2]).transpose() * dx).norm() + du.norm();
-      const double slope = (tw(x + h * dx, u + h * du) - tw(x - h * dx, u - h * du)).norm() / (2 * h * dist);
-      EXPECT_LE(slope, local[static_cast<std::size_t>(i)] * (1 + 1e-6));
-      steepest = std::max(steepest, slope);
+    const double h = 1e-6;
+    Eigen::VectorXd gx(b.nx), gu(b.nu);
+    for (int k = 0; k < b.nx; ++k) {
+      Eigen::VectorXd e = Eigen::VectorXd::Zero(b.nx);
+      e[k] = h;
+      gx[k] = (term(x + e, u) - term(x - e, u)) / (2 * h);
     }
-    EXPECT_GT(steepest, 0.9 * local[static_cast<std::size_t>(i)]);
+    for (int k = 0; k < b.nu; ++k) {
+      Eigen::VectorXd e = Eigen::VectorXd::Zero(b.nu);
+      e[k] = h;
+      gu[k] = (term(x, u + e) - term(x, u - e)) / (2 * h);
+    }
+    const double expected = std::max(std::sqrt(gx.dot(b.metric->W(x) * gx)), gu.norm());
+    EXPECT_NEAR(local[static_cast<std::size_t>(i)], expected, 1e-6 * (1 + expected)) << "sample " << i;
+    EXPECT_GT(expected, 0.0);
+  }
+}
+
+TEST(Samples, LocalLipschitzUnderAConstantMetricMatchesFiniteDifferences) {
+  ModelBundle b = DoubleIntegratorBundle();
+  Rng rng(31);
+  b.disturbance = std::make_unique<NetworkDisturbanceBound>(
+      RandomMlp({3, 8, 2}, {Activation::kTanh, Activation::kSoftplus}, rng), 2, 1);
+  ExpectLocalLipschitzMatchesFiniteDifferences(b, BoxDomain(2, 1, 2.0), 0.0);
+  ExpectLocalLipschitzMatchesFiniteDifferences(b, BoxDomain(2, 1, 2.0), 0.3);
+}
+
+TEST(Samples, LocalLipschitzUnderAPlanarMetricMatchesFiniteDifferences) {
+  Rng rng(32);
+  const ModelBundle b = PlanarBundle(rng, std::make_unique<NetworkDisturbanceBound>(
+      RandomMlp({7, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2));
+  ExpectLocalLipschitzMatchesFiniteDifferences(b, BoxDomain(5, 2, 2.0), 0.0);
+  ExpectLocalLipschitzMatchesFiniteDifferences(b, BoxDomain(5, 2, 2.0), 0.05);
+}
+
+// A constant w under a rotation-invariant metric: the enclosure does not turn with theta,
+// so b is the same at every state and L_Thetaw is 0 (the box supremum itself would turn).
+TEST(Samples, ConstantBoundUnderAPlanarMetricHasAConstantTerm) {
+  Rng rng(33);
+  Eigen::VectorXd w(5);
+  w << 0.1, 0.05, 0.2, 0.01, 0.02;
+  const ModelBundle b = PlanarBundle(rng, std::make_unique<ConstantDisturbanceBound>(w, 2));
+  SamplingOptions so;
+  so.phi = 0.01;
+  for (double l : SampleLThetaW(b, BoxDomain(5, 2, 2.0), 50, so)) EXPECT_EQ(l, 0.0);
+  const double b0 = TubeDisturbanceTerm(*b.metric, *b.disturbance, Eigen::VectorXd::Zero(5), Eigen::Vector2d::Zero(), so.phi);
+  for (int k = 0; k < 50; ++k) {
+    const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
+    EXPECT_NEAR(TubeDisturbanceTerm(*b.metric, *b.disturbance, x, Eigen::Vector2d::Zero(), so.phi), b0, 1e-12 * b0);
+    // The enclosure bounds every disturbance in the box at every heading.
+    const Eigen::MatrixXd m = b.metric->M(x);
+    for (int j = 0; j < 20; ++j) {
+      const Eigen::VectorXd d = (w.array() + so.phi).matrix().cwiseProduct(RandomVector(5, -1, 1, rng));
+      EXPECT_LE(std::sqrt(d.dot(m * d)), b0 * (1 + 1e-12));
+    }
   }
 }
 
