@@ -29,7 +29,8 @@ struct ExperimentArgs {
   int threads = 2;
   double confidence = 0.99;
   bool quiet = false;
-  bool plans_given = false, runs_given = false, rows_given = false;
+  std::int64_t phi_batches = 0;
+  bool plans_given = false, runs_given = false, rows_given = false, phi_batches_given = false;
 };
 
 void Run(const ExperimentArgs& a) {
@@ -66,7 +67,9 @@ void Run(const ExperimentArgs& a) {
   experiment::PaperBudgets(a.system, &o);
   if (a.plans_given) o.safed.plans = o.unsafe.plans = o.naive.plans = a.plans;
   if (a.runs_given) o.safed.runs = o.unsafe.runs = o.naive.runs = a.runs;
-  o.validation_rows = a.rows_given ? a.validation_rows : experiment::PaperValidationRows(a.system);
+  experiment::CertificationDefaults(a.system, &o);
+  if (a.rows_given) o.validation_rows = a.validation_rows;
+  if (a.phi_batches_given) o.certify.phi_num_batches = a.phi_batches;
   o.seed = a.seed;
   o.terrain = ParseJackalTerrain(a.terrain, "--terrain");
   o.max_iterations = a.max_iterations;
@@ -107,8 +110,11 @@ void RegisterExperimentCommand(CLI::App& app) {
   auto* runs = cmd->add_option("--runs", a->runs, "Executions per plan (default the paper's: 5, 3, 3)");
   cmd->add_option("--seed", a->seed, "Seed every other seed derives from (recorded; default 1)");
   auto* rows = cmd->add_option("--validation-rows", a->validation_rows,
-                               "Fresh i.i.d. validation rows (default the paper's: quad10d 100000, "
-                               "crazyflie 10800, jackal 1100; toy1d 2000)");
+                               "Fresh i.i.d. validation rows (default the paper's, quad10d 100000 and "
+                               "crazyflie 10800, but jackal 110000 (the paper's 1100 cannot certify phi "
+                               "on this stand-in); toy1d 2000)");
+  auto* phi_batches = cmd->add_option("--phi-batches", a->phi_batches,
+                                      "N_s for phi (default 50; jackal 250)");
   cmd->add_option("--out", a->out, "Output folder (created; results.json, report.html, ...)")->required();
   cmd->add_option("--terrain", a->terrain, "jackal floor for data and executions: smooth, mixed (default), rough");
   cmd->add_option("--max-iterations", a->max_iterations, "Planner iteration budget (default: the scenario's)");
@@ -117,10 +123,11 @@ void RegisterExperimentCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--confidence", a->confidence, "psi per constant")->capture_default_str();
   cmd->add_flag("--quiet", a->quiet, "No progress display");
-  cmd->callback([a, plans, runs, rows] {
+  cmd->callback([a, plans, runs, rows, phi_batches] {
     a->plans_given = plans->count() > 0;
     a->runs_given = runs->count() > 0;
     a->rows_given = rows->count() > 0;
+    a->phi_batches_given = phi_batches->count() > 0;
     Run(*a);
   });
 }

@@ -813,4 +813,13 @@ std::int64_t PaperValidationRows(const std::string& system) {
   throw InputError("no paper validation size for system '" + system + "' (quad10d, crazyflie, jackal)", "--system");
 }
 
+void CertificationDefaults(const std::string& system, ExperimentOptions* o) {
+  o->validation_rows = PaperValidationRows(system);
+  o->certify.phi_num_batches = 50;
+  if (system == "jackal") {
+    o->validation_rows = 110000;
+    o->certify.phi_num_batches = 250;
+  }
+}
+
 }  // namespace safed::experiment

@@ -129,4 +129,11 @@ void PaperBudgets(const std::string& system, ExperimentOptions* options);
 // w validation set, systems.md). Throws InputError naming `system` for another.
 std::int64_t PaperValidationRows(const std::string& system);
 
+// The certification defaults of an experiment: the validation size and phi's batch count.
+// The paper's size and 50 batches, but for the jackal 110,000 rows and 250 batches (project
+// choice, models/README.md: with the paper's 1,100 rows, or 11,000, phi's xi interval reaches
+// 0; the rough patch, 7.7 % of the rows, sets the tail and every batch needs some of its rows).
+// Throws InputError naming `system` for another.
+void CertificationDefaults(const std::string& system, ExperimentOptions* options);
+
 }  // namespace safed::experiment

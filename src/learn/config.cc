@@ -50,6 +50,11 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
     }
     return;
   }
+  if (key == "w_kind") {
+    if (!v.is_string() || (v.get<std::string>() != "constant" && v.get<std::string>() != "network"))
+      fail("must be \"constant\" (per-component largest |xdot - hhat| times 1 + margin) or \"network\" (hinge loss)");
+    return;
+  }
   if (key == "metric") {
     if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural"))
       fail("must be \"planar\" (W = T(theta) P T(theta)^T by SDP) or \"neural\" (the paper's networks)");
@@ -173,6 +178,17 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
     f["activation"] = "softplus";
     jw["activation"] = "softplus";
     return {{"f", f},
+            // w constant (project choice; the paper: one hidden layer of 128): per component
+            // 1.02 times the largest |xdot - hhat| over the w rows (mixed terrain, so the rough
+            // patch sets it), floor 0.1 for the exact rows v, omega. A network w that follows
+            // the patch rises by about 0.4 at its edge, and its Lipschitz constant L_Thetaw
+            // (about 25) makes the tube grow at some 300 /s; a constant w has L_Thetaw = 0
+            // under the rotation-invariant metric (controller/tube.h). The floor: phi's
+            // Z = max_k (|xdot - hhat| - w)_k is at least -floor on every row (the exact rows),
+            // so a floor of 1e-3 pins every batch maximum there (the planar components stay
+            // more than 2 % below w); at 0.1 the batch maxima come from the planar components.
+            {"w_kind", "constant"},
+            {"w_constant", {{"floor", 0.1}, {"margin", 0.02}}},
             {"w", jw},
             {"metric", "planar"},
             {"planar_ccm", {{"cond_max", 20.0}, {"margin", 0.02}, {"lambda_upper", 2.0},

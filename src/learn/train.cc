@@ -540,7 +540,9 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   }
 
   std::unique_ptr<DisturbanceBound> wbound;
-  if (req.system == "quad10d") {
+  const bool constant_w =
+      req.system == "quad10d" || config.value("w_kind", std::string("network")) == "constant";
+  if (constant_w) {
     // Constant w: per component (1 + margin) times the largest |xdot - hhat| over the w rows
     // inside D (the minimiser of the hinge term alone is that maximum), at least the floor.
     // Why both: yaw's row is exact, and without a floor its w would be rounding noise on which
@@ -555,7 +557,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
                            ", need at least " + std::to_string(kMinRows) + ")",
                        (dist ? req.disturbance_data : req.data));
     }
-    const json& wc = config.at("w");
+    const json& wc = config.at(req.system == "quad10d" ? "w" : "w_constant");
     const Eigen::VectorXd wb =
         ((1.0 + wc.at("margin").get<double>()) *
          AbsResidual(*dynamics, in_d).colwise().maxCoeff().transpose())

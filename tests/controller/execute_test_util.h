@@ -9,11 +9,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
-#include <cstdlib>
-#include <ctime>
 #include <functional>
 #include <memory>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -200,21 +197,6 @@ inline std::unique_ptr<execute::CertifiedExecution> LoadCertified(const Certifie
 inline planner::PlanCertificateRef CertificateRef(const std::string& certificate_path,
                                                   const std::string& id) {
   return {Sha256HexOfFile(certificate_path), id};
-}
-
-// A certified case from the environment (SAFED_TEST_<NAME>_BUNDLE, _CERT, _PUB; the true
-// system by name), or none when any is unset.
-inline std::optional<CertifiedCase> CertifiedCaseFromEnvironment(const std::string& name) {
-  const char* bundle = std::getenv(("SAFED_TEST_" + name + "_BUNDLE").c_str());
-  const char* cert = std::getenv(("SAFED_TEST_" + name + "_CERT").c_str());
-  const char* pub = std::getenv(("SAFED_TEST_" + name + "_PUB").c_str());
-  if (!bundle || !cert || !pub) return std::nullopt;
-  CertifiedCase c;
-  c.bundle_dir = bundle;
-  c.certificate_path = cert;
-  c.public_key_path = pub;
-  c.now_unix_s = static_cast<std::int64_t>(std::time(nullptr));
-  return c;
 }
 
 }  // namespace safed::testing

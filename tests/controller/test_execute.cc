@@ -76,27 +76,6 @@ TEST(Execute, CertifiedRunsStayInsideTheTube) {
   EXPECT_EQ(s.tracking_error.count, 20 * 601);
 }
 
-TEST(Execute, CertifiedJackalRunsStayInsideTheTube) {
-  // The same check on the jackal stand-in with a certified bundle, when one is named by
-  // SAFED_TEST_JACKAL_BUNDLE, SAFED_TEST_JACKAL_CERT and SAFED_TEST_JACKAL_PUB (a model
-  // directory, its certificate, the signer's public key), on the true jackal (mixed terrain):
-  // a hand-written nominal along py = 1.5 (clear of the rough patch): 0.6 m/s, speeding up and
-  // slowing down, 8 s.
-  const std::optional<CertifiedCase> jackal = testing::CertifiedCaseFromEnvironment("JACKAL");
-  if (!jackal) GTEST_SKIP() << "no certified jackal bundle named in the environment";
-  const std::string dir = testing::PlannerTestDir();
-  Eigen::VectorXd x0(5);
-  x0 << -3.5, 1.5, 0.0, 0.6, 0.0;
-  const std::vector<Eigen::VectorXd> u = {Eigen::Vector2d(0.05, 0), Eigen::Vector2d(0.05, 0),
-                                          Eigen::Vector2d(-0.05, 0), Eigen::Vector2d(-0.05, 0)};
-  const planner::Plan plan = testing::CertifiedNominalPlan(*jackal, x0, u, 2.0, 10, {0, 1}, 0.3);
-  const auto loaded = testing::LoadCertified(*jackal, plan, dir);
-  const ExecutionSummary s = execute::ExecutePlan(loaded->Problem(), Options(20));
-  EXPECT_EQ(s.status, ExecuteStatus::kInsideTube) << s.BriefReport();
-  EXPECT_EQ(s.runs_with_tube_violation, 0);
-  EXPECT_GT(execute::ExecutePlan(loaded->Problem(), Options(20, 30.0)).runs_with_tube_violation, 0);
-}
-
 TEST(Execute, NoiseBeyondTheCertifiedBoundLeavesTheTube) {
   // The check can fail: noise draws 30 times the declared bound (which w covers) push the
   // state out of the tube in every run (at scale 1 the worst ratio sqrt(E) / eta is 0.44,

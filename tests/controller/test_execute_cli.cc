@@ -4,6 +4,7 @@
 // any constant metric is a CCM; the feedback is u_fb = -(lambda + 0.5) e, so delta_u = 2.5.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -178,44 +179,84 @@ TEST(ExecuteCli, UsageErrorsExit2) {
   ExpectCliError(c.Args("--terrain muddy"), 2, "muddy");
 }
 
-TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
-  // The shipped quad10d bundle certified here exactly as models/README.md documents it (fresh
-  // validation data: 100,000 i.i.d. rows, seed 33, not the training's validation file;
-  // certify seed 33: certified. Of 7 fresh validation draws 4 certify, so this pins the
-  // documented run, not the rate), then a
-  // hand-written hover nominal inside its trusted box (x* fixed at hover, u* = 0, 8 s)
-  // executed 20 times on the true quad10d: every run inside the certified tube. With the
-  // noise 30 times its declared bound, runs leave it (the check can fail).
-  const std::string dir = testing::TestTmpPath("quad10d_cert");
+// Certifies the shipped bundle of `system` exactly as models/README.md documents it: fresh
+// validation data (`generate`, the arguments of `safed data generate`), a fresh key, and
+// `safed certify` with `certify_args`; the case is read at 2026-12-14T00:00:00Z.
+testing::CertifiedCase CertifyShippedBundle(const std::string& system, const std::string& generate,
+                                            const std::string& certify_args) {
+  const std::string dir = testing::TestTmpPath(system + "_cert");
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  const std::string bundle = std::string(SAFED_SOURCE_DIR) + "/models/quad10d";
-  ASSERT_EQ(RunSafed("data generate --system quad10d --mode uniform --samples 100000 --seed 33 "
-                     "--quiet --out " + dir + "/val.csv").exit_code, 0);
-  ASSERT_EQ(RunSafed("key generate --out " + dir + "/k").exit_code, 0);
+  const std::string bundle = std::string(SAFED_SOURCE_DIR) + "/models/" + system;
+  EXPECT_EQ(RunSafed("data generate --system " + system + " " + generate + " --quiet --out " + dir +
+                     "/val.csv").exit_code, 0);
+  EXPECT_EQ(RunSafed("key generate --out " + dir + "/k").exit_code, 0);
   const testing::CliResult r =
       RunSafed("certify --model " + bundle + " --validation " + dir + "/val.csv --key " + dir +
-               "/k.key --seed 33 --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
+               "/k.key " + certify_args + " --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
                dir + "/cert.json");
-  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   testing::CertifiedCase c;
   c.bundle_dir = bundle;
   c.certificate_path = dir + "/cert.json";
   c.public_key_path = dir + "/k.pub";
   c.now_unix_s = 1797206400;  // 2026-12-14T00:00:00Z
-  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
-  x0[6] = 9.81;
-  const std::vector<Eigen::VectorXd> u(4, Eigen::VectorXd::Zero(4));
-  const planner::Plan plan = testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5);
-  const auto loaded = testing::LoadCertified(c, plan, dir);
+  return c;
+}
+
+// 20 runs of `plan` on the true system inside the certified tube; with the noise scaled by
+// `beyond` (past the certified bound w + phi), runs leave it: the check can fail.
+void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const planner::Plan& plan,
+                                         double beyond) {
+  const auto loaded = testing::LoadCertified(
+      c, plan, std::filesystem::path(c.certificate_path).parent_path().string());
   execute::ExecuteOptions o;
   o.runs = 20;
   o.seed = 7;
   const execute::ExecutionSummary s = execute::ExecutePlan(loaded->Problem(), o);
   EXPECT_EQ(s.status, execute::ExecuteStatus::kInsideTube) << s.BriefReport();
   EXPECT_EQ(s.runs_with_tube_violation, 0);
-  o.noise_scale = 30.0;
-  EXPECT_GT(execute::ExecutePlan(loaded->Problem(), o).runs_with_tube_violation, 0);
+  std::printf("noise scale 1: tracking %.4g +- %.4g (worst %.4g), worst d / eta %.3g, max eta %.4g, "
+              "controller step median %.3g us, p99 %.3g us\n",
+              s.tracking_error.mean, s.tracking_error.std, s.tracking_error.worst, s.worst_distance_ratio,
+              s.max_eta, 1e6 * s.controller_time.median_s, 1e6 * s.controller_time.p99_s);
+  o.noise_scale = beyond;
+  const execute::ExecutionSummary b = execute::ExecutePlan(loaded->Problem(), o);
+  EXPECT_GT(b.runs_with_tube_violation, 0);
+  std::printf("noise scale %g: %s\n", beyond, b.BriefReport().c_str());
+}
+
+TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
+  // quad10d: 100,000 i.i.d. rows, seed 33, not the training's validation file; certify seed
+  // 33: certified (of 7 fresh validation draws 4 certify, so this pins the documented run,
+  // not the rate). A hand-written hover nominal inside its trusted box (x* fixed at hover,
+  // u* = 0, 8 s); 30 times the declared noise bound leaves the tube.
+  const testing::CertifiedCase c = CertifyShippedBundle(
+      "quad10d", "--mode uniform --samples 100000 --seed 33", "--seed 33");
+  ASSERT_FALSE(::testing::Test::HasFailure());
+  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
+  x0[6] = 9.81;
+  const std::vector<Eigen::VectorXd> u(4, Eigen::VectorXd::Zero(4));
+  ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5), 30.0);
+}
+
+TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {
+  // The jackal: 110,000 mixed-terrain rollout rows, seed 24; certify seed 25 with 250 phi
+  // batches (models/README.md: of the certify seeds 24-29 on these rows, 25 and 29 certify;
+  // this pins the documented run, not the rate). A hand-written nominal along py = 1.5
+  // (clear of the rough patch): 0.6 m/s, speeding up and slowing down, 8 s, on the true
+  // jackal (mixed terrain). The certified w + phi is about 45 times the smooth floor's noise
+  // bound (w covers the patch everywhere), so "beyond the certified bound" is a scale of 300
+  // (at 100, 9 of 20 runs leave; at 30, none: worst d / eta 0.43).
+  const testing::CertifiedCase c = CertifyShippedBundle(
+      "jackal", "--mode rollout --terrain mixed --samples 110000 --seed 24",
+      "--seed 25 --phi-batches 250");
+  ASSERT_FALSE(::testing::Test::HasFailure());
+  Eigen::VectorXd x0(5);
+  x0 << -3.5, 1.5, 0.0, 0.6, 0.0;
+  const std::vector<Eigen::VectorXd> u = {Eigen::Vector2d(0.05, 0), Eigen::Vector2d(0.05, 0),
+                                          Eigen::Vector2d(-0.05, 0), Eigen::Vector2d(-0.05, 0)};
+  ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1}, 0.3), 300.0);
 }
 
 }  // namespace

@@ -237,6 +237,13 @@ TEST(Experiment, PaperDefaults) {
   EXPECT_EQ(o.naive.plans, 20);
   EXPECT_EQ(o.naive.runs, 5);
   EXPECT_EQ(experiment::PaperValidationRows("quad10d"), 100000);
+  experiment::CertificationDefaults("quad10d", &o);
+  EXPECT_EQ(o.validation_rows, 100000);
+  EXPECT_EQ(o.certify.phi_num_batches, 50);
+  experiment::CertificationDefaults("jackal", &o);
+  EXPECT_EQ(o.validation_rows, 110000);
+  EXPECT_EQ(o.certify.phi_num_batches, 250);
+  EXPECT_THROW(experiment::CertificationDefaults("mars", &o), InputError);
   EXPECT_TRUE(experiment::PaperResults("toy1d").is_null());
   EXPECT_DOUBLE_EQ(experiment::PaperResults("jackal")["safed"]["tracking_error"]["mean"].get<double>(), 0.193);
   EXPECT_THROW(experiment::PaperBudgets("mars", &o), InputError);

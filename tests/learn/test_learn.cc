@@ -9,8 +9,10 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
+#include "datasets/dataset.h"
 #include "datasets/generate.h"
 #include "datasets/systems.h"
+#include "datasets/true_system.h"
 #include "learn/learn.h"
 #include "learn/train.h"
 #include "models/bundle.h"
@@ -277,18 +279,27 @@ TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
   }
 }
 
-TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
-  const std::string train = Tmp("train.csv"), wtrain = Tmp("w.csv"), cfg = Tmp("cfg.json"),
-                    out = Tmp("bundle");
+// Trains a tiny jackal bundle (f 32-32, 5 epochs; the neural metric, 3 epochs) on 1,000
+// smooth-floor and 1,000 mixed-terrain rows into Tmp(tag + "bundle"), with `w_config` (the
+// config's w entries) added; returns the quality summary.
+nlohmann::json TrainTinyJackal(const std::string& tag, const std::string& w_config) {
+  const std::string train = Tmp(tag + "train.csv"), wtrain = Tmp(tag + "w.csv"),
+                    cfg = Tmp(tag + "cfg.json"), out = Tmp(tag + "bundle");
   Generate("jackal", 1000, 21, JackalTerrain::kSmooth, train);
   Generate("jackal", 1000, 22, JackalTerrain::kMixed, wtrain);
-  WriteFileAtomic(cfg, R"({"f": {"hidden": [32, 32], "epochs": 5},
-                           "w": {"hidden": [16], "epochs": 5}, "metric": "neural",
+  WriteFileAtomic(cfg, R"({"f": {"hidden": [32, 32], "epochs": 5}, "metric": "neural",
                            "ccm": {"diag_hidden": [16], "offdiag_hidden": [16],
-                                   "lambda_hidden": [8], "epochs": 3, "points_per_epoch": 512}})");
+                                   "lambda_hidden": [8], "epochs": 3, "points_per_epoch": 512})" +
+                           w_config + "}");
   TrainRequest req = Request("jackal", train, cfg, out);
   req.disturbance_data = wtrain;
-  const nlohmann::json q = RunTraining(req);
+  return RunTraining(req);
+}
+
+TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
+  const nlohmann::json q =
+      TrainTinyJackal("", R"(, "w_kind": "network", "w": {"hidden": [16], "epochs": 5})");
+  const std::string out = Tmp("bundle");
   const ModelBundle b = LoadModelBundle(out);
   EXPECT_EQ(b.dynamics->kind(), "network_f_constant_g");
   EXPECT_EQ(b.metric->kind(), "cholesky_network");
@@ -303,6 +314,28 @@ TEST(EndToEnd, TinyJackalBundleLoadsThroughTheRuntime) {
   Eigen::VectorXd x(5);
   x << 0.3, -1.0, 0.4, 0.8, 0.1;
   EXPECT_LT(OrthogonalityResidual(*b.dynamics, *b.metric, x, gp), 1e-12);
+}
+
+// The jackal's default w: constant, per component 1.02 times the largest |xdot - hhat| over
+// the w rows, at least the floor 0.1 (the exact rows v, omega), so every w row is covered.
+TEST(EndToEnd, TinyJackalConstantWCoversItsRows) {
+  const nlohmann::json q = TrainTinyJackal("c", "");
+  const std::string out = Tmp("cbundle"), wtrain = Tmp("cw.csv");
+  const ModelBundle b = LoadModelBundle(out);
+  EXPECT_EQ(b.disturbance->kind(), "constant");
+  const Dataset w = ReadDataset(wtrain, *MakeTrueSystem("jackal"));
+  Eigen::VectorXd largest = Eigen::VectorXd::Zero(5);
+  for (Eigen::Index i = 0; i < w.size(); ++i) {
+    const Eigen::VectorXd x = w.x.row(i).transpose(), u = w.u.row(i).transpose();
+    const Eigen::VectorXd e = (w.xdot.row(i).transpose() - b.dynamics->F(x) - b.dynamics->G(x) * u).cwiseAbs();
+    largest = largest.cwiseMax(e);
+  }
+  const Eigen::VectorXd wb = b.disturbance->Evaluate(Eigen::VectorXd::Zero(5), Eigen::VectorXd::Zero(2));
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_NEAR(wb[k], std::max(1.02 * largest[k], 0.1), 1e-12) << "component " << k;
+  }
+  EXPECT_GT(wb[0], 0.1);  // the rough patch's rows set the planar components
+  EXPECT_EQ(q["hinge_training"]["fraction_all_components"].get<double>(), 1.0);
 }
 
 // The smooth-floor jackal's true nominal dynamics (shared/notes/systems.md), as a Dynamics.
