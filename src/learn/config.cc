@@ -10,13 +10,16 @@
 //   256-512-256; training time on 2 cores), lambda a constant 0.05 (a learned lambda(x)
 //   collapsed towards 0 at its minimum, and lambda = 0.3 left 22 % of D_x violating C1),
 //   tau -0.05 (paper -0.01; with -0.01 C1 < 0 on 99.46 % of D_x, with -0.05 on 99.906 %).
-//   jackal w: size penalty 0.05 and calibration to 90 % coverage (see the jackal defaults).
+//   jackal network w: size penalty 0.05 and calibration to 90 % coverage (see the defaults).
 //   quad10d: the paper learns w (3 x 256) and a neural CCM on the known nominal model over
 //   the data domain; here w is a constant (per-component largest |xdot - hhat| on the rows in
 //   D, times 1 + margin, with a floor) and W a constant CCM by the robust SDP, on a trusted domain that is the
 //   near-hover part of the data domain (thrust in [0.8 g, 1.25 g], roll and pitch within
 //   pi/6): over the data domain's +-pi/3 and [0.5 g, 2 g] no constant W contracts (lambda
 //   collapses to 0). With W and w constant, Theta w is constant: L_Thetaw = 0 exactly.
+//   "metric": "neural" trains the paper's neural CCM instead (neural_ccm; see the defaults).
+//   jackal w: constant by default (w_kind, w_constant; see the defaults), the paper's hinge
+//   network with "w_kind": "network".
 //   Loss weights, learning rates and epochs: this project's choice.
 #include <cmath>
 #include <set>
@@ -56,8 +59,10 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
     return;
   }
   if (key == "metric") {
-    if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural"))
-      fail("must be \"planar\" (W = T(theta) P T(theta)^T by SDP) or \"neural\" (the paper's networks)");
+    if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural" &&
+                           v.get<std::string>() != "constant"))
+      fail("must be \"planar\" (jackal: W = T(theta) P T(theta)^T by SDP), \"constant\" (quad10d: "
+           "constant W by SDP) or \"neural\" (the paper's networks)");
     return;
   }
   if (key == "activation") {
@@ -203,6 +208,18 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
   }
   if (system == "quad10d") {
     return {{"w", {{"floor", 1e-3}, {"margin", 0.02}}},
+            {"metric", "constant"},
+            // The paper's neural CCM (W of (vx, vy, vz); paper 3 x 256 networks, here 64-64
+            // for 2-core training) at the paper's lambda = 1.29 (a constant), tau -0.1 (paper
+            // -0.01), 1,200 epochs, on the trusted box, with "metric": "neural"; not the
+            // default: it reaches C1 < 0 on 99.905 % of D_x (models/quad10d_neural), so C1bar
+            // is positive somewhere and it cannot certify. At lambda 1.0 and the same
+            // settings the training diverged (C1 < 0 nowhere); at 300 epochs, tau -0.05: 99.77 %.
+            {"neural_ccm", {{"diag_hidden", {64, 64}}, {"offdiag_hidden", {64, 64}},
+                            {"lambda_hidden", {32, 32}}, {"activation", "relu"}, {"w_lb", 0.1},
+                            {"tau", -0.1}, {"alpha1", 1.0}, {"alpha2", 0.001}, {"alpha3", 0.1},
+                            {"lambda_cap", 2.0}, {"lambda_fixed", 1.29}, {"epochs", 1200},
+                            {"points_per_epoch", 4096}, {"batch_size", 256}, {"lr", 2e-3}}},
             {"ccm", {{"cond_max", 200.0}, {"margin", 0.01}, {"lambda_upper", 5.0},
                      {"lambda_tol", 1e-2}, {"max_iterations", 500}, {"lambda_fraction", 0.8},
                      {"initial_points", 32}, {"check_points", 20000}, {"add_per_round", 16},

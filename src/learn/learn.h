@@ -180,9 +180,11 @@ struct NeuralCcmResult {
 };
 
 // Trains W(x) on the states `input_indices` (unactuated: orthogonality by construction) for
-// dynamics f(x) given as an Mlp (jackal) and constant g (n x m, [0; G2]). Points are drawn
-// uniformly in the box [x_lower, x_upper].
-NeuralCcmResult TrainNeuralCcm(const Mlp& f, const Eigen::MatrixXd& g,
+// the dynamics' f(x) (a learned network: the jackal; the known nominal model: quad10d) and
+// its constant g (n x m, [0; G2]). f and df/dx are evaluated by the runtime (`F`, `DfDx`) at
+// each batch of points, which are drawn uniformly in the box [x_lower, x_upper]; f is frozen,
+// so only W's networks carry gradients.
+NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
                                const std::vector<int>& input_indices,
                                const Eigen::VectorXd& x_lower, const Eigen::VectorXd& x_upper,
                                const NeuralCcmOptions& options, const EpochCallback& cb);

@@ -254,7 +254,7 @@ Mlp TrainDisturbanceNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u,
   return mlp;
 }
 
-NeuralCcmResult TrainNeuralCcm(const Mlp& f_mlp, const Eigen::MatrixXd& g,
+NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
                                const std::vector<int>& input_indices,
                                const Eigen::VectorXd& x_lower, const Eigen::VectorXd& x_upper,
                                const NeuralCcmOptions& opt, const EpochCallback& cb) {
@@ -262,25 +262,7 @@ NeuralCcmResult TrainNeuralCcm(const Mlp& f_mlp, const Eigen::MatrixXd& g,
   const int n = static_cast<int>(g.rows());
   const int ns = static_cast<int>(input_indices.size());
   const int n_off = n * (n - 1) / 2;
-  // f as a frozen torch network with the runtime's weights.
-  Net f;
-  for (const DenseLayer& layer : f_mlp.layers()) {
-    torch::nn::Linear lin(static_cast<int>(layer.weight.cols()), static_cast<int>(layer.weight.rows()));
-    lin->to(torch::kFloat64);
-    {
-      torch::NoGradGuard guard;
-      lin->weight.copy_(ToTorch(layer.weight));
-      lin->bias.copy_(ToTorch(layer.bias).squeeze(1));
-    }
-    lin->weight.set_requires_grad(false);
-    lin->bias.set_requires_grad(false);
-    f.linears.push_back(lin);
-    f.acts.push_back(layer.activation);
-  }
-  f.in_mean = torch::zeros({1, n}, torch::kFloat64);
-  f.in_std = torch::ones({1, n}, torch::kFloat64);
-  f.out_mean = torch::zeros({1, n}, torch::kFloat64);
-  f.out_std = torch::ones({1, n}, torch::kFloat64);
+  SAFED_CHECK(f.state_dim() == n, "TrainNeuralCcm: f and g sizes");
 
   Net diag = BuildNet(ns, n, opt.diag, Activation::kSoftplus);
   Net off = BuildNet(ns, n_off, opt.offdiag, Activation::kIdentity);
@@ -314,18 +296,17 @@ NeuralCcmResult TrainNeuralCcm(const Mlp& f_mlp, const Eigen::MatrixXd& g,
     torch::Tensor c1_max, w, lambda;
   };
   auto evaluate = [&](const torch::Tensor& x) {
-    torch::Tensor fx, jac;
-    {
-      torch::NoGradGuard guard;
-      fx = ForwardTangent(f, x, torch::zeros_like(x)).first;
-      std::vector<torch::Tensor> cols;
-      for (int k = 0; k < n; ++k) {
-        torch::Tensor e = torch::zeros_like(x);
-        e.select(1, k).fill_(1.0);
-        cols.push_back(ForwardTangent(f, x, e).second);  // B x n: column k of df/dx
-      }
-      jac = torch::stack(cols, 2);  // B x n x n, jac[b][i][k] = df_i/dx_k
+    // f(x) and df/dx by the runtime, row by row (frozen: no gradient flows into f).
+    const Eigen::MatrixXd xs = ToEigen(x);
+    Eigen::MatrixXd fxs(xs.rows(), n), jacs(xs.rows(), n * n);
+    for (Eigen::Index b = 0; b < xs.rows(); ++b) {
+      const Eigen::VectorXd xb = xs.row(b).transpose();
+      fxs.row(b) = f.F(xb).transpose();
+      const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> a = f.DfDx(xb);
+      jacs.row(b) = Eigen::Map<const Eigen::RowVectorXd>(a.data(), n * n);
     }
+    const torch::Tensor fx = ToTorch(fxs);
+    const torch::Tensor jac = ToTorch(jacs).view({xs.rows(), n, n});  // jac[b][i][k] = df_i/dx_k
     const torch::Tensor s = x.index_select(1, idx_t);
     const torch::Tensor sdot = fx.index_select(1, idx_t);
     const auto [d, dd] = ForwardTangent(diag, s, sdot);

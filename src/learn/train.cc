@@ -199,6 +199,27 @@ json BoxDomain(const Box& dx, const Box& du) {
           {"u", Region::MakeBox(du.lower, du.upper).ToJson()}};
 }
 
+// The neural CCM's options from a config block (the jackal's "ccm", quad10d's "neural_ccm").
+NeuralCcmOptions NeuralOptions(const json& cc, std::uint64_t seed) {
+  NeuralCcmOptions no;
+  no.diag = Spec(cc, "diag_hidden");
+  no.offdiag = Spec(cc, "offdiag_hidden");
+  no.lambda_net = Spec(cc, "lambda_hidden");
+  no.w_lb = cc.at("w_lb").get<double>();
+  no.tau = cc.at("tau").get<double>();
+  no.alpha1 = cc.at("alpha1").get<double>();
+  no.alpha2 = cc.at("alpha2").get<double>();
+  no.alpha3 = cc.at("alpha3").get<double>();
+  no.lambda_cap = cc.at("lambda_cap").get<double>();
+  no.lambda_fixed = cc.at("lambda_fixed").get<double>();
+  no.epochs = cc.at("epochs").get<int>();
+  no.points_per_epoch = cc.at("points_per_epoch").get<int>();
+  no.batch_size = cc.at("batch_size").get<int>();
+  no.lr = cc.at("lr").get<double>();
+  no.seed = seed;
+  return no;
+}
+
 // The robust SDP and its cutting planes (planar metric, or constant metric of quad10d).
 PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
   PlanarCcmOptions po;
@@ -467,22 +488,47 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     dynamics = std::make_unique<Quad10dNominalDynamics>();
     trusted_x = Quad10dTrustedBox(config.at("domain"), sys->data_domain());
     auto t = Clock::now();
-    const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
-    ConstantCcmTrainResult cr = TrainRobustConstantCcm(*dynamics, trusted_x, po);
-    timings["ccm_s"] = Seconds(t);
-    quality["ccm_solver"] = cr.info;
-    if (!cr.metric) {
-      throw InputError("no constant CCM on " + std::to_string(cr.states) +
-                           " sampled states of the trusted box (cond_max " +
-                           FormatDouble(po.sdp.cond_max) + ")",
-                       "config: field 'ccm'");
+    const std::string kind = config.at("metric").get<std::string>();
+    if (kind == "neural") {
+      // The paper's neural CCM on the known nominal model: W(vx, vy, vz) (unactuated states,
+      // so orthogonality holds by construction; g = [0; I_4]) over the trusted box.
+      Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
+      g.bottomRows(m).setIdentity();
+      const std::vector<int> idx = {3, 4, 5};
+      const NeuralCcmOptions no = NeuralOptions(config.at("neural_ccm"), req.seed + 1);
+      EpochPrinter cp("W (CCM)", req.quiet);
+      NeuralCcmResult ncr =
+          TrainNeuralCcm(*dynamics, g, idx, trusted_x.lower, trusted_x.upper, no, std::ref(cp));
+      timings["ccm_s"] = Seconds(t);
+      metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
+                                                       idx, n, no.w_lb);
+      lambda = ncr.lambda;
+    } else if (kind == "constant") {
+      const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
+      ConstantCcmTrainResult cr = TrainRobustConstantCcm(*dynamics, trusted_x, po);
+      timings["ccm_s"] = Seconds(t);
+      quality["ccm_solver"] = cr.info;
+      if (!cr.metric) {
+        throw InputError("no constant CCM on " + std::to_string(cr.states) +
+                             " sampled states of the trusted box (cond_max " +
+                             FormatDouble(po.sdp.cond_max) + ")",
+                         "config: field 'ccm'");
+      }
+      Say(req.quiet, "ccm: constant W, lambda " + FormatDouble(cr.lambda) + " on " +
+                         std::to_string(cr.states) + " states");
+      solver_log = cr.log;
+      metric = std::move(cr.metric);
+      lambda = cr.lambda;
+    } else {
+      throw InputError("quad10d's metric must be \"constant\" (SDP) or \"neural\", got \"" + kind + "\"",
+                       "config: field 'metric'");
     }
-    Say(req.quiet, "ccm: constant W, lambda " + FormatDouble(cr.lambda) + " on " +
-                       std::to_string(cr.states) + " states");
-    solver_log = cr.log;
-    metric = std::move(cr.metric);
-    lambda = cr.lambda;
   } else {  // jackal
+    const std::string kind = config.at("metric").get<std::string>();
+    if (kind != "planar" && kind != "neural") {
+      throw InputError("the jackal's metric must be \"planar\" (SDP) or \"neural\", got \"" + kind + "\"",
+                       "config: field 'metric'");
+    }
     auto t = Clock::now();
     Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
     g.bottomRows(m).setIdentity();
@@ -497,7 +543,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     quality["f_reproduction_max_abs"] = f_repro;
     t = Clock::now();
     dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
-    if (config.at("metric").get<std::string>() == "planar") {
+    if (kind == "planar") {
       const PlanarCcmOptions po = RobustCcmOptions(config.at("planar_ccm"), req.seed + 1);
       PlanarCcmResult pc = TrainPlanarCcm(*dynamics, sys->data_domain(), po);
       timings["ccm_s"] = Seconds(t);
@@ -511,27 +557,11 @@ nlohmann::json RunTraining(const TrainRequest& req) {
       metric = std::move(pc.metric);
       lambda = pc.lambda;
     } else {
-      const json& cc = config.at("ccm");
-      NeuralCcmOptions no;
-      no.diag = Spec(cc, "diag_hidden");
-      no.offdiag = Spec(cc, "offdiag_hidden");
-      no.lambda_net = Spec(cc, "lambda_hidden");
-      no.w_lb = cc.at("w_lb").get<double>();
-      no.tau = cc.at("tau").get<double>();
-      no.alpha1 = cc.at("alpha1").get<double>();
-      no.alpha2 = cc.at("alpha2").get<double>();
-      no.alpha3 = cc.at("alpha3").get<double>();
-      no.lambda_cap = cc.at("lambda_cap").get<double>();
-      no.lambda_fixed = cc.at("lambda_fixed").get<double>();
-      no.epochs = cc.at("epochs").get<int>();
-      no.points_per_epoch = cc.at("points_per_epoch").get<int>();
-      no.batch_size = cc.at("batch_size").get<int>();
-      no.lr = cc.at("lr").get<double>();
-      no.seed = req.seed + 1;
-      const Box dx = sys->data_domain();
       EpochPrinter cp("W (CCM)", req.quiet);
       const std::vector<int> idx = {0, 1, 2};
-      NeuralCcmResult ncr = TrainNeuralCcm(f, g, idx, dx.lower, dx.upper, no, std::ref(cp));
+      const NeuralCcmOptions no = NeuralOptions(config.at("ccm"), req.seed + 1);
+      const Box dx = sys->data_domain();
+      NeuralCcmResult ncr = TrainNeuralCcm(*dynamics, g, idx, dx.lower, dx.upper, no, std::ref(cp));
       timings["ccm_s"] = Seconds(t);
       metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
                                                        idx, n, no.w_lb);

@@ -181,7 +181,8 @@ TEST(ExecuteCli, UsageErrorsExit2) {
 
 // Certifies the shipped bundle of `system` exactly as models/README.md documents it: fresh
 // validation data (`generate`, the arguments of `safed data generate`), a fresh key, and
-// `safed certify` with `certify_args`; the case is read at 2026-12-14T00:00:00Z.
+// `safed certify` with `certify_args`; `safed cert verify` must accept the certificate; the
+// case is read at 2026-12-14T00:00:00Z.
 testing::CertifiedCase CertifyShippedBundle(const std::string& system, const std::string& generate,
                                             const std::string& certify_args) {
   const std::string dir = testing::TestTmpPath(system + "_cert");
@@ -196,6 +197,10 @@ testing::CertifiedCase CertifyShippedBundle(const std::string& system, const std
                "/k.key " + certify_args + " --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
                dir + "/cert.json");
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  // safed cert verify accepts it for the shipped bundle (the "cert verify accepts it").
+  const testing::CliResult v = RunSafed("cert verify " + dir + "/cert.json --trust " + dir +
+                                        "/k.pub --model " + bundle);
+  EXPECT_EQ(v.exit_code, 0) << v.out << v.err;
   testing::CertifiedCase c;
   c.bundle_dir = bundle;
   c.certificate_path = dir + "/cert.json";

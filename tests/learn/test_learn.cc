@@ -409,6 +409,33 @@ TEST(PlanarCcm, TrainingRefusesWhenTheSdpIsInfeasible) {
   ExpectRefusedWithoutBundle(Request("jackal", train, cfg, out), {"planar CCM is infeasible"});
 }
 
+// The paper's neural CCM on quad10d's known nominal model ("metric": "neural"): W of
+// (vx, vy, vz) only, trained briefly; it loads through the runtime with orthogonality to
+// round-off and its quality figures recorded (a tiny run: no contraction claim).
+TEST(EndToEnd, TinyQuad10dNeuralCcmLoadsThroughTheRuntime) {
+  const std::string train = Tmp("nqtrain.csv"), cfg = Tmp("nqcfg.json"), out = Tmp("nqbundle");
+  Generate("quad10d", 2000, 43, JackalTerrain::kMixed, train, SampleMode::kUniform);
+  WriteFileAtomic(cfg, R"({"metric": "neural",
+                           "neural_ccm": {"diag_hidden": [8], "offdiag_hidden": [8],
+                                          "lambda_hidden": [4], "epochs": 2, "points_per_epoch": 512}})");
+  TrainRequest req = Request("quad10d", train, cfg, out);
+  const nlohmann::json q = RunTraining(req);
+  const ModelBundle b = LoadModelBundle(out);
+  EXPECT_EQ(b.dynamics->kind(), "known_nominal");
+  EXPECT_EQ(b.metric->kind(), "cholesky_network");
+  EXPECT_EQ(b.metric->input_indices(), (std::vector<int>{3, 4, 5}));
+  EXPECT_TRUE(b.orthogonality_by_construction);
+  EXPECT_DOUBLE_EQ(b.lambda, 1.29);  // the configured constant rate (the paper's)
+  EXPECT_EQ(q["c1"]["points"], 100000);
+  const Eigen::MatrixXd gp = AnnihilatorOfG(b.dynamics->G(Eigen::VectorXd::Zero(10)));
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(10);
+  x << 0.3, -1.0, 0.4, 0.8, 0.1, -0.5, 9.81, 0.1, -0.2, 0.5;
+  EXPECT_LT(OrthogonalityResidual(*b.dynamics, *b.metric, x, gp), 1e-12);
+  // A metric name that is not quad10d's: a located error before any training.
+  WriteFileAtomic(cfg, R"({"metric": "planar"})");
+  ExpectRefusedWithoutBundle(Request("quad10d", train, cfg, Tmp("nqbad")), {"metric", "planar"});
+}
+
 TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
   // The known nominal model, w constant, W by the robust SDP on a small near-hover box; the
   // SDP budget is reduced (few states, coarse bisection), not the checks.
