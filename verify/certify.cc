@@ -340,8 +340,10 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     const ConstantEstimate& phi_c = s.constants.front();
     SAFED_CHECK(phi_c.name == "phi", "phi is estimated first");
     lo.phi = phi_c.certified && std::isfinite(phi_c.value) ? phi_c.value : 0.0;
-    const std::string term = "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
-                             FormatDouble(lo.phi) + ") of ||Theta d||";
+    const std::string term =
+        "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
+        (phi_c.certified ? FormatDouble(lo.phi) : std::string("0: phi not certified")) +
+        ") of ||Theta d||";
     s.constants.push_back(EvtUpper(
         "L_Thetaw",
         SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),

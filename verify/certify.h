@@ -7,7 +7,9 @@
 //   phi             upper   validation rows in D            never (needs data)
 //   C1bar           upper   lambda_max(C1(x)), x ~ D_x      linear dynamics + constant metric
 //   delta_u         upper   ||u_fb|| / ||x - x*||           never
-//   L_Thetaw        upper   slopes of Theta w               constant metric + constant w (0)
+//   L_Thetaw        upper   local Lipschitz constants (or   constant w + constant or
+//                           slopes) of the disturbance       rotation-invariant metric (0)
+//                           term b (controller/tube.h)
 //   lambda_min_M    lower   lambda_min(M(x)), x ~ D_x       constant metric
 //
 // Each EVT constant: samples -> batch maxima (minima for lambda_min_M) -> GEV fit (Ceres) ->

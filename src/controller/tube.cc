@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -34,8 +35,11 @@ double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_wid
   std::vector<Eigen::Index> active;
   for (Eigen::Index i = 0; i < n; ++i) {
     const double v = half_widths[i];
-    if (!std::isfinite(v) || v < 0) {
-      throw InputError("disturbance half-width " + std::to_string(i) + " must be finite and >= 0, got " +
+    // A non-finite width (a model evaluated where it overflows) makes the term NaN, and with
+    // it the tube: the planner refuses that candidate, the checker and execution report it.
+    if (!std::isfinite(v)) return std::numeric_limits<double>::quiet_NaN();
+    if (v < 0) {
+      throw InputError("disturbance half-width " + std::to_string(i) + " must be >= 0, got " +
                        std::to_string(v), "tube disturbance term");
     }
     if (v > 0) active.push_back(i);

@@ -1,10 +1,10 @@
 // The tracking-tube bound (paper eqs. (trackerr), (plantrackerr), (track_dist_bound),
 // (trk_bnd)), with the project's square-root departure (shared/notes/method.md):
 //
-//   eta' = -lambda eta + ||Theta(x*)(w(x*, u*) + phi 1)||
-//          + L_Thetaw (1 + delta_u / sqrt(lambda_min(M))) eta,
+//   eta' = -lambda eta + b(x*, u*) + L_Thetaw (1 + delta_u / sqrt(lambda_min(M))) eta,
 //
-// where eta(t) >= d(x(t), x*(t)) is a Riemannian distance, and
+// b the disturbance term (below: the bound of ||Theta d|| over |d| <= w + phi; the paper
+// writes ||Theta(x*)(w(x*, u*) + phi 1)||), where eta(t) >= d(x(t), x*(t)) is a Riemannian distance, and
 //   ||x1 - x2|| <= d(x1, x2) / sqrt(lambda_min(M))      (M >= lambda_min I along the geodesic)
 // converts it to a Euclidean radius. The text divides by lambda_min(M) without the root, which
 // is only conservative when lambda_min(M) <= 1; the root is used everywhere here.
@@ -22,7 +22,7 @@ namespace safed {
 struct TubeConstants {
   double lambda = 0.0;        // contraction rate (1/s)
   double phi = 0.0;           // verified bound on |h - hhat| - w
-  double l_theta_w = 0.0;     // Lipschitz constant of Theta w
+  double l_theta_w = 0.0;     // Lipschitz constant of the disturbance term b
   double delta_u = 0.0;       // ||u_fb|| <= delta_u ||x - x*||
   double lambda_min_m = 0.0;  // lower bound of the eigenvalues of M over D_x
   bool IsValid(std::string* error) const;
@@ -32,7 +32,8 @@ struct TubeConstants {
 // semidefinite. A convex function attains its maximum over a box at a vertex, so this is the
 // largest sqrt((s.v)^T M (s.v)) over sign vectors s; the k nonzero half-widths give 2^(k-1)
 // vertices up to s -> -s, enumerated in Gray-code order (one column update each, O(2^(k-1) n)).
-// Throws InputError for a negative or non-finite half-width or more than 24 nonzero ones.
+// NaN when a half-width is not finite; throws InputError for a negative half-width or more
+// than 24 nonzero ones.
 // `signs`, when given, receives a maximising sign vector (+1 where the half-width is 0).
 double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_widths,
                        Eigen::VectorXd* signs = nullptr);

@@ -132,7 +132,8 @@ std::int64_t PaperValidationRows(const std::string& system);
 // The certification defaults of an experiment: the validation size and phi's batch count.
 // The paper's size and 50 batches, but for the jackal 110,000 rows and 250 batches (project
 // choice, models/README.md: with the paper's 1,100 rows, or 11,000, phi's xi interval reaches
-// 0; the rough patch, 7.7 % of the rows, sets the tail and every batch needs some of its rows).
+// 0 on rollout data; the rough patch, 7.7 % of rollout rows and 6.5 % of the experiment's
+// uniform rows, sets the tail and every batch needs some of its rows).
 // Throws InputError naming `system` for another.
 void CertificationDefaults(const std::string& system, ExperimentOptions* options);
 

@@ -4,7 +4,8 @@
 // evaluations): its own RK4 re-integrates every edge of the nominal trajectory at `refine`
 // times the plan's resolution (from the plan's state at the edge start, with the plan's u*,
 // through Dynamics::Evaluate); its own solution of the tube ODE (shared/notes/method.md item
-// 7: eta' = a eta + ||Theta(x*)(w(x*, u*) + phi)||, exact on each fine step with the
+// 7: eta' = a eta + b(x*, u*), b the bound of ||Theta d|| over |d| <= w + phi (its own
+// vertex enumeration; controller/tube.h for the definition), exact on each fine step with the
 // disturbance term held at the larger of its end values) runs from the scenario's eta0 over
 // the whole plan with the constants of the certificate it is given (not the plan's), the term
 // raised by the Lipschitz bound L_Thetaw sqrt(lambda_max(M)) (L/2 + bow) of its excursion

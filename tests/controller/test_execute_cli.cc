@@ -199,7 +199,7 @@ testing::CertifiedCase CertifyShippedBundle(const std::string& system, const std
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   // safed cert verify accepts it for the shipped bundle (the "cert verify accepts it").
   const testing::CliResult v = RunSafed("cert verify " + dir + "/cert.json --trust " + dir +
-                                        "/k.pub --model " + bundle);
+                                        "/k.pub --model " + bundle + " --now 2026-12-14T00:00:00Z");
   EXPECT_EQ(v.exit_code, 0) << v.out << v.err;
   testing::CertifiedCase c;
   c.bundle_dir = bundle;

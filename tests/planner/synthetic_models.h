@@ -103,7 +103,7 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
   return dir;
 }
 
-// The planar bundle's tube constants: eta' = -0.8 eta + ||Theta (w + phi)|| (lambda_min_M = 1;
+// The planar bundle's tube constants: eta' = -0.8 eta + b (lambda_min_M = 1;
 // with another lambda_min_M, the bundle written with the same one).
 inline TubeConstants PlanarConstants(double lambda_min_m = 1.0, double delta_u = 1.0) {
   return {1.0, 0.005, 0.1, delta_u, lambda_min_m};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
@@ -134,8 +134,9 @@ inline TubeConstants Quad10dConstants() {  // paper: lambda 1.29, phi 0.0075; Th
   return {1.29, 0.0075, 0.0, 1.0, 1.0};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
 }
 
-// The paper's certified jackal constants (for the shipped bundle, whose learned w is too loose
-// for them to give a usable tube: tests only check that the gate admits it and planning runs).
+// The paper's certified jackal constants (for the shipped bundle, whose constant w covers the
+// rough patch everywhere, too wide for them to give a usable tube: tests only check that the
+// gate admits it and planning runs).
 inline TubeConstants JackalPaperConstants() {
   return {0.3277, 0.000204, 0.046, 0.106, 0.1508};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
 }

@@ -225,8 +225,23 @@ void ExpectLocalLipschitzMatchesFiniteDifferences(const ModelBundle& b, const Tr
       gu[k] = (term(x, u + e) - term(x, u - e)) / (2 * h);
     }
     const double expected = std::max(std::sqrt(gx.dot(b.metric->W(x) * gx)), gu.norm());
-    EXPECT_NEAR(local[static_cast<std::size_t>(i)], expected, 1e-6 * (1 + expected)) << "sample " << i;
+    const double l = local[static_cast<std::size_t>(i)];
+    EXPECT_NEAR(l, expected, 1e-6 * (1 + expected)) << "sample " << i;
     EXPECT_GT(expected, 0.0);
+    // Independently of that formula: the constant bounds every finite-difference slope of b
+    // against the length sqrt(dx^T M dx) + ||du||, and the steepest of many approaches it.
+    Rng dirs(100 + static_cast<std::uint64_t>(i));
+    const Eigen::MatrixXd m = b.metric->M(x);
+    double steepest = 0.0;
+    for (int k = 0; k < 3000; ++k) {
+      Eigen::VectorXd dx = RandomVector(b.nx, -1, 1, dirs), du = RandomVector(b.nu, -1, 1, dirs);
+      if (k % 2 == 0) du.setZero(); else dx.setZero();
+      const double length = std::sqrt(dx.dot(m * dx)) + du.norm();
+      const double slope = std::abs(term(x + h * dx, u + h * du) - term(x - h * dx, u - h * du)) / (2 * h * length);
+      EXPECT_LE(slope, l * (1 + 1e-5) + 1e-9) << "sample " << i;
+      steepest = std::max(steepest, slope);
+    }
+    EXPECT_GT(steepest, 0.9 * l) << "sample " << i;
   }
 }
 
@@ -261,12 +276,8 @@ TEST(Samples, ConstantBoundUnderAPlanarMetricHasAConstantTerm) {
   for (int k = 0; k < 50; ++k) {
     const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
     EXPECT_NEAR(TubeDisturbanceTerm(*b.metric, *b.disturbance, x, Eigen::Vector2d::Zero(), so.phi), b0, 1e-12 * b0);
-    // The enclosure bounds every disturbance in the box at every heading.
-    const Eigen::MatrixXd m = b.metric->M(x);
-    for (int j = 0; j < 20; ++j) {
-      const Eigen::VectorXd d = (w.array() + so.phi).matrix().cwiseProduct(RandomVector(5, -1, 1, rng));
-      EXPECT_LE(std::sqrt(d.dot(m * d)), b0 * (1 + 1e-12));
-    }
+    // The enclosure bounds the box's exact supremum at every heading.
+    EXPECT_LE(MaxMNormOverBox(b.metric->M(x), (w.array() + so.phi).matrix()), b0 * (1 + 1e-12));
   }
 }
 

@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include "common/file_io.h"
+#include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 #include "verify/certify.h"
 
@@ -83,6 +85,38 @@ TEST(Certify, BoundsCoverTheKnownConstants) {
   EXPECT_LE(*std::max_element(fresh.begin(), fresh.end()), s.constant("delta_u").value);
   EXPECT_EQ(s.validation_rows, 5000);
   EXPECT_EQ(s.validation_rows_in_domain, 5000);
+}
+
+// A w that varies: L_Thetaw is sampled (not exact) on the disturbance term with the certified
+// phi inside, and its sampler text names that phi.
+TEST(Certify, LThetaWIsSampledWithTheCertifiedPhi) {
+  ModelBundle b = DoubleIntegratorBundle();
+  Rng rng(21);
+  // w = softplus(small tanh features - 4), about 0.018 and varying by about 1 % on the box.
+  DenseLayer hidden, out;
+  hidden.weight = Eigen::MatrixXd::NullaryExpr(8, 3, [&]() { return rng.Uniform(-1, 1); });
+  hidden.bias = Eigen::VectorXd::NullaryExpr(8, [&]() { return rng.Uniform(-1, 1); });
+  hidden.activation = Activation::kTanh;
+  out.weight = Eigen::MatrixXd::NullaryExpr(2, 8, [&]() { return rng.Uniform(-0.01, 0.01); });
+  out.bias = Eigen::Vector2d::Constant(-4.0);
+  out.activation = Activation::kSoftplus;
+  b.disturbance = std::make_unique<NetworkDisturbanceBound>(Mlp({hidden, out}), 2, 1);
+  // The truth's noise: uniform on [-0.02, 0.02], above w (0.0168 to 0.0197) in places, so
+  // phi is certified above 0 and enters the disturbance term.
+  const double half = 0.02;
+  const Dataset v = Validation(b, 5000, 12, [half](Rng& r) {
+    return Eigen::Vector2d(r.Uniform(-half, half), r.Uniform(-half, half));
+  });
+  CertifyOptions options = FastOptions();
+  options.gof_min_pvalue = 0.0;
+  const CertifySummary s = Certify(b, Domain(), v, options);
+  const ConstantEstimate& phi = s.constant("phi");
+  const ConstantEstimate& l = s.constant("L_Thetaw");
+  EXPECT_NE(l.method, "exact");
+  EXPECT_GT(l.sample_extreme, 0.0);
+  ASSERT_TRUE(phi.certified) << s.BriefReport();
+  EXPECT_GT(phi.value, 0.0);
+  EXPECT_NE(l.sampler.find("(phi = " + FormatDouble(phi.value) + ")"), std::string::npos) << l.sampler;
 }
 
 TEST(Certify, UnboundedNoiseGivesNoCertificate) {
