@@ -264,6 +264,46 @@ TEST(Samples, LocalLipschitzUnderAPlanarMetricMatchesFiniteDifferences) {
 
 // A constant w under a rotation-invariant metric: the enclosure does not turn with theta,
 // so b is the same at every state and L_Thetaw is 0 (the box supremum itself would turn).
+// The planar pair undisturbed (w_px = w_py = 0 everywhere, phi = 0): the enclosure's norm is
+// 0 and not differentiable there, and the sampler falls back to the bound
+// sqrt(2) ||U|| max(||J_w,x Theta^-1||, ||J_w,u||); it must still bound every slope of b.
+TEST(Samples, LocalLipschitzFallbackBoundsTheSlopes) {
+  Rng rng(34);
+  DenseLayer hidden, out;
+  hidden.weight = Eigen::MatrixXd::NullaryExpr(8, 7, [&]() { return rng.Uniform(-1, 1); });
+  hidden.bias = Eigen::VectorXd::NullaryExpr(8, [&]() { return rng.Uniform(-1, 1); });
+  hidden.activation = Activation::kTanh;
+  out.weight = Eigen::MatrixXd::NullaryExpr(5, 8, [&]() { return rng.Uniform(-1, 1); });
+  out.weight.topRows(2).setZero();  // px, py: relu(-1) = 0 at every point
+  out.bias = Eigen::VectorXd::Constant(5, 3.0);
+  out.bias.head(2).setConstant(-1.0);
+  out.activation = Activation::kReLU;
+  const ModelBundle b = PlanarBundle(rng, std::make_unique<NetworkDisturbanceBound>(Mlp({hidden, out}), 5, 2));
+  const TrustedDomain d = BoxDomain(5, 2, 2.0);
+  SamplingOptions so;
+  so.seed = 8;
+  const std::vector<double> local = SampleLThetaW(b, d, 10, so);
+  auto term = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& u) {
+    return TubeDisturbanceTerm(*b.metric, *b.disturbance, x, u, 0.0);
+  };
+  for (int i = 0; i < 10; ++i) {
+    Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW), static_cast<std::uint64_t>(i)));
+    const Eigen::VectorXd x = d.x.Sample(r), u = d.u.Sample(r);
+    ASSERT_EQ(b.disturbance->Evaluate(x, u).head(2).norm(), 0.0);
+    const Eigen::MatrixXd m = b.metric->M(x);
+    double steepest = 0.0;
+    for (int k = 0; k < 2000; ++k) {
+      Eigen::VectorXd dx = RandomVector(5, -1, 1, rng), du = RandomVector(2, -1, 1, rng);
+      if (k % 2 == 0) du.setZero(); else dx.setZero();
+      const double h = 1e-6, length = std::sqrt(dx.dot(m * dx)) + du.norm();
+      const double slope = std::abs(term(x + h * dx, u + h * du) - term(x - h * dx, u - h * du)) / (2 * h * length);
+      EXPECT_LE(slope, local[static_cast<std::size_t>(i)] * (1 + 1e-6)) << "sample " << i;
+      steepest = std::max(steepest, slope);
+    }
+    EXPECT_GT(steepest, 0.0);  // b does vary: the bound is not vacuous
+  }
+}
+
 TEST(Samples, ConstantBoundUnderAPlanarMetricHasAConstantTerm) {
   Rng rng(33);
   Eigen::VectorXd w(5);
