@@ -194,9 +194,6 @@ double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eig
   const DisturbanceBox box = TubeDisturbanceBox(*model.metric, x, v);
   Eigen::VectorXd s;
   const double b = MaxMNormOverBox(box.m, box.half_widths, &s);
-  Eigen::MatrixXd tt = Eigen::MatrixXd::Identity(n, n);  // T(theta)^T
-  if (f.planar) tt = f.planar->T(x[f.planar->angle_index()]).transpose();
-  const Eigen::MatrixXd theta_inv = tt.transpose() * f.u_inv;  // (U T^T)^-1
   Eigen::MatrixXd jv = jw;  // d v' / d(x, u)
   bool smooth = b > 0;
   if (f.planar) {
@@ -211,6 +208,9 @@ double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eig
     }
   }
   if (!smooth) {
+    Eigen::MatrixXd tt = Eigen::MatrixXd::Identity(n, n);  // T(theta)^T
+    if (f.planar) tt = f.planar->T(x[f.planar->angle_index()]).transpose();
+    const Eigen::MatrixXd theta_inv = tt.transpose() * f.u_inv;  // (U T^T)^-1
     return std::sqrt(2.0) * SpectralNorm(f.u) *
            std::max(SpectralNorm(jw.leftCols(n) * theta_inv), SpectralNorm(jw.rightCols(m)));
   }

@@ -220,6 +220,21 @@ NeuralCcmOptions NeuralOptions(const json& cc, std::uint64_t seed) {
   return no;
 }
 
+// The paper's neural CCM for `dynamics` (constant g) with W a function of the states `idx`
+// (unactuated: orthogonality by construction), trained on uniform points of `box` with the
+// options of config block `cc`; *lambda receives its rate.
+std::unique_ptr<Metric> TrainNeuralMetric(const Dynamics& dynamics, const std::vector<int>& idx,
+                                          const Box& box, const json& cc, const TrainRequest& req,
+                                          double* lambda) {
+  const NeuralCcmOptions no = NeuralOptions(cc, req.seed + 1);
+  EpochPrinter cp("W (CCM)", req.quiet);
+  NeuralCcmResult ncr = TrainNeuralCcm(dynamics, dynamics.G(box.lower), idx, box.lower,
+                                       box.upper, no, std::ref(cp));
+  *lambda = ncr.lambda;
+  return std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag), idx,
+                                                 dynamics.state_dim(), no.w_lb);
+}
+
 // The robust SDP and its cutting planes (planar metric, or constant metric of quad10d).
 PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
   PlanarCcmOptions po;
@@ -490,19 +505,10 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     auto t = Clock::now();
     const std::string kind = config.at("metric").get<std::string>();
     if (kind == "neural") {
-      // The paper's neural CCM on the known nominal model: W(vx, vy, vz) (unactuated states,
-      // so orthogonality holds by construction; g = [0; I_4]) over the trusted box.
-      Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
-      g.bottomRows(m).setIdentity();
-      const std::vector<int> idx = {3, 4, 5};
-      const NeuralCcmOptions no = NeuralOptions(config.at("neural_ccm"), req.seed + 1);
-      EpochPrinter cp("W (CCM)", req.quiet);
-      NeuralCcmResult ncr =
-          TrainNeuralCcm(*dynamics, g, idx, trusted_x.lower, trusted_x.upper, no, std::ref(cp));
+      // The paper's neural CCM on the known nominal model: W(vx, vy, vz) (g = [0; I_4]) over
+      // the trusted box.
+      metric = TrainNeuralMetric(*dynamics, {3, 4, 5}, trusted_x, config.at("neural_ccm"), req, &lambda);
       timings["ccm_s"] = Seconds(t);
-      metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
-                                                       idx, n, no.w_lb);
-      lambda = ncr.lambda;
     } else if (kind == "constant") {
       const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
       ConstantCcmTrainResult cr = TrainRobustConstantCcm(*dynamics, trusted_x, po);
@@ -557,15 +563,8 @@ nlohmann::json RunTraining(const TrainRequest& req) {
       metric = std::move(pc.metric);
       lambda = pc.lambda;
     } else {
-      EpochPrinter cp("W (CCM)", req.quiet);
-      const std::vector<int> idx = {0, 1, 2};
-      const NeuralCcmOptions no = NeuralOptions(config.at("ccm"), req.seed + 1);
-      const Box dx = sys->data_domain();
-      NeuralCcmResult ncr = TrainNeuralCcm(*dynamics, g, idx, dx.lower, dx.upper, no, std::ref(cp));
+      metric = TrainNeuralMetric(*dynamics, {0, 1, 2}, sys->data_domain(), config.at("ccm"), req, &lambda);
       timings["ccm_s"] = Seconds(t);
-      metric = std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag),
-                                                       idx, n, no.w_lb);
-      lambda = ncr.lambda;
     }
   }
 

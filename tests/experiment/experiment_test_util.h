@@ -18,6 +18,7 @@
 #include "experiment/experiment.h"
 #include "models/bundle.h"
 #include "tests/planner/synthetic_models.h"
+#include "tests/verify/verify_test_util.h"
 
 namespace safed::testing {
 
@@ -43,17 +44,12 @@ inline std::string WriteCertifiablePlanarBundle(const std::string& dir, double l
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4), b = Eigen::MatrixXd::Zero(4, 2);
   a(0, 2) = a(1, 3) = 1.0;
   b(2, 0) = b(3, 1) = 1.0;
-  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(4, 4);
-  w.topLeftCorner(2, 2).setIdentity();
-  w.topRightCorner(2, 2) = -1.5 * Eigen::MatrixXd::Identity(2, 2);
-  w.bottomLeftCorner(2, 2) = -1.5 * Eigen::MatrixXd::Identity(2, 2);
-  w.bottomRightCorner(2, 2) = 4 * Eigen::MatrixXd::Identity(2, 2);
   const PlanarTrueSystem truth;
   const Box xs = truth.data_domain(), us = truth.input_set();
   const nlohmann::json domain = {{"x", BoxJson(xs.lower, xs.upper)}, {"u", BoxJson(us.lower, us.upper)}};
   WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
                    ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2),
-                   ConstantMetric(w), lambda, {{"trained_by", "tests/experiment (exact model)"}},
+                   ConstantMetric(DoubleIntegratorDualMetric(2)), lambda, {{"trained_by", "tests/experiment (exact model)"}},
                    DType::kF64, domain);
   return dir;
 }

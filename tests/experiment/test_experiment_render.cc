@@ -38,24 +38,16 @@ struct Findings {
 
 Findings Inspect(const Image& img) {
   Findings f;
-  long ink = 0;
   std::vector<int> grey_rows(img.height, 0);
-  for (int y = 0; y < img.height; ++y) {
-    for (int x = 0; x < img.width; ++x) {
-      const std::uint8_t* p = img.At(x, y);
-      ink += Ink(p);
-      if (y < kTopRows) {
-        f.dark_top += Dark(p);
-        continue;
-      }
-      const bool g = Brown(p);
-      grey_rows[y] += g;
-      f.grey += g;
-      f.blue += Blue(p);
-      f.orange += Orange(p);
-    }
-  }
-  f.ink_fraction = static_cast<double>(ink) / (static_cast<double>(img.width) * img.height);
+  f.ink_fraction = ScanScreenshot(
+      img, kTopRows, [&](const std::uint8_t* p) { f.dark_top += Dark(p); },
+      [&](int y, const std::uint8_t* p) {
+        const bool g = Brown(p);
+        grey_rows[y] += g;
+        f.grey += g;
+        f.blue += Blue(p);
+        f.orange += Orange(p);
+      });
   f.map_bands = static_cast<int>(Bands(grey_rows, 3, 60, 40).size());
   return f;
 }

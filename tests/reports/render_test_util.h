@@ -105,6 +105,25 @@ inline bool VerdictRed(const std::uint8_t* p) { return p[0] > 150 && p[1] < 60 &
 inline bool Dark(const std::uint8_t* p) { return p[0] < 80 && p[1] < 80 && p[2] < 80; }
 inline bool Ink(const std::uint8_t* p) { return p[0] < 245 || p[1] < 245 || p[2] < 245; }
 
+// Visits every pixel of a screenshot: top(p) in the first `top_rows` rows, body(y, p) below.
+// Returns the ink fraction (non-background pixels) of the whole image.
+template <typename Top, typename Body>
+double ScanScreenshot(const Image& img, int top_rows, Top&& top, Body&& body) {
+  long ink = 0;
+  for (int y = 0; y < img.height; ++y) {
+    for (int x = 0; x < img.width; ++x) {
+      const std::uint8_t* p = img.At(x, y);
+      ink += Ink(p);
+      if (y < top_rows) {
+        top(p);
+      } else {
+        body(y, p);
+      }
+    }
+  }
+  return static_cast<double>(ink) / (static_cast<double>(img.width) * img.height);
+}
+
 // Runs of indices whose count is at least `min_count`, merged across gaps up to `gap`; returns
 // [begin, end) pairs of runs at least `min_len` long.
 inline std::vector<std::pair<int, int>> Bands(const std::vector<int>& count, int min_count, int gap, int min_len) {

@@ -113,23 +113,18 @@ struct Findings {
 
 Findings Inspect(const Image& img) {
   Findings f;
-  long ink = 0;
   std::vector<int> blue_per_row(img.height, 0);
-  for (int y = 0; y < img.height; ++y) {
-    for (int x = 0; x < img.width; ++x) {
-      const std::uint8_t* p = img.At(x, y);
-      ink += Ink(p);
-      if (y < kTopRows) {
+  f.ink_fraction = ScanScreenshot(
+      img, kTopRows,
+      [&](const std::uint8_t* p) {
         f.dark_top += Dark(p);
         f.verdict_top += VerdictRed(p);
-      } else {
+      },
+      [&](int y, const std::uint8_t* p) {
         blue_per_row[y] += Blue(p);
         f.blue += Blue(p);
         f.orange += Orange(p);
-      }
-    }
-  }
-  f.ink_fraction = static_cast<double>(ink) / (static_cast<double>(img.width) * img.height);
+      });
   // A plot's frame is ~176 rows tall; dots and bars fill it with gaps of a few rows at most.
   const auto rows = Bands(blue_per_row, 1, 30, 60);
   f.fit_rows = static_cast<int>(rows.size());

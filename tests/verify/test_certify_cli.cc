@@ -17,6 +17,7 @@
 #include "datasets/systems.h"
 #include "models/bundle.h"
 #include "tests/cli_test_util.h"
+#include "tests/verify/verify_test_util.h"
 
 namespace safed {
 namespace {
@@ -55,11 +56,6 @@ void WriteCrazyflieBundle(const std::string& dir, const Dataset& train, double l
   // w: the largest residual per component on the training data, plus 10 %.
   const Eigen::MatrixXd residual = (train.xdot - (z * theta)).cwiseAbs();
   const Eigen::VectorXd w = 1.1 * residual.colwise().maxCoeff().transpose();
-  Eigen::MatrixXd wm = Eigen::MatrixXd::Zero(6, 6);
-  wm.topLeftCorner(3, 3).setIdentity();
-  wm.topRightCorner(3, 3) = -1.5 * Eigen::MatrixXd::Identity(3, 3);
-  wm.bottomLeftCorner(3, 3) = -1.5 * Eigen::MatrixXd::Identity(3, 3);
-  wm.bottomRightCorner(3, 3) = 4 * Eigen::MatrixXd::Identity(3, 3);
   const Crazyflie cf;
   const Box xs = cf.data_domain(), us = cf.input_set();
   auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
@@ -67,7 +63,7 @@ void WriteCrazyflieBundle(const std::string& dir, const Dataset& train, double l
       {"x", {{"kind", "box"}, {"lower", vec(xs.lower)}, {"upper", vec(xs.upper)}}},
       {"u", {{"kind", "box"}, {"lower", vec(us.lower)}, {"upper", vec(us.upper)}}}};
   WriteModelBundle(dir, "crazyflie", LinearDynamics(a_s, b_s, c_s), ConstantDisturbanceBound(w, 3),
-                   ConstantMetric(wm), lambda, {{"trained_by", "test_certify_cli"}}, DType::kF64, domain);
+                   ConstantMetric(testing::DoubleIntegratorDualMetric(3)), lambda, {{"trained_by", "test_certify_cli"}}, DType::kF64, domain);
 }
 
 TEST(CertifyCli, CertifiesVerifiesAndRefuses) {

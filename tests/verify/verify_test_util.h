@@ -8,6 +8,15 @@
 
 namespace safed::testing {
 
+// k decoupled double integrators (states: k positions, then k velocities) share the dual
+// metric W = [[I, -1.5 I], [-1.5 I, 4 I]] (k x k blocks), a constant CCM at lambda = 1.
+inline Eigen::MatrixXd DoubleIntegratorDualMetric(int k) {
+  const Eigen::MatrixXd i = Eigen::MatrixXd::Identity(k, k);
+  Eigen::MatrixXd w(2 * k, 2 * k);
+  w << i, -1.5 * i, -1.5 * i, 4 * i;
+  return w;
+}
+
 inline ModelBundle DoubleIntegratorBundle() {
   ModelBundle b;
   b.dir = "synthetic";
@@ -19,7 +28,7 @@ inline ModelBundle DoubleIntegratorBundle() {
                                                 (Eigen::MatrixXd(2, 1) << 0, 1).finished(),
                                                 Eigen::VectorXd());
   b.disturbance = std::make_unique<ConstantDisturbanceBound>(Eigen::Vector2d(0.01, 0.02), 1);
-  b.metric = std::make_unique<ConstantMetric>((Eigen::MatrixXd(2, 2) << 1, -1.5, -1.5, 4).finished());
+  b.metric = std::make_unique<ConstantMetric>(DoubleIntegratorDualMetric(1));
   return b;
 }
 
