@@ -62,13 +62,19 @@ Box Quad10d::data_domain() const {
 }
 Box Quad10d::input_set() const { return MakeBox({-3, -1.5, -1.5, -1.5}, {3, 1.5, 1.5, 1.5}); }
 
-Eigen::VectorXd Quad10d::Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+void Quad10d::NominalDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out) {
   const double tau = x[6], roll = x[7], pitch = x[8];
-  Eigen::VectorXd xdot(10);
+  Eigen::VectorXd& xdot = *out;
   xdot.segment<3>(0) = x.segment<3>(3);
   xdot[3] = -tau * std::sin(pitch);
   xdot[4] = tau * std::cos(pitch) * std::sin(roll);
   xdot[5] = kGravity_mps2 - tau * std::cos(pitch) * std::cos(roll);
+  xdot.segment<4>(6).setZero();
+}
+
+Eigen::VectorXd Quad10d::Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+  Eigen::VectorXd xdot(10);
+  NominalDrift(x, &xdot);
   xdot.segment<4>(6) = u.head<4>();
   return xdot;
 }

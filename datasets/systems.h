@@ -38,6 +38,8 @@ class Quad10d final : public TrueSystem {
   Box data_domain() const override;
   Box input_set() const override;
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
+  // The drift Nominal(x, 0) into *out (size 10), allocating nothing: the same bits as Nominal.
+  static void NominalDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out);
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd& x) const override;
   bool nominal_known() const override { return true; }
   // The analytic state Jacobian dh/dx (h does not depend on x through u: dh/du = [0; I_4]).

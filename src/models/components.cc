@@ -99,8 +99,15 @@ LinearDynamics::LinearDynamics(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::Vect
 }
 
 Eigen::VectorXd Quad10dNominalDynamics::F(const Eigen::VectorXd& x) const {
+  Eigen::VectorXd out(10);
+  FInto(x, &out);
+  return out;
+}
+
+void Quad10dNominalDynamics::FInto(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
   SAFED_CHECK(x.size() == 10, "quad10d state size");
-  return Quad10d().Nominal(x, Eigen::VectorXd::Zero(4));
+  if (out->size() != 10) out->resize(10);
+  Quad10d::NominalDrift(x, out);
 }
 
 Eigen::MatrixXd Quad10dNominalDynamics::G(const Eigen::VectorXd&) const {

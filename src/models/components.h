@@ -25,6 +25,9 @@ class Dynamics {
   virtual int state_dim() const = 0;
   virtual int input_dim() const = 0;
   virtual Eigen::VectorXd F(const Eigen::VectorXd& x) const = 0;
+  // F(x) into *out (resized to n when its size differs), the same bits as F: a model may
+  // override it to allocate nothing (the planner's and the executor's integrators call it).
+  virtual void FInto(const Eigen::VectorXd& x, Eigen::VectorXd* out) const { *out = F(x); }
   virtual Eigen::MatrixXd G(const Eigen::VectorXd& x) const = 0;  // n x m
   virtual Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const = 0;
   // True if G does not depend on x (then G(x) may be called with any x).
@@ -62,6 +65,7 @@ class Quad10dNominalDynamics final : public Dynamics {
   int state_dim() const override { return 10; }
   int input_dim() const override { return 4; }
   Eigen::VectorXd F(const Eigen::VectorXd& x) const override;
+  void FInto(const Eigen::VectorXd& x, Eigen::VectorXd* out) const override;
   Eigen::MatrixXd G(const Eigen::VectorXd& x) const override;
   Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override;
   bool g_is_constant() const override { return true; }

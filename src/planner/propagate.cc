@@ -49,7 +49,7 @@ void Rk4Integrator::Evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* out) {
     *out += linear_->c();
     *out += gu_;
   } else if (constant_g_) {
-    *out = d_.F(x);
+    d_.FInto(x, out);
     *out += gu_;
   } else {
     *out = d_.Evaluate(x, u_);
@@ -62,7 +62,7 @@ void Rk4Integrator::FreeDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out) co
     out->noalias() = linear_->a() * x;
     *out += linear_->c();
   } else {
-    *out = d_.F(x);
+    d_.FInto(x, out);
   }
 }
 
