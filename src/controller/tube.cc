@@ -100,6 +100,11 @@ double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
   return MaxMNormOverBox(box.m, box.half_widths);
 }
 
+bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w) {
+  return w.kind() == "constant" &&
+         (metric.is_constant() || dynamic_cast<const PlanarRotationMetric*>(&metric) != nullptr);
+}
+
 double TubeGrowthRate(const TubeConstants& c) {
   return -c.lambda + c.l_theta_w * (1.0 + c.delta_u / std::sqrt(c.lambda_min_m));
 }

@@ -63,6 +63,9 @@ DisturbanceBox TubeDisturbanceBox(const Metric& metric, const Eigen::VectorXd& x
 double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
                            const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                            double phi);
+// True when b(x, u) is one number over the whole domain: a constant w with a constant metric,
+// or with a rotation-invariant one (whose enclosure depends on x only through w).
+bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w);
 
 // The growth coefficient a = -lambda + L_Thetaw (1 + delta_u / sqrt(lambda_min_M)):
 // eta' = a eta + disturbance_term.

@@ -54,6 +54,19 @@ json Vec(const Eigen::VectorXd& v) {
 
 // mean, population std and worst (largest) over `values`; null when any value is not finite
 // (non_finite counts them) or there is none.
+// "K of N plans not found (status: count, ...); the first: <its reason>".
+std::string NotFoundReason(const std::map<std::string, int>& status_counts, int not_found, int requested,
+                           const std::string& first_reason) {
+  std::string s = std::to_string(not_found) + " of " + std::to_string(requested) + " plans not found (";
+  bool first = true;
+  for (const auto& [name, n] : status_counts) {
+    if (name == planner::PlanStatusName(planner::PlanStatus::kSolved)) continue;
+    s += (first ? "" : ", ") + name + ": " + std::to_string(n);
+    first = false;
+  }
+  return s + "); the first: " + first_reason;
+}
+
 json Stats(const std::vector<double>& values) {
   int non_finite = 0;
   double sum = 0.0, worst = -std::numeric_limits<double>::infinity();
@@ -183,6 +196,7 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
   json plans = json::array(), figure_plans = json::array();
   std::vector<double> plan_times, tracking, tracking_instant_worst, goal_errors;
   std::map<std::string, int> status_counts, check_failures;
+  std::string first_failure;  // the reason of the first plan not found
   std::vector<std::string> refusal_reasons;
   std::vector<std::vector<double>> region_path(c.scenario->regions.size()),
       region_tree(c.scenario->regions.size());
@@ -268,6 +282,7 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
       if (r.tree) region_tree[g].push_back(planner::FractionInRegion(c.scenario->workspace, c.scenario->regions[g], r.tree->states));
     }
     if (r.summary.status != planner::PlanStatus::kSolved) {
+      if (first_failure.empty()) first_failure = r.summary.reason;
       plans.push_back(entry);
       c.progress_done += 1;
       if (c.progress) c.progress->Update(c.progress_done);
@@ -417,8 +432,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         {"infeasible_feedback", steps.infeasible_feedback},
         {"delta_u_exceeded", tube_checked ? json(steps.delta_u_exceeded) : json(nullptr)}}},
       {"regions", regions},
-      {"reason", rec.plans_found == budget.plans ? "" : std::to_string(budget.plans - rec.plans_found) + " of " +
-                                                           std::to_string(budget.plans) + " plans not found within budget"},
+      {"reason", rec.plans_found == budget.plans ? "" : NotFoundReason(status_counts, budget.plans - rec.plans_found,
+                                                                          budget.plans, first_failure)},
       {"plans", plans}};
   if (!tube_checked) {
     rec.results["tube_note"] =
@@ -686,7 +701,8 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     summary.reason = "does not hold: " + failed;
   } else if (vacuous) {
     summary.status = ExperimentStatus::kNoSafedExecution;
-    summary.reason = "certified, but SAFED RRT found no plan: nothing to show the invariants on";
+    summary.reason = "certified, but SAFED RRT found no plan: nothing to show the invariants on (" +
+                     safed_record.results.value("reason", std::string()) + ")";
   } else {
     summary.status = ExperimentStatus::kInvariantsHold;
   }

@@ -33,6 +33,7 @@ const char* PlanStatusName(PlanStatus status) {
     case PlanStatus::kNoPlanWithinBudget: return "no_plan_within_budget";
     case PlanStatus::kStartInvalid: return "start_invalid";
     case PlanStatus::kGoalInvalid: return "goal_invalid";
+    case PlanStatus::kTubeCannotFit: return "tube_cannot_fit";
   }
   return "?";
 }
@@ -201,7 +202,8 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
   const std::string status = o.String("status");
   bool known = false;
   for (PlanStatus s : {PlanStatus::kSolved, PlanStatus::kNoPlanWithinBudget,
-                       PlanStatus::kStartInvalid, PlanStatus::kGoalInvalid}) {
+                       PlanStatus::kStartInvalid, PlanStatus::kGoalInvalid,
+                       PlanStatus::kTubeCannotFit}) {
     if (status == PlanStatusName(s)) {
       p.status = s;
       known = true;

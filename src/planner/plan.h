@@ -71,6 +71,7 @@ enum class PlanStatus {
   kNoPlanWithinBudget,  // iterations or wall time ran out first
   kStartInvalid,        // the start (with its tube eta0) is in collision or outside D
   kGoalInvalid,         // the goal ball lies entirely in an obstacle or outside the bounds
+  kTubeCannotFit,       // safed/unsafe: no edge can be kept, the tube after one edge is too wide
 };
 const char* PlanStatusName(PlanStatus status);  // "solved", "no_plan_within_budget", ...
 

@@ -206,6 +206,8 @@ class Rrt {
   bool IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double r) const;
   Plan Extract(int goal_node, std::int64_t iterations) const;
   PlanTree Tree() const;
+  // The reason no edge can be kept (rrt.h, kTubeCannotFit), or empty.
+  std::string TubeCannotFit(double eta0) const;
 
   const PlanProblem& p_;
   const PlannerOptions& o_;
@@ -483,6 +485,67 @@ PlanTree Rrt::Tree() const {
   return tree;
 }
 
+std::string Rrt::TubeCannotFit(double eta0) const {
+  const ModelBundle& model = *p_.model;
+  if (!tube_ || !DisturbanceTermIsConstant(*model.metric, *model.disturbance)) return "";
+  const TubeConstants& c = *p_.tube;
+  const double b = TubeDisturbanceTerm(*model.metric, *model.disturbance, p_.start,
+                                       Eigen::VectorXd::Zero(model.nu), c.phi);
+  if (!std::isfinite(b)) return "";
+  const double a = TubeGrowthRate(c);
+  const double floor = a < 0 ? std::min(eta0, b / -a) : eta0;
+  // Round-off slack: the planner's own tube takes substeps_per_edge closed-form steps.
+  const double eta1 = TubeClosedForm(floor, b, o_.dt_s, c) * (1.0 - 1e-9);
+  const std::string head = "no edge can be kept: after one edge (dt_s = " + FormatDouble(o_.dt_s) +
+                           " s) the tube is at least eta = " + FormatDouble(eta1) + " (eta0 " +
+                           FormatDouble(eta0) + ", disturbance term " + FormatDouble(b) +
+                           ", growth rate " + FormatDouble(a) + " 1/s), ";
+  // A ball of radius r fits in [lo, hi] only if 2 r <= hi - lo.
+  auto too_wide = [](double r, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                     Eigen::Index* k) {
+    for (Eigen::Index i = 0; i < lo.size(); ++i) {
+      if (2.0 * r > hi[i] - lo[i]) {
+        *k = i;
+        return true;
+      }
+    }
+    return false;
+  };
+  const double r_fb = FeedbackBallRadius(eta1, c);
+  const Region& du = p_.domain->u;
+  Eigen::VectorXd ulo = p_.input_lower, uhi = p_.input_upper;
+  if (du.is_box()) {
+    ulo = ulo.cwiseMax(du.lower());
+    uhi = uhi.cwiseMin(du.upper());
+  }
+  Eigen::Index k = 0;
+  if (too_wide(r_fb, ulo, uhi, &k)) {
+    return head + "whose feedback ball (radius delta_u eta / sqrt(lambda_min_M) = " +
+           FormatDouble(r_fb) + ") is wider than " + (du.is_box() ? "D_u and U" : "U") +
+           " in input " + std::to_string(k) + " (width " + FormatDouble(uhi[k] - ulo[k]) + ")";
+  }
+  if (!du.is_box() && r_fb > du.radius()) {
+    return head + "whose feedback ball (radius " + FormatDouble(r_fb) +
+           ") is wider than the balls of D_u (radius " + FormatDouble(du.radius()) + ")";
+  }
+  const double r = Radius(eta1);
+  const Region& dx = p_.domain->x;
+  if (dx.is_box() ? too_wide(r, dx.lower(), dx.upper(), &k) : r > dx.radius()) {
+    return head + "whose tube ball (radius eta / sqrt(lambda_min_M) = " + FormatDouble(r) +
+           ") is wider than D_x" +
+           (dx.is_box() ? " in state " + std::to_string(k) + " (width " +
+                              FormatDouble(dx.upper()[k] - dx.lower()[k]) + ")"
+                        : " (its balls' radius " + FormatDouble(dx.radius()) + ")");
+  }
+  if (tube_collisions_ &&
+      too_wide(r + w_.robot_radius_m, w_.lower, w_.upper, &k)) {
+    return head + "whose tube ball (radius " + FormatDouble(r) + ", robot radius " +
+           FormatDouble(w_.robot_radius_m) + ") is wider than the workspace bounds in position " +
+           std::to_string(k) + " (width " + FormatDouble(w_.upper[k] - w_.lower[k]) + ")";
+  }
+  return "";
+}
+
 PlanResult Rrt::Run(Rng& rng) {
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&t0] {
@@ -515,6 +578,9 @@ PlanResult Rrt::Run(Rng& rng) {
   }
   if (p_.goal.indices == w_.position_indices && !w_.BallFree(p_.goal.center, 0.0)) {
     return finish(PlanStatus::kGoalInvalid, "the goal centre is in collision or outside the bounds");
+  }
+  if (std::string why = TubeCannotFit(eta0); !why.empty()) {
+    return finish(PlanStatus::kTubeCannotFit, std::move(why));
   }
 
   nn_ = o_.nearest_indices.empty() ? w_.position_indices : o_.nearest_indices;

@@ -55,7 +55,15 @@
 // Termination: a node whose goal coordinates lie within mu of the goal centre (kSolved), or
 // the budget (max_iterations, max_wall_time_s) runs out (kNoPlanWithinBudget). A start whose
 // tube ball (eta0) collides or (safed/unsafe) leaves D_x is refused (kStartInvalid); a goal
-// centre in collision is refused (kGoalInvalid). Algorithm 1 returns when any x_c(t) of an
+// centre in collision is refused (kGoalInvalid). Where the tube's disturbance term b is one
+// number (controller/tube.h DisturbanceTermIsConstant), safed and unsafe runs are refused at
+// once when no edge can be kept (kTubeCannotFit): every node's eta is at least
+// e = min(eta0, eta_ss) (eta moves monotonically from eta0 towards eta_ss = b / -a, infinite
+// when a >= 0), so every edge ends with eta >= eta_1 = TubeClosedForm(e, b, dt_s), and an
+// edge is kept only when its end's feedback ball (radius FeedbackBallRadius(eta_1) or more)
+// fits in D_u and U, its tube ball (EuclideanRadius(eta_1)) in D_x and, for safed, inside the
+// workspace bounds: a ball wider than one of these sets in some coordinate (box) or than its
+// balls (ball union) fails every edge. Algorithm 1 returns when any x_c(t) of an
 // edge enters the goal ball; here only the edge's end counts, so that every plan ends inside
 // the goal ball (no partial last edge). Deterministic for a seed: every draw comes from the
 // Rng passed in; only the wall-time budget, when it is what stops the run, depends on the

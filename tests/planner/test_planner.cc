@@ -296,6 +296,55 @@ TEST(SafedRrt, UnreachableGoalEndsWithNoPlanWithinBudget) {
   EXPECT_GT(r.summary.rejected_collision, 0);
 }
 
+// A certificate whose tube cannot fit after one edge is refused at once, with the numbers,
+// and only where it certainly cannot (the planar bundle: constant metric, constant w).
+struct PlanarCertified : safed::testing::CertifiedProblem {
+  explicit PlanarCertified(const TubeConstants& c)
+      : CertifiedProblem(PlanarFixture::Prepare(safed::testing::PlanarScenarioText()), c) {}
+};
+
+TEST(SafedRrt, ATubeThatCannotFitAfterOneEdgeIsRefusedAtOnce) {
+  const PlannerOptions o = PlanarCertified(safed::testing::PlanarConstants()).Options(PlannerKind::kSafed);
+  const TubeConstants base = safed::testing::PlanarConstants();
+  {
+    // The feedback ball: delta_u large enough that its radius after one edge from eta0 is wider
+    // than U in every input.
+    TubeConstants c = base;
+    c.delta_u = 1e4;
+    const PlanarCertified fx(c);
+    for (PlannerKind k : {PlannerKind::kSafed, PlannerKind::kUnsafe}) {
+      const PlanResult r = fx.Run(k, 1);
+      EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit) << PlannerKindName(k);
+      EXPECT_EQ(r.summary.iterations, 0);
+      EXPECT_NE(r.summary.reason.find("feedback ball"), std::string::npos) << r.summary.reason;
+      // The bound the refusal states: eta after one edge from eta0, the planner's own tube.
+      const double b = TubeDisturbanceTerm(*fx.model.metric, *fx.model.disturbance,
+                                           fx.Problem(k, 1).start, Eigen::VectorXd::Zero(fx.model.nu), c.phi);
+      const double eta1 = TubeClosedForm(fx.scenario.eta0, b, o.dt_s, c);
+      EXPECT_GT(2 * FeedbackBallRadius(eta1, c), (fx.u_upper - fx.u_lower).maxCoeff());
+    }
+    // The naive planner has no tube: it plans.
+    EXPECT_EQ(fx.Run(PlannerKind::kNaive, 1).summary.status, PlanStatus::kSolved);
+  }
+  {
+    // The tube ball: phi so large that the ball is wider than D_x; delta_u 0 keeps the
+    // feedback ball a point.
+    TubeConstants c = base;
+    c.phi = 50.0;
+    c.delta_u = 0.0;
+    const PlanarCertified fx(c);
+    const PlanResult r = fx.Run(PlannerKind::kSafed, 1);
+    EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit);
+    EXPECT_NE(r.summary.reason.find("wider than D_x"), std::string::npos) << r.summary.reason;
+  }
+  {
+    // Just inside: the shipped planar constants plan as before (every safed plan of the
+    // fixture is checked in PlansPassTheIndependentCheckerForEverySeed).
+    const PlanarCertified fx(base);
+    EXPECT_EQ(fx.Run(PlannerKind::kSafed, 1).summary.status, PlanStatus::kSolved);
+  }
+}
+
 TEST(SafedRrt, StartInCollisionOrOutsideDIsRefused) {
   {
     const PlanarFixture fx(safed::testing::PlanarScenarioText("", "[0, 2, 0, 0]"));  // in a wall
