@@ -31,3 +31,7 @@ if(OMPL_FOUND)
   target_include_directories(bench_planner PRIVATE ${PROJECT_SOURCE_DIR} ${OMPL_INCLUDE_DIRS})
   target_link_libraries(bench_planner PRIVATE safed::planner safed::certificates ${SAFED_OMPL_LIBRARY})
 endif()
+
+# Whether any constant metric (LQR designs) gives quad10d a tube that fits D (README "Experiments").
+add_executable(quad10d_tube_feasibility quad10d_tube_feasibility.cc)
+target_link_libraries(quad10d_tube_feasibility PRIVATE safed::controller safed::datasets safed::models)

@@ -579,9 +579,6 @@ PlanResult Rrt::Run(Rng& rng) {
   if (p_.goal.indices == w_.position_indices && !w_.BallFree(p_.goal.center, 0.0)) {
     return finish(PlanStatus::kGoalInvalid, "the goal centre is in collision or outside the bounds");
   }
-  if (std::string why = TubeCannotFit(eta0); !why.empty()) {
-    return finish(PlanStatus::kTubeCannotFit, std::move(why));
-  }
 
   nn_ = o_.nearest_indices.empty() ? w_.position_indices : o_.nearest_indices;
   for (int k : nn_) {
@@ -599,6 +596,9 @@ PlanResult Rrt::Run(Rng& rng) {
   s.closest_goal_distance = GoalDistance(p_.start);
   if (s.closest_goal_distance <= p_.goal.mu) {
     return finish(PlanStatus::kStartInvalid, "the start is already inside the goal ball");
+  }
+  if (std::string why = TubeCannotFit(eta0); !why.empty()) {
+    return finish(PlanStatus::kTubeCannotFit, std::move(why));
   }
 
   std::vector<Candidate> candidates(o_.num_candidate_controls);

@@ -231,6 +231,21 @@ void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const 
   std::printf("noise scale %g: %s\n", beyond, b.BriefReport().c_str());
 }
 
+// SAFED RRT on the system's shipped scenario refuses at once: the certified tube's feedback
+// ball is wider than D_u after one edge (README, "Planner").
+void ExpectSafedPlanRefusedAtOnce(const std::string& system, const testing::CertifiedCase& c) {
+  const std::string dir = std::filesystem::path(c.certificate_path).parent_path().string();
+  const testing::CliResult r = RunSafed(
+      "plan --scenario " + std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/" + system +
+      ".json --model " + c.bundle_dir + " --cert " + c.certificate_path + " --trust " +
+      c.public_key_path + " --now 2026-12-14T00:00:00Z --planner safed --seed 1 --out " + dir +
+      "/safed_plan.json");
+  EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
+  EXPECT_NE(r.out.find("status: tube_cannot_fit"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("feedback ball"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("iterations: 0"), std::string::npos) << r.out;
+}
+
 TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   // quad10d: 100,000 i.i.d. rows, seed 33, not the training's validation file; certify seed
   // 33: certified (of 7 fresh validation draws 4 certify, so this pins the documented run,
@@ -243,6 +258,7 @@ TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   x0[6] = 9.81;
   const std::vector<Eigen::VectorXd> u(4, Eigen::VectorXd::Zero(4));
   ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5), 30.0);
+  ExpectSafedPlanRefusedAtOnce("quad10d", c);
 }
 
 TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {
@@ -262,6 +278,7 @@ TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {
   const std::vector<Eigen::VectorXd> u = {Eigen::Vector2d(0.05, 0), Eigen::Vector2d(0.05, 0),
                                           Eigen::Vector2d(-0.05, 0), Eigen::Vector2d(-0.05, 0)};
   ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1}, 0.3), 300.0);
+  ExpectSafedPlanRefusedAtOnce("jackal", c);
 }
 
 }  // namespace
