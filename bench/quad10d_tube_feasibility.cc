@@ -1,26 +1,30 @@
-// Can any constant metric give quad10d a certified tube that fits its trusted box? (issue 9;
-// README "Experiments"). The shipped bundle's tube is refused by the planner at once
-// (tube_cannot_fit: its feedback ball is 171 wide after one edge); this program asks whether
-// that is the SDP metric's fault or the system's.
+// Would another constant metric give quad10d a certified tube that fits its trusted box?
+// (issue 9; README "Experiments"). The shipped bundle's SAFED runs are refused at once
+// (tube_cannot_fit: after one edge its feedback ball has a radius of 173, U a width of 6);
+// this program asks whether that is the SDP metric's fault or the system's.
 //
 // Designs: LQR at hover, P from the Riccati equation of (A0 + alpha I, B) with
 // Q = diag(q_p I3, q_v I3, q_tau, q_att I2, 1), R = r I4, over a grid of q_p, q_v, q_tau, q_att,
-// r and alpha (1,296 designs). For each: K = R^-1 B^T P, and the rate lambda the closed loop
-// A(x) - B K keeps in the metric P over D's Jacobians (df/dx at 1,000 uniform states and the 8
+// r and alpha (1,296 designs). For each: the gain K = R^-1 B^T P and the rate lambda it keeps in
+// the metric P over 1,008 sampled Jacobians of D (df/dx at 1,000 uniform states and the 8
 // vertices of (tau, roll, pitch)): the largest lambda with (A - BK)^T P + P (A - BK) <= -2 lambda P
-// at all of them. Then u = -K dx meets the min-norm feedback's constraint, so
-// ||u_fb|| <= ||K dx||: delta_u <= ||K|| (Euclidean) and ||u_fb|| <= ||K P^-1/2|| d (Riemannian).
-// With the shipped bundle's constant w (phi <= 0 as certified), the steady tube
-// eta = b / lambda, b = MaxMNormOverBox(P, w) (controller/tube.h), gives per design:
-//   - the certificate's geometry (what the planner checks): the ball radius eta/sqrt(lambda_min(P))
-//     in every state coordinate and the feedback ball delta_u eta / sqrt(lambda_min(P));
-//   - the tightest geometry of a constant metric: the ellipsoid's extents eta sqrt(W_kk) and the
-//     Riemannian feedback ball eta ||K P^-1/2||.
-// Each is divided by the room it needs: a state's half-width in D_x, the smallest input
-// half-width of U (1.5). A ratio above 1 means that not even a nominal resting at the centre
-// of D fits. Printed: the best design (smallest worst ratio) per geometry and per domain.
-// A grid of designs is not an optimisation over all metrics: the figures bound what these
-// designs reach, they do not prove that no metric fits.
+// at all of them (a sample, not all of D, so this favours the design). u = -K dx then meets the
+// min-norm feedback's constraint at that rate, so ||u_fb|| <= ||K dx||: delta_u <= ||K||
+// (Euclidean) and ||u_fb|| <= ||K P^-1/2|| d (Riemannian), upper bounds of the feedback. The
+// rate is the one K keeps, not the best a CCM could certify for P. With the shipped bundle's
+// constant w (phi <= 0, as certified) the steady tube is eta = b / lambda, b = MaxMNormOverBox(P, w)
+// (controller/tube.h), and each design is scored in two geometries:
+//   - the certificate's (what the planner checks): the ball radius eta / sqrt(lambda_min(P)) in
+//     every state coordinate, and the feedback ball delta_u times it;
+//   - the tightest for a constant metric: the ellipsoid's extents eta sqrt(W_kk), W = P^-1, and
+//     the Riemannian feedback ball eta ||K P^-1/2||;
+// by two ratios, each what the tube needs over the room D gives: the states' (the extent over
+// the state's half-width in D_x, the worst state) and the feedback's (its radius over U's
+// smallest input half-width, 1.5). A state ratio above 1 means that not even a nominal resting at
+// the centre of D_x fits (the extents are what this design's certificate would give); a feedback
+// ratio above 1 says so only for these upper bounds. Printed per domain and geometry: the design
+// with the smallest state ratio and the design with the smallest worst of the two. A grid of
+// designs is not an optimisation over all metrics: the figures say what these designs reach.
 //
 // Run from the repository root (it loads models/quad10d's w): build/bench/quad10d_tube_feasibility
 #include <Eigen/Dense>
@@ -56,24 +60,25 @@ Eigen::MatrixXd Riccati(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, cons
   return 0.5 * (p + p.transpose());
 }
 
-struct Design {
-  double qp, qv, qt, qa, r, alpha;
-  double lambda = 0, ratio_ball = 1e300, ratio_ellipsoid = 1e300;
-  double ball = 0, fb_ball = 0, delta_u = 0;  // certificate geometry
-  double worst_extent = 0, fb_riemann = 0;    // ellipsoid geometry
-  int worst_coordinate = 0;
+// One design in one geometry: the state ratio (worst state), the feedback ratio.
+struct Score {
+  double state = 1e300, feedback = 1e300;
+  int worst_state = 0;
+  double worst() const { return std::max(state, feedback); }
 };
 
-void Report(const char* name, const Design& d, bool ellipsoid) {
-  std::printf("  %s: q_p %g q_v %g q_tau %g q_att %g r %g alpha %g -> lambda %.3f\n", name, d.qp, d.qv,
-              d.qt, d.qa, d.r, d.alpha, d.lambda);
-  if (!ellipsoid) {
-    std::printf("    ball radius %.3f, delta_u <= %.2f, feedback ball %.2f; worst ratio %.1f\n", d.ball,
-                d.delta_u, d.fb_ball, d.ratio_ball);
-  } else {
-    std::printf("    worst extent/half-width %.2f (state %d), Riemannian feedback ball %.2f; worst ratio %.1f\n",
-                d.worst_extent, d.worst_coordinate, d.fb_riemann, d.ratio_ellipsoid);
-  }
+struct Design {
+  double qp = 0, qv = 0, qt = 0, qa = 0, r = 0, alpha = 0, lambda = 0;
+  double delta_u = 0, ball = 0;  // ||K||; the ball radius eta / sqrt(lambda_min(P))
+  Score geometry[2];             // 0: the certificate's, 1: the ellipsoid's
+};
+
+void Report(const char* which, const Design& d, int g) {
+  const Score& s = d.geometry[g];
+  std::printf("    %s: q_p %g q_v %g q_tau %g q_att %g r %g alpha %g -> lambda %.3f, delta_u <= %.2f\n",
+              which, d.qp, d.qv, d.qt, d.qa, d.r, d.alpha, d.lambda, d.delta_u);
+  std::printf("      state ratio %.2f (state %d), feedback ratio %.2f%s\n", s.state, s.worst_state, s.feedback,
+              g == 0 ? "" : " (Riemannian bound)");
 }
 
 void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust_hi_g,
@@ -102,7 +107,7 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
   Eigen::VectorXd half(10);
   half << 5, 5, 5, 1.5, 1.5, 1.5, 0.5 * (thrust_hi_g - thrust_lo_g) * kG, tilt_rad, tilt_rad, M_PI;
   const double input_half = 1.5;  // the smallest half-width of U
-  Design best_ball{}, best_ellipsoid{};
+  Design best_state[2], best_worst[2];
   int designs = 0, contracting = 0;
   for (double qp : {0.1, 1.0, 10.0})
     for (double qv : {0.1, 1.0, 10.0})
@@ -131,31 +136,43 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
               }
               if (!(lambda > 0)) continue;
               ++contracting;
-              Design d{qp, qv, qt, qa, r, alpha};
-              d.lambda = lambda;
+              Design d;
+              d.qp = qp, d.qv = qv, d.qt = qt, d.qa = qa, d.r = r, d.alpha = alpha, d.lambda = lambda;
               const double eta = safed::MaxMNormOverBox(p, w) / lambda;
               const double lmin = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(p).eigenvalues()[0];
               d.ball = eta / std::sqrt(lmin);
               d.delta_u = Eigen::JacobiSVD<Eigen::MatrixXd>(k).singularValues()[0];
-              d.fb_ball = d.delta_u * d.ball;
-              d.ratio_ball = std::max((d.ball * half.cwiseInverse()).maxCoeff(), d.fb_ball / input_half);
               const Eigen::MatrixXd w_dual = p.inverse();
+              Score& ball = d.geometry[0];
+              Score& ellipsoid = d.geometry[1];
+              ball.state = ellipsoid.state = 0;
               for (int c = 0; c < 10; ++c) {
+                if (d.ball / half[c] > ball.state) {
+                  ball.state = d.ball / half[c];
+                  ball.worst_state = c;
+                }
                 const double e = eta * std::sqrt(w_dual(c, c)) / half[c];
-                if (e > d.worst_extent) {
-                  d.worst_extent = e;
-                  d.worst_coordinate = c;
+                if (e > ellipsoid.state) {
+                  ellipsoid.state = e;
+                  ellipsoid.worst_state = c;
                 }
               }
-              d.fb_riemann = eta * Eigen::JacobiSVD<Eigen::MatrixXd>(k * l_inv.transpose()).singularValues()[0];
-              d.ratio_ellipsoid = std::max(d.worst_extent, d.fb_riemann / input_half);
-              if (d.ratio_ball < best_ball.ratio_ball) best_ball = d;
-              if (d.ratio_ellipsoid < best_ellipsoid.ratio_ellipsoid) best_ellipsoid = d;
+              ball.feedback = d.delta_u * d.ball / input_half;
+              ellipsoid.feedback =
+                  eta * Eigen::JacobiSVD<Eigen::MatrixXd>(k * l_inv.transpose()).singularValues()[0] / input_half;
+              for (int g = 0; g < 2; ++g) {
+                if (d.geometry[g].state < best_state[g].geometry[g].state) best_state[g] = d;
+                if (d.geometry[g].worst() < best_worst[g].geometry[g].worst()) best_worst[g] = d;
+              }
             }
-  std::printf("%s: tilt +-%.3f rad, thrust [%.2f g, %.2f g]; %d designs, %d contract over D\n", label,
-              tilt_rad, thrust_lo_g, thrust_hi_g, designs, contracting);
-  Report("best in the certificate's geometry", best_ball, false);
-  Report("best in the ellipsoid geometry", best_ellipsoid, true);
+  std::printf("%s: tilt +-%.3f rad, thrust [%.2f g, %.2f g]; %d designs, %d contract over D's sample\n",
+              label, tilt_rad, thrust_lo_g, thrust_hi_g, designs, contracting);
+  const char* names[2] = {"the certificate's geometry (ball)", "the ellipsoid geometry"};
+  for (int g = 0; g < 2; ++g) {
+    std::printf("  %s\n", names[g]);
+    Report("smallest state ratio", best_state[g], g);
+    Report("smallest worst ratio", best_worst[g], g);
+  }
 }
 
 }  // namespace
@@ -165,7 +182,8 @@ int main() {
   const Eigen::VectorXd w = model.disturbance->Evaluate(Eigen::VectorXd::Zero(10), Eigen::VectorXd::Zero(4));
   std::printf("w (models/quad10d, constant): ");
   for (int i = 0; i < 10; ++i) std::printf("%.4f ", w[i]);
-  std::printf("\nratio = what the tube needs / the room D gives (> 1: no nominal fits, not even at rest)\n");
+  std::printf("\nratio = what the tube needs / the room D gives (state ratio > 1: no nominal fits in D_x, "
+              "not even at rest)\n");
   Study("shipped D_x", M_PI / 6, 0.8, 1.25, w);
   Study("narrower D_x", 0.2, 0.9, 1.1, w);
   return 0;

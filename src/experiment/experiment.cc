@@ -52,8 +52,6 @@ json Vec(const Eigen::VectorXd& v) {
   return a;
 }
 
-// mean, population std and worst (largest) over `values`; null when any value is not finite
-// (non_finite counts them) or there is none.
 // "K of N plans not found (status: count, ...); the first: <its reason>".
 std::string NotFoundReason(const std::map<std::string, int>& status_counts, int not_found, int requested,
                            const std::string& first_reason) {
@@ -67,6 +65,8 @@ std::string NotFoundReason(const std::map<std::string, int>& status_counts, int 
   return s + "); the first: " + first_reason;
 }
 
+// mean, population std and worst (largest) over `values`; null when any value is not finite
+// (non_finite counts them) or there is none.
 json Stats(const std::vector<double>& values) {
   int non_finite = 0;
   double sum = 0.0, worst = -std::numeric_limits<double>::infinity();
@@ -701,8 +701,8 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     summary.reason = "does not hold: " + failed;
   } else if (vacuous) {
     summary.status = ExperimentStatus::kNoSafedExecution;
-    summary.reason = "certified, but SAFED RRT found no plan: nothing to show the invariants on (" +
-                     safed_record.results.value("reason", std::string()) + ")";
+    summary.reason = "certified, but SAFED RRT found no plan: nothing to show the invariants on; " +
+                     safed_record.results.value("reason", std::string());
   } else {
     summary.status = ExperimentStatus::kInvariantsHold;
   }

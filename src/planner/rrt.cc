@@ -64,6 +64,7 @@ PlannerOptions PlannerOptionsFromJson(const nlohmann::json& j, const std::string
   o.max_extension_failures =
       static_cast<int>(s.IntegerOr("max_extension_failures", o.max_extension_failures));
   o.require_progress = s.BoolOr("require_progress", o.require_progress);
+  o.tube_precheck = s.BoolOr("tube_precheck", o.tube_precheck);
   o.keep_tree = s.BoolOr("keep_tree", o.keep_tree);
   s.Finish();
   std::string error;
@@ -487,15 +488,19 @@ PlanTree Rrt::Tree() const {
 
 std::string Rrt::TubeCannotFit(double eta0) const {
   const ModelBundle& model = *p_.model;
-  if (!tube_ || !DisturbanceTermIsConstant(*model.metric, *model.disturbance)) return "";
+  if (!o_.tube_precheck || !tube_ ||
+      !DisturbanceTermIsConstant(*model.metric, *model.disturbance)) {
+    return "";
+  }
   const TubeConstants& c = *p_.tube;
   const double b = TubeDisturbanceTerm(*model.metric, *model.disturbance, p_.start,
                                        Eigen::VectorXd::Zero(model.nu), c.phi);
   if (!std::isfinite(b)) return "";
   const double a = TubeGrowthRate(c);
-  const double floor = a < 0 ? std::min(eta0, b / -a) : eta0;
   // Round-off slack: the planner's own tube takes substeps_per_edge closed-form steps.
-  const double eta1 = TubeClosedForm(floor, b, o_.dt_s, c) * (1.0 - 1e-9);
+  const double eta1 = TubeClosedForm(eta0, b, o_.dt_s, c) * (1.0 - 1e-9);
+  // CheckEdge inflates every radius by this factor.
+  const double inflate = 1.0 + o_.tube_margin_fraction;
   const std::string head = "no edge can be kept: after one edge (dt_s = " + FormatDouble(o_.dt_s) +
                            " s) the tube is at least eta = " + FormatDouble(eta1) + " (eta0 " +
                            FormatDouble(eta0) + ", disturbance term " + FormatDouble(b) +
@@ -511,7 +516,12 @@ std::string Rrt::TubeCannotFit(double eta0) const {
     }
     return false;
   };
-  const double r_fb = FeedbackBallRadius(eta1, c);
+  auto diameter = [](double r, double width) {
+    return "diameter " + FormatDouble(2.0 * r) + " > width " + FormatDouble(width);
+  };
+  const double r_fb = inflate * FeedbackBallRadius(eta1, c);
+  const std::string fb = "whose feedback ball (radius (1 + tube_margin_fraction) delta_u eta / "
+                         "sqrt(lambda_min_M) = " + FormatDouble(r_fb) + ") does not fit in ";
   const Region& du = p_.domain->u;
   Eigen::VectorXd ulo = p_.input_lower, uhi = p_.input_upper;
   if (du.is_box()) {
@@ -520,28 +530,27 @@ std::string Rrt::TubeCannotFit(double eta0) const {
   }
   Eigen::Index k = 0;
   if (too_wide(r_fb, ulo, uhi, &k)) {
-    return head + "whose feedback ball (radius delta_u eta / sqrt(lambda_min_M) = " +
-           FormatDouble(r_fb) + ") is wider than " + (du.is_box() ? "D_u and U" : "U") +
-           " in input " + std::to_string(k) + " (width " + FormatDouble(uhi[k] - ulo[k]) + ")";
+    return head + fb + (du.is_box() ? "D_u and U" : "U") + ": input " + std::to_string(k) + ", " +
+           diameter(r_fb, uhi[k] - ulo[k]);
   }
   if (!du.is_box() && r_fb > du.radius()) {
-    return head + "whose feedback ball (radius " + FormatDouble(r_fb) +
-           ") is wider than the balls of D_u (radius " + FormatDouble(du.radius()) + ")";
+    return head + fb + "a ball of D_u (radius " + FormatDouble(du.radius()) + ")";
   }
-  const double r = Radius(eta1);
+  const double r = inflate * Radius(eta1);
+  const std::string ball = "whose tube ball (radius (1 + tube_margin_fraction) eta / "
+                           "sqrt(lambda_min_M) = " + FormatDouble(r) + ") does not fit in ";
   const Region& dx = p_.domain->x;
-  if (dx.is_box() ? too_wide(r, dx.lower(), dx.upper(), &k) : r > dx.radius()) {
-    return head + "whose tube ball (radius eta / sqrt(lambda_min_M) = " + FormatDouble(r) +
-           ") is wider than D_x" +
-           (dx.is_box() ? " in state " + std::to_string(k) + " (width " +
-                              FormatDouble(dx.upper()[k] - dx.lower()[k]) + ")"
-                        : " (its balls' radius " + FormatDouble(dx.radius()) + ")");
+  if (dx.is_box() && too_wide(r, dx.lower(), dx.upper(), &k)) {
+    return head + ball + "D_x: state " + std::to_string(k) + ", " +
+           diameter(r, dx.upper()[k] - dx.lower()[k]);
   }
-  if (tube_collisions_ &&
-      too_wide(r + w_.robot_radius_m, w_.lower, w_.upper, &k)) {
-    return head + "whose tube ball (radius " + FormatDouble(r) + ", robot radius " +
-           FormatDouble(w_.robot_radius_m) + ") is wider than the workspace bounds in position " +
-           std::to_string(k) + " (width " + FormatDouble(w_.upper[k] - w_.lower[k]) + ")";
+  if (!dx.is_box() && r > dx.radius()) {
+    return head + ball + "a ball of D_x (radius " + FormatDouble(dx.radius()) + ")";
+  }
+  if (tube_collisions_ && too_wide(r + w_.robot_radius_m, w_.lower, w_.upper, &k)) {
+    return head + ball + "the workspace bounds with the robot radius " +
+           FormatDouble(w_.robot_radius_m) + ": position " + std::to_string(k) + ", " +
+           diameter(r + w_.robot_radius_m, w_.upper[k] - w_.lower[k]);
   }
   return "";
 }

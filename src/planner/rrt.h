@@ -57,13 +57,17 @@
 // tube ball (eta0) collides or (safed/unsafe) leaves D_x is refused (kStartInvalid); a goal
 // centre in collision is refused (kGoalInvalid). Where the tube's disturbance term b is one
 // number (controller/tube.h DisturbanceTermIsConstant), safed and unsafe runs are refused at
-// once when no edge can be kept (kTubeCannotFit): every node's eta is at least
-// e = min(eta0, eta_ss) (eta moves monotonically from eta0 towards eta_ss = b / -a, infinite
-// when a >= 0), so every edge ends with eta >= eta_1 = TubeClosedForm(e, b, dt_s), and an
-// edge is kept only when its end's feedback ball (radius FeedbackBallRadius(eta_1) or more)
-// fits in D_u and U, its tube ball (EuclideanRadius(eta_1)) in D_x and, for safed, inside the
-// workspace bounds: a ball wider than one of these sets in some coordinate (box) or than its
-// balls (ball union) fails every edge. Algorithm 1 returns when any x_c(t) of an
+// once when they certainly cannot keep any edge (kTubeCannotFit; a sufficient condition, not
+// a necessary one): every node descends from the start, and every edge from the start ends
+// with eta at least eta_1 = TubeClosedForm(eta0, b, dt_s) (the planner's tube starts from
+// eta0; where the term is computed per grid point it is b plus a nonnegative margin), and is
+// kept only
+// when the feedback ball of the largest eta along it (at least eta_1; radius
+// FeedbackBallRadius, times 1 + tube_margin_fraction as CheckEdge inflates it) fits in D_u and
+// U, and the tube ball of its last interval (EuclideanRadius(eta_1) or more, inflated alike) in
+// D_x and, for safed, inside the workspace bounds with the robot radius. A ball wider than one
+// of these sets in some coordinate (box) or than its balls (ball union) fails every edge from
+// the start, so the tree never grows. Algorithm 1 returns when any x_c(t) of an
 // edge enters the goal ball; here only the edge's end counts, so that every plan ends inside
 // the goal ball (no partial last edge). Deterministic for a seed: every draw comes from the
 // Rng passed in; only the wall-time budget, when it is what stops the run, depends on the
@@ -103,6 +107,9 @@ struct PlannerOptions {
   // Algorithm 1's progress test (||x_c(dt) - x_d|| < ||x_n - x_d||). Off only to compare with
   // planners that have none (OMPL's control::RRT, bench/bench_planner.cc).
   bool require_progress = true;
+  // Refuse at once when no edge can be kept (kTubeCannotFit, above). Off: Algorithm 1 runs
+  // anyway and spends its budget (the tests use it to show that the refusal is certain).
+  bool tube_precheck = true;
   bool keep_tree = true;                  // return the tree (for plots) with the plan
 
   bool IsValid(std::string* error) const;

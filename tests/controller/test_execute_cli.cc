@@ -242,8 +242,9 @@ void ExpectSafedPlanRefusedAtOnce(const std::string& system, const testing::Cert
       "/safed_plan.json");
   EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
   EXPECT_NE(r.out.find("status: tube_cannot_fit"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("feedback ball"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("iterations: 0"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("no plan (tube_cannot_fit): no edge can be kept"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("whose feedback ball"), std::string::npos) << r.err;
+  EXPECT_NE(r.out.find("iterations: 0, tree nodes: 1"), std::string::npos) << r.out;
 }
 
 TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {

@@ -41,6 +41,32 @@ TEST(Quad10dNominal, JacobianMatchesFiniteDifferences) {
   EXPECT_LT((dyn.Evaluate(x, u) - Quad10d().Nominal(x, u)).norm(), 1e-14);
 }
 
+// FInto (the planner's allocation-free drift) gives F's and the true model's bits, into a
+// vector of any size; the default FInto (a network f) as well.
+TEST(Quad10dNominal, FIntoIsFBitForBit) {
+  const Quad10dNominalDynamics dyn;
+  Rng rng(3);
+  const Box domain = Quad10d().data_domain();
+  Eigen::VectorXd out(3);  // the wrong size: FInto resizes it
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::VectorXd x = domain.Sample(rng);
+    dyn.FInto(x, &out);
+    ASSERT_EQ(out.size(), 10);
+    const Eigen::VectorXd f = dyn.F(x), nominal = Quad10d().Nominal(x, Eigen::VectorXd::Zero(4));
+    for (int i = 0; i < 10; ++i) {
+      EXPECT_EQ(out[i], f[i]) << i;
+      EXPECT_EQ(out[i], nominal[i]) << i;
+    }
+  }
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  const NetworkConstantGDynamics net(
+      RandomMlp({5, 16, 5}, {Activation::kSoftplus, Activation::kIdentity}, rng), g);
+  const Eigen::VectorXd x = RandomVector(5, -1, 1, rng);
+  net.FInto(x, &out);
+  EXPECT_EQ(out, net.F(x));
+}
+
 TEST(NetworkDynamics, JacobianAndReshape) {
   Rng rng(2);
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);

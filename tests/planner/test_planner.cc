@@ -335,7 +335,7 @@ TEST(SafedRrt, ATubeThatCannotFitAfterOneEdgeIsRefusedAtOnce) {
     const PlanarCertified fx(c);
     const PlanResult r = fx.Run(PlannerKind::kSafed, 1);
     EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit);
-    EXPECT_NE(r.summary.reason.find("wider than D_x"), std::string::npos) << r.summary.reason;
+    EXPECT_NE(r.summary.reason.find("does not fit in D_x"), std::string::npos) << r.summary.reason;
   }
   {
     // Just inside: the shipped planar constants plan as before (every safed plan of the

@@ -34,6 +34,7 @@ struct ScenarioEdits {
   double eta0 = 0.01;
   double robot_radius_m = 0.1;
   double u_half_width = 1.0;  // U = [-u, u]^2 (D_u is [-1, 1]^2)
+  bool tube_precheck = true;  // the planner's refusal when no edge can be kept
 };
 
 std::string ScenarioText(const ScenarioEdits& e) {
@@ -43,6 +44,7 @@ std::string ScenarioText(const ScenarioEdits& e) {
   j["robot_radius_m"] = e.robot_radius_m;
   j["input_set"] = {{"lower", {-e.u_half_width, -e.u_half_width}},
                     {"upper", {e.u_half_width, e.u_half_width}}};
+  j["planner"]["tube_precheck"] = e.tube_precheck;
   return j.dump();
 }
 
@@ -276,11 +278,22 @@ TEST(LambdaMin, CheckerCollisionThresholdIsEtaOverRootLambdaMin) {
 
 // U = [-3, 3]^2 around D_u = [-1, 1]^2: the feedback ball's D_u branch is what refuses. With
 // delta_u = 10 and eta0 = 0.12 the ball's radius is at least 1.2 from the start, wider than
-// D_u, so every candidate fails it (and only it: its U test passes, 1 + 1.21 < 3).
+// D_u, so every candidate fails it (and only it: its U test passes, 1 + 1.21 < 3). The
+// planner sees it before its first iteration (tube_cannot_fit, naming D_u and U); with that
+// refusal turned off, Algorithm 1 indeed keeps no edge.
 TEST(FeedbackBall, OutsideDuRefusesEveryEdgeWhenTheBallIsWiderThanDu) {
   ScenarioEdits edits;
   edits.eta0 = 0.12;
   edits.u_half_width = 3.0;
+  {
+    const Fixture fx(1.0, 10.0, edits);
+    const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 300);
+    EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit) << r.summary.BriefReport();
+    EXPECT_EQ(r.summary.iterations, 0);
+    EXPECT_NE(r.summary.reason.find("feedback ball"), std::string::npos) << r.summary.reason;
+    EXPECT_NE(r.summary.reason.find("D_u and U: input 0"), std::string::npos) << r.summary.reason;
+  }
+  edits.tube_precheck = false;
   const Fixture fx(1.0, 10.0, edits);
   const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 300);
   EXPECT_EQ(r.summary.status, PlanStatus::kNoPlanWithinBudget) << r.summary.BriefReport();
@@ -288,6 +301,51 @@ TEST(FeedbackBall, OutsideDuRefusesEveryEdgeWhenTheBallIsWiderThanDu) {
   EXPECT_EQ(r.summary.rejected_collision, 0);
   EXPECT_EQ(r.summary.rejected_domain, 0);
   EXPECT_EQ(r.summary.tree_nodes, 1);
+}
+
+// The refusal at its boundary. delta_u is set (bisection) so that the inflated feedback ball
+// after one edge from eta0, (1 + tube_margin_fraction) FeedbackBallRadius(eta_1), is
+// (1 +- 1e-3) times half of D_u's width 2 (eta_1 = TubeClosedForm(eta0, b, dt_s): eta grows
+// here, a = -1 + 0.1 (1 + delta_u) > 0). Just past it the planner refuses at once, and with the
+// refusal off it indeed keeps no edge; just inside it does not refuse and plans. Both with
+// eta0 = 0.12, the double integrator's constant disturbance term b from its bundle.
+TEST(FeedbackBall, TheRefusalIsCertainJustPastItsBoundary) {
+  ScenarioEdits edits;
+  edits.eta0 = 0.12;
+  edits.u_half_width = 3.0;
+  const Fixture probe(1.0, 1.0, edits);
+  const PlannerOptions o = probe.Options(PlannerKind::kSafed);
+  const double b = TubeDisturbanceTerm(*probe.model.metric, *probe.model.disturbance,
+                                       probe.Problem(PlannerKind::kSafed, 1).start,
+                                       Eigen::VectorXd::Zero(2), probe.admitted->tube.phi);
+  auto radius = [&](double delta_u) {
+    const TubeConstants c = safed::testing::PlanarConstants(1.0, delta_u);
+    return (1.0 + o.tube_margin_fraction) *
+           FeedbackBallRadius(TubeClosedForm(edits.eta0, b, o.dt_s, c), c);
+  };
+  for (double side : {1.001, 0.999}) {
+    SCOPED_TRACE("radius / half-width " + std::to_string(side));
+    double lo = 0.0, hi = 100.0;  // radius(delta_u) increases with delta_u
+    for (int i = 0; i < 200; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (radius(mid) < side ? lo : hi) = mid;
+    }
+    const double delta_u = hi;
+    ASSERT_NEAR(radius(delta_u), side, 1e-9);
+    const Fixture fx(1.0, delta_u, edits);
+    const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 300);
+    if (side > 1) {
+      EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit) << r.summary.BriefReport();
+      ScenarioEdits off = edits;
+      off.tube_precheck = false;
+      const Fixture fx_off(1.0, delta_u, off);
+      const PlanResult r_off = fx_off.Run(PlannerKind::kSafed, 1, 300);
+      EXPECT_EQ(r_off.summary.tree_nodes, 1) << r_off.summary.BriefReport();
+      EXPECT_GT(r_off.summary.rejected_feedback, 0);
+    } else {
+      EXPECT_NE(r.summary.status, PlanStatus::kTubeCannotFit) << r.summary.reason;
+    }
+  }
 }
 
 // delta_u = 3: the ball (radius 3 eta) fits but grows along edges, so some candidates near the
