@@ -12,6 +12,7 @@
 #include "controller/geodesic.h"
 #include "common/error.h"
 #include "controller/tube.h"
+#include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 
@@ -461,6 +462,31 @@ TEST(Tube, BoxSupremumRefusesNegativeAndNaNsNonFiniteHalfWidths) {
   EXPECT_TRUE(std::isnan(MaxMNormOverBox(m, Eigen::Vector2d(1, INFINITY))));
   EXPECT_THROW(MaxMNormOverBox(Eigen::MatrixXd::Identity(25, 25), Eigen::VectorXd::Ones(25)),
                InputError);
+}
+
+// The planner's pre-check trusts DisturbanceTermIsConstant: where it says so, b is the same
+// number at every state and input (bit for bit), and it says so only for a constant w with a
+// constant or rotation-invariant metric.
+TEST(Tube, DisturbanceTermIsConstantOnlyWhereItIs) {
+  Rng rng(11);
+  const ConstantDisturbanceBound w(Eigen::Vector4d(0.1, 0.2, 0.05, 0.3), 2);
+  Eigen::MatrixXd p = Eigen::MatrixXd::Identity(4, 4);
+  p(0, 1) = p(1, 0) = 0.3;
+  p(2, 3) = p(3, 2) = -0.2;
+  const ConstantMetric constant(p);
+  const PlanarRotationMetric planar(p, 0, 1, 2);
+  for (const Metric* m : {static_cast<const Metric*>(&constant), static_cast<const Metric*>(&planar)}) {
+    ASSERT_TRUE(DisturbanceTermIsConstant(*m, w)) << m->kind();
+    const double b0 = TubeDisturbanceTerm(*m, w, Eigen::Vector4d::Zero(), Eigen::Vector2d::Zero(), 0.01);
+    for (int i = 0; i < 20; ++i) {
+      const Eigen::VectorXd x = RandomVector(4, -3, 3, rng), u = RandomVector(2, -1, 1, rng);
+      EXPECT_EQ(TubeDisturbanceTerm(*m, w, x, u, 0.01), b0) << m->kind();
+    }
+  }
+  const NetworkDisturbanceBound net(
+      RandomMlp({6, 8, 4}, {Activation::kReLU, Activation::kSoftplus}, rng), 4, 2);
+  EXPECT_FALSE(DisturbanceTermIsConstant(constant, net));
+  EXPECT_FALSE(DisturbanceTermIsConstant(planar, net));
 }
 
 }  // namespace
