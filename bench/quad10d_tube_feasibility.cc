@@ -18,11 +18,13 @@
 //     every state coordinate, and the feedback ball delta_u times it;
 //   - the tightest for a constant metric: the ellipsoid's extents eta sqrt(W_kk), W = P^-1, and
 //     the Riemannian feedback ball eta ||K P^-1/2||;
-// by two ratios, each what the tube needs over the room D gives: the states' (the extent over
-// the state's half-width in D_x, the worst state) and the feedback's (its radius over U's
-// smallest input half-width, 1.5). A state ratio above 1 means that not even a nominal resting at
-// the centre of D_x fits (the extents are what this design's certificate would give); a feedback
-// ratio above 1 says so only for these upper bounds. Printed per domain and geometry: the design
+// by two ratios, each what the steady tube needs over the room D gives: the states' (the extent
+// over the state's half-width in D_x, the worst state) and the feedback's (its radius over U's
+// smallest input half-width, 1.5). A state ratio above 1 means that once the tube nears its
+// steady value (from eta0 = 0, within a few 1 / lambda) not even a nominal resting at the centre
+// of D_x fits; a certificate carries lambda_min(M) only, so the planner uses the ball, and the
+// ellipsoid is what a constant metric could give at best. A feedback ratio above 1 says so only
+// for these upper bounds. Printed per domain and geometry: the design
 // with the smallest state ratio and the design with the smallest worst of the two. A grid of
 // designs is not an optimisation over all metrics: the figures say what these designs reach.
 //

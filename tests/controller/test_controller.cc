@@ -487,6 +487,9 @@ TEST(Tube, DisturbanceTermIsConstantOnlyWhereItIs) {
       RandomMlp({6, 8, 4}, {Activation::kReLU, Activation::kSoftplus}, rng), 4, 2);
   EXPECT_FALSE(DisturbanceTermIsConstant(constant, net));
   EXPECT_FALSE(DisturbanceTermIsConstant(planar, net));
+  // A constant w with a metric that varies otherwise (a Cholesky network on x[0..2]).
+  const CholeskyNetworkMetric varying = NetworkMetric(rng);
+  EXPECT_FALSE(DisturbanceTermIsConstant(varying, ConstantDisturbanceBound(Eigen::VectorXd::Ones(5), 2)));
 }
 
 }  // namespace

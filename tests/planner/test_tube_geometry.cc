@@ -303,12 +303,13 @@ TEST(FeedbackBall, OutsideDuRefusesEveryEdgeWhenTheBallIsWiderThanDu) {
   EXPECT_EQ(r.summary.tree_nodes, 1);
 }
 
-// The refusal at its boundary. delta_u is set (bisection) so that the inflated feedback ball
-// after one edge from eta0, (1 + tube_margin_fraction) FeedbackBallRadius(eta_1), is
-// (1 +- 1e-3) times half of D_u's width 2 (eta_1 = TubeClosedForm(eta0, b, dt_s): eta grows
-// here, a = -1 + 0.1 (1 + delta_u) > 0). Just past it the planner refuses at once, and with the
-// refusal off it indeed keeps no edge; just inside it does not refuse and plans. Both with
-// eta0 = 0.12, the double integrator's constant disturbance term b from its bundle.
+// The refusal at its boundary. delta_u is set (bisection; the radius grows with delta_u, also
+// through the growth rate a = -1 + 0.1 (1 + delta_u)) so that the inflated feedback ball after
+// one edge from eta0, (1 + tube_margin_fraction) FeedbackBallRadius(eta_1) with
+// eta_1 = TubeClosedForm(eta0, b, dt_s), is (1 +- 1e-3) times half of D_u's width 2. Just past
+// it the planner refuses at once, and with the refusal off it indeed keeps no edge; just
+// inside it does not refuse at once (its edges may still fail the checks: the ball leaves room
+// for |u| of about 1e-3 only). Both with eta0 = 0.12 and the planar bundle's constant b.
 TEST(FeedbackBall, TheRefusalIsCertainJustPastItsBoundary) {
   ScenarioEdits edits;
   edits.eta0 = 0.12;
