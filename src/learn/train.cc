@@ -235,15 +235,23 @@ std::unique_ptr<Metric> TrainNeuralMetric(const Dynamics& dynamics, const std::v
                                                  dynamics.state_dim(), no.w_lb);
 }
 
+// The constant-CCM SDP's options from a config block (the crazyflie's "ccm", and the robust
+// SDP's below).
+ConstantCcmOptions SdpOptions(const json& cc) {
+  ConstantCcmOptions co;
+  co.cond_max = cc.at("cond_max").get<double>();
+  co.margin = cc.at("margin").get<double>();
+  co.lambda_upper = cc.at("lambda_upper").get<double>();
+  co.lambda_tol = cc.at("lambda_tol").get<double>();
+  co.max_iterations = cc.at("max_iterations").get<int>();
+  co.lambda_fraction = cc.at("lambda_fraction").get<double>();
+  return co;
+}
+
 // The robust SDP and its cutting planes (planar metric, or constant metric of quad10d).
 PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
   PlanarCcmOptions po;
-  po.sdp.cond_max = pj.at("cond_max").get<double>();
-  po.sdp.margin = pj.at("margin").get<double>();
-  po.sdp.lambda_upper = pj.at("lambda_upper").get<double>();
-  po.sdp.lambda_tol = pj.at("lambda_tol").get<double>();
-  po.sdp.max_iterations = pj.at("max_iterations").get<int>();
-  po.sdp.lambda_fraction = pj.at("lambda_fraction").get<double>();
+  po.sdp = SdpOptions(pj);
   po.initial_points = pj.at("initial_points").get<int>();
   po.check_points = pj.at("check_points").get<int>();
   po.add_per_round = pj.at("add_per_round").get<int>();
@@ -466,14 +474,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     quality["least_squares_rms_residual"] = fit.rms_residual;
     Say(req.quiet, "least squares: A, B, c fitted, rms residual " + FormatDouble(fit.rms_residual));
     t = Clock::now();
-    ConstantCcmOptions co;
-    const json& cc = config.at("ccm");
-    co.cond_max = cc.at("cond_max").get<double>();
-    co.margin = cc.at("margin").get<double>();
-    co.lambda_upper = cc.at("lambda_upper").get<double>();
-    co.lambda_tol = cc.at("lambda_tol").get<double>();
-    co.max_iterations = cc.at("max_iterations").get<int>();
-    co.lambda_fraction = cc.at("lambda_fraction").get<double>();
+    const ConstantCcmOptions co = SdpOptions(config.at("ccm"));
     const ConstantCcmResult ccm = SolveConstantCcm(fit.a, fit.b, co);
     timings["ccm_s"] = Seconds(t);
     for (const std::string& line : ccm.log) Say(req.quiet, "ccm: " + line);
