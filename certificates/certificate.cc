@@ -274,6 +274,7 @@ json CertificateToJson(const Certificate& c) {
   }
   j["domain"] = domain;
   j["lambda"] = c.lambda;
+  j["deltaURadius"] = c.delta_u_radius;
   json constants = json::object();
   for (ConstantId id : kAllConstants) constants[ConstantName(id)] = ConstantToJson(c.constant(id));
   j["constants"] = constants;
@@ -288,7 +289,8 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
   ExpectObject(
       j, where,
       {"certificateId", "serial", "issuer", "toolVersion", "issuedAt", "notBefore", "expiresAt",
-       "system", "validationData", "domain", "lambda", "constants", "jointConfidence", "seed"});
+       "system", "validationData", "domain", "lambda", "deltaURadius", "constants",
+       "jointConfidence", "seed"});
   Certificate c;
   c.certificate_id = GetString(j, "certificateId", where);
   c.serial = GetInteger(j, "serial", where, 1);
@@ -331,6 +333,7 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
     }
   }
   c.lambda = GetNumber(j, "lambda", where);
+  c.delta_u_radius = GetNumber(j, "deltaURadius", where);
   {
     const std::string w = where + "/constants";
     const json& k = j["constants"];
@@ -413,7 +416,9 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
   auto fail = [](ValueProblem p, const std::string& m) { return ValueCheck{p, m}; };
   // 1. finite
   std::vector<std::pair<std::string, double>> numbers = {
-      {"lambda", c.lambda}, {"jointConfidence/value", c.joint_confidence.value}};
+      {"lambda", c.lambda},
+      {"deltaURadius", c.delta_u_radius},
+      {"jointConfidence/value", c.joint_confidence.value}};
   for (ConstantId id : kAllConstants) {
     const std::string n = std::string("constants/") + ConstantName(id);
     const ConstantBound& k = c.constant(id);
@@ -472,6 +477,10 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
   }
   if (!(c.lambda > 0)) {
     return fail(ValueProblem::kOutOfRange, "lambda = " + value_text(c.lambda) + " is not > 0");
+  }
+  if (!(c.delta_u_radius > 0)) {
+    return fail(ValueProblem::kOutOfRange,
+                "deltaURadius = " + value_text(c.delta_u_radius) + " is not > 0");
   }
   for (ConstantId id : kAllConstants) {
     const ConstantBound& k = c.constant(id);

@@ -3,19 +3,23 @@
 //
 //   {"_type": "https://in-toto.io/Statement/v1",
 //    "subject": [{"name": "<file path in the bundle>", "digest": {"sha256": "<hex>"}}, ...],
-//    "predicateType": "https://safed.dev/certificate/v2",
+//    "predicateType": "https://safed.dev/certificate/v3",
 //    "predicate": <Certificate>}
 //
 // The predicate (member names camelCase, as in-toto's):
 //   certificateId, serial, issuer, toolVersion, issuedAt, notBefore, expiresAt (RFC 3339 UTC,
 //   certificates/rfc3339.h), system, validationData {name, sha256, numSamples},
 //   domain {spec: <any JSON object, kept as given>, box: null | {xLower, xUpper, uLower,
-//   uUpper}}, lambda, constants {phi, C1bar, delta_u, L_Thetaw, lambda_min_M}, each
+//   uUpper}}, lambda, deltaURadius, constants {phi, C1bar, delta_u, L_Thetaw, lambda_min_M}, each
 //   {value, sense, confidence, method, samplePlan: null | {numSamples, numBatches, batchSize,
 //   sampler}, gev: null | {mu, sigma, xi}, gofPValue: null | number, seed: null | "<decimal>"},
 //   jointConfidence {value, composition: "product" | "bonferroni", note}, seed "<decimal>".
 // Seeds are decimal strings: JSON numbers are doubles in RFC 8785 and cannot hold every
 // uint64. The GEV parameters use Coles' sign convention (xi < 0: bounded maximum).
+// deltaURadius (v3): delta_u bounds ||u_fb|| / ||x - x*|| only over the pairs it was sampled on,
+// |x - x*|_inf <= deltaURadius (state units; the min-norm feedback of a CCM is not bounded at
+// every distance: on the shipped jackal the fitted shape of delta_u is positive from a radius
+// of 2). A planner keeps the tube's Euclidean radius eta / sqrt(lambda_min_M) within it.
 //
 // Reading is strict: every member required, none unknown (duplicates are refused earlier, by
 // ParseStrictJson), types and formats checked; errors are InputError naming the JSON path
@@ -35,7 +39,7 @@
 namespace safed::certificates {
 
 inline constexpr char kStatementType[] = "https://in-toto.io/Statement/v1";
-inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v2";
+inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v3";
 inline constexpr char kPredicateTypePrefix[] = "https://safed.dev/certificate/";
 inline constexpr char kPayloadType[] = "application/vnd.in-toto+json";
 
@@ -115,6 +119,7 @@ struct Certificate {
   ValidationData validation_data;
   Domain domain;
   double lambda = 0;  // contraction rate the constants are certified for
+  double delta_u_radius = 0;  // delta_u holds for |x - x*|_inf <= this (> 0)
   std::array<ConstantBound, kNumConstants> constants;  // indexed by ConstantId
   JointConfidence joint_confidence;
   std::uint64_t seed = 0;
@@ -153,7 +158,7 @@ enum class ValueProblem {
   kNone,
   kNotFinite,          // a number is NaN or infinite
   kSense,              // a constant has the wrong sense for its meaning
-  kOutOfRange,         // C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0,
+  kOutOfRange,         // C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0, deltaURadius <= 0,
                        // GEV sigma <= 0, an empty box, notBefore >= expiresAt ...
   kConfidence,         // a confidence outside (0, 1] or a p-value outside [0, 1]
   kJointInconsistent,  // the joint confidence exceeds what its composition gives

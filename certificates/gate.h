@@ -19,7 +19,7 @@
 //   payload_malformed         the payload is not JSON (or nested too deeply)
 //   payload_not_canonical     the payload bytes are not their own RFC 8785 form
 //   statement_type            _type is not "https://in-toto.io/Statement/v1"
-//   predicate_type            predicateType is not "https://safed.dev/certificate/v2"
+//   predicate_type            predicateType is not "https://safed.dev/certificate/v3"
 //                             (another version of this project's format included)
 //   certificate_schema        a member missing, unknown, of the wrong type or format
 //   subject_missing           a model file the caller checks is not among the subjects
@@ -32,7 +32,8 @@
 //                             NaN/Infinity written into a payload is payload_non_finite)
 //   constant_sense            a constant has the wrong bound sense (lambda_min_M is "lower")
 //   constant_out_of_range     C1bar >= 0, lambda_min_M <= 0, phi, delta_u or L_Thetaw < 0,
-//                             lambda <= 0, a GEV scale <= 0, a box with lower > upper
+//                             lambda <= 0, deltaURadius <= 0, a GEV scale <= 0, a box with
+//                             lower > upper
 //   confidence_out_of_range   a confidence outside (0, 1] or a p-value outside [0, 1]
 //   joint_confidence_inconsistent  the joint confidence exceeds its stated composition
 //   confidence_below_policy   jointConfidence.value < policy.min_confidence

@@ -92,7 +92,13 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
          "</td><td>" + (c["certified"].get<bool>() ? "certified" : "<span class=\"bad\">" + Text(c["reason"]) + "</span>") +
          "</td></tr>";
   }
-  h += "</table><h2>EVT fit diagnostics</h2>";
+  h += "</table>";
+  if (r.contains("delta_u_radius")) {
+    h += "<p id=\"delta-u-radius\">delta_u bounds ||u_fb|| / ||x - x*|| on the pairs it was sampled on, "
+         "|x - x*|_inf &le; " + Text(r["delta_u_radius"]) + " (state units), and only there: a planner "
+         "keeps the tube's Euclidean radius eta / sqrt(lambda_min_M) within it.</p>";
+  }
+  h += "<h2>EVT fit diagnostics</h2>";
   for (auto it = r["constants"].begin(); it != r["constants"].end(); ++it) {
     if (it.value().contains("diagnostics")) h += FitPlots(it.key(), it.value());
   }

@@ -92,6 +92,7 @@ cert::Certificate CertificateFromSummary(const ModelBundle& model, const Trusted
                                    v(domain.u.upper())};
   }
   c.lambda = model.lambda;
+  c.delta_u_radius = s.delta_u_radius;
   for (const auto& est : s.constants) c.constant(IdOf(est.name)) = ToBound(est);
   c.joint_confidence = {s.joint_confidence, cert::JointComposition::kProduct,
                         "product of the five confidences: independent sample streams per constant; "

@@ -134,6 +134,7 @@ bool CertifyOptions::IsValid(std::string* error) const {
   if (phi_num_batches < 10) return fail("phi needs >= 10 batches");
   if (lipschitz_pairs < 1000) return fail("lipschitz_pairs must be >= 1000");
   if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
+  if (!(delta_u_radius > 0)) return fail("delta_u_radius must be > 0");
   if (!(gof_min_pvalue >= 0 && gof_min_pvalue < 1)) return fail("gof_min_pvalue must be in [0, 1)");
   return geodesic.IsValid(error);
 }
@@ -161,6 +162,7 @@ std::string CertifySummary::BriefReport() const {
     }
     s << "]" << (c.certified ? "" : "  NOT CERTIFIED: " + c.reason) << "\n";
   }
+  s << "  delta_u holds for |x - x*|_inf <= " << delta_u_radius << "\n";
   s << "  orthogonality residual " << orthogonality_residual << "\n";
   s << "  Lipschitz baseline: xi " << lipschitz.xi << (lipschitz.finite ? ", finite" : ", unbounded")
     << "\n";
@@ -213,6 +215,7 @@ nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
   j["status"] = CertifyStatusName(s.status);
   j["reasons"] = s.reasons;
   j["joint_confidence"] = s.joint_confidence;
+  j["delta_u_radius"] = s.delta_u_radius;
   j["orthogonality_residual"] = s.orthogonality_residual;
   j["validation_rows"] = s.validation_rows;
   j["validation_rows_in_domain"] = s.validation_rows_in_domain;
@@ -262,6 +265,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
   so.seed = o.seed;
   so.num_threads = o.num_threads;
   so.pair_radius = o.pair_radius;
+  so.delta_u_radius = o.delta_u_radius;
   so.geodesic = o.geodesic;
 
   CertifySummary s;
@@ -316,7 +320,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     s.constants.push_back(EvtUpper(
         "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
         o.delta_u.batch_size,
-        "x*, u* on D, x within pair_radius = " + FormatDouble(o.pair_radius) +
+        "x*, u* on D, x within delta_u_radius = " + FormatDouble(o.delta_u_radius) +
             " of x*; feedback on the geodesic of " +
             (constant_metric ? std::string("a constant metric (the straight line)")
                              : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
@@ -387,6 +391,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
   if (lm.certified && !(lm.value > 0)) {
     s.reasons.push_back("lambda_min_M: bound " + FormatDoubleOrInf(lm.value) + " is not positive");
   }
+  s.delta_u_radius = o.delta_u_radius;
   s.orthogonality_residual = MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
   if (s.orthogonality_residual > o.orthogonality_tolerance) {
     s.reasons.push_back("orthogonality condition violated (residual " +

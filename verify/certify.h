@@ -56,7 +56,8 @@ struct CertifyOptions {
   SamplePlanOptions l_theta_w{1000, 100};
   SamplePlanOptions lambda_min_m{1000, 100};
   std::int64_t lipschitz_pairs = 20000;  // batches of 100
-  double pair_radius = 0.05;
+  double pair_radius = 0.05;     // L_Thetaw's pairs
+  double delta_u_radius = 0.05;  // delta_u's pairs: |x - x*|_inf <= delta_u_radius
   double gof_min_pvalue = 0.05;
   int gof_bootstrap = 199;
   double orthogonality_tolerance = 1e-9;
@@ -99,6 +100,7 @@ struct CertifySummary {
   std::vector<std::string> reasons;     // one per failed check
   std::vector<ConstantEstimate> constants;  // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
   double joint_confidence = 0.0;
+  double delta_u_radius = 0.0;  // delta_u holds for |x - x*|_inf <= this (its pairs' radius)
   double orthogonality_residual = 0.0;
   std::int64_t validation_rows = 0, validation_rows_in_domain = 0;
   LipschitzBaseline lipschitz;

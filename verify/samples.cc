@@ -16,11 +16,7 @@
 #include "verify/ccm.h"
 
 namespace safed {
-namespace {
 
-// A point of `region` within `radius` of `center` (in the sup norm), by rejection. Coordinates
-// where a box region has zero width are not perturbed. Throws InputError when no point is
-// found (the region is too thin around `center`).
 Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center, double radius,
                             Rng& rng) {
   constexpr int kAttempts = 10000;
@@ -37,6 +33,8 @@ Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center,
   throw InputError("no point of the domain found near a sampled point (domain too thin?)",
                    "pair sampling");
 }
+
+namespace {
 
 void CheckModelDomain(const ModelBundle& model, const TrustedDomain& domain) {
   if (domain.x.dim() != model.nx || domain.u.dim() != model.nu) {
@@ -56,6 +54,7 @@ bool SamplingOptions::IsValid(std::string* error) const {
   };
   if (num_threads < 1 || num_threads > 256) return fail("num_threads must be in [1, 256]");
   if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
+  if (!(delta_u_radius > 0)) return fail("delta_u_radius must be > 0");
   if (!(std::isfinite(phi) && phi >= 0)) return fail("phi must be finite and >= 0, got " + std::to_string(phi));
   return geodesic.IsValid(error);
 }
@@ -131,7 +130,7 @@ std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& 
       count, options.seed, static_cast<std::uint64_t>(ConstantStream::kDeltaU),
       options.num_threads, [&](Rng& rng) {
         const Eigen::VectorXd x_star = domain.x.Sample(rng), u_star = domain.u.Sample(rng);
-        const Eigen::VectorXd x = NearbyPoint(domain.x, x_star, options.pair_radius, rng);
+        const Eigen::VectorXd x = NearbyPoint(domain.x, x_star, options.delta_u_radius, rng);
         const Geodesic g = solver.Solve(x_star, x);
         const FeedbackResult fb =
             MinNormFeedback(*model.dynamics, *model.metric, g, x_star, u_star, x, model.lambda);

@@ -45,7 +45,8 @@ enum class ConstantStream : std::uint64_t { kC1 = 1, kDeltaU = 2, kLThetaW = 3, 
 struct SamplingOptions {
   std::uint64_t seed = 0;
   int num_threads = 2;
-  double pair_radius = 0.05;  // for delta_u and L_Thetaw pairs (state units)
+  double pair_radius = 0.05;     // for L_Thetaw pairs (state units)
+  double delta_u_radius = 0.05;  // delta_u pairs: |x - x*|_inf <= this (state units)
   GeodesicOptions geodesic;   // the controller's geodesic, for delta_u
   double phi = 0.0;           // the certified phi, in L_Thetaw's disturbance term (>= 0)
   bool IsValid(std::string* error) const;
@@ -61,6 +62,14 @@ struct PhiSamples {
 };
 PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
                      const TrustedDomain& domain);
+
+// A point of `region` within `radius` of `center` in the sup norm (|p - center|_inf <= radius),
+// p != center, by rejection: uniform on the cube around `center` intersected with the region
+// for the first 64 draws, then on cubes halving in size. Coordinates where a box region has
+// zero width are not perturbed. Throws InputError when no point is found (the region is too
+// thin around `center`). The pairs of delta_u and L_Thetaw.
+Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center, double radius,
+                            Rng& rng);
 
 std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
                              std::int64_t count, const SamplingOptions& options);

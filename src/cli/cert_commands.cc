@@ -113,6 +113,7 @@ void RunVerify(const VerifyArgs& args) {
         constants[certificates::ConstantName(id)] = c.constant(id).value;
       }
       out["constants"] = constants;
+      out["deltaURadius"] = c.delta_u_radius;
     }
     std::printf("%s\n", out.dump(2).c_str());
   }
@@ -210,6 +211,7 @@ void RunShow(const ShowArgs& args) {
   }
   std::printf("  domain spec   %s\n", Safe(c.domain.spec.dump()).c_str());
   std::printf("  lambda        %s\n", FormatDouble(c.lambda).c_str());
+  std::printf("  delta_u holds for |x - x*|_inf <= %s\n", FormatDouble(c.delta_u_radius).c_str());
   std::printf("  seed          %llu\n", static_cast<unsigned long long>(c.seed));
   std::printf("constants\n");
   for (ConstantId id : certificates::kAllConstants) {

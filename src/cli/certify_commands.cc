@@ -39,6 +39,7 @@ struct CertifyArgs {
   std::string issued_at;  // RFC 3339 UTC; default now
   std::vector<std::string> plans;  // NAME=BATCHESxSIZE
   std::int64_t phi_batches = CertifyOptions{}.phi_num_batches;
+  double delta_u_radius = CertifyOptions{}.delta_u_radius;
 };
 
 // "--plan delta_u=100x200": N_s batches of N_b samples for one sampled constant.
@@ -119,6 +120,7 @@ void RunCertify(const CertifyArgs& args) {
   options.num_threads = args.threads;
   for (const auto& plan : args.plans) ApplyPlan(plan, &options);
   options.phi_num_batches = args.phi_batches;
+  options.delta_u_radius = args.delta_u_radius;
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "command line");
   const CertifySummary s = Certify(model, domain, validation, options);
@@ -172,6 +174,10 @@ void RegisterCertifyCommand(CLI::App& app) {
   c->add_option("--phi-batches", args->phi_batches,
                 "N_s for phi: the validation rows in D are split into this many batches of "
                 "floor(rows / N_s)")
+      ->capture_default_str();
+  c->add_option("--delta-u-radius", args->delta_u_radius,
+                "delta_u is sampled on pairs with |x - x*|_inf <= this and holds only there; "
+                "the certificate records it and planners keep the tube within it")
       ->capture_default_str();
   c->add_option("--threads", args->threads, "Sampling threads (results do not depend on it)")
       ->capture_default_str();

@@ -30,6 +30,7 @@ struct ExperimentArgs {
   double confidence = 0.99;
   bool quiet = false;
   std::int64_t phi_batches = 0;
+  double delta_u_radius = CertifyOptions{}.delta_u_radius;
   bool plans_given = false, runs_given = false, rows_given = false, phi_batches_given = false;
 };
 
@@ -76,6 +77,7 @@ void Run(const ExperimentArgs& a) {
   o.max_wall_time_s = a.max_wall_time_s;
   o.certify.confidence = a.confidence;
   o.certify.num_threads = a.threads;
+  o.certify.delta_u_radius = a.delta_u_radius;
   o.progress = !a.quiet;
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "command line");
@@ -122,6 +124,10 @@ void RegisterExperimentCommand(CLI::App& app) {
   cmd->add_option("--threads", a->threads, "Certification sampling threads (results do not depend on it)")
       ->capture_default_str();
   cmd->add_option("--confidence", a->confidence, "psi per constant")->capture_default_str();
+  cmd->add_option("--delta-u-radius", a->delta_u_radius,
+                  "delta_u is certified on pairs with |x - x*|_inf <= this, and the planners keep "
+                  "the tube within it")
+      ->capture_default_str();
   cmd->add_flag("--quiet", a->quiet, "No progress display");
   cmd->callback([a, plans, runs, rows, phi_batches] {
     a->plans_given = plans->count() > 0;

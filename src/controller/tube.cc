@@ -25,6 +25,9 @@ bool TubeConstants::IsValid(std::string* error) const {
   if (phi < 0 || l_theta_w < 0 || delta_u < 0) {
     return fail("phi, L_Thetaw and delta_u must be >= 0");
   }
+  if (!(delta_u_radius > 0)) {
+    return fail("delta_u_radius must be > 0 (infinity: no limit), got " + std::to_string(delta_u_radius));
+  }
   return true;
 }
 

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -25,7 +26,16 @@ struct TubeConstants {
   double l_theta_w = 0.0;     // Lipschitz constant of the disturbance term b
   double delta_u = 0.0;       // ||u_fb|| <= delta_u ||x - x*||
   double lambda_min_m = 0.0;  // lower bound of the eigenvalues of M over D_x
+  // delta_u holds for |x - x*|_inf <= delta_u_radius only (state units; the certificate's
+  // deltaURadius): a tube whose Euclidean radius eta / sqrt(lambda_min_M) exceeds it has no
+  // certified feedback ball. Infinity: delta_u holds at every distance (exact constants).
+  double delta_u_radius = std::numeric_limits<double>::infinity();
   bool IsValid(std::string* error) const;
+  bool operator==(const TubeConstants& o) const {
+    return lambda == o.lambda && phi == o.phi && l_theta_w == o.l_theta_w &&
+           delta_u == o.delta_u && lambda_min_m == o.lambda_min_m &&
+           delta_u_radius == o.delta_u_radius;
+  }
 };
 
 // sup over the box |d_k| <= half_widths_k of ||d||_M = sqrt(d^T M d), M symmetric positive

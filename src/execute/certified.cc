@@ -8,11 +8,6 @@
 namespace safed::execute {
 namespace {
 
-bool SameTube(const TubeConstants& a, const TubeConstants& b) {
-  return a.lambda == b.lambda && a.phi == b.phi && a.l_theta_w == b.l_theta_w &&
-         a.delta_u == b.delta_u && a.lambda_min_m == b.lambda_min_m;
-}
-
 planner::AdmittedModel Admit(const ModelBundle& model, const CertifiedInputs& in) {
   if (in.trusted_keys.empty()) throw InputError("no trusted key", "--trust");
   return planner::AdmitCertificate(model, ReadFileBytes(in.certificate_path), in.certificate_path,
@@ -47,7 +42,7 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
                            admitted.certificate.certificate_id + "'",
                        where + ": field 'certificate.sha256'");
   }
-  if (plan.tube && !SameTube(*plan.tube, admitted.tube)) {
+  if (plan.tube && !(*plan.tube == admitted.tube)) {
     throw CheckRefused("the plan's tube constants are not the certificate's", where + ": field 'tube'");
   }
   if (!in.scenario_path.empty()) {

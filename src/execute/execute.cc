@@ -420,9 +420,7 @@ nlohmann::json RolloutsJson(const ExecutionSummary& s, const ExecuteProblem& p,
                     {"num_nodes", g.num_nodes},
                     {"max_iterations", g.max_iterations},
                     {"tolerance", g.tolerance}}}};
-  j["tube"] = {{"lambda", p.tube.lambda},     {"phi", p.tube.phi},
-               {"L_Thetaw", p.tube.l_theta_w}, {"delta_u", p.tube.delta_u},
-               {"lambda_min_M", p.tube.lambda_min_m}, {"eta0", p.eta0}};
+  j["tube"] = planner::TubeToJson(p.tube, p.eta0);
   j["summary"] = {{"status", ExecuteStatusName(s.status)},
                   {"reason", s.reason},
                   {"control_steps", s.control_steps},

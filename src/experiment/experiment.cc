@@ -162,6 +162,9 @@ json ConstantsJson(const CertifySummary& s, double lambda) {
     c[e.name] = j;
   }
   c["lambda"] = {{"value", lambda}, {"source", "the bundle's contraction rate (model.json)"}};
+  c["delta_u_radius"] = {{"value", s.delta_u_radius},
+                         {"source", "delta_u holds for |x - x*|_inf <= this (its pairs' radius); "
+                                    "the planners keep the tube within it"}};
   return c;
 }
 

@@ -74,6 +74,7 @@ AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& byte
   tube.l_theta_w = c.constant(cert::ConstantId::kLThetaw).value;
   tube.delta_u = c.constant(cert::ConstantId::kDeltaU).value;
   tube.lambda_min_m = c.constant(cert::ConstantId::kLambdaMinM).value;
+  tube.delta_u_radius = c.delta_u_radius;
   if (!tube.IsValid(&error)) refuse("constant_out_of_range", error);
   AdmittedModel a{tube,
                   std::move(*domain),

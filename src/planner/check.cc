@@ -66,11 +66,6 @@ std::string Vec(const Eigen::VectorXd& v) {
   return s + "]";
 }
 
-bool SameConstants(const TubeConstants& a, const TubeConstants& b) {
-  return a.lambda == b.lambda && a.phi == b.phi && a.l_theta_w == b.l_theta_w &&
-         a.delta_u == b.delta_u && a.lambda_min_m == b.lambda_min_m;
-}
-
 // ---- The checker's own numerics. Nothing below calls the planner's integrator, tube,
 // geometry or domain tests (planner/propagate.h, Workspace::Clearance, Region::ContainsBall):
 // only the data types and the models' evaluations are shared.
@@ -298,7 +293,7 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     f.Fail("provenance", -1, 0, "the plan names another certificate (" +
                                     plan.certificate->certificate_id + ")");
   }
-  if (plan.tube && in.tube && !SameConstants(*plan.tube, *in.tube)) {
+  if (plan.tube && in.tube && !(*plan.tube == *in.tube)) {
     f.Fail("provenance", -1, 0, "the plan's tube constants are not the certificate's");
   }
   const double eta0 = tube ? scenario.eta0 : 0.0;
@@ -452,7 +447,12 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
                                          " leaves D_x");
       }
       const double r_fb = in.tube->delta_u * r;  // delta_u eta / sqrt(lambda_min_M)
-      if (!BallInside(in.domain->u, u, r_fb)) {
+      if (!(r <= in.tube->delta_u_radius)) {
+        f.Fail("feedback_ball", i0, t, "the tube ball of radius " + FormatDouble(r) +
+                                           " is wider than delta_u_radius = " +
+                                           FormatDouble(in.tube->delta_u_radius) +
+                                           ": delta_u is not certified there");
+      } else if (!BallInside(in.domain->u, u, r_fb)) {
         f.Fail("feedback_ball", i0, t, "the feedback ball of radius " + FormatDouble(r_fb) +
                                            " around u* = " + Vec(u) + " leaves D_u");
       } else if (((u.array() - r_fb) < in.input_lower.array()).any() ||

@@ -24,7 +24,9 @@
 //   collision_nominal  the nominal position (plus the robot radius) is collision-free
 //   collision_tube   the tube ball B(p*, eta / sqrt(lambda_min_M)) is collision-free
 //   domain_tube      the tube ball around x* is inside D_x
-//   feedback_ball    B(u*, delta_u eta / sqrt(lambda_min_M)) is inside D_u and inside U
+//   feedback_ball    the tube ball's radius eta / sqrt(lambda_min_M) is within delta_u_radius
+//                    (where delta_u holds) and B(u*, delta_u eta / sqrt(lambda_min_M)) is
+//                    inside D_u and inside U
 //
 // Between fine points (the stated bound). On a fine interval [t_k, t_k + h] the path is taken
 // to stay within bow = h^2/8 max|x''| of the chord between the two fine points (the error

@@ -154,6 +154,17 @@ bool IsValidPlan(const Plan& p, std::string* error) {
   return true;
 }
 
+nlohmann::json TubeToJson(const TubeConstants& c, double eta0) {
+  return {{"lambda", c.lambda},
+          {"phi", c.phi},
+          {"L_Thetaw", c.l_theta_w},
+          {"delta_u", c.delta_u},
+          {"lambda_min_M", c.lambda_min_m},
+          {"delta_u_radius", std::isfinite(c.delta_u_radius) ? nlohmann::json(c.delta_u_radius)
+                                                             : nlohmann::json(nullptr)},
+          {"eta0", eta0}};
+}
+
 std::string PlanToJsonText(const Plan& p) {
   std::string error;
   SAFED_CHECK(IsValidPlan(p, &error), "writing an invalid plan: " + error);
@@ -174,11 +185,7 @@ std::string PlanToJsonText(const Plan& p) {
   if (p.certificate) {
     j["certificate"] = {{"sha256", p.certificate->sha256}, {"id", p.certificate->certificate_id}};
   }
-  if (p.tube) {
-    j["tube"] = {{"lambda", p.tube->lambda},   {"phi", p.tube->phi},
-                 {"L_Thetaw", p.tube->l_theta_w}, {"delta_u", p.tube->delta_u},
-                 {"lambda_min_M", p.tube->lambda_min_m}, {"eta0", p.eta0}};
-  }
+  if (p.tube) j["tube"] = TubeToJson(*p.tube, p.eta0);
   j["goal"] = {{"indices", p.goal.indices},
                {"center", std::vector<double>(p.goal.center.data(),
                                               p.goal.center.data() + p.goal.center.size())},
@@ -244,6 +251,12 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
     c.l_theta_w = t.Number("L_Thetaw");
     c.delta_u = t.Number("delta_u");
     c.lambda_min_m = t.Number("lambda_min_M");
+    if (const nlohmann::json& r = t.Take("delta_u_radius"); !r.is_null()) {
+      if (!r.is_number() || !(r.get<double>() > 0)) {
+        t.Fail("delta_u_radius", "must be a number > 0, or null (no limit)");
+      }
+      c.delta_u_radius = r.get<double>();
+    }
     p.eta0 = t.Number("eta0");
     t.Finish();
     p.tube = c;

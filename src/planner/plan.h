@@ -23,7 +23,8 @@
 //                                           repeats the one before it (constant per edge)
 //    "eta": [N],                            Riemannian tube bound eta(t_i) (paper eq.
 //                                           (trk_bnd)); all 0 for naive plans
-//    "tube": {"lambda", "phi", "L_Thetaw", "delta_u", "lambda_min_M", "eta0"}
+//    "tube": {"lambda", "phi", "L_Thetaw", "delta_u", "lambda_min_M", "delta_u_radius" (null:
+//             no limit), "eta0"}
 //                                           the certified constants used; absent for naive
 //    "goal": {"indices": [k...], "center": [..], "mu": 0.3}
 //                                           goal ball: ||x[indices] - center|| <= mu
@@ -46,6 +47,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -127,6 +129,10 @@ struct Plan {
 // Checks the invariants ReadPlan enforces (sizes, grid, finiteness, optional members by
 // planner). Returns false with a message naming the member when one fails.
 bool IsValidPlan(const Plan& plan, std::string* error);
+
+// The "tube" member of plans and execution results: the constants and eta0; delta_u_radius is
+// null when infinite (no limit).
+nlohmann::json TubeToJson(const TubeConstants& c, double eta0);
 
 // The plan's JSON text (with a final newline). SAFED_CHECKs IsValidPlan: writing an
 // inconsistent plan is a programming error.

@@ -399,6 +399,9 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
       }
     }
     if (!p_.domain->u.ContainsBall(u, r_fb)) return EdgeCheck::kFeedback;
+    // delta_u bounds the feedback only within delta_u_radius of x*: a wider tube has no
+    // certified feedback ball.
+    if (!(inflate * Radius(eta_max) <= p_.tube->delta_u_radius)) return EdgeCheck::kFeedback;
     for (Eigen::Index k = n - 2; k >= 0; --k) {
       const double r = inflate * Radius(std::max(eta[k], eta[k + 1]));
       if (!IntervalInDomain(e, k, h, r)) return EdgeCheck::kDomain;
@@ -552,6 +555,10 @@ std::string Rrt::TubeCannotFit(double eta0) const {
            FormatDouble(w_.robot_radius_m) + ": position " + std::to_string(k) + ", " +
            diameter(r + w_.robot_radius_m, w_.upper[k] - w_.lower[k]);
   }
+  if (!(r <= c.delta_u_radius)) {
+    return head + ball + "delta_u_radius = " + FormatDouble(c.delta_u_radius) +
+           ", the distance from x* within which delta_u is certified";
+  }
   return "";
 }
 
@@ -584,6 +591,12 @@ PlanResult Rrt::Run(Rng& rng) {
   if (tube_ && !p_.domain->x.ContainsBall(p_.start, Radius(eta0))) {
     return finish(PlanStatus::kStartInvalid,
                   "the start's tube ball (eta0) is not inside the trusted domain D_x");
+  }
+  if (tube_ && !(Radius(eta0) <= p_.tube->delta_u_radius)) {
+    return finish(PlanStatus::kStartInvalid,
+                  "the start's tube ball (eta0 / sqrt(lambda_min_M) = " + FormatDouble(Radius(eta0)) +
+                      ") is wider than delta_u_radius = " + FormatDouble(p_.tube->delta_u_radius) +
+                      ", the distance within which delta_u is certified");
   }
   if (p_.goal.indices == w_.position_indices && !w_.BallFree(p_.goal.center, 0.0)) {
     return finish(PlanStatus::kGoalInvalid, "the goal centre is in collision or outside the bounds");

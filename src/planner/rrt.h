@@ -31,7 +31,8 @@
 // constant bound a certificate vouches for is lambda_min_M, so Mbar = lambda_min_M I, whose
 // eta-ball is exactly the Euclidean ball of radius eta / sqrt(lambda_min_M) used here, for the
 // obstacles (projected onto the position coordinates, plus the robot radius), for D_x (the
-// full state) and, times delta_u, for the feedback ball in D_u.
+// full state) and, times delta_u, for the feedback ball in D_u, which is certified only while
+// that radius is within the certificate's delta_u_radius (edges past it are feedback refusals).
 //
 // Between grid points. Each interval [t_k, t_k+1] is checked as a whole, with the tube radius
 // r = (1 + tube_margin_fraction) max(r_k, r_k+1) and the bow h/4 |xdot_k+1 - xdot_k| (the RK4

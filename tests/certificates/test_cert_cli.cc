@@ -47,6 +47,7 @@ Certificate CliCertificate() {
   c.domain.spec = {{"kind", "box"}};
   c.domain.box = DomainBox{{-1, -1}, {1, 1}, {-2}, {2}};
   c.lambda = 0.7;
+  c.delta_u_radius = 0.05;
   const double values[] = {0.02, -0.3, 1.5, 0.4, 0.25};
   for (ConstantId id : kAllConstants) {
     ConstantBound& k = c.constant(id);
@@ -109,6 +110,7 @@ TEST_F(CertCli, VerifyAcceptsAValidCertificate) {
   EXPECT_EQ(j["valid"], true);
   EXPECT_EQ(j["check"], "none");
   EXPECT_EQ(j["constants"]["C1bar"], -0.3);
+  EXPECT_EQ(j["deltaURadius"], 0.05);
 }
 
 TEST_F(CertCli, VerifyRefusesWithTheFailedCheckNamed) {

@@ -65,6 +65,7 @@ Certificate SampleCertificate() {
   c.domain.spec = {{"kind", "box"}};
   c.domain.box = DomainBox{{-1}, {1}, {-2}, {2}};
   c.lambda = 0.5;
+  c.delta_u_radius = 0.05;
   const double values[] = {0.01, -0.1, 2.0, 0.3, 0.8};
   double joint = 1;
   for (ConstantId id : kAllConstants) {
@@ -159,7 +160,7 @@ TEST(Gate, IssuedCertificateVerifies) {
   ASSERT_TRUE(ParseEnvelope(envelope, &env, &error));
   EXPECT_EQ(env.payload_type, "application/vnd.in-toto+json");
   EXPECT_EQ(v.payload_sha256, Sha256Hex(env.payload));
-  EXPECT_NE(env.payload.find("\"predicateType\":\"https://safed.dev/certificate/v2\""),
+  EXPECT_NE(env.payload.find("\"predicateType\":\"https://safed.dev/certificate/v3\""),
             std::string::npos);
   EXPECT_EQ(envelope.back(), '\n');
 }
@@ -414,6 +415,10 @@ TEST(Gate, OutOfRangeConstantsFailWithTheirReasons) {
   ExpectFails(with([](Certificate& c) { c.constant(ConstantId::kLThetaw).value = -1; }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.lambda = 0; }), policy, GateCheck::kConstantOutOfRange);
+  ExpectFails(with([](Certificate& c) { c.delta_u_radius = 0; }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(with([](Certificate& c) { c.delta_u_radius = -0.05; }), policy,
+              GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.constant(ConstantId::kPhi).gev->sigma = 0; }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.domain.box->x_lower = {2}; }), policy,
@@ -465,6 +470,10 @@ TEST(Gate, StatementAndPredicateTypesAreChecked) {
   j = StatementToJson(SampleStatement());
   j["predicateType"] = "https://safed.dev/certificate/v1";  // the superseded version (L_Thetaw of Theta w)
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
+  // v2: no deltaURadius, so its delta_u was applied at any distance.
+  j["predicateType"] = "https://safed.dev/certificate/v2";
+  j["predicate"].erase("deltaURadius");
+  ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
   j.erase("predicateType");
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
   ExpectFails(SignRaw("[1,2]"), policy, GateCheck::kStatementType);
@@ -486,6 +495,10 @@ TEST(Gate, SchemaIsStrict) {
   ExpectFails(edited([](nlohmann::json& j) { j["predicate"]["constants"]["psi"] = 1; }), policy,
               GateCheck::kCertificateSchema);
   ExpectFails(edited([](nlohmann::json& j) { j["predicate"]["lambda"] = "0.5"; }), policy,
+              GateCheck::kCertificateSchema);
+  ExpectFails(edited([](nlohmann::json& j) { j["predicate"].erase("deltaURadius"); }), policy,
+              GateCheck::kCertificateSchema);
+  ExpectFails(edited([](nlohmann::json& j) { j["predicate"]["deltaURadius"] = nullptr; }), policy,
               GateCheck::kCertificateSchema);
   ExpectFails(edited([](nlohmann::json& j) { j["predicate"]["expiresAt"] = "2027-01-01"; }), policy,
               GateCheck::kCertificateSchema);

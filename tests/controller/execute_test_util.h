@@ -138,6 +138,10 @@ inline TubeConstants DoubleIntegratorConstants() {
   k.l_theta_w = 0.0;
   k.delta_u = DoubleIntegratorDeltaU(b);
   k.lambda_min_m = b.metric->MEigenvalues(Eigen::Vector2d::Zero())[0];
+  // Linear dynamics and a constant metric: ||u_fb|| / ||x - x*|| depends on the direction of
+  // x - x* only, so delta_u holds at every distance; a certificate holds a finite radius, and
+  // 1e6 is wider than any of these tests' domains.
+  k.delta_u_radius = 1e6;
   return k;
 }
 

@@ -73,6 +73,10 @@ inline experiment::ExperimentOptions ReducedExperimentOptions(int plans, int run
   o.certify.gof_bootstrap = 99;
   o.certify.lipschitz_pairs = 5000;
   o.certify.orthogonality_samples = 50;
+  // The planar bundle is linear with a constant metric, so ||u_fb|| / ||x - x*|| depends on the
+  // direction of x - x* only and delta_u is the same at any radius: 5 (D_x's half-width) lets
+  // the tube use the whole domain.
+  o.certify.delta_u_radius = 5.0;
   o.issued_at_unix_s = 1780272000;  // 2026-06-01T00:00:00Z
   o.progress = false;
   return o;

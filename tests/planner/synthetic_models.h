@@ -4,6 +4,8 @@
 // constants are chosen, not certified: they exercise the planner and the gate path, not EVT.
 #pragma once
 
+#include <cmath>
+#include <stdexcept>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -42,7 +44,8 @@ inline std::string WriteTestPublicKey(const std::string& dir, const certificates
 }
 
 // A certificate for the bundle in `bundle_dir` (subjects: every file in it) with the given tube
-// constants, C1bar = -0.1, every constant "exact" (confidence 1), the bundle's domain.
+// constants, C1bar = -0.1, every constant "exact" (confidence 1), the bundle's domain, and
+// deltaURadius = k.delta_u_radius, which must be finite (a certificate holds a finite radius).
 inline std::string IssueTestCertificate(const std::string& bundle_dir, const TubeConstants& k,
                                         const std::string& out_path,
                                         const certificates::SecretKey& key,
@@ -61,6 +64,8 @@ inline std::string IssueTestCertificate(const std::string& bundle_dir, const Tub
   c.validation_data = {"synthetic.csv", std::string(64, 'a'), 1000};
   c.domain.spec = model.domain;
   c.lambda = k.lambda;
+  if (!std::isfinite(k.delta_u_radius)) throw std::logic_error("test certificate: infinite delta_u_radius");
+  c.delta_u_radius = k.delta_u_radius;
   const double values[] = {k.phi, -0.1, k.delta_u, k.l_theta_w, k.lambda_min_m};
   for (ConstantId id : kAllConstants) {
     ConstantBound& b = c.constant(id);
@@ -103,10 +108,15 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
   return dir;
 }
 
+// The tests' chosen tube constants below are {lambda, phi, L_Thetaw, delta_u, lambda_min_M,
+// delta_u_radius}, the radius wider than every test domain (the tests of the radius set their
+// own).
+inline constexpr double kTestDeltaURadius = 1e6;
+
 // The planar bundle's tube constants: eta' = -0.8 eta + b (lambda_min_M = 1;
 // with another lambda_min_M, the bundle written with the same one).
 inline TubeConstants PlanarConstants(double lambda_min_m = 1.0, double delta_u = 1.0) {
-  return {1.0, 0.005, 0.1, delta_u, lambda_min_m};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
+  return {1.0, 0.005, 0.1, delta_u, lambda_min_m, kTestDeltaURadius};
 }
 
 // quad10d with its known nominal model (paper Sec. V-A), a constant metric W = I, the paper's
@@ -131,14 +141,14 @@ inline std::string WriteQuad10dBundle(const std::string& dir) {
 }
 
 inline TubeConstants Quad10dConstants() {  // paper: lambda 1.29, phi 0.0075; Theta w is constant
-  return {1.29, 0.0075, 0.0, 1.0, 1.0};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
+  return {1.29, 0.0075, 0.0, 1.0, 1.0, kTestDeltaURadius};
 }
 
 // The paper's certified jackal constants (for the shipped bundle, whose constant w covers the
 // rough patch everywhere, too wide for them to give a usable tube: tests only check that the
 // gate admits it and planning runs).
 inline TubeConstants JackalPaperConstants() {
-  return {0.3277, 0.000204, 0.046, 0.106, 0.1508};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
+  return {0.3277, 0.000204, 0.046, 0.106, 0.1508, kTestDeltaURadius};
 }
 
 // w(x, u) = base + (rough - base) * bump(px, py) as a ReLU network on [x; u] (7 inputs):
@@ -188,7 +198,7 @@ inline std::string WriteJackalBundle(const std::string& dir, const std::string& 
 }
 
 inline TubeConstants JackalConstants() {  // chosen: eta' = -0.88 eta + ||w + phi||
-  return {1.0, 0.001, 0.1, 0.2, 1.0};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
+  return {1.0, 0.001, 0.1, 0.2, 1.0, kTestDeltaURadius};
 }
 
 // A crazyflie bundle: the true system linearised at hover (p' = v, v' = -D v + [g pitch,
@@ -221,7 +231,7 @@ inline std::string WriteCrazyflieBundle(const std::string& dir) {
 }
 
 inline TubeConstants CrazyflieConstants() {  // chosen; phi and lambda the paper's; Theta w constant
-  return {2.0, 0.0178, 0.0, 0.5, 1.0};  // lambda, phi, L_Thetaw, delta_u, lambda_min_M
+  return {2.0, 0.0178, 0.0, 0.5, 1.0, kTestDeltaURadius};
 }
 
 // The planar scenario: a wall with a gap, start left, goal right.

@@ -85,6 +85,21 @@ TEST(PlanFile, RoundTripsExactlyAndRefusesWithTheJsonPathNamed) {
   bad["tube"]["lambda_min_M"] = -1;
   expect_refused(bad.dump(), "field 'tube'");
   bad = j;
+  bad["tube"].erase("delta_u_radius");
+  expect_refused(bad.dump(), "field 'tube.delta_u_radius'");
+  for (const nlohmann::json& r : {nlohmann::json(0.0), nlohmann::json(-1.0), nlohmann::json("1")}) {
+    bad = j;
+    bad["tube"]["delta_u_radius"] = r;
+    expect_refused(bad.dump(), "field 'tube.delta_u_radius'");
+  }
+  // The certificate's radius is carried; null stands for no limit (infinity) and round-trips.
+  EXPECT_EQ(j["tube"]["delta_u_radius"], safed::testing::kTestDeltaURadius);
+  bad = j;
+  bad["tube"]["delta_u_radius"] = nullptr;
+  const Plan unlimited = PlanFromJsonText(bad.dump(), "p.json");
+  EXPECT_TRUE(std::isinf(unlimited.tube->delta_u_radius));
+  EXPECT_TRUE(nlohmann::json::parse(PlanToJsonText(unlimited))["tube"]["delta_u_radius"].is_null());
+  bad = j;
   bad["seed"] = 3;
   expect_refused(bad.dump(), "field 'seed'");
   bad = j;

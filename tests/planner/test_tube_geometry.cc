@@ -349,6 +349,76 @@ TEST(FeedbackBall, TheRefusalIsCertainJustPastItsBoundary) {
   }
 }
 
+// delta_u holds only within the certificate's delta_u_radius of x*: the planner keeps the
+// tube's inflated Euclidean radius (1 + tube_margin_fraction) eta / sqrt(lambda_min_M) within
+// it. With R = (1 +- 1e-3) times that radius after one edge from eta0 = 0.01 (the planar
+// bundle's constant b): just past it the planner refuses at once, naming delta_u_radius, and with the
+// refusal off it indeed keeps no edge (feedback refusals); just inside it does not refuse at
+// once. A start whose eta0 ball is already wider is an invalid start. The independent checker
+// fails a hand-made plan whose tube grows past R (feedback_ball), and passes it with a wider R.
+TEST(FeedbackBall, ATubeWiderThanDeltaURadiusIsRefused) {
+  ScenarioEdits edits;  // eta0 = 0.01, below the steady b / lambda: the tube grows
+  const TubeConstants base = safed::testing::PlanarConstants(1.0, 1.0);
+  const Fixture probe(1.0, 1.0, edits);
+  const PlannerOptions o = probe.Options(PlannerKind::kSafed);
+  const double b = TubeDisturbanceTerm(*probe.model.metric, *probe.model.disturbance,
+                                       probe.Problem(PlannerKind::kSafed, 1).start,
+                                       Eigen::VectorXd::Zero(2), base.phi);
+  const double r1 = (1.0 + o.tube_margin_fraction) *
+                    EuclideanRadius(TubeClosedForm(edits.eta0, b, o.dt_s, base), base.lambda_min_m);
+  ASSERT_GT(r1, EuclideanRadius(edits.eta0, base.lambda_min_m));
+  auto certified = [&](double radius, const ScenarioEdits& e) {
+    TubeConstants c = base;
+    c.delta_u_radius = radius;
+    return CertifiedProblem(Fixture::Prepare(1.0, e), c);
+  };
+  for (double side : {1.001, 0.999}) {
+    SCOPED_TRACE("tube radius / delta_u_radius " + std::to_string(side));
+    const CertifiedProblem fx = certified(r1 / side, edits);
+    EXPECT_EQ(fx.admitted->tube.delta_u_radius, r1 / side);  // carried by the certificate
+    const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 300);
+    if (side > 1) {
+      EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit) << r.summary.BriefReport();
+      EXPECT_NE(r.summary.reason.find("delta_u_radius"), std::string::npos) << r.summary.reason;
+      ScenarioEdits off = edits;
+      off.tube_precheck = false;
+      const PlanResult r_off = certified(r1 / side, off).Run(PlannerKind::kSafed, 1, 300);
+      EXPECT_EQ(r_off.summary.status, PlanStatus::kNoPlanWithinBudget) << r_off.summary.BriefReport();
+      EXPECT_EQ(r_off.summary.tree_nodes, 1);
+      EXPECT_GT(r_off.summary.rejected_feedback, 0);
+    } else {
+      EXPECT_NE(r.summary.status, PlanStatus::kTubeCannotFit) << r.summary.reason;
+    }
+  }
+  {
+    const CertifiedProblem fx = certified(0.99 * EuclideanRadius(edits.eta0, base.lambda_min_m), edits);
+    const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 300);
+    EXPECT_EQ(r.summary.status, PlanStatus::kStartInvalid) << r.summary.BriefReport();
+    EXPECT_NE(r.summary.reason.find("delta_u_radius"), std::string::npos) << r.summary.reason;
+  }
+  {
+    // A straight plan of 4 edges: its tube grows from eta0 towards b / lambda.
+    const CertifiedProblem wide = certified(safed::testing::kTestDeltaURadius, edits);
+    const Plan plan = StraightPlan(wide, PlannerKind::kSafed, 4);
+    const double r_max = *std::max_element(plan.eta.begin(), plan.eta.end()) /
+                         std::sqrt(base.lambda_min_m);
+    const CheckReport ok = wide.Check(plan);
+    EXPECT_FALSE(FailedCheck(ok, "feedback_ball")) << ok.BriefReport();
+    const CertifiedProblem narrow = certified(0.9 * r_max, edits);
+    Plan same = plan;
+    same.certificate = narrow.admitted->certificate;
+    same.tube = narrow.admitted->tube;
+    const CheckReport c = narrow.Check(same);
+    ASSERT_TRUE(FailedCheck(c, "feedback_ball")) << c.BriefReport();
+    bool named = false;
+    for (const CheckFinding& f : c.failures) {
+      named = named || (f.check == "feedback_ball" &&
+                        f.message.find("wider than delta_u_radius") != std::string::npos);
+    }
+    EXPECT_TRUE(named) << c.BriefReport();
+  }
+}
+
 // delta_u = 3: the ball (radius 3 eta) fits but grows along edges, so some candidates near the
 // edge of D_u fail it in the planner; the plans pass the checker, and every u* keeps its ball
 // inside D_u. A naive plan (controls drawn in U) fails the checker's D_u branch.

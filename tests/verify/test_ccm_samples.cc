@@ -97,6 +97,29 @@ TEST(Samples, WorkerExceptionsPropagateAfterJoin) {
                InputError);
 }
 
+// The pairs of delta_u: within the radius in the sup norm, inside D, never the centre, and
+// filling the cube (a draw within 10 % of its face in 1,000: each draw misses that shell with
+// probability below 0.85, so all miss it with probability below 0.85^1000), also at a centre
+// near D's corner, where most of the cube lies outside D.
+TEST(Samples, NearbyPointsStayWithinTheRadiusAndInsideTheDomain) {
+  const Region box = Region::MakeBox(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1));
+  Rng rng(3);
+  for (const Eigen::Vector2d& c : {Eigen::Vector2d(0, 0), Eigen::Vector2d(0.95, -0.97)}) {
+    for (double r : {0.05, 0.3}) {
+      double widest = 0;
+      for (int i = 0; i < 1000; ++i) {
+        const Eigen::VectorXd p = NearbyPoint(box, c, r, rng);
+        const double d = (p - c).cwiseAbs().maxCoeff();
+        EXPECT_LE(d, r);
+        EXPECT_GT(d, 0.0);
+        EXPECT_TRUE(box.Contains(p));
+        widest = std::max(widest, d);
+      }
+      EXPECT_GT(widest, 0.9 * r) << c.transpose() << " r " << r;
+    }
+  }
+}
+
 TEST(Samples, PairsInABoxWithAPinnedCoordinate) {
   // x2 pinned (lower == upper): pairs vary the other coordinate only, and sampling ends.
   const ModelBundle b = DoubleIntegratorBundle();

@@ -87,6 +87,21 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   EXPECT_NE(report.find("quantile plot"), std::string::npos);
   r = testing::RunSafed("cert verify " + root + "/cert.json --trust " + root + "/k.pub --model " + model);
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  // delta_u's pairs' radius (default 0.05) is in the certificate and its sampler text.
+  r = testing::RunSafed("cert verify " + root + "/cert.json --trust " + root + "/k.pub --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["deltaURadius"], 0.05);
+  EXPECT_NE(report.find("x within delta_u_radius = 0.05"), std::string::npos);
+  EXPECT_NE(report.find("id=\"delta-u-radius\""), std::string::npos);
+  // Another radius reaches the sampler (the verdict there is not the point: with the same draws
+  // the KS gate of delta_u is marginal, p 0.01 at 0.25 on this data).
+  r = testing::RunSafed(certify + root + "/cert_r.json --delta-u-radius 0.25 --report " + root +
+                        "/report_r.html");
+  EXPECT_NE(r.out.find("delta_u holds for |x - x*|_inf <= 0.25"), std::string::npos) << r.out;
+  EXPECT_NE(ReadFileBytes(root + "/report_r.html").find("x within delta_u_radius = 0.25"),
+            std::string::npos);
+  testing::ExpectCliError(certify + root + "/cert_bad.json --delta-u-radius 0", 2,
+                          "delta_u_radius must be > 0");
   // Same inputs, same seed, same issue time: the same bytes.
   ASSERT_EQ(testing::RunSafed(certify + root + "/cert2.json").exit_code, 0);
   EXPECT_EQ(ReadFileBytes(root + "/cert.json"), ReadFileBytes(root + "/cert2.json"));
