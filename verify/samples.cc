@@ -54,7 +54,9 @@ bool SamplingOptions::IsValid(std::string* error) const {
   };
   if (num_threads < 1 || num_threads > 256) return fail("num_threads must be in [1, 256]");
   if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
-  if (!(delta_u_radius > 0)) return fail("delta_u_radius must be > 0");
+  if (!(std::isfinite(delta_u_radius) && delta_u_radius > 0)) {
+    return fail("delta_u_radius must be finite and > 0, got " + std::to_string(delta_u_radius));
+  }
   if (!(std::isfinite(phi) && phi >= 0)) return fail("phi must be finite and >= 0, got " + std::to_string(phi));
   return geodesic.IsValid(error);
 }

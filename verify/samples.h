@@ -5,7 +5,8 @@
 //
 //   phi           Z = max_k (|xdot - hhat(x,u)| - w(x,u))_k over validation rows inside D
 //   C1bar         lambda_max(C1(x)), x ~ D_x                                  (verify/ccm.h)
-//   delta_u       ||u_fb|| / ||x - x*||, x* ~ D_x, u* ~ D_u, x ~ D_x within `pair_radius` of x*
+//   delta_u       ||u_fb|| / ||x - x*||, x* ~ D_x, u* ~ D_u, x ~ D_x within `delta_u_radius` of
+//                 x* (sup norm; the certificate's deltaURadius: delta_u holds only there)
 //   L_Thetaw      the Lipschitz constant, with respect to d(x,x') + ||u - u'||, of the tube's
 //                 disturbance term b(x,u) = sup over |d| <= w(x,u) + phi 1 of ||Theta(x) d||
 //                 (controller/tube.h TubeDisturbanceTerm, with its rotation-invariant

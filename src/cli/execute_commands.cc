@@ -94,6 +94,12 @@ void Run(const ExecuteArgs& a) {
                  "safed: warning: the plan leaves the certified domain; its executions carry no "
                  "guarantee\n");
   }
+  if (!summary.tube_within_delta_u_radius) {
+    std::fprintf(stderr,
+                 "safed: warning: the plan's tube is wider than the certificate's delta_u_radius "
+                 "(%s): its feedback ball is not certified\n",
+                 FormatDouble(problem.tube.delta_u_radius).c_str());
+  }
   std::printf("%s", summary.BriefReport().c_str());
   WriteFileAtomic(a.out, execute::RolloutsJson(summary, problem, o, loaded.Provenance()).dump() + "\n");
   std::printf("wrote %s\n", a.out.c_str());

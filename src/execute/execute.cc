@@ -194,6 +194,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
     break;
   }
   for (double e : nominal.eta) s.max_eta = std::max(s.max_eta, e);
+  s.tube_within_delta_u_radius =
+      EuclideanRadius(s.max_eta, p.tube.lambda_min_m) <= p.tube.delta_u_radius;
   const int steps = static_cast<int>(nominal.x.rows()) - 1;
   const int sim_per_control = Multiple(o.control_period_s, o.sim_dt_s);
   s.control_steps = steps;
@@ -342,6 +344,10 @@ std::string ExecutionSummary::BriefReport() const {
        FormatDouble(max_eta) + "); tube violations " + std::to_string(e.tube_violations) +
        " control steps in " + std::to_string(runs_with_tube_violation) + " runs; Euclidean " +
        std::to_string(e.euclidean_violations) + "\n";
+  if (!tube_within_delta_u_radius) {
+    r += "  the tube's Euclidean radius max eta / sqrt(lambda_min_M) exceeds the certificate's "
+         "delta_u_radius: delta_u and the feedback ball are not certified there\n";
+  }
   r += "  collisions " +
        (collisions_checked ? std::to_string(e.collisions) : std::string("not checked")) +
        ", D_x exits " + std::to_string(e.domain_x_exits) + ", D_u exits " +
@@ -429,6 +435,7 @@ nlohmann::json RolloutsJson(const ExecutionSummary& s, const ExecuteProblem& p,
                   {"max_nominal_deviation", Number(s.max_nominal_deviation)},
                   {"nominal_inside_domain", s.nominal_inside_domain},
                   {"max_eta", Number(s.max_eta)},
+                  {"tube_within_delta_u_radius", s.tube_within_delta_u_radius},
                   {"tracking_error", Stats(s.tracking_error)},
                   {"goal_error", Stats(s.goal_error)},
                   {"goals_reached", s.goals_reached},

@@ -145,6 +145,11 @@ struct ExecutionSummary {
   double max_nominal_deviation = 0.0;  // of the plan's x* from the re-integration
   bool nominal_inside_domain = true;
   double max_eta = 0.0;
+  // max_eta / sqrt(lambda_min_M) <= the certificate's delta_u_radius. The planners and the
+  // checker refuse a wider tube; a hand-made plan executed without its scenario can have one:
+  // beyond that radius delta_u, the feedback ball in D_u and (when L_Thetaw > 0) eta itself
+  // are not certified. Reported, not refused.
+  bool tube_within_delta_u_radius = true;
   SeriesStats tracking_error;  // pooled over every control step of every run
   SeriesStats goal_error;      // over runs
   int goals_reached = 0;

@@ -555,9 +555,13 @@ std::string Rrt::TubeCannotFit(double eta0) const {
            FormatDouble(w_.robot_radius_m) + ": position " + std::to_string(k) + ", " +
            diameter(r + w_.robot_radius_m, w_.upper[k] - w_.lower[k]);
   }
-  if (!(r <= c.delta_u_radius)) {
-    return head + ball + "delta_u_radius = " + FormatDouble(c.delta_u_radius) +
-           ", the distance from x* within which delta_u is certified";
+  // Every edge from the start holds eta0 at its first point too (the edge checks take the
+  // largest eta on the edge).
+  const double r01 = inflate * Radius(std::max(eta0, eta1));
+  if (!(r01 <= c.delta_u_radius)) {
+    return head + "whose tube ball (radius (1 + tube_margin_fraction) max(eta0, eta) / "
+                  "sqrt(lambda_min_M) = " + FormatDouble(r01) + ") is wider than delta_u_radius = " +
+           FormatDouble(c.delta_u_radius) + ", the distance from x* within which delta_u is certified";
   }
   return "";
 }

@@ -59,6 +59,7 @@ TEST(Execute, CertifiedRunsStayInsideTheTube) {
   ASSERT_EQ(s.runs.size(), 20u);
   EXPECT_EQ(s.control_steps, 600);  // 6 s at 100 Hz
   EXPECT_LT(s.max_nominal_deviation, 1e-9);
+  EXPECT_TRUE(s.tube_within_delta_u_radius);  // the double integrator's delta_u holds everywhere
   for (const execute::RunResult& r : s.runs) {
     const execute::EventCounts& e = r.events;
     EXPECT_EQ(e.tube_violations, 0) << "run " << r.run;

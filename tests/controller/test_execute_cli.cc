@@ -222,6 +222,11 @@ void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const 
   const execute::ExecutionSummary s = execute::ExecutePlan(loaded->Problem(), o);
   EXPECT_EQ(s.status, execute::ExecuteStatus::kInsideTube) << s.BriefReport();
   EXPECT_EQ(s.runs_with_tube_violation, 0);
+  // Both shipped tubes grow wider than the 0.05 their delta_u holds in (quad10d's steady ball
+  // about 0.9, the jackal's 46 m): reported, and eta stays certified (L_Thetaw = 0, so delta_u
+  // does not enter the tube ODE); the feedback ball in D_u does not.
+  EXPECT_FALSE(s.tube_within_delta_u_radius);
+  EXPECT_NE(s.BriefReport().find("exceeds the certificate's delta_u_radius"), std::string::npos);
   std::printf("noise scale 1: tracking %.4g +- %.4g (worst %.4g), worst d / eta %.3g, max eta %.4g, "
               "controller step median %.3g us, p99 %.3g us\n",
               s.tracking_error.mean, s.tracking_error.std, s.tracking_error.worst, s.worst_distance_ratio,

@@ -387,7 +387,9 @@ TEST(FeedbackBall, ATubeWiderThanDeltaURadiusIsRefused) {
       EXPECT_EQ(r_off.summary.tree_nodes, 1);
       EXPECT_GT(r_off.summary.rejected_feedback, 0);
     } else {
+      // Edges from the start fit: the tree grows (so above, no edge kept is the radius's doing).
       EXPECT_NE(r.summary.status, PlanStatus::kTubeCannotFit) << r.summary.reason;
+      EXPECT_GT(r.summary.tree_nodes, 1) << r.summary.BriefReport();
     }
   }
   {

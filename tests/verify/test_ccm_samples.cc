@@ -4,6 +4,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
+#include <limits>
+#include <string>
 
 #include "common/error.h"
 #include "tests/models/model_test_util.h"
@@ -73,6 +75,28 @@ TEST(Ccm, C1MatchesAnIndependentAssemblyWithFiniteDifferences) {
                                   RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
                                   {0, 1, 3}, 5, 0.1);
   EXPECT_GT(OrthogonalityResidual(dyn, bad, RandomVector(5, -1, 1, rng), gp), 1e-6);
+}
+
+// delta_u's pairs follow delta_u_radius alone, not L_Thetaw's pair_radius: on the shipped
+// jackal (nonlinear f, rotation-invariant metric, so the ratio changes with the distance) the
+// same seed gives the same samples when only pair_radius changes, other samples when
+// delta_u_radius does.
+TEST(Samples, DeltaUPairsFollowDeltaURadius) {
+  const ModelBundle b = LoadModelBundle(std::string(SAFED_SOURCE_DIR) + "/models/jackal");
+  const TrustedDomain d{Region::FromJson(b.domain["x"], "x"), Region::FromJson(b.domain["u"], "u")};
+  SamplingOptions o;
+  o.seed = 5;
+  o.pair_radius = 0.05;
+  o.delta_u_radius = 0.3;
+  const std::vector<double> wide = SampleDeltaU(b, d, 100, o);
+  o.pair_radius = 0.3;
+  EXPECT_EQ(SampleDeltaU(b, d, 100, o), wide);
+  o.delta_u_radius = 0.05;
+  EXPECT_NE(SampleDeltaU(b, d, 100, o), wide);
+  o.delta_u_radius = std::numeric_limits<double>::infinity();
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("delta_u_radius must be finite and > 0"), std::string::npos) << error;
 }
 
 TEST(Samples, IdenticalForAnyThreadCount) {
