@@ -101,7 +101,7 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   EXPECT_NE(ReadFileBytes(root + "/report_r.html").find("x within delta_u_radius = 0.25"),
             std::string::npos);
   testing::ExpectCliError(certify + root + "/cert_bad.json --delta-u-radius 0", 2,
-                          "delta_u_radius must be > 0");
+                          "delta_u_radius must be finite and > 0, got 0");
   // Same inputs, same seed, same issue time: the same bytes.
   ASSERT_EQ(testing::RunSafed(certify + root + "/cert2.json").exit_code, 0);
   EXPECT_EQ(ReadFileBytes(root + "/cert.json"), ReadFileBytes(root + "/cert2.json"));
