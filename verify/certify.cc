@@ -135,7 +135,7 @@ bool CertifyOptions::IsValid(std::string* error) const {
   if (lipschitz_pairs < 1000) return fail("lipschitz_pairs must be >= 1000");
   if (!(pair_radius > 0)) return fail("pair_radius must be > 0");
   if (!(std::isfinite(delta_u_radius) && delta_u_radius > 0)) {
-    return fail("delta_u_radius must be finite and > 0, got " + FormatDouble(delta_u_radius));
+    return fail("delta_u_radius must be finite and > 0, got " + FormatDoubleOrInf(delta_u_radius));
   }
   if (!(gof_min_pvalue >= 0 && gof_min_pvalue < 1)) return fail("gof_min_pvalue must be in [0, 1)");
   return geodesic.IsValid(error);

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include "common/file_io.h"
 #include "tests/models/model_test_util.h"
@@ -117,6 +119,22 @@ TEST(Certify, LThetaWIsSampledWithTheCertifiedPhi) {
   ASSERT_TRUE(phi.certified) << s.BriefReport();
   EXPECT_GT(phi.value, 0.0);
   EXPECT_NE(l.sampler.find("(phi = " + FormatDouble(phi.value) + ")"), std::string::npos) << l.sampler;
+}
+
+// delta_u_radius must be finite and > 0; the message names the value, infinity included (it
+// is refused as input, not an internal error).
+TEST(Certify, DeltaURadiusMustBeFiniteAndPositive) {
+  CertifyOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  for (double r : {0.0, -0.05, std::numeric_limits<double>::infinity(),
+                   std::numeric_limits<double>::quiet_NaN()}) {
+    o.delta_u_radius = r;
+    EXPECT_FALSE(o.IsValid(&error)) << r;
+    EXPECT_NE(error.find("delta_u_radius must be finite and > 0, got " + FormatDoubleOrInf(r)),
+              std::string::npos)
+        << error;
+  }
 }
 
 TEST(Certify, UnboundedNoiseGivesNoCertificate) {
