@@ -390,6 +390,9 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
       if (!(v >= 0) || !std::isfinite(v)) return EdgeCheck::kDomain;  // a non-finite tube
       eta_max = std::max(eta_max, v);
     }
+    // delta_u bounds the feedback only within delta_u_radius of x*: a wider tube has no
+    // certified feedback ball (one comparison, before the ball's set tests).
+    if (!(inflate * Radius(eta_max) <= p_.tube->delta_u_radius)) return EdgeCheck::kFeedback;
     // The feedback ball must lie in D_u and in U (a ball-union D_u can reach past the
     // actuator limits, and the controller never clips).
     const double r_fb = inflate * FeedbackBallRadius(eta_max, *p_.tube);
@@ -399,9 +402,6 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
       }
     }
     if (!p_.domain->u.ContainsBall(u, r_fb)) return EdgeCheck::kFeedback;
-    // delta_u bounds the feedback only within delta_u_radius of x*: a wider tube has no
-    // certified feedback ball.
-    if (!(inflate * Radius(eta_max) <= p_.tube->delta_u_radius)) return EdgeCheck::kFeedback;
     for (Eigen::Index k = n - 2; k >= 0; --k) {
       const double r = inflate * Radius(std::max(eta[k], eta[k + 1]));
       if (!IntervalInDomain(e, k, h, r)) return EdgeCheck::kDomain;

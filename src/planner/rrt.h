@@ -55,7 +55,8 @@
 //
 // Termination: a node whose goal coordinates lie within mu of the goal centre (kSolved), or
 // the budget (max_iterations, max_wall_time_s) runs out (kNoPlanWithinBudget). A start whose
-// tube ball (eta0) collides or (safed/unsafe) leaves D_x is refused (kStartInvalid); a goal
+// tube ball (eta0) collides or (safed/unsafe) leaves D_x or is wider than delta_u_radius is
+// refused (kStartInvalid); a goal
 // centre in collision is refused (kGoalInvalid). Where the tube's disturbance term b is one
 // number (controller/tube.h DisturbanceTermIsConstant), safed and unsafe runs are refused at
 // once when they certainly cannot keep any edge (kTubeCannotFit; a sufficient condition, not
@@ -66,9 +67,10 @@
 // when the feedback ball of the largest eta along it (at least eta_1; radius
 // FeedbackBallRadius, times 1 + tube_margin_fraction as CheckEdge inflates it) fits in D_u and
 // U, and the tube ball of its last interval (EuclideanRadius(eta_1) or more, inflated alike) in
-// D_x and, for safed, inside the workspace bounds with the robot radius. A ball wider than one
-// of these sets in some coordinate (box) or than its balls (ball union) fails every edge from
-// the start, so the tree never grows. Algorithm 1 returns when any x_c(t) of an
+// D_x and, for safed, inside the workspace bounds with the robot radius, and when the tube ball
+// of the largest eta (at least max(eta0, eta_1), inflated alike) is within delta_u_radius. A
+// ball wider than one of these sets in some coordinate (box) or than its balls (ball union),
+// or than delta_u_radius, fails every edge from the start, so the tree never grows. Algorithm 1 returns when any x_c(t) of an
 // edge enters the goal ball; here only the edge's end counts, so that every plan ends inside
 // the goal ball (no partial last edge). Deterministic for a seed: every draw comes from the
 // Rng passed in; only the wall-time budget, when it is what stops the run, depends on the
