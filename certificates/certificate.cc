@@ -249,6 +249,61 @@ bool IsValidSubjectName(std::string_view name) {
   return true;
 }
 
+const char* CertifiedControllerName(CertifiedController c) {
+  return c == CertifiedController::kMinNorm ? "min_norm" : "linear_gain";
+}
+const char* DisturbanceRouteName(DisturbanceRoute r) {
+  return r == DisturbanceRoute::kLipschitz ? "lipschitz" : "interval";
+}
+
+namespace {
+
+json ProjectionsToJson(const std::optional<CertifiedProjections>& p) {
+  if (!p) return nullptr;
+  json idx = json::array();
+  for (int i : p->position_indices) idx.push_back(i);
+  return {{"state", NumberArray(p->state)},
+          {"positionIndices", idx},
+          {"position", p->position},
+          {"input", NumberArray(p->input)},
+          {"feedbackNorm", p->feedback_norm}};
+}
+
+std::optional<CertifiedProjections> ProjectionsFromJson(const json& j, const std::string& w) {
+  if (j.is_null()) return std::nullopt;
+  ExpectObject(j, w, {"state", "positionIndices", "position", "input", "feedbackNorm"});
+  CertifiedProjections p;
+  p.state = GetNumberArray(j, "state", w);
+  const json& idx = j["positionIndices"];
+  if (!idx.is_array() || idx.empty()) throw InputError("expected a non-empty array", w + "/positionIndices");
+  for (std::size_t k = 0; k < idx.size(); ++k) {
+    if (!idx[k].is_number_integer() || idx[k].get<std::int64_t>() < 0 ||
+        idx[k].get<std::int64_t>() >= static_cast<std::int64_t>(p.state.size())) {
+      throw InputError("expected a state index below " + std::to_string(p.state.size()),
+                       w + "/positionIndices/" + std::to_string(k));
+    }
+    p.position_indices.push_back(idx[k].get<int>());
+  }
+  p.position = GetNumber(j, "position", w);
+  p.input = GetNumberArray(j, "input", w);
+  p.feedback_norm = GetNumber(j, "feedbackNorm", w);
+  return p;
+}
+
+template <class E>
+E GetEnum(const json& j, const char* key, const std::string& where,
+          std::initializer_list<std::pair<const char*, E>> names) {
+  const std::string v = GetString(j, key, where);
+  std::string known;
+  for (const auto& [name, value] : names) {
+    if (v == name) return value;
+    known += (known.empty() ? "" : ", ") + std::string(name);
+  }
+  throw InputError("unknown value '" + v + "' (known: " + known + ")", where + "/" + key);
+}
+
+}  // namespace
+
 json CertificateToJson(const Certificate& c) {
   json j;
   j["certificateId"] = c.certificate_id;
@@ -275,6 +330,9 @@ json CertificateToJson(const Certificate& c) {
   j["domain"] = domain;
   j["lambda"] = c.lambda;
   j["deltaURadius"] = c.delta_u_radius;
+  j["controller"] = CertifiedControllerName(c.controller);
+  j["disturbanceRoute"] = DisturbanceRouteName(c.disturbance_route);
+  j["tubeProjections"] = ProjectionsToJson(c.projections);
   json constants = json::object();
   for (ConstantId id : kAllConstants) constants[ConstantName(id)] = ConstantToJson(c.constant(id));
   j["constants"] = constants;
@@ -289,8 +347,8 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
   ExpectObject(
       j, where,
       {"certificateId", "serial", "issuer", "toolVersion", "issuedAt", "notBefore", "expiresAt",
-       "system", "validationData", "domain", "lambda", "deltaURadius", "constants",
-       "jointConfidence", "seed"});
+       "system", "validationData", "domain", "lambda", "deltaURadius", "controller",
+       "disturbanceRoute", "tubeProjections", "constants", "jointConfidence", "seed"});
   Certificate c;
   c.certificate_id = GetString(j, "certificateId", where);
   c.serial = GetInteger(j, "serial", where, 1);
@@ -334,6 +392,13 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
   }
   c.lambda = GetNumber(j, "lambda", where);
   c.delta_u_radius = GetNumber(j, "deltaURadius", where);
+  c.controller = GetEnum<CertifiedController>(
+      j, "controller", where,
+      {{"min_norm", CertifiedController::kMinNorm}, {"linear_gain", CertifiedController::kLinearGain}});
+  c.disturbance_route = GetEnum<DisturbanceRoute>(
+      j, "disturbanceRoute", where,
+      {{"lipschitz", DisturbanceRoute::kLipschitz}, {"interval", DisturbanceRoute::kInterval}});
+  c.projections = ProjectionsFromJson(j["tubeProjections"], where + "/tubeProjections");
   {
     const std::string w = where + "/constants";
     const json& k = j["constants"];
@@ -412,6 +477,40 @@ std::string CanonicalStatementBytes(const Statement& statement) {
   return Canonicalize(StatementToJson(statement), "statement");
 }
 
+namespace {
+
+// The controller, the disturbance route and the projections agree: linear_gain with the
+// interval route and projections (state, input non-negative, position > 0), min_norm with the
+// Lipschitz route and none.
+ValueCheck CheckProjections(const Certificate& c) {
+  auto fail = [](const std::string& m) { return ValueCheck{ValueProblem::kOutOfRange, m}; };
+  const bool gain = c.controller == CertifiedController::kLinearGain;
+  if (gain != (c.disturbance_route == DisturbanceRoute::kInterval)) {
+    return fail(std::string("disturbanceRoute '") + DisturbanceRouteName(c.disturbance_route) +
+                "' does not go with controller '" + CertifiedControllerName(c.controller) + "'");
+  }
+  if (gain != c.projections.has_value()) {
+    return fail(std::string("tubeProjections must be ") + (gain ? "given" : "null") +
+                " for controller '" + CertifiedControllerName(c.controller) + "'");
+  }
+  if (!gain) return ValueCheck{};
+  const CertifiedProjections& p = *c.projections;
+  if (p.state.empty() || p.input.empty()) return fail("tubeProjections: empty state or input");
+  for (double v : p.state) {
+    if (!(v >= 0)) return fail("tubeProjections/state has " + FormatDouble(v) + " < 0");
+  }
+  for (double v : p.input) {
+    if (!(v >= 0)) return fail("tubeProjections/input has " + FormatDouble(v) + " < 0");
+  }
+  if (!(p.position > 0) || !(p.feedback_norm >= 0)) {
+    return fail("tubeProjections: position " + FormatDouble(p.position) +
+                " must be > 0 and feedbackNorm " + FormatDouble(p.feedback_norm) + " >= 0");
+  }
+  return ValueCheck{};
+}
+
+}  // namespace
+
 ValueCheck ValidateCertificateValues(const Certificate& c) {
   auto fail = [](ValueProblem p, const std::string& m) { return ValueCheck{p, m}; };
   // 1. finite
@@ -436,6 +535,12 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
     for (const auto* v : {&b.x_lower, &b.x_upper, &b.u_lower, &b.u_upper}) {
       for (double x : *v) numbers.push_back({"domain/box", x});
     }
+  }
+  if (c.projections) {
+    numbers.push_back({"tubeProjections/position", c.projections->position});
+    numbers.push_back({"tubeProjections/feedbackNorm", c.projections->feedback_norm});
+    for (double x : c.projections->state) numbers.push_back({"tubeProjections/state", x});
+    for (double x : c.projections->input) numbers.push_back({"tubeProjections/input", x});
   }
   for (const auto& [name, value] : numbers) {
     if (!std::isfinite(value)) {
@@ -482,6 +587,7 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
     return fail(ValueProblem::kOutOfRange,
                 "deltaURadius = " + value_text(c.delta_u_radius) + " is not > 0");
   }
+  if (const ValueCheck p = CheckProjections(c); !p.ok()) return p;
   for (ConstantId id : kAllConstants) {
     const ConstantBound& k = c.constant(id);
     if (k.gev && !(k.gev->sigma > 0)) {
@@ -524,7 +630,7 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
                 "jointConfidence/value = " + value_text(joint) + " is not in (0, 1]");
   }
   // 5. joint: may not claim more than its composition of the five gives.
-  double composed = c.joint_confidence.composition == JointComposition::kProduct ? 1.0 : 1.0;
+  double composed = 1.0;
   for (ConstantId id : kAllConstants) {
     const double psi = c.constant(id).confidence;
     if (c.joint_confidence.composition == JointComposition::kProduct) {

@@ -3,14 +3,15 @@
 //
 //   {"_type": "https://in-toto.io/Statement/v1",
 //    "subject": [{"name": "<file path in the bundle>", "digest": {"sha256": "<hex>"}}, ...],
-//    "predicateType": "https://safed.dev/certificate/v3",
+//    "predicateType": "https://safed.dev/certificate/v4",
 //    "predicate": <Certificate>}
 //
 // The predicate (member names camelCase, as in-toto's):
 //   certificateId, serial, issuer, toolVersion, issuedAt, notBefore, expiresAt (RFC 3339 UTC,
 //   certificates/rfc3339.h), system, validationData {name, sha256, numSamples},
 //   domain {spec: <any JSON object, kept as given>, box: null | {xLower, xUpper, uLower,
-//   uUpper}}, lambda, deltaURadius, constants {phi, C1bar, delta_u, L_Thetaw, lambda_min_M}, each
+//   uUpper}}, lambda, deltaURadius, controller, disturbanceRoute, tubeProjections,
+//   constants {phi, C1bar, delta_u, L_Thetaw, lambda_min_M}, each
 //   {value, sense, confidence, method, samplePlan: null | {numSamples, numBatches, batchSize,
 //   sampler}, gev: null | {mu, sigma, xi}, gofPValue: null | number, seed: null | "<decimal>"},
 //   jointConfidence {value, composition: "product" | "bonferroni", note}, seed "<decimal>".
@@ -20,6 +21,16 @@
 // |x - x*|_inf <= deltaURadius (state units; the min-norm feedback of a CCM is not bounded at
 // every distance: on the shipped jackal the fitted shape of delta_u is positive from a radius
 // of 2). A planner keeps the tube's Euclidean radius eta / sqrt(lambda_min_M) within it.
+//
+// controller, disturbanceRoute, tubeProjections (v4; docs/formats.md, docs/tracking.md): the
+// controller the constants hold for, "min_norm" (the paper's; C1bar is the CCM condition on
+// g_perp, the tube a ball, the disturbance term by the Lipschitz route, tubeProjections null)
+// or "linear_gain" (the bounded-gain controller of the bundle's gain file; C1bar is the
+// closed-loop condition, disturbanceRoute "interval": the term bounded over the tube's set,
+// and tubeProjections {state: [n], positionIndices, position, input: [m], feedbackNorm},
+// exact constants of the
+// metric and the gain per unit Riemannian distance). A planner or controller refuses a
+// certificate made for another controller than its bundle's.
 //
 // Reading is strict: every member required, none unknown (duplicates are refused earlier, by
 // ParseStrictJson), types and formats checked; errors are InputError naming the JSON path
@@ -39,7 +50,7 @@
 namespace safed::certificates {
 
 inline constexpr char kStatementType[] = "https://in-toto.io/Statement/v1";
-inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v3";
+inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v4";
 inline constexpr char kPredicateTypePrefix[] = "https://safed.dev/certificate/";
 inline constexpr char kPayloadType[] = "application/vnd.in-toto+json";
 
@@ -107,6 +118,19 @@ struct ValidationData {
   std::int64_t num_samples = 0;
 };
 
+enum class CertifiedController { kMinNorm, kLinearGain };  // "min_norm" / "linear_gain"
+enum class DisturbanceRoute { kLipschitz, kInterval };     // "lipschitz" / "interval"
+const char* CertifiedControllerName(CertifiedController c);
+const char* DisturbanceRouteName(DisturbanceRoute r);
+
+struct CertifiedProjections {  // per unit Riemannian distance eta; exact
+  std::vector<double> state;   // n
+  std::vector<int> position_indices;  // the state coordinates `position` projects onto
+  double position = 0;
+  std::vector<double> input;   // m
+  double feedback_norm = 0;
+};
+
 struct Certificate {
   std::string certificate_id;
   std::int64_t serial = 0;  // >= 1
@@ -120,6 +144,9 @@ struct Certificate {
   Domain domain;
   double lambda = 0;  // contraction rate the constants are certified for
   double delta_u_radius = 0;  // delta_u holds for |x - x*|_inf <= this (> 0)
+  CertifiedController controller = CertifiedController::kMinNorm;
+  DisturbanceRoute disturbance_route = DisturbanceRoute::kLipschitz;
+  std::optional<CertifiedProjections> projections;  // set exactly for kLinearGain
   std::array<ConstantBound, kNumConstants> constants;  // indexed by ConstantId
   JointConfidence joint_confidence;
   std::uint64_t seed = 0;
@@ -158,7 +185,7 @@ enum class ValueProblem {
   kNone,
   kNotFinite,          // a number is NaN or infinite
   kSense,              // a constant has the wrong sense for its meaning
-  kOutOfRange,         // C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0, deltaURadius <= 0,
+  kOutOfRange,         // projections inconsistent with the controller, C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0, deltaURadius <= 0,
                        // GEV sigma <= 0, an empty box, notBefore >= expiresAt ...
   kConfidence,         // a confidence outside (0, 1] or a p-value outside [0, 1]
   kJointInconsistent,  // the joint confidence exceeds what its composition gives

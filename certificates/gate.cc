@@ -253,7 +253,9 @@ GateVerdict CheckCertificate(std::string_view envelope_bytes, const GatePolicy& 
         j["predicateType"].get<std::string>().rfind(kPredicateTypePrefix, 0) == 0;
     return Fail(v, GateCheck::kPredicateType,
                 std::string("predicateType is not '") + kPredicateType + "' but " + got +
-                    (other_version ? " (another version of the safed certificate format)" : ""));
+                    (other_version ? " (another version of the safed certificate format: "
+                                     "regenerate it with `safed certify`)"
+                                   : ""));
   }
   Statement statement;
   try {

@@ -29,7 +29,7 @@ add_dependencies(test_cli safed)
 
 safed_add_test(test_models
   models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc
-  models/test_model_cli.cc models/test_planar_metric.cc)
+  models/test_model_cli.cc models/test_planar_metric.cc models/test_interval.cc)
 target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_models safed)
 target_link_libraries(test_models PRIVATE safed::models)
@@ -82,7 +82,7 @@ target_include_directories(test_evt_cli PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_evt_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_evt_cli safed)
 
-safed_add_test(test_controller controller/test_controller.cc)
+safed_add_test(test_controller controller/test_controller.cc controller/test_tube_shape.cc)
 target_link_libraries(test_controller PRIVATE safed::controller)
 target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})
 
@@ -113,6 +113,10 @@ if(SAFED_WITH_TORCH)
   safed_add_test(test_learn learn/test_learn.cc)
   target_link_libraries(test_learn PRIVATE safed::learn safed::datasets)
   target_include_directories(test_learn PRIVATE ${PROJECT_SOURCE_DIR})
+  # The bounded-gain CCM (SDPA inside safed::learn; the test includes no SDPA header).
+  safed_add_test(test_gain_sdp learn/test_gain_sdp.cc)
+  target_link_libraries(test_gain_sdp PRIVATE safed::learn)
+  target_include_directories(test_gain_sdp PRIVATE ${PROJECT_SOURCE_DIR})
   safed_add_test(test_train_cli learn/test_train_cli.cc)
   target_link_libraries(test_train_cli PRIVATE safed::datasets)
   target_include_directories(test_train_cli PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)

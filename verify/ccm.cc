@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
+#include <algorithm>
 
 #include "common/error.h"
 
@@ -41,6 +42,36 @@ double OrthogonalityResidual(const Dynamics& dynamics, const Metric& metric,
   for (Eigen::Index j = 0; j < g.cols(); ++j) {
     const Eigen::MatrixXd r = g_perp.transpose() * metric.WDirectional(x, g.col(j)) * g_perp;
     worst = std::max(worst, r.cwiseAbs().maxCoeff());
+  }
+  return worst;
+}
+
+Eigen::MatrixXd ClosedLoopContractionMatrix(const Dynamics& dynamics, const Metric& metric,
+                                            const LinearFeedbackGain& gain, double lambda,
+                                            const Eigen::VectorXd& x) {
+  SAFED_CHECK(dynamics.g_is_constant(), "the closed-loop condition needs a constant g");
+  const Eigen::MatrixXd w = metric.W(x);
+  const Eigen::MatrixXd acl = dynamics.DfDx(x) + dynamics.G(x) * gain.K(x);
+  const Eigen::MatrixXd aw = acl * w;
+  const Eigen::MatrixXd c = -metric.WDirectional(x, dynamics.F(x)) + aw + aw.transpose() +
+                            2.0 * lambda * w;
+  return 0.5 * (c + c.transpose());
+}
+
+double MaxEigenvalueClosedLoopC1(const Dynamics& dynamics, const Metric& metric,
+                                 const LinearFeedbackGain& gain, double lambda,
+                                 const Eigen::VectorXd& x) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(
+      ClosedLoopContractionMatrix(dynamics, metric, gain, lambda, x), Eigen::EigenvaluesOnly);
+  return es.eigenvalues().maxCoeff();
+}
+
+double FullOrthogonalityResidual(const Dynamics& dynamics, const Metric& metric,
+                                 const Eigen::VectorXd& x) {
+  const Eigen::MatrixXd g = dynamics.G(x);
+  double worst = 0.0;
+  for (Eigen::Index j = 0; j < g.cols(); ++j) {
+    worst = std::max(worst, metric.WDirectional(x, g.col(j)).cwiseAbs().maxCoeff());
   }
   return worst;
 }

@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 
 #include "models/components.h"
+#include "models/gain.h"
 
 namespace safed {
 
@@ -31,5 +32,21 @@ double MaxEigenvalueC1(const Dynamics& dynamics, const Metric& metric, double la
 // holds by construction).
 double OrthogonalityResidual(const Dynamics& dynamics, const Metric& metric,
                              const Eigen::VectorXd& x, const Eigen::MatrixXd& g_perp);
+
+// The bounded-gain controller's closed-loop condition (docs/tracking.md, "The bounded-gain
+// controller"), in dual form, on all of R^n (no g_perp projection):
+//   C1cl(x) = -d_f W + (A + g K) W + W (A + g K)^T + 2 lambda W <= 0,  A = df/dx, K = K(x),
+// valid as d/dt W when W does not change along the actuated directions (d_{g^j} W = 0, which
+// FullOrthogonalityResidual measures). For W = T P T^T and K = K_b T^T it is
+// T (A_b P + P A_b^T + g K_b P + P K_b^T g^T + 2 lambda P) T^T with A_b the body-frame Jacobian.
+Eigen::MatrixXd ClosedLoopContractionMatrix(const Dynamics& dynamics, const Metric& metric,
+                                            const LinearFeedbackGain& gain, double lambda,
+                                            const Eigen::VectorXd& x);
+double MaxEigenvalueClosedLoopC1(const Dynamics& dynamics, const Metric& metric,
+                                 const LinearFeedbackGain& gain, double lambda,
+                                 const Eigen::VectorXd& x);
+// max_j max |entries| of d_{g^j} W(x) (zero when W depends only on unactuated states).
+double FullOrthogonalityResidual(const Dynamics& dynamics, const Metric& metric,
+                                 const Eigen::VectorXd& x);
 
 }  // namespace safed

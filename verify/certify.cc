@@ -8,6 +8,7 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
+#include "controller/tube_shape.h"
 #include "verify/ccm.h"
 #include "verify/evt/confidence.h"
 #include "verify/evt/endpoint_bound.h"
@@ -256,6 +257,32 @@ TrustedDomain DomainOfBundle(const ModelBundle& model) {
           Region::FromJson(model.domain["u"], where + ".u")};
 }
 
+namespace {
+
+// delta_u and L_Thetaw of the bounded-gain controller, both exact: ||u_fb|| <= feedback_norm
+// d(x*, x) <= feedback_norm sqrt(lambda_max(M)) ||x - x*|| (the controller's curve is never
+// longer than the straight line), and the disturbance term is bounded over the tube's set
+// (disturbanceRoute "interval"), so no Lipschitz constant enters the tube (0, not used).
+void AppendExactGainConstants(const ModelBundle& model, const TubeProjections& p,
+                              CertifySummary* s) {
+  const double lmax_m = model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx)).maxCoeff();
+  s->constants.push_back(Exact("delta_u", true, p.feedback_norm * std::sqrt(lmax_m),
+                               "sup ||K W^1/2|| sqrt(lambda_max(M)) of the linear gain"));
+  s->constants.push_back(Exact("L_Thetaw", true, 0.0,
+                               "not used: the disturbance term is bounded over the tube's set "
+                               "(interval bound propagation of w)"));
+}
+
+// Every pair of D_x lies within this sup-norm distance (the box's largest width, or a ball
+// union's bounding box): the linear gain's delta_u holds at every distance.
+double DomainDiameterBound(const TrustedDomain& d) {
+  if (d.x.is_box()) return (d.x.upper() - d.x.lower()).maxCoeff();
+  const Eigen::MatrixXd& c = d.x.centers();
+  return (c.colwise().maxCoeff() - c.colwise().minCoeff()).maxCoeff() + 2.0 * d.x.radius();
+}
+
+}  // namespace
+
 CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
                        const Dataset& validation, const CertifyOptions& o) {
   std::string error;
@@ -305,18 +332,29 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
 
   // C1bar.
   const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  const LinearFeedbackGain* gain = model.gain.get();
   if (linear && constant_metric) {
-    s.constants.push_back(Exact("C1bar", true,
-                                MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda,
-                                                Eigen::VectorXd::Zero(model.nx), g_perp),
-                                "one matrix inequality (linear dynamics, constant metric)"));
+    const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx);
+    s.constants.push_back(Exact(
+        "C1bar", true,
+        gain ? MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric, *gain, model.lambda, x0)
+             : MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda, x0, g_perp),
+        gain ? "one matrix inequality (linear dynamics, constant metric, closed loop)"
+             : "one matrix inequality (linear dynamics, constant metric)"));
   } else {
     SamplingOptions c1o = so;
     c1o.seed = Stream(o.seed, ConstantStream::kC1);
     s.constants.push_back(EvtUpper("C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o),
-                                   o.c1.batch_size, "uniform on D_x", c1o.seed, o));
+                                   o.c1.batch_size,
+                                   gain ? "uniform on D_x, closed-loop condition"
+                                        : "uniform on D_x",
+                                   c1o.seed, o));
   }
-  {
+  if (gain) {
+    // The bounded-gain controller's exact constants (docs/tracking.md, "Tube projections").
+    s.projections = ExactTubeProjections(*model.metric, *gain, model.position_indices);
+    AppendExactGainConstants(model, *s.projections, &s);
+  } else {
     SamplingOptions du = so;
     du.seed = Stream(o.seed, ConstantStream::kDeltaU);
     s.constants.push_back(EvtUpper(
@@ -332,7 +370,9 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
                                    " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
         du.seed, o));
   }
-  if (constant_w && (constant_metric || model.metric->kind() == "planar_rotation")) {
+  if (gain) {
+    // delta_u and L_Thetaw are in already (AppendExactGainConstants).
+  } else if (constant_w && (constant_metric || model.metric->kind() == "planar_rotation")) {
     s.constants.push_back(Exact(
         "L_Thetaw", true, 0.0,
         constant_metric ? "the disturbance term is constant (constant metric and w)"
@@ -393,7 +433,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
   if (lm.certified && !(lm.value > 0)) {
     s.reasons.push_back("lambda_min_M: bound " + FormatDoubleOrInf(lm.value) + " is not positive");
   }
-  s.delta_u_radius = o.delta_u_radius;
+  s.delta_u_radius = gain ? DomainDiameterBound(domain) : o.delta_u_radius;
   s.orthogonality_residual = MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
   if (s.orthogonality_residual > o.orthogonality_tolerance) {
     s.reasons.push_back("orthogonality condition violated (residual " +

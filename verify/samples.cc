@@ -117,10 +117,15 @@ std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& doma
     throw InputError("C1 sampling needs dynamics with a constant g", model.dir);
   }
   const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  // The bounded-gain controller's closed-loop condition, the min-norm's CCM condition.
+  const LinearFeedbackGain* gain = model.gain.get();
   return ParallelSamples(count, options.seed, static_cast<std::uint64_t>(ConstantStream::kC1),
                          options.num_threads, [&](Rng& rng) {
-                           return MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda,
-                                                  domain.x.Sample(rng), g_perp);
+                           const Eigen::VectorXd x = domain.x.Sample(rng);
+                           return gain ? MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric,
+                                                                   *gain, model.lambda, x)
+                                       : MaxEigenvalueC1(*model.dynamics, *model.metric,
+                                                         model.lambda, x, g_perp);
                          });
 }
 
@@ -184,9 +189,7 @@ double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eig
   Eigen::MatrixXd jw = Eigen::MatrixXd::Zero(n, n + m);  // d w / d(x, u)
   Eigen::VectorXd w;
   if (const auto* net = dynamic_cast<const NetworkDisturbanceBound*>(model.disturbance.get())) {
-    Eigen::VectorXd xu(n + m);
-    xu << x, u;
-    jw = net->net().Jacobian(xu, &w);
+    jw = net->Jacobian(x, u, &w);  // zero columns where w's selection does not read
   } else {
     w = model.disturbance->Evaluate(x, u);  // constant: zero Jacobian
   }
@@ -270,7 +273,10 @@ double MaxOrthogonalityResidual(const ModelBundle& model, const TrustedDomain& d
   const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
   const std::vector<double> r = ParallelSamples(
       count, options.seed, /*stream=*/5, options.num_threads, [&](Rng& rng) {
-        return OrthogonalityResidual(*model.dynamics, *model.metric, domain.x.Sample(rng), g_perp);
+        // The closed-loop condition needs d_{g^j} W = 0 itself, the CCM's only on g_perp.
+        const Eigen::VectorXd x = domain.x.Sample(rng);
+        return model.gain ? FullOrthogonalityResidual(*model.dynamics, *model.metric, x)
+                          : OrthogonalityResidual(*model.dynamics, *model.metric, x, g_perp);
       });
   return r.empty() ? 0.0 : *std::max_element(r.begin(), r.end());
 }

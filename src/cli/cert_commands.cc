@@ -114,6 +114,15 @@ void RunVerify(const VerifyArgs& args) {
       }
       out["constants"] = constants;
       out["deltaURadius"] = c.delta_u_radius;
+      out["controller"] = certificates::CertifiedControllerName(c.controller);
+      out["disturbanceRoute"] = certificates::DisturbanceRouteName(c.disturbance_route);
+      if (c.projections) {
+        out["tubeProjections"] = {{"state", c.projections->state},
+                                  {"positionIndices", c.projections->position_indices},
+                                  {"position", c.projections->position},
+                                  {"input", c.projections->input},
+                                  {"feedbackNorm", c.projections->feedback_norm}};
+      }
     }
     std::printf("%s\n", out.dump(2).c_str());
   }
@@ -212,6 +221,19 @@ void RunShow(const ShowArgs& args) {
   std::printf("  domain spec   %s\n", Safe(c.domain.spec.dump()).c_str());
   std::printf("  lambda        %s\n", FormatDouble(c.lambda).c_str());
   std::printf("  delta_u holds for |x - x*|_inf <= %s\n", FormatDouble(c.delta_u_radius).c_str());
+  std::printf("  controller    %s (disturbance term: %s route)\n",
+              certificates::CertifiedControllerName(c.controller),
+              certificates::DisturbanceRouteName(c.disturbance_route));
+  if (c.projections) {
+    std::printf("  tube per unit eta: states %s, position %s (states %s), inputs %s, "
+                "||u_fb|| %s\n",
+                Vector(c.projections->state).c_str(), FormatDouble(c.projections->position).c_str(),
+                Vector(std::vector<double>(c.projections->position_indices.begin(),
+                                           c.projections->position_indices.end()))
+                    .c_str(),
+                Vector(c.projections->input).c_str(),
+                FormatDouble(c.projections->feedback_norm).c_str());
+  }
   std::printf("  seed          %llu\n", static_cast<unsigned long long>(c.seed));
   std::printf("constants\n");
   for (ConstantId id : certificates::kAllConstants) {

@@ -6,6 +6,7 @@ add_library(safed_controller
   feedback.cc
   ccm_controller.cc
   tube.cc
+  tube_shape.cc
 )
 add_library(safed::controller ALIAS safed_controller)
 target_link_libraries(safed_controller PUBLIC safed::models PRIVATE PkgConfig::IPOPT)

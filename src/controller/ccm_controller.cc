@@ -20,8 +20,14 @@ const GeodesicOptions& CheckedGeodesicOptions(const CcmControllerOptions& option
 
 CcmController::CcmController(const Dynamics& dynamics, const Metric& metric, double lambda,
                              const CcmControllerOptions& options)
+    : CcmController(dynamics, metric, nullptr, lambda, options) {}
+
+CcmController::CcmController(const Dynamics& dynamics, const Metric& metric,
+                             const LinearFeedbackGain* gain, double lambda,
+                             const CcmControllerOptions& options)
     : dynamics_(dynamics),
       metric_(metric),
+      gain_(gain),
       lambda_(lambda),
       options_(options),
       solver_(metric, CheckedGeodesicOptions(options)) {
@@ -35,6 +41,14 @@ CcmController::CcmController(const Dynamics& dynamics, const Metric& metric, dou
                          ", dynamics state dimension " + std::to_string(dynamics_.state_dim()),
                      "controller");
   }
+  if (gain_ && (gain_->state_dim() != dynamics_.state_dim() ||
+                gain_->input_dim() != dynamics_.input_dim())) {
+    throw InputError("gain is " + std::to_string(gain_->input_dim()) + " x " +
+                         std::to_string(gain_->state_dim()) + ", the dynamics need " +
+                         std::to_string(dynamics_.input_dim()) + " x " +
+                         std::to_string(dynamics_.state_dim()),
+                     "controller");
+  }
 }
 
 ControlStep CcmController::Compute(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
@@ -42,7 +56,8 @@ ControlStep CcmController::Compute(const Eigen::VectorXd& x_star, const Eigen::V
   last_ = solver_.Solve(x_star, x, options_.warm_start && have_last_ ? &last_ : nullptr);
   have_last_ = true;
   ControlStep step;
-  step.feedback = MinNormFeedback(dynamics_, metric_, last_, x_star, u_star, x, lambda_);
+  step.feedback = gain_ ? LinearGainFeedback(*gain_, last_, solver_.weights())
+                        : MinNormFeedback(dynamics_, metric_, last_, x_star, u_star, x, lambda_);
   step.u = u_star + step.feedback.u_fb;
   step.energy = last_.energy;
   step.geodesic_status = last_.status;

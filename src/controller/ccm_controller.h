@@ -1,7 +1,9 @@
 // The CCM tracking controller u = u* + u_fb (paper Sec. IV-C; shared/notes/method.md item 6):
 // at each control step the geodesic from the nominal state x* to the measured state x
-// (controller/geodesic.h), warm-started from the previous step's, then the min-norm feedback
-// (controller/feedback.h) that makes its energy decay at rate 2 lambda.
+// (controller/geodesic.h), warm-started from the previous step's, then either the min-norm
+// feedback (controller/feedback.h) that makes its energy decay at rate 2 lambda (the paper's),
+// or the bounded-gain feedback integrated along the geodesic (LinearGainFeedback,
+// docs/tracking.md), when the controller is given a gain.
 //
 // Contract: Compute is called once per control step along one trajectory (the warm start
 // carries over between calls; Reset before a new trajectory). Not thread-safe (one controller
@@ -37,6 +39,10 @@ class CcmController {
   // Throws InputError for invalid options, a non-positive lambda or mismatched models.
   CcmController(const Dynamics& dynamics, const Metric& metric, double lambda,
                 const CcmControllerOptions& options = {});
+  // The bounded-gain controller; `gain` (may be null: min-norm) must outlive the controller
+  // and match the models' dimensions (InputError otherwise).
+  CcmController(const Dynamics& dynamics, const Metric& metric, const LinearFeedbackGain* gain,
+                double lambda, const CcmControllerOptions& options = {});
 
   ControlStep Compute(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                       const Eigen::VectorXd& x);
@@ -47,6 +53,7 @@ class CcmController {
  private:
   const Dynamics& dynamics_;
   const Metric& metric_;
+  const LinearFeedbackGain* gain_ = nullptr;
   double lambda_;
   CcmControllerOptions options_;
   GeodesicSolver solver_;

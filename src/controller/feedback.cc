@@ -64,4 +64,25 @@ FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
   return r;
 }
 
+FeedbackResult LinearGainFeedback(const LinearFeedbackGain& gain, const Geodesic& geodesic,
+                                  const Eigen::VectorXd& weights) {
+  const int n = gain.state_dim(), m = gain.input_dim();
+  SAFED_CHECK(geodesic.points.rows() == n && geodesic.tangents.rows() == n &&
+                  geodesic.points.cols() == weights.size() &&
+                  geodesic.tangents.cols() == weights.size(),
+              "linear gain feedback: geodesic shape");
+  FeedbackResult r;
+  r.u_fb = Eigen::VectorXd::Zero(m);
+  r.energy = geodesic.energy;
+  if (!geodesic.points.allFinite() || !geodesic.tangents.allFinite()) {
+    r.feasible = false;
+    return r;
+  }
+  for (Eigen::Index k = 0; k < weights.size(); ++k) {
+    r.u_fb += weights[k] * (gain.K(geodesic.points.col(k)) * geodesic.tangents.col(k));
+  }
+  r.constraint_active = r.u_fb.squaredNorm() > 0.0;
+  return r;
+}
+
 }  // namespace safed

@@ -17,6 +17,7 @@
 
 #include "controller/geodesic.h"
 #include "models/components.h"
+#include "models/gain.h"
 
 namespace safed {
 
@@ -32,5 +33,15 @@ FeedbackResult MinNormFeedback(const Dynamics& dynamics, const Metric& metric,
                                const Geodesic& geodesic, const Eigen::VectorXd& x_star,
                                const Eigen::VectorXd& u_star, const Eigen::VectorXd& x,
                                double lambda);
+
+// The bounded-gain controller's feedback (models/gain.h; docs/tracking.md, "The bounded-gain
+// controller"): u_fb = int_0^1 K(gamma(s)) gamma_s(s) ds by the geodesic's Clenshaw-Curtis
+// rule (`weights` on [0, 1], positive, summing to 1, at the geodesic's nodes), which is
+// K_b (x - x*) exactly for a constant metric (the straight line). Since the weights are
+// positive, |e_i^T u_fb| <= sqrt(e_i^T K_b P K_b^T e_i) sqrt(E) with E the curve's quadrature
+// energy (Cauchy-Schwarz), the bound the tube's feedback projection uses. Infeasible (u_fb = 0)
+// only when the curve is not finite.
+FeedbackResult LinearGainFeedback(const LinearFeedbackGain& gain, const Geodesic& geodesic,
+                                  const Eigen::VectorXd& weights);
 
 }  // namespace safed

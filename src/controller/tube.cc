@@ -1,6 +1,7 @@
 #include "controller/tube.h"
 
 #include <cmath>
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -27,6 +28,10 @@ bool TubeConstants::IsValid(std::string* error) const {
   }
   if (!(delta_u_radius > 0)) {
     return fail("delta_u_radius must be > 0 (infinity: no limit), got " + std::to_string(delta_u_radius));
+  }
+  if (projections) {
+    const Eigen::Index n = projections->state.size(), m = projections->input.size();
+    if (!projections->IsValid(static_cast<int>(n), static_cast<int>(m), error)) return false;
   }
   return true;
 }
@@ -109,6 +114,7 @@ bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w) 
 }
 
 double TubeGrowthRate(const TubeConstants& c) {
+  if (c.projections) return -c.lambda;
   return -c.lambda + c.l_theta_w * (1.0 + c.delta_u / std::sqrt(c.lambda_min_m));
 }
 
@@ -147,7 +153,25 @@ double EuclideanRadius(double eta, double lambda_min_m) {
 }
 
 double FeedbackBallRadius(double eta, const TubeConstants& c) {
+  if (c.projections) return eta * c.projections->feedback_norm;
   return c.delta_u * EuclideanRadius(eta, c.lambda_min_m);
+}
+
+double PositionRadius(double eta, const TubeConstants& c) {
+  return c.projections ? eta * c.projections->position : EuclideanRadius(eta, c.lambda_min_m);
+}
+
+double StateHalfWidth(double eta, const TubeConstants& c, Eigen::Index k) {
+  return c.projections ? eta * c.projections->state[k] : EuclideanRadius(eta, c.lambda_min_m);
+}
+
+double StateRadius(double eta, const TubeConstants& c) {
+  const double ball = EuclideanRadius(eta, c.lambda_min_m);
+  return c.projections ? std::min(ball, eta * c.projections->state.norm()) : ball;
+}
+
+double InputHalfWidth(double eta, const TubeConstants& c, Eigen::Index i) {
+  return c.projections ? eta * c.projections->input[i] : FeedbackBallRadius(eta, c);
 }
 
 }  // namespace safed

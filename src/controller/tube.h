@@ -12,12 +12,28 @@
 
 #include <Eigen/Core>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "models/components.h"
 
 namespace safed {
+
+// The bounded-gain controller's tube projections per unit Riemannian distance eta
+// (controller/tube_shape.h computes them exactly from the metric and the gain).
+struct TubeProjections {
+  Eigen::VectorXd state;  // n: |x_k - x*_k| <= eta state[k]
+  double position = 0.0;  // ||(x - x*)_pos|| <= eta position (the workspace's position indices)
+  Eigen::VectorXd input;  // m: |u_fb,i| <= eta input[i]
+  double feedback_norm = 0.0;  // ||u_fb|| <= eta feedback_norm
+  // Sizes n and m, every value finite and >= 0 (position and feedback_norm > 0).
+  bool IsValid(int n, int m, std::string* error) const;
+  bool operator==(const TubeProjections& o) const {
+    return state == o.state && position == o.position && input == o.input &&
+           feedback_norm == o.feedback_norm;
+  }
+};
 
 // The certified constants the tube needs.
 struct TubeConstants {
@@ -30,11 +46,16 @@ struct TubeConstants {
   // deltaURadius): a tube whose Euclidean radius eta / sqrt(lambda_min_M) exceeds it has no
   // certified feedback ball. Infinity: delta_u holds at every distance (exact constants).
   double delta_u_radius = std::numeric_limits<double>::infinity();
+  // The bounded-gain controller's tube (docs/tracking.md): with projections, each output is
+  // tested against its own projection, the disturbance term is bounded over the tube's box
+  // (controller/tube_shape.h TubeStepOverSet) and the growth rate is -lambda (l_theta_w and
+  // delta_u are not used). Without: the min-norm controller's ball tube, as above.
+  std::optional<TubeProjections> projections;
   bool IsValid(std::string* error) const;
   bool operator==(const TubeConstants& o) const {
     return lambda == o.lambda && phi == o.phi && l_theta_w == o.l_theta_w &&
            delta_u == o.delta_u && lambda_min_m == o.lambda_min_m &&
-           delta_u_radius == o.delta_u_radius;
+           delta_u_radius == o.delta_u_radius && projections == o.projections;
   }
 };
 
@@ -78,7 +99,8 @@ double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
 bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w);
 
 // The growth coefficient a = -lambda + L_Thetaw (1 + delta_u / sqrt(lambda_min_M)):
-// eta' = a eta + disturbance_term.
+// eta' = a eta + disturbance_term; a = -lambda with projections (the term is bounded over the
+// tube's set instead).
 double TubeGrowthRate(const TubeConstants& c);
 
 // RK4 on the scalar ODE over the time grid `times_s` (increasing), the disturbance term given
@@ -95,7 +117,18 @@ double TubeClosedForm(double eta0, double disturbance_term, double t_s, const Tu
 // Euclidean radius that contains every x with d(x, x*) <= eta: eta / sqrt(lambda_min_M).
 double EuclideanRadius(double eta, double lambda_min_m);
 
-// Radius of the feedback ball around u*: delta_u eta / sqrt(lambda_min_M).
+// Radius of the feedback ball around u*: delta_u eta / sqrt(lambda_min_M), or eta
+// feedback_norm with projections.
 double FeedbackBallRadius(double eta, const TubeConstants& c);
+
+// What each check tests, the projection where there is one, the ball otherwise:
+//   PositionRadius:  ||(x - x*)_pos|| <= eta position  |  EuclideanRadius
+//   StateHalfWidth:  |x_k - x*_k| <= eta state[k]      |  EuclideanRadius
+//   StateRadius:     ||x - x*|| <= the smaller of EuclideanRadius and eta ||state||
+//   InputHalfWidth:  |u_fb,i| <= eta input[i]          |  FeedbackBallRadius
+double PositionRadius(double eta, const TubeConstants& c);
+double StateHalfWidth(double eta, const TubeConstants& c, Eigen::Index k);
+double StateRadius(double eta, const TubeConstants& c);
+double InputHalfWidth(double eta, const TubeConstants& c, Eigen::Index i);
 
 }  // namespace safed

@@ -41,6 +41,23 @@ struct NominalGrid {
   double max_deviation = 0.0;
 };
 
+// The bounded-gain tube's projections hold for the error e = x - x* and feedback u_fb.
+bool InsideProjections(const TubeProjections& p, const std::vector<int>& position, const Eigen::VectorXd& e,
+                       const Eigen::VectorXd& u_fb, double eta) {
+  constexpr double kRoundOff = 1e-9;
+  auto within = [&](double v, double bound) { return v <= bound * (1 + kRoundOff) + 1e-12; };
+  for (Eigen::Index k = 0; k < e.size(); ++k) {
+    if (!within(std::abs(e[k]), eta * p.state[k])) return false;
+  }
+  double pos2 = 0.0;
+  for (int k : position) pos2 += e[k] * e[k];
+  if (!within(std::sqrt(pos2), eta * p.position)) return false;
+  for (Eigen::Index i = 0; i < u_fb.size(); ++i) {
+    if (!within(std::abs(u_fb[i]), eta * p.input[i])) return false;
+  }
+  return true;
+}
+
 NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {
   const planner::Plan& plan = *p.plan;
   const Dynamics& dyn = *p.model->dynamics;
@@ -59,7 +76,8 @@ NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {
     const Eigen::VectorXd x0 = plan.x_star.row(i).transpose(), u = plan.u_star.row(i).transpose();
     const planner::EdgeTrajectory edge = planner::IntegrateLearnedDyn(dyn, x0, u, h, steps);
     const std::vector<double> etas =
-        planner::TrkErrBnd(*p.model->metric, *p.model->disturbance, p.tube, edge.x, u, h, eta);
+        planner::TrkErrBnd(*p.model->metric, *p.model->disturbance, p.tube, edge.x, u, h, eta,
+                           &edge.xdot);
     for (int j = 0; j < steps; ++j) {
       g.t_s.push_back(plan.t_s[i] + h * j / steps);
       xs.push_back(edge.x.row(j).transpose());
@@ -209,7 +227,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
     run.run = r;
     run.seed = StreamSeed(o.seed, kExecuteStream, static_cast<std::uint64_t>(r));
     Rng rng(run.seed);
-    CcmController controller(*model.dynamics, *model.metric, p.tube.lambda, o.controller);
+    CcmController controller(*model.dynamics, *model.metric, model.gain.get(), p.tube.lambda,
+                             o.controller);
     std::vector<double> errors, times;
     std::vector<Eigen::VectorXd> kept_x, kept_xs, kept_u;
     Eigen::VectorXd x = nominal.x.row(0).transpose();
@@ -235,6 +254,11 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
       if (!(std::isfinite(eta) && x.allFinite() && step.u.allFinite())) ++run.events.non_finite;
       if (step.feedback.feasible && step.feedback.u_fb.norm() > p.tube.delta_u * err * (1 + 1e-9) + 1e-12) {
         ++run.events.delta_u_exceeded;  // the certified ||u_fb|| <= delta_u ||x - x*|| failed
+      }
+      if (p.tube.projections &&
+          !InsideProjections(*p.tube.projections, model.position_indices, x - xs,
+                             step.feedback.u_fb, eta)) {
+        ++run.events.projection_violations;
       }
       if (step.geodesic_status == GeodesicStatus::kFallback) ++run.events.geodesic_fallbacks;
       if (!step.feedback.feasible) ++run.events.infeasible_feedback;
@@ -300,7 +324,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
                   " (" + std::to_string(events) + " " + unit + ")");
   };
   const EventCounts& e = s.events;
-  count(s.runs_with_tube_violation, e.tube_violations + e.euclidean_violations + e.non_finite,
+  count(s.runs_with_tube_violation,
+        e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations,
         "left the tube (Riemannian or Euclidean check, or a non-finite state)", "control-step events");
   count(s.runs_with_collision, e.collisions, "collided", "simulation steps");
   count(s.runs_leaving_domain_x, e.domain_x_exits, "left D_x", "simulation steps");
@@ -324,6 +349,7 @@ EventCounts& EventCounts::operator+=(const EventCounts& o) {
   infeasible_feedback += o.infeasible_feedback;
   non_finite += o.non_finite;
   delta_u_exceeded += o.delta_u_exceeded;
+  projection_violations += o.projection_violations;
   return *this;
 }
 
@@ -395,6 +421,7 @@ void AddEvents(const EventCounts& e, nlohmann::json* j) {
   (*j)["infeasible_feedback"] = e.infeasible_feedback;
   (*j)["non_finite"] = e.non_finite;
   (*j)["delta_u_exceeded"] = e.delta_u_exceeded;
+  (*j)["projection_violations"] = e.projection_violations;
 }
 
 nlohmann::json Values(const std::vector<double>& v) {

@@ -109,6 +109,9 @@ struct EventCounts {
   int infeasible_feedback = 0;
   int non_finite = 0;            // control steps with a non-finite state, control or eta
   int delta_u_exceeded = 0;      // control steps with ||u_fb|| > delta_u ||x - x*|| (reported)
+  // Bounded-gain tube: control steps where a projection failed (a state's |x_k - x*_k| >
+  // eta state[k], the positions' norm > eta position, or an input's |u_fb,i| > eta input[i]).
+  int projection_violations = 0;
   EventCounts& operator+=(const EventCounts& o);
 };
 

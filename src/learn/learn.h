@@ -6,8 +6,10 @@
 //     feasibility problem (Ipopt on a Cholesky parameterisation), or W(x) = L L^T + w_lb I
 //     from networks with the losses L1 (sign corrected: penalise lambda_max(C1) > tau),
 //     L2 (condition number) and L3 (contraction rate).
-// This header includes neither libtorch nor Ipopt: torch lives in torch_train.cc, Ipopt in
-// ccm_sdp.cc.
+//   - a constant (body-frame) W with a linear feedback K, synthesised together by an SDP
+//     (SDPA) to make the tracking tube small relative to targets (gain_sdp.cc, gain_ccm.cc).
+// This header includes neither libtorch, Ipopt nor SDPA: torch lives in torch_train.cc, Ipopt
+// in ccm_sdp.cc, SDPA in gain_sdp.cc.
 #pragma once
 
 #include <Eigen/Core>
@@ -21,6 +23,7 @@
 
 #include "datasets/true_system.h"
 #include "models/components.h"
+#include "models/gain.h"
 #include "models/planar_metric.h"
 
 namespace safed::learn {
@@ -120,6 +123,213 @@ struct ConstantCcmTrainResult {
 
 ConstantCcmTrainResult TrainRobustConstantCcm(const Dynamics& dynamics, const Box& state_box,
                                               const PlanarCcmOptions& options);
+
+// ---------------------------------------------------------------- SDPA (gain_sdp.cc)
+// A semidefinite program in SDPA's convention (SDPA 7.3, the only translation unit that includes
+// it is gain_sdp.cc):
+//   minimise  sum_k c_k x_k   subject to   X_l = sum_k F_{l,k} x_k - F_{l,0} >= 0
+// for every block l. f[0] is F_{l,0}, f[k] (k = 1 .. c.size()) multiplies x_k; each f[k] is
+// size x size and symmetric (its upper triangle is read). A `diagonal` block is a linear
+// programming block: only the diagonals are read, and X_l >= 0 means each diagonal >= 0.
+struct SdpBlock {
+  int size = 0;
+  bool diagonal = false;
+  std::vector<Eigen::MatrixXd> f;  // c.size() + 1 matrices
+};
+
+struct SdpProblem {
+  Eigen::VectorXd c;
+  std::vector<SdpBlock> blocks;
+};
+
+struct SdpaSettings {
+  int max_iterations = 100;  // SDPA's maxIteration
+  // SDPA's epsilonStar and epsilonDash (relative gap, feasibility). SDPA's own default, 1e-7,
+  // sits at its precision floor on these problems: most solves then end at pdFEAS after
+  // printing "Strange behavior : primal < dual" to std::cout; 1e-6 ends them at pdOPT.
+  double epsilon = 1e-6;
+  double lambda_star = 100.0;    // SDPA's lambdaStar: the initial point's scale (X = Y = it I)
+  bool stable_but_slow = false;  // SDPA's PARAMETER_STABLE_BUT_SLOW preset (else DEFAULT)
+};
+
+struct SdpSolution {
+  Eigen::VectorXd x;             // getResultXVec
+  std::string phase;             // SDPA's phase string: "pdOPT", "pINF_dFEAS", "noINFO", ...
+  bool optimal = false;          // phase pdOPT
+  bool primal_feasible = false;  // phase pdOPT, pFEAS or pdFEAS
+  int iterations = 0;
+  double primal_objective = 0.0, dual_objective = 0.0;
+  double seconds = 0.0;          // wall time of the solve (input, solve, output)
+};
+
+// Solves with SDPA: no display, one SDPA thread, OpenBLAS held at one thread for the solve;
+// solves are serialised by a process-wide mutex (SDPA and its sequential MUMPS are not known
+// to be reentrant). SDPA still prints a few diagnostics ("pdINF criteria :: line ...") to
+// std::cout from a macro no setting silences. Throws InputError for a malformed problem
+// (sizes, non-finite entries): SDPA itself calls exit() on bad input.
+SdpSolution SolveSdpWithSdpa(const SdpProblem& problem, const SdpaSettings& settings);
+
+// ---------------------------------------------------------------- bounded-gain CCM (SDPA)
+// A constant (body-frame) dual metric W and a linear differential feedback K designed together
+// to make the steady tracking tube small relative to target sizes (docs/tracking.md,
+// "Synthesis"). In the dual ("W") form with Y = K W, for a fixed rate lambda > 0:
+//   (C) -(A_i W + W A_i^T + B Y + Y^T B^T + 2 lambda W) - margin I >= 0   for every A_i;
+//   (D) [[1, d_j^T], [d_j, W]] >= 0 for every disturbance vertex d_j, i.e. d_j^T W^-1 d_j <= 1,
+//       so the steady Riemannian tube radius eta_ss = max_j |d_j|_M / lambda <= 1 / lambda;
+//   (P) tau (lambda c_g)^2 I - C_g W C_g^T >= 0 for every output group g (rows C_g select its
+//       state indices; target c_g): the group's steady extent eta_ss sqrt(lambda_max(C_g W
+//       C_g^T)) <= sqrt(tau) c_g;
+//   (U) [[tau (lambda c_i)^2, e_i^T Y], [Y^T e_i, W]] >= 0 for every input i (target c_i): the
+//       feedback's steady extent eta_ss sqrt((K W K^T)_ii) <= sqrt(tau) c_i;
+//   (B) W - w_min s I >= 0 and w_max s I - W >= 0 (s below: the bounds are relative);
+// minimise tau >= 0. sqrt(tau) is then the largest ratio steady extent / target. The rate is
+// chosen outside: a log grid over [lambda_lo, lambda_hi], then golden-section search (in log
+// lambda) between the best grid point's neighbours; infeasible rates count as tau = infinity.
+// Internally the variables are scaled by s = max_j |d_j|^2 (W = s W~, Y = s Y~), an exact
+// congruence of every block, so that the solver sees W~ of order one.
+struct OutputGroup {
+  std::string name;          // for logs and the provenance ("position", "theta", ...)
+  std::vector<int> indices;  // distinct state indices (one index: a scalar inequality)
+  double target = 0.0;       // c_g > 0, in the units of those states
+};
+
+struct GainSdpProblem {
+  std::vector<Eigen::MatrixXd> a_set;                 // A_i, n x n (body-frame Jacobians)
+  Eigen::MatrixXd b;                                  // B, n x m, constant
+  std::vector<Eigen::VectorXd> disturbance_vertices;  // d_j, n each (DisturbanceVertices)
+  std::vector<OutputGroup> groups;
+  Eigen::VectorXd input_targets;                      // c_i > 0, m
+};
+
+struct GainSdpOptions {
+  // eps in (C), absolute, in W's units: W's scale is set by (D), W >~ d_j d_j^T, about s.
+  double margin = 1e-6;
+  // (B) relative to s = max_j |d_j|^2: the SDP has w_min s I <= W <= w_max s I.
+  double w_min = 1e-6, w_max = 1e3;
+  double lambda_lo = 0.02, lambda_hi = 2.0;  // the rate's bracket, 0 < lo <= hi
+  int lambda_grid = 12;                      // log-spaced grid points (>= 1; 1: lambda_lo only)
+  int refine_iterations = 10;                // golden-section evaluations after the grid (>= 0)
+  SdpaSettings sdpa;
+  // False (and *why set, when given) for a bad value, naming the option.
+  bool IsValid(std::string* why) const;
+};
+
+// What a (W, K, lambda) achieves, recomputed in Eigen (never taken from a solver).
+struct GainDesignEvaluation {
+  double eta_ss = 0.0;              // max_j sqrt(d_j^T W^-1 d_j) / lambda
+  double disturbance_norm = 0.0;    // max_j sqrt(d_j^T W^-1 d_j) ((D) holds when <= 1)
+  std::vector<double> group_extents;  // eta_ss sqrt(lambda_max(C_g W C_g^T)), per group
+  std::vector<double> input_extents;  // eta_ss sqrt((K W K^T)_ii), per input
+  double max_ratio = 0.0;           // largest extent / target over groups and inputs
+  // lambda_max(A_i W + W A_i^T + B K W + W K^T B^T + 2 lambda W), largest over a_set.
+  double max_eig_closed_loop = 0.0;
+  double w_eig_min = 0.0, w_eig_max = 0.0;
+};
+
+// lambda_max(A W + W A^T + B K W + W K^T B^T + 2 lambda W): the closed-loop contraction
+// condition at one A (<= -margin / 2 is required).
+double ClosedLoopMaxEigenvalue(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
+                               const Eigen::MatrixXd& w, const Eigen::MatrixXd& k,
+                               double lambda);
+
+// Throws InputError unless W is symmetric positive definite and the shapes match `problem`.
+GainDesignEvaluation EvaluateGainDesign(const GainSdpProblem& problem, const Eigen::MatrixXd& w,
+                                        const Eigen::MatrixXd& k, double lambda);
+
+enum class GainSdpStatus {
+  kFeasible,       // some rate passed the Eigen checks; the best one is returned
+  kInfeasible,     // SDPA found the rates infeasible (pINF_dFEAS, dUNBD, pdINF), or the
+                   // Eigen check refused its W, K
+  kSolverFailure,  // SDPA reached no conclusion (noINFO, ...) at any rate tried
+};
+std::string ToString(GainSdpStatus status);
+
+// Ceres-style summary of one synthesis (a rate search, or a single rate).
+struct GainSdpSummary {
+  GainSdpStatus status = GainSdpStatus::kSolverFailure;
+  std::string message;           // why this status
+  std::string sdpa_phase;        // SDPA's phase at the returned rate (or at the last solve)
+  int iterations = 0;            // SDPA's iterations at the returned rate (its last run)
+  int rates = 0;                 // rates tried
+  int solves = 0;                // SDPA runs (retries included)
+  int retries = 0;               // runs repeated with fallback settings (see below)
+  int total_iterations = 0;      // over every run
+  double solve_seconds = 0.0;    // wall time of every SDPA run, summed
+  std::vector<std::string> log;  // one line per rate tried
+  std::string BriefReport() const;
+};
+
+struct GainSdpResult {
+  bool feasible = false;
+  Eigen::MatrixXd w;  // n x n (the metric's P in the body frame)
+  Eigen::MatrixXd k;  // m x n, K = Y W^-1
+  double lambda = 0.0;
+  double tau = 0.0;  // SDPA's objective at that rate
+  GainDesignEvaluation evaluation;  // of (w, k, lambda); sqrt(tau) ~ evaluation.max_ratio
+  GainSdpSummary summary;
+};
+
+// A rate is accepted only when SDPA reports a primal-feasible point and the Eigen check of its
+// (W, K) gives max_eig_closed_loop <= -margin / 2 and W positive definite. A run that ends
+// inconclusively (SDPA phase noINFO and the like: neither primal feasible nor infeasible) is
+// repeated with SDPA's stable preset, then with it and lambda_star * 10 (SDPA's default preset
+// stalls on some of these problems, e.g. the unicycle's four vertex Jacobians at lambda_star
+// 100). Throws InputError for a malformed problem or invalid options.
+GainSdpResult SolveBoundedGainSdpAtRate(const GainSdpProblem& problem, double lambda,
+                                        const GainSdpOptions& options);
+GainSdpResult SolveBoundedGainSdp(const GainSdpProblem& problem, const GainSdpOptions& options);
+
+// The disturbance polytope's vertices for a componentwise bound w >= 0 (n): every sign
+// combination of the nonzero components. With a position pair (px, py >= 0, distinct), that
+// pair is instead covered by the disc of radius |(w_px, w_py)| (rotation invariant: the bound
+// holds in every body frame), circumscribed by a regular `sides`-gon of vertex radius
+// |(w_px, w_py)| / cos(pi / sides), vertices at angles 2 pi k / sides; the other nonzero
+// components take both signs. 12 sides and 3 other nonzero components give 96 vertices.
+// Throws InputError for negative or non-finite w, bad indices or sides < 3.
+std::vector<Eigen::VectorXd> DisturbanceVertices(const Eigen::VectorXd& w, int px = -1,
+                                                 int py = -1, int sides = 12);
+
+// The cutting-plane trainer: samples states in the box (seeded Rng; half of them with the
+// actuated coordinates, the rows where g is nonzero, at random faces of the box), forms A_i =
+// the body-frame Jacobian A'(x_i) of PlanarRotationMetric (positions 0, 1, heading 2) when
+// `planar`, df/dx(x_i) otherwise, solves SolveBoundedGainSdp, evaluates the closed-loop
+// condition (the largest eigenvalue above, with the SDP's W, K, lambda) at `check_points`
+// fresh samples, adds up to `add_per_round` of the worst above -margin / 2, and repeats (the
+// whole rate search each round), at most `rounds` rounds. g must be constant and, when
+// planar, zero in the position and heading rows (so that T(theta)^T g = g and theta_dot does
+// not depend on u). The body-frame closed loop is then A'(x) + g K_b, and with the metric
+// T P T^T and the gain K_b T^T its contraction condition at x is the LMI (C) at A'(x).
+struct BoundedGainOptions {
+  GainSdpOptions sdp;
+  Eigen::VectorXd disturbance;  // w (n): the componentwise disturbance bound
+  int polygon_sides = 12;       // for the position pair when planar (DisturbanceVertices)
+  std::vector<OutputGroup> groups;
+  Eigen::VectorXd input_targets;  // m
+  bool planar = true;
+  int initial_points = 32;
+  int check_points = 2000;
+  int add_per_round = 16;
+  int rounds = 5;
+  std::uint64_t seed = 1;
+  bool IsValid(std::string* why) const;  // the values alone (sizes are checked with dynamics)
+};
+
+struct BoundedGainResult {
+  std::unique_ptr<Metric> metric;            // PlanarRotationMetric (P = W) or ConstantMetric
+  std::unique_ptr<LinearFeedbackGain> gain;  // K_b = K; null (like metric) when infeasible
+  double lambda = 0.0;
+  GainSdpResult sdp;             // the last round's synthesis
+  int states = 0;                // states (A_i) in the last SDP
+  double max_eig_check = 0.0;    // the closed-loop condition's largest value on the last check
+  int check_violations = 0;      // last check's samples above -margin / 2 (> 0: the rounds
+                                 // ran out before the check passed; the design is returned)
+  nlohmann::json info;           // provenance: options, rounds, extents, P, K, solver summary
+  std::vector<std::string> log;  // every round's rate search
+};
+
+// Throws InputError naming the option for invalid options or sizes that do not match `dyn`.
+BoundedGainResult TrainBoundedGainCcm(const Dynamics& dyn, const Box& state_box,
+                                      const BoundedGainOptions& options);
 
 // ---------------------------------------------------------------- networks (libtorch)
 struct MlpSpec {

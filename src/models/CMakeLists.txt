@@ -6,6 +6,8 @@ add_library(safed_models
   mlp.cc
   components.cc
   planar_metric.cc
+  gain.cc
+  interval.cc
   bundle.cc
 )
 add_library(safed::models ALIAS safed_models)

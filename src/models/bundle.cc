@@ -84,14 +84,48 @@ std::unique_ptr<Dynamics> LoadDynamics(Loader& ld, const nlohmann::json& spec, i
                    ld.manifest_path);
 }
 
+// The optional "inputs" of a network disturbance bound: indices into [x; u], a non-empty
+// strictly increasing array of integers in [0, nx + nu) (absent: all of [x; u]).
+std::vector<int> LoadDisturbanceInputs(const Loader& ld, const nlohmann::json& spec, int nx,
+                                       int nu) {
+  if (!spec.contains("inputs")) return {};
+  const nlohmann::json& inputs = spec["inputs"];
+  const std::string rule = "disturbance inputs must be a non-empty array of strictly increasing "
+                           "integers in [0, nx + nu = " + std::to_string(nx + nu) + ")";
+  if (!inputs.is_array() || inputs.empty()) {
+    throw InputError(rule + ", got " + inputs.dump(), ld.manifest_path);
+  }
+  std::vector<int> indices;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    const nlohmann::json& v = inputs[i];
+    if (!v.is_number_integer() || v.get<std::int64_t>() < 0 || v.get<std::int64_t>() >= nx + nu ||
+        (i > 0 && v.get<std::int64_t>() <= indices.back())) {
+      throw InputError(rule + ", got " + v.dump() + " at position " + std::to_string(i),
+                       ld.manifest_path);
+    }
+    indices.push_back(v.get<int>());
+  }
+  return indices;
+}
+
 std::unique_ptr<DisturbanceBound> LoadDisturbance(Loader& ld, const nlohmann::json& spec, int nx,
                                                   int nu) {
   const std::string kind = ld.String(spec, "kind", "disturbance");
+  if (kind != "network" && spec.contains("inputs")) {
+    throw InputError("disturbance inputs are for kind 'network' only, the kind is '" + kind + "'",
+                     ld.manifest_path);
+  }
   if (kind == "network") {
-    return std::make_unique<NetworkDisturbanceBound>(
-        Mlp::FromSafetensors(ld.Tensors(spec, "file", "disturbance"),
-                             ld.PathOf(spec, "file", "disturbance")),
-        nx, nu);
+    std::vector<int> inputs = LoadDisturbanceInputs(ld, spec, nx, nu);
+    const std::string src = ld.PathOf(spec, "file", "disturbance");
+    Mlp net = Mlp::FromSafetensors(ld.Tensors(spec, "file", "disturbance"), src);
+    if (!inputs.empty() && net.input_dim() != static_cast<int>(inputs.size())) {
+      throw InputError("disturbance inputs select " + std::to_string(inputs.size()) +
+                           " coordinates of [x; u], the network " + src + " takes " +
+                           std::to_string(net.input_dim()),
+                       ld.manifest_path);
+    }
+    return std::make_unique<NetworkDisturbanceBound>(std::move(net), nx, nu, std::move(inputs));
   }
   if (kind == "constant") {
     const SafetensorsFile t = ld.Tensors(spec, "file", "disturbance");
@@ -144,6 +178,49 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
                    ld.manifest_path);
 }
 
+// "controller": {"kind": "min_norm"} | {"kind": "linear_gain", "file": F (tensor K, nu x nx),
+// "position_indices": [...]}. After the dynamics and the metric (the gain's frame is the
+// metric's; its contraction argument needs a constant g).
+void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
+  const std::string kind = ld.String(spec, "kind", "controller");
+  if (kind == "min_norm") {
+    if (spec.size() != 1) throw InputError("a min_norm controller has no other fields", ld.manifest_path);
+    return;
+  }
+  if (kind != "linear_gain") {
+    throw InputError("unknown controller kind '" + kind + "' (known: min_norm, linear_gain)",
+                     ld.manifest_path);
+  }
+  for (auto it = spec.begin(); it != spec.end(); ++it) {
+    if (it.key() != "kind" && it.key() != "file" && it.key() != "position_indices") {
+      throw InputError("unknown field 'controller." + it.key() + "'", ld.manifest_path);
+    }
+  }
+  if (!b->dynamics->g_is_constant()) {
+    throw InputError("a linear_gain controller needs dynamics with a constant g", ld.manifest_path);
+  }
+  const SafetensorsFile t = ld.Tensors(spec, "file", "controller");
+  const Eigen::MatrixXd k = TensorMatrix(t, "K", b->nu, b->nx, ld.PathOf(spec, "file", "controller"));
+  try {
+    b->gain = std::make_unique<LinearFeedbackGain>(k, *b->metric);
+  } catch (const InputError& e) {
+    throw InputError(e.problem(), ld.manifest_path + ": controller");
+  }
+  const auto& pos = ld.Field(spec, "position_indices", "controller");
+  if (!pos.is_array() || pos.empty()) {
+    throw InputError("controller.position_indices must be a non-empty array", ld.manifest_path);
+  }
+  for (const auto& i : pos) {
+    if (!i.is_number_integer() || i.get<int>() < 0 || i.get<int>() >= b->nx ||
+        std::count(b->position_indices.begin(), b->position_indices.end(), i.get<int>()) > 0) {
+      throw InputError("controller.position_indices: " + i.dump() +
+                           " is not a new state index below nx = " + std::to_string(b->nx),
+                       ld.manifest_path);
+    }
+    b->position_indices.push_back(i.get<int>());
+  }
+}
+
 }  // namespace
 
 Tensor MatrixTensor(const Eigen::MatrixXd& m, DType dtype) {
@@ -186,15 +263,19 @@ ModelBundle LoadModelBundle(const std::string& dir) {
     throw InputError(std::string("not valid JSON (") + e.what() + ")", ld.manifest_path);
   }
   if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
-  static const char* kKeys[] = {"format", "system", "nx", "nu", "dynamics", "disturbance",
-                                "metric", "lambda", "files", "provenance", "domain"};
+  static const char* kKeys[] = {"format",  "system", "nx",    "nu",         "dynamics", "disturbance",
+                                "metric",  "lambda", "files", "provenance", "domain",   "controller"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (std::find(std::begin(kKeys), std::end(kKeys), it.key()) == std::end(kKeys)) {
       throw InputError("unknown field '" + it.key() + "'", ld.manifest_path);
     }
   }
-  if (ld.String(j, "format", "model.json") != kModelFormat) {
-    throw InputError(std::string("format must be '") + kModelFormat + "'", ld.manifest_path);
+  const std::string format = ld.String(j, "format", "model.json");
+  if (format != kModelFormat) {
+    throw InputError("format '" + format + "' is not '" + kModelFormat +
+                         "' (safed-model/1 named no controller; regenerate the bundle with "
+                         "`safed train`)",
+                     ld.manifest_path);
   }
   ModelBundle b;
   b.dir = dir;
@@ -246,6 +327,7 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   b.dynamics = LoadDynamics(ld, ld.Field(j, "dynamics", "model.json"), b.nx, b.nu);
   b.disturbance = LoadDisturbance(ld, ld.Field(j, "disturbance", "model.json"), b.nx, b.nu);
   b.metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b.nx);
+  LoadController(ld, ld.Field(j, "controller", "model.json"), &b);
   for (const auto& [name, digest] : b.file_sha256) {
     if (!ld.used[name]) {
       throw InputError("file '" + name + "' is listed but no component uses it", ld.manifest_path);
@@ -298,7 +380,8 @@ ModelBundle LoadModelBundle(const std::string& dir) {
 void WriteModelBundle(const std::string& dir, const std::string& system,
                       const Dynamics& dynamics, const DisturbanceBound& disturbance,
                       const Metric& metric, double lambda, const nlohmann::json& provenance,
-                      DType dtype, const nlohmann::json& domain) {
+                      DType dtype, const nlohmann::json& domain,
+                      const BundleController& controller) {
   nlohmann::json j;
   j["format"] = kModelFormat;
   j["system"] = system;
@@ -341,6 +424,7 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
   if (const auto* w = dynamic_cast<const NetworkDisturbanceBound*>(&disturbance)) {
     j["disturbance"] = {{"kind", "network"},
                         {"file", write("w.safetensors", w->net().ToSafetensors(dtype))}};
+    if (!w->selected_inputs().empty()) j["disturbance"]["inputs"] = w->selected_inputs();
   } else if (const auto* w = dynamic_cast<const ConstantDisturbanceBound*>(&disturbance)) {
     j["disturbance"] = {{"kind", "constant"},
                         {"file", write("w.safetensors", matrices({{"b", w->b()}}))}};
@@ -365,6 +449,14 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
                    {"angle_index", pm->angle_index()}};
   } else {
     throw InputError("cannot store a metric of kind '" + metric.kind() + "'", dir);
+  }
+  if (controller.gain) {
+    j["controller"] = {
+        {"kind", "linear_gain"},
+        {"file", write("gain.safetensors", matrices({{"K", controller.gain->k_body()}}))},
+        {"position_indices", controller.position_indices}};
+  } else {
+    j["controller"] = {{"kind", "min_norm"}};
   }
   j["files"] = files;
   WriteFileAtomic(dir + "/model.json", j.dump(2) + "\n");

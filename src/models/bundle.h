@@ -1,22 +1,29 @@
 // Model bundles: a folder with `model.json` and the component files (safetensors).
 //
-// model.json (format "safed-model/1"):
-//   {"format": "safed-model/1", "system": "jackal", "nx": 5, "nu": 2,
+// model.json (format "safed-model/2"; docs/formats.md):
+//   {"format": "safed-model/2", "system": "jackal", "nx": 5, "nu": 2,
 //    "dynamics":    {"kind": "linear", "file": F}                  tensors A (n x n), B (n x m), c (n)
 //                 | {"kind": "known_nominal"}                      (quad10d's paper model)
 //                 | {"kind": "network_f_constant_g", "f": F, "g": F2}   F: an Mlp, F2: tensor g
 //                 | {"kind": "network_f_network_g", "f": F, "g": F2}    both Mlps
-//    "disturbance": {"kind": "network", "file": F} | {"kind": "constant", "file": F} (tensor b)
+//    "disturbance": {"kind": "network", "file": F}                 an Mlp on all of [x; u]
+//                 | {"kind": "network", "file": F, "inputs": [...]}   an Mlp on [x; u][inputs]
+//                                                    (indices into [x; u], strictly increasing)
+//                 | {"kind": "constant", "file": F}                tensor b (n)
 //    "metric":      {"kind": "constant", "file": F}                tensor W (n x n)
 //                 | {"kind": "cholesky_network", "diag": F, "offdiag": F2,
 //                    "input_indices": [...], "w_lb": x}
 //                 | {"kind": "planar_rotation", "file": F,           tensor P (n x n)
 //                    "position_indices": [i, j], "angle_index": k}  (models/planar_metric.h)
+//    "controller":  {"kind": "min_norm"}                          the paper's CCM feedback
+//                 | {"kind": "linear_gain", "file": F,             tensor K (nu x nx): K_b
+//                    "position_indices": [...]}   (models/gain.h; docs/tracking.md)
 //    "lambda": 0.3277,
 //    "files": {"<name>": "<sha256 hex>", ...},   every component file, and nothing else
 //    "provenance": {...},                          free-form (training data digests, seeds, ...)
 //    "domain": {"x": REGION, "u": REGION}}         optional: the trusted domain D the bundle is
 //                                                  to be certified on (src/domain/domain.h JSON)
+// safed-model/1 (no controller) is refused with the command that regenerates it.
 // Loading checks the format, every digest, every dimension and the orthogonality structure,
 // and refuses a bundle that does not match with an InputError naming the file and the reason.
 #pragma once
@@ -24,14 +31,16 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "models/components.h"
+#include "models/gain.h"
 
 namespace safed {
 
-inline constexpr const char* kModelFormat = "safed-model/1";
+inline constexpr const char* kModelFormat = "safed-model/2";
 
 struct ModelBundle {
   std::string dir;
@@ -41,6 +50,12 @@ struct ModelBundle {
   std::unique_ptr<Dynamics> dynamics;
   std::unique_ptr<DisturbanceBound> disturbance;
   std::unique_ptr<Metric> metric;
+  // The bounded-gain controller (model.json "controller": {"kind": "linear_gain", ...}), or
+  // null for the paper's min-norm controller ({"kind": "min_norm"}, or no "controller").
+  std::unique_ptr<LinearFeedbackGain> gain;
+  // With a gain: the state coordinates of the robot's position (the tube's position
+  // projection, which the planners test against obstacles).
+  std::vector<int> position_indices;
   double lambda = 0.0;  // contraction rate (1/s)
   std::map<std::string, std::string> file_sha256;  // component files, as listed and verified
   std::string manifest_sha256;                     // of model.json itself
@@ -56,11 +71,18 @@ ModelBundle LoadModelBundle(const std::string& dir);
 
 // Writes the component files and model.json (last) into `dir` (which must exist). Throws
 // InputError for a component kind that cannot be stored or an unwritable folder.
+// The controller to record: the bounded-gain one (a gain, whose K_b is written as tensor K)
+// with the position indices its tube projects onto, or (gain null) the min-norm one.
+struct BundleController {
+  const LinearFeedbackGain* gain = nullptr;
+  std::vector<int> position_indices;
+};
 void WriteModelBundle(const std::string& dir, const std::string& system,
                       const Dynamics& dynamics, const DisturbanceBound& disturbance,
                       const Metric& metric, double lambda,
                       const nlohmann::json& provenance = nlohmann::json::object(),
-                      DType dtype = DType::kF64, const nlohmann::json& domain = nullptr);
+                      DType dtype = DType::kF64, const nlohmann::json& domain = nullptr,
+                      const BundleController& controller = {});
 
 // Matrices as safetensors tensors (row-major) and back; the reader checks the shape.
 Tensor MatrixTensor(const Eigen::MatrixXd& m, DType dtype);

@@ -6,6 +6,7 @@
 
 #include "common/error.h"
 #include "datasets/systems.h"
+#include "models/interval.h"
 
 namespace safed {
 namespace {
@@ -154,38 +155,123 @@ Eigen::MatrixXd NetworkDynamics::G(const Eigen::VectorXd& x) const {
 }
 
 // ---------------------------------------------------------------- disturbance bound
+namespace {
+
+constexpr const char* kDisturbanceWhere = "disturbance bound";
+
+// Throws InputError unless [x_lower, x_upper] x [u_lower, u_upper] is a valid n x m box.
+void CheckDisturbanceBox(const Eigen::VectorXd& x_lower, const Eigen::VectorXd& x_upper,
+                         const Eigen::VectorXd& u_lower, const Eigen::VectorXd& u_upper, int n,
+                         int m) {
+  CheckIntervalBox(x_lower, x_upper, n, "disturbance bound box: x");
+  CheckIntervalBox(u_lower, u_upper, m, "disturbance bound box: u");
+}
+
+}  // namespace
+
 NetworkDisturbanceBound::NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim)
-    : net_(std::move(net)), n_(state_dim), m_(input_dim) {
-  if (net_.input_dim() != n_ + m_ || net_.output_dim() != n_) {
-    throw InputError("w network must map n + m = " + std::to_string(n_ + m_) + " to n = " +
-                         std::to_string(n_) + ", maps " + std::to_string(net_.input_dim()) +
-                         " to " + std::to_string(net_.output_dim()),
-                     "disturbance bound");
+    : NetworkDisturbanceBound(std::move(net), state_dim, input_dim, {}) {}
+
+NetworkDisturbanceBound::NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim,
+                                                 std::vector<int> input_indices)
+    : net_(std::move(net)), n_(state_dim), m_(input_dim), idx_(std::move(input_indices)) {
+  const int total = n_ + m_;
+  for (std::size_t i = 0; i < idx_.size(); ++i) {
+    if (idx_[i] < 0 || idx_[i] >= total || (i > 0 && idx_[i] <= idx_[i - 1])) {
+      throw InputError("input_indices must increase within [0, n + m = " +
+                           std::to_string(total) + "), got " + std::to_string(idx_[i]) +
+                           " at position " + std::to_string(i),
+                       kDisturbanceWhere);
+    }
+  }
+  if (static_cast<int>(idx_.size()) == total) idx_.clear();  // all of [x; u], in order
+  const int in = idx_.empty() ? total : static_cast<int>(idx_.size());
+  if (net_.input_dim() != in || net_.output_dim() != n_) {
+    const std::string from = idx_.empty() ? "n + m = " + std::to_string(in)
+                                          : std::to_string(in) + " (the selected inputs)";
+    throw InputError("w network must map " + from + " to n = " + std::to_string(n_) + ", maps " +
+                         std::to_string(net_.input_dim()) + " to " +
+                         std::to_string(net_.output_dim()),
+                     kDisturbanceWhere);
   }
   const Activation out = net_.output_activation();
   if (out != Activation::kReLU && out != Activation::kSoftplus) {
     throw InputError(std::string("w network's output activation is '") + ActivationName(out) +
                          "'; it must be relu or softplus so that w >= 0",
-                     "disturbance bound");
+                     kDisturbanceWhere);
   }
+}
+
+Eigen::VectorXd NetworkDisturbanceBound::Select(const Eigen::VectorXd& x,
+                                                const Eigen::VectorXd& u) const {
+  if (idx_.empty()) {
+    Eigen::VectorXd xu(n_ + m_);
+    xu << x, u;
+    return xu;
+  }
+  Eigen::VectorXd s(idx_.size());
+  for (std::size_t i = 0; i < idx_.size(); ++i) s[i] = idx_[i] < n_ ? x[idx_[i]] : u[idx_[i] - n_];
+  return s;
 }
 
 Eigen::VectorXd NetworkDisturbanceBound::Evaluate(const Eigen::VectorXd& x,
                                                   const Eigen::VectorXd& u) const {
   SAFED_CHECK(x.size() == n_ && u.size() == m_, "disturbance bound input sizes");
-  Eigen::VectorXd xu(n_ + m_);
-  xu << x, u;
-  return net_.Forward(xu);
+  return net_.Forward(Select(x, u));
 }
 
 Eigen::MatrixXd NetworkDisturbanceBound::EvaluateBatch(const Eigen::MatrixXd& x,
                                                        const Eigen::MatrixXd& u) const {
   SAFED_CHECK(x.rows() == n_ && u.rows() == m_ && x.cols() == u.cols(),
               "disturbance bound batch sizes");
-  Eigen::MatrixXd xu(n_ + m_, x.cols());
-  xu.topRows(n_) = x;
-  xu.bottomRows(m_) = u;
-  return net_.ForwardBatch(xu);
+  if (idx_.empty()) {
+    Eigen::MatrixXd xu(n_ + m_, x.cols());
+    xu.topRows(n_) = x;
+    xu.bottomRows(m_) = u;
+    return net_.ForwardBatch(xu);
+  }
+  Eigen::MatrixXd s(idx_.size(), x.cols());
+  for (std::size_t i = 0; i < idx_.size(); ++i) {
+    const Eigen::Index row = static_cast<Eigen::Index>(i);
+    s.row(row) = idx_[i] < n_ ? x.row(idx_[i]) : u.row(idx_[i] - n_);
+  }
+  return net_.ForwardBatch(s);
+}
+
+Eigen::VectorXd NetworkDisturbanceBound::UpperBoundOverBox(const Eigen::VectorXd& x_lower,
+                                                           const Eigen::VectorXd& x_upper,
+                                                           const Eigen::VectorXd& u_lower,
+                                                           const Eigen::VectorXd& u_upper) const {
+  CheckDisturbanceBox(x_lower, x_upper, u_lower, u_upper, n_, m_);
+  return PropagateInterval(net_, Select(x_lower, u_lower), Select(x_upper, u_upper)).upper;
+}
+
+Eigen::MatrixXd NetworkDisturbanceBound::Jacobian(const Eigen::VectorXd& x,
+                                                  const Eigen::VectorXd& u,
+                                                  Eigen::VectorXd* w) const {
+  SAFED_CHECK(x.size() == n_ && u.size() == m_, "disturbance bound input sizes");
+  const Eigen::MatrixXd js = net_.Jacobian(Select(x, u), w);
+  if (idx_.empty()) return js;
+  Eigen::MatrixXd j = Eigen::MatrixXd::Zero(n_, n_ + m_);
+  for (std::size_t i = 0; i < idx_.size(); ++i) {
+    j.col(idx_[i]) = js.col(static_cast<Eigen::Index>(i));
+  }
+  return j;
+}
+
+std::vector<int> NetworkDisturbanceBound::input_indices() const {
+  if (!idx_.empty()) return idx_;
+  std::vector<int> all(static_cast<std::size_t>(n_ + m_));
+  for (int i = 0; i < n_ + m_; ++i) all[static_cast<std::size_t>(i)] = i;
+  return all;
+}
+
+Eigen::VectorXd ConstantDisturbanceBound::UpperBoundOverBox(const Eigen::VectorXd& x_lower,
+                                                            const Eigen::VectorXd& x_upper,
+                                                            const Eigen::VectorXd& u_lower,
+                                                            const Eigen::VectorXd& u_upper) const {
+  CheckDisturbanceBox(x_lower, x_upper, u_lower, u_upper, state_dim(), m_);
+  return b_;
 }
 
 ConstantDisturbanceBound::ConstantDisturbanceBound(Eigen::VectorXd b, int input_dim)

@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -118,23 +119,57 @@ class DisturbanceBound {
   virtual int state_dim() const = 0;
   virtual int input_dim() const = 0;
   virtual Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const = 0;
+  // An elementwise upper bound of w(x, u) over the box x_lower <= x <= x_upper,
+  // u_lower <= u <= u_upper: never below the box's true maximum, of Evaluate (floating point,
+  // round-off included) or of the exact-arithmetic w. A network bound propagates the box by
+  // sound interval arithmetic (models/interval.h), so it may exceed the maximum. Throws
+  // InputError for a box of the wrong size, a non-finite bound or a lower bound above its upper.
+  virtual Eigen::VectorXd UpperBoundOverBox(const Eigen::VectorXd& x_lower,
+                                            const Eigen::VectorXd& x_upper,
+                                            const Eigen::VectorXd& u_lower,
+                                            const Eigen::VectorXd& u_upper) const = 0;
+  // The coordinates of the concatenated [x; u] (indices 0 .. n + m - 1, increasing) that w
+  // depends on (empty for a constant bound).
+  virtual std::vector<int> input_indices() const = 0;
 };
 
-// w(x, u) = net([x; u]); the output activation must be ReLU or softplus so w >= 0.
+// w(x, u) = net(s), s = [x; u] or the selected coordinates [x; u][input_indices]; the output
+// activation must be ReLU or softplus so w >= 0.
 class NetworkDisturbanceBound final : public DisturbanceBound {
  public:
+  // w = net([x; u]): the net maps n + m to n.
   NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim);
+  // w = net([x; u][input_indices]): indices into [x; u] (0 .. n + m - 1), strictly increasing;
+  // empty (or all n + m of them) means all of [x; u], as the constructor above. The net maps
+  // the selection's size to n. Throws InputError naming an offending index or dimension.
+  NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim, std::vector<int> input_indices);
   std::string kind() const override { return "network"; }
   int state_dim() const override { return n_; }
   int input_dim() const override { return m_; }
   Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
   // Batched: x (n x N), u (m x N) -> n x N.
   Eigen::MatrixXd EvaluateBatch(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u) const;
+  // The upper end of the net's interval bound (models/interval.h) over the selected
+  // coordinates' intervals.
+  Eigen::VectorXd UpperBoundOverBox(const Eigen::VectorXd& x_lower, const Eigen::VectorXd& x_upper,
+                                    const Eigen::VectorXd& u_lower,
+                                    const Eigen::VectorXd& u_upper) const override;
+  // dw / d[x; u] (n x (n + m), zero columns for unselected coordinates); optionally w too.
+  Eigen::MatrixXd Jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                           Eigen::VectorXd* w = nullptr) const;
+  // All of 0 .. n + m - 1 unless a selection was given.
+  std::vector<int> input_indices() const override;
+  // The selection as stored: empty when the net reads all of [x; u] (bundles then write no
+  // "inputs").
+  const std::vector<int>& selected_inputs() const { return idx_; }
   const Mlp& net() const { return net_; }
 
  private:
+  // The net's input at (x, u): [x; u], or its selected coordinates.
+  Eigen::VectorXd Select(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const;
   Mlp net_;
   int n_, m_;
+  std::vector<int> idx_;  // empty: all of [x; u]
 };
 
 // w(x, u) = b, a constant non-negative vector.
@@ -147,6 +182,11 @@ class ConstantDisturbanceBound final : public DisturbanceBound {
   Eigen::VectorXd Evaluate(const Eigen::VectorXd&, const Eigen::VectorXd&) const override {
     return b_;
   }
+  // b (after checking the box, as every DisturbanceBound does).
+  Eigen::VectorXd UpperBoundOverBox(const Eigen::VectorXd& x_lower, const Eigen::VectorXd& x_upper,
+                                    const Eigen::VectorXd& u_lower,
+                                    const Eigen::VectorXd& u_upper) const override;
+  std::vector<int> input_indices() const override { return {}; }
   const Eigen::VectorXd& b() const { return b_; }
 
  private:
@@ -155,6 +195,14 @@ class ConstantDisturbanceBound final : public DisturbanceBound {
 };
 
 // ---------------------------------------------------------------- metric
+// The frame of a metric invariant under planar rigid motions (models/planar_metric.h): the
+// rotation T(theta) by theta = x[angle] in the plane of the coordinates (px, py), the identity
+// elsewhere.
+struct PlanarFrame {
+  int px = 0, py = 1, angle = 2;
+  Eigen::MatrixXd T(const Eigen::VectorXd& x, int n) const;  // n x n, orthogonal
+};
+
 // What one batched metric evaluation (Metric::WBatch) keeps: W at every point and, for network
 // metrics, the forward pass that Metric::QuadraticFormGradientBatch runs backwards. Reuse one
 // object across calls of the same size: its buffers persist, so repeated evaluations (the
@@ -189,6 +237,8 @@ class Metric {
   virtual bool is_constant() const = 0;
   // The state coordinates W depends on (empty for a constant metric).
   virtual std::vector<int> input_indices() const = 0;
+  // The planar frame of a rotation-invariant metric W(x) = T P T^T, or none.
+  virtual std::optional<PlanarFrame> planar_frame() const { return std::nullopt; }
 
   // Batched: W at every column of `x` (n x N) into batch->w, in one pass (a network metric
   // runs each network once, as a matrix product over all N points, and keeps the

@@ -43,14 +43,21 @@ PlanarRotationMetric::PlanarRotationMetric(Eigen::MatrixXd p, int px_index, int 
   }
 }
 
-Eigen::MatrixXd PlanarRotationMetric::T(double theta) const {
-  Eigen::MatrixXd t = Eigen::MatrixXd::Identity(dim(), dim());
-  const double c = std::cos(theta), s = std::sin(theta);
-  t(px_, px_) = c;
-  t(px_, py_) = -s;
-  t(py_, px_) = s;
-  t(py_, py_) = c;
+Eigen::MatrixXd PlanarFrame::T(const Eigen::VectorXd& x, int n) const {
+  SAFED_CHECK(x.size() == n && angle >= 0 && angle < n, "planar frame: state size");
+  Eigen::MatrixXd t = Eigen::MatrixXd::Identity(n, n);
+  const double c = std::cos(x[angle]), s = std::sin(x[angle]);
+  t(px, px) = c;
+  t(px, py) = -s;
+  t(py, px) = s;
+  t(py, py) = c;
   return t;
+}
+
+Eigen::MatrixXd PlanarRotationMetric::T(double theta) const {
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(dim());
+  x[angle_] = theta;
+  return PlanarFrame{px_, py_, angle_}.T(x, dim());
 }
 
 Eigen::MatrixXd PlanarRotationMetric::S() const {

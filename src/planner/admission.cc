@@ -2,12 +2,16 @@
 
 #include "common/file_io.h"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <optional>
 
 #include "certificates/certificate.h"
 #include "certificates/gate.h"
 #include "common/error.h"
 #include "common/sha256.h"
+#include "controller/tube_shape.h"
 
 namespace safed::planner {
 
@@ -28,6 +32,43 @@ TrustedDomain BundleDomain(const ModelBundle& model) {
   }
   return DomainFromSpec(model.domain, model.dir + "/model.json: domain");
 }
+
+namespace {
+
+bool Close(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b)); }
+
+// The certificate was made for the bundle's controller, and its projections are the exact
+// ones of the bundle's metric and gain (recomputed: controller/tube_shape.h); the recomputed
+// values are used. `refuse(check, message)` throws.
+template <class Refuse>
+std::optional<TubeProjections> AdmittedProjections(const ModelBundle& model,
+                                                   const cert::Certificate& c, Refuse refuse) {
+  const cert::CertifiedController bundle_kind =
+      model.gain ? cert::CertifiedController::kLinearGain : cert::CertifiedController::kMinNorm;
+  if (c.controller != bundle_kind) {
+    refuse("controller", std::string("the certificate holds for the '") +
+                             cert::CertifiedControllerName(c.controller) +
+                             "' controller, the model bundle's is '" +
+                             cert::CertifiedControllerName(bundle_kind) + "'");
+  }
+  if (!model.gain) return std::nullopt;
+  const TubeProjections exact =
+      ExactTubeProjections(*model.metric, *model.gain, model.position_indices);
+  const cert::CertifiedProjections& p = *c.projections;
+  bool same = p.position_indices == model.position_indices &&
+              p.state.size() == static_cast<std::size_t>(exact.state.size()) &&
+              p.input.size() == static_cast<std::size_t>(exact.input.size()) &&
+              Close(p.position, exact.position) && Close(p.feedback_norm, exact.feedback_norm);
+  for (std::size_t i = 0; same && i < p.state.size(); ++i) same = Close(p.state[i], exact.state[i]);
+  for (std::size_t i = 0; same && i < p.input.size(); ++i) same = Close(p.input[i], exact.input[i]);
+  if (!same) {
+    refuse("projections", "the certificate's tube projections are not those of the bundle's "
+                          "metric and gain");
+  }
+  return exact;
+}
+
+}  // namespace
 
 AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& bytes,
                                const std::string& path,
@@ -69,12 +110,14 @@ AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& byte
                          " is not the model bundle's " + FormatDouble(model.lambda));
   }
   TubeConstants tube;
+  tube.projections = AdmittedProjections(model, c, refuse);
+  if (tube.projections) tube.delta_u_radius = std::numeric_limits<double>::infinity();
   tube.lambda = c.lambda;
   tube.phi = c.constant(cert::ConstantId::kPhi).value;
   tube.l_theta_w = c.constant(cert::ConstantId::kLThetaw).value;
   tube.delta_u = c.constant(cert::ConstantId::kDeltaU).value;
   tube.lambda_min_m = c.constant(cert::ConstantId::kLambdaMinM).value;
-  tube.delta_u_radius = c.delta_u_radius;
+  if (!tube.projections) tube.delta_u_radius = c.delta_u_radius;
   if (!tube.IsValid(&error)) refuse("constant_out_of_range", error);
   AdmittedModel a{tube,
                   std::move(*domain),

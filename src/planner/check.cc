@@ -100,9 +100,8 @@ void IntegrateRk4(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::Vec
 // W = T P T^T over the enclosure (the planar pair's half-widths both set to their norm) under
 // P^-1 (the planner uses the controller library's Gray-code enumeration; this is the
 // checker's own).
-double DisturbanceTermAt(const ModelBundle& m, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
-                         double phi) {
-  Eigen::VectorXd wb = m.disturbance->Evaluate(x, u).array() + phi;
+double DisturbanceTermOfWidths(const ModelBundle& m, const Eigen::VectorXd& x,
+                               Eigen::VectorXd wb) {
   Eigen::MatrixXd theta;
   if (const auto* planar = dynamic_cast<const PlanarRotationMetric*>(m.metric.get())) {
     theta = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(planar->p().inverse())).matrixU();
@@ -122,19 +121,46 @@ double DisturbanceTermAt(const ModelBundle& m, const Eigen::VectorXd& x, const E
   }
   return best;
 }
+double DisturbanceTermAt(const ModelBundle& m, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                         double phi) {
+  return DisturbanceTermOfWidths(m, x, m.disturbance->Evaluate(x, u).array() + phi);
+}
 // sqrt of the largest eigenvalue of M(x) (what converts a Euclidean distance into a bound
 // of the Riemannian one, d(x, y) <= sqrt(lambda_max) |x - y| for a constant metric).
 double RootLambdaMaxOf(const ModelBundle& m, const Eigen::VectorXd& x) {
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(m.metric->M(x), Eigen::EigenvaluesOnly);
   return std::sqrt(std::max(es.eigenvalues().maxCoeff(), 0.0));
 }
-double GrowthRate(const TubeConstants& c) {
-  return -c.lambda + c.l_theta_w * (1.0 + c.delta_u / std::sqrt(c.lambda_min_m));
-}
 double ExactTubeStep(double eta, double b, double h, double a) {
   if (a == 0.0) return eta + b * h;
   const double e = std::exp(a * h);
   return eta * e + b * (std::expm1(a * h) / a);
+}
+double GrowthRate(const TubeConstants& c) {
+  if (c.projections) return -c.lambda;
+  return -c.lambda + c.l_theta_w * (1.0 + c.delta_u / std::sqrt(c.lambda_min_m));
+}
+
+// The bounded-gain tube's fine step (docs/tracking.md, "The disturbance term over the tube"),
+// the checker's own: b(r) = the vertex supremum (DisturbanceTermAt's enumeration) of w's
+// upper bound over the box x* +- r state (the two points and their bow), u* +- r input, plus
+// phi; r accepted when the exact solution from eta stays <= r. Infinity when none is.
+double CheckerStepOverBox(const ModelBundle& m, const TubeConstants& c, const Eigen::VectorXd& xa,
+                          const Eigen::VectorXd& xb, const Eigen::VectorXd& bow,
+                          const Eigen::VectorXd& u, double eta, double h) {
+  const TubeProjections& pr = *c.projections;
+  const Eigen::VectorXd lo = xa.cwiseMin(xb) - bow, hi = xa.cwiseMax(xb) + bow;
+  double r = eta;
+  for (int it = 0; it < 40; ++it) {
+    const Eigen::VectorXd ub = m.disturbance->UpperBoundOverBox(
+        lo - r * pr.state, hi + r * pr.state, u - r * pr.input, u + r * pr.input);
+    if (!ub.allFinite()) break;
+    const double b = DisturbanceTermOfWidths(m, xa, ub.cwiseMax(0.0).array() + c.phi);
+    const double end = ExactTubeStep(eta, b, h, -c.lambda);
+    if (std::max(eta, end) <= r) return end;
+    r = std::max(eta, end) * 1.001 + 1e-12;
+  }
+  return std::numeric_limits<double>::infinity();
 }
 
 // Euclidean distance from p (position coordinates) to an obstacle (0 inside), and the
@@ -194,6 +220,12 @@ bool BallInside(const Region& region, const Eigen::VectorXd& c, double r) {
   return false;
 }
 
+std::vector<int> AllIndices(int n) {
+  std::vector<int> all(n);
+  for (int i = 0; i < n; ++i) all[i] = i;
+  return all;
+}
+
 // Between two fine grid points t_k, t_k+1 = t_k + h the path is taken to be within
 //   bow = h^2/8 max|x''|
 // of the chord (the error bound of linear interpolation), with max|x''| over the interval
@@ -237,6 +269,63 @@ bool IntervalInside(const Region& dx, const Eigen::MatrixXd& x, const Eigen::Mat
   }
   const Eigen::VectorXd a = x.row(k).transpose(), b = x.row(k + 1).transpose();
   return BallInside(dx, 0.5 * (a + b), r + 0.5 * (b - a).norm() + Bow(xdot, k, h, all));
+}
+
+// The bounded-gain tube over one fine interval (eta_max its largest eta): the position
+// projection against obstacles and bounds, each state's projection against a box D_x (the
+// ball StateRadius otherwise), each input's projection against U and a box D_u (the
+// feedback_norm ball otherwise).
+void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const CheckInputs& in,
+                         const Workspace& w, const Eigen::MatrixXd& fx,
+                         const Eigen::MatrixXd& fxdot, const std::vector<Eigen::VectorXd>& p,
+                         const std::vector<double>& clearance, Eigen::Index k, double h,
+                         double eta_max, const Eigen::VectorXd& u, int i0, double t,
+                         Findings* f) {
+  const TubeProjections& pr = *c.projections;
+  const double r_pos = eta_max * pr.position;
+  const double bow = Bow(fxdot, k, h, w.position_indices);
+  if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
+                    r_pos + w.robot_radius_m)) {
+    f->Fail("collision_tube", i0, t, "the tube's position projection of radius " +
+                                         FormatDouble(r_pos) + " between " + Vec(p[k]) + " and " +
+                                         Vec(p[k + 1]) + " touches an obstacle or the bounds");
+  }
+  const Region& dx = in.domain->x;
+  if (!dx.is_box() && !IntervalInside(dx, fx, fxdot, k, h, StateRadius(eta_max, c),
+                                      AllIndices(model.nx))) {
+    f->Fail("domain_tube", i0, t, "the tube ball of radius " +
+                                      FormatDouble(StateRadius(eta_max, c)) + " around x* = " +
+                                      Vec(fx.row(k).transpose()) + " leaves D_x");
+  }
+  for (Eigen::Index i = 0; dx.is_box() && i < fx.cols(); ++i) {
+    const double bi = Bow(fxdot, k, h, {static_cast<int>(i)});
+    const double r = eta_max * pr.state[i];
+    const bool inside = std::min(fx(k, i), fx(k + 1, i)) - r - bi >= dx.lower()[i] &&
+                        std::max(fx(k, i), fx(k + 1, i)) + r + bi <= dx.upper()[i];
+    if (!inside) {
+      f->Fail("domain_tube", i0, t, "the tube's projection on state " + std::to_string(i) +
+                                        " (half-width " + FormatDouble(r) + ") around x* = " +
+                                        Vec(fx.row(k).transpose()) + " leaves D_x");
+      break;
+    }
+  }
+  const Region& du = in.domain->u;
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    const double r = eta_max * pr.input[i];
+    const bool in_u = u[i] - r >= in.input_lower[i] && u[i] + r <= in.input_upper[i];
+    const bool in_du = !du.is_box() || (u[i] - r >= du.lower()[i] && u[i] + r <= du.upper()[i]);
+    if (!in_u || !in_du) {
+      f->Fail("feedback_ball", i0, t, "the feedback's projection on input " + std::to_string(i) +
+                                          " (half-width " + FormatDouble(r) + ") around u* = " +
+                                          Vec(u) + (in_u ? " leaves D_u" : " leaves U"));
+      return;
+    }
+  }
+  if (!du.is_box() && !BallInside(du, u, eta_max * pr.feedback_norm)) {
+    f->Fail("feedback_ball", i0, t, "the feedback ball of radius " +
+                                        FormatDouble(eta_max * pr.feedback_norm) + " around u* = " +
+                                        Vec(u) + " leaves D_u");
+  }
 }
 
 }  // namespace
@@ -351,7 +440,15 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       break;
     }
     std::vector<double> eta(fx.rows(), 0.0);
-    if (tube) {
+    if (tube && in.tube->projections) {
+      eta[0] = eta_edge_start;
+      for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
+        Eigen::VectorXd bow(model.nx);
+        for (int i = 0; i < model.nx; ++i) bow[i] = Bow(fxdot, k, h_fine, {i});
+        eta[k + 1] = CheckerStepOverBox(model, *in.tube, fx.row(k).transpose(),
+                                        fx.row(k + 1).transpose(), bow, u, eta[k], h_fine);
+      }
+    } else if (tube) {
       std::vector<double> b(fx.rows()), root_lmax(fx.rows(), 0.0);
       for (Eigen::Index k = 0; k < fx.rows(); ++k) {
         b[k] = DisturbanceTermAt(model, fx.row(k).transpose(), u, in.tube->phi);
@@ -373,6 +470,8 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
                               : std::numeric_limits<double>::quiet_NaN();
         eta[k + 1] = ExactTubeStep(eta[k], bk, h_fine, a);
       }
+    }
+    if (tube) {
       if (!std::all_of(eta.begin(), eta.end(),
                        [](double v) { return std::isfinite(v) && v >= 0; })) {
         f.Fail("tube_understated", i0, plan.t_s[i0], "the re-integrated tube is not finite");
@@ -419,7 +518,7 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
         f.Fail("collision_nominal", i0, t, "the nominal path at " + Vec(p[k]) +
                                                " is in collision or outside the bounds");
       }
-      const double r = tube ? eta[k] / root_lambda : 0.0;
+      const double r = tube ? PositionRadius(eta[k], *in.tube) : 0.0;
       report.max_eta = std::max(report.max_eta, eta[k]);
       report.min_clearance_m = std::min(report.min_clearance_m, free_m - r);
     }
@@ -435,6 +534,11 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       if (!tube) continue;
       const double eta_max = std::max(eta[k], eta[k + 1]);
       const double r = eta_max / root_lambda;  // Euclidean radius eta / sqrt(lambda_min_M)
+      if (in.tube->projections) {
+        CheckShapedInterval(model, *in.tube, in, w, fx, fxdot, p, clearance, k, h_fine, eta_max,
+                            u, i0, t, &f);
+        continue;
+      }
       if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
                         r + w.robot_radius_m)) {
         f.Fail("collision_tube", i0, t, "the tube ball of radius " + FormatDouble(r) +

@@ -75,8 +75,12 @@ Eigen::VectorXd Rk4Step(const Dynamics& dynamics, const Eigen::VectorXd& x,
 // its values at the step's two ends, so eta is not understated wherever the term is monotone
 // between grid points (linear interpolation, as IntegrateTube does across a whole grid,
 // understates it by up to 3 % where a ReLU network's w turns a corner between grid points).
+// With the bounded-gain tube's projections (constants.projections), each step bounds the term
+// over the tube's set instead (controller/tube_shape.h TubeStepOverSet), with the nominal's
+// bow between grid points from `xdot` (its rows: hhat at the rows of x), then required.
 std::vector<double> TrkErrBnd(const Metric& metric, const DisturbanceBound& w,
                               const TubeConstants& constants, const Eigen::MatrixXd& x,
-                              const Eigen::VectorXd& u, double dt_s, double eta0);
+                              const Eigen::VectorXd& u, double dt_s, double eta0,
+                              const Eigen::MatrixXd* xdot = nullptr);
 
 }  // namespace safed::planner

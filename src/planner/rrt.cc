@@ -1,5 +1,7 @@
 #include "planner/rrt.h"
 
+#include "controller/tube_shape.h"
+
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -154,7 +156,8 @@ class Rrt {
     tube_collisions_ = o.kind == PlannerKind::kSafed;
     // With a constant metric and a constant w the tube's disturbance term is one number
     // (TrkErrBnd's shortcut, taken once for the run).
-    if (tube_ && p.model->metric->is_constant() && p.model->disturbance->kind() == "constant") {
+    if (tube_ && !p.tube->projections && p.model->metric->is_constant() &&
+        p.model->disturbance->kind() == "constant") {
       const Eigen::VectorXd x0 = p.start;
       const Eigen::VectorXd u0 = Eigen::VectorXd::Zero(p.model->nu);
       constant_term_ = TubeDisturbanceTerm(*p.model->metric, *p.model->disturbance, x0, u0,
@@ -175,6 +178,10 @@ class Rrt {
  private:
   double Radius(double eta) const {
     return tube_ ? EuclideanRadius(eta, p_.tube->lambda_min_m) : 0.0;
+  }
+  // The tube's extent in the workspace (its projection on the positions, or its ball).
+  double PositionRadius(double eta) const {
+    return tube_ ? safed::PositionRadius(eta, *p_.tube) : 0.0;
   }
   double GoalDistance(const Eigen::VectorXd& x) const {
     double s = 0.0;
@@ -204,7 +211,10 @@ class Rrt {
                       const Eigen::VectorXd& u);
   // The tube ball of radius r along the interval [k, k+1] of e lies in D_x: exactly per
   // coordinate for a box, by one covering ball otherwise.
-  bool IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double r) const;
+  // eta: the tube over the interval, inflated by (1 + tube_margin_fraction).
+  bool IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double eta) const;
+  // The tube's feedback around u, for the largest eta of an edge (inflated), lies in D_u and U.
+  bool FeedbackFits(const Eigen::VectorXd& u, double eta) const;
   Plan Extract(int goal_node, std::int64_t iterations) const;
   PlanTree Tree() const;
   // The reason no edge can be kept (rrt.h, kTubeCannotFit), or empty.
@@ -220,7 +230,7 @@ class Rrt {
   std::vector<double> nn_weights_;
   std::vector<Node> nodes_;
   // Work vectors of CheckEdge and Tube.
-  Eigen::VectorXd pa_, pb_, pm_, xa_;
+  Eigen::VectorXd pa_, pb_, pm_, xa_, xb_, bow_;
   std::vector<double> clearance_, terms_;
   std::vector<double> root_lmax_;
   double metric_root_lmax_ = 0.0;  // sqrt(lambda_max(M)) of a constant metric (0: not constant)
@@ -252,22 +262,24 @@ Eigen::VectorXd Rrt::SampleState(Rng& rng) const {
 void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const {
   if (tube_) {
     const Region& du = p_.domain->u;
-    const double r0 = (1.0 + o_.tube_margin_fraction) * FeedbackBallRadius(eta_n, *p_.tube);
+    const double inflate = 1.0 + o_.tube_margin_fraction;
+    const double r0 = inflate * FeedbackBallRadius(eta_n, *p_.tube);
     const Eigen::Index m = p_.input_lower.size();
     if (du.is_box()) {
       bool empty = false;
       u->resize(m);
+      auto half = [&](Eigen::Index i) { return inflate * InputHalfWidth(eta_n, *p_.tube, i); };
       for (Eigen::Index i = 0; i < m && !empty; ++i) {
-        empty = !(std::max(du.lower()[i], p_.input_lower[i]) + r0 <=
-                  std::min(du.upper()[i], p_.input_upper[i]) - r0);
+        empty = !(std::max(du.lower()[i], p_.input_lower[i]) + half(i) <=
+                  std::min(du.upper()[i], p_.input_upper[i]) - half(i));
       }
       if (empty) {
         *u = du.Sample(rng);
         return;
       }
       for (Eigen::Index i = 0; i < m; ++i) {
-        (*u)[i] = rng.Uniform(std::max(du.lower()[i], p_.input_lower[i]) + r0,
-                              std::min(du.upper()[i], p_.input_upper[i]) - r0);
+        (*u)[i] = rng.Uniform(std::max(du.lower()[i], p_.input_lower[i]) + half(i),
+                              std::min(du.upper()[i], p_.input_upper[i]) - half(i));
       }
       return;
     }
@@ -291,6 +303,21 @@ void Rrt::Tube(const Candidate& c, double eta_start, std::vector<double>* eta) {
   const Eigen::Index n = c.edge.x.rows();
   if (!tube_) {
     eta->assign(n, 0.0);
+    return;
+  }
+  if (p_.tube->projections) {
+    // The disturbance term bounded over the tube's set, step by step (tube_shape.h).
+    const double h = o_.dt_s / static_cast<double>(n - 1);
+    eta->resize(n);
+    (*eta)[0] = eta_start;
+    for (Eigen::Index k = 0; k + 1 < n; ++k) {
+      xa_ = c.edge.x.row(k).transpose();
+      xb_ = c.edge.x.row(k + 1).transpose();
+      bow_ = 0.25 * h * (c.edge.xdot.row(k + 1) - c.edge.xdot.row(k)).cwiseAbs().transpose();
+      (*eta)[k + 1] = TubeStepOverSet(*p_.model->metric, *p_.model->disturbance, *p_.tube, xa_,
+                                      xb_, bow_, c.u, (*eta)[k], h)
+                          .eta_end;
+    }
     return;
   }
   if (!constant_term_) {
@@ -341,12 +368,13 @@ void Rrt::Tube(const Candidate& c, double eta_start, std::vector<double>* eta) {
   }
 }
 
-bool Rrt::IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double r) const {
+bool Rrt::IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double eta) const {
   const Region& dx = p_.domain->x;
-  if (dx.is_box()) {  // per coordinate: the interval's range, widened by r and the bow
+  if (dx.is_box()) {  // per coordinate: the interval's range, widened by the tube and the bow
     const Eigen::VectorXd& lo = dx.lower();
     const Eigen::VectorXd& hi = dx.upper();
     for (Eigen::Index i = 0; i < e.x.cols(); ++i) {
+      const double r = StateHalfWidth(eta, *p_.tube, i);
       const double a = e.x(k, i), b = e.x(k + 1, i);
       const double bow = 0.25 * h * std::abs(e.xdot(k + 1, i) - e.xdot(k, i));
       if (!(std::min(a, b) - r - bow >= lo[i]) || !(std::max(a, b) + r + bow <= hi[i])) {
@@ -357,7 +385,20 @@ bool Rrt::IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, do
   }
   const Eigen::VectorXd a = e.x.row(k).transpose(), b = e.x.row(k + 1).transpose();
   const double bow = 0.25 * h * (e.xdot.row(k + 1) - e.xdot.row(k)).norm();
-  return dx.ContainsBall(0.5 * (a + b), r + 0.5 * (b - a).norm() + bow);
+  return dx.ContainsBall(0.5 * (a + b), StateRadius(eta, *p_.tube) + 0.5 * (b - a).norm() + bow);
+}
+
+bool Rrt::FeedbackFits(const Eigen::VectorXd& u, double eta) const {
+  const Region& du = p_.domain->u;
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    // Per input: the projection (or the ball's radius) within U, and within a box D_u.
+    const double r = InputHalfWidth(eta, *p_.tube, i);
+    if (!(u[i] - r >= p_.input_lower[i]) || !(u[i] + r <= p_.input_upper[i])) return false;
+    if (du.is_box() && (!(u[i] - r >= du.lower()[i]) || !(u[i] + r <= du.upper()[i]))) {
+      return false;
+    }
+  }
+  return du.is_box() || du.ContainsBall(u, FeedbackBallRadius(eta, *p_.tube));
 }
 
 // The checks, cheapest and likeliest to fail first (the verdict does not depend on the order;
@@ -395,16 +436,11 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
     if (!(inflate * Radius(eta_max) <= p_.tube->delta_u_radius)) return EdgeCheck::kFeedback;
     // The feedback ball must lie in D_u and in U (a ball-union D_u can reach past the
     // actuator limits, and the controller never clips).
-    const double r_fb = inflate * FeedbackBallRadius(eta_max, *p_.tube);
-    for (Eigen::Index i = 0; i < u.size(); ++i) {
-      if (!(u[i] - r_fb >= p_.input_lower[i]) || !(u[i] + r_fb <= p_.input_upper[i])) {
-        return EdgeCheck::kFeedback;
-      }
-    }
-    if (!p_.domain->u.ContainsBall(u, r_fb)) return EdgeCheck::kFeedback;
+    if (!FeedbackFits(u, inflate * eta_max)) return EdgeCheck::kFeedback;
     for (Eigen::Index k = n - 2; k >= 0; --k) {
-      const double r = inflate * Radius(std::max(eta[k], eta[k + 1]));
-      if (!IntervalInDomain(e, k, h, r)) return EdgeCheck::kDomain;
+      if (!IntervalInDomain(e, k, h, inflate * std::max(eta[k], eta[k + 1]))) {
+        return EdgeCheck::kDomain;
+      }
     }
   }
   const int d = w_.dim();
@@ -414,7 +450,8 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
     clearance_[k] = w_.Clearance(pa_);
   }
   for (Eigen::Index k = n - 2; k >= 0; --k) {
-    const double r = tube_collisions_ ? inflate * Radius(std::max(eta[k], eta[k + 1])) : 0.0;
+    const double r =
+        tube_collisions_ ? PositionRadius(inflate * std::max(eta[k], eta[k + 1])) : 0.0;
     const double radius = r + w_.robot_radius_m;
     double chord2 = 0.0, bow2 = 0.0;
     for (int j = 0; j < d; ++j) {
@@ -491,7 +528,7 @@ PlanTree Rrt::Tree() const {
 
 std::string Rrt::TubeCannotFit(double eta0) const {
   const ModelBundle& model = *p_.model;
-  if (!o_.tube_precheck || !tube_ ||
+  if (!o_.tube_precheck || !tube_ || p_.tube->projections ||
       !DisturbanceTermIsConstant(*model.metric, *model.disturbance)) {
     return "";
   }
@@ -587,12 +624,12 @@ PlanResult Rrt::Run(Rng& rng) {
 
   // The start and goal.
   const Eigen::VectorXd p0 = w_.Position(p_.start);
-  if (!w_.BallFree(p0, tube_collisions_ ? Radius(eta0) : 0.0)) {
+  if (!w_.BallFree(p0, tube_collisions_ ? PositionRadius(eta0) : 0.0)) {
     return finish(PlanStatus::kStartInvalid,
                   tube_collisions_ ? "the start's tube ball (eta0) is in collision or outside the bounds"
                                    : "the start is in collision or outside the bounds");
   }
-  if (tube_ && !p_.domain->x.ContainsBall(p_.start, Radius(eta0))) {
+  if (tube_ && !p_.domain->x.ContainsBall(p_.start, StateRadius(eta0, *p_.tube))) {
     return finish(PlanStatus::kStartInvalid,
                   "the start's tube ball (eta0) is not inside the trusted domain D_x");
   }

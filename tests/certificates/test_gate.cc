@@ -160,7 +160,7 @@ TEST(Gate, IssuedCertificateVerifies) {
   ASSERT_TRUE(ParseEnvelope(envelope, &env, &error));
   EXPECT_EQ(env.payload_type, "application/vnd.in-toto+json");
   EXPECT_EQ(v.payload_sha256, Sha256Hex(env.payload));
-  EXPECT_NE(env.payload.find("\"predicateType\":\"https://safed.dev/certificate/v3\""),
+  EXPECT_NE(env.payload.find("\"predicateType\":\"https://safed.dev/certificate/v4\""),
             std::string::npos);
   EXPECT_EQ(envelope.back(), '\n');
 }
@@ -415,6 +415,27 @@ TEST(Gate, OutOfRangeConstantsFailWithTheirReasons) {
   ExpectFails(with([](Certificate& c) { c.constant(ConstantId::kLThetaw).value = -1; }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.lambda = 0; }), policy, GateCheck::kConstantOutOfRange);
+  // The controller, its disturbance route and the projections must agree.
+  const CertifiedProjections proj{{0.5, 0.5, 0.3}, {0, 1}, 0.5, {0.2}, 0.2};
+  auto gain = [&](auto edit) {
+    return with([&](Certificate& c) {
+      c.controller = CertifiedController::kLinearGain;
+      c.disturbance_route = DisturbanceRoute::kInterval;
+      c.projections = proj;
+      edit(c);
+    });
+  };
+  EXPECT_TRUE(CheckCertificate(gain([](Certificate&) {}), policy).valid());
+  ExpectFails(gain([](Certificate& c) { c.projections.reset(); }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(gain([](Certificate& c) { c.disturbance_route = DisturbanceRoute::kLipschitz; }),
+              policy, GateCheck::kConstantOutOfRange);
+  ExpectFails(gain([](Certificate& c) { c.projections->position = 0; }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(gain([](Certificate& c) { c.projections->input[0] = -0.1; }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(with([&](Certificate& c) { c.projections = proj; }), policy,
+              GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.delta_u_radius = 0; }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.delta_u_radius = -0.05; }), policy,
@@ -474,6 +495,14 @@ TEST(Gate, StatementAndPredicateTypesAreChecked) {
   j["predicateType"] = "https://safed.dev/certificate/v2";
   j["predicate"].erase("deltaURadius");
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
+  // v3: no controller, no projections (every v3 constant held for the min-norm controller).
+  j["predicateType"] = "https://safed.dev/certificate/v3";
+  for (const char* k : {"controller", "disturbanceRoute", "tubeProjections"}) j["predicate"].erase(k);
+  {
+    const GateVerdict v = CheckCertificate(SignRaw(Canonicalize(j)), policy);
+    EXPECT_EQ(v.failed_check, GateCheck::kPredicateType);
+    EXPECT_NE(v.message.find("regenerate it with `safed certify`"), std::string::npos) << v.message;
+  }
   j.erase("predicateType");
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
   ExpectFails(SignRaw("[1,2]"), policy, GateCheck::kStatementType);

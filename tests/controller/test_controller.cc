@@ -4,6 +4,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -362,7 +364,7 @@ TEST(CcmController, WarmStartsAndAddsTheFeedback) {
 }
 
 TEST(Tube, RungeKuttaMatchesTheClosedFormForConstantInputs) {
-  TubeConstants c{0.8, 0.01, 0.05, 0.4, 0.25};
+  TubeConstants c{0.8, 0.01, 0.05, 0.4, 0.25, std::numeric_limits<double>::infinity(), std::nullopt};
   std::string error;
   ASSERT_TRUE(c.IsValid(&error)) << error;
   // a = -0.8 + 0.05 (1 + 0.4 / 0.5) = -0.71

@@ -24,7 +24,7 @@ using testing::RunSafed;
 // lambda 2 (the bundle's), phi 0.01 (slack: w already covers the error), L_Thetaw 0 (Theta w
 // constant), delta_u 2.6 (>= 2.5), lambda_min(M) 1, delta_u_radius 2 (D_x's width: the model
 // is linear with a constant metric, so delta_u holds at every distance).
-TubeConstants Toy1dConstants() { return TubeConstants{2.0, 0.01, 0.0, 2.6, 1.0, 2.0}; }
+TubeConstants Toy1dConstants() { return TubeConstants{2.0, 0.01, 0.0, 2.6, 1.0, 2.0, std::nullopt}; }
 
 std::string WriteToy1dBundle(const std::string& dir, double w_bound = 0.4) {
   std::filesystem::create_directories(dir);

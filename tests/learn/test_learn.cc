@@ -16,6 +16,7 @@
 #include "learn/learn.h"
 #include "learn/train.h"
 #include "models/bundle.h"
+#include "tests/learn/learn_test_util.h"
 #include "verify/ccm.h"
 
 namespace safed::learn {
@@ -338,41 +339,11 @@ TEST(EndToEnd, TinyJackalConstantWCoversItsRows) {
   EXPECT_EQ(q["hinge_training"]["fraction_all_components"].get<double>(), 1.0);
 }
 
-// The smooth-floor jackal's true nominal dynamics (shared/notes/systems.md), as a Dynamics.
-class TrueJackalNominal final : public Dynamics {
- public:
-  std::string kind() const override { return "true_jackal"; }
-  int state_dim() const override { return 5; }
-  int input_dim() const override { return 2; }
-  Eigen::VectorXd F(const Eigen::VectorXd& x) const override {
-    Eigen::VectorXd f = Eigen::VectorXd::Zero(5);
-    f << kK * x[3] * std::cos(x[2]), kK * x[3] * std::sin(x[2]), kKw * x[4], 0, 0;
-    return f;
-  }
-  Eigen::MatrixXd G(const Eigen::VectorXd&) const override {
-    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
-    g.bottomRows(2).setIdentity();
-    return g;
-  }
-  Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override {
-    Eigen::MatrixXd a = Eigen::MatrixXd::Zero(5, 5);
-    a(0, 2) = -kK * x[3] * std::sin(x[2]);
-    a(0, 3) = kK * std::cos(x[2]);
-    a(1, 2) = kK * x[3] * std::cos(x[2]);
-    a(1, 3) = kK * std::sin(x[2]);
-    a(2, 4) = kKw;
-    return a;
-  }
-  bool g_is_constant() const override { return true; }
-
- private:
-  static constexpr double kK = 0.97, kKw = 0.93;
-};
 
 TEST(PlanarCcm, ContractsOnFreshStatesOfTheTrueJackal) {
   // For the true model C1 has the eigenvalues of an LMI in P that is affine in (v, omega) and
   // independent of the pose, so a P found on a few states must hold on every fresh state.
-  const TrueJackalNominal dyn;
+  const testing::TrueJackalNominal dyn;
   const Box dx = Jackal(JackalTerrain::kSmooth).data_domain();
   PlanarCcmOptions o;
   o.sdp.cond_max = 20.0;

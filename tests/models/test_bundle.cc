@@ -9,6 +9,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "models/bundle.h"
+#include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
@@ -153,7 +154,26 @@ TEST(Bundle, InconsistentManifest) {
   dir = FreshDir("format");
   WriteJackalLike(dir, rng);
   EditManifest(dir, [](nlohmann::json& j) { j["format"] = "safed-model/0"; });
-  ExpectRefused(dir, "format must be");
+  ExpectRefused(dir, "format 'safed-model/0' is not 'safed-model/2'");
+
+  // The previous version names no controller: refused with the command that regenerates it.
+  dir = FreshDir("format1");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) {
+    j["format"] = "safed-model/1";
+    j.erase("controller");
+  });
+  ExpectRefused(dir, "regenerate the bundle with `safed train`");
+
+  dir = FreshDir("controller");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j["controller"]["kind"] = "pid"; });
+  ExpectRefused(dir, "unknown controller kind 'pid'");
+
+  dir = FreshDir("nocontroller");
+  WriteJackalLike(dir, rng);
+  EditManifest(dir, [](nlohmann::json& j) { j.erase("controller"); });
+  ExpectRefused(dir, "controller");
 
   dir = FreshDir("lambda");
   WriteJackalLike(dir, rng);
@@ -168,6 +188,78 @@ TEST(Bundle, InconsistentManifest) {
   ExpectRefused(FreshDir("empty"), "cannot read file");
 }
 
+// A jackal-shaped bundle whose disturbance bound reads only [x; u][{0, 1, 2, 5}].
+void WriteSelectedDisturbance(const std::string& dir, Rng& rng) {
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kReLU, Activation::kIdentity}, rng), JackalG());
+  const NetworkDisturbanceBound w(
+      RandomMlp({4, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2, {0, 1, 2, 5});
+  const CholeskyNetworkMetric metric(
+      RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+      RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng), {0, 1, 2}, 5, 0.05);
+  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277);
+}
+
+TEST(Bundle, DisturbanceInputsRoundTrip) {
+  Rng rng(9);
+  const std::string dir = FreshDir("w_inputs");
+  WriteSelectedDisturbance(dir, rng);
+  const nlohmann::json j = nlohmann::json::parse(ReadFileBytes(dir + "/model.json"));
+  EXPECT_EQ(j["disturbance"]["inputs"], nlohmann::json({0, 1, 2, 5}));
+  const ModelBundle b = LoadModelBundle(dir);
+  const auto* w = dynamic_cast<const NetworkDisturbanceBound*>(b.disturbance.get());
+  ASSERT_NE(w, nullptr);
+  EXPECT_EQ(w->input_indices(), (std::vector<int>{0, 1, 2, 5}));
+  EXPECT_EQ(w->net().input_dim(), 4);
+  // Loading, writing and loading again: identical files and identical Evaluate bits.
+  const std::string dir2 = FreshDir("w_inputs2");
+  WriteModelBundle(dir2, b.system, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
+  EXPECT_EQ(ReadFileBytes(dir + "/model.json"), ReadFileBytes(dir2 + "/model.json"));
+  const ModelBundle b2 = LoadModelBundle(dir2);
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::VectorXd x = RandomVector(5, -2, 2, rng), u = RandomVector(2, -1, 1, rng);
+    const Eigen::VectorXd wx = b.disturbance->Evaluate(x, u);
+    EXPECT_EQ(b2.disturbance->Evaluate(x, u), wx);
+    EXPECT_EQ(w->net().Forward(Eigen::Vector4d(x[0], x[1], x[2], u[0])), wx);
+  }
+  // A bound on all of [x; u] writes no "inputs" (existing bundles keep their bytes).
+  const std::string dir3 = FreshDir("w_all_inputs");
+  WriteJackalLike(dir3, rng);
+  EXPECT_FALSE(nlohmann::json::parse(ReadFileBytes(dir3 + "/model.json"))["disturbance"].contains(
+      "inputs"));
+  EXPECT_EQ(LoadModelBundle(dir3).disturbance->input_indices().size(), 7u);
+}
+
+TEST(Bundle, BadDisturbanceInputsAreRefused) {
+  Rng rng(10);
+  const std::string rule = "disturbance inputs must be a non-empty array of strictly increasing "
+                           "integers in [0, nx + nu = 7)";
+  const std::vector<std::pair<nlohmann::json, std::string>> cases = {
+      {"all", rule + ", got \"all\""},
+      {nlohmann::json::array(), rule + ", got []"},
+      {{0, 1, 2, 7}, rule + ", got 7 at position 3"},
+      {{-1, 1, 2, 5}, rule + ", got -1 at position 0"},
+      {{0, 2, 2, 5}, rule + ", got 2 at position 2"},
+      {{0, 1, 2.5, 5}, rule + ", got 2.5 at position 2"},
+      {{0, 1, 2}, "disturbance inputs select 3 coordinates of [x; u], the network"},
+  };
+  for (const auto& [inputs, message] : cases) {
+    const std::string dir = FreshDir("bad_w_inputs");
+    WriteSelectedDisturbance(dir, rng);
+    EditManifest(dir, [&](nlohmann::json& j) { j["disturbance"]["inputs"] = inputs; });
+    ExpectRefused(dir, message);
+    ExpectRefused(dir, "model.json");
+  }
+  const std::string dir = FreshDir("constant_w_inputs");
+  const LinearDynamics dyn(Eigen::MatrixXd::Identity(3, 3), Eigen::MatrixXd::Ones(3, 1),
+                           Eigen::VectorXd::Zero(3));
+  WriteModelBundle(dir, "toy", dyn, ConstantDisturbanceBound(Eigen::Vector3d(0.1, 0.2, 0.3), 1),
+                   ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0);
+  ASSERT_NO_THROW(LoadModelBundle(dir));
+  EditManifest(dir, [](nlohmann::json& j) { j["disturbance"]["inputs"] = {0}; });
+  ExpectRefused(dir, "disturbance inputs are for kind 'network' only, the kind is 'constant'");
+}
+
 TEST(Bundle, OrthogonalityByConstructionIsEnforced) {
   Rng rng(7);
   std::string dir = FreshDir("actuated_metric");
@@ -179,6 +271,36 @@ TEST(Bundle, OrthogonalityByConstructionIsEnforced) {
   g(0, 0) = 0.1;  // input enters px_dot: B_perp is no longer [I; 0]
   WriteJackalLike(dir, rng, {0, 1, 2}, g);
   ExpectRefused(dir, "rows must be zero");
+}
+
+}  // namespace
+}  // namespace safed
+
+namespace safed {
+namespace {
+
+// A bundle with the bounded-gain controller: K_b and the position indices round-trip, and
+// the gain's frame is the metric's.
+TEST(Bundle, LinearGainControllerRoundTrips) {
+  Rng rng(41);
+  const std::string dir = FreshDir("gain");
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kReLU, Activation::kIdentity}, rng), JackalG());
+  const ConstantDisturbanceBound w((Eigen::VectorXd(5) << 0.01, 0.01, 0.02, 0, 0).finished(), 2);
+  const PlanarRotationMetric metric(Eigen::MatrixXd::Identity(5, 5) * 2.0, 0, 1, 2);
+  const Eigen::MatrixXd k = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); });
+  const LinearFeedbackGain gain(k, metric);
+  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr, {&gain, {0, 1}});
+  const ModelBundle b = LoadModelBundle(dir);
+  ASSERT_TRUE(b.gain);
+  EXPECT_EQ(b.gain->k_body(), k);
+  EXPECT_EQ(b.position_indices, (std::vector<int>{0, 1}));
+  const Eigen::VectorXd x = (Eigen::VectorXd(5) << 0.1, 0.2, 0.7, 0.5, 0.0).finished();
+  EXPECT_EQ(b.gain->K(x), gain.K(x));
+  EXPECT_EQ(b.file_sha256.count("gain.safetensors"), 1u);
+
+  EditManifest(dir, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 0}; });
+  ExpectRefused(dir, "controller.position_indices");
 }
 
 }  // namespace

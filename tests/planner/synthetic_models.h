@@ -116,7 +116,7 @@ inline constexpr double kTestDeltaURadius = 1e6;
 // The planar bundle's tube constants: eta' = -0.8 eta + b (lambda_min_M = 1;
 // with another lambda_min_M, the bundle written with the same one).
 inline TubeConstants PlanarConstants(double lambda_min_m = 1.0, double delta_u = 1.0) {
-  return {1.0, 0.005, 0.1, delta_u, lambda_min_m, kTestDeltaURadius};
+  return {1.0, 0.005, 0.1, delta_u, lambda_min_m, kTestDeltaURadius, std::nullopt};
 }
 
 // quad10d with its known nominal model (paper Sec. V-A), a constant metric W = I, the paper's
@@ -141,14 +141,14 @@ inline std::string WriteQuad10dBundle(const std::string& dir) {
 }
 
 inline TubeConstants Quad10dConstants() {  // paper: lambda 1.29, phi 0.0075; Theta w is constant
-  return {1.29, 0.0075, 0.0, 1.0, 1.0, kTestDeltaURadius};
+  return {1.29, 0.0075, 0.0, 1.0, 1.0, kTestDeltaURadius, std::nullopt};
 }
 
 // The paper's certified jackal constants (for the shipped bundle, whose constant w covers the
 // rough patch everywhere, too wide for them to give a usable tube: tests only check that the
 // gate admits it and planning runs).
 inline TubeConstants JackalPaperConstants() {
-  return {0.3277, 0.000204, 0.046, 0.106, 0.1508, kTestDeltaURadius};
+  return {0.3277, 0.000204, 0.046, 0.106, 0.1508, kTestDeltaURadius, std::nullopt};
 }
 
 // w(x, u) = base + (rough - base) * bump(px, py) as a ReLU network on [x; u] (7 inputs):
@@ -198,7 +198,7 @@ inline std::string WriteJackalBundle(const std::string& dir, const std::string& 
 }
 
 inline TubeConstants JackalConstants() {  // chosen: eta' = -0.88 eta + ||w + phi||
-  return {1.0, 0.001, 0.1, 0.2, 1.0, kTestDeltaURadius};
+  return {1.0, 0.001, 0.1, 0.2, 1.0, kTestDeltaURadius, std::nullopt};
 }
 
 // A crazyflie bundle: the true system linearised at hover (p' = v, v' = -D v + [g pitch,
@@ -231,7 +231,7 @@ inline std::string WriteCrazyflieBundle(const std::string& dir) {
 }
 
 inline TubeConstants CrazyflieConstants() {  // chosen; phi and lambda the paper's; Theta w constant
-  return {2.0, 0.0178, 0.0, 0.5, 1.0, kTestDeltaURadius};
+  return {2.0, 0.0178, 0.0, 0.5, 1.0, kTestDeltaURadius, std::nullopt};
 }
 
 // The planar scenario: a wall with a gap, start left, goal right.

@@ -13,6 +13,7 @@
 #include "verify/ccm.h"
 #include "controller/tube.h"
 #include "verify/samples.h"
+#include "models/gain.h"
 #include "models/planar_metric.h"
 
 namespace safed {
@@ -217,6 +218,40 @@ TEST(Ccm, PlanarMetricC1EqualsTheBodyFrameInequality) {
     const Eigen::MatrixXd body = gp.transpose() * (ab * p + p * ab.transpose() + 2 * lambda * p) * gp;
     const double expected = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff();
     EXPECT_NEAR(MaxEigenvalueC1(dyn, metric, lambda, x, gp), expected, 1e-10 * std::max(1.0, std::abs(expected)));
+  }
+}
+
+// The closed-loop condition: the body-frame matrix conjugated by T (eigenvalues equal), and
+// its -d_f W term against central differences of W along f.
+TEST(Ccm, ClosedLoopC1EqualsTheBodyFrameInequalityAndFiniteDifferences) {
+  Rng rng(22);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+  g.bottomRows(2).setIdentity();
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kSoftplus, Activation::kIdentity}, rng), g);
+  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd p = a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
+  const PlanarRotationMetric metric(p, 0, 1, 2);
+  const Eigen::MatrixXd kb = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-2, 2); });
+  const LinearFeedbackGain gain(kb, metric);
+  const double lambda = 0.3;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
+    const Eigen::MatrixXd ab = metric.BodyJacobian(x, dyn.DfDx(x), dyn.F(x)[2]);
+    const Eigen::MatrixXd body = ab * p + p * ab.transpose() + g * kb * p + p * kb.transpose() * g.transpose() + 2 * lambda * p;
+    const Eigen::MatrixXd t = metric.T(x[2]);
+    const Eigen::MatrixXd c = ClosedLoopContractionMatrix(dyn, metric, gain, lambda, x);
+    EXPECT_LT((c - t * body * t.transpose()).cwiseAbs().maxCoeff(), 1e-10 * std::max(1.0, body.cwiseAbs().maxCoeff()));
+    // Independent assembly: W's derivative along f by central differences.
+    const double h = 1e-6;
+    const Eigen::VectorXd f = dyn.F(x);
+    const Eigen::MatrixXd wdot = (metric.W(x + h * f) - metric.W(x - h * f)) / (2 * h);
+    const Eigen::MatrixXd acl = dyn.DfDx(x) + g * gain.K(x), w = metric.W(x);
+    const Eigen::MatrixXd fd = -wdot + acl * w + w * acl.transpose() + 2 * lambda * w;
+    EXPECT_LT((c - fd).cwiseAbs().maxCoeff(), 1e-6 * std::max(1.0, fd.cwiseAbs().maxCoeff()));
+    EXPECT_NEAR(MaxEigenvalueClosedLoopC1(dyn, metric, gain, lambda, x),
+                Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff(), 1e-9);
+    EXPECT_EQ(FullOrthogonalityResidual(dyn, metric, x), 0.0);  // W depends on theta only
   }
 }
 
