@@ -35,3 +35,9 @@ endif()
 # Whether any constant metric (LQR designs) gives quad10d a tube that fits D (README "Experiments").
 add_executable(quad10d_tube_feasibility quad10d_tube_feasibility.cc)
 target_link_libraries(quad10d_tube_feasibility PRIVATE safed::controller safed::datasets safed::models)
+
+# The bounded-gain design's trade-off on a trained bundle (docs/tracking.md, "Synthesis").
+if(SAFED_WITH_TORCH)
+  add_executable(gain_design_tradeoff gain_design_tradeoff.cc)
+  target_link_libraries(gain_design_tradeoff PRIVATE safed::learn)
+endif()

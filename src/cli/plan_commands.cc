@@ -233,7 +233,7 @@ void RegisterPlanCommands(CLI::App& app) {
       "check",
       "Re-verify a plan from scratch at a finer resolution (dynamics, tube, collisions, D); "
       "exit 3 naming the failed check");
-  check->add_option("plan", check_args->plan, "Plan file (safed-plan/1)")->required();
+  check->add_option("plan", check_args->plan, "Plan file (safed-plan/2)")->required();
   AddCommonOptions(check, &check_args->common);
   check->add_option("--refine", check_args->refine,
                     "Fine RK4 steps per plan grid interval (default 8)")

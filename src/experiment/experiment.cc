@@ -338,8 +338,12 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
       fig_plan["positions"] = Positions(c.scenario->workspace, plan.x_star, idx);
       if (plan.tube) {
         std::vector<double> radius;
-        for (double e : plan.eta) radius.push_back(EuclideanRadius(e, plan.tube->lambda_min_m));
+        for (double e : plan.eta) radius.push_back(PositionRadius(e, *plan.tube));
         fig_plan["tube_radius"] = Pick(radius, idx);
+        // The certified position tube: its projection on the workspace positions (the ball
+        // eta / sqrt(lambda_min_M) for the min-norm controller), largest and at the end.
+        entry["position_tube_m"] = {{"max", *std::max_element(radius.begin(), radius.end())},
+                                    {"final", radius.back()}};
       } else {
         fig_plan["tube_radius"] = nullptr;
       }
@@ -362,7 +366,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         run_goal.push_back(Num(run.goal_error));
         run_tracking.push_back(Num(run.tracking_error.mean));
         const execute::EventCounts& e = run.events;
-        rec.tube_violations += (e.tube_violations + e.euclidean_violations + e.non_finite) > 0;
+        rec.tube_violations +=
+            (e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations) > 0;
         rec.collisions += e.collisions > 0;
         rec.domain_exits += (e.domain_x_exits + e.domain_u_exits) > 0;
         const execute::RunTrajectory& tr = run.trajectory;
@@ -433,7 +438,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         {"non_finite", steps.non_finite},
         {"geodesic_fallbacks", steps.geodesic_fallbacks},
         {"infeasible_feedback", steps.infeasible_feedback},
-        {"delta_u_exceeded", tube_checked ? json(steps.delta_u_exceeded) : json(nullptr)}}},
+        {"delta_u_exceeded", tube_checked ? json(steps.delta_u_exceeded) : json(nullptr)},
+        {"projection_violations", tube_checked ? json(steps.projection_violations) : json(nullptr)}}},
       {"regions", regions},
       {"reason", rec.plans_found == budget.plans ? "" : NotFoundReason(status_counts, budget.plans - rec.plans_found,
                                                                           budget.plans, first_failure)},

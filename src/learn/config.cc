@@ -53,15 +53,37 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
     }
     return;
   }
+  if (key == "x_lower" || key == "x_upper") {
+    if (!v.is_array() || v.empty()) fail("must be a non-empty list of numbers");
+    for (const json& e : v) {
+      if (!e.is_number() || !std::isfinite(e.get<double>())) fail("must list finite numbers");
+    }
+    return;
+  }
+  if (key == "w_inputs" || key == "position_indices" || key == "state_targets" ||
+      key == "input_targets") {
+    if (!v.is_array() || (v.empty() && key != "w_inputs")) fail("must be a non-empty list");
+    for (const json& e : v) {
+      const bool integer = key == "w_inputs" || key == "position_indices";
+      if (integer ? !e.is_number_integer() || e.get<long long>() < 0
+                  : !e.is_number() || !(e.get<double>() >= 0) || !std::isfinite(e.get<double>())) {
+        fail(integer ? "must list state (or [x; u]) indices >= 0"
+                     : "must list targets >= 0 (0: no target)");
+      }
+    }
+    return;
+  }
   if (key == "w_kind") {
     if (!v.is_string() || (v.get<std::string>() != "constant" && v.get<std::string>() != "network"))
       fail("must be \"constant\" (per-component largest |xdot - hhat| times 1 + margin) or \"network\" (hinge loss)");
     return;
   }
+  if (key == "metric" && v.is_string() && v.get<std::string>() == "planar_gain") return;
   if (key == "metric") {
     if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural" &&
                            v.get<std::string>() != "constant"))
-      fail("must be \"planar\" (jackal: W = T(theta) P T(theta)^T by SDP), \"constant\" (quad10d: "
+      fail("must be \"planar\" (jackal: W = T(theta) P T(theta)^T by SDP), \"planar_gain\" (the "
+           "same metric with the bounded-gain controller, by SDP), \"constant\" (quad10d: "
            "constant W by SDP) or \"neural\" (the paper's networks)");
     return;
   }
@@ -78,12 +100,15 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   const std::set<std::string> integers = {"epochs", "batch_size", "points_per_epoch",
                                           "max_iterations", "max_centers",
                                           "initial_points", "check_points", "add_per_round",
-                                          "rounds"};
+                                          "rounds", "lambda_grid", "refine_iterations"};
   if (integers.count(key)) {
     if (!v.is_number_integer()) fail("must be an integer");
     const long long i = v.get<long long>();
     if (key == "epochs" && i < 0) fail("epochs " + v.dump() + " must not be negative");
-    if (key != "epochs" && i < 1) fail(key + " " + v.dump() + " must be at least 1");
+    if (key != "epochs" && key != "refine_iterations" && i < 1) {
+      fail(key + " " + v.dump() + " must be at least 1");
+    }
+    if (key == "refine_iterations" && i < 0) fail("refine_iterations must not be negative");
     return;
   }
   if (key == "tau") {
@@ -100,6 +125,14 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   }
   if (key == "calibration_coverage") {
     if (!(x > 0.0 && x < 1.0)) fail("calibration_coverage " + v.dump() + " must be in (0, 1)");
+    return;
+  }
+  if (key == "design_quantile") {
+    if (!(x > 0.0 && x <= 1.0)) fail("design_quantile " + v.dump() + " must be in (0, 1]");
+    return;
+  }
+  if (key == "design_phi") {
+    if (!(x >= 0.0)) fail("design_phi " + v.dump() + " must not be negative");
     return;
   }
   if (key == "lambda_fraction") {
@@ -193,9 +226,33 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
             // so a floor of 1e-3 pins every batch maximum there (the planar components stay
             // more than 2 % below w); at 0.1 the batch maxima come from the planar components.
             {"w_kind", "constant"},
+            // w's inputs for "w_kind": "network": indices into [x; u] ([]: all of them);
+            // [0, 1] (the position) makes w follow the rough patch as a place.
+            {"w_inputs", json::array()},
             {"w_constant", {{"floor", 0.1}, {"margin", 0.02}}},
             {"w", jw},
             {"metric", "planar"},
+            // "metric": "planar_gain": the bounded-gain controller (docs/tracking.md), the
+            // metric and gain by one SDP against w, whose targets are the tube's steady
+            // extents; on the trusted box x_lower .. x_upper (|omega| <= 0.6: over the data
+            // domain's +-1.25 the feedback is about twice as large).
+            {"bounded_gain", {{"x_lower", {-4.2, -3.1, -M_PI, 0.3, -0.6}},
+                              {"x_upper", {3.2, 3.1, M_PI, 1.2, 0.6}},
+                              {"position_indices", {0, 1}},
+                              {"position_target", 0.4},
+                              {"state_targets", {0.0, 0.0, 0.0, 0.4, 0.8}},
+                              {"input_targets", {0.45, 0.6}},
+                              {"design_quantile", 0.5},
+                              {"design_phi", 0.003},
+                              {"lambda_fraction", 0.9},
+                              {"lambda_lo", 0.05},
+                              {"lambda_hi", 1.0},
+                              {"lambda_grid", 10},
+                              {"refine_iterations", 8},
+                              {"initial_points", 32},
+                              {"check_points", 4000},
+                              {"add_per_round", 16},
+                              {"rounds", 6}}},
             {"planar_ccm", {{"cond_max", 20.0}, {"margin", 0.02}, {"lambda_upper", 2.0},
                             {"lambda_tol", 1e-3}, {"max_iterations", 500},
                             {"lambda_fraction", 0.5}, {"initial_points", 32},

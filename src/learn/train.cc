@@ -165,8 +165,9 @@ json NominalError(const Dynamics& dyn, const TrueSystem& sys, std::uint64_t seed
 
 // Fraction of `count` uniform points of the box with lambda_max(C1) < 0, the largest value
 // seen, and the extreme eigenvalues of M.
-json C1Quality(const Dynamics& dyn, const Metric& metric, double lambda, const Box& box,
-               int count, std::uint64_t seed) {
+// The bounded-gain controller's closed-loop condition when `gain` is given, the CCM's otherwise.
+json C1Quality(const Dynamics& dyn, const Metric& metric, const LinearFeedbackGain* gain,
+               double lambda, const Box& box, int count, std::uint64_t seed) {
   Rng rng(seed);
   const Eigen::MatrixXd gp = AnnihilatorOfG(dyn.G(box.lower));
   int negative = 0;
@@ -174,7 +175,8 @@ json C1Quality(const Dynamics& dyn, const Metric& metric, double lambda, const B
   double m_min = std::numeric_limits<double>::infinity(), m_max = 0.0;
   for (int i = 0; i < count; ++i) {
     const Eigen::VectorXd x = box.Sample(rng);
-    const double e = MaxEigenvalueC1(dyn, metric, lambda, x, gp);
+    const double e = gain ? MaxEigenvalueClosedLoopC1(dyn, metric, *gain, lambda, x)
+                          : MaxEigenvalueC1(dyn, metric, lambda, x, gp);
     if (e < 0.0) ++negative;
     worst = std::max(worst, e);
     const Eigen::VectorXd me = metric.MEigenvalues(x);
@@ -192,6 +194,72 @@ json C1Quality(const Dynamics& dyn, const Metric& metric, double lambda, const B
           {"lambda", lambda},
           {"M_eig_min", m_min},
           {"M_eig_max", m_max}};
+}
+
+// The columns `idx` of [x u] (all when empty), one row per sample.
+Eigen::MatrixXd SelectColumns(const Dataset& d, const std::vector<int>& idx) {
+  Eigen::MatrixXd xu(d.size(), d.x.cols() + d.u.cols());
+  xu << d.x, d.u;
+  if (idx.empty()) return xu;
+  Eigen::MatrixXd out(d.size(), static_cast<Eigen::Index>(idx.size()));
+  for (std::size_t j = 0; j < idx.size(); ++j) {
+    if (idx[j] >= xu.cols()) {
+      throw InputError("w_inputs: " + std::to_string(idx[j]) + " is not a column of [x; u]",
+                       "config: field 'w_inputs'");
+    }
+    out.col(static_cast<Eigen::Index>(j)) = xu.col(idx[j]);
+  }
+  return out;
+}
+
+// The disturbance the bounded-gain design is shaped against: per component the `quantile`
+// of w over the rows (most of them away from where w rises), plus design_phi (phi's guess).
+Eigen::VectorXd DesignDisturbance(const DisturbanceBound& w, const Dataset& rows, double quantile,
+                                  double phi) {
+  const Eigen::Index n = rows.x.cols();
+  if (rows.size() == 0) throw InputError("no rows inside D to shape the tube on", "bounded_gain");
+  std::vector<std::vector<double>> per(n);
+  for (Eigen::Index i = 0; i < rows.size(); ++i) {
+    const Eigen::VectorXd v = w.Evaluate(rows.x.row(i).transpose(), rows.u.row(i).transpose());
+    for (Eigen::Index k = 0; k < n; ++k) per[k].push_back(v[k]);
+  }
+  Eigen::VectorXd out(n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    std::vector<double>& p = per[k];
+    const std::size_t at = std::min(p.size() - 1, static_cast<std::size_t>(quantile * p.size()));
+    std::nth_element(p.begin(), p.begin() + at, p.end());
+    out[k] = p[at] + phi;
+  }
+  return out;
+}
+
+// The bounded-gain SDP's options from the config block (targets 0: none).
+BoundedGainOptions GainOptions(const json& bg, const Eigen::VectorXd& design, std::uint64_t seed) {
+  BoundedGainOptions o;
+  o.disturbance = design;
+  std::vector<int> pos;
+  for (const json& i : bg.at("position_indices")) pos.push_back(i.get<int>());
+  o.groups.push_back({"position", pos, bg.at("position_target").get<double>()});
+  const json& st = bg.at("state_targets");
+  for (std::size_t k = 0; k < st.size(); ++k) {
+    if (st[k].get<double>() > 0) {
+      o.groups.push_back({"state " + std::to_string(k), {static_cast<int>(k)}, st[k].get<double>()});
+    }
+  }
+  const json& it = bg.at("input_targets");
+  o.input_targets.resize(static_cast<Eigen::Index>(it.size()));
+  for (std::size_t i = 0; i < it.size(); ++i) o.input_targets[static_cast<Eigen::Index>(i)] = it[i].get<double>();
+  o.planar = true;
+  o.sdp.lambda_lo = bg.at("lambda_lo").get<double>();
+  o.sdp.lambda_hi = bg.at("lambda_hi").get<double>();
+  o.sdp.lambda_grid = bg.at("lambda_grid").get<int>();
+  o.sdp.refine_iterations = bg.at("refine_iterations").get<int>();
+  o.initial_points = bg.at("initial_points").get<int>();
+  o.check_points = bg.at("check_points").get<int>();
+  o.add_per_round = bg.at("add_per_round").get<int>();
+  o.rounds = bg.at("rounds").get<int>();
+  o.seed = seed;
+  return o;
 }
 
 json BoxDomain(const Box& dx, const Box& du) {
@@ -260,6 +328,17 @@ PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
   return po;
 }
 
+// Coordinate k of the trusted box b is non-empty and inside the data domain (InputError at
+// the config block `field` otherwise).
+void CheckTrustedCoordinate(const Box& b, const Box& data, Eigen::Index k, const std::string& field) {
+  if (!(b.lower[k] < b.upper[k]) || b.lower[k] < data.lower[k] || b.upper[k] > data.upper[k]) {
+    throw InputError("trusted box [" + FormatDouble(b.lower[k]) + ", " + FormatDouble(b.upper[k]) +
+                         "] of state " + std::to_string(k) + " is empty or leaves the data domain [" +
+                         FormatDouble(data.lower[k]) + ", " + FormatDouble(data.upper[k]) + "]",
+                     "config: field '" + field + "'");
+  }
+}
+
 // quad10d's trusted state box: the data domain with thrust (index 6) and roll, pitch (7, 8)
 // narrowed to the configured near-hover envelope, which must lie inside the data domain.
 Box Quad10dTrustedBox(const json& dj, const Box& data) {
@@ -273,12 +352,24 @@ Box Quad10dTrustedBox(const json& dj, const Box& data) {
     b.upper[k] = tilt;
   }
   for (int k : {6, 7, 8}) {
-    if (!(b.lower[k] < b.upper[k]) || b.lower[k] < data.lower[k] || b.upper[k] > data.upper[k]) {
-      throw InputError("trusted box [" + FormatDouble(b.lower[k]) + ", " + FormatDouble(b.upper[k]) +
-                           "] of state " + std::to_string(k) + " is empty or leaves the data domain [" +
-                           FormatDouble(data.lower[k]) + ", " + FormatDouble(data.upper[k]) + "]",
-                       "config: field 'domain'");
-    }
+    CheckTrustedCoordinate(b, data, k, "domain");
+  }
+  return b;
+}
+
+// A trusted state box {"x_lower": [...], "x_upper": [...]} inside the data domain.
+Box TrustedBoxFromConfig(const json& dj, const Box& data) {
+  Box b = data;
+  const json& lo = dj.at("x_lower");
+  const json& hi = dj.at("x_upper");
+  if (lo.size() != static_cast<std::size_t>(data.lower.size()) || hi.size() != lo.size()) {
+    throw InputError("x_lower and x_upper need " + std::to_string(data.lower.size()) + " entries",
+                     "config: field 'bounded_gain'");
+  }
+  for (Eigen::Index k = 0; k < data.lower.size(); ++k) {
+    b.lower[k] = lo[static_cast<std::size_t>(k)].get<double>();
+    b.upper[k] = hi[static_cast<std::size_t>(k)].get<double>();
+    CheckTrustedCoordinate(b, data, k, "bounded_gain");
   }
   return b;
 }
@@ -532,8 +623,9 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     }
   } else {  // jackal
     const std::string kind = config.at("metric").get<std::string>();
-    if (kind != "planar" && kind != "neural") {
-      throw InputError("the jackal's metric must be \"planar\" (SDP) or \"neural\", got \"" + kind + "\"",
+    if (kind != "planar" && kind != "neural" && kind != "planar_gain") {
+      throw InputError("the jackal's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
+                       "gain by SDP) or \"neural\", got \"" + kind + "\"",
                        "config: field 'metric'");
     }
     auto t = Clock::now();
@@ -550,7 +642,10 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     quality["f_reproduction_max_abs"] = f_repro;
     t = Clock::now();
     dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
-    if (kind == "planar") {
+    if (kind == "planar_gain") {
+      trusted_x = TrustedBoxFromConfig(config.at("bounded_gain"), trusted_x);
+      // Designed against w, after it (below).
+    } else if (kind == "planar") {
       const PlanarCcmOptions po = RobustCcmOptions(config.at("planar_ccm"), req.seed + 1);
       PlanarCcmResult pc = TrainPlanarCcm(*dynamics, sys->data_domain(), po);
       timings["ccm_s"] = Seconds(t);
@@ -570,6 +665,10 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   }
 
   std::unique_ptr<DisturbanceBound> wbound;
+  std::vector<int> w_inputs;
+  if (config.contains("w_inputs")) {
+    for (const json& i : config.at("w_inputs")) w_inputs.push_back(i.get<int>());
+  }
   const bool constant_w =
       req.system == "quad10d" || config.value("w_kind", std::string("network")) == "constant";
   if (constant_w) {
@@ -641,17 +740,51 @@ nlohmann::json RunTraining(const TrainRequest& req) {
       return out;
     };
     const Eigen::Index n_fit = wdata.size() - n_cal;
-    Mlp wfit = TrainDisturbanceNetwork(rows_of(wdata.x, 0, n_fit), rows_of(wdata.u, 0, n_fit),
+    // w's inputs: the selected columns of [x; u] (config "w_inputs"), all when absent.
+    const Eigen::MatrixXd features = SelectColumns(wdata, w_inputs);
+    const Eigen::MatrixXd none(wdata.size(), 0);
+    Mlp wfit = TrainDisturbanceNetwork(rows_of(features, 0, n_fit), rows_of(none, 0, n_fit),
                                        rows_of(abs_r, 0, n_fit), Spec(wc),
                                        wc.at("size_penalty").get<double>(), wo, std::ref(wp));
     json calibration;
-    Mlp wnet = CalibrateW(wfit, rows_of(wdata.x, n_fit, wdata.size()),
-                          rows_of(wdata.u, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
+    Mlp wnet = CalibrateW(wfit, rows_of(features, n_fit, wdata.size()),
+                          rows_of(none, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
                           wc.at("calibration_coverage").get<double>(), calibration);
     quality["w_calibration"] = calibration;
     timings["w_s"] = Seconds(t);
     quality["w_reproduction_max_abs"] = w_repro;
-    wbound = std::make_unique<NetworkDisturbanceBound>(std::move(wnet), n, m);
+    wbound = std::make_unique<NetworkDisturbanceBound>(std::move(wnet), n, m, w_inputs);
+  }
+
+  // The bounded-gain controller: metric and gain by one SDP against w (docs/tracking.md).
+  std::unique_ptr<LinearFeedbackGain> gain;
+  std::vector<int> gain_positions;
+  if (!metric) {
+    const auto t = Clock::now();
+    const json& bg = config.at("bounded_gain");
+    const Eigen::VectorXd design = DesignDisturbance(
+        *wbound, RowsInside(wdata, trusted_x, sys->input_set()),
+        bg.at("design_quantile").get<double>(), bg.at("design_phi").get<double>());
+    const BoundedGainOptions go = GainOptions(bg, design, req.seed + 7);
+    BoundedGainResult r = TrainBoundedGainCcm(*dynamics, trusted_x, go);
+    timings["ccm_s"] = Seconds(t);
+    quality["ccm_solver"] = r.info;
+    if (!r.metric) {
+      throw InputError("no bounded-gain design on " + std::to_string(r.states) +
+                           " sampled states: " + r.sdp.summary.message,
+                       "config: field 'bounded_gain'");
+    }
+    // Certified at a fraction of the design rate: the closed-loop condition then holds with
+    // the margin 2 (1 - fraction) lambda W on the design's states, room for the EVT bound.
+    lambda = bg.at("lambda_fraction").get<double>() * r.lambda;
+    solver_log = r.log;
+    Say(req.quiet, "bounded gain: lambda " + FormatDouble(lambda) + " (design " +
+                       FormatDouble(r.lambda) + "), largest steady extent / target " +
+                       FormatDouble(r.sdp.evaluation.max_ratio) + " on " +
+                       std::to_string(r.states) + " states");
+    metric = std::move(r.metric);
+    gain = std::make_unique<LinearFeedbackGain>(r.gain->k_body(), *metric);
+    for (const json& i : bg.at("position_indices")) gain_positions.push_back(i.get<int>());
   }
 
   // Quality figures.
@@ -666,7 +799,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   }
   quality["nominal_error"] = NominalError(*dynamics, *sys, req.seed + 3);
   const auto t_c1 = Clock::now();
-  quality["c1"] = C1Quality(*dynamics, *metric, lambda, trusted_x, 100000, req.seed + 4);
+  quality["c1"] = C1Quality(*dynamics, *metric, gain.get(), lambda, trusted_x, 100000, req.seed + 4);
   timings["c1_check_s"] = Seconds(t_c1);
 
   json domain_info;
@@ -679,7 +812,10 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     domain_info = {{"kind", "box"},
                    {"note", req.system == "quad10d"
                                 ? "the near-hover part of the data domain (config 'domain') x U"
-                                : "the system's data domain x U"}};
+                                : trusted_x.lower != sys->data_domain().lower ||
+                                          trusted_x.upper != sys->data_domain().upper
+                                      ? "the data domain narrowed by the config x U"
+                                      : "the system's data domain x U"}};
   }
   quality["domain"] = domain_info;
   // Timings go to the summary only, not into model.json: the bundle's bytes depend on the
@@ -688,7 +824,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
 
   WriteBundleAtomically(req.out_dir, [&](const std::string& dir) {
     WriteModelBundle(dir, req.system, *dynamics, *wbound, *metric, lambda, provenance,
-                     DType::kF64, domain);
+                     DType::kF64, domain, {gain.get(), gain_positions});
     LoadModelBundle(dir);  // everything written must load
   });
   Say(req.quiet, "bundle written to " + req.out_dir);

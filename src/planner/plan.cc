@@ -154,6 +154,31 @@ bool IsValidPlan(const Plan& p, std::string* error) {
   return true;
 }
 
+namespace {
+
+nlohmann::json ProjectionsToJson(const std::optional<TubeProjections>& p) {
+  if (!p) return nullptr;
+  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  return {{"state", vec(p->state)},
+          {"position", p->position},
+          {"input", vec(p->input)},
+          {"feedback_norm", p->feedback_norm}};
+}
+
+std::optional<TubeProjections> ProjectionsFromJson(StrictObject& t, int nx, int nu) {
+  if (t.Take("projections").is_null()) return std::nullopt;
+  StrictObject p = t.Object("projections");
+  TubeProjections out;
+  out.state = p.Vector("state", nx);
+  out.position = p.Number("position");
+  out.input = p.Vector("input", nu);
+  out.feedback_norm = p.Number("feedback_norm");
+  p.Finish();
+  return out;
+}
+
+}  // namespace
+
 nlohmann::json TubeToJson(const TubeConstants& c, double eta0) {
   return {{"lambda", c.lambda},
           {"phi", c.phi},
@@ -162,6 +187,7 @@ nlohmann::json TubeToJson(const TubeConstants& c, double eta0) {
           {"lambda_min_M", c.lambda_min_m},
           {"delta_u_radius", std::isfinite(c.delta_u_radius) ? nlohmann::json(c.delta_u_radius)
                                                              : nlohmann::json(nullptr)},
+          {"projections", ProjectionsToJson(c.projections)},
           {"eta0", eta0}};
 }
 
@@ -199,8 +225,9 @@ std::string PlanToJsonText(const Plan& p) {
 Plan PlanFromJsonText(const std::string& text, const std::string& where) {
   const json j = internal::ParseJsonText(text, where);
   StrictObject o(j, where, "");
-  if (o.String("format") != kPlanFormat) {
-    o.Fail("format", std::string("not '") + kPlanFormat + "'");
+  if (const std::string format = o.String("format"); format != kPlanFormat) {
+    o.Fail("format", "'" + format + "' is not '" + kPlanFormat +
+                         "' (safed-plan/1 has no tube projections; plan again with `safed plan`)");
   }
   Plan p;
   p.system = o.String("system");
@@ -257,6 +284,8 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
       }
       c.delta_u_radius = r.get<double>();
     }
+    c.projections = ProjectionsFromJson(t, static_cast<int>(p.x_star.cols()),
+                                        static_cast<int>(p.u_star.cols()));
     p.eta0 = t.Number("eta0");
     t.Finish();
     p.tube = c;

@@ -154,6 +154,50 @@ TEST(Experiment, CertifiedPlanarEndToEndKeepsTheGuarantee) {
   EXPECT_TRUE(fs::exists(c.out + "/validation.csv.json"));
 }
 
+// The bounded-gain controller end to end: certification states the controller, its exact
+// projections and the interval route; SAFED plans with the shaped tube, every plan passes the
+// independent check, and no execution leaves any projection, the tube, D or collides. The
+// tube's position projection is narrower than the min-norm ball of the same metric.
+TEST(Experiment, BoundedGainPlanarEndToEndKeepsTheGuarantee) {
+  Case c;
+  c.dir = testing::PlannerTestDir();
+  c.bundle = testing::WriteBoundedGainPlanarBundle(c.dir + "/bundle");
+  c.scenario = testing::WritePlanarExperimentScenario(c.dir + "/scenario.json");
+  c.out = c.dir + "/out";
+  const experiment::ExperimentOptions o = testing::ReducedExperimentOptions(3, 3, 5000);
+  const experiment::ExperimentSummary s = experiment::RunExperiment(c.Inputs(), o);
+  std::cout << s.BriefReport();
+  ASSERT_EQ(s.status, experiment::ExperimentStatus::kInvariantsHold) << s.reason;
+  const json r = json::parse(ReadFileBytes(c.out + "/results.json"));
+  EXPECT_EQ(r["certified"], true);
+  EXPECT_NEAR(r["constants"]["C1bar"]["value"].get<double>(), -1.0, 1e-9);  // exact: -I
+  const json& safed = r["planners"]["safed"];
+  ASSERT_GE(safed["plans_found"].get<int>(), 2);
+  EXPECT_EQ(safed["plan_check"]["passed"], safed["plans_found"]);
+  EXPECT_EQ(safed["tube_violations"], 0);
+  EXPECT_EQ(safed["collisions"], 0);
+  EXPECT_EQ(safed["domain_exits"], 0);
+  EXPECT_EQ(safed["event_steps"]["projection_violations"], 0);
+  EXPECT_EQ(safed["event_steps"]["domain_u_exits"], 0);
+
+  const ModelBundle model = LoadModelBundle(c.bundle);
+  const planner::AdmittedModel admitted = planner::AdmitCertificate(
+      model, ReadFileBytes(c.out + "/certificate.json"), "certificate.json",
+      {certificates::LoadPublicKey(c.out + "/auditor.pub")}, o.issued_at_unix_s + 1, 0.0);
+  ASSERT_TRUE(admitted.tube.projections.has_value());
+  const TubeProjections& p = *admitted.tube.projections;
+  EXPECT_LT(p.position, 1.0 / std::sqrt(admitted.tube.lambda_min_m));
+  for (const json& entry : safed["plans"]) {
+    if (entry["status"] != "solved") continue;
+    const planner::Plan plan = planner::ReadPlan(c.out + "/" + entry["file"].get<std::string>());
+    ASSERT_TRUE(plan.tube.has_value() && plan.tube->projections.has_value());
+    EXPECT_NEAR(entry["position_tube_m"]["final"].get<double>(), plan.eta.back() * p.position, 1e-12);
+    for (const json& g : entry["goal_errors"]) {
+      EXPECT_LE(g.get<double>(), plan.goal.mu + plan.eta.back() * p.position);
+    }
+  }
+}
+
 // The invariants are not vacuous: with the executions' noise 30 times the declared bound (the
 // certificate still holds for the data), SAFED's executions leave their tubes and the
 // experiment says which invariant failed.
