@@ -220,6 +220,16 @@ nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
   j["joint_confidence"] = s.joint_confidence;
   j["delta_u_radius"] = s.delta_u_radius;
   j["orthogonality_residual"] = s.orthogonality_residual;
+  j["controller"] = s.projections ? "linear_gain" : "min_norm";
+  if (s.projections) {
+    const TubeProjections& p = *s.projections;
+    j["tube_projections"] = {
+        {"state", std::vector<double>(p.state.data(), p.state.data() + p.state.size())},
+        {"position", p.position},
+        {"input", std::vector<double>(p.input.data(), p.input.data() + p.input.size())},
+        {"feedback_norm", p.feedback_norm},
+        {"method", "exact (docs/tracking.md, \"Tube projections\")"}};
+  }
   j["validation_rows"] = s.validation_rows;
   j["validation_rows_in_domain"] = s.validation_rows_in_domain;
   j["lipschitz_baseline"] = {{"xi", s.lipschitz.xi}, {"finite", s.lipschitz.finite},

@@ -89,14 +89,14 @@ double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_wid
 
 DisturbanceBox TubeDisturbanceBox(const Metric& metric, const Eigen::VectorXd& x,
                                   const Eigen::VectorXd& half_widths) {
-  const auto* planar = dynamic_cast<const PlanarRotationMetric*>(&metric);
+  const std::optional<PlanarFrame> planar = metric.planar_frame();
   if (!planar) return {metric.M(x), half_widths};
   Eigen::VectorXd x0 = x;
-  x0[planar->angle_index()] = 0.0;  // M(x0) = T(0) Q T(0)^T = Q
+  x0[planar->angle] = 0.0;  // M(x0) = T(0) Q T(0)^T = Q
   DisturbanceBox box{metric.M(x0), half_widths};
-  const double rho = std::hypot(half_widths[planar->px_index()], half_widths[planar->py_index()]);
-  box.half_widths[planar->px_index()] = rho;
-  box.half_widths[planar->py_index()] = rho;
+  const double rho = std::hypot(half_widths[planar->px], half_widths[planar->py]);
+  box.half_widths[planar->px] = rho;
+  box.half_widths[planar->py] = rho;
   return box;
 }
 
@@ -110,7 +110,7 @@ double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
 
 bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w) {
   return w.kind() == "constant" &&
-         (metric.is_constant() || dynamic_cast<const PlanarRotationMetric*>(&metric) != nullptr);
+         (metric.is_constant() || metric.planar_frame().has_value());
 }
 
 double TubeGrowthRate(const TubeConstants& c) {

@@ -99,7 +99,12 @@ double DisturbanceTermOverBox(const Metric& metric, const DisturbanceBound& w,
                               double phi) {
   SAFED_CHECK(metric.is_constant() || metric.planar_frame().has_value(),
               "disturbance term over a box: constant or rotation-invariant metric");
-  const Eigen::VectorXd ub = w.UpperBoundOverBox(x_lo, x_hi, u_lo, u_hi);
+  Eigen::VectorXd ub;
+  try {  // a box whose interval bound overflows (or a non-finite box): no finite term
+    ub = w.UpperBoundOverBox(x_lo, x_hi, u_lo, u_hi);
+  } catch (const InputError&) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   if (!ub.allFinite()) return std::numeric_limits<double>::quiet_NaN();
   const Eigen::VectorXd v = (ub.array().max(0.0) + phi).matrix();
   const DisturbanceBox box = TubeDisturbanceBox(metric, x_lo, v);

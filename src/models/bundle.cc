@@ -211,7 +211,7 @@ void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
     throw InputError("controller.position_indices must be a non-empty array", ld.manifest_path);
   }
   for (const auto& i : pos) {
-    if (!i.is_number_integer() || i.get<int>() < 0 || i.get<int>() >= b->nx ||
+    if (!i.is_number_integer() || i.get<std::int64_t>() < 0 || i.get<std::int64_t>() >= b->nx ||
         std::count(b->position_indices.begin(), b->position_indices.end(), i.get<int>()) > 0) {
       throw InputError("controller.position_indices: " + i.dump() +
                            " is not a new state index below nx = " + std::to_string(b->nx),
@@ -272,9 +272,11 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
   const std::string format = ld.String(j, "format", "model.json");
   if (format != kModelFormat) {
-    throw InputError("format '" + format + "' is not '" + kModelFormat +
-                         "' (safed-model/1 named no controller; regenerate the bundle with "
-                         "`safed train`)",
+    throw InputError("format '" + format + "' is not '" + kModelFormat + "'" +
+                         (format == "safed-model/1"
+                              ? " (safed-model/1 named no controller; regenerate the bundle "
+                                "with `safed train`)"
+                              : ""),
                      ld.manifest_path);
   }
   ModelBundle b;

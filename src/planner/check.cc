@@ -152,8 +152,13 @@ double CheckerStepOverBox(const ModelBundle& m, const TubeConstants& c, const Ei
   const Eigen::VectorXd lo = xa.cwiseMin(xb) - bow, hi = xa.cwiseMax(xb) + bow;
   double r = eta;
   for (int it = 0; it < 40; ++it) {
-    const Eigen::VectorXd ub = m.disturbance->UpperBoundOverBox(
-        lo - r * pr.state, hi + r * pr.state, u - r * pr.input, u + r * pr.input);
+    Eigen::VectorXd ub;
+    try {  // a box w's interval bound overflows on (a hostile plan): an infinite tube
+      ub = m.disturbance->UpperBoundOverBox(lo - r * pr.state, hi + r * pr.state,
+                                            u - r * pr.input, u + r * pr.input);
+    } catch (const InputError&) {
+      break;
+    }
     if (!ub.allFinite()) break;
     const double b = DisturbanceTermOfWidths(m, xa, ub.cwiseMax(0.0).array() + c.phi);
     const double end = ExactTubeStep(eta, b, h, -c.lambda);
@@ -384,6 +389,12 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
   }
   if (plan.tube && in.tube && !(*plan.tube == *in.tube)) {
     f.Fail("provenance", -1, 0, "the plan's tube constants are not the certificate's");
+  }
+  if (in.tube && in.tube->projections && !SamePositions(model, w)) {
+    f.Fail("provenance", -1, 0, "the tube's position projection is for the states " +
+                                    IndexList(model.position_indices) +
+                                    ", the workspace's positions are " +
+                                    IndexList(w.position_indices));
   }
   const double eta0 = tube ? scenario.eta0 : 0.0;
   if (!naive && plan.eta0 != scenario.eta0) {

@@ -226,8 +226,11 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
   const json j = internal::ParseJsonText(text, where);
   StrictObject o(j, where, "");
   if (const std::string format = o.String("format"); format != kPlanFormat) {
-    o.Fail("format", "'" + format + "' is not '" + kPlanFormat +
-                         "' (safed-plan/1 has no tube projections; plan again with `safed plan`)");
+    o.Fail("format", "'" + format + "' is not '" + kPlanFormat + "'" +
+                         (format == "safed-plan/1"
+                              ? " (safed-plan/1 has no tube projections; plan again with "
+                                "`safed plan`)"
+                              : ""));
   }
   Plan p;
   p.system = o.String("system");

@@ -109,6 +109,11 @@ bool PlanProblem::IsValid(PlannerKind kind, std::string* error) const {
     std::string why;
     if (!tube->IsValid(&why)) return fail(why);
     if (!certificate) return fail("the safed and unsafe planners need the certificate reference");
+    if (tube->projections && !SamePositions(*model, scenario->workspace)) {
+      return fail("the tube's position projection is for the states " +
+                  IndexList(model->position_indices) + ", the scenario's workspace positions are " +
+                  IndexList(scenario->workspace.position_indices));
+    }
   }
   if (!(scenario->eta0 >= 0)) return fail("eta0 must be >= 0");
   return true;

@@ -256,4 +256,17 @@ double PathFractionInRegion(const Workspace& w, const DrawRegion& region,
   return total > 0 ? inside / total : 0.0;
 }
 
+bool SamePositions(const ModelBundle& model, const Workspace& workspace) {
+  std::vector<int> a = model.position_indices, b = workspace.position_indices;
+  std::sort(a.begin(), a.end());
+  std::sort(b.begin(), b.end());
+  return a == b;
+}
+
+std::string IndexList(const std::vector<int>& indices) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < indices.size(); ++i) s += (i ? ", " : "") + std::to_string(indices[i]);
+  return s + "]";
+}
+
 }  // namespace safed::planner

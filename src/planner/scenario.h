@@ -39,6 +39,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "models/bundle.h"
 #include "planner/plan.h"
 
 namespace safed::planner {
@@ -128,5 +129,10 @@ double FractionInRegion(const Workspace& workspace, const DrawRegion& region,
 // that lies in `region` (each segment counted by its midpoint; 0 for a path of zero length).
 double PathFractionInRegion(const Workspace& workspace, const DrawRegion& region,
                             const Eigen::MatrixXd& path);
+
+// The bundle's position indices (which the bounded-gain tube's position projection is for)
+// are the workspace's, as a set; IndexList formats indices as "[0, 1]".
+bool SamePositions(const ModelBundle& model, const Workspace& workspace);
+std::string IndexList(const std::vector<int>& indices);
 
 }  // namespace safed::planner

@@ -172,14 +172,15 @@ TEST(LinearGainFeedback, ControllerUsesTheGainAndChecksItsSize) {
 
 // w(x, u) = net(px, py) >= 0 (softplus output): the term over a box is at least every sampled
 // ||Theta(x) d|| with x, u in the box and d at the vertices of |d| <= w(x, u) + phi.
-TEST(DisturbanceTermOverBox, BoundsSampledTermsOverTheBox) {
-  Rng rng(17);
-  const PlanarRotationMetric metric(RandomSpd(5, rng), 0, 1, 2);
+// Under a constant metric the vertex supremum is exact for a fixed w, so the sampled terms come
+// within a few percent of the bound only if w's rise over the box is in it.
+void ExpectTermBoundsSamples(const Metric& metric, Rng& rng, double* tightness) {
   const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
                                   5, 2, {0, 1});
   const double phi = 0.01;
+  *tightness = 0.0;
   for (int trial = 0; trial < 20; ++trial) {
-    const Eigen::VectorXd c = RandomState(5, rng, 2.0), r = 0.3 * RandomState(5, rng).cwiseAbs();
+    const Eigen::VectorXd c = RandomState(5, rng, 2.0), r = RandomState(5, rng).cwiseAbs();
     const Eigen::VectorXd cu = RandomState(2, rng), ru = 0.1 * RandomState(2, rng).cwiseAbs();
     const double b = DisturbanceTermOverBox(metric, w, c - r, c + r, cu - ru, cu + ru, phi);
     double sampled = 0.0;
@@ -196,7 +197,25 @@ TEST(DisturbanceTermOverBox, BoundsSampledTermsOverTheBox) {
       }
     }
     EXPECT_LE(sampled, b * (1 + 1e-12)) << trial;
+    *tightness = std::max(*tightness, sampled / b);
   }
+}
+
+TEST(DisturbanceTermOverBox, BoundsSampledTermsOverTheBox) {
+  Rng rng(17);
+  double tight = 0.0;
+  ExpectTermBoundsSamples(PlanarRotationMetric(RandomSpd(5, rng), 0, 1, 2), rng, &tight);
+  ExpectTermBoundsSamples(ConstantMetric(RandomSpd(5, rng)), rng, &tight);
+  EXPECT_GT(tight, 0.75);  // near the samples (interval propagation over a small net, and sampling)
+  // w at the box's centre is not a bound: some sample exceeds the term built from it.
+  const ConstantMetric metric(RandomSpd(5, rng));
+  const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                  5, 2, {0, 1});
+  const Eigen::VectorXd c = Eigen::VectorXd::Zero(5), r = Eigen::VectorXd::Ones(5);
+  const Eigen::Vector2d u = Eigen::Vector2d::Zero();
+  const double over_box = DisturbanceTermOverBox(metric, w, c - r, c + r, u, u, 0.0);
+  const DisturbanceBox centre = TubeDisturbanceBox(metric, c, w.Evaluate(c, u));
+  EXPECT_GT(over_box, MaxMNormOverBox(centre.m, centre.half_widths) * 1.01);
 }
 
 TubeConstants ShapedConstants(const Metric& metric, const LinearFeedbackGain& gain, double lambda) {
@@ -248,6 +267,79 @@ TEST(TubeStepOverSet, AcceptedRadiusCoversTheStepAndTheTermItsBox) {
                                              u + r.radius * p.input, c.phi));
     EXPECT_NEAR(r.eta_end, TubeClosedForm(eta0, r.term, h, c), 1e-14);
   }
+}
+
+}  // namespace
+}  // namespace safed
+
+namespace safed {
+namespace {
+
+// The worst case the bootstrap must cover: a distance that grows at -lambda d + b(d), b the
+// term over the box of radius d itself, integrated on a fine grid (each substep's term at the
+// radius it ends with, found by fixed-point iteration: an upper solution). The accepted step
+// is never below it, and its largest value covers the fine path.
+TEST(TubeStepOverSet, CoversTheFineWorstCaseWithAGrowingW) {
+  Rng rng(20);
+  const PlanarRotationMetric metric(RandomSpd(5, rng), 0, 1, 2);
+  const LinearFeedbackGain gain(RandomMatrix(2, 5, rng), metric);
+  const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                  5, 2, {0, 1});
+  TubeConstants c;
+  c.lambda = 0.3;
+  c.phi = 0.002;
+  c.lambda_min_m = metric.MEigenvalues(Eigen::VectorXd::Zero(5))[0];
+  c.projections = ExactTubeProjections(metric, gain, {0, 1});
+  const TubeProjections& p = *c.projections;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::VectorXd xa = RandomState(5, rng, 2.0), xb = xa;  // a point: no chord
+    const Eigen::VectorXd bow = Eigen::VectorXd::Zero(5);
+    const Eigen::Vector2d u = Eigen::Vector2d::Zero();
+    const double eta0 = rng.Uniform(0.0, 0.3), h = 0.5;
+    const TubeStepResult r = TubeStepOverSet(metric, w, c, xa, xb, bow, u, eta0, h);
+    ASSERT_TRUE(std::isfinite(r.eta_end));
+    auto term = [&](double d) {
+      return DisturbanceTermOverBox(metric, w, xa - d * p.state, xa + d * p.state, u - d * p.input,
+                                    u + d * p.input, c.phi);
+    };
+    const int steps = 2000;
+    const double dt = h / steps, decay = std::exp(-c.lambda * dt);
+    double d = eta0, largest = eta0;
+    for (int j = 0; j < steps; ++j) {
+      double next = d;
+      for (int it = 0; it < 50; ++it) {
+        const double b = term(std::max(d, next));
+        next = b / c.lambda + (d - b / c.lambda) * decay;
+      }
+      d = next;
+      largest = std::max(largest, d);
+    }
+    EXPECT_GE(r.eta_end, d * (1 - 1e-9)) << trial;
+    EXPECT_GE(std::max(eta0, r.eta_end), largest * (1 - 1e-9)) << trial;
+  }
+}
+
+// w = 100 |px|: the term grows faster than the radius, no radius is ever accepted and the
+// tube is infinite (the planner refuses such an edge).
+TEST(TubeStepOverSet, ARunawayTermGivesAnInfiniteTube) {
+  const ConstantMetric metric(Eigen::MatrixXd::Identity(2, 2));
+  const LinearFeedbackGain gain((Eigen::MatrixXd(1, 2) << -1.0, -1.0).finished(), metric);
+  DenseLayer l1, l2;
+  l1.weight = (Eigen::MatrixXd(2, 1) << 100.0, -100.0).finished();
+  l1.bias = Eigen::VectorXd::Zero(2);
+  l1.activation = Activation::kReLU;
+  l2.weight = (Eigen::MatrixXd(2, 2) << 1.0, 1.0, 1.0, 1.0).finished();
+  l2.bias = Eigen::VectorXd::Zero(2);
+  l2.activation = Activation::kReLU;
+  const NetworkDisturbanceBound w(Mlp({l1, l2}), 2, 1, {0});
+  TubeConstants c;
+  c.lambda = 0.1;
+  c.lambda_min_m = 1.0;
+  c.projections = ExactTubeProjections(metric, gain, {0});
+  const Eigen::Vector2d x(0.0, 0.0);
+  const TubeStepResult r = TubeStepOverSet(metric, w, c, x, x, Eigen::Vector2d::Zero(),
+                                           Eigen::VectorXd::Zero(1), 0.1, 1.0);
+  EXPECT_TRUE(std::isinf(r.eta_end));
 }
 
 }  // namespace

@@ -56,49 +56,6 @@ inline std::string WriteCertifiablePlanarBundle(const std::string& dir, double l
   return dir;
 }
 
-// The same system with the bounded-gain controller (docs/tracking.md): per axis the gain
-// K = [-1, -2] (closed-loop poles -1, -1) and W the solution of the Lyapunov equation
-// (A_cl + lambda I) W + W (A_cl + lambda I)^T = -I at lambda = 0.5, so the closed-loop
-// condition C1cl = -I holds exactly; W = kron(W_axis, I_2) in the order (px, py, vx, vy).
-inline std::string WriteBoundedGainPlanarBundle(const std::string& dir) {
-  std::filesystem::create_directories(dir);
-  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4), b = Eigen::MatrixXd::Zero(4, 2);
-  a(0, 2) = a(1, 3) = 1.0;
-  b(2, 0) = b(3, 1) = 1.0;
-  const double lambda = 0.5;
-  Eigen::Matrix2d as;
-  as << lambda, 1.0, -1.0, -2.0 + lambda;
-  // vec(As W + W As^T) = (I (x) As + As (x) I) vec(W) = -vec(I).
-  Eigen::Matrix4d kron = Eigen::Matrix4d::Zero();
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j)
-      for (int k = 0; k < 2; ++k) {
-        kron(2 * j + i, 2 * j + k) += as(i, k);
-        kron(2 * j + i, 2 * k + i) += as(j, k);
-      }
-  const Eigen::Vector4d vw = kron.colPivHouseholderQr().solve(-Eigen::Vector4d(1, 0, 0, 1));
-  Eigen::Matrix2d w_axis;
-  w_axis << vw[0], vw[2], vw[1], vw[3];
-  w_axis = 0.5 * (w_axis + w_axis.transpose()).eval();
-  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(4, 4), k = Eigen::MatrixXd::Zero(2, 4);
-  for (int axis = 0; axis < 2; ++axis) {
-    for (int i = 0; i < 2; ++i)
-      for (int j = 0; j < 2; ++j) w(2 * i + axis, 2 * j + axis) = w_axis(i, j);
-    k(axis, axis) = -1.0;
-    k(axis, 2 + axis) = -2.0;
-  }
-  const PlanarTrueSystem truth;
-  const Box xs = truth.data_domain(), us = truth.input_set();
-  const nlohmann::json domain = {{"x", BoxJson(xs.lower, xs.upper)}, {"u", BoxJson(us.lower, us.upper)}};
-  const ConstantMetric metric(w);
-  const LinearFeedbackGain gain(k, metric);
-  WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
-                   ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2), metric,
-                   lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
-                   DType::kF64, domain, {&gain, {0, 1}});
-  return dir;
-}
-
 inline std::string WritePlanarExperimentScenario(const std::string& path) {
   std::string text = PlanarScenarioText();
   const std::string from = "\"input_set\": {\"lower\": [-1, -1], \"upper\": [1, 1]}";

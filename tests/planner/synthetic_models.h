@@ -4,6 +4,7 @@
 // constants are chosen, not certified: they exercise the planner and the gate path, not EVT.
 #pragma once
 
+#include <Eigen/QR>
 #include <cmath>
 #include <stdexcept>
 #include <filesystem>
@@ -18,6 +19,7 @@
 #include "controller/tube.h"
 #include "datasets/true_system.h"
 #include "models/bundle.h"
+#include "models/gain.h"
 #include "planner/admission.h"
 #include "planner/check.h"
 #include "planner/rrt.h"
@@ -66,6 +68,15 @@ inline std::string IssueTestCertificate(const std::string& bundle_dir, const Tub
   c.lambda = k.lambda;
   if (!std::isfinite(k.delta_u_radius)) throw std::logic_error("test certificate: infinite delta_u_radius");
   c.delta_u_radius = k.delta_u_radius;
+  if (k.projections) {  // the bounded-gain controller's certificate
+    const TubeProjections& p = *k.projections;
+    c.controller = CertifiedController::kLinearGain;
+    c.disturbance_route = DisturbanceRoute::kInterval;
+    c.projections = CertifiedProjections{
+        std::vector<double>(p.state.data(), p.state.data() + p.state.size()),
+        model.position_indices, p.position,
+        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm};
+  }
   const double values[] = {k.phi, -0.1, k.delta_u, k.l_theta_w, k.lambda_min_m};
   for (ConstantId id : kAllConstants) {
     ConstantBound& b = c.constant(id);
@@ -105,6 +116,51 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
       {"u", BoxJson(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1))}};
   WriteModelBundle(dir, "planar", dyn, w, metric, 1.0, nlohmann::json::object(), DType::kF64,
                    domain);
+  return dir;
+}
+
+// The planar double integrator (as WritePlanarBundle, exact model, w = (0.01, 0.01, 0.02,
+// 0.02)) with the bounded-gain controller (docs/tracking.md): per axis the gain
+// K = [-1, -2] (closed-loop poles -1, -1) and W the solution of the Lyapunov equation
+// (A_cl + lambda I) W + W (A_cl + lambda I)^T = -I at lambda = 0.5, so the closed-loop
+// condition C1cl = -I holds exactly; W = kron(W_axis, I_2) in the order (px, py, vx, vy).
+inline std::string WriteBoundedGainPlanarBundle(const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4), b = Eigen::MatrixXd::Zero(4, 2);
+  a(0, 2) = a(1, 3) = 1.0;
+  b(2, 0) = b(3, 1) = 1.0;
+  const double lambda = 0.5;
+  Eigen::Matrix2d as;
+  as << lambda, 1.0, -1.0, -2.0 + lambda;
+  // vec(As W + W As^T) = (I (x) As + As (x) I) vec(W) = -vec(I).
+  Eigen::Matrix4d kron = Eigen::Matrix4d::Zero();
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j)
+      for (int k = 0; k < 2; ++k) {
+        kron(2 * j + i, 2 * j + k) += as(i, k);
+        kron(2 * j + i, 2 * k + i) += as(j, k);
+      }
+  const Eigen::Vector4d vw = kron.colPivHouseholderQr().solve(-Eigen::Vector4d(1, 0, 0, 1));
+  Eigen::Matrix2d w_axis;
+  w_axis << vw[0], vw[2], vw[1], vw[3];
+  w_axis = 0.5 * (w_axis + w_axis.transpose()).eval();
+  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(4, 4), k = Eigen::MatrixXd::Zero(2, 4);
+  for (int axis = 0; axis < 2; ++axis) {
+    for (int i = 0; i < 2; ++i)
+      for (int j = 0; j < 2; ++j) w(2 * i + axis, 2 * j + axis) = w_axis(i, j);
+    k(axis, axis) = -1.0;
+    k(axis, 2 + axis) = -2.0;
+  }
+  // The experiment tests' planar true system's data domain and input set.
+  const nlohmann::json domain = {
+      {"x", BoxJson(Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1))},
+      {"u", BoxJson(Eigen::Vector2d(-2, -2), Eigen::Vector2d(2, 2))}};
+  const ConstantMetric metric(w);
+  const LinearFeedbackGain gain(k, metric);
+  WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
+                   ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2), metric,
+                   lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
+                   DType::kF64, domain, {&gain, {0, 1}});
   return dir;
 }
 

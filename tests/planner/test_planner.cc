@@ -10,6 +10,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
+#include "controller/tube_shape.h"
 #include "planner/admission.h"
 #include "planner/check.h"
 #include "planner/nearest.h"
@@ -495,4 +496,95 @@ TEST(Admission, RefusesWithTheFailedCheckNamed) {
 }
 
 }  // namespace
+}  // namespace safed::planner
+
+namespace safed::planner {
+
+using safed::testing::PlannerTestDir;
+
+// ---- the bounded-gain tube ----------------------------------------------------------------
+
+namespace {
+
+// The planar bounded-gain bundle (synthetic_models.h) with its exact projections.
+struct GainFixture {
+  GainFixture() : dir(PlannerTestDir()) {
+    safed::testing::WriteBoundedGainPlanarBundle(dir + "/bundle");
+    WriteFileAtomic(dir + "/scenario.json", safed::testing::PlanarScenarioText());
+    const safed::ModelBundle m = safed::LoadModelBundle(dir + "/bundle");
+    constants.lambda = m.lambda;
+    constants.phi = 0.001;
+    constants.lambda_min_m = m.metric->MEigenvalues(Eigen::VectorXd::Zero(4))[0];
+    constants.delta_u = 1.0;
+    constants.delta_u_radius = 10.0;
+    constants.projections = safed::ExactTubeProjections(*m.metric, *m.gain, m.position_indices);
+  }
+  std::string dir;
+  safed::TubeConstants constants;
+};
+
+std::string AdmissionRefusal(const GainFixture& g, const safed::TubeConstants& issued) {
+  try {
+    safed::testing::CertifiedProblem p(g.dir, issued);
+  } catch (const safed::CheckRefused& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(BoundedGainTube, PlansAndPassesTheCheckWithTheShapedTube) {
+  const GainFixture g;
+  const safed::testing::CertifiedProblem p(g.dir, g.constants);
+  ASSERT_TRUE(p.admitted->tube.projections.has_value());
+  EXPECT_TRUE(std::isinf(p.admitted->tube.delta_u_radius));  // exact at every distance
+  const PlanResult r = p.Run(PlannerKind::kSafed, 3);
+  ASSERT_EQ(r.summary.status, PlanStatus::kSolved) << r.summary.reason;
+  const CheckReport report = p.Check(*r.plan);
+  EXPECT_TRUE(report.passed()) << (report.failures.empty() ? "" : report.failures[0].message);
+  // The checker tests each output's projection: with the position projection 30 times wider
+  // the same plan's tube collides (besides no longer being the certificate's).
+  CheckInputs wide;
+  wide.model = &p.model;
+  wide.scenario = &p.scenario;
+  wide.input_lower = p.u_lower;
+  wide.input_upper = p.u_upper;
+  wide.domain = &p.admitted->domain;
+  TubeProjections widened = *p.admitted->tube.projections;
+  widened.position *= 30.0;
+  TubeConstants wide_tube = p.admitted->tube;
+  wide_tube.projections = widened;
+  wide.tube = wide_tube;
+  wide.certificate = p.admitted->certificate;
+  const CheckReport failed = CheckPlan(*r.plan, wide, CheckOptions());
+  bool collision = false;
+  for (const CheckFinding& f : failed.failures) collision = collision || f.check == "collision_tube";
+  EXPECT_TRUE(collision);
+}
+
+TEST(BoundedGainTube, AdmissionRefusesAnotherControllerOrOtherProjections) {
+  const GainFixture g;
+  safed::TubeConstants min_norm = g.constants;
+  min_norm.projections.reset();
+  EXPECT_NE(AdmissionRefusal(g, min_norm).find("certificate invalid (controller)"), std::string::npos)
+      << AdmissionRefusal(g, min_norm);
+  safed::TubeProjections narrower = *g.constants.projections;
+  narrower.position *= 0.5;  // a narrower tube than the bundle's metric gives
+  safed::TubeConstants other = g.constants;
+  other.projections = narrower;
+  EXPECT_NE(AdmissionRefusal(g, other).find("certificate invalid (projections)"), std::string::npos)
+      << AdmissionRefusal(g, other);
+}
+
+TEST(BoundedGainTube, RefusesAWorkspaceOnOtherPositions) {
+  const GainFixture g;
+  std::string text = safed::testing::PlanarScenarioText();
+  const std::string from = "\"position_indices\": [0, 1]";
+  text.replace(text.find(from), from.size(), "\"position_indices\": [0, 2]");
+  WriteFileAtomic(g.dir + "/other.json", text);
+  const safed::testing::CertifiedProblem p(g.dir, g.constants, "", g.dir + "/other.json");
+  EXPECT_THROW(p.Run(PlannerKind::kSafed, 1, 10), safed::InputError);
+}
+
 }  // namespace safed::planner
