@@ -41,3 +41,8 @@ if(SAFED_WITH_TORCH)
   add_executable(gain_design_tradeoff gain_design_tradeoff.cc)
   target_link_libraries(gain_design_tradeoff PRIVATE safed::learn)
 endif()
+
+# The disturbance term over the tube's set against the rest of a planner grid step.
+add_executable(bench_tube_step bench_tube_step.cc)
+target_link_libraries(bench_tube_step PRIVATE safed::planner)
+target_include_directories(bench_tube_step PRIVATE ${PROJECT_SOURCE_DIR})

@@ -138,7 +138,9 @@ TubeStepResult TubeStepOverSet(const Metric& metric, const DisturbanceBound& w,
       r.term = b;
       return r;
     }
-    radius = top * (1.0 + 1e-3) + 1e-12;
+    // Allow twice the growth just seen: the term rises little with the radius over one step,
+    // so the next try is accepted unless the term is running away.
+    radius = eta_start + 2.0 * (top - eta_start) + 1e-12;
   }
   return r;
 }

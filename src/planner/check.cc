@@ -163,7 +163,7 @@ double CheckerStepOverBox(const ModelBundle& m, const TubeConstants& c, const Ei
     const double b = DisturbanceTermOfWidths(m, xa, ub.cwiseMax(0.0).array() + c.phi);
     const double end = ExactTubeStep(eta, b, h, -c.lambda);
     if (std::max(eta, end) <= r) return end;
-    r = std::max(eta, end) * 1.001 + 1e-12;
+    r = eta + 2.0 * (std::max(eta, end) - eta) + 1e-12;
   }
   return std::numeric_limits<double>::infinity();
 }

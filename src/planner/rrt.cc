@@ -224,6 +224,8 @@ class Rrt {
   PlanTree Tree() const;
   // The reason no edge can be kept (rrt.h, kTubeCannotFit), or empty.
   std::string TubeCannotFit(double eta0) const;
+  // The same for the bounded-gain tube, output by output (its projections).
+  std::string ShapedTubeCannotFit(double eta0) const;
 
   const PlanProblem& p_;
   const PlannerOptions& o_;
@@ -533,6 +535,7 @@ PlanTree Rrt::Tree() const {
 
 std::string Rrt::TubeCannotFit(double eta0) const {
   const ModelBundle& model = *p_.model;
+  if (o_.tube_precheck && tube_ && p_.tube->projections) return ShapedTubeCannotFit(eta0);
   if (!o_.tube_precheck || !tube_ || p_.tube->projections ||
       !DisturbanceTermIsConstant(*model.metric, *model.disturbance)) {
     return "";
@@ -604,6 +607,58 @@ std::string Rrt::TubeCannotFit(double eta0) const {
     return head + "whose tube ball (radius (1 + tube_margin_fraction) max(eta0, eta) / "
                   "sqrt(lambda_min_M) = " + FormatDouble(r01) + ") is wider than delta_u_radius = " +
            FormatDouble(c.delta_u_radius) + ", the distance from x* within which delta_u is certified";
+  }
+  return "";
+}
+
+// A lower bound of the term anywhere: w >= 0, so every disturbance box holds |d| <= phi
+// (|d| <= w + phi for a constant w). Every edge then ends with eta at least eta_1 (from eta0;
+// every node descends from the start), whose projections, inflated as CheckEdge inflates
+// them, must fit: each state in D_x's box, each input in D_u and U, the position (with the
+// robot) in the workspace bounds.
+std::string Rrt::ShapedTubeCannotFit(double eta0) const {
+  const ModelBundle& model = *p_.model;
+  const TubeConstants& c = *p_.tube;
+  const TubeProjections& pr = *c.projections;
+  const bool constant_w = DisturbanceTermIsConstant(*model.metric, *model.disturbance);
+  const double b = constant_w ? TubeDisturbanceTerm(*model.metric, *model.disturbance, p_.start,
+                                                    Eigen::VectorXd::Zero(model.nu), c.phi)
+                              : DisturbanceTermOverBox(*model.metric,
+                                                       ConstantDisturbanceBound(
+                                                           Eigen::VectorXd::Zero(model.nx), model.nu),
+                                                       p_.start, p_.start,
+                                                       Eigen::VectorXd::Zero(model.nu),
+                                                       Eigen::VectorXd::Zero(model.nu), c.phi);
+  if (!std::isfinite(b)) return "";
+  const double eta1 = TubeClosedForm(eta0, b, o_.dt_s, c) * (1.0 - 1e-9);
+  const double e = (1.0 + o_.tube_margin_fraction) * eta1;
+  const std::string head = "no edge can be kept: after one edge (dt_s = " + FormatDouble(o_.dt_s) +
+                           " s) the tube is at least eta = " + FormatDouble(eta1) +
+                           " (disturbance term " + FormatDouble(b) + "), whose ";
+  auto wider = [](double half, double width) { return !(2.0 * half <= width); };
+  const Region& dx = p_.domain->x;
+  for (Eigen::Index k = 0; dx.is_box() && k < pr.state.size(); ++k) {
+    if (wider(e * pr.state[k], dx.upper()[k] - dx.lower()[k])) {
+      return head + "projection on state " + std::to_string(k) + " (half-width " +
+             FormatDouble(e * pr.state[k]) + ") does not fit in D_x (width " +
+             FormatDouble(dx.upper()[k] - dx.lower()[k]) + ")";
+    }
+  }
+  const Region& du = p_.domain->u;
+  for (Eigen::Index i = 0; i < pr.input.size(); ++i) {
+    double lo = p_.input_lower[i], hi = p_.input_upper[i];
+    if (du.is_box()) lo = std::max(lo, du.lower()[i]), hi = std::min(hi, du.upper()[i]);
+    if (wider(e * pr.input[i], hi - lo)) {
+      return head + "feedback projection on input " + std::to_string(i) + " (half-width " +
+             FormatDouble(e * pr.input[i]) + ") does not fit in D_u and U (width " +
+             FormatDouble(hi - lo) + ")";
+    }
+  }
+  for (Eigen::Index k = 0; tube_collisions_ && k < w_.lower.size(); ++k) {
+    if (wider(e * pr.position + w_.robot_radius_m, w_.upper[k] - w_.lower[k])) {
+      return head + "position projection (radius " + FormatDouble(e * pr.position) +
+             ", with the robot radius) does not fit in the workspace bounds";
+    }
   }
   return "";
 }

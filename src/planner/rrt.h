@@ -70,7 +70,11 @@
 // D_x and, for safed, inside the workspace bounds with the robot radius, and when the tube ball
 // of the largest eta (at least max(eta0, eta_1), inflated alike) is within delta_u_radius. A
 // ball wider than one of these sets in some coordinate (box) or than its balls (ball union),
-// or than delta_u_radius, fails every edge from the start, so the tree never grows. Algorithm 1 returns when any x_c(t) of an
+// or than delta_u_radius, fails every edge from the start, so the tree never grows. With the
+// bounded-gain tube (TubeConstants::projections) the same holds output by output, with b
+// bounded below by the term of |d| <= phi (w >= 0) or of w + phi for a constant w: each
+// state's, input's and the position's projection of eta_1 (inflated) must fit its set
+// (ShapedTubeCannotFit). Algorithm 1 returns when any x_c(t) of an
 // edge enters the goal ball; here only the edge's end counts, so that every plan ends inside
 // the goal ball (no partial last edge). Deterministic for a seed: every draw comes from the
 // Rng passed in; only the wall-time budget, when it is what stops the run, depends on the

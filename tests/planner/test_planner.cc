@@ -577,6 +577,24 @@ TEST(BoundedGainTube, AdmissionRefusesAnotherControllerOrOtherProjections) {
       << AdmissionRefusal(g, other);
 }
 
+// A tube that cannot fit after one edge (phi 250 times the bundle's w) is refused at once,
+// naming the output that does not fit; with the pre-check off the planner searches in vain.
+TEST(BoundedGainTube, RefusesAtOnceWhenTheShapedTubeCannotFit) {
+  const GainFixture g;
+  safed::TubeConstants wide = g.constants;
+  wide.phi = 5.0;
+  const safed::testing::CertifiedProblem p(g.dir, wide);
+  const PlanResult r = p.Run(PlannerKind::kSafed, 3);
+  EXPECT_EQ(r.summary.status, PlanStatus::kTubeCannotFit);
+  EXPECT_NE(r.summary.reason.find("does not fit"), std::string::npos) << r.summary.reason;
+  PlannerOptions o = p.Options(PlannerKind::kSafed);
+  o.tube_precheck = false;
+  o.max_iterations = 200;
+  Rng rng(3);
+  EXPECT_EQ(PlanRrt(p.Problem(PlannerKind::kSafed, 3), o, rng).summary.status,
+            PlanStatus::kNoPlanWithinBudget);
+}
+
 TEST(BoundedGainTube, RefusesAWorkspaceOnOtherPositions) {
   const GainFixture g;
   std::string text = safed::testing::PlanarScenarioText();
