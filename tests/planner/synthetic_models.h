@@ -119,51 +119,6 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
   return dir;
 }
 
-// The planar double integrator (as WritePlanarBundle, exact model, w = (0.01, 0.01, 0.02,
-// 0.02)) with the bounded-gain controller (docs/tracking.md): per axis the gain
-// K = [-1, -2] (closed-loop poles -1, -1) and W the solution of the Lyapunov equation
-// (A_cl + lambda I) W + W (A_cl + lambda I)^T = -I at lambda = 0.5, so the closed-loop
-// condition C1cl = -I holds exactly; W = kron(W_axis, I_2) in the order (px, py, vx, vy).
-inline std::string WriteBoundedGainPlanarBundle(const std::string& dir) {
-  std::filesystem::create_directories(dir);
-  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4), b = Eigen::MatrixXd::Zero(4, 2);
-  a(0, 2) = a(1, 3) = 1.0;
-  b(2, 0) = b(3, 1) = 1.0;
-  const double lambda = 0.5;
-  Eigen::Matrix2d as;
-  as << lambda, 1.0, -1.0, -2.0 + lambda;
-  // vec(As W + W As^T) = (I (x) As + As (x) I) vec(W) = -vec(I).
-  Eigen::Matrix4d kron = Eigen::Matrix4d::Zero();
-  for (int i = 0; i < 2; ++i)
-    for (int j = 0; j < 2; ++j)
-      for (int k = 0; k < 2; ++k) {
-        kron(2 * j + i, 2 * j + k) += as(i, k);
-        kron(2 * j + i, 2 * k + i) += as(j, k);
-      }
-  const Eigen::Vector4d vw = kron.colPivHouseholderQr().solve(-Eigen::Vector4d(1, 0, 0, 1));
-  Eigen::Matrix2d w_axis;
-  w_axis << vw[0], vw[2], vw[1], vw[3];
-  w_axis = 0.5 * (w_axis + w_axis.transpose()).eval();
-  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(4, 4), k = Eigen::MatrixXd::Zero(2, 4);
-  for (int axis = 0; axis < 2; ++axis) {
-    for (int i = 0; i < 2; ++i)
-      for (int j = 0; j < 2; ++j) w(2 * i + axis, 2 * j + axis) = w_axis(i, j);
-    k(axis, axis) = -1.0;
-    k(axis, 2 + axis) = -2.0;
-  }
-  // The experiment tests' planar true system's data domain and input set.
-  const nlohmann::json domain = {
-      {"x", BoxJson(Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1))},
-      {"u", BoxJson(Eigen::Vector2d(-2, -2), Eigen::Vector2d(2, 2))}};
-  const ConstantMetric metric(w);
-  const LinearFeedbackGain gain(k, metric);
-  WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
-                   ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2), metric,
-                   lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
-                   DType::kF64, domain, {&gain, {0, 1}});
-  return dir;
-}
-
 // The tests' chosen tube constants below are {lambda, phi, L_Thetaw, delta_u, lambda_min_M,
 // delta_u_radius}, the radius wider than every test domain (the tests of the radius set their
 // own).
@@ -210,11 +165,12 @@ inline TubeConstants JackalPaperConstants() {
 // w(x, u) = base + (rough - base) * bump(px, py) as a ReLU network on [x; u] (7 inputs):
 // bump = relu(T(px) + T(py) - 1) with T the trapezoid that is 1 on [lo, hi] and 0 outside
 // [lo - ramp, hi + ramp]: 1 on the patch, 0 away from it.
+// `inputs`: the network's input size (its first two inputs are px, py).
 inline Mlp RoughPatchDisturbanceNet(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
                                     double ramp, const Eigen::VectorXd& base,
-                                    const Eigen::VectorXd& rough) {
+                                    const Eigen::VectorXd& rough, int inputs = 7) {
   DenseLayer l1, l2, l3;
-  l1.weight = Eigen::MatrixXd::Zero(8, 7);
+  l1.weight = Eigen::MatrixXd::Zero(8, inputs);
   l1.bias.resize(8);
   l2.weight = Eigen::MatrixXd::Zero(1, 8);
   l2.bias = Eigen::VectorXd::Constant(1, -1.0);
@@ -231,6 +187,64 @@ inline Mlp RoughPatchDisturbanceNet(const Eigen::Vector2d& lo, const Eigen::Vect
   l3.weight = rough - base;
   l3.bias = base;
   return Mlp({l1, l2, l3}, "rough-patch w");
+}
+
+// The planar double integrator (as WritePlanarBundle, exact model, w = (0.01, 0.01, 0.02,
+// 0.02)) with the bounded-gain controller (docs/tracking.md): per axis the gain
+// K = [-1, -2] (closed-loop poles -1, -1) and W the solution of the Lyapunov equation
+// (A_cl + lambda I) W + W (A_cl + lambda I)^T = -I at lambda = 0.5, so the closed-loop
+// condition C1cl = -I holds exactly; W = kron(W_axis, I_2) in the order (px, py, vx, vy).
+// `patch`: w a ReLU network of py instead, the constant w below py = 2 and 20 times it above
+// py = 2.3 (a linear ramp between: min(relu(py - 2) / 0.3, 1), as two units whose interval
+// bounds are exact where neither is active), so the tube's disturbance term is bounded by
+// interval propagation over the tube's set.
+inline std::string WriteBoundedGainPlanarBundle(const std::string& dir, bool patch = false) {
+  std::filesystem::create_directories(dir);
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(4, 4), b = Eigen::MatrixXd::Zero(4, 2);
+  a(0, 2) = a(1, 3) = 1.0;
+  b(2, 0) = b(3, 1) = 1.0;
+  const double lambda = 0.5;
+  Eigen::Matrix2d as;
+  as << lambda, 1.0, -1.0, -2.0 + lambda;
+  // vec(As W + W As^T) = (I (x) As + As (x) I) vec(W) = -vec(I).
+  Eigen::Matrix4d kron = Eigen::Matrix4d::Zero();
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j)
+      for (int k = 0; k < 2; ++k) {
+        kron(2 * j + i, 2 * j + k) += as(i, k);
+        kron(2 * j + i, 2 * k + i) += as(j, k);
+      }
+  const Eigen::Vector4d vw = kron.colPivHouseholderQr().solve(-Eigen::Vector4d(1, 0, 0, 1));
+  Eigen::Matrix2d w_axis;
+  w_axis << vw[0], vw[2], vw[1], vw[3];
+  w_axis = 0.5 * (w_axis + w_axis.transpose()).eval();
+  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(4, 4), k = Eigen::MatrixXd::Zero(2, 4);
+  for (int axis = 0; axis < 2; ++axis) {
+    for (int i = 0; i < 2; ++i)
+      for (int j = 0; j < 2; ++j) w(2 * i + axis, 2 * j + axis) = w_axis(i, j);
+    k(axis, axis) = -1.0;
+    k(axis, 2 + axis) = -2.0;
+  }
+  // The experiment tests' planar true system's data domain and input set.
+  const nlohmann::json domain = {
+      {"x", BoxJson(Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1))},
+      {"u", BoxJson(Eigen::Vector2d(-2, -2), Eigen::Vector2d(2, 2))}};
+  const ConstantMetric metric(w);
+  const LinearFeedbackGain gain(k, metric);
+  const Eigen::Vector4d base(0.01, 0.01, 0.02, 0.02);
+  const ConstantDisturbanceBound constant_w(base, 2);
+  DenseLayer ramp, out;
+  ramp.weight = (Eigen::MatrixXd(2, 1) << 1.0 / 0.3, 1.0 / 0.3).finished();
+  ramp.bias = Eigen::Vector2d(-2.0 / 0.3, -2.0 / 0.3 - 1.0);
+  ramp.activation = out.activation = Activation::kReLU;
+  out.weight = 19.0 * base * Eigen::RowVector2d(1.0, -1.0);
+  out.bias = base;
+  const NetworkDisturbanceBound patch_w(Mlp({ramp, out}, "py patch w"), 4, 2, {1});
+  const DisturbanceBound& wb = patch ? static_cast<const DisturbanceBound&>(patch_w) : constant_w;
+  WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)), wb, metric,
+                   lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
+                   DType::kF64, domain, {&gain, {0, 1}});
+  return dir;
 }
 
 // A jackal bundle: the shipped bundle's learned mean dynamics (f network, g = [0; I]), a

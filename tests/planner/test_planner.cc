@@ -508,8 +508,8 @@ namespace {
 
 // The planar bounded-gain bundle (synthetic_models.h) with its exact projections.
 struct GainFixture {
-  GainFixture() : dir(PlannerTestDir()) {
-    safed::testing::WriteBoundedGainPlanarBundle(dir + "/bundle");
+  explicit GainFixture(bool patch = false) : dir(PlannerTestDir()) {
+    safed::testing::WriteBoundedGainPlanarBundle(dir + "/bundle", patch);
     WriteFileAtomic(dir + "/scenario.json", safed::testing::PlanarScenarioText());
     const safed::ModelBundle m = safed::LoadModelBundle(dir + "/bundle");
     constants.lambda = m.lambda;
@@ -561,6 +561,33 @@ TEST(BoundedGainTube, PlansAndPassesTheCheckWithTheShapedTube) {
   bool collision = false;
   for (const CheckFinding& f : failed.failures) collision = collision || f.check == "collision_tube";
   EXPECT_TRUE(collision);
+}
+
+// A w that rises on a patch: the planner's and the checker's tubes bound the term over the
+// tube's set by interval propagation (the radius loop), SAFED plans pass the check, and a tube
+// that passes through the patch grows there (eta well above the floor's steady value).
+TEST(BoundedGainTube, PatchWGrowsTheTubeThereAndPlansPassTheCheck) {
+  const GainFixture g(true);
+  const safed::testing::CertifiedProblem p(g.dir, g.constants);
+  int solved = 0;
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    const PlanResult r = p.Run(PlannerKind::kSafed, seed);
+    if (r.summary.status != PlanStatus::kSolved) continue;
+    ++solved;
+    const CheckReport report = p.Check(*r.plan);
+    EXPECT_TRUE(report.passed()) << (report.failures.empty() ? "" : report.failures[0].message);
+  }
+  EXPECT_GE(solved, 2);
+  // The tube along a nominal parked on the patch, against one parked on the floor.
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(2);
+  auto tube_at = [&](double px, double py) {
+    const planner::EdgeTrajectory e = planner::IntegrateLearnedDyn(
+        *p.model.dynamics, (Eigen::VectorXd(4) << px, py, 0, 0).finished(), u, 4.0, 40);
+    return planner::TrkErrBnd(*p.model.metric, *p.model.disturbance, p.admitted->tube, e.x, u,
+                              4.0, 0.01, &e.xdot)
+        .back();
+  };
+  EXPECT_GT(tube_at(-3.0, 3.0), 5.0 * tube_at(3.0, -3.0));
 }
 
 TEST(BoundedGainTube, AdmissionRefusesAnotherControllerOrOtherProjections) {
