@@ -256,8 +256,6 @@ const char* DisturbanceRouteName(DisturbanceRoute r) {
   return r == DisturbanceRoute::kLipschitz ? "lipschitz" : "interval";
 }
 
-namespace {
-
 json ProjectionsToJson(const std::optional<CertifiedProjections>& p) {
   if (!p) return nullptr;
   json idx = json::array();
@@ -268,6 +266,8 @@ json ProjectionsToJson(const std::optional<CertifiedProjections>& p) {
           {"input", NumberArray(p->input)},
           {"feedbackNorm", p->feedback_norm}};
 }
+
+namespace {
 
 std::optional<CertifiedProjections> ProjectionsFromJson(const json& j, const std::string& w) {
   if (j.is_null()) return std::nullopt;

@@ -131,6 +131,9 @@ struct CertifiedProjections {  // per unit Riemannian distance eta; exact
   double feedback_norm = 0;
 };
 
+// The predicate's tubeProjections member (null when absent).
+nlohmann::json ProjectionsToJson(const std::optional<CertifiedProjections>& projections);
+
 struct Certificate {
   std::string certificate_id;
   std::int64_t serial = 0;  // >= 1

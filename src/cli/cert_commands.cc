@@ -116,13 +116,7 @@ void RunVerify(const VerifyArgs& args) {
       out["deltaURadius"] = c.delta_u_radius;
       out["controller"] = certificates::CertifiedControllerName(c.controller);
       out["disturbanceRoute"] = certificates::DisturbanceRouteName(c.disturbance_route);
-      if (c.projections) {
-        out["tubeProjections"] = {{"state", c.projections->state},
-                                  {"positionIndices", c.projections->position_indices},
-                                  {"position", c.projections->position},
-                                  {"input", c.projections->input},
-                                  {"feedbackNorm", c.projections->feedback_norm}};
-      }
+      if (c.projections) out["tubeProjections"] = certificates::ProjectionsToJson(c.projections);
     }
     std::printf("%s\n", out.dump(2).c_str());
   }

@@ -284,11 +284,10 @@ void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const
                          const Workspace& w, const Eigen::MatrixXd& fx,
                          const Eigen::MatrixXd& fxdot, const std::vector<Eigen::VectorXd>& p,
                          const std::vector<double>& clearance, Eigen::Index k, double h,
-                         double eta_max, const Eigen::VectorXd& u, int i0, double t,
+                         double bow, double eta_max, const Eigen::VectorXd& u, int i0, double t,
                          Findings* f) {
   const TubeProjections& pr = *c.projections;
   const double r_pos = eta_max * pr.position;
-  const double bow = Bow(fxdot, k, h, w.position_indices);
   if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
                     r_pos + w.robot_radius_m)) {
     f->Fail("collision_tube", i0, t, "the tube's position projection of radius " +
@@ -546,8 +545,8 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       const double eta_max = std::max(eta[k], eta[k + 1]);
       const double r = eta_max / root_lambda;  // Euclidean radius eta / sqrt(lambda_min_M)
       if (in.tube->projections) {
-        CheckShapedInterval(model, *in.tube, in, w, fx, fxdot, p, clearance, k, h_fine, eta_max,
-                            u, i0, t, &f);
+        CheckShapedInterval(model, *in.tube, in, w, fx, fxdot, p, clearance, k, h_fine, bow,
+                            eta_max, u, i0, t, &f);
         continue;
       }
       if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,

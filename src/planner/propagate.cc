@@ -139,6 +139,24 @@ EdgeTrajectory IntegrateLearnedDyn(const Dynamics& dynamics, const Eigen::Vector
   return e;
 }
 
+void ShapedTrkErrBnd(const Metric& metric, const DisturbanceBound& w,
+                     const TubeConstants& constants, const Eigen::MatrixXd& x,
+                     const Eigen::MatrixXd& xdot, const Eigen::VectorXd& u, double dt_s,
+                     double eta0, std::vector<double>* eta) {
+  const Eigen::Index n = x.rows();
+  SAFED_CHECK(n >= 2 && xdot.rows() == n && xdot.cols() == x.cols() && constants.projections,
+              "the shaped tube needs two grid points, the nominal's xdot and projections");
+  const double h = dt_s / static_cast<double>(n - 1);
+  eta->resize(n);
+  (*eta)[0] = eta0;
+  for (Eigen::Index k = 0; k + 1 < n; ++k) {
+    const Eigen::VectorXd bow = 0.25 * h * (xdot.row(k + 1) - xdot.row(k)).cwiseAbs().transpose();
+    (*eta)[k + 1] = TubeStepOverSet(metric, w, constants, x.row(k).transpose(),
+                                    x.row(k + 1).transpose(), bow, u, (*eta)[k], h)
+                        .eta_end;
+  }
+}
+
 std::vector<double> TrkErrBnd(const Metric& metric, const DisturbanceBound& w,
                               const TubeConstants& constants, const Eigen::MatrixXd& x,
                               const Eigen::VectorXd& u, double dt_s, double eta0,
@@ -146,17 +164,9 @@ std::vector<double> TrkErrBnd(const Metric& metric, const DisturbanceBound& w,
   const Eigen::Index n = x.rows();
   SAFED_CHECK(n >= 2, "a tube needs at least two grid points");
   if (constants.projections) {
-    SAFED_CHECK(xdot && xdot->rows() == n && xdot->cols() == x.cols(),
-                "the shaped tube needs the nominal's xdot");
-    const double h = dt_s / static_cast<double>(n - 1);
-    std::vector<double> eta(n);
-    eta[0] = eta0;
-    for (Eigen::Index k = 0; k + 1 < n; ++k) {
-      const Eigen::VectorXd bow = 0.25 * h * (xdot->row(k + 1) - xdot->row(k)).cwiseAbs().transpose();
-      eta[k + 1] = TubeStepOverSet(metric, w, constants, x.row(k).transpose(),
-                                   x.row(k + 1).transpose(), bow, u, eta[k], h)
-                       .eta_end;
-    }
+    SAFED_CHECK(xdot != nullptr, "the shaped tube needs the nominal's xdot");
+    std::vector<double> eta;
+    ShapedTrkErrBnd(metric, w, constants, x, *xdot, u, dt_s, eta0, &eta);
     return eta;
   }
   // With a constant metric and a constant w the disturbance term is the same everywhere.

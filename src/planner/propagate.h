@@ -82,5 +82,10 @@ std::vector<double> TrkErrBnd(const Metric& metric, const DisturbanceBound& w,
                               const TubeConstants& constants, const Eigen::MatrixXd& x,
                               const Eigen::VectorXd& u, double dt_s, double eta0,
                               const Eigen::MatrixXd* xdot = nullptr);
+// The shaped tube's steps (constants.projections required) into *eta (resized to x's rows).
+void ShapedTrkErrBnd(const Metric& metric, const DisturbanceBound& w,
+                     const TubeConstants& constants, const Eigen::MatrixXd& x,
+                     const Eigen::MatrixXd& xdot, const Eigen::VectorXd& u, double dt_s,
+                     double eta0, std::vector<double>* eta);
 
 }  // namespace safed::planner

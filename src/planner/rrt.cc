@@ -237,7 +237,7 @@ class Rrt {
   std::vector<double> nn_weights_;
   std::vector<Node> nodes_;
   // Work vectors of CheckEdge and Tube.
-  Eigen::VectorXd pa_, pb_, pm_, xa_, xb_, bow_;
+  Eigen::VectorXd pa_, pb_, pm_, xa_;
   std::vector<double> clearance_, terms_;
   std::vector<double> root_lmax_;
   double metric_root_lmax_ = 0.0;  // sqrt(lambda_max(M)) of a constant metric (0: not constant)
@@ -312,19 +312,9 @@ void Rrt::Tube(const Candidate& c, double eta_start, std::vector<double>* eta) {
     eta->assign(n, 0.0);
     return;
   }
-  if (p_.tube->projections) {
-    // The disturbance term bounded over the tube's set, step by step (tube_shape.h).
-    const double h = o_.dt_s / static_cast<double>(n - 1);
-    eta->resize(n);
-    (*eta)[0] = eta_start;
-    for (Eigen::Index k = 0; k + 1 < n; ++k) {
-      xa_ = c.edge.x.row(k).transpose();
-      xb_ = c.edge.x.row(k + 1).transpose();
-      bow_ = 0.25 * h * (c.edge.xdot.row(k + 1) - c.edge.xdot.row(k)).cwiseAbs().transpose();
-      (*eta)[k + 1] = TubeStepOverSet(*p_.model->metric, *p_.model->disturbance, *p_.tube, xa_,
-                                      xb_, bow_, c.u, (*eta)[k], h)
-                          .eta_end;
-    }
+  if (p_.tube->projections) {  // the term bounded over the tube's set (tube_shape.h)
+    ShapedTrkErrBnd(*p_.model->metric, *p_.model->disturbance, *p_.tube, c.edge.x, c.edge.xdot,
+                    c.u, o_.dt_s, eta_start, eta);
     return;
   }
   if (!constant_term_) {
@@ -536,7 +526,7 @@ PlanTree Rrt::Tree() const {
 std::string Rrt::TubeCannotFit(double eta0) const {
   const ModelBundle& model = *p_.model;
   if (o_.tube_precheck && tube_ && p_.tube->projections) return ShapedTubeCannotFit(eta0);
-  if (!o_.tube_precheck || !tube_ || p_.tube->projections ||
+  if (!o_.tube_precheck || !tube_ ||
       !DisturbanceTermIsConstant(*model.metric, *model.disturbance)) {
     return "";
   }

@@ -285,11 +285,7 @@ TEST(TubeStepOverSet, CoversTheFineWorstCaseWithAGrowingW) {
   const LinearFeedbackGain gain(RandomMatrix(2, 5, rng), metric);
   const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
                                   5, 2, {0, 1});
-  TubeConstants c;
-  c.lambda = 0.3;
-  c.phi = 0.002;
-  c.lambda_min_m = metric.MEigenvalues(Eigen::VectorXd::Zero(5))[0];
-  c.projections = ExactTubeProjections(metric, gain, {0, 1});
+  const TubeConstants c = ShapedConstants(metric, gain, 0.3);
   const TubeProjections& p = *c.projections;
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd xa = RandomState(5, rng, 2.0), xb = xa;  // a point: no chord

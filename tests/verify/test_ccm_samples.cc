@@ -198,18 +198,38 @@ TEST(Samples, PhiFromValidationDataInsideTheDomain) {
   EXPECT_THROW(SamplePhi(b, v, BoxDomain(3, 1, 1.0)), InputError);
 }
 
+// A jackal-shaped case: a random f network with g = [0; I_2] and a rotation-invariant metric
+// with a random P (in that order from `rng`).
+struct PlanarCcmCase {
+  explicit PlanarCcmCase(Rng& rng)
+      : g(JackalG()),
+        dyn(RandomMlp({5, 16, 5}, {Activation::kSoftplus, Activation::kIdentity}, rng), g),
+        p(RandomPd(rng)),
+        metric(p, 0, 1, 2) {}
+  static Eigen::MatrixXd JackalG() {
+    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
+    g.bottomRows(2).setIdentity();
+    return g;
+  }
+  static Eigen::MatrixXd RandomPd(Rng& rng) {
+    const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
+    return a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
+  }
+  Eigen::MatrixXd g;
+  NetworkConstantGDynamics dyn;
+  Eigen::MatrixXd p;
+  PlanarRotationMetric metric;
+};
+
 // models/planar_metric.h: C1(x) has the eigenvalues of the body-frame LMI
 // g_perp^T (A' P + P A'^T + 2 lambda P) g_perp with A' = T^T (df/dx) T - theta_dot S, for any
 // f (here a random network), which is what the SDP of src/learn constrains.
 TEST(Ccm, PlanarMetricC1EqualsTheBodyFrameInequality) {
   Rng rng(21);
-  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
-  g.bottomRows(2).setIdentity();
-  const NetworkConstantGDynamics dyn(
-      RandomMlp({5, 16, 5}, {Activation::kSoftplus, Activation::kIdentity}, rng), g);
-  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
-  const Eigen::MatrixXd p = a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
-  const PlanarRotationMetric metric(p, 0, 1, 2);
+  const PlanarCcmCase k(rng);
+  const Eigen::MatrixXd &g = k.g, &p = k.p;
+  const NetworkConstantGDynamics& dyn = k.dyn;
+  const PlanarRotationMetric& metric = k.metric;
   const Eigen::MatrixXd gp = AnnihilatorOfG(g);
   const double lambda = 0.3;
   for (int trial = 0; trial < 20; ++trial) {
@@ -225,13 +245,10 @@ TEST(Ccm, PlanarMetricC1EqualsTheBodyFrameInequality) {
 // its -d_f W term against central differences of W along f.
 TEST(Ccm, ClosedLoopC1EqualsTheBodyFrameInequalityAndFiniteDifferences) {
   Rng rng(22);
-  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
-  g.bottomRows(2).setIdentity();
-  const NetworkConstantGDynamics dyn(
-      RandomMlp({5, 16, 5}, {Activation::kSoftplus, Activation::kIdentity}, rng), g);
-  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
-  const Eigen::MatrixXd p = a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
-  const PlanarRotationMetric metric(p, 0, 1, 2);
+  const PlanarCcmCase k(rng);
+  const Eigen::MatrixXd &g = k.g, &p = k.p;
+  const NetworkConstantGDynamics& dyn = k.dyn;
+  const PlanarRotationMetric& metric = k.metric;
   const Eigen::MatrixXd kb = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-2, 2); });
   const LinearFeedbackGain gain(kb, metric);
   const double lambda = 0.3;
