@@ -250,29 +250,57 @@ bool IsValidSubjectName(std::string_view name) {
 }
 
 const char* CertifiedControllerName(CertifiedController c) {
-  return c == CertifiedController::kMinNorm ? "min_norm" : "linear_gain";
+  switch (c) {
+    case CertifiedController::kMinNorm: return "min_norm";
+    case CertifiedController::kLinearGain: return "linear_gain";
+    case CertifiedController::kFlatGain: return "flat_gain";
+  }
+  SAFED_CHECK(false, "controller kind");
 }
 const char* DisturbanceRouteName(DisturbanceRoute r) {
-  return r == DisturbanceRoute::kLipschitz ? "lipschitz" : "interval";
+  switch (r) {
+    case DisturbanceRoute::kLipschitz: return "lipschitz";
+    case DisturbanceRoute::kInterval: return "interval";
+    case DisturbanceRoute::kImpulseResponse: return "impulse_response";
+  }
+  SAFED_CHECK(false, "disturbance route");
+}
+
+// The disturbance route each controller's tube takes.
+DisturbanceRoute RouteOf(CertifiedController c) {
+  switch (c) {
+    case CertifiedController::kMinNorm: return DisturbanceRoute::kLipschitz;
+    case CertifiedController::kLinearGain: return DisturbanceRoute::kInterval;
+    case CertifiedController::kFlatGain: return DisturbanceRoute::kImpulseResponse;
+  }
+  SAFED_CHECK(false, "controller kind");
 }
 
 json ProjectionsToJson(const std::optional<CertifiedProjections>& p) {
   if (!p) return nullptr;
   json idx = json::array();
   for (int i : p->position_indices) idx.push_back(i);
-  return {{"state", NumberArray(p->state)},
-          {"positionIndices", idx},
-          {"position", p->position},
-          {"input", NumberArray(p->input)},
-          {"feedbackNorm", p->feedback_norm}};
+  json out = {{"state", NumberArray(p->state)},
+              {"positionIndices", idx},
+              {"position", p->position},
+              {"input", NumberArray(p->input)},
+              {"feedbackNorm", p->feedback_norm}};
+  if (!p->flat_input.empty()) out["flatInput"] = NumberArray(p->flat_input);
+  return out;
 }
 
 namespace {
 
 std::optional<CertifiedProjections> ProjectionsFromJson(const json& j, const std::string& w) {
   if (j.is_null()) return std::nullopt;
-  ExpectObject(j, w, {"state", "positionIndices", "position", "input", "feedbackNorm"});
+  const bool flat = j.is_object() && j.contains("flatInput");
+  if (flat) {
+    ExpectObject(j, w, {"state", "positionIndices", "position", "input", "feedbackNorm", "flatInput"});
+  } else {
+    ExpectObject(j, w, {"state", "positionIndices", "position", "input", "feedbackNorm"});
+  }
   CertifiedProjections p;
+  if (flat) p.flat_input = GetNumberArray(j, "flatInput", w);
   p.state = GetNumberArray(j, "state", w);
   const json& idx = j["positionIndices"];
   if (!idx.is_array() || idx.empty()) throw InputError("expected a non-empty array", w + "/positionIndices");
@@ -394,10 +422,14 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
   c.delta_u_radius = GetNumber(j, "deltaURadius", where);
   c.controller = GetEnum<CertifiedController>(
       j, "controller", where,
-      {{"min_norm", CertifiedController::kMinNorm}, {"linear_gain", CertifiedController::kLinearGain}});
+      {{"min_norm", CertifiedController::kMinNorm},
+       {"linear_gain", CertifiedController::kLinearGain},
+       {"flat_gain", CertifiedController::kFlatGain}});
   c.disturbance_route = GetEnum<DisturbanceRoute>(
       j, "disturbanceRoute", where,
-      {{"lipschitz", DisturbanceRoute::kLipschitz}, {"interval", DisturbanceRoute::kInterval}});
+      {{"lipschitz", DisturbanceRoute::kLipschitz},
+       {"interval", DisturbanceRoute::kInterval},
+       {"impulse_response", DisturbanceRoute::kImpulseResponse}});
   c.projections = ProjectionsFromJson(j["tubeProjections"], where + "/tubeProjections");
   {
     const std::string w = where + "/constants";
@@ -480,12 +512,12 @@ std::string CanonicalStatementBytes(const Statement& statement) {
 namespace {
 
 // The controller, the disturbance route and the projections agree: linear_gain with the
-// interval route and projections (state, input non-negative, position > 0), min_norm with the
-// Lipschitz route and none.
+// interval route and projections (state, input non-negative, position > 0), flat_gain with
+// the impulse-response route and projections, min_norm with the Lipschitz route and none.
 ValueCheck CheckProjections(const Certificate& c) {
   auto fail = [](const std::string& m) { return ValueCheck{ValueProblem::kOutOfRange, m}; };
-  const bool gain = c.controller == CertifiedController::kLinearGain;
-  if (gain != (c.disturbance_route == DisturbanceRoute::kInterval)) {
+  const bool gain = c.controller != CertifiedController::kMinNorm;
+  if (c.disturbance_route != RouteOf(c.controller)) {
     return fail(std::string("disturbanceRoute '") + DisturbanceRouteName(c.disturbance_route) +
                 "' does not go with controller '" + CertifiedControllerName(c.controller) + "'");
   }
@@ -505,6 +537,15 @@ ValueCheck CheckProjections(const Certificate& c) {
   if (!(p.position > 0) || !(p.feedback_norm >= 0)) {
     return fail("tubeProjections: position " + FormatDouble(p.position) +
                 " must be > 0 and feedbackNorm " + FormatDouble(p.feedback_norm) + " >= 0");
+  }
+  const bool flat = c.controller == CertifiedController::kFlatGain;
+  if (flat != !p.flat_input.empty() || (flat && p.flat_input.size() != p.input.size())) {
+    return fail(std::string("tubeProjections/flatInput must ") +
+                (flat ? "list one value per input" : "be absent") + " for controller '" +
+                CertifiedControllerName(c.controller) + "'");
+  }
+  for (double v : p.flat_input) {
+    if (!(v >= 0)) return fail("tubeProjections/flatInput has " + FormatDouble(v) + " < 0");
   }
   return ValueCheck{};
 }

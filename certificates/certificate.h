@@ -29,7 +29,10 @@
 // closed-loop condition, disturbanceRoute "interval": the term bounded over the tube's set,
 // and tubeProjections {state: [n], positionIndices, position, input: [m], feedbackNorm},
 // exact constants of the
-// metric and the gain per unit Riemannian distance). A planner or controller refuses a
+// metric and the gain per unit Riemannian distance), or "flat_gain" (the flat-coordinate
+// controller of models/flat_outputs.h; C1bar is its constant closed-loop condition,
+// disturbanceRoute "impulse_response": the tube is the box (T1) of controller/flat_tube.h,
+// and tubeProjections are that box itself, eta = 1). A planner or controller refuses a
 // certificate made for another controller than its bundle's.
 //
 // Reading is strict: every member required, none unknown (duplicates are refused earlier, by
@@ -118,17 +121,20 @@ struct ValidationData {
   std::int64_t num_samples = 0;
 };
 
-enum class CertifiedController { kMinNorm, kLinearGain };  // "min_norm" / "linear_gain"
-enum class DisturbanceRoute { kLipschitz, kInterval };     // "lipschitz" / "interval"
+enum class CertifiedController { kMinNorm, kLinearGain, kFlatGain };  // "min_norm" / "linear_gain" / "flat_gain"
+enum class DisturbanceRoute { kLipschitz, kInterval, kImpulseResponse };  // "lipschitz" / "interval" / "impulse_response"
 const char* CertifiedControllerName(CertifiedController c);
 const char* DisturbanceRouteName(DisturbanceRoute r);
+// The disturbance route each controller's tube takes (the only one a certificate may name).
+DisturbanceRoute RouteOf(CertifiedController c);
 
-struct CertifiedProjections {  // per unit Riemannian distance eta; exact
+struct CertifiedProjections {  // per unit Riemannian distance eta (flat_gain: the box); exact
   std::vector<double> state;   // n
   std::vector<int> position_indices;  // the state coordinates `position` projects onto
   double position = 0;
   std::vector<double> input;   // m
   double feedback_norm = 0;
+  std::vector<double> flat_input;  // m for flat_gain ("flatInput": |K e|), else empty (absent)
 };
 
 // The predicate's tubeProjections member (null when absent).
@@ -149,7 +155,7 @@ struct Certificate {
   double delta_u_radius = 0;  // delta_u holds for |x - x*|_inf <= this (> 0)
   CertifiedController controller = CertifiedController::kMinNorm;
   DisturbanceRoute disturbance_route = DisturbanceRoute::kLipschitz;
-  std::optional<CertifiedProjections> projections;  // set exactly for kLinearGain
+  std::optional<CertifiedProjections> projections;  // set exactly for kLinearGain and kFlatGain
   std::array<ConstantBound, kNumConstants> constants;  // indexed by ConstantId
   JointConfidence joint_confidence;
   std::uint64_t seed = 0;

@@ -29,7 +29,8 @@ add_dependencies(test_cli safed)
 
 safed_add_test(test_models
   models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc
-  models/test_model_cli.cc models/test_planar_metric.cc models/test_interval.cc)
+  models/test_model_cli.cc models/test_planar_metric.cc models/test_interval.cc
+  models/test_flat_outputs.cc)
 target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_models safed)
 target_link_libraries(test_models PRIVATE safed::models)
@@ -82,7 +83,8 @@ target_include_directories(test_evt_cli PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_evt_cli PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_evt_cli safed)
 
-safed_add_test(test_controller controller/test_controller.cc controller/test_tube_shape.cc)
+safed_add_test(test_controller controller/test_controller.cc controller/test_tube_shape.cc
+  controller/test_flat_tube.cc)
 target_link_libraries(test_controller PRIVATE safed::controller)
 target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})
 

@@ -95,12 +95,14 @@ cert::Certificate CertificateFromSummary(const ModelBundle& model, const Trusted
   c.delta_u_radius = s.delta_u_radius;
   if (s.projections) {
     const TubeProjections& p = *s.projections;
-    c.controller = cert::CertifiedController::kLinearGain;
-    c.disturbance_route = cert::DisturbanceRoute::kInterval;
+    c.controller = model.flat_gain ? cert::CertifiedController::kFlatGain
+                                   : cert::CertifiedController::kLinearGain;
+    c.disturbance_route = cert::RouteOf(c.controller);
     c.projections = cert::CertifiedProjections{
         std::vector<double>(p.state.data(), p.state.data() + p.state.size()),
         model.position_indices, p.position,
-        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm};
+        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm,
+        std::vector<double>(p.flat_input.data(), p.flat_input.data() + p.flat_input.size())};
   }
   for (const auto& est : s.constants) c.constant(IdOf(est.name)) = ToBound(est);
   c.joint_confidence = {s.joint_confidence, cert::JointComposition::kProduct,

@@ -8,6 +8,7 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
+#include "controller/flat_tube.h"
 #include "controller/tube_shape.h"
 #include "verify/ccm.h"
 #include "verify/evt/confidence.h"
@@ -220,7 +221,7 @@ nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
   j["joint_confidence"] = s.joint_confidence;
   j["delta_u_radius"] = s.delta_u_radius;
   j["orthogonality_residual"] = s.orthogonality_residual;
-  j["controller"] = s.projections ? "linear_gain" : "min_norm";
+  j["controller"] = s.controller;
   if (s.projections) {
     const TubeProjections& p = *s.projections;
     j["tube_projections"] = {
@@ -228,7 +229,9 @@ nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
         {"position", p.position},
         {"input", std::vector<double>(p.input.data(), p.input.data() + p.input.size())},
         {"feedback_norm", p.feedback_norm},
-        {"method", "exact (docs/tracking.md, \"Tube projections\")"}};
+        {"method", s.controller == "flat_gain"
+                       ? "exact box of the impulse response (docs/tracking.md, \"The per-axis tube\")"
+                       : "exact (docs/tracking.md, \"Tube projections\")"}};
   }
   j["validation_rows"] = s.validation_rows;
   j["validation_rows_in_domain"] = s.validation_rows_in_domain;
@@ -293,6 +296,142 @@ double DomainDiameterBound(const TrustedDomain& d) {
 
 }  // namespace
 
+namespace {
+
+// C1bar, delta_u, L_Thetaw and lambda_min_M of the min-norm and the bounded-gain controllers
+// (after phi, which the L_Thetaw route reads).
+void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
+                        const CertifyOptions& o, const SamplingOptions& so, CertifySummary* s) {
+  const bool linear = model.dynamics->kind() == "linear";
+  const bool constant_metric = model.metric->is_constant();
+  const bool constant_w = model.disturbance->kind() == "constant";
+  // C1bar.
+  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  const LinearFeedbackGain* gain = model.gain.get();
+  if (linear && constant_metric) {
+    const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx);
+    s->constants.push_back(Exact(
+        "C1bar", true,
+        gain ? MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric, *gain, model.lambda, x0)
+             : MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda, x0, g_perp),
+        gain ? "one matrix inequality (linear dynamics, constant metric, closed loop)"
+             : "one matrix inequality (linear dynamics, constant metric)"));
+  } else {
+    SamplingOptions c1o = so;
+    c1o.seed = Stream(o.seed, ConstantStream::kC1);
+    s->constants.push_back(EvtUpper("C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o),
+                                   o.c1.batch_size,
+                                   gain ? "uniform on D_x, closed-loop condition"
+                                        : "uniform on D_x",
+                                   c1o.seed, o));
+  }
+  if (gain) {
+    // The bounded-gain controller's exact constants (docs/tracking.md, "Tube projections").
+    s->projections = ExactTubeProjections(*model.metric, *gain, model.position_indices);
+    AppendExactGainConstants(model, *s->projections, s);
+  } else {
+    SamplingOptions du = so;
+    du.seed = Stream(o.seed, ConstantStream::kDeltaU);
+    s->constants.push_back(EvtUpper(
+        "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
+        o.delta_u.batch_size,
+        "x*, u* on D, x within delta_u_radius = " + FormatDouble(o.delta_u_radius) +
+            " of x*; feedback on the geodesic of " +
+            (constant_metric ? std::string("a constant metric (the straight line)")
+                             : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
+                                   std::to_string(o.geodesic.degree) + ", " +
+                                   std::to_string(o.geodesic.num_nodes) + " nodes, <= " +
+                                   std::to_string(o.geodesic.max_iterations) +
+                                   " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
+        du.seed, o));
+  }
+  if (gain) {
+    // delta_u and L_Thetaw are in already (AppendExactGainConstants).
+  } else if (constant_w && (constant_metric || model.metric->kind() == "planar_rotation")) {
+    s->constants.push_back(Exact(
+        "L_Thetaw", true, 0.0,
+        constant_metric ? "the disturbance term is constant (constant metric and w)"
+                        : "the disturbance term is constant (constant w; the rotation-invariant "
+                          "metric's enclosure does not turn with theta)"));
+  } else {
+    // b(x, u) = sup over |d| <= w + phi of ||Theta d|| with the certified phi (0 when phi is
+    // not certified: the certificate is refused then, and L_Thetaw is still reported).
+    SamplingOptions lo = so;
+    lo.seed = Stream(o.seed, ConstantStream::kLThetaW);
+    const ConstantEstimate& phi_c = s->constants.front();
+    SAFED_CHECK(phi_c.name == "phi", "phi is estimated first");
+    lo.phi = phi_c.certified && std::isfinite(phi_c.value) ? phi_c.value : 0.0;
+    const std::string term =
+        "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
+        (phi_c.certified ? FormatDouble(lo.phi) : std::string("0: phi not certified")) +
+        ") of ||Theta d||";
+    s->constants.push_back(EvtUpper(
+        "L_Thetaw",
+        SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
+        o.l_theta_w.batch_size,
+        LThetaWIsLocal(model)
+            ? "local Lipschitz constant of " + term + " (exact gradient) at (x, u) uniform on D"
+            : "slopes of " + term + " over pairs in D within pair_radius = " +
+                  FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
+        lo.seed, o));
+  }
+  if (constant_metric || model.metric->kind() == "planar_rotation") {
+    // A rotation-invariant metric M(x) = T(theta) P^-1 T(theta)^T has the eigenvalues of P^-1
+    // at every x (models/planar_metric.h).
+    s->constants.push_back(Exact("lambda_min_M", false,
+                                model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx))[0],
+                                constant_metric ? "constant metric"
+                                                : "rotation-invariant metric (eigenvalues of P^-1)"));
+  } else {
+    SamplingOptions mo = so;
+    mo.seed = Stream(o.seed, ConstantStream::kLambdaMinM);
+    s->constants.push_back(EvtLower(
+        "lambda_min_M",
+        SampleLambdaMinM(model, domain, o.lambda_min_m.num_batches * o.lambda_min_m.batch_size, mo),
+        o.lambda_min_m.batch_size, "uniform on D_x", mo.seed, o));
+  }
+
+}
+
+CoordinateBox BoxOf(const Region& r) { return {r.bounding_lower(), r.bounding_upper()}; }
+
+// The flat-gain controller's constants, all exact (docs/tracking.md, "The per-axis tube"):
+// C1bar the one constant closed-loop matrix, delta_u and lambda_min_M closed-form bounds over
+// D_x, L_Thetaw 0 (not used: the tube bounds w over D by its interval bound), and the box tube
+// (T1) from the certified phi (none when phi is not certified: the model is refused then).
+void AppendFlatGainConstants(const ModelBundle& model, const TrustedDomain& domain, CertifySummary* s) {
+  const FlatFeedbackGain& gain = *model.flat_gain;
+  const CoordinateBox x_box = BoxOf(domain.x), u_box = BoxOf(domain.u);
+  const double c1 = FlatContractionC1(gain, model.flat_metric->p(), model.lambda);
+  s->constants.push_back(Exact("C1bar", true, c1,
+                               "one constant matrix: lambda_max(P^-1/2 (A_cl^T P + P A_cl) P^-1/2) + "
+                               "2 lambda in the flat coordinates"));
+  const FlatOutputs& flat = gain.outputs();
+  const Eigen::VectorXd u_abs_max = u_box.lower.cwiseAbs().cwiseMax(u_box.upper.cwiseAbs());
+  const double s_min = flat.DzSigmaMin(x_box);
+  s->constants.push_back(Exact("delta_u", true,
+                               flat.FeedbackLipschitz(gain.k().operatorNorm(), u_abs_max, x_box),
+                               "closed-form bound of the flat controller over D"));
+  s->constants.push_back(Exact("L_Thetaw", true, 0.0,
+                               "not used: the tube bounds w over D_x x D_u (interval bound of w)"));
+  s->constants.push_back(Exact(
+      "lambda_min_M", false,
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(model.flat_metric->p()).eigenvalues()[0] * s_min * s_min,
+      "lambda_min(P) sigma_min(Dz)^2 over D_x"));
+  const ConstantEstimate& phi = s->constants.front();
+  SAFED_CHECK(phi.name == "phi", "phi is estimated first");
+  if (!phi.certified || !(c1 < 0)) return;
+  try {
+    s->projections = FlatTubeBounds(gain, *model.flat_metric, model.lambda, *model.disturbance,
+                                    phi.value, x_box, u_box, model.position_indices)
+                         .projections;
+  } catch (const InputError& e) {
+    s->reasons.push_back("flat tube: " + e.problem());
+  }
+}
+
+}  // namespace
+
 CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
                        const Dataset& validation, const CertifyOptions& o) {
   std::string error;
@@ -309,9 +448,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
 
   CertifySummary s;
   s.validation_rows = validation.size();
-  const bool linear = model.dynamics->kind() == "linear";
-  const bool constant_metric = model.metric->is_constant();
-  const bool constant_w = model.disturbance->kind() == "constant";
+  s.controller = ControllerKindName(ControllerKindOf(model));
 
   // phi from the validation data.
   const PhiSamples phi = SamplePhi(model, validation, domain);
@@ -340,90 +477,10 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     s.constants.push_back(c);
   }
 
-  // C1bar.
-  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
-  const LinearFeedbackGain* gain = model.gain.get();
-  if (linear && constant_metric) {
-    const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx);
-    s.constants.push_back(Exact(
-        "C1bar", true,
-        gain ? MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric, *gain, model.lambda, x0)
-             : MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda, x0, g_perp),
-        gain ? "one matrix inequality (linear dynamics, constant metric, closed loop)"
-             : "one matrix inequality (linear dynamics, constant metric)"));
+  if (model.flat_gain) {
+    AppendFlatGainConstants(model, domain, &s);
   } else {
-    SamplingOptions c1o = so;
-    c1o.seed = Stream(o.seed, ConstantStream::kC1);
-    s.constants.push_back(EvtUpper("C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o),
-                                   o.c1.batch_size,
-                                   gain ? "uniform on D_x, closed-loop condition"
-                                        : "uniform on D_x",
-                                   c1o.seed, o));
-  }
-  if (gain) {
-    // The bounded-gain controller's exact constants (docs/tracking.md, "Tube projections").
-    s.projections = ExactTubeProjections(*model.metric, *gain, model.position_indices);
-    AppendExactGainConstants(model, *s.projections, &s);
-  } else {
-    SamplingOptions du = so;
-    du.seed = Stream(o.seed, ConstantStream::kDeltaU);
-    s.constants.push_back(EvtUpper(
-        "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
-        o.delta_u.batch_size,
-        "x*, u* on D, x within delta_u_radius = " + FormatDouble(o.delta_u_radius) +
-            " of x*; feedback on the geodesic of " +
-            (constant_metric ? std::string("a constant metric (the straight line)")
-                             : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
-                                   std::to_string(o.geodesic.degree) + ", " +
-                                   std::to_string(o.geodesic.num_nodes) + " nodes, <= " +
-                                   std::to_string(o.geodesic.max_iterations) +
-                                   " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
-        du.seed, o));
-  }
-  if (gain) {
-    // delta_u and L_Thetaw are in already (AppendExactGainConstants).
-  } else if (constant_w && (constant_metric || model.metric->kind() == "planar_rotation")) {
-    s.constants.push_back(Exact(
-        "L_Thetaw", true, 0.0,
-        constant_metric ? "the disturbance term is constant (constant metric and w)"
-                        : "the disturbance term is constant (constant w; the rotation-invariant "
-                          "metric's enclosure does not turn with theta)"));
-  } else {
-    // b(x, u) = sup over |d| <= w + phi of ||Theta d|| with the certified phi (0 when phi is
-    // not certified: the certificate is refused then, and L_Thetaw is still reported).
-    SamplingOptions lo = so;
-    lo.seed = Stream(o.seed, ConstantStream::kLThetaW);
-    const ConstantEstimate& phi_c = s.constants.front();
-    SAFED_CHECK(phi_c.name == "phi", "phi is estimated first");
-    lo.phi = phi_c.certified && std::isfinite(phi_c.value) ? phi_c.value : 0.0;
-    const std::string term =
-        "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
-        (phi_c.certified ? FormatDouble(lo.phi) : std::string("0: phi not certified")) +
-        ") of ||Theta d||";
-    s.constants.push_back(EvtUpper(
-        "L_Thetaw",
-        SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
-        o.l_theta_w.batch_size,
-        LThetaWIsLocal(model)
-            ? "local Lipschitz constant of " + term + " (exact gradient) at (x, u) uniform on D"
-            : "slopes of " + term + " over pairs in D within pair_radius = " +
-                  FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
-        lo.seed, o));
-  }
-  if (constant_metric || model.metric->kind() == "planar_rotation") {
-    // A rotation-invariant metric M(x) = T(theta) P^-1 T(theta)^T has the eigenvalues of P^-1
-    // at every x (models/planar_metric.h).
-    s.constants.push_back(Exact("lambda_min_M", false,
-                                model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx))[0],
-                                constant_metric ? "constant metric"
-                                                : "rotation-invariant metric (eigenvalues of P^-1)"));
-  } else {
-    SamplingOptions mo = so;
-    mo.seed = Stream(o.seed, ConstantStream::kLambdaMinM);
-    s.constants.push_back(EvtLower(
-        "lambda_min_M",
-        SampleLambdaMinM(model, domain, o.lambda_min_m.num_batches * o.lambda_min_m.batch_size, mo),
-        o.lambda_min_m.batch_size, "uniform on D_x", mo.seed, o));
+    AppendCcmConstants(model, domain, o, so, &s);
   }
 
   // Decision.
@@ -443,7 +500,8 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
   if (lm.certified && !(lm.value > 0)) {
     s.reasons.push_back("lambda_min_M: bound " + FormatDoubleOrInf(lm.value) + " is not positive");
   }
-  s.delta_u_radius = gain ? DomainDiameterBound(domain) : o.delta_u_radius;
+  const bool exact_feedback = ControllerKindOf(model) != ControllerKind::kMinNorm;
+  s.delta_u_radius = exact_feedback ? DomainDiameterBound(domain) : o.delta_u_radius;
   s.orthogonality_residual = MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
   if (s.orthogonality_residual > o.orthogonality_tolerance) {
     s.reasons.push_back("orthogonality condition violated (residual " +

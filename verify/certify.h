@@ -103,7 +103,9 @@ struct CertifySummary {
   std::vector<ConstantEstimate> constants;  // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
   double joint_confidence = 0.0;
   double delta_u_radius = 0.0;  // delta_u holds for |x - x*|_inf <= this (its pairs' radius)
-  // The bounded-gain controller's exact tube projections (null for min-norm).
+  std::string controller;  // ControllerKindName of the bundle's controller
+  // The bounded-gain controller's exact tube projections per unit eta, or the flat-gain
+  // controller's box tube (null for min-norm).
   std::optional<TubeProjections> projections;
   double orthogonality_residual = 0.0;
   std::int64_t validation_rows = 0, validation_rows_in_domain = 0;

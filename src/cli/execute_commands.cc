@@ -113,7 +113,7 @@ void RegisterExecuteCommand(CLI::App& app) {
       "execute",
       "Execute a plan K times on the true simulated system with the CCM tracking controller; "
       "the certificate must pass the gate for the bundle (exit 3 naming the failed check)");
-  cmd->add_option("--plan", a->plan, "Plan file (safed-plan/2)");
+  cmd->add_option("--plan", a->plan, "Plan file (safed-plan/3)");
   AddGateOptions(cmd, a.get());
   cmd->add_option("--out", a->out, "Write the rollouts here (format safed-rollouts/1)");
   cmd->add_option("--runs", a->runs, "Number of executions K (default 20)")->check(CLI::Range(1, 1000000));

@@ -170,7 +170,7 @@ void RunPlan(const PlanArgs& args) {
               FormatDouble(max_eta).c_str());
   if (plan.tube) {
     std::printf(" (Euclidean tube radius %s)",
-                FormatDouble(EuclideanRadius(max_eta, plan.tube->lambda_min_m)).c_str());
+                FormatDouble(StateRadius(max_eta, *plan.tube)).c_str());
   }
   std::printf("\n");
   for (const DrawRegion& region : l.scenario.regions) {
@@ -222,7 +222,7 @@ void RegisterPlanCommands(CLI::App& app) {
   AddCommonOptions(plan, &args->common);
   plan->add_option("--planner", args->planner, "safed (default), unsafe or naive");
   plan->add_option("--seed", args->seed, "Seed of the planner's draws (default 1)");
-  plan->add_option("--out", args->out, "Write the plan here (format safed-plan/1)");
+  plan->add_option("--out", args->out, "Write the plan here (format safed-plan/3)");
   plan->add_option("--max-iterations", args->max_iterations,
                    "Iteration budget (default: the scenario's planner options)")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{100000000}));
@@ -233,7 +233,7 @@ void RegisterPlanCommands(CLI::App& app) {
       "check",
       "Re-verify a plan from scratch at a finer resolution (dynamics, tube, collisions, D); "
       "exit 3 naming the failed check");
-  check->add_option("plan", check_args->plan, "Plan file (safed-plan/2)")->required();
+  check->add_option("plan", check_args->plan, "Plan file (safed-plan/3)")->required();
   AddCommonOptions(check, &check_args->common);
   check->add_option("--refine", check_args->refine,
                     "Fine RK4 steps per plan grid interval (default 8)")

@@ -7,6 +7,7 @@ add_library(safed_controller
   ccm_controller.cc
   tube.cc
   tube_shape.cc
+  flat_tube.cc
 )
 add_library(safed::controller ALIAS safed_controller)
 target_link_libraries(safed_controller PUBLIC safed::models PRIVATE PkgConfig::IPOPT)

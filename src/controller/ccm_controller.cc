@@ -51,8 +51,29 @@ CcmController::CcmController(const Dynamics& dynamics, const Metric& metric,
   }
 }
 
+CcmController::CcmController(const Dynamics& dynamics, const FlatMetric& metric,
+                             const FlatFeedbackGain& gain, double lambda,
+                             const CcmControllerOptions& options)
+    : CcmController(dynamics, metric, nullptr, lambda, options) {
+  if (&gain.outputs() != dynamics.flat_outputs() || &metric.outputs() != &gain.outputs()) {
+    throw InputError("the flat gain and metric must be on the dynamics' own flat outputs", "controller");
+  }
+  flat_gain_ = &gain;
+  flat_metric_ = &metric;
+}
+
 ControlStep CcmController::Compute(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                                    const Eigen::VectorXd& x) {
+  if (flat_gain_) {
+    ControlStep step;
+    step.u = flat_gain_->Control(x_star, u_star, x);
+    step.feedback.u_fb = step.u - u_star;
+    step.feedback.feasible = step.u.allFinite();
+    const Eigen::VectorXd e = flat_gain_->outputs().Error(x, x_star);
+    step.energy = e.dot(flat_metric_->p() * e);
+    step.geodesic_status = GeodesicStatus::kStraightLine;
+    return step;
+  }
   last_ = solver_.Solve(x_star, x, options_.warm_start && have_last_ ? &last_ : nullptr);
   have_last_ = true;
   ControlStep step;

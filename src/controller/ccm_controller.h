@@ -16,6 +16,7 @@
 #include "controller/feedback.h"
 #include "controller/geodesic.h"
 #include "models/components.h"
+#include "models/flat_outputs.h"
 
 namespace safed {
 
@@ -43,6 +44,11 @@ class CcmController {
   // and match the models' dimensions (InputError otherwise).
   CcmController(const Dynamics& dynamics, const Metric& metric, const LinearFeedbackGain* gain,
                 double lambda, const CcmControllerOptions& options = {});
+  // The flat-gain controller (F1) of models/flat_outputs.h: no geodesic is solved; the step's
+  // energy is ||z(x) - z(x*)||_P^2, the flat metric's exact squared distance when the straight
+  // line in z stays where z is invertible. Both must outlive the controller.
+  CcmController(const Dynamics& dynamics, const FlatMetric& metric, const FlatFeedbackGain& gain,
+                double lambda, const CcmControllerOptions& options = {});
 
   ControlStep Compute(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                       const Eigen::VectorXd& x);
@@ -54,6 +60,8 @@ class CcmController {
   const Dynamics& dynamics_;
   const Metric& metric_;
   const LinearFeedbackGain* gain_ = nullptr;
+  const FlatFeedbackGain* flat_gain_ = nullptr;
+  const FlatMetric* flat_metric_ = nullptr;
   double lambda_;
   CcmControllerOptions options_;
   GeodesicSolver solver_;

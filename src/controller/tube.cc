@@ -1,7 +1,7 @@
 #include "controller/tube.h"
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -28,6 +28,9 @@ bool TubeConstants::IsValid(std::string* error) const {
   }
   if (!(delta_u_radius > 0)) {
     return fail("delta_u_radius must be > 0 (infinity: no limit), got " + std::to_string(delta_u_radius));
+  }
+  if (stationary && (!projections || projections->flat_input.size() == 0)) {
+    return fail("a stationary tube needs its projections with flat_input");
   }
   if (projections) {
     const Eigen::Index n = projections->state.size(), m = projections->input.size();
@@ -114,6 +117,7 @@ bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w) 
 }
 
 double TubeGrowthRate(const TubeConstants& c) {
+  if (c.stationary) return 0.0;
   if (c.projections) return -c.lambda;
   return -c.lambda + c.l_theta_w * (1.0 + c.delta_u / std::sqrt(c.lambda_min_m));
 }
@@ -126,6 +130,10 @@ std::vector<double> IntegrateTube(const std::vector<double>& times_s,
   const double a = TubeGrowthRate(c);
   std::vector<double> eta(times_s.size());
   eta[0] = eta0;
+  if (c.stationary) {
+    std::fill(eta.begin(), eta.end(), eta0);
+    return eta;
+  }
   for (std::size_t k = 0; k + 1 < times_s.size(); ++k) {
     const double h = times_s[k + 1] - times_s[k];
     SAFED_CHECK(h >= 0, "tube time grid must not decrease");
@@ -141,6 +149,7 @@ std::vector<double> IntegrateTube(const std::vector<double>& times_s,
 }
 
 double TubeClosedForm(double eta0, double disturbance_term, double t_s, const TubeConstants& c) {
+  if (c.stationary) return eta0;
   const double a = TubeGrowthRate(c), b = disturbance_term;
   if (a == 0.0) return eta0 + b * t_s;
   // eta0 e^{a t} + b (e^{a t} - 1) / a, with expm1: no cancellation for small a t.
@@ -165,7 +174,17 @@ double StateHalfWidth(double eta, const TubeConstants& c, Eigen::Index k) {
   return c.projections ? eta * c.projections->state[k] : EuclideanRadius(eta, c.lambda_min_m);
 }
 
+double InitialEta(double eta0, const TubeConstants& c) {
+  if (!c.stationary) return eta0;
+  if (eta0 != 0.0) {
+    throw InputError("the flat controller's tube holds for runs that start on the nominal: eta0 "
+                     "must be 0, got " + std::to_string(eta0), "eta0");
+  }
+  return 1.0;
+}
+
 double StateRadius(double eta, const TubeConstants& c) {
+  if (c.stationary) return eta * c.projections->state.norm();
   const double ball = EuclideanRadius(eta, c.lambda_min_m);
   return c.projections ? std::min(ball, eta * c.projections->state.norm()) : ball;
 }

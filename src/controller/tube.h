@@ -27,11 +27,16 @@ struct TubeProjections {
   double position = 0.0;  // ||(x - x*)_pos|| <= eta position (the workspace's position indices)
   Eigen::VectorXd input;  // m: |u_fb,i| <= eta input[i]
   double feedback_norm = 0.0;  // ||u_fb|| <= eta feedback_norm
-  // Sizes n and m, every value finite and >= 0 (position and feedback_norm > 0).
+  // The flat-gain controller's box tube only (else empty): |K e| <= flat_input, the feedback
+  // in the flat inputs, from which FlatOutputs::InputHalfWidths bounds u - u* for a given
+  // nominal range and u* (tighter than `input`, which holds for every nominal in D).
+  Eigen::VectorXd flat_input;
+  // Sizes n and m (flat_input: 0 or m), every value finite and >= 0 (position and
+  // feedback_norm > 0).
   bool IsValid(int n, int m, std::string* error) const;
   bool operator==(const TubeProjections& o) const {
     return state == o.state && position == o.position && input == o.input &&
-           feedback_norm == o.feedback_norm;
+           feedback_norm == o.feedback_norm && flat_input == o.flat_input;
   }
 };
 
@@ -51,11 +56,17 @@ struct TubeConstants {
   // (controller/tube_shape.h TubeStepOverSet) and the growth rate is -lambda (l_theta_w and
   // delta_u are not used). Without: the min-norm controller's ball tube, as above.
   std::optional<TubeProjections> projections;
+  // The flat-gain controller's tube (controller/flat_tube.h): the projections are the tube
+  // itself, a box that holds at every time for a run that starts on its nominal; eta is its
+  // scale and stays 1 (InitialEta), the growth rate is 0 and no Riemannian ball applies
+  // (StateRadius is then the box's). Requires projections.
+  bool stationary = false;
   bool IsValid(std::string* error) const;
   bool operator==(const TubeConstants& o) const {
     return lambda == o.lambda && phi == o.phi && l_theta_w == o.l_theta_w &&
            delta_u == o.delta_u && lambda_min_m == o.lambda_min_m &&
-           delta_u_radius == o.delta_u_radius && projections == o.projections;
+           delta_u_radius == o.delta_u_radius && projections == o.projections &&
+           stationary == o.stationary;
   }
 };
 
@@ -100,8 +111,12 @@ bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w);
 
 // The growth coefficient a = -lambda + L_Thetaw (1 + delta_u / sqrt(lambda_min_M)):
 // eta' = a eta + disturbance_term; a = -lambda with projections (the term is bounded over the
-// tube's set instead).
+// tube's set instead); 0 for a stationary tube.
 double TubeGrowthRate(const TubeConstants& c);
+
+// eta at the start of a plan from the scenario's eta0: eta0, or 1 for a stationary tube, which
+// holds only for runs that start on the nominal (InputError unless eta0 is 0).
+double InitialEta(double eta0, const TubeConstants& c);
 
 // RK4 on the scalar ODE over the time grid `times_s` (increasing), the disturbance term given
 // at the grid points and interpolated linearly between them (midpoints: the average).
@@ -111,7 +126,7 @@ std::vector<double> IntegrateTube(const std::vector<double>& times_s,
                                   const TubeConstants& c);
 
 // Closed form for a constant disturbance term b: eta(t) = (eta0 + b/a) e^{a t} - b/a
-// (eta0 + b t when a = 0).
+// (eta0 + b t when a = 0; eta0 for a stationary tube, as IntegrateTube).
 double TubeClosedForm(double eta0, double disturbance_term, double t_s, const TubeConstants& c);
 
 // Euclidean radius that contains every x with d(x, x*) <= eta: eta / sqrt(lambda_min_M).
@@ -125,6 +140,7 @@ double FeedbackBallRadius(double eta, const TubeConstants& c);
 //   PositionRadius:  ||(x - x*)_pos|| <= eta position  |  EuclideanRadius
 //   StateHalfWidth:  |x_k - x*_k| <= eta state[k]      |  EuclideanRadius
 //   StateRadius:     ||x - x*|| <= the smaller of EuclideanRadius and eta ||state||
+//                    (eta ||state|| alone for a stationary tube)
 //   InputHalfWidth:  |u_fb,i| <= eta input[i]          |  FeedbackBallRadius
 double PositionRadius(double eta, const TubeConstants& c);
 double StateHalfWidth(double eta, const TubeConstants& c, Eigen::Index k);

@@ -46,6 +46,11 @@ bool TubeProjections::IsValid(int n, int m, std::string* error) const {
       !std::isfinite(feedback_norm)) {
     return fail("tube projections: position must be finite and > 0, feedback_norm finite");
   }
+  if (flat_input.size() != 0 &&
+      (flat_input.size() != m || !flat_input.allFinite() || flat_input.minCoeff() < 0)) {
+    return fail("tube projections: flat_input must be empty or " + std::to_string(m) +
+                " finite values >= 0");
+  }
   return true;
 }
 
@@ -121,6 +126,11 @@ TubeStepResult TubeStepOverSet(const Metric& metric, const DisturbanceBound& w,
   TubeStepResult r;
   r.eta_end = std::numeric_limits<double>::infinity();
   if (!(eta_start >= 0) || !std::isfinite(eta_start)) return r;
+  if (c.stationary) {  // the box holds whatever the disturbance term along the step
+    r.eta_end = r.radius = eta_start;
+    r.iterations = 0;
+    return r;
+  }
   const Eigen::VectorXd lo = x_a.cwiseMin(x_b) - bow, hi = x_a.cwiseMax(x_b) + bow;
   double radius = eta_start;
   constexpr int kMaxIterations = 30;

@@ -168,4 +168,11 @@ double PercentileRadius(const Eigen::MatrixXd& training, const Eigen::MatrixXd& 
   return dists[k];
 }
 
+Eigen::VectorXd Region::bounding_lower() const {
+  return is_box() ? lower() : Eigen::VectorXd(lower().array() - radius());
+}
+Eigen::VectorXd Region::bounding_upper() const {
+  return is_box() ? upper() : Eigen::VectorXd(upper().array() + radius());
+}
+
 }  // namespace safed

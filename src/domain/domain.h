@@ -37,6 +37,9 @@ class Region {
 
   bool is_box() const;
   int dim() const;
+  // The region's bounding box (a box's own bounds; a ball union's centres' box widened by r).
+  Eigen::VectorXd bounding_lower() const;
+  Eigen::VectorXd bounding_upper() const;
   const Eigen::VectorXd& lower() const;   // box only (or the centres' bounding box)
   const Eigen::VectorXd& upper() const;
   const Eigen::MatrixXd& centers() const; // ball union only

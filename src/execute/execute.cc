@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "common/error.h"
 #include "common/file_io.h"
@@ -56,6 +57,27 @@ bool InsideProjections(const TubeProjections& p, const std::vector<int>& positio
     if (!within(std::abs(u_fb[i]), eta * p.input[i])) return false;
   }
   return true;
+}
+
+// The stationary tube's scale at x: the largest ratio |x_k - x*_k| / state[k] (1 on the box's
+// boundary), the quantity its eta = 1 bounds.
+double BoxDistance(const TubeProjections& p, const Eigen::VectorXd& e) {
+  double d = 0.0;
+  for (Eigen::Index k = 0; k < e.size(); ++k) {
+    const double r = std::abs(e[k]);
+    d = std::max(d, p.state[k] > 0 ? r / p.state[k] : (r > 0 ? std::numeric_limits<double>::infinity() : 0.0));
+  }
+  return d;
+}
+
+std::unique_ptr<CcmController> MakeController(const ModelBundle& model, const TubeConstants& tube,
+                                              const CcmControllerOptions& options) {
+  if (model.flat_gain) {
+    return std::make_unique<CcmController>(*model.dynamics, *model.flat_metric, *model.flat_gain,
+                                           tube.lambda, options);
+  }
+  return std::make_unique<CcmController>(*model.dynamics, *model.metric, model.gain.get(), tube.lambda,
+                                         options);
 }
 
 NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {
@@ -213,7 +235,7 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   }
   for (double e : nominal.eta) s.max_eta = std::max(s.max_eta, e);
   s.tube_within_delta_u_radius =
-      EuclideanRadius(s.max_eta, p.tube.lambda_min_m) <= p.tube.delta_u_radius;
+      StateRadius(s.max_eta, p.tube) <= p.tube.delta_u_radius;
   const int steps = static_cast<int>(nominal.x.rows()) - 1;
   const int sim_per_control = Multiple(o.control_period_s, o.sim_dt_s);
   s.control_steps = steps;
@@ -227,8 +249,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
     run.run = r;
     run.seed = StreamSeed(o.seed, kExecuteStream, static_cast<std::uint64_t>(r));
     Rng rng(run.seed);
-    CcmController controller(*model.dynamics, *model.metric, model.gain.get(), p.tube.lambda,
-                             o.controller);
+    const std::unique_ptr<CcmController> controller_ptr = MakeController(model, p.tube, o.controller);
+    CcmController& controller = *controller_ptr;
     std::vector<double> errors, times;
     std::vector<Eigen::VectorXd> kept_x, kept_xs, kept_u;
     Eigen::VectorXd x = nominal.x.row(0).transpose();
@@ -244,13 +266,14 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
       const auto t0 = std::chrono::steady_clock::now();
       const ControlStep step = controller.Compute(xs, us, x);
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-      const double eta = nominal.eta[c], d = step.distance(), err = (x - xs).norm();
+      const double eta = nominal.eta[c], err = (x - xs).norm();
+      const double d = p.tube.stationary ? BoxDistance(*p.tube.projections, x - xs) : step.distance();
       errors.push_back(err);
       const double ratio = eta > 0 ? d / eta : (d > 0 ? std::numeric_limits<double>::infinity() : 0.0);
       run.worst_distance_ratio = std::max(run.worst_distance_ratio, ratio);
       // NaN-aware: a diverged state, distance or tube counts as a violation.
       if (!(d <= eta)) ++run.events.tube_violations;
-      if (!(err <= EuclideanRadius(eta, p.tube.lambda_min_m))) ++run.events.euclidean_violations;
+      if (!(err <= StateRadius(eta, p.tube))) ++run.events.euclidean_violations;
       if (!(std::isfinite(eta) && x.allFinite() && step.u.allFinite())) ++run.events.non_finite;
       if (step.feedback.feasible && step.feedback.u_fb.norm() > p.tube.delta_u * err * (1 + 1e-9) + 1e-12) {
         ++run.events.delta_u_exceeded;  // the certified ||u_fb|| <= delta_u ||x - x*|| failed
@@ -276,7 +299,7 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
         Eigen::VectorXd at(goal.indices.size());
         for (std::size_t i = 0; i < goal.indices.size(); ++i) at[i] = x[goal.indices[i]];
         run.goal_error = (at - center).norm();
-        run.goal_reached = run.goal_error <= goal.mu + EuclideanRadius(eta, p.tube.lambda_min_m);
+        run.goal_reached = run.goal_error <= goal.mu + StateRadius(eta, p.tube);
         break;
       }
       if (!domain.u.Contains(u)) ++run.events.domain_u_exits;

@@ -24,6 +24,7 @@ add_library(safed_learn
   ccm_sdp.cc
   gain_sdp.cc
   gain_ccm.cc
+  flat_gain.cc
   planar_ccm.cc
   torch_train.cc
   train.cc

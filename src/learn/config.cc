@@ -60,8 +60,17 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
     }
     return;
   }
+  if (key == "rates_per_s") {
+    if (!v.is_array() || v.empty()) fail("must be a non-empty list of rates");
+    for (const json& e : v) {
+      if (!e.is_number() || !(e.get<double>() > 0) || !std::isfinite(e.get<double>())) {
+        fail("must list finite rates > 0 (1/s)");
+      }
+    }
+    return;
+  }
   if (key == "w_inputs" || key == "position_indices" || key == "state_targets" ||
-      key == "input_targets") {
+      key == "input_targets" || key == "nominal_input_abs") {
     if (!v.is_array() || (v.empty() && key != "w_inputs")) fail("must be a non-empty list");
     for (const json& e : v) {
       const bool integer = key == "w_inputs" || key == "position_indices";
@@ -78,13 +87,17 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
       fail("must be \"constant\" (per-component largest |xdot - hhat| times 1 + margin) or \"network\" (hinge loss)");
     return;
   }
-  if (key == "metric" && v.is_string() && v.get<std::string>() == "planar_gain") return;
+  if (key == "metric" && v.is_string() &&
+      (v.get<std::string>() == "planar_gain" || v.get<std::string>() == "flat_gain")) {
+    return;
+  }
   if (key == "metric") {
     if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural" &&
                            v.get<std::string>() != "constant"))
       fail("must be \"planar\" (jackal: W = T(theta) P T(theta)^T by SDP), \"planar_gain\" (the "
-           "same metric with the bounded-gain controller, by SDP), \"constant\" (quad10d: "
-           "constant W by SDP) or \"neural\" (the paper's networks)");
+           "same metric with the bounded-gain controller, by SDP), \"flat_gain\" (quad10d: "
+           "the flat-coordinate controller and metric), \"constant\" (quad10d: constant W by "
+           "SDP) or \"neural\" (the paper's networks)");
     return;
   }
   if (key == "activation") {
@@ -100,7 +113,7 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   const std::set<std::string> integers = {"epochs", "batch_size", "points_per_epoch",
                                           "max_iterations", "max_centers",
                                           "initial_points", "check_points", "add_per_round",
-                                          "rounds", "lambda_grid", "refine_iterations"};
+                                          "rounds", "lambda_grid", "refine_iterations", "sweeps"};
   if (integers.count(key)) {
     if (!v.is_number_integer()) fail("must be an integer");
     const long long i = v.get<long long>();
@@ -265,7 +278,19 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
   }
   if (system == "quad10d") {
     return {{"w", {{"floor", 1e-3}, {"margin", 0.02}}},
-            {"metric", "constant"},
+            // The flat-coordinate controller (docs/tracking.md, "Flat coordinates"): poles per
+            // axis chosen from rates_per_s for the smallest box tube against the targets
+            // (x-coordinates: positions, velocities, thrust, roll, pitch, yaw; inputs). "constant"
+            // gives the constant CCM by SDP with the min-norm controller (the paper's).
+            {"metric", "flat_gain"},
+            {"flat_gain", {{"rates_per_s", {0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}},
+                           {"position_indices", {0, 1, 2}},
+                           {"state_targets", {0.15, 0.15, 0.15, 0.3, 0.3, 0.3, 0.5, 0.1, 0.1, 0.1}},
+                           {"input_targets", {1.8, 0.9, 0.9, 0.9}},
+                           {"nominal_input_abs", {0.5, 0.2, 0.2, 0.2}},
+                           {"design_phi", 0.003},
+                           {"lambda_fraction", 0.9},
+                           {"sweeps", 3}}},
             // The paper's neural CCM (W of (vx, vy, vz); paper 3 x 256 networks, here 64-64
             // for 2-core training) at the paper's lambda = 1.29 (a constant), tau -0.1 (paper
             // -0.01), 1,200 epochs, on the trusted box, with "metric": "neural"; not the
@@ -281,8 +306,12 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
                      {"lambda_tol", 1e-2}, {"max_iterations", 500}, {"lambda_fraction", 0.8},
                      {"initial_points", 32}, {"check_points", 20000}, {"add_per_round", 16},
                      {"rounds", 5}}},
-            {"domain", {{"thrust_min_over_g", 0.8}, {"thrust_max_over_g", 1.25},
-                        {"max_tilt_rad", M_PI / 6}}}};
+            // The trusted box: thrust and tilt near hover. The flat tube's jerk disturbance grows
+            // with thrust times the sine of the tilt (the attitude noise turns the thrust), so
+            // the default is 15 degrees and 0.85 g .. 1.15 g (the constant CCM shipped before
+            // used 30 degrees and 0.8 g .. 1.25 g: {"thrust_min_over_g": 0.8, ...}).
+            {"domain", {{"thrust_min_over_g", 0.85}, {"thrust_max_over_g", 1.15},
+                        {"max_tilt_rad", M_PI / 12}}}};
   }
   throw InputError("training is not implemented for system '" + system +
                        "' (supported: crazyflie, jackal, quad10d)",

@@ -23,6 +23,7 @@
 
 #include "datasets/true_system.h"
 #include "models/components.h"
+#include "models/flat_outputs.h"
 #include "models/gain.h"
 #include "models/planar_metric.h"
 
@@ -330,6 +331,42 @@ struct BoundedGainResult {
 // Throws InputError naming the option for invalid options or sizes that do not match `dyn`.
 BoundedGainResult TrainBoundedGainCcm(const Dynamics& dyn, const Box& state_box,
                                       const BoundedGainOptions& options);
+
+// ---------------------------------------------------------------- flat-gain controller
+// The flat-gain controller (models/flat_outputs.h) for dynamics with flat outputs: each
+// integrator chain of length r gets the gain that places its r poles at -omega
+// (nu = -sum_k C(r, k) omega^(r - k) z_ck, (s + omega)^r), omega chosen per chain from
+// `rates_per_s` by coordinate descent (`sweeps` passes over the chains) to minimise the
+// largest ratio of the box tube (controller/flat_tube.h, with w over the box and
+// `design_phi`) to its targets: the state half-widths against `state_targets` (n) and the
+// feedback half-widths at the box's centre with |u*| = nominal_input_abs against
+// `input_targets` (m); a 0 target is no target. P solves the
+// Lyapunov equation A_cl^T P + P A_cl = -I; lambda = lambda_fraction times the rate it
+// certifies, 1 / (2 lambda_max(P)).
+struct FlatGainOptions {
+  std::vector<double> rates_per_s;  // candidate omegas, each > 0
+  Eigen::VectorXd state_targets;    // n
+  Eigen::VectorXd input_targets;    // m
+  Eigen::VectorXd nominal_input_abs;  // m: the |u*| the input targets are judged at
+  double design_phi = 0.0;
+  double lambda_fraction = 0.9;
+  int sweeps = 3;
+  bool IsValid(std::string* why) const;
+};
+
+struct FlatGainDesign {
+  Eigen::MatrixXd k, p;
+  double lambda = 0.0;
+  double max_ratio = 0.0;  // the objective at the design (<= 1: every target met)
+  std::vector<double> omegas_per_s;  // per chain
+  nlohmann::json info;
+};
+
+// Throws InputError for invalid options, sizes that do not match the outputs, or when no
+// candidate gives a finite tube.
+FlatGainDesign DesignFlatGain(const FlatOutputs& outputs, const DisturbanceBound& w,
+                              const CoordinateBox& x_box, const CoordinateBox& u_box,
+                              const std::vector<int>& position_indices, const FlatGainOptions& o);
 
 // ---------------------------------------------------------------- networks (libtorch)
 struct MlpSpec {

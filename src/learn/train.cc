@@ -21,6 +21,8 @@
 #include "domain/domain.h"
 #include "learn/learn.h"
 #include "learn/train.h"
+
+#include "controller/flat_tube.h"
 #include "models/bundle.h"
 #include "models/planar_metric.h"
 #include "verify/ccm.h"
@@ -512,6 +514,33 @@ Mlp CalibrateW(const Mlp& w, const Eigen::MatrixXd& x, const Eigen::MatrixXd& u,
   return Mlp(std::move(layers), "calibrated w");
 }
 
+// The flat_gain config block on the trusted box x U, against w (learn.h DesignFlatGain).
+FlatGainDesign DesignFlat(const FlatOutputs& flat, const DisturbanceBound& w, const Box& dx,
+                          const Box& du, const json& fj, std::vector<int>* positions) {
+  FlatGainOptions o;
+  o.rates_per_s = fj.at("rates_per_s").get<std::vector<double>>();
+  const std::vector<double> st = fj.at("state_targets").get<std::vector<double>>();
+  const std::vector<double> it = fj.at("input_targets").get<std::vector<double>>();
+  const std::vector<double> nu = fj.at("nominal_input_abs").get<std::vector<double>>();
+  o.nominal_input_abs = Eigen::Map<const Eigen::VectorXd>(nu.data(), static_cast<Eigen::Index>(nu.size()));
+  o.state_targets = Eigen::Map<const Eigen::VectorXd>(st.data(), static_cast<Eigen::Index>(st.size()));
+  o.input_targets = Eigen::Map<const Eigen::VectorXd>(it.data(), static_cast<Eigen::Index>(it.size()));
+  o.design_phi = fj.at("design_phi").get<double>();
+  o.lambda_fraction = fj.at("lambda_fraction").get<double>();
+  o.sweeps = fj.at("sweeps").get<int>();
+  *positions = fj.at("position_indices").get<std::vector<int>>();
+  for (int i : *positions) {
+    if (i >= flat.state_dim()) {
+      throw InputError("position index " + std::to_string(i) + " is not a state", "config: field 'flat_gain.position_indices'");
+    }
+  }
+  try {
+    return DesignFlatGain(flat, w, {dx.lower, dx.upper}, {du.lower, du.upper}, *positions, o);
+  } catch (const InputError& e) {
+    throw InputError(e.problem(), "config: field 'flat_gain'");
+  }
+}
+
 json ReadConfig(const TrainRequest& req) {
   json user;
   if (!req.config_path.empty()) {
@@ -617,8 +646,9 @@ nlohmann::json RunTraining(const TrainRequest& req) {
       solver_log = cr.log;
       metric = std::move(cr.metric);
       lambda = cr.lambda;
-    } else {
-      throw InputError("quad10d's metric must be \"constant\" (SDP) or \"neural\", got \"" + kind + "\"",
+    } else if (kind != "flat_gain") {  // flat_gain: designed against w, below
+      throw InputError("quad10d's metric must be \"flat_gain\", \"constant\" (SDP) or \"neural\", got \"" +
+                           kind + "\"",
                        "config: field 'metric'");
     }
   } else {  // jackal
@@ -756,9 +786,26 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     wbound = std::make_unique<NetworkDisturbanceBound>(std::move(wnet), n, m, w_inputs);
   }
 
-  // The bounded-gain controller: metric and gain by one SDP against w (docs/tracking.md).
+  // The flat-gain controller on the dynamics' flat outputs (docs/tracking.md).
   std::unique_ptr<LinearFeedbackGain> gain;
+  std::unique_ptr<FlatFeedbackGain> flat_gain;
   std::vector<int> gain_positions;
+  if (!metric && dynamics->flat_outputs()) {
+    const auto t = Clock::now();
+    const FlatGainDesign d = DesignFlat(*dynamics->flat_outputs(), *wbound, trusted_x, sys->input_set(),
+                                        config.at("flat_gain"), &gain_positions);
+    timings["ccm_s"] = Seconds(t);
+    quality["ccm_solver"] = d.info;
+    Say(req.quiet, "flat gain: poles per chain " + nlohmann::json(d.omegas_per_s).dump() +
+                       ", lambda " + FormatDouble(d.lambda) + ", largest tube / target " +
+                       FormatDouble(d.max_ratio));
+    metric = std::make_unique<FlatMetric>(d.p, *dynamics->flat_outputs());
+    flat_gain = std::make_unique<FlatFeedbackGain>(d.k, *dynamics->flat_outputs());
+    lambda = d.lambda;
+    quality["c1"] = {{"method", "exact: one constant matrix in the flat coordinates"},
+                     {"max_eig_c1", FlatContractionC1(*flat_gain, d.p, lambda)}};
+  }
+  // The bounded-gain controller: metric and gain by one SDP against w (docs/tracking.md).
   if (!metric) {
     const auto t = Clock::now();
     const json& bg = config.at("bounded_gain");
@@ -799,7 +846,9 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   }
   quality["nominal_error"] = NominalError(*dynamics, *sys, req.seed + 3);
   const auto t_c1 = Clock::now();
-  quality["c1"] = C1Quality(*dynamics, *metric, gain.get(), lambda, trusted_x, 100000, req.seed + 4);
+  if (!flat_gain) {
+    quality["c1"] = C1Quality(*dynamics, *metric, gain.get(), lambda, trusted_x, 100000, req.seed + 4);
+  }
   timings["c1_check_s"] = Seconds(t_c1);
 
   json domain_info;
@@ -824,7 +873,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
 
   WriteBundleAtomically(req.out_dir, [&](const std::string& dir) {
     WriteModelBundle(dir, req.system, *dynamics, *wbound, *metric, lambda, provenance,
-                     DType::kF64, domain, {gain.get(), gain_positions});
+                     DType::kF64, domain, {gain.get(), flat_gain.get(), gain_positions});
     LoadModelBundle(dir);  // everything written must load
   });
   Say(req.quiet, "bundle written to " + req.out_dir);

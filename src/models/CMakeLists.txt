@@ -7,6 +7,7 @@ add_library(safed_models
   components.cc
   planar_metric.cc
   gain.cc
+  flat_outputs.cc
   interval.cc
   bundle.cc
 )

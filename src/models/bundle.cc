@@ -136,8 +136,19 @@ std::unique_ptr<DisturbanceBound> LoadDisturbance(Loader& ld, const nlohmann::js
                    ld.manifest_path);
 }
 
-std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int nx) {
+std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int nx,
+                                   const Dynamics& dynamics) {
   const std::string kind = ld.String(spec, "kind", "metric");
+  if (kind == "flat") {
+    if (!dynamics.flat_outputs()) {
+      throw InputError("a flat metric needs dynamics with flat outputs (known_nominal), not '" +
+                           dynamics.kind() + "'",
+                       ld.manifest_path);
+    }
+    const SafetensorsFile t = ld.Tensors(spec, "file", "metric");
+    return std::make_unique<FlatMetric>(TensorMatrix(t, "P", nx, nx, ld.PathOf(spec, "file", "metric")),
+                                        *dynamics.flat_outputs());
+  }
   if (kind == "constant") {
     const SafetensorsFile t = ld.Tensors(spec, "file", "metric");
     return std::make_unique<ConstantMetric>(
@@ -174,21 +185,41 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
         pos[1].get<int>(), ang.get<int>());
   }
   throw InputError("unknown metric kind '" + kind +
-                       "' (known: constant, cholesky_network, planar_rotation)",
+                       "' (known: constant, cholesky_network, planar_rotation, flat)",
                    ld.manifest_path);
 }
 
-// "controller": {"kind": "min_norm"} | {"kind": "linear_gain", "file": F (tensor K, nu x nx),
-// "position_indices": [...]}. After the dynamics and the metric (the gain's frame is the
-// metric's; its contraction argument needs a constant g).
+// The controller's "position_indices": distinct state indices, at least one.
+std::vector<int> LoadPositionIndices(const Loader& ld, const nlohmann::json& spec, int nx) {
+  const auto& pos = ld.Field(spec, "position_indices", "controller");
+  if (!pos.is_array() || pos.empty()) {
+    throw InputError("controller.position_indices must be a non-empty array", ld.manifest_path);
+  }
+  std::vector<int> indices;
+  for (const auto& i : pos) {
+    if (!i.is_number_integer() || i.get<std::int64_t>() < 0 || i.get<std::int64_t>() >= nx ||
+        std::count(indices.begin(), indices.end(), i.get<int>()) > 0) {
+      throw InputError("controller.position_indices: " + i.dump() +
+                           " is not a new state index below nx = " + std::to_string(nx),
+                       ld.manifest_path);
+    }
+    indices.push_back(i.get<int>());
+  }
+  return indices;
+}
+
+// "controller": {"kind": "min_norm"} | {"kind": "linear_gain" | "flat_gain", "file": F
+// (tensor K, nu x nx), "position_indices": [...]}. After the dynamics and the metric (the
+// linear gain's frame is the metric's, its contraction argument needs a constant g; the flat
+// gain needs the flat metric).
 void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
   const std::string kind = ld.String(spec, "kind", "controller");
   if (kind == "min_norm") {
     if (spec.size() != 1) throw InputError("a min_norm controller has no other fields", ld.manifest_path);
     return;
   }
-  if (kind != "linear_gain") {
-    throw InputError("unknown controller kind '" + kind + "' (known: min_norm, linear_gain)",
+  if (kind != "linear_gain" && kind != "flat_gain") {
+    throw InputError("unknown controller kind '" + kind + "' (known: min_norm, linear_gain, flat_gain)",
                      ld.manifest_path);
   }
   for (auto it = spec.begin(); it != spec.end(); ++it) {
@@ -196,32 +227,41 @@ void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
       throw InputError("unknown field 'controller." + it.key() + "'", ld.manifest_path);
     }
   }
-  if (!b->dynamics->g_is_constant()) {
+  if (kind == "linear_gain" && !b->dynamics->g_is_constant()) {
     throw InputError("a linear_gain controller needs dynamics with a constant g", ld.manifest_path);
+  }
+  if (kind == "flat_gain" && !b->flat_metric) {
+    throw InputError("a flat_gain controller needs a flat metric", ld.manifest_path);
   }
   const SafetensorsFile t = ld.Tensors(spec, "file", "controller");
   const Eigen::MatrixXd k = TensorMatrix(t, "K", b->nu, b->nx, ld.PathOf(spec, "file", "controller"));
   try {
-    b->gain = std::make_unique<LinearFeedbackGain>(k, *b->metric);
+    if (kind == "linear_gain") {
+      b->gain = std::make_unique<LinearFeedbackGain>(k, *b->metric);
+    } else {
+      b->flat_gain = std::make_unique<FlatFeedbackGain>(k, b->flat_metric->outputs());
+    }
   } catch (const InputError& e) {
     throw InputError(e.problem(), ld.manifest_path + ": controller");
   }
-  const auto& pos = ld.Field(spec, "position_indices", "controller");
-  if (!pos.is_array() || pos.empty()) {
-    throw InputError("controller.position_indices must be a non-empty array", ld.manifest_path);
-  }
-  for (const auto& i : pos) {
-    if (!i.is_number_integer() || i.get<std::int64_t>() < 0 || i.get<std::int64_t>() >= b->nx ||
-        std::count(b->position_indices.begin(), b->position_indices.end(), i.get<int>()) > 0) {
-      throw InputError("controller.position_indices: " + i.dump() +
-                           " is not a new state index below nx = " + std::to_string(b->nx),
-                       ld.manifest_path);
-    }
-    b->position_indices.push_back(i.get<int>());
-  }
+  b->position_indices = LoadPositionIndices(ld, spec, b->nx);
 }
 
 }  // namespace
+
+ControllerKind ControllerKindOf(const ModelBundle& model) {
+  if (model.flat_gain) return ControllerKind::kFlatGain;
+  return model.gain ? ControllerKind::kLinearGain : ControllerKind::kMinNorm;
+}
+
+const char* ControllerKindName(ControllerKind kind) {
+  switch (kind) {
+    case ControllerKind::kMinNorm: return "min_norm";
+    case ControllerKind::kLinearGain: return "linear_gain";
+    case ControllerKind::kFlatGain: return "flat_gain";
+  }
+  SAFED_CHECK(false, "controller kind");
+}
 
 Tensor MatrixTensor(const Eigen::MatrixXd& m, DType dtype) {
   Tensor t;
@@ -328,7 +368,8 @@ ModelBundle LoadModelBundle(const std::string& dir) {
 
   b.dynamics = LoadDynamics(ld, ld.Field(j, "dynamics", "model.json"), b.nx, b.nu);
   b.disturbance = LoadDisturbance(ld, ld.Field(j, "disturbance", "model.json"), b.nx, b.nu);
-  b.metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b.nx);
+  b.metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b.nx, *b.dynamics);
+  if (const auto* fm = dynamic_cast<const FlatMetric*>(b.metric.get())) b.flat_metric = fm;
   LoadController(ld, ld.Field(j, "controller", "model.json"), &b);
   for (const auto& [name, digest] : b.file_sha256) {
     if (!ld.used[name]) {
@@ -352,6 +393,10 @@ ModelBundle LoadModelBundle(const std::string& dir) {
 
   // Orthogonality by construction (shared/notes/method.md, "Departures").
   if (b.metric->is_constant()) {
+    b.orthogonality_by_construction = true;
+  } else if (b.flat_metric) {
+    // Dz is the identity on the unactuated outputs (FlatOutputs' contract), so W's unactuated
+    // block is P^-1's: constant, and g = [0; I] keeps the orthogonality condition exact.
     b.orthogonality_by_construction = true;
   } else {
     const int unactuated = b.nx - b.nu;
@@ -444,6 +489,8 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
                    {"offdiag", write("W_offdiag.safetensors", m->offdiag().ToSafetensors(dtype))},
                    {"input_indices", m->input_indices()},
                    {"w_lb", m->w_lb()}};
+  } else if (const auto* fm = dynamic_cast<const FlatMetric*>(&metric)) {
+    j["metric"] = {{"kind", "flat"}, {"file", write("metric.safetensors", matrices({{"P", fm->p()}}))}};
   } else if (const auto* pm = dynamic_cast<const PlanarRotationMetric*>(&metric)) {
     j["metric"] = {{"kind", "planar_rotation"},
                    {"file", write("metric.safetensors", matrices({{"P", pm->p()}}))},
@@ -456,6 +503,11 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
     j["controller"] = {
         {"kind", "linear_gain"},
         {"file", write("gain.safetensors", matrices({{"K", controller.gain->k_body()}}))},
+        {"position_indices", controller.position_indices}};
+  } else if (controller.flat_gain) {
+    j["controller"] = {
+        {"kind", "flat_gain"},
+        {"file", write("gain.safetensors", matrices({{"K", controller.flat_gain->k()}}))},
         {"position_indices", controller.position_indices}};
   } else {
     j["controller"] = {{"kind", "min_norm"}};

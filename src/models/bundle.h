@@ -15,9 +15,13 @@
 //                    "input_indices": [...], "w_lb": x}
 //                 | {"kind": "planar_rotation", "file": F,           tensor P (n x n)
 //                    "position_indices": [i, j], "angle_index": k}  (models/planar_metric.h)
+//                 | {"kind": "flat", "file": F}      tensor P (n x n): M = Dz^T P Dz on the
+//                                     dynamics' flat outputs (models/flat_outputs.h)
 //    "controller":  {"kind": "min_norm"}                          the paper's CCM feedback
 //                 | {"kind": "linear_gain", "file": F,             tensor K (nu x nx): K_b
 //                    "position_indices": [...]}   (models/gain.h; docs/tracking.md)
+//                 | {"kind": "flat_gain", "file": F,               tensor K (nu x nx) on z - z*
+//                    "position_indices": [...]}   (models/flat_outputs.h; needs a flat metric)
 //    "lambda": 0.3277,
 //    "files": {"<name>": "<sha256 hex>", ...},   every component file, and nothing else
 //    "provenance": {...},                          free-form (training data digests, seeds, ...)
@@ -36,6 +40,7 @@
 #include <nlohmann/json.hpp>
 
 #include "models/components.h"
+#include "models/flat_outputs.h"
 #include "models/gain.h"
 
 namespace safed {
@@ -53,7 +58,11 @@ struct ModelBundle {
   // The bounded-gain controller (model.json "controller": {"kind": "linear_gain", ...}), or
   // null for the paper's min-norm controller ({"kind": "min_norm"}, or no "controller").
   std::unique_ptr<LinearFeedbackGain> gain;
-  // With a gain: the state coordinates of the robot's position (the tube's position
+  // The flat-gain controller ("kind": "flat_gain"), and the flat metric it needs (*metric when
+  // its kind is "flat", else null).
+  std::unique_ptr<FlatFeedbackGain> flat_gain;
+  const FlatMetric* flat_metric = nullptr;
+  // With a gain or a flat gain: the state coordinates of the robot's position (the tube's position
   // projection, which the planners test against obstacles).
   std::vector<int> position_indices;
   double lambda = 0.0;  // contraction rate (1/s)
@@ -66,6 +75,11 @@ struct ModelBundle {
   bool orthogonality_by_construction = false;
 };
 
+// Which controller the bundle's constants are for ("controller" in model.json).
+enum class ControllerKind { kMinNorm, kLinearGain, kFlatGain };
+ControllerKind ControllerKindOf(const ModelBundle& model);
+const char* ControllerKindName(ControllerKind kind);  // "min_norm", "linear_gain", "flat_gain"
+
 // Loads and verifies DIR/model.json and its files.
 ModelBundle LoadModelBundle(const std::string& dir);
 
@@ -75,6 +89,7 @@ ModelBundle LoadModelBundle(const std::string& dir);
 // with the position indices its tube projects onto, or (gain null) the min-norm one.
 struct BundleController {
   const LinearFeedbackGain* gain = nullptr;
+  const FlatFeedbackGain* flat_gain = nullptr;  // written as kind flat_gain (tensor K)
   std::vector<int> position_indices;
 };
 void WriteModelBundle(const std::string& dir, const std::string& system,

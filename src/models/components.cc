@@ -6,6 +6,7 @@
 
 #include "common/error.h"
 #include "datasets/systems.h"
+#include "models/flat_outputs.h"
 #include "models/interval.h"
 
 namespace safed {
@@ -98,6 +99,10 @@ LinearDynamics::LinearDynamics(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::Vect
     throw InputError("non-finite entry in A, B or c", "linear dynamics");
   }
 }
+
+Quad10dNominalDynamics::Quad10dNominalDynamics()
+    : flat_(std::make_unique<QuadrotorFlatOutputs>(kGravity_mps2)) {}
+Quad10dNominalDynamics::~Quad10dNominalDynamics() = default;
 
 Eigen::VectorXd Quad10dNominalDynamics::F(const Eigen::VectorXd& x) const {
   Eigen::VectorXd out(10);

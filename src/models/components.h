@@ -18,6 +18,8 @@
 
 namespace safed {
 
+class FlatOutputs;  // models/flat_outputs.h
+
 // ---------------------------------------------------------------- dynamics
 class Dynamics {
  public:
@@ -33,6 +35,8 @@ class Dynamics {
   virtual Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const = 0;
   // True if G does not depend on x (then G(x) may be called with any x).
   virtual bool g_is_constant() const = 0;
+  // The model's flat outputs (models/flat_outputs.h) when it is a known model that has them.
+  virtual const FlatOutputs* flat_outputs() const { return nullptr; }
   Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
     return F(x) + G(x) * u;
   }
@@ -59,9 +63,13 @@ class LinearDynamics final : public Dynamics {
 };
 
 // The known nominal model of quad10d (paper Sec. V-A), f(x) = h(x, 0), g = [0_{6x4}; I_4],
-// with the analytic Jacobian of datasets/systems.h.
+// with the analytic Jacobian of datasets/systems.h; its flat outputs are the quadrotor's
+// (p, v, acceleration, yaw).
 class Quad10dNominalDynamics final : public Dynamics {
  public:
+  Quad10dNominalDynamics();
+  ~Quad10dNominalDynamics() override;
+  const FlatOutputs* flat_outputs() const override { return flat_.get(); }
   std::string kind() const override { return "known_nominal"; }
   int state_dim() const override { return 10; }
   int input_dim() const override { return 4; }
@@ -70,6 +78,9 @@ class Quad10dNominalDynamics final : public Dynamics {
   Eigen::MatrixXd G(const Eigen::VectorXd& x) const override;
   Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override;
   bool g_is_constant() const override { return true; }
+
+ private:
+  std::unique_ptr<const FlatOutputs> flat_;
 };
 
 // f(x) a network on the full state, g constant (jackal: g = [0_{3x2}; I_2]).

@@ -11,6 +11,7 @@
 #include "certificates/gate.h"
 #include "common/error.h"
 #include "common/sha256.h"
+#include "controller/flat_tube.h"
 #include "controller/tube_shape.h"
 
 namespace safed::planner {
@@ -37,30 +38,58 @@ namespace {
 
 bool Close(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b)); }
 
+cert::CertifiedController CertifiedKindOf(const ModelBundle& model) {
+  switch (ControllerKindOf(model)) {
+    case ControllerKind::kMinNorm: return cert::CertifiedController::kMinNorm;
+    case ControllerKind::kLinearGain: return cert::CertifiedController::kLinearGain;
+    case ControllerKind::kFlatGain: return cert::CertifiedController::kFlatGain;
+  }
+  SAFED_CHECK(false, "controller kind");
+}
+
+// The exact projections of the bundle's controller: per unit eta from the metric and the gain
+// (controller/tube_shape.h), or the flat-gain controller's box tube from the certified phi on
+// the certified domain (controller/flat_tube.h); none for min-norm.
+std::optional<TubeProjections> ExactProjections(const ModelBundle& model, const TrustedDomain& d,
+                                                double phi) {
+  if (model.gain) return ExactTubeProjections(*model.metric, *model.gain, model.position_indices);
+  if (!model.flat_gain) return std::nullopt;
+  return FlatTubeBounds(*model.flat_gain, *model.flat_metric, model.lambda, *model.disturbance, phi,
+                        {d.x.bounding_lower(), d.x.bounding_upper()},
+                        {d.u.bounding_lower(), d.u.bounding_upper()}, model.position_indices)
+      .projections;
+}
+
 // The certificate was made for the bundle's controller, and its projections are the exact
-// ones of the bundle's metric and gain (recomputed: controller/tube_shape.h); the recomputed
-// values are used. `refuse(check, message)` throws.
+// ones (recomputed); the recomputed values are used. `refuse(check, message)` throws.
 template <class Refuse>
-std::optional<TubeProjections> AdmittedProjections(const ModelBundle& model,
+std::optional<TubeProjections> AdmittedProjections(const ModelBundle& model, const TrustedDomain& d,
                                                    const cert::Certificate& c, Refuse refuse) {
-  const cert::CertifiedController bundle_kind =
-      model.gain ? cert::CertifiedController::kLinearGain : cert::CertifiedController::kMinNorm;
+  const cert::CertifiedController bundle_kind = CertifiedKindOf(model);
   if (c.controller != bundle_kind) {
     refuse("controller", std::string("the certificate holds for the '") +
                              cert::CertifiedControllerName(c.controller) +
                              "' controller, the model bundle's is '" +
                              cert::CertifiedControllerName(bundle_kind) + "'");
   }
-  if (!model.gain) return std::nullopt;
-  const TubeProjections exact =
-      ExactTubeProjections(*model.metric, *model.gain, model.position_indices);
+  std::optional<TubeProjections> exact;
+  try {
+    exact = ExactProjections(model, d, c.constant(cert::ConstantId::kPhi).value);
+  } catch (const InputError& e) {
+    refuse("projections", e.problem());
+  }
+  if (!exact) return exact;
   const cert::CertifiedProjections& p = *c.projections;
   bool same = p.position_indices == model.position_indices &&
-              p.state.size() == static_cast<std::size_t>(exact.state.size()) &&
-              p.input.size() == static_cast<std::size_t>(exact.input.size()) &&
-              Close(p.position, exact.position) && Close(p.feedback_norm, exact.feedback_norm);
-  for (std::size_t i = 0; same && i < p.state.size(); ++i) same = Close(p.state[i], exact.state[i]);
-  for (std::size_t i = 0; same && i < p.input.size(); ++i) same = Close(p.input[i], exact.input[i]);
+              p.state.size() == static_cast<std::size_t>(exact->state.size()) &&
+              p.input.size() == static_cast<std::size_t>(exact->input.size()) &&
+              Close(p.position, exact->position) && Close(p.feedback_norm, exact->feedback_norm);
+  for (std::size_t i = 0; same && i < p.state.size(); ++i) same = Close(p.state[i], exact->state[i]);
+  for (std::size_t i = 0; same && i < p.input.size(); ++i) same = Close(p.input[i], exact->input[i]);
+  same = same && p.flat_input.size() == static_cast<std::size_t>(exact->flat_input.size());
+  for (std::size_t i = 0; same && i < p.flat_input.size(); ++i) {
+    same = Close(p.flat_input[i], exact->flat_input[i]);
+  }
   if (!same) {
     refuse("projections", "the certificate's tube projections are not those of the bundle's "
                           "metric and gain");
@@ -110,7 +139,8 @@ AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& byte
                          " is not the model bundle's " + FormatDouble(model.lambda));
   }
   TubeConstants tube;
-  tube.projections = AdmittedProjections(model, c, refuse);
+  tube.projections = AdmittedProjections(model, *domain, c, refuse);
+  tube.stationary = model.flat_gain != nullptr;
   if (tube.projections) tube.delta_u_radius = std::numeric_limits<double>::infinity();
   tube.lambda = c.lambda;
   tube.phi = c.constant(cert::ConstantId::kPhi).value;

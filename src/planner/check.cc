@@ -314,13 +314,26 @@ void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const
     }
   }
   const Region& du = in.domain->u;
+  // The stationary flat tube's feedback for this interval's nominal and u* (FlatOutputs), else
+  // the constant projections. (The quadrotor's bound reads (tau, roll, pitch) only, linear in
+  // time along an edge: the two points' hull holds the interval's nominal.)
+  Eigen::VectorXd widths = eta_max * pr.input;
+  if (c.stationary) {
+    widths = eta_max * model.dynamics->flat_outputs()->InputHalfWidths(
+                           pr.flat_input, pr.state,
+                           fx.row(k).cwiseMin(fx.row(k + 1)).transpose(),
+                           fx.row(k).cwiseMax(fx.row(k + 1)).transpose(), u.cwiseAbs(),
+                           {dx.bounding_lower(), dx.bounding_upper()});
+  }
   for (Eigen::Index i = 0; i < u.size(); ++i) {
-    const double r = eta_max * pr.input[i];
+    const double r = widths[i];
     const bool in_u = u[i] - r >= in.input_lower[i] && u[i] + r <= in.input_upper[i];
     const bool in_du = !du.is_box() || (u[i] - r >= du.lower()[i] && u[i] + r <= du.upper()[i]);
     if (!in_u || !in_du) {
       f->Fail("feedback_ball", i0, t, "the feedback's projection on input " + std::to_string(i) +
-                                          " (half-width " + FormatDouble(r) + ") around u* = " +
+                                          " (half-width " +
+                                          (std::isfinite(r) ? FormatDouble(r) : std::string("unbounded: x* outside D_x")) +
+                                          ") around u* = " +
                                           Vec(u) + (in_u ? " leaves D_u" : " leaves U"));
       return;
     }
@@ -395,10 +408,18 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
                                     ", the workspace's positions are " +
                                     IndexList(w.position_indices));
   }
-  const double eta0 = tube ? scenario.eta0 : 0.0;
-  if (!naive && plan.eta0 != scenario.eta0) {
-    f.Fail("provenance", -1, 0, "the plan's eta0 " + FormatDouble(plan.eta0) +
-                                    " is not the scenario's " + FormatDouble(scenario.eta0));
+  // A stationary tube (the flat-gain controller's box) holds from a start on the nominal
+  // (scenario eta0 = 0) with eta = 1 throughout.
+  const bool stationary = tube && in.tube->stationary;
+  if (stationary && scenario.eta0 != 0) {
+    f.Fail("provenance", -1, 0, "the flat controller's tube needs the scenario's eta0 = 0, not " +
+                                    FormatDouble(scenario.eta0));
+  }
+  const double eta0 = stationary ? 1.0 : (tube ? scenario.eta0 : 0.0);
+  if (!naive && plan.eta0 != (stationary ? 1.0 : scenario.eta0)) {
+    f.Fail("provenance", -1, 0, "the plan's eta0 " + FormatDouble(plan.eta0) + " is not " +
+                                    (stationary ? std::string("1 (the stationary tube's)")
+                                                : "the scenario's " + FormatDouble(scenario.eta0)));
   }
 
   // ---- start and goal
@@ -453,6 +474,10 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     if (tube && in.tube->projections) {
       eta[0] = eta_edge_start;
       for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
+        if (stationary) {
+          eta[k + 1] = eta[k];
+          continue;
+        }
         Eigen::VectorXd bow(model.nx);
         for (int i = 0; i < model.nx; ++i) bow[i] = Bow(fxdot, k, h_fine, {i});
         eta[k + 1] = CheckerStepOverBox(model, *in.tube, fx.row(k).transpose(),

@@ -162,7 +162,8 @@ nlohmann::json ProjectionsToJson(const std::optional<TubeProjections>& p) {
   return {{"state", vec(p->state)},
           {"position", p->position},
           {"input", vec(p->input)},
-          {"feedback_norm", p->feedback_norm}};
+          {"feedback_norm", p->feedback_norm},
+          {"flat_input", p->flat_input.size() ? nlohmann::json(vec(p->flat_input)) : nlohmann::json(nullptr)}};
 }
 
 std::optional<TubeProjections> ProjectionsFromJson(StrictObject& t, int nx, int nu) {
@@ -173,6 +174,7 @@ std::optional<TubeProjections> ProjectionsFromJson(StrictObject& t, int nx, int 
   out.position = p.Number("position");
   out.input = p.Vector("input", nu);
   out.feedback_norm = p.Number("feedback_norm");
+  if (!p.Take("flat_input").is_null()) out.flat_input = p.Vector("flat_input", nu);
   p.Finish();
   return out;
 }
@@ -188,6 +190,7 @@ nlohmann::json TubeToJson(const TubeConstants& c, double eta0) {
           {"delta_u_radius", std::isfinite(c.delta_u_radius) ? nlohmann::json(c.delta_u_radius)
                                                              : nlohmann::json(nullptr)},
           {"projections", ProjectionsToJson(c.projections)},
+          {"stationary", c.stationary},
           {"eta0", eta0}};
 }
 
@@ -227,10 +230,11 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
   StrictObject o(j, where, "");
   if (const std::string format = o.String("format"); format != kPlanFormat) {
     o.Fail("format", "'" + format + "' is not '" + kPlanFormat + "'" +
-                         (format == "safed-plan/1"
-                              ? " (safed-plan/1 has no tube projections; plan again with "
-                                "`safed plan`)"
-                              : ""));
+                         (format == "safed-plan/1" || format == "safed-plan/2"
+                              ? " (" + format + " has no " +
+                                    (format == "safed-plan/1" ? "tube projections" : "stationary tube flag") +
+                                    "; plan again with `safed plan`)"
+                              : std::string()));
   }
   Plan p;
   p.system = o.String("system");
@@ -289,6 +293,7 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
     }
     c.projections = ProjectionsFromJson(t, static_cast<int>(p.x_star.cols()),
                                         static_cast<int>(p.u_star.cols()));
+    c.stationary = t.Bool("stationary");
     p.eta0 = t.Number("eta0");
     t.Finish();
     p.tube = c;

@@ -1,9 +1,9 @@
-// The plan file, format "safed-plan/2": what `safed plan` writes and `safed plan check` and
+// The plan file, format "safed-plan/3": what `safed plan` writes and `safed plan check` and
 // `safed execute` read. One JSON object (numbers in the shortest form that round-trips,
 // std::to_chars via FormatDouble, so a file read back and written again gives the same
 // bytes; 64-bit seeds as decimal strings; members sorted by name):
 //
-//   {"format": "safed-plan/2",
+//   {"format": "safed-plan/3",
 //    "system": "jackal",                    the true system the model is of
 //    "planner": "safed" | "unsafe" | "naive",
 //    "seed": "7",                           the planner's seed (decimal string)
@@ -25,8 +25,9 @@
 //                                           (trk_bnd)); all 0 for naive plans
 //    "tube": {"lambda", "phi", "L_Thetaw", "delta_u", "lambda_min_M", "delta_u_radius" (null:
 //             no limit), "projections" (null: the min-norm ball tube; else the bounded-gain
-//             tube's {"state": [nx], "position", "input": [nu], "feedback_norm"},
-//             controller/tube.h; new in safed-plan/2), "eta0"}
+//             tube's {"state": [nx], "position", "input": [nu], "feedback_norm",
+//             "flat_input" ([nu] for the flat-gain tube, else null)},
+//             controller/tube.h; new in safed-plan/3), "eta0"}
 //                                           the certified constants used; absent for naive
 //    "goal": {"indices": [k...], "center": [..], "mu": 0.3}
 //                                           goal ball: ||x[indices] - center|| <= mu
@@ -58,7 +59,7 @@
 
 namespace safed::planner {
 
-inline constexpr char kPlanFormat[] = "safed-plan/2";
+inline constexpr char kPlanFormat[] = "safed-plan/3";
 
 enum class PlannerKind {
   kSafed,   // SAFED RRT (paper Algorithm 1): tube collision-free, in D_x, feedback ball in D_u

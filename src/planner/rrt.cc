@@ -116,6 +116,9 @@ bool PlanProblem::IsValid(PlannerKind kind, std::string* error) const {
     }
   }
   if (!(scenario->eta0 >= 0)) return fail("eta0 must be >= 0");
+  if (tube && tube->stationary && kind != PlannerKind::kNaive && scenario->eta0 != 0) {
+    return fail("the flat controller's tube holds for runs that start on the nominal: eta0 must be 0");
+  }
   return true;
 }
 
@@ -182,7 +185,7 @@ class Rrt {
 
  private:
   double Radius(double eta) const {
-    return tube_ ? EuclideanRadius(eta, p_.tube->lambda_min_m) : 0.0;
+    return tube_ ? StateRadius(eta, *p_.tube) : 0.0;
   }
   // The tube's extent in the workspace (its projection on the positions, or its ball).
   double PositionRadius(double eta) const {
@@ -209,7 +212,12 @@ class Rrt {
     return s;
   }
   Eigen::VectorXd SampleState(Rng& rng) const;
-  void SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const;
+  void SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n, const Eigen::VectorXd& x_n) const;
+  // The feedback's half-width per input at eta, for nominal states in [lo, hi] and |u*| <= u_abs:
+  // the stationary flat tube's bound for that range (FlatOutputs::InputHalfWidths), else the
+  // constant projection or ball (InputHalfWidth).
+  Eigen::VectorXd InputWidths(double eta, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                              const Eigen::VectorXd& u_abs) const;
   // eta along the edge from eta_start (TrkErrBnd) into *eta.
   void Tube(const Candidate& c, double eta_start, std::vector<double>* eta);
   EdgeCheck CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta,
@@ -219,7 +227,9 @@ class Rrt {
   // eta: the tube over the interval, inflated by (1 + tube_margin_fraction).
   bool IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, double eta) const;
   // The tube's feedback around u, for the largest eta of an edge (inflated), lies in D_u and U.
-  bool FeedbackFits(const Eigen::VectorXd& u, double eta) const;
+  bool FeedbackFits(const Eigen::VectorXd& u, double eta, const EdgeTrajectory& e) const;
+  // The start's tube in D_x: per state for projections on a box D_x, else the ball.
+  bool StartTubeInside(double eta0) const;
   Plan Extract(int goal_node, std::int64_t iterations) const;
   PlanTree Tree() const;
   // The reason no edge can be kept (rrt.h, kTubeCannotFit), or empty.
@@ -266,7 +276,21 @@ Eigen::VectorXd Rrt::SampleState(Rng& rng) const {
 // uniformly (when it is empty every control fails: D_u is sampled as it is); for a union of
 // balls, D_u is sampled until a draw qualifies (at most 64 draws, then the last is kept). The
 // draws that remain are the same distribution as D_u's conditioned on not failing for sure.
-void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const {
+Eigen::VectorXd Rrt::InputWidths(double eta, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                                 const Eigen::VectorXd& u_abs) const {
+  const TubeConstants& c = *p_.tube;
+  if (c.stationary) {
+    const Region& dx = p_.domain->x;
+    return eta * p_.model->dynamics->flat_outputs()->InputHalfWidths(
+                     c.projections->flat_input, c.projections->state, lo, hi, u_abs,
+                     {dx.bounding_lower(), dx.bounding_upper()});
+  }
+  Eigen::VectorXd r(u_abs.size());
+  for (Eigen::Index i = 0; i < r.size(); ++i) r[i] = InputHalfWidth(eta, c, i);
+  return r;
+}
+
+void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n, const Eigen::VectorXd& x_n) const {
   if (tube_) {
     const Region& du = p_.domain->u;
     const double inflate = 1.0 + o_.tube_margin_fraction;
@@ -275,7 +299,9 @@ void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const {
     if (du.is_box()) {
       bool empty = false;
       u->resize(m);
-      auto half = [&](Eigen::Index i) { return inflate * InputHalfWidth(eta_n, *p_.tube, i); };
+      // At u* = 0 and the node's state: no edge from it has a smaller feedback projection.
+      const Eigen::VectorXd widths = InputWidths(eta_n, x_n, x_n, Eigen::VectorXd::Zero(m));
+      auto half = [&](Eigen::Index i) { return inflate * widths[i]; };
       for (Eigen::Index i = 0; i < m && !empty; ++i) {
         empty = !(std::max(du.lower()[i], p_.input_lower[i]) + half(i) <=
                   std::min(du.upper()[i], p_.input_upper[i]) - half(i));
@@ -284,9 +310,21 @@ void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n) const {
         *u = du.Sample(rng);
         return;
       }
-      for (Eigen::Index i = 0; i < m; ++i) {
-        (*u)[i] = rng.Uniform(std::max(du.lower()[i], p_.input_lower[i]) + half(i),
-                              std::min(du.upper()[i], p_.input_upper[i]) - half(i));
+      // A stationary tube's feedback grows with |u*|: redraw (at most 16 times) the controls
+      // whose own widths at the node already leave D_u or U.
+      for (int tries = 0; tries < (p_.tube->stationary ? 16 : 1); ++tries) {
+        for (Eigen::Index i = 0; i < m; ++i) {
+          (*u)[i] = rng.Uniform(std::max(du.lower()[i], p_.input_lower[i]) + half(i),
+                                std::min(du.upper()[i], p_.input_upper[i]) - half(i));
+        }
+        if (!p_.tube->stationary) return;
+        const Eigen::VectorXd own = inflate * InputWidths(eta_n, x_n, x_n, u->cwiseAbs());
+        bool fits = true;
+        for (Eigen::Index i = 0; i < m && fits; ++i) {
+          fits = (*u)[i] - own[i] >= std::max(du.lower()[i], p_.input_lower[i]) &&
+                 (*u)[i] + own[i] <= std::min(du.upper()[i], p_.input_upper[i]);
+        }
+        if (fits) return;
       }
       return;
     }
@@ -385,11 +423,24 @@ bool Rrt::IntervalInDomain(const EdgeTrajectory& e, Eigen::Index k, double h, do
   return dx.ContainsBall(0.5 * (a + b), StateRadius(eta, *p_.tube) + 0.5 * (b - a).norm() + bow);
 }
 
-bool Rrt::FeedbackFits(const Eigen::VectorXd& u, double eta) const {
+bool Rrt::StartTubeInside(double eta0) const {
+  const Region& dx = p_.domain->x;
+  if (!p_.tube->projections || !dx.is_box()) return dx.ContainsBall(p_.start, StateRadius(eta0, *p_.tube));
+  for (Eigen::Index k = 0; k < p_.start.size(); ++k) {
+    const double r = StateHalfWidth(eta0, *p_.tube, k);
+    if (!(p_.start[k] - r >= dx.lower()[k]) || !(p_.start[k] + r <= dx.upper()[k])) return false;
+  }
+  return true;
+}
+
+bool Rrt::FeedbackFits(const Eigen::VectorXd& u, double eta, const EdgeTrajectory& e) const {
   const Region& du = p_.domain->u;
+  const Eigen::VectorXd widths =
+      InputWidths(eta, e.x.colwise().minCoeff().transpose(), e.x.colwise().maxCoeff().transpose(),
+                  u.cwiseAbs());
   for (Eigen::Index i = 0; i < u.size(); ++i) {
     // Per input: the projection (or the ball's radius) within U, and within a box D_u.
-    const double r = InputHalfWidth(eta, *p_.tube, i);
+    const double r = widths[i];
     if (!(u[i] - r >= p_.input_lower[i]) || !(u[i] + r <= p_.input_upper[i])) return false;
     if (du.is_box() && (!(u[i] - r >= du.lower()[i]) || !(u[i] + r <= du.upper()[i]))) {
       return false;
@@ -433,7 +484,7 @@ EdgeCheck Rrt::CheckEdge(const EdgeTrajectory& e, const std::vector<double>& eta
     if (!(inflate * Radius(eta_max) <= p_.tube->delta_u_radius)) return EdgeCheck::kFeedback;
     // The feedback ball must lie in D_u and in U (a ball-union D_u can reach past the
     // actuator limits, and the controller never clips).
-    if (!FeedbackFits(u, inflate * eta_max)) return EdgeCheck::kFeedback;
+    if (!FeedbackFits(u, inflate * eta_max, e)) return EdgeCheck::kFeedback;
     for (Eigen::Index k = n - 2; k >= 0; --k) {
       if (!IntervalInDomain(e, k, h, inflate * std::max(eta[k], eta[k + 1]))) {
         return EdgeCheck::kDomain;
@@ -491,7 +542,7 @@ Plan Rrt::Extract(int goal_node, std::int64_t iterations) const {
   const double h = o_.dt_s / s;
   for (int i = 0; i < n; ++i) plan.t_s[i] = i * h;
   plan.x_star.row(0) = p_.start.transpose();
-  plan.eta[0] = tube_ ? p_.scenario->eta0 : 0.0;
+  plan.eta[0] = tube_ ? InitialEta(p_.scenario->eta0, *p_.tube) : 0.0;
   for (std::size_t e = 0; e < path.size(); ++e) {
     const Node& node = nodes_[path[e]];
     for (int k = 1; k <= s; ++k) {
@@ -611,7 +662,8 @@ std::string Rrt::ShapedTubeCannotFit(double eta0) const {
   const TubeConstants& c = *p_.tube;
   const TubeProjections& pr = *c.projections;
   const bool constant_w = DisturbanceTermIsConstant(*model.metric, *model.disturbance);
-  const double b = constant_w ? TubeDisturbanceTerm(*model.metric, *model.disturbance, p_.start,
+  const double b = c.stationary ? 0.0  // the box tube does not grow
+                   : constant_w ? TubeDisturbanceTerm(*model.metric, *model.disturbance, p_.start,
                                                     Eigen::VectorXd::Zero(model.nu), c.phi)
                               : DisturbanceTermOverBox(*model.metric,
                                                        ConstantDisturbanceBound(
@@ -635,7 +687,8 @@ std::string Rrt::ShapedTubeCannotFit(double eta0) const {
     }
   }
   const Region& du = p_.domain->u;
-  for (Eigen::Index i = 0; i < pr.input.size(); ++i) {
+  // (A stationary tube's feedback depends on the nominal: no constant lower bound to test.)
+  for (Eigen::Index i = 0; !c.stationary && i < pr.input.size(); ++i) {
     double lo = p_.input_lower[i], hi = p_.input_upper[i];
     if (du.is_box()) lo = std::max(lo, du.lower()[i]), hi = std::min(hi, du.upper()[i]);
     if (wider(e * pr.input[i], hi - lo)) {
@@ -660,7 +713,7 @@ PlanResult Rrt::Run(Rng& rng) {
   };
   PlanResult result;
   PlanSummary& s = result.summary;
-  const double eta0 = tube_ ? p_.scenario->eta0 : 0.0;
+  const double eta0 = tube_ ? InitialEta(p_.scenario->eta0, *p_.tube) : 0.0;
   auto finish = [&](PlanStatus status, std::string reason) {
     s.status = status;
     s.reason = std::move(reason);
@@ -679,7 +732,7 @@ PlanResult Rrt::Run(Rng& rng) {
                   tube_collisions_ ? "the start's tube ball (eta0) is in collision or outside the bounds"
                                    : "the start is in collision or outside the bounds");
   }
-  if (tube_ && !p_.domain->x.ContainsBall(p_.start, StateRadius(eta0, *p_.tube))) {
+  if (tube_ && !StartTubeInside(eta0)) {
     return finish(PlanStatus::kStartInvalid,
                   "the start's tube ball (eta0) is not inside the trusted domain D_x");
   }
@@ -740,7 +793,7 @@ PlanResult Rrt::Run(Rng& rng) {
     }
     if (shared_drift) rk4_.FreeDrift(xn, &fn);  // f(x_n): one evaluation for all candidates
     for (Candidate& c : candidates) {
-      SampleControl(rng, &c.u, nodes_[near].eta.back());
+      SampleControl(rng, &c.u, nodes_[near].eta.back(), xn);
       rk4_.Integrate(xn, c.u, o_.dt_s, o_.substeps_per_edge, &c.edge,
                      shared_drift ? &fn : nullptr, /*end_derivative=*/false);
       c.d2 = SquaredDistance(c.edge.x, last, xd);

@@ -80,6 +80,12 @@ std::int64_t StrictObject::IntegerOr(const std::string& key, std::int64_t fallba
   return Has(key) ? Integer(key) : fallback;
 }
 
+bool StrictObject::Bool(const std::string& key) {
+  const json& v = Take(key);
+  if (!v.is_boolean()) Fail(key, "must be true or false");
+  return v.get<bool>();
+}
+
 bool StrictObject::BoolOr(const std::string& key, bool fallback) {
   if (!Has(key)) return fallback;
   const json& v = Take(key);

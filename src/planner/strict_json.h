@@ -36,6 +36,7 @@ class StrictObject {
   double NumberOr(const std::string& key, double fallback);
   std::int64_t Integer(const std::string& key);
   std::int64_t IntegerOr(const std::string& key, std::int64_t fallback);
+  bool Bool(const std::string& key);
   bool BoolOr(const std::string& key, bool fallback);
   std::string String(const std::string& key);
   // A decimal string holding a uint64 (seeds).

@@ -416,7 +416,7 @@ TEST(Gate, OutOfRangeConstantsFailWithTheirReasons) {
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.lambda = 0; }), policy, GateCheck::kConstantOutOfRange);
   // The controller, its disturbance route and the projections must agree.
-  const CertifiedProjections proj{{0.5, 0.5, 0.3}, {0, 1}, 0.5, {0.2}, 0.2};
+  const CertifiedProjections proj{{0.5, 0.5, 0.3}, {0, 1}, 0.5, {0.2}, 0.2, {}};
   auto gain = [&](auto edit) {
     return with([&](Certificate& c) {
       c.controller = CertifiedController::kLinearGain;
@@ -435,6 +435,25 @@ TEST(Gate, OutOfRangeConstantsFailWithTheirReasons) {
   ExpectFails(gain([](Certificate& c) { c.projections->input[0] = -0.1; }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([&](Certificate& c) { c.projections = proj; }), policy,
+              GateCheck::kConstantOutOfRange);
+  // The flat-gain controller: the impulse-response route and the flat feedback's half-widths.
+  auto flat = [&](auto edit) {
+    return with([&](Certificate& c) {
+      c.controller = CertifiedController::kFlatGain;
+      c.disturbance_route = DisturbanceRoute::kImpulseResponse;
+      c.projections = proj;
+      c.projections->flat_input = {0.4};
+      edit(c);
+    });
+  };
+  EXPECT_TRUE(CheckCertificate(flat([](Certificate&) {}), policy).valid());
+  ExpectFails(flat([](Certificate& c) { c.disturbance_route = DisturbanceRoute::kInterval; }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(flat([](Certificate& c) { c.projections->flat_input.clear(); }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(flat([](Certificate& c) { c.projections->flat_input = {-0.1}; }), policy,
+              GateCheck::kConstantOutOfRange);
+  ExpectFails(gain([](Certificate& c) { c.projections->flat_input = {0.4}; }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(with([](Certificate& c) { c.delta_u_radius = 0; }), policy,
               GateCheck::kConstantOutOfRange);

@@ -52,6 +52,7 @@ inline planner::Plan NominalPlan(const ModelBundle& model, const TubeConstants& 
   p.x_star.resize(n, model.nx);
   p.u_star.resize(n, model.nu);
   Eigen::VectorXd x = x0;
+  eta0 = InitialEta(eta0, tube);  // 1 for the flat controller's stationary box
   double eta = eta0;
   p.t_s.push_back(0.0);
   p.eta.push_back(eta0);
@@ -60,7 +61,7 @@ inline planner::Plan NominalPlan(const ModelBundle& model, const TubeConstants& 
     const planner::EdgeTrajectory edge =
         planner::IntegrateLearnedDyn(*model.dynamics, x, edge_inputs[e], dt_s, substeps);
     const std::vector<double> etas = planner::TrkErrBnd(*model.metric, *model.disturbance, tube,
-                                                        edge.x, edge_inputs[e], dt_s, eta);
+                                                        edge.x, edge_inputs[e], dt_s, eta, &edge.xdot);
     for (int k = 1; k <= substeps; ++k) {
       const int row = static_cast<int>(e) * substeps + k;
       p.t_s.push_back(dt_s * static_cast<double>(e) + dt_s * k / substeps);

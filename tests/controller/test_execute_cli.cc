@@ -213,7 +213,7 @@ testing::CertifiedCase CertifyShippedBundle(const std::string& system, const std
 // 20 runs of `plan` on the true system inside the certified tube; with the noise scaled by
 // `beyond` (past the certified bound w + phi), runs leave it: the check can fail.
 void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const planner::Plan& plan,
-                                         double beyond) {
+                                         double beyond, bool within_delta_u_radius = false) {
   const auto loaded = testing::LoadCertified(
       c, plan, std::filesystem::path(c.certificate_path).parent_path().string());
   execute::ExecuteOptions o;
@@ -222,11 +222,13 @@ void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const 
   const execute::ExecutionSummary s = execute::ExecutePlan(loaded->Problem(), o);
   EXPECT_EQ(s.status, execute::ExecuteStatus::kInsideTube) << s.BriefReport();
   EXPECT_EQ(s.runs_with_tube_violation, 0);
-  // Both shipped tubes grow wider than the 0.05 their delta_u holds in (quad10d's steady ball
-  // about 0.9, the jackal's 46 m): reported, and eta stays certified (L_Thetaw = 0, so delta_u
-  // does not enter the tube ODE); the feedback ball in D_u does not.
-  EXPECT_FALSE(s.tube_within_delta_u_radius);
-  EXPECT_NE(s.BriefReport().find("exceeds the certificate's delta_u_radius"), std::string::npos);
+  // The jackal's min-norm tube grows wider than the 0.05 its delta_u holds in (46 m): reported,
+  // and eta stays certified (L_Thetaw = 0, so delta_u does not enter the tube ODE); the
+  // feedback ball in D_u does not. quad10d's flat controller has an exact delta_u everywhere.
+  EXPECT_EQ(s.tube_within_delta_u_radius, within_delta_u_radius);
+  if (!within_delta_u_radius) {
+    EXPECT_NE(s.BriefReport().find("exceeds the certificate's delta_u_radius"), std::string::npos);
+  }
   std::printf("noise scale 1: tracking %.4g +- %.4g (worst %.4g), worst d / eta %.3g, max eta %.4g, "
               "controller step median %.3g us, p99 %.3g us\n",
               s.tracking_error.mean, s.tracking_error.std, s.tracking_error.worst, s.worst_distance_ratio,
@@ -255,17 +257,29 @@ void ExpectSafedPlanRefusedAtOnce(const std::string& system, const testing::Cert
 
 TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   // quad10d: 100,000 i.i.d. rows, seed 33, not the training's validation file; certify seed
-  // 33: certified (of 7 fresh validation draws 4 certify, so this pins the documented run,
-  // not the rate). A hand-written hover nominal inside its trusted box (x* fixed at hover,
-  // u* = 0, 8 s); 30 times the declared noise bound leaves the tube.
+  // 33: certified (this pins the documented run, not the rate). A hand-written nominal inside
+  // its trusted box (hover, then a slow climb and tilt, 8 s) stays inside the flat
+  // controller's box tube; 30 times the declared noise bound leaves it. SAFED RRT plans on the
+  // shipped scenario and the plan passes `plan check`.
   const testing::CertifiedCase c = CertifyShippedBundle(
       "quad10d", "--mode uniform --samples 100000 --seed 33", "--seed 33");
   ASSERT_FALSE(::testing::Test::HasFailure());
   Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
   x0[6] = 9.81;
-  const std::vector<Eigen::VectorXd> u(4, Eigen::VectorXd::Zero(4));
-  ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5), 30.0);
-  ExpectSafedPlanRefusedAtOnce("quad10d", c);
+  const std::vector<Eigen::VectorXd> u = {Eigen::Vector4d(0, 0, 0, 0), Eigen::Vector4d(0.2, 0.02, 0, 0),
+                                          Eigen::Vector4d(-0.2, -0.02, 0.02, 0), Eigen::Vector4d(0, 0, -0.02, 0)};
+  ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5), 30.0,
+                                      /*within_delta_u_radius=*/true);
+  const std::string dir = std::filesystem::path(c.certificate_path).parent_path().string();
+  const std::string common = " --model " + c.bundle_dir + " --cert " + c.certificate_path + " --trust " +
+                             c.public_key_path + " --now 2026-12-14T00:00:00Z";
+  const testing::CliResult r = RunSafed("plan --scenario " + std::string(SAFED_SOURCE_DIR) +
+                                        "/datasets/scenarios/quad10d.json" + common +
+                                        " --planner safed --seed 1 --out " + dir + "/safed_plan.json");
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const testing::CliResult check = RunSafed("plan check " + dir + "/safed_plan.json --scenario " +
+                                            std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/quad10d.json" + common);
+  EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
 }
 
 TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {

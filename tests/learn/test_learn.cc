@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "common/error.h"
+#include "controller/flat_tube.h"
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "datasets/dataset.h"
@@ -387,6 +388,7 @@ TEST(EndToEnd, TinyQuad10dNeuralCcmLoadsThroughTheRuntime) {
   const std::string train = Tmp("nqtrain.csv"), cfg = Tmp("nqcfg.json"), out = Tmp("nqbundle");
   Generate("quad10d", 2000, 43, JackalTerrain::kMixed, train, SampleMode::kUniform);
   WriteFileAtomic(cfg, R"({"metric": "neural",
+                           "domain": {"thrust_min_over_g": 0.8, "thrust_max_over_g": 1.25, "max_tilt_rad": 0.5236},
                            "neural_ccm": {"diag_hidden": [8], "offdiag_hidden": [8],
                                           "lambda_hidden": [4], "epochs": 2, "points_per_epoch": 512}})");
   TrainRequest req = Request("quad10d", train, cfg, out);
@@ -414,9 +416,10 @@ TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
                     out = Tmp("qbundle");
   Generate("quad10d", 30000, 41, JackalTerrain::kMixed, train, SampleMode::kUniform);
   Generate("quad10d", 30000, 42, JackalTerrain::kMixed, val, SampleMode::kUniform);
-  WriteFileAtomic(cfg, R"({"ccm": {"cond_max": 20, "initial_points": 8, "check_points": 2000,
+  WriteFileAtomic(cfg, R"({"metric": "constant",
+                           "ccm": {"cond_max": 20, "initial_points": 8, "check_points": 2000,
                                    "rounds": 2, "lambda_upper": 1.0, "lambda_tol": 0.25},
-                           "domain": {"max_tilt_rad": 0.35}})");
+                           "domain": {"max_tilt_rad": 0.35, "thrust_max_over_g": 1.25}})");
   TrainRequest req = Request("quad10d", train, cfg, out);
   req.validation_data = val;
   req.seed = 5;
@@ -446,6 +449,31 @@ TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
   }
   EXPECT_LE(violations, 5);  // the issue's 99.9 %
   EXPECT_GE(q["c1"]["fraction_negative"].get<double>(), 0.999);
+}
+
+TEST(EndToEnd, TinyQuad10dDefaultIsTheFlatGainDesign) {
+  // The default: the flat-coordinate controller and metric, designed against the trained
+  // constant w (docs/tracking.md, "Flat coordinates").
+  const std::string train = Tmp("qftrain.csv"), out = Tmp("qfbundle");
+  Generate("quad10d", 30000, 44, JackalTerrain::kMixed, train, SampleMode::kUniform);
+  TrainRequest req = Request("quad10d", train, "", out);
+  req.seed = 6;
+  const nlohmann::json q = RunTraining(req);
+  const ModelBundle b = LoadModelBundle(out);
+  ASSERT_TRUE(b.flat_gain && b.flat_metric);
+  EXPECT_EQ(b.metric->kind(), "flat");
+  EXPECT_EQ(ControllerKindOf(b), ControllerKind::kFlatGain);
+  EXPECT_EQ(b.position_indices, (std::vector<int>{0, 1, 2}));
+  EXPECT_TRUE(b.orthogonality_by_construction);
+  EXPECT_LT(q["c1"]["max_eig_c1"].get<double>(), 0.0);
+  EXPECT_LT(FlatContractionC1(*b.flat_gain, b.flat_metric->p(), b.lambda), 0.0);
+  // The designed box tube, from the provenance: every position axis within 0.2 m.
+  const std::vector<double> h = q["ccm_solver"]["state_half_widths"];
+  for (int k = 0; k < 3; ++k) EXPECT_LE(h[k], 0.2) << "axis " << k;
+  // A bad design option is a located error before any bundle is written.
+  const std::string cfg = Tmp("qfcfg.json");
+  WriteFileAtomic(cfg, R"({"flat_gain": {"rates_per_s": [1.0, -2.0]}})");
+  ExpectRefusedWithoutBundle(Request("quad10d", train, cfg, Tmp("qfbad")), {"rates_per_s"});
 }
 
 TEST(EndToEnd, Quad10dTrustedBoxOutsideTheDataDomainIsALocatedError) {

@@ -290,7 +290,7 @@ TEST(Bundle, LinearGainControllerRoundTrips) {
   const PlanarRotationMetric metric(Eigen::MatrixXd::Identity(5, 5) * 2.0, 0, 1, 2);
   const Eigen::MatrixXd k = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); });
   const LinearFeedbackGain gain(k, metric);
-  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr, {&gain, {0, 1}});
+  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr, {&gain, nullptr, {0, 1}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_TRUE(b.gain);
   EXPECT_EQ(b.gain->k_body(), k);
@@ -301,6 +301,43 @@ TEST(Bundle, LinearGainControllerRoundTrips) {
 
   EditManifest(dir, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 0}; });
   ExpectRefused(dir, "controller.position_indices");
+}
+
+// A bundle with the flat-gain controller: the flat metric's P and the gain round-trip; the flat
+// metric needs dynamics with flat outputs, the flat gain a flat metric.
+TEST(Bundle, FlatGainControllerRoundTrips) {
+  const std::string dir = FreshDir("flat");
+  const Quad10dNominalDynamics dyn;
+  const ConstantDisturbanceBound w(Eigen::VectorXd::Constant(10, 0.01), 4);
+  Eigen::MatrixXd p = Eigen::MatrixXd::Identity(10, 10);
+  p(0, 3) = p(3, 0) = 0.3;
+  const FlatMetric metric(p, *dyn.flat_outputs());
+  Eigen::MatrixXd k = Eigen::MatrixXd::Zero(4, 10);
+  for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -1, k(axis, 3 + axis) = -3, k(axis, 6 + axis) = -3;
+  k(3, 9) = -2;
+  const FlatFeedbackGain gain(k, *dyn.flat_outputs());
+  WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  const ModelBundle b = LoadModelBundle(dir);
+  ASSERT_TRUE(b.flat_gain && b.flat_metric);
+  EXPECT_EQ(b.flat_gain->k(), k);
+  EXPECT_EQ(b.flat_metric->p(), p);
+  EXPECT_EQ(&b.flat_gain->outputs(), b.dynamics->flat_outputs());
+  EXPECT_TRUE(b.orthogonality_by_construction);
+  EXPECT_EQ(ControllerKindOf(b), ControllerKind::kFlatGain);
+
+  EditManifest(dir, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 11}; });
+  ExpectRefused(dir, "controller.position_indices");
+
+  // The flat gain on a constant metric, and a flat metric on dynamics without flat outputs.
+  const std::string other = FreshDir("flat2");
+  const ConstantMetric constant(Eigen::MatrixXd::Identity(10, 10));
+  WriteModelBundle(other, "quad10d", dyn, w, constant, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  ExpectRefused(other, "a flat_gain controller needs a flat metric");
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(10, 4);
+  g.bottomRows(4).setIdentity();
+  const LinearDynamics linear(Eigen::MatrixXd::Zero(10, 10), g, Eigen::VectorXd::Zero(10));
+  WriteModelBundle(other, "quad10d", linear, w, metric, 0.1, {}, DType::kF64, nullptr, {});
+  ExpectRefused(other, "a flat metric needs dynamics with flat outputs");
 }
 
 }  // namespace

@@ -68,14 +68,15 @@ inline std::string IssueTestCertificate(const std::string& bundle_dir, const Tub
   c.lambda = k.lambda;
   if (!std::isfinite(k.delta_u_radius)) throw std::logic_error("test certificate: infinite delta_u_radius");
   c.delta_u_radius = k.delta_u_radius;
-  if (k.projections) {  // the bounded-gain controller's certificate
+  if (k.projections) {  // the bounded-gain or the flat-gain controller's certificate
     const TubeProjections& p = *k.projections;
-    c.controller = CertifiedController::kLinearGain;
-    c.disturbance_route = DisturbanceRoute::kInterval;
+    c.controller = k.stationary ? CertifiedController::kFlatGain : CertifiedController::kLinearGain;
+    c.disturbance_route = RouteOf(c.controller);
     c.projections = CertifiedProjections{
         std::vector<double>(p.state.data(), p.state.data() + p.state.size()),
         model.position_indices, p.position,
-        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm};
+        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm,
+        std::vector<double>(p.flat_input.data(), p.flat_input.data() + p.flat_input.size())};
   }
   const double values[] = {k.phi, -0.1, k.delta_u, k.l_theta_w, k.lambda_min_m};
   for (ConstantId id : kAllConstants) {
@@ -243,7 +244,7 @@ inline std::string WriteBoundedGainPlanarBundle(const std::string& dir, bool pat
   const DisturbanceBound& wb = patch ? static_cast<const DisturbanceBound&>(patch_w) : constant_w;
   WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)), wb, metric,
                    lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
-                   DType::kF64, domain, {&gain, {0, 1}});
+                   DType::kF64, domain, {&gain, nullptr, {0, 1}});
   return dir;
 }
 

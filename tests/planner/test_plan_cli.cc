@@ -128,13 +128,16 @@ TEST_F(PlanCli, BadInputIsExit2WithTheLocationNamed) {
                            "/bundle" + cert_),
                   2, "field 'system'");
   ExpectErrorLine(RunSafed(Plan(" --out " + dir_ + "/no/such/dir/plan.json")), 2, "plan.json");
-  WriteFileAtomic(dir_ + "/garbage.json", "{\"format\": \"safed-plan/2\"}");
+  WriteFileAtomic(dir_ + "/garbage.json", "{\"format\": \"safed-plan/3\"}");
   ExpectErrorLine(RunSafed("plan check " + dir_ + "/garbage.json" + model_ + cert_), 2,
                   "garbage.json: field 'system'");
   // The previous version is refused with the command that makes a new one.
   WriteFileAtomic(dir_ + "/old.json", "{\"format\": \"safed-plan/1\"}");
   ExpectErrorLine(RunSafed("plan check " + dir_ + "/old.json" + model_ + cert_), 2,
                   "plan again with `safed plan`");
+  WriteFileAtomic(dir_ + "/v2.json", "{\"format\": \"safed-plan/2\"}");
+  ExpectErrorLine(RunSafed("plan check " + dir_ + "/v2.json" + model_ + cert_), 2,
+                  "safed-plan/2 has no stationary tube flag; plan again with `safed plan`");
 }
 
 TEST_F(PlanCli, NoPlanWithinBudgetAndAnInvalidStartAreExit3) {
