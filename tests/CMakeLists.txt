@@ -100,6 +100,11 @@ safed_add_test(test_certify verify/test_certify.cc)
 target_link_libraries(test_certify PRIVATE safed::certify)
 target_include_directories(test_certify PRIVATE ${PROJECT_SOURCE_DIR})
 
+safed_add_test(test_shipped_certify verify/test_shipped_certify.cc)
+target_link_libraries(test_shipped_certify PRIVATE safed::certify safed::datasets)
+target_include_directories(test_shipped_certify PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_shipped_certify PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 safed_add_test(test_certify_cli verify/test_certify_cli.cc)
 target_link_libraries(test_certify_cli PRIVATE safed::models safed::datasets)
 target_include_directories(test_certify_cli PRIVATE ${PROJECT_SOURCE_DIR})

@@ -342,8 +342,14 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         fig_plan["tube_radius"] = Pick(radius, idx);
         // The certified position tube: its projection on the workspace positions (the ball
         // eta / sqrt(lambda_min_M) for the min-norm controller), largest and at the end.
+        const double eta_max = *std::max_element(plan.eta.begin(), plan.eta.end());
         entry["position_tube_m"] = {{"max", *std::max_element(radius.begin(), radius.end())},
                                     {"final", radius.back()}};
+        // Per position axis, the tube's half-width at its largest eta (StateHalfWidth: the
+        // projection on that state, or the ball).
+        json axes = json::array();
+        for (int k : c.scenario->workspace.position_indices) axes.push_back(StateHalfWidth(eta_max, *plan.tube, k));
+        entry["position_tube_m"]["axis_max"] = axes;
       } else {
         fig_plan["tube_radius"] = nullptr;
       }
