@@ -8,6 +8,8 @@
 // input's per-nominal feedback bound, with the control held over the executor's 10 ms period.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "common/rng.h"
 #include "controller/flat_tube.h"
 #include "datasets/systems.h"
@@ -119,6 +121,7 @@ TEST(ShippedQuad10d, TrueStandInStaysInsideTheCertifiedBox) {
     all.state = std::max(all.state, w.state);
     all.input = std::max(all.input, w.input);
   }
+  std::printf("worst |x - x*| / box %.3g, worst |u - u*| / feedback bound %.3g\n", all.state, all.input);
   EXPECT_LE(all.state, 1.0);
   EXPECT_LE(all.input, 1.0);
   EXPECT_GT(all.state, 0.01);  // the runs move: not a vacuous comparison
