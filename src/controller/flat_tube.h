@@ -30,8 +30,13 @@ namespace safed {
 // ... e^{-lambda (s - T)}: sound up to the rounding of the matrix exponential and its powers.
 // Throws InputError when the certificate fails (naming its largest eigenvalue) or lambda is
 // not positive.
+// With block_s = T > 0, *block_sum also receives T (M_0 + sum_k max(M_k, M_k+1)), M_k the
+// sup of |c_o^T e^{A s} e_j| over [k T, (k + 1) T]: a bound of the response to an input that
+// rises by at most r per unit time within each period of length T (any phase), divided by
+// r T / 2 (the zero-order hold's mismatch, docs/tracking.md).
 Eigen::MatrixXd ImpulseResponseL1(const Eigen::MatrixXd& a, const Eigen::MatrixXd& c,
-                                  const Eigen::MatrixXd& p, double lambda);
+                                  const Eigen::MatrixXd& p, double lambda, double block_s = 0.0,
+                                  Eigen::MatrixXd* block_sum = nullptr);
 
 // lambda_max(P^-1/2 (A_cl^T P + P A_cl) P^-1/2) + 2 lambda: <= 0 exactly when the flat metric
 // contracts the closed loop at rate lambda (the primal contraction condition in the flat
@@ -45,11 +50,17 @@ struct FlatTube {
   TubeProjections projections;     // the tube in the state's coordinates (eta = 1)
   double lambda_min_m = 0.0;       // lambda_min(P) sigma_min(Dz)^2 <= lambda_min(M(x)) on X
   double delta_u = 0.0;            // ||u - u*|| <= delta_u ||x - x*|| on X, |u*| within U
+  Eigen::VectorXd hold_mismatch;   // m: the zero-order hold's flat-input mismatch bound
+  Eigen::VectorXd feedback_rate;   // m: |K A_cl e|, the box's bound (for the mismatch)
 };
 
 // The tube of (T1) for the bundle's flat gain and metric, with w bounded over X x U by its
 // interval bound and phi certified; x_box: the trusted domain's bounding box, u_box: D_u's.
-// Throws InputError when the flat map is not regular on X or the tube's attitude is unbounded.
+// With the gain's control period T > 0 the hold's mismatch (docs/tracking.md, "The
+// zero-order hold") is added to the flat inputs' channels, a fixed point of the box and the
+// mismatch; nominal inputs are those of the gain's sampling (all of D_u when it names none).
+// Throws InputError when the flat map is not regular on X, the tube's attitude is unbounded or
+// the period is too long for a bound.
 FlatTube FlatTubeBounds(const FlatFeedbackGain& gain, const FlatMetric& metric, double lambda,
                         const DisturbanceBound& w, double phi, const CoordinateBox& x_box,
                         const CoordinateBox& u_box, const std::vector<int>& position_indices);

@@ -212,6 +212,13 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   const TrueSystem& system = *p.system;
   const TrustedDomain& domain = *p.domain;
 
+  if (model.flat_gain && model.flat_gain->sampling().control_period_s > 0 &&
+      o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
+    throw InputError("the control period " + FormatDouble(o.control_period_s) +
+                         " s is longer than the " + FormatDouble(model.flat_gain->sampling().control_period_s) +
+                         " s the flat controller's tube is certified for",
+                     "control period");
+  }
   ExecutionSummary s;
   const NominalGrid nominal = BuildNominal(p, o);
   s.max_nominal_deviation = nominal.max_deviation;

@@ -287,7 +287,11 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
                            {"position_indices", {0, 1, 2}},
                            {"state_targets", {0.15, 0.15, 0.15, 0.3, 0.3, 0.3, 0.5, 0.1, 0.1, 0.1}},
                            {"input_targets", {1.8, 0.9, 0.9, 0.9}},
-                           {"nominal_input_abs", {0.5, 0.2, 0.2, 0.2}},
+                           // The nominal inputs the tube is certified for (the planner keeps
+                           // |u*| within them) and at which the input targets are judged.
+                           {"nominal_input_abs", {1.5, 0.8, 0.8, 0.8}},
+                           // The controller's hold: safed execute's default control period.
+                           {"control_period_s", 0.01},
                            {"design_phi", 0.003},
                            {"lambda_fraction", 0.9},
                            {"sweeps", 3}}},

@@ -53,7 +53,7 @@ struct Candidate {
   Eigen::MatrixXd k, p;
   double lambda = 0.0, ratio = kInf;
   TubeProjections projections;
-  Eigen::VectorXd z_half_widths, nu_half_widths, disturbance, design_input;
+  Eigen::VectorXd z_half_widths, nu_half_widths, disturbance, design_input, hold_mismatch;
 };
 
 double Ratio(const Eigen::VectorXd& value, const Eigen::VectorXd& target) {
@@ -64,13 +64,22 @@ double Ratio(const Eigen::VectorXd& value, const Eigen::VectorXd& target) {
   return r;
 }
 
+double MeanRatio(const Eigen::VectorXd& value, const Eigen::VectorXd& target) {
+  double sum = 0.0;
+  int count = 0;
+  for (Eigen::Index i = 0; i < value.size(); ++i) {
+    if (target[i] > 0) sum += value[i] / target[i], ++count;
+  }
+  return count ? sum / count : 0.0;
+}
+
 Candidate Evaluate(const FlatOutputs& f, const DisturbanceBound& w, const CoordinateBox& xb,
                    const CoordinateBox& ub, const std::vector<int>& pos, const FlatGainOptions& o,
                    const std::vector<double>& omegas) {
   Candidate c;
   c.k = ChainGain(f, omegas);
   try {
-    const FlatFeedbackGain gain(c.k, f);
+    const FlatFeedbackGain gain(c.k, f, {o.control_period_s, o.nominal_input_abs});
     c.p = Lyapunov(gain.ClosedLoop());
     const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(c.p).eigenvalues().maxCoeff();
     c.lambda = o.lambda_fraction / (2.0 * lmax);
@@ -80,10 +89,14 @@ Candidate Evaluate(const FlatOutputs& f, const DisturbanceBound& w, const Coordi
     c.z_half_widths = tube.z_half_widths;
     c.nu_half_widths = tube.nu_half_widths;
     c.disturbance = tube.disturbance;
+    c.hold_mismatch = tube.hold_mismatch;
     const Eigen::VectorXd centre = 0.5 * (xb.lower + xb.upper);
     c.design_input = f.InputHalfWidths(tube.nu_half_widths, tube.projections.state, centre, centre,
                                        o.nominal_input_abs, xb);
-    c.ratio = std::max(Ratio(c.projections.state, o.state_targets), Ratio(c.design_input, o.input_targets));
+    // The largest ratio, ties (and near-ties) broken by the mean: a design that meets the
+    // binding target also keeps the other outputs small.
+    c.ratio = std::max(Ratio(c.projections.state, o.state_targets), Ratio(c.design_input, o.input_targets)) +
+              0.1 * 0.5 * (MeanRatio(c.projections.state, o.state_targets) + MeanRatio(c.design_input, o.input_targets));
   } catch (const InputError&) {
     c.ratio = kInf;  // not Hurwitz, or an attitude the tube cannot bound: not a candidate
   }
@@ -102,6 +115,7 @@ bool FlatGainOptions::IsValid(std::string* why) const {
     if (!(r > 0) || !std::isfinite(r)) return fail("rates_per_s must be > 0, got " + FormatDouble(r));
   }
   if (!(design_phi >= 0) || !std::isfinite(design_phi)) return fail("design_phi must be >= 0");
+  if (!(control_period_s > 0) || !std::isfinite(control_period_s)) return fail("control_period_s must be > 0");
   if (!(lambda_fraction > 0 && lambda_fraction < 1)) return fail("lambda_fraction must be in (0, 1)");
   if (sweeps < 1) return fail("sweeps must be >= 1");
   if (!(state_targets.array() >= 0).all() || !(input_targets.array() >= 0).all() ||
@@ -149,6 +163,8 @@ FlatGainDesign DesignFlatGain(const FlatOutputs& f, const DisturbanceBound& w, c
   d.lambda = best.lambda;
   d.max_ratio = best.ratio;
   d.omegas_per_s = omegas;
+  d.control_period_s = o.control_period_s;
+  d.nominal_input_abs = o.nominal_input_abs;
   auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
   d.info = {{"method", "pole placement per integrator chain, coordinate descent on the box tube"},
             {"omegas_per_s", omegas},
@@ -161,6 +177,7 @@ FlatGainDesign DesignFlatGain(const FlatOutputs& f, const DisturbanceBound& w, c
             {"flat_half_widths", vec(best.z_half_widths)},
             {"flat_input_half_widths", vec(best.nu_half_widths)},
             {"flat_disturbance", vec(best.disturbance)},
+            {"hold_mismatch", vec(best.hold_mismatch)},
             {"sweeps", trace}};
   return d;
 }

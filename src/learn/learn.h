@@ -347,7 +347,9 @@ struct FlatGainOptions {
   std::vector<double> rates_per_s;  // candidate omegas, each > 0
   Eigen::VectorXd state_targets;    // n
   Eigen::VectorXd input_targets;    // m
-  Eigen::VectorXd nominal_input_abs;  // m: the |u*| the input targets are judged at
+  Eigen::VectorXd nominal_input_abs;  // m: the |u*| the input targets are judged at, and the
+                                      // nominal bound the controller is certified for
+  double control_period_s = 0.01;     // the controller's hold (FlatSampling)
   double design_phi = 0.0;
   double lambda_fraction = 0.9;
   int sweeps = 3;
@@ -359,6 +361,8 @@ struct FlatGainDesign {
   double lambda = 0.0;
   double max_ratio = 0.0;  // the objective at the design (<= 1: every target met)
   std::vector<double> omegas_per_s;  // per chain
+  double control_period_s = 0.0;     // the options' sampling, for the gain
+  Eigen::VectorXd nominal_input_abs;
   nlohmann::json info;
 };
 

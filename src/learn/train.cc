@@ -526,6 +526,7 @@ FlatGainDesign DesignFlat(const FlatOutputs& flat, const DisturbanceBound& w, co
   o.state_targets = Eigen::Map<const Eigen::VectorXd>(st.data(), static_cast<Eigen::Index>(st.size()));
   o.input_targets = Eigen::Map<const Eigen::VectorXd>(it.data(), static_cast<Eigen::Index>(it.size()));
   o.design_phi = fj.at("design_phi").get<double>();
+  o.control_period_s = fj.at("control_period_s").get<double>();
   o.lambda_fraction = fj.at("lambda_fraction").get<double>();
   o.sweeps = fj.at("sweeps").get<int>();
   *positions = fj.at("position_indices").get<std::vector<int>>();
@@ -800,7 +801,8 @@ nlohmann::json RunTraining(const TrainRequest& req) {
                        ", lambda " + FormatDouble(d.lambda) + ", largest tube / target " +
                        FormatDouble(d.max_ratio));
     metric = std::make_unique<FlatMetric>(d.p, *dynamics->flat_outputs());
-    flat_gain = std::make_unique<FlatFeedbackGain>(d.k, *dynamics->flat_outputs());
+    flat_gain = std::make_unique<FlatFeedbackGain>(d.k, *dynamics->flat_outputs(),
+                                                   FlatSampling{d.control_period_s, d.nominal_input_abs});
     lambda = d.lambda;
     quality["c1"] = {{"method", "exact: one constant matrix in the flat coordinates"},
                      {"max_eig_c1", FlatContractionC1(*flat_gain, d.p, lambda)}};

@@ -208,6 +208,27 @@ std::vector<int> LoadPositionIndices(const Loader& ld, const nlohmann::json& spe
   return indices;
 }
 
+// The flat gain's "control_period_s" (> 0) and "nominal_input_abs" (nu values >= 0).
+FlatSampling LoadSampling(const Loader& ld, const nlohmann::json& spec, int nu) {
+  const auto& period = ld.Field(spec, "control_period_s", "controller");
+  const auto& nominal = ld.Field(spec, "nominal_input_abs", "controller");
+  if (!period.is_number() || !(period.get<double>() > 0)) {
+    throw InputError("controller.control_period_s must be a number > 0, got " + period.dump(), ld.manifest_path);
+  }
+  if (!nominal.is_array() || static_cast<int>(nominal.size()) != nu) {
+    throw InputError("controller.nominal_input_abs must list nu = " + std::to_string(nu) + " numbers",
+                     ld.manifest_path);
+  }
+  FlatSampling s;
+  s.control_period_s = period.get<double>();
+  s.nominal_input_abs.resize(nu);
+  for (int i = 0; i < nu; ++i) {
+    if (!nominal[i].is_number()) throw InputError("controller.nominal_input_abs must list numbers", ld.manifest_path);
+    s.nominal_input_abs[i] = nominal[i].get<double>();
+  }
+  return s;
+}
+
 // "controller": {"kind": "min_norm"} | {"kind": "linear_gain" | "flat_gain", "file": F
 // (tensor K, nu x nx), "position_indices": [...]}. After the dynamics and the metric (the
 // linear gain's frame is the metric's, its contraction argument needs a constant g; the flat
@@ -223,7 +244,8 @@ void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
                      ld.manifest_path);
   }
   for (auto it = spec.begin(); it != spec.end(); ++it) {
-    if (it.key() != "kind" && it.key() != "file" && it.key() != "position_indices") {
+    const bool sampling = kind == "flat_gain" && (it.key() == "control_period_s" || it.key() == "nominal_input_abs");
+    if (it.key() != "kind" && it.key() != "file" && it.key() != "position_indices" && !sampling) {
       throw InputError("unknown field 'controller." + it.key() + "'", ld.manifest_path);
     }
   }
@@ -239,7 +261,7 @@ void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
     if (kind == "linear_gain") {
       b->gain = std::make_unique<LinearFeedbackGain>(k, *b->metric);
     } else {
-      b->flat_gain = std::make_unique<FlatFeedbackGain>(k, b->flat_metric->outputs());
+      b->flat_gain = std::make_unique<FlatFeedbackGain>(k, b->flat_metric->outputs(), LoadSampling(ld, spec, b->nu));
     }
   } catch (const InputError& e) {
     throw InputError(e.problem(), ld.manifest_path + ": controller");
@@ -505,10 +527,17 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
         {"file", write("gain.safetensors", matrices({{"K", controller.gain->k_body()}}))},
         {"position_indices", controller.position_indices}};
   } else if (controller.flat_gain) {
+    const FlatSampling& fs = controller.flat_gain->sampling();
+    if (!(fs.control_period_s > 0) || fs.nominal_input_abs.size() != dynamics.input_dim()) {
+      throw InputError("a flat gain is stored with its control period and nominal input bound", dir);
+    }
     j["controller"] = {
         {"kind", "flat_gain"},
         {"file", write("gain.safetensors", matrices({{"K", controller.flat_gain->k()}}))},
-        {"position_indices", controller.position_indices}};
+        {"position_indices", controller.position_indices},
+        {"control_period_s", fs.control_period_s},
+        {"nominal_input_abs", std::vector<double>(fs.nominal_input_abs.data(),
+                                                  fs.nominal_input_abs.data() + fs.nominal_input_abs.size())}};
   } else {
     j["controller"] = {{"kind", "min_norm"}};
   }

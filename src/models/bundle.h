@@ -21,7 +21,8 @@
 //                 | {"kind": "linear_gain", "file": F,             tensor K (nu x nx): K_b
 //                    "position_indices": [...]}   (models/gain.h; docs/tracking.md)
 //                 | {"kind": "flat_gain", "file": F,               tensor K (nu x nx) on z - z*
-//                    "position_indices": [...]}   (models/flat_outputs.h; needs a flat metric)
+//                    "position_indices": [...], "control_period_s": T,  (models/flat_outputs.h;
+//                    "nominal_input_abs": [nu]}    needs a flat metric)
 //    "lambda": 0.3277,
 //    "files": {"<name>": "<sha256 hex>", ...},   every component file, and nothing else
 //    "provenance": {...},                          free-form (training data digests, seeds, ...)

@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -157,6 +158,8 @@ Eigen::VectorXd QuadrotorFlatOutputs::StateHalfWidths(const Eigen::VectorXd& h_z
   return h;
 }
 
+namespace {
+
 // Entrywise sups over an interval box of xi = (tau, roll, pitch) of |J|, |dJ/dxi_l| and |J^-1|.
 // Each entry is +- tau^a f(roll) g(pitch) with f, g among 1, sin, cos (and 1 / cos pitch in
 // J^-1): the sup of a product of factors of independent variables is the product of their
@@ -177,6 +180,33 @@ XiSups SupsOver(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
   return s;
 }
 
+// |dJ/dtau|, |dJ/droll|, |dJ/dpitch| (ThrustJacobianDerivative), entrywise sups.
+std::array<Eigen::Matrix3d, 3> DerivativeSups(const XiSups& s) {
+  const double t = s.tau_max;
+  std::array<Eigen::Matrix3d, 3> d;
+  d[0] << 0, 0, s.cp, 0, s.cr * s.cp, s.sr * s.sp, 0, s.sr * s.cp, s.cr * s.sp;
+  d[1] << 0, 0, 0, s.cr * s.cp, t * s.sr * s.cp, t * s.cr * s.sp, s.sr * s.cp, t * s.cr * s.cp,
+      t * s.sr * s.sp;
+  d[2] << s.cp, 0, t * s.sp, s.sr * s.sp, t * s.cr * s.sp, t * s.sr * s.cp, s.cr * s.sp,
+      t * s.sr * s.sp, t * s.cr * s.cp;
+  return d;
+}
+
+}  // namespace
+
+// d/dt (J(xi) u_123) = sum_l (dJ/dxi_l) xi_l' u_123 with xi' = u_123 + d_xi (the model's
+// attitude and thrust integrate the first three inputs); the yaw row of N is constant.
+Eigen::VectorXd QuadrotorFlatOutputs::InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
+                                                   const CoordinateBox& b) const {
+  CheckBox(b);
+  SAFED_CHECK(u_abs.size() == 4 && d_abs.size() == 10, "quadrotor flat outputs: rate sizes");
+  const std::array<Eigen::Matrix3d, 3> dj = DerivativeSups(SupsOver(b.lower.segment<3>(kTau), b.upper.segment<3>(kTau)));
+  const Eigen::Vector3d xi_rate = u_abs.head<3>() + d_abs.segment<3>(kTau);
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(4);
+  for (int l = 0; l < 3; ++l) out.head<3>() += xi_rate[l] * (dj[l] * u_abs.head<3>());
+  return out;
+}
+
 Eigen::VectorXd QuadrotorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x,
                                                       const Eigen::VectorXd& nominal_lo,
                                                       const Eigen::VectorXd& nominal_hi,
@@ -194,14 +224,9 @@ Eigen::VectorXd QuadrotorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& h_n
     return Eigen::VectorXd::Constant(4, std::numeric_limits<double>::infinity());
   }
   const XiSups s = SupsOver(lo, hi);
-  const double t = s.tau_max;
-  // |dJ/dtau|, |dJ/droll|, |dJ/dpitch| (ThrustJacobianDerivative, entrywise sups).
-  Eigen::Matrix3d d_tau, d_roll, d_pitch, j_inv;
-  d_tau << 0, 0, s.cp, 0, s.cr * s.cp, s.sr * s.sp, 0, s.sr * s.cp, s.cr * s.sp;
-  d_roll << 0, 0, 0, s.cr * s.cp, t * s.sr * s.cp, t * s.cr * s.sp, s.sr * s.cp, t * s.cr * s.cp,
-      t * s.sr * s.sp;
-  d_pitch << s.cp, 0, t * s.sp, s.sr * s.sp, t * s.cr * s.sp, t * s.sr * s.cp, s.cr * s.sp,
-      t * s.sr * s.sp, t * s.cr * s.cp;
+  const std::array<Eigen::Matrix3d, 3> dj_sup = DerivativeSups(s);
+  const Eigen::Matrix3d &d_tau = dj_sup[0], &d_roll = dj_sup[1], &d_pitch = dj_sup[2];
+  Eigen::Matrix3d j_inv;
   // J^-1 = -diag(1, 1 / (tau cos pitch), 1 / tau) [R e3, -R e2, R e1]^T, R = R_x(roll) R_y(pitch).
   j_inv << s.sp, s.sr * s.cp, s.cr * s.cp,                                    //
       0, s.cr * s.inv_tau_min * s.inv_cp, s.sr * s.inv_tau_min * s.inv_cp,  //
@@ -235,9 +260,19 @@ double QuadrotorFlatOutputs::FeedbackLipschitz(double k_norm, const Eigen::Vecto
 }
 
 // ---------------------------------------------------------------- gain
-FlatFeedbackGain::FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs)
-    : k_(std::move(k)), outputs_(outputs) {
+FlatFeedbackGain::FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs, FlatSampling sampling)
+    : k_(std::move(k)), outputs_(outputs), sampling_(std::move(sampling)) {
   const std::string where = "flat feedback gain";
+  if (!(sampling_.control_period_s >= 0) || !std::isfinite(sampling_.control_period_s)) {
+    throw InputError("the control period must be finite and >= 0 s, got " +
+                         FormatDouble(sampling_.control_period_s), where);
+  }
+  const Eigen::VectorXd& nominal = sampling_.nominal_input_abs;
+  if (nominal.size() != 0 && (nominal.size() != outputs_.input_dim() || !nominal.allFinite() ||
+                              nominal.minCoeff() < 0)) {
+    throw InputError("the nominal input bound must list " + std::to_string(outputs_.input_dim()) +
+                         " finite values >= 0", where);
+  }
   if (k_.rows() != outputs_.input_dim() || k_.cols() != outputs_.state_dim() || !k_.allFinite()) {
     throw InputError("K must be a finite " + std::to_string(outputs_.input_dim()) + " x " +
                          std::to_string(outputs_.state_dim()) + " matrix, is " +

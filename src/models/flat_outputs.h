@@ -78,6 +78,10 @@ class FlatOutputs {
                                           const Eigen::VectorXd& nominal_hi,
                                           const Eigen::VectorXd& u_abs,
                                           const CoordinateBox& x_box) const = 0;
+  // Entrywise sup over the box of |(d/dt N(x)) u| along the model, for |u| <= u_abs and a
+  // disturbance |d| <= d_abs on xdot (the rate of the applied flat input while u is held).
+  virtual Eigen::VectorXd InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
+                                       const CoordinateBox& x_box) const = 0;
   // The smallest and largest singular value of Dz over the box (bounds).
   virtual double DzSigmaMin(const CoordinateBox& x_box) const = 0;
   virtual double DzSigmaMax(const CoordinateBox& x_box) const = 0;
@@ -116,6 +120,8 @@ class QuadrotorFlatOutputs final : public FlatOutputs {
                                   const Eigen::VectorXd& nominal_lo, const Eigen::VectorXd& nominal_hi,
                                   const Eigen::VectorXd& u_abs,
                                   const CoordinateBox& x_box) const override;
+  Eigen::VectorXd InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
+                               const CoordinateBox& x_box) const override;
   double DzSigmaMin(const CoordinateBox& x_box) const override;
   double DzSigmaMax(const CoordinateBox& x_box) const override;
   double FeedbackLipschitz(double k_norm, const Eigen::VectorXd& u_abs_max,
@@ -130,13 +136,23 @@ class QuadrotorFlatOutputs final : public FlatOutputs {
   Eigen::MatrixXd a_, b_;
 };
 
+// How the flat-gain controller runs: u is computed every control_period_s and held in
+// between (0: continuously), for nominal inputs within |u*| <= nominal_input_abs (empty: any
+// input of D_u). The box tube accounts for both (controller/flat_tube.h).
+struct FlatSampling {
+  double control_period_s = 0.0;
+  Eigen::VectorXd nominal_input_abs;
+};
+
 // The flat-gain controller's K (m x n, acting on z - z*), checked against the outputs.
 class FlatFeedbackGain {
  public:
   // Throws InputError unless k is finite, input_dim x state_dim of `outputs`, and
-  // A + B K is Hurwitz (its largest real eigenvalue is named otherwise).
-  FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs);
+  // A + B K is Hurwitz (its largest real eigenvalue is named otherwise), and the sampling's
+  // period is finite and >= 0 and its nominal bound empty or m values >= 0.
+  FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs, FlatSampling sampling = {});
   const Eigen::MatrixXd& k() const { return k_; }
+  const FlatSampling& sampling() const { return sampling_; }
   const FlatOutputs& outputs() const { return outputs_; }
   Eigen::MatrixXd ClosedLoop() const { return outputs_.A() + outputs_.B() * k_; }
   // u of (F1).
@@ -146,6 +162,7 @@ class FlatFeedbackGain {
  private:
   Eigen::MatrixXd k_;
   const FlatOutputs& outputs_;
+  FlatSampling sampling_;
 };
 
 // M(x) = Dz(x)^T P Dz(x), W = M^-1 = Dz^-1 P^-1 Dz^-T: the pull-back of a constant metric P

@@ -465,6 +465,12 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     if ((u.array() < in.input_lower.array()).any() || (u.array() > in.input_upper.array()).any()) {
       f.Fail("control_set", i0, plan.t_s[i0], "u* = " + Vec(u) + " is outside U");
     }
+    if (stationary && model.flat_gain && model.flat_gain->sampling().nominal_input_abs.size() &&
+        (u.cwiseAbs().array() > model.flat_gain->sampling().nominal_input_abs.array()).any()) {
+      f.Fail("control_set", i0, plan.t_s[i0], "|u*| = " + Vec(u.cwiseAbs()) +
+                                                   " exceeds the flat controller's nominal input bound " +
+                                                   Vec(model.flat_gain->sampling().nominal_input_abs));
+    }
     IntegrateRk4(*model.dynamics, x0, u, plan.dt_s, fine_per_edge, &fx, &fxdot);
     if (!fx.allFinite() || !fxdot.allFinite()) {  // a hostile or diverging plan: refuse, never abort
       f.Fail("dynamics", i0, plan.t_s[i0], "the re-integrated dynamics are not finite on this edge");

@@ -230,6 +230,8 @@ class Rrt {
   bool FeedbackFits(const Eigen::VectorXd& u, double eta, const EdgeTrajectory& e) const;
   // The start's tube in D_x: per state for projections on a box D_x, else the ball.
   bool StartTubeInside(double eta0) const;
+  // |u*| bound the tube holds for: the flat gain's nominal inputs, else none (infinity).
+  Eigen::VectorXd NominalInputBound() const;
   Plan Extract(int goal_node, std::int64_t iterations) const;
   PlanTree Tree() const;
   // The reason no edge can be kept (rrt.h, kTubeCannotFit), or empty.
@@ -302,9 +304,11 @@ void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n, const Eigen:
       // At u* = 0 and the node's state: no edge from it has a smaller feedback projection.
       const Eigen::VectorXd widths = InputWidths(eta_n, x_n, x_n, Eigen::VectorXd::Zero(m));
       auto half = [&](Eigen::Index i) { return inflate * widths[i]; };
+      const Eigen::VectorXd nom = NominalInputBound();
       for (Eigen::Index i = 0; i < m && !empty; ++i) {
-        empty = !(std::max(du.lower()[i], p_.input_lower[i]) + half(i) <=
-                  std::min(du.upper()[i], p_.input_upper[i]) - half(i));
+        const double lo = std::max(du.lower()[i], p_.input_lower[i]) + half(i);
+        const double hi = std::min(du.upper()[i], p_.input_upper[i]) - half(i);
+        empty = !(std::max(lo, -nom[i]) <= std::min(hi, nom[i]));
       }
       if (empty) {
         *u = du.Sample(rng);
@@ -312,10 +316,12 @@ void Rrt::SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n, const Eigen:
       }
       // A stationary tube's feedback grows with |u*|: redraw (at most 16 times) the controls
       // whose own widths at the node already leave D_u or U.
+      const Eigen::VectorXd nominal = NominalInputBound();
       for (int tries = 0; tries < (p_.tube->stationary ? 16 : 1); ++tries) {
         for (Eigen::Index i = 0; i < m; ++i) {
-          (*u)[i] = rng.Uniform(std::max(du.lower()[i], p_.input_lower[i]) + half(i),
-                                std::min(du.upper()[i], p_.input_upper[i]) - half(i));
+          const double lo = std::max(du.lower()[i], p_.input_lower[i]) + half(i);
+          const double hi = std::min(du.upper()[i], p_.input_upper[i]) - half(i);
+          (*u)[i] = rng.Uniform(std::max(lo, -nominal[i]), std::min(hi, nominal[i]));
         }
         if (!p_.tube->stationary) return;
         const Eigen::VectorXd own = inflate * InputWidths(eta_n, x_n, x_n, u->cwiseAbs());
@@ -433,8 +439,19 @@ bool Rrt::StartTubeInside(double eta0) const {
   return true;
 }
 
+Eigen::VectorXd Rrt::NominalInputBound() const {
+  const Eigen::Index m = p_.input_lower.size();
+  const FlatFeedbackGain* flat = p_.model->flat_gain.get();
+  if (!tube_ || !flat || flat->sampling().nominal_input_abs.size() == 0) {
+    return Eigen::VectorXd::Constant(m, std::numeric_limits<double>::infinity());
+  }
+  return flat->sampling().nominal_input_abs;
+}
+
 bool Rrt::FeedbackFits(const Eigen::VectorXd& u, double eta, const EdgeTrajectory& e) const {
   const Region& du = p_.domain->u;
+  // The flat controller's tube holds for the nominal inputs its sampling names.
+  if ((u.cwiseAbs().array() > NominalInputBound().array()).any()) return false;
   const Eigen::VectorXd widths =
       InputWidths(eta, e.x.colwise().minCoeff().transpose(), e.x.colwise().maxCoeff().transpose(),
                   u.cwiseAbs());

@@ -273,13 +273,30 @@ TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   const std::string dir = std::filesystem::path(c.certificate_path).parent_path().string();
   const std::string common = " --model " + c.bundle_dir + " --cert " + c.certificate_path + " --trust " +
                              c.public_key_path + " --now 2026-12-14T00:00:00Z";
-  const testing::CliResult r = RunSafed("plan --scenario " + std::string(SAFED_SOURCE_DIR) +
-                                        "/datasets/scenarios/quad10d.json" + common +
-                                        " --planner safed --seed 1 --out " + dir + "/safed_plan.json");
-  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
-  const testing::CliResult check = RunSafed("plan check " + dir + "/safed_plan.json --scenario " +
-                                            std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/quad10d.json" + common);
-  EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+  // Three planner seeds (deterministic); at the experiment's rate (18 of 20) at least two find
+  // a plan, and every plan found passes the independent check.
+  int found = 0;
+  std::string first;
+  for (int seed = 1; seed <= 3; ++seed) {
+    const std::string plan = dir + "/safed_plan" + std::to_string(seed) + ".json";
+    const testing::CliResult r = RunSafed("plan --scenario " + std::string(SAFED_SOURCE_DIR) +
+                                          "/datasets/scenarios/quad10d.json" + common +
+                                          " --planner safed --seed " + std::to_string(seed) + " --out " + plan);
+    if (r.exit_code != 0) {
+      EXPECT_NE(r.err.find("no_plan_within_budget"), std::string::npos) << r.out << r.err;
+      continue;
+    }
+    if (++found == 1) first = plan;
+    const testing::CliResult check = RunSafed("plan check " + plan + " --scenario " + std::string(SAFED_SOURCE_DIR) +
+                                              "/datasets/scenarios/quad10d.json" + common);
+    EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+  }
+  ASSERT_GE(found, 2);
+  // A longer control period than the tube's is refused.
+  const testing::CliResult slow =
+      RunSafed("execute --plan " + first + common + " --control-rate 50 --runs 1 --out " + dir + "/slow.json");
+  EXPECT_EQ(slow.exit_code, 2) << slow.out << slow.err;
+  EXPECT_NE(slow.err.find("the flat controller's tube is certified for"), std::string::npos) << slow.err;
 }
 
 TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {

@@ -94,6 +94,36 @@ TEST(ImpulseResponseL1, TheWorstInputAttainsIt) {
   EXPECT_GT(attained, 0.97 * bound);
 }
 
+// The block sum bounds the response to a sawtooth of slope 1 and period T at any phase:
+// int_0^inf |h(tau)| sigma(tau) dtau <= block_sum T / 2, sigma(tau) = (tau + phase) mod T.
+TEST(ImpulseResponseL1, BlockSumBoundsASawtoothAtAnyPhase) {
+  Eigen::MatrixXd a(2, 2);
+  a << 0, 1, -4, -0.8;
+  const Eigen::MatrixXd p = LyapunovByQuadrature(a);
+  const double lambda = 0.9 * LyapunovRate(p), period = 0.05;
+  const Eigen::MatrixXd c = Eigen::RowVector2d(1, 0);
+  Eigen::MatrixXd blocks;
+  const Eigen::MatrixXd l1 = ImpulseResponseL1(a, c, p, lambda, period, &blocks);
+  const double bound = blocks(0, 1) * period / 2;
+  EXPECT_LT(blocks(0, 1), 1.1 * l1(0, 1));  // close to the L1 norm for a slow response
+  const double h = 1e-4;
+  const Eigen::MatrixXd step = (a * h).exp();
+  double worst = 0.0;
+  for (double phase : {0.0, 0.013, 0.025, 0.049}) {
+    Eigen::MatrixXd phi = Eigen::MatrixXd::Identity(2, 2);
+    double integral = 0.0;
+    for (int k = 0; k < 400000; ++k) {
+      const double tau = (k + 0.5) * h;
+      const Eigen::MatrixXd mid = (a * (0.5 * h)).exp() * phi;
+      integral += h * std::abs((c * mid)(0, 1)) * std::fmod(tau + phase, period);
+      phi = step * phi;
+    }
+    worst = std::max(worst, integral);
+  }
+  EXPECT_LE(worst, bound);
+  EXPECT_GT(worst, 0.8 * bound);  // not vacuous
+}
+
 TEST(ImpulseResponseL1, RefusesAFalseCertificate) {
   Eigen::MatrixXd a(2, 2);
   a << 0, 1, -4, -0.8;
@@ -106,7 +136,8 @@ TEST(ImpulseResponseL1, RefusesAFalseCertificate) {
 struct FlatCase {
   Quad10dNominalDynamics dyn;
   Eigen::MatrixXd k = AxisGain(2.0, 3.0);
-  FlatFeedbackGain gain{k, *dyn.flat_outputs()};
+  // Held over 10 ms, nominal inputs within (0.5, 0.2, 0.2, 0.3).
+  FlatFeedbackGain gain{k, *dyn.flat_outputs(), {0.01, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)}};
   Eigen::MatrixXd p = LyapunovByQuadrature(gain.ClosedLoop());
   FlatMetric metric{p, *dyn.flat_outputs()};
   double lambda = 0.9 * LyapunovRate(p);
@@ -129,9 +160,9 @@ TEST(FlatTube, ContractionConditionIsExact) {
 }
 
 // The nominal model with a disturbance d held per step (corners of |d| <= w + phi, switched
-// at random times), under the flat controller evaluated every step (continuous-time control:
-// h = 1 ms), from x(0) = x*(0) on a nominal that climbs and turns: every state error and
-// feedback stays inside the box tube.
+// at random times), under the flat controller evaluated every 10 ms and held (RK4 steps of
+// 1 ms), from x(0) = x*(0) on a nominal that climbs and turns: every state error and feedback
+// stays inside the box tube, which includes the hold's mismatch.
 TEST(FlatTube, HoldsUnderCornerDisturbances) {
   const FlatCase fc;
   const double phi = 0.002;
@@ -147,13 +178,13 @@ TEST(FlatTube, HoldsUnderCornerDisturbances) {
     Eigen::VectorXd xs = Eigen::VectorXd::Zero(10), x;
     xs[6] = kGravity_mps2;
     x = xs;
-    Eigen::VectorXd d = Eigen::VectorXd::Zero(10);
+    Eigen::VectorXd d = Eigen::VectorXd::Zero(10), u;
     const double h = 1e-3;
     for (int k = 0; k < 3000; ++k) {  // 3 s: the thrust stays inside the box
       if (k % 200 == 0 || rng.Uniform01() < 0.01) {
         for (int i = 0; i < 10; ++i) d[i] = (rng.Uniform01() < 0.5 ? -1 : 1) * (fc.w_bound[i] + phi);
       }
-      const Eigen::VectorXd u = fc.gain.Control(xs, us, x);
+      if (k % 10 == 0) u = fc.gain.Control(xs, us, x);
       const Eigen::VectorXd widths = f.InputHalfWidths(pr.flat_input, pr.state, xs, xs, us.cwiseAbs(), fc.x_box);
       worst_x = worst_x.cwiseMax((x - xs).cwiseAbs());
       worst_u = worst_u.cwiseMax((u - us).cwiseAbs());
@@ -189,6 +220,19 @@ TEST(FlatTube, ControllerStepIsTheFlatLaw) {
   // Another system's outputs are refused.
   const Quad10dNominalDynamics other;
   EXPECT_THROW(CcmController(other, fc.metric, fc.gain, fc.lambda), InputError);
+}
+
+TEST(FlatTube, TheHoldWidensTheBoxAndALongHoldIsRefused) {
+  const FlatCase fc;
+  const FlatTube held = FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2});
+  const FlatFeedbackGain continuous(fc.k, *fc.dyn.flat_outputs(), {0.0, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)});
+  const FlatTube cont = FlatTubeBounds(continuous, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2});
+  EXPECT_TRUE((held.hold_mismatch.array() > 0).head<3>().all());
+  EXPECT_TRUE((held.projections.state.array() > cont.projections.state.array()).head<3>().all());
+  const FlatFeedbackGain slow(fc.k, *fc.dyn.flat_outputs(), {1.0, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)});
+  EXPECT_THROW(FlatTubeBounds(slow, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2}), InputError);
+  EXPECT_THROW(FlatFeedbackGain(fc.k, *fc.dyn.flat_outputs(), {-0.01, {}}), InputError);
+  EXPECT_THROW(FlatFeedbackGain(fc.k, *fc.dyn.flat_outputs(), {0.01, Eigen::Vector3d(1, 1, 1)}), InputError);
 }
 
 TEST(FlatTube, RefusesABadPhiAndAnUnboundedAttitude) {

@@ -315,7 +315,7 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   Eigen::MatrixXd k = Eigen::MatrixXd::Zero(4, 10);
   for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -1, k(axis, 3 + axis) = -3, k(axis, 6 + axis) = -3;
   k(3, 9) = -2;
-  const FlatFeedbackGain gain(k, *dyn.flat_outputs());
+  const FlatFeedbackGain gain(k, *dyn.flat_outputs(), {0.01, Eigen::Vector4d(1, 0.5, 0.5, 0.5)});
   WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_TRUE(b.flat_gain && b.flat_metric);
@@ -324,6 +324,14 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   EXPECT_EQ(&b.flat_gain->outputs(), b.dynamics->flat_outputs());
   EXPECT_TRUE(b.orthogonality_by_construction);
   EXPECT_EQ(ControllerKindOf(b), ControllerKind::kFlatGain);
+  EXPECT_EQ(b.flat_gain->sampling().control_period_s, 0.01);
+  EXPECT_EQ(b.flat_gain->sampling().nominal_input_abs, Eigen::Vector4d(1, 0.5, 0.5, 0.5));
+  EditManifest(dir, [](nlohmann::json& j) { j["controller"].erase("control_period_s"); });
+  ExpectRefused(dir, "control_period_s");
+  WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  EditManifest(dir, [](nlohmann::json& j) { j["controller"]["nominal_input_abs"] = {1, 2}; });
+  ExpectRefused(dir, "nominal_input_abs");
+  WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
 
   EditManifest(dir, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 11}; });
   ExpectRefused(dir, "controller.position_indices");
