@@ -70,15 +70,16 @@ Eigen::MatrixXd ImpulseResponseL1(const Eigen::MatrixXd& a, const Eigen::MatrixX
   const double h0 = std::min(0.01, 0.05 / a_norm);
   const long per_block = block_s > 0 ? static_cast<long>(std::ceil(block_s / h0)) : 1;
   const double h = block_s > 0 ? block_s / static_cast<double>(per_block) : h0;
-  const double rho = std::expm1(a_norm * h) / a_norm - h - 0.5 * a_norm * h * h;
-  const double rho_max = std::expm1(a_norm * h) - a_norm * h;
+  const double rho = std::max(0.0, std::expm1(a_norm * h) / a_norm - h - 0.5 * a_norm * h * h);
+  const double rho_max = std::max(0.0, std::expm1(a_norm * h) - a_norm * h);
   const double horizon = std::log(1e6) / lambda;  // the tail is then <= 1e-6 value / lambda
   const long steps = per_block * static_cast<long>(std::ceil(horizon / h / static_cast<double>(per_block)));
   const Eigen::MatrixXd step = (a * h).exp(), ca = c * a;
   const Eigen::VectorXd c_norm = c.rowwise().norm();
   const Eigen::Index outs = c.rows();
   Eigen::MatrixXd phi = Eigen::MatrixXd::Identity(n, n), sum = Eigen::MatrixXd::Zero(outs, n);
-  // Block maxima M_k over [k T, (k + 1) T]; the sum T (M_0 + sum_k max(M_k, M_k+1)).
+  // Block maxima M_k over [k T, (k + 1) T]; the sum T (2 M_0 + sum_k max(M_k, M_k+1)) (one M_0
+  // more than the bound needs: conservative).
   Eigen::MatrixXd block_max = Eigen::MatrixXd::Zero(outs, n), previous = Eigen::MatrixXd::Zero(outs, n);
   if (block_sum) block_sum->setZero(outs, n);
   for (long k = 0; k < steps; ++k) {

@@ -30,7 +30,7 @@ namespace safed {
 // ... e^{-lambda (s - T)}: sound up to the rounding of the matrix exponential and its powers.
 // Throws InputError when the certificate fails (naming its largest eigenvalue) or lambda is
 // not positive.
-// With block_s = T > 0, *block_sum also receives T (M_0 + sum_k max(M_k, M_k+1)), M_k the
+// With block_s = T > 0, *block_sum also receives T (2 M_0 + sum_k max(M_k, M_k+1)), M_k the
 // sup of |c_o^T e^{A s} e_j| over [k T, (k + 1) T]: a bound of the response to an input that
 // rises by at most r per unit time within each period of length T (any phase), divided by
 // r T / 2 (the zero-order hold's mismatch, docs/tracking.md).

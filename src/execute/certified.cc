@@ -58,7 +58,9 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
                          in.scenario_path + ": field 'system'");
     }
   }
-  eta0 = plan.tube ? plan.eta0 : (scenario ? scenario->eta0 : 0.0);
+  // A naive plan's runs are measured against the certified tube from the scenario's eta0
+  // (1 for a stationary tube: its box).
+  eta0 = plan.tube ? plan.eta0 : InitialEta(scenario ? scenario->eta0 : 0.0, admitted.tube);
   if (!system) {
     system = MakeTrueSystem(plan.system, in.terrain);
   } else if (system->name() != plan.system) {

@@ -212,8 +212,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   const TrueSystem& system = *p.system;
   const TrustedDomain& domain = *p.domain;
 
-  if (model.flat_gain && model.flat_gain->sampling().control_period_s > 0 &&
-      o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
+  // (A flat gain certified for continuous control, period 0, admits no hold at all.)
+  if (model.flat_gain && o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
     throw InputError("the control period " + FormatDouble(o.control_period_s) +
                          " s is longer than the " + FormatDouble(model.flat_gain->sampling().control_period_s) +
                          " s the flat controller's tube is certified for",

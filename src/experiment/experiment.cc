@@ -325,7 +325,7 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
     ep.system = c.system;
     ep.domain = &domain;
     ep.tube = tube;
-    ep.eta0 = plan.tube ? plan.eta0 : c.scenario->eta0;
+    ep.eta0 = plan.tube ? plan.eta0 : InitialEta(c.scenario->eta0, tube);  // the box for a stationary tube
     ep.workspace = &c.scenario->workspace;
     execute::ExecuteOptions eo = o.execute;
     eo.runs = budget.runs;

@@ -141,6 +141,9 @@ Eigen::VectorXd QuadrotorFlatOutputs::StateHalfWidths(const Eigen::VectorXd& h_z
   CheckBox(b);
   SAFED_CHECK(h_z.size() == 10, "quadrotor flat outputs: half-width size");
   Eigen::VectorXd h = h_z;
+  if (!(h_z[kYaw] < kPi)) {  // (E) holds for the wrapped yaw error only while it stays below pi
+    throw InputError("the yaw error bound " + FormatDouble(h_z[kYaw]) + " rad reaches pi", "flat tube");
+  }
   const double r = h_z.segment<3>(6).norm(), tau_min = b.lower[kTau];
   if (!(r < tau_min)) {
     throw InputError("the acceleration error bound " + FormatDouble(r) + " m/s^2 reaches the "
@@ -216,8 +219,13 @@ Eigen::VectorXd QuadrotorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& h_n
   SAFED_CHECK(h_nu.size() == 4 && h_x.size() == 10 && u_abs.size() == 4 && nominal_lo.size() == 10 &&
                   nominal_hi.size() == 10,
               "quadrotor flat outputs: half-width sizes");
-  // Xi: the true and the nominal xi, within h_x of the nominal range and inside the box.
+  // Xi: the true and the nominal xi, within h_x of the nominal range and inside the box
+  // (a nominal range outside the box has no bound: Xi must hold the nominal itself).
   const Eigen::Vector3d h = h_x.segment<3>(kTau);
+  if ((nominal_lo.segment<3>(kTau).array() < b.lower.segment<3>(kTau).array()).any() ||
+      (nominal_hi.segment<3>(kTau).array() > b.upper.segment<3>(kTau).array()).any()) {
+    return Eigen::VectorXd::Constant(4, std::numeric_limits<double>::infinity());
+  }
   const Eigen::Vector3d lo = (nominal_lo.segment<3>(kTau) - h).cwiseMax(b.lower.segment<3>(kTau));
   const Eigen::Vector3d hi = (nominal_hi.segment<3>(kTau) + h).cwiseMin(b.upper.segment<3>(kTau));
   if (!(lo.array() <= hi.array()).all()) {  // the nominal is outside the box: no bound

@@ -72,7 +72,7 @@ class FlatOutputs {
   // and every x in the box with |x - x*| <= h_x, given |K e| <= h_nu and |u*| <= u_abs
   // (elementwise). The whole box as the nominal range and U's largest |u| give a bound for
   // every nominal; a planner passes an edge's range and its u* for a tighter one. Infinite
-  // when the nominal range is farther than h_x outside the box.
+  // when the nominal range leaves the box.
   virtual Eigen::VectorXd InputHalfWidths(const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x,
                                           const Eigen::VectorXd& nominal_lo,
                                           const Eigen::VectorXd& nominal_hi,
