@@ -235,6 +235,12 @@ Eigen::VectorXd DesignDisturbance(const DisturbanceBound& w, const Dataset& rows
   return out;
 }
 
+// A config list of numbers (checked by the config's rules) as a vector.
+Eigen::VectorXd JsonVector(const json& j) {
+  const std::vector<double> v = j.get<std::vector<double>>();
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
 // The bounded-gain SDP's options from the config block (targets 0: none).
 BoundedGainOptions GainOptions(const json& bg, const Eigen::VectorXd& design, std::uint64_t seed) {
   BoundedGainOptions o;
@@ -248,9 +254,7 @@ BoundedGainOptions GainOptions(const json& bg, const Eigen::VectorXd& design, st
       o.groups.push_back({"state " + std::to_string(k), {static_cast<int>(k)}, st[k].get<double>()});
     }
   }
-  const json& it = bg.at("input_targets");
-  o.input_targets.resize(static_cast<Eigen::Index>(it.size()));
-  for (std::size_t i = 0; i < it.size(); ++i) o.input_targets[static_cast<Eigen::Index>(i)] = it[i].get<double>();
+  o.input_targets = JsonVector(bg.at("input_targets"));
   o.planar = true;
   o.sdp.lambda_lo = bg.at("lambda_lo").get<double>();
   o.sdp.lambda_hi = bg.at("lambda_hi").get<double>();
@@ -519,12 +523,9 @@ FlatGainDesign DesignFlat(const FlatOutputs& flat, const DisturbanceBound& w, co
                           const Box& du, const json& fj, std::vector<int>* positions) {
   FlatGainOptions o;
   o.rates_per_s = fj.at("rates_per_s").get<std::vector<double>>();
-  const std::vector<double> st = fj.at("state_targets").get<std::vector<double>>();
-  const std::vector<double> it = fj.at("input_targets").get<std::vector<double>>();
-  const std::vector<double> nu = fj.at("nominal_input_abs").get<std::vector<double>>();
-  o.nominal_input_abs = Eigen::Map<const Eigen::VectorXd>(nu.data(), static_cast<Eigen::Index>(nu.size()));
-  o.state_targets = Eigen::Map<const Eigen::VectorXd>(st.data(), static_cast<Eigen::Index>(st.size()));
-  o.input_targets = Eigen::Map<const Eigen::VectorXd>(it.data(), static_cast<Eigen::Index>(it.size()));
+  o.state_targets = JsonVector(fj.at("state_targets"));
+  o.input_targets = JsonVector(fj.at("input_targets"));
+  o.nominal_input_abs = JsonVector(fj.at("nominal_input_abs"));
   o.design_phi = fj.at("design_phi").get<double>();
   o.control_period_s = fj.at("control_period_s").get<double>();
   o.lambda_fraction = fj.at("lambda_fraction").get<double>();

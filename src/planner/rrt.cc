@@ -162,6 +162,7 @@ class Rrt {
       : p_(p), o_(o), w_(p.scenario->workspace), rk4_(*p.model->dynamics) {
     tube_ = o.kind != PlannerKind::kNaive;
     tube_collisions_ = o.kind == PlannerKind::kSafed;
+    x_box_ = {p.domain->x.bounding_lower(), p.domain->x.bounding_upper()};
     // With a constant metric and a constant w the tube's disturbance term is one number
     // (TrkErrBnd's shortcut, taken once for the run).
     if (tube_ && !p.tube->projections && p.model->metric->is_constant() &&
@@ -245,6 +246,7 @@ class Rrt {
   Rk4Integrator rk4_;
   bool tube_ = true, tube_collisions_ = true;
   std::optional<double> constant_term_;
+  CoordinateBox x_box_;  // D_x's bounding box (the flat tube's input bound reads it per edge)
   std::vector<int> nn_;
   std::vector<double> nn_weights_;
   std::vector<Node> nodes_;
@@ -282,10 +284,8 @@ Eigen::VectorXd Rrt::InputWidths(double eta, const Eigen::VectorXd& lo, const Ei
                                  const Eigen::VectorXd& u_abs) const {
   const TubeConstants& c = *p_.tube;
   if (c.stationary) {
-    const Region& dx = p_.domain->x;
     return eta * p_.model->dynamics->flat_outputs()->InputHalfWidths(
-                     c.projections->flat_input, c.projections->state, lo, hi, u_abs,
-                     {dx.bounding_lower(), dx.bounding_upper()});
+                     c.projections->flat_input, c.projections->state, lo, hi, u_abs, x_box_);
   }
   Eigen::VectorXd r(u_abs.size());
   for (Eigen::Index i = 0; i < r.size(); ++i) r[i] = InputHalfWidth(eta, c, i);

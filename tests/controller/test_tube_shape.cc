@@ -243,15 +243,26 @@ TEST(TubeStepOverSet, ConstantTermIsTheClosedForm) {
   }
 }
 
+// A rotation-invariant metric, a random gain and a w network on the position that grows
+// with it (random, from the seed), with the shaped tube's constants at lambda 0.3.
+struct GrowingWCase {
+  explicit GrowingWCase(std::uint64_t seed) : rng(seed) {}
+  Rng rng;
+  const PlanarRotationMetric metric{RandomSpd(5, rng), 0, 1, 2};
+  const LinearFeedbackGain gain{RandomMatrix(2, 5, rng), metric};
+  const NetworkDisturbanceBound w{RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+                                  5, 2, {0, 1}};
+  const TubeConstants c = ShapedConstants(metric, gain, 0.3);
+};
+
 // A w that grows with position: the accepted radius covers the step, its term is the bound
 // over that radius's box, and the tube grows faster where w is larger.
 TEST(TubeStepOverSet, AcceptedRadiusCoversTheStepAndTheTermItsBox) {
-  Rng rng(19);
-  const PlanarRotationMetric metric(RandomSpd(5, rng), 0, 1, 2);
-  const LinearFeedbackGain gain(RandomMatrix(2, 5, rng), metric);
-  const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  5, 2, {0, 1});
-  const TubeConstants c = ShapedConstants(metric, gain, 0.3);
+  GrowingWCase g(19);
+  Rng& rng = g.rng;
+  const PlanarRotationMetric& metric = g.metric;
+  const NetworkDisturbanceBound& w = g.w;
+  const TubeConstants& c = g.c;
   const TubeProjections& p = *c.projections;
   for (int trial = 0; trial < 50; ++trial) {
     const Eigen::VectorXd xa = RandomState(5, rng, 2.0), xb = xa + 0.05 * RandomState(5, rng);
@@ -269,23 +280,16 @@ TEST(TubeStepOverSet, AcceptedRadiusCoversTheStepAndTheTermItsBox) {
   }
 }
 
-}  // namespace
-}  // namespace safed
-
-namespace safed {
-namespace {
-
 // The worst case the bootstrap must cover: a distance that grows at -lambda d + b(d), b the
 // term over the box of radius d itself, integrated on a fine grid (each substep's term at the
 // radius it ends with, found by fixed-point iteration: an upper solution). The accepted step
 // is never below it, and its largest value covers the fine path.
 TEST(TubeStepOverSet, CoversTheFineWorstCaseWithAGrowingW) {
-  Rng rng(20);
-  const PlanarRotationMetric metric(RandomSpd(5, rng), 0, 1, 2);
-  const LinearFeedbackGain gain(RandomMatrix(2, 5, rng), metric);
-  const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  5, 2, {0, 1});
-  const TubeConstants c = ShapedConstants(metric, gain, 0.3);
+  GrowingWCase g(20);
+  Rng& rng = g.rng;
+  const PlanarRotationMetric& metric = g.metric;
+  const NetworkDisturbanceBound& w = g.w;
+  const TubeConstants& c = g.c;
   const TubeProjections& p = *c.projections;
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd xa = RandomState(5, rng, 2.0), xb = xa;  // a point: no chord
