@@ -44,8 +44,9 @@ message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
 
 # ---- modules (dependencies point one way: common <- datasets <- ... <- cli) ------------------
 add_subdirectory(src/common)
-add_subdirectory(datasets)
 add_subdirectory(certificates)
+add_subdirectory(src/system)
+add_subdirectory(datasets)
 add_subdirectory(verify/evt)
 add_subdirectory(src/domain)
 add_subdirectory(src/models)

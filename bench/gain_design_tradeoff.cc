@@ -4,9 +4,11 @@
 // the nominal inside D_x and D_u. Uses the bundle's f and w; the design disturbance is the
 // median of w over positions uniform on D_x plus design_phi.
 //
-// Usage: gain_design_tradeoff BUNDLE_DIR [design_phi [target_fraction [w0,w1,w2,w3,w4]]]
+// Usage: gain_design_tradeoff BUNDLE_DIR [design_phi [target_fraction [w0,..,w4 [Omegas
+//        [position_targets]]]]]
 // target_fraction: the v, omega and input targets as that fraction of their D half-widths
-// (default 0.5); the last argument replaces the design disturbance.
+// (default 0.5); w replaces the design disturbance ("-" keeps it); Omegas and position targets
+// are comma lists (default 0.6,1.25 and 0.4,1.0).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -21,6 +23,16 @@ namespace {
 
 using safed::learn::BoundedGainOptions;
 using safed::learn::BoundedGainResult;
+
+std::vector<double> ParseList(std::string list) {
+  std::vector<double> out;
+  while (!list.empty()) {
+    const std::size_t comma = list.find(',');
+    out.push_back(std::stod(list.substr(0, comma)));
+    list = comma == std::string::npos ? "" : list.substr(comma + 1);
+  }
+  return out;
+}
 
 Eigen::VectorXd MedianW(const safed::ModelBundle& b, const safed::Box& dx, double phi) {
   safed::Rng rng(5);
@@ -52,21 +64,23 @@ int main(int argc, char** argv) {
   data.upper = (Eigen::VectorXd(5) << 3.2, 3.1, M_PI, 1.2, 1.25).finished();
   Eigen::VectorXd w = MedianW(b, data, phi);
   const double fraction = argc > 3 ? std::stod(argv[3]) : 0.5;
-  if (argc > 4) {
-    std::string list = argv[4];
-    for (int k = 0; k < 5; ++k) {
-      const std::size_t comma = list.find(',');
-      w[k] = std::stod(list.substr(0, comma));
-      list = comma == std::string::npos ? "" : list.substr(comma + 1);
+  if (argc > 4 && std::string(argv[4]) != "-") {
+    const std::vector<double> given = ParseList(argv[4]);
+    if (given.size() != 5) {
+      std::fprintf(stderr, "w needs 5 values, got %zu\n", given.size());
+      return 2;
     }
+    for (int k = 0; k < 5; ++k) w[k] = given[k];
   }
+  const std::vector<double> omegas = ParseList(argc > 5 ? argv[5] : "0.6,1.25");
+  const std::vector<double> pos_targets = ParseList(argc > 6 ? argv[6] : "0.4,1.0");
   std::printf("design disturbance (median w + %g): %g %g %g %g %g\n", phi, w[0], w[1], w[2], w[3],
               w[4]);
   std::printf("%6s %6s %6s | %7s %7s %7s %7s %7s | %8s %8s %8s %8s | %6s\n", "Omega", "pos_t",
               "lambda", "pos", "v", "omega", "a", "alpha", "v*room", "w*room", "a*room", "al*room",
               "ratio");
-  for (double omega : {0.6, 1.25}) {
-    for (double pos_target : {0.4, 1.0}) {
+  for (double omega : omegas) {
+    for (double pos_target : pos_targets) {
       safed::Box dx = data;
       dx.lower[4] = -omega;
       dx.upper[4] = omega;

@@ -6,6 +6,7 @@
 # nlohmann_json and libsodium only (no Ceres, no libtorch, nothing from verify/).
 add_library(safed_gate
   canonical_json.cc
+  strict_json.cc
   dsse.cc
   keys.cc
   rfc3339.cc

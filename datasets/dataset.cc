@@ -1,6 +1,8 @@
 #include "datasets/dataset.h"
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -15,7 +17,7 @@ namespace safed {
 namespace {
 
 void CheckManifest(const std::string& path, const std::string& csv_bytes,
-                   const TrueSystem& system, Dataset* data) {
+                   const SystemDescription& system, Dataset* data) {
   const std::string manifest_path = path + ".json";
   std::ifstream probe(manifest_path);
   if (!probe) return;  // no manifest: data from elsewhere is accepted on its header alone
@@ -26,12 +28,20 @@ void CheckManifest(const std::string& path, const std::string& csv_bytes,
     throw InputError(std::string("manifest is not valid JSON (") + e.what() + ")", manifest_path);
   }
   if (!manifest.is_object() || !manifest.contains("system") || !manifest["system"].is_string() ||
-      !manifest.contains("sha256") || !manifest["sha256"].is_string()) {
-    throw InputError("manifest lacks string fields 'system' and 'sha256'", manifest_path);
+      !manifest.contains("sha256") || !manifest["sha256"].is_string() ||
+      !manifest.contains("format") || !manifest["format"].is_string()) {
+    throw InputError("manifest lacks string fields 'format', 'system' and 'sha256'", manifest_path);
+  }
+  const std::string format = manifest["format"].get<std::string>();
+  if (format != kDatasetFormat) {
+    throw InputError("manifest format '" + format + "' is not '" + kDatasetFormat +
+                         "' (safed-dataset/1 files name their columns by position: regenerate "
+                         "with `safed data generate`)",
+                     manifest_path);
   }
   const std::string named = manifest["system"].get<std::string>();
-  if (named != system.name()) {
-    throw InputError("manifest names system '" + named + "', expected '" + system.name() + "'",
+  if (named != system.name) {
+    throw InputError("manifest names system '" + named + "', expected '" + system.name + "'",
                      manifest_path);
   }
   const std::string digest = Sha256Hex(csv_bytes);
@@ -43,24 +53,62 @@ void CheckManifest(const std::string& path, const std::string& csv_bytes,
   data->manifest_checked = true;
 }
 
+std::string JoinNames(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+// The header's column of each of the system's columns (DatasetColumns order), then traj and t
+// (-1 without rollout columns). Throws naming the first missing, unknown or repeated column.
+std::vector<int> MatchHeader(const std::vector<std::string>& header, const SystemDescription& system,
+                             const std::string& path) {
+  const std::vector<std::string> wanted = system.DatasetColumns();
+  std::map<std::string, int> at;
+  for (std::size_t c = 0; c < header.size(); ++c) {
+    const std::string where = path + ":1: column " + std::to_string(c + 1);
+    const std::string& name = header[c];
+    const bool known = name == "traj" || name == "t" ||
+                       std::find(wanted.begin(), wanted.end(), name) != wanted.end();
+    if (!known) {
+      const bool positional = name == "x0" || name == "u0" || name == "xdot0";
+      throw InputError("column '" + name + "' is not a column of system '" + system.name +
+                           "' (its columns: " + JoinNames(wanted) + ", and traj, t for rollouts)" +
+                           (positional ? "; positional names x0, u0, xdot0 are safed-dataset/1: "
+                                         "regenerate with `safed data generate`"
+                                       : ""),
+                       where);
+    }
+    if (!at.emplace(name, static_cast<int>(c)).second) {
+      throw InputError("column '" + name + "' appears twice", where);
+    }
+  }
+  std::vector<int> columns;
+  for (const auto& name : wanted) {
+    if (!at.count(name)) {
+      throw InputError("missing column '" + name + "' of system '" + system.name + "'", path + ":1");
+    }
+    columns.push_back(at[name]);
+  }
+  if (at.count("traj") != at.count("t")) {
+    throw InputError("the rollout columns traj and t come together", path + ":1");
+  }
+  columns.push_back(at.count("traj") ? at["traj"] : -1);
+  columns.push_back(at.count("t") ? at["t"] : -1);
+  return columns;
+}
+
 }  // namespace
 
-Dataset ReadDataset(const std::string& path, const TrueSystem& system) {
+Dataset ReadDataset(const std::string& path, const SystemDescription& system) {
   const int n = system.state_dim(), m = system.input_dim();
   const std::string bytes = ReadFileBytes(path);
   Dataset data;
   // The manifest first: "this file is another system's data" says more than a header diff.
   CheckManifest(path, bytes, system, &data);
-  // The rollout header is chosen when the header line ends in ",traj,t"; anything else is
-  // checked against the plain header (so a wrong header is reported against that one).
-  const std::string_view first_line = std::string_view(bytes).substr(0, bytes.find('\n'));
-  std::string_view head = first_line;
-  if (!head.empty() && head.back() == '\r') head.remove_suffix(1);
-  const std::string_view suffix = ",traj,t";
-  const bool rollout = head.size() >= suffix.size() &&
-                       head.substr(head.size() - suffix.size()) == suffix;
-  const std::vector<std::string> expected = DatasetHeader(n, m, rollout);
-  const CsvTable table = ParseCsv(bytes, path, &expected);
+  const CsvTable table = ParseCsv(bytes, path);
+  const std::vector<int> col = MatchHeader(table.header, system, path);
+  const bool rollout = col[2 * n + m] >= 0;
 
   data.source = path;
   data.has_rollout_columns = rollout;
@@ -73,18 +121,18 @@ Dataset ReadDataset(const std::string& path, const TrueSystem& system) {
     data.t_s.resize(rows);
   }
   for (Eigen::Index r = 0; r < rows; ++r) {
-    for (int i = 0; i < n; ++i) data.x(r, i) = table.at(r, i);
-    for (int i = 0; i < m; ++i) data.u(r, i) = table.at(r, n + i);
-    for (int i = 0; i < n; ++i) data.xdot(r, i) = table.at(r, n + m + i);
+    for (int i = 0; i < n; ++i) data.x(r, i) = table.at(r, col[i]);
+    for (int i = 0; i < m; ++i) data.u(r, i) = table.at(r, col[n + i]);
+    for (int i = 0; i < n; ++i) data.xdot(r, i) = table.at(r, col[n + m + i]);
     if (rollout) {
-      const double traj = table.at(r, 2 * n + m);
+      const double traj = table.at(r, col[2 * n + m]);
       if (traj < 0 || traj != std::floor(traj) || traj > 9.0e15) {
         throw InputError("traj must be a non-negative integer, got " + FormatDouble(traj),
                          path + ":" + std::to_string(r + 2) + ": column " +
-                             std::to_string(2 * n + m + 1) + " (traj)");
+                             std::to_string(col[2 * n + m] + 1) + " (traj)");
       }
       data.traj[r] = static_cast<std::int64_t>(traj);
-      data.t_s[r] = table.at(r, 2 * n + m + 1);
+      data.t_s[r] = table.at(r, col[2 * n + m + 1]);
     }
   }
   return data;

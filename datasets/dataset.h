@@ -1,7 +1,10 @@
-// Reading a dataset CSV (the format written by datasets/generate.h) for a given true system,
-// strictly: the header must be exactly the system's (with or without the rollout columns
-// traj,t), every field a finite number (common/csv.h), traj a non-negative integer. If the
-// manifest FILE.csv.json exists it must name the same system and the CSV's sha256.
+// Reading a dataset CSV (the format written by datasets/generate.h) for a described system,
+// strictly: the header holds each of the system's columns (SystemDescription::DatasetColumns:
+// states, inputs, "xdot_<state>") exactly once, in any order, optionally with the rollout
+// columns traj and t (both), and nothing else; a missing, unknown or repeated column is named
+// in the error. Every field is a finite number (common/csv.h), traj a non-negative integer. If
+// the manifest FILE.csv.json exists it must be safed-dataset/2, name the same system and hold
+// the CSV's sha256.
 #pragma once
 
 #include <Eigen/Core>
@@ -9,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "datasets/true_system.h"
+#include "system/description.h"
 
 namespace safed {
 
@@ -26,6 +29,6 @@ struct Dataset {
 };
 
 // Throws InputError with file:line:column for every malformed input.
-Dataset ReadDataset(const std::string& path, const TrueSystem& system);
+Dataset ReadDataset(const std::string& path, const SystemDescription& system);
 
 }  // namespace safed

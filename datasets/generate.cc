@@ -72,11 +72,8 @@ SampleMode ParseSampleMode(const std::string& text, const std::string& where) {
   throw InputError("unknown mode '" + text + "' (known: uniform, rollout)", where);
 }
 
-std::vector<std::string> DatasetHeader(int state_dim, int input_dim, bool with_rollout_columns) {
-  std::vector<std::string> header;
-  for (int i = 0; i < state_dim; ++i) header.push_back("x" + std::to_string(i));
-  for (int i = 0; i < input_dim; ++i) header.push_back("u" + std::to_string(i));
-  for (int i = 0; i < state_dim; ++i) header.push_back("xdot" + std::to_string(i));
+std::vector<std::string> DatasetHeader(const SystemDescription& system, bool with_rollout_columns) {
+  std::vector<std::string> header = system.DatasetColumns();
   if (with_rollout_columns) {
     header.push_back("traj");
     header.push_back("t");
@@ -107,7 +104,8 @@ GeneratedDataset GenerateDataset(const TrueSystem& true_system, const GenerateOp
 
   GeneratedDataset data;
   std::string& csv = data.csv;
-  for (const auto& name : DatasetHeader(n, m, rollout)) csv += name + ",";
+  const SystemDescription description = system->description();
+  for (const auto& name : DatasetHeader(description, rollout)) csv += name + ",";
   EndRow(&csv);
   csv.reserve(static_cast<size_t>(options.num_samples) * (2 * n + m + 2) * 20);
 
@@ -156,13 +154,13 @@ GeneratedDataset GenerateDataset(const TrueSystem& true_system, const GenerateOp
   j["system"] = system->name();
   j["state_dim"] = n;
   j["input_dim"] = m;
-  j["state_names"] = system->state_names();
-  j["input_names"] = system->input_names();
-  j["columns"] = DatasetHeader(n, m, rollout);
+  j["state_names"] = description.state_names();
+  j["input_names"] = description.input_names();
+  j["columns"] = DatasetHeader(description, rollout);
   j["mode"] = SampleModeName(options.mode);
   j["seed"] = options.seed;
   j["count"] = data.num_rows;
-  if (system->name() == "jackal") j["terrain"] = JackalTerrainName(options.terrain);
+  if (system->has_terrain()) j["terrain"] = JackalTerrainName(options.terrain);
   if (rollout) {
     j["rollouts"] = data.num_rollouts;
     j["dt_s"] = options.dt_s;

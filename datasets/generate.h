@@ -18,7 +18,7 @@
 namespace safed {
 
 inline constexpr const char* kDatasetGeneratorVersion = "safed-datagen/1";
-inline constexpr const char* kDatasetFormat = "safed-dataset/1";
+inline constexpr const char* kDatasetFormat = "safed-dataset/2";
 
 enum class SampleMode {
   kUniform,  // i.i.d. (x, u) uniform in the data domain and U; xdot sampled at each
@@ -44,8 +44,9 @@ struct GenerateOptions {
 std::string SampleModeName(SampleMode mode);
 SampleMode ParseSampleMode(const std::string& text, const std::string& where);
 
-// The CSV header for a system's dataset.
-std::vector<std::string> DatasetHeader(int state_dim, int input_dim, bool with_rollout_columns);
+// The CSV header for a system's dataset: its columns by name (SystemDescription::
+// DatasetColumns), then traj and t for rollouts.
+std::vector<std::string> DatasetHeader(const SystemDescription& system, bool with_rollout_columns);
 
 struct GeneratedDataset {
   std::string csv;           // the whole CSV text

@@ -18,10 +18,38 @@ Box MakeBox(std::initializer_list<double> lower, std::initializer_list<double> u
 
 }  // namespace
 
-Eigen::VectorXd Box::Sample(Rng& rng) const {
-  Eigen::VectorXd p(lower.size());
-  for (int i = 0; i < p.size(); ++i) p[i] = rng.Uniform(lower[i], upper[i]);
-  return p;
+SystemDescription TrueSystem::Describe(const std::vector<std::string>& state_units,
+                                       const std::vector<std::string>& input_units,
+                                       const std::vector<int>& angle_indices,
+                                       const std::vector<int>& position_indices) const {
+  SystemDescription d;
+  d.name = name();
+  const std::vector<std::string> states = state_names(), inputs = input_names();
+  SAFED_CHECK(states.size() == state_units.size() && inputs.size() == input_units.size(),
+              "one unit per state and per input");
+  for (std::size_t i = 0; i < states.size(); ++i) d.states.push_back({states[i], state_units[i]});
+  for (std::size_t i = 0; i < inputs.size(); ++i) d.inputs.push_back({inputs[i], input_units[i]});
+  for (const int i : angle_indices) d.states[i].angle = true;
+  d.data_domain = data_domain();
+  d.input_set = input_set();
+  d.position_indices = position_indices;
+  d.Validate("built-in system " + d.name);
+  return d;
+}
+
+SystemDescription Toy1d::description() const { return Describe({"1"}, {"1"}, {}, {}); }
+
+SystemDescription Quad10d::description() const {
+  return Describe({"m", "m", "m", "m/s", "m/s", "m/s", "m/s^2", "rad", "rad", "rad"},
+                  {"m/s^3", "rad/s", "rad/s", "rad/s"}, {7, 8, 9}, {0, 1, 2});
+}
+
+SystemDescription Crazyflie::description() const {
+  return Describe({"m", "m", "m", "m/s", "m/s", "m/s"}, {"rad", "rad", "m/s^2"}, {}, {0, 1, 2});
+}
+
+SystemDescription Jackal::description() const {
+  return Describe({"m", "m", "rad", "m/s", "rad/s"}, {"m/s^2", "rad/s^2"}, {2}, {0, 1});
 }
 
 Eigen::VectorXd TrueSystem::SampleNoise(const Eigen::VectorXd& x, Rng& rng) const {

@@ -20,6 +20,7 @@ class Toy1d final : public TrueSystem {
   Box input_set() const override;
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd& x) const override;
+  SystemDescription description() const override;
 };
 
 // quad10d (paper Sec. V-A, Singh et al. ICRA 2017), NED frame (z down):
@@ -41,6 +42,7 @@ class Quad10d final : public TrueSystem {
   // The drift Nominal(x, 0) into *out (size 10), allocating nothing: the same bits as Nominal.
   static void NominalDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out);
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd& x) const override;
+  SystemDescription description() const override;
   bool nominal_known() const override { return true; }
   // The analytic state Jacobian dh/dx (h does not depend on x through u: dh/du = [0; I_4]).
   Eigen::MatrixXd NominalStateJacobian(const Eigen::VectorXd& x) const;
@@ -61,6 +63,7 @@ class Crazyflie final : public TrueSystem {
   Box input_set() const override;
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd& x) const override;
+  SystemDescription description() const override;
 };
 
 // jackal stand-in (paper Sec. V-C): x = [px, py, theta, v, omega], u = [a, alpha];
@@ -80,6 +83,8 @@ class Jackal final : public TrueSystem {
   Box input_set() const override;
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd& x) const override;
+  SystemDescription description() const override;
+  bool has_terrain() const override { return true; }
   JackalTerrain terrain() const { return terrain_; }
   // True where the floor under (px, py) is rough for this terrain.
   bool IsRough(double px_m, double py_m) const;

@@ -15,20 +15,9 @@
 #include <vector>
 
 #include "common/rng.h"
+#include "system/description.h"
 
 namespace safed {
-
-// An axis-aligned box [lower, upper].
-struct Box {
-  Eigen::VectorXd lower;
-  Eigen::VectorXd upper;
-  int dim() const { return static_cast<int>(lower.size()); }
-  bool Contains(const Eigen::VectorXd& p) const {
-    return (p.array() >= lower.array()).all() && (p.array() <= upper.array()).all();
-  }
-  // A uniform draw from the box (one Rng word per coordinate, in order).
-  Eigen::VectorXd Sample(Rng& rng) const;
-};
 
 class TrueSystem {
  public:
@@ -53,6 +42,13 @@ class TrueSystem {
   // True if the paper treats Nominal as known to the learner (quad10d).
   virtual bool nominal_known() const { return false; }
 
+  // The system's description (system/description.h): the names, domain and input set above
+  // with units, wrapped angles and the position states.
+  virtual SystemDescription description() const = 0;
+
+  // True if the simulator takes a terrain (JackalTerrain) that changes its dynamics.
+  virtual bool has_terrain() const { return false; }
+
   // One noise draw, uniform on [-b(x), b(x)] (one Rng word per component, in order).
   Eigen::VectorXd SampleNoise(const Eigen::VectorXd& x, Rng& rng) const;
 
@@ -61,6 +57,14 @@ class TrueSystem {
                              Rng& rng) const {
     return Nominal(x, u) + SampleNoise(x, rng);
   }
+
+ protected:
+  // The description from name(), the names and boxes above and the given units (one per state,
+  // one per input), wrapped angle states and position states.
+  SystemDescription Describe(const std::vector<std::string>& state_units,
+                             const std::vector<std::string>& input_units,
+                             const std::vector<int>& angle_indices,
+                             const std::vector<int>& position_indices) const;
 };
 
 // Jackal terrain: the smooth floor everywhere, the arena with its rough patch, or rough

@@ -105,6 +105,13 @@ target_link_libraries(test_shipped_certify PRIVATE safed::certify safed::dataset
 target_include_directories(test_shipped_certify PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_shipped_certify PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+safed_add_test(test_system_description test_system_description.cc)
+target_link_libraries(test_system_description PRIVATE safed::datasets safed::gate)
+target_include_directories(test_system_description PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(test_system_description PRIVATE SAFED_BIN="$<TARGET_FILE:safed>"
+                           SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(test_system_description safed)
+
 safed_add_test(test_certify_cli verify/test_certify_cli.cc)
 target_link_libraries(test_certify_cli PRIVATE safed::models safed::datasets)
 target_include_directories(test_certify_cli PRIVATE ${PROJECT_SOURCE_DIR})

@@ -65,7 +65,7 @@ TEST(Cli, BadModeAndTerrain) {
                    "unknown mode 'walk'");
   ExpectUsageError("data generate --system toy1d --samples 10 --seed 1 --terrain rough --out " +
                        Tmp("a.csv"),
-                   "jackal only");
+                   "simulator with terrain");
   ExpectUsageError("data generate --system jackal --samples 10 --seed 1 --terrain mud --out " +
                        Tmp("a.csv"),
                    "unknown terrain 'mud'");
@@ -86,7 +86,7 @@ TEST(Cli, GeneratesDeterministicallyAndInspects) {
   // Inspecting as another system is a located header error.
   ExpectUsageError("data inspect " + a + " --system quad10d", "manifest names system");
   std::remove((a + ".json").c_str());
-  ExpectUsageError("data inspect " + a + " --system quad10d", "wrong header");
+  ExpectUsageError("data inspect " + a + " --system quad10d", "is not a column of system 'quad10d'");
   ExpectUsageError("data inspect " + a, "name the system with --system");
   ExpectUsageError("data inspect " + Tmp("missing.csv") + " --system toy1d", "cannot read file");
 }

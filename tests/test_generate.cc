@@ -41,15 +41,32 @@ TEST(Generate, SameSeedSameBytesDifferentSeedDifferentData) {
   }
 }
 
+// The CSV under the positional header of safed-dataset/1 (x0.., u0.., xdot0.., traj, t).
+std::string WithPositionalHeader(const std::string& csv, int n, int m, bool rollout) {
+  std::string head;
+  for (int i = 0; i < n; ++i) head += "x" + std::to_string(i) + ",";
+  for (int i = 0; i < m; ++i) head += "u" + std::to_string(i) + ",";
+  for (int i = 0; i < n; ++i) head += "xdot" + std::to_string(i) + ",";
+  if (rollout) head += "traj,t,";
+  head.back() = '\n';
+  return head + csv.substr(csv.find('\n') + 1);
+}
+
 TEST(Generate, GoldenDigestPinsTheFormatAcrossMachines) {
   // The generator is specified bit for bit (mt19937_64 words, shortest round-trip decimals).
-  // These digests were recorded when safed-datagen/1 was written; a change means either the
-  // generator changed (bump kDatasetGeneratorVersion and re-record) or this machine computes
-  // different numbers (a determinism bug).
-  EXPECT_EQ(GenerateDataset(Options("toy1d", 200, 1, SampleMode::kUniform)).manifest["sha256"],
+  // These digests were recorded when safed-datagen/1 was written, over the rows under the
+  // positional header of safed-dataset/1; the named header of safed-dataset/2 changed the
+  // header line only. A change means either the generator changed (bump
+  // kDatasetGeneratorVersion and re-record) or this machine computes different numbers (a
+  // determinism bug).
+  const auto toy = GenerateDataset(Options("toy1d", 200, 1, SampleMode::kUniform));
+  EXPECT_EQ(toy.csv.substr(0, toy.csv.find('\n')), "x,u,xdot_x");
+  EXPECT_EQ(Sha256Hex(WithPositionalHeader(toy.csv, 1, 1, false)),
             "6e62ba168aad8e16e2c4ad8a7018dbbf9c66f41b1cedf9205dcf23c12f7ad895");
-  EXPECT_EQ(GenerateDataset(Options("quad10d", 200, 1, SampleMode::kRollout)).manifest["sha256"],
+  const auto quad = GenerateDataset(Options("quad10d", 200, 1, SampleMode::kRollout));
+  EXPECT_EQ(Sha256Hex(WithPositionalHeader(quad.csv, 10, 4, true)),
             "70650bca8b828f696c3896c142b561dc1f4c18a26f94cd4ead974fe86f69242f");
+  EXPECT_EQ(quad.manifest["sha256"], Sha256Hex(quad.csv));
 }
 
 TEST(Generate, ManifestDescribesTheData) {
@@ -98,7 +115,7 @@ TEST(Generate, RolloutSubsamplingKeepsTheDeclaredSpacing) {
     const std::string path = ::testing::TempDir() + "/safed_rollout_" + name + ".csv";
     WriteDataset(GenerateDataset(o), path);
     const auto system = MakeTrueSystem(name);
-    const Dataset d = ReadDataset(path, *system);
+    const Dataset d = ReadDataset(path, system->description());
     ASSERT_TRUE(d.has_rollout_columns);
     ASSERT_TRUE(d.manifest_checked);
     ASSERT_EQ(d.size(), 2000);
@@ -142,7 +159,7 @@ class ReadDatasetTest : public ::testing::Test {
 };
 
 TEST_F(ReadDatasetTest, RoundTripsExactly) {
-  const Dataset d = ReadDataset(path_, Toy1d());
+  const Dataset d = ReadDataset(path_, Toy1d().description());
   EXPECT_EQ(d.size(), 50);
   EXPECT_TRUE(d.manifest_checked);
   EXPECT_FALSE(d.has_rollout_columns);
@@ -153,7 +170,7 @@ TEST_F(ReadDatasetTest, RoundTripsExactly) {
 
 TEST_F(ReadDatasetTest, WrongSystemHeader) {
   try {
-    ReadDataset(path_, Quad10d());
+    ReadDataset(path_, Quad10d().description());
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(e.problem().find("manifest names system 'toy1d', expected 'quad10d'"),
@@ -162,11 +179,12 @@ TEST_F(ReadDatasetTest, WrongSystemHeader) {
   }
   std::remove((path_ + ".json").c_str());  // without a manifest the header decides
   try {
-    ReadDataset(path_, Quad10d());
+    ReadDataset(path_, Quad10d().description());
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(e.problem().find("wrong header"), std::string::npos) << e.what();
-    EXPECT_EQ(e.location(), path_ + ":1:4");
+    EXPECT_NE(e.problem().find("column 'x' is not a column of system 'quad10d'"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(e.location(), path_ + ":1: column 1");
   }
 }
 
@@ -175,7 +193,7 @@ TEST_F(ReadDatasetTest, TamperedCsvFailsTheManifestDigest) {
   bytes[bytes.size() - 2] = bytes[bytes.size() - 2] == '1' ? '2' : '1';
   WriteFileAtomic(path_, bytes);
   try {
-    ReadDataset(path_, Toy1d());
+    ReadDataset(path_, Toy1d().description());
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(e.problem().find("does not match its manifest"), std::string::npos) << e.what();
@@ -189,29 +207,84 @@ TEST_F(ReadDatasetTest, ManifestForAnotherSystem) {
   ASSERT_NE(pos, std::string::npos);
   manifest.replace(pos, 7, "\"other\"");
   WriteFileAtomic(path_ + ".json", manifest);
-  EXPECT_THROW(ReadDataset(path_, Toy1d()), InputError);
+  EXPECT_THROW(ReadDataset(path_, Toy1d().description()), InputError);
   WriteFileAtomic(path_ + ".json", "{not json");
-  EXPECT_THROW(ReadDataset(path_, Toy1d()), InputError);
+  EXPECT_THROW(ReadDataset(path_, Toy1d().description()), InputError);
 }
 
 TEST_F(ReadDatasetTest, WithoutManifestTheHeaderDecides) {
   std::remove((path_ + ".json").c_str());
-  const Dataset d = ReadDataset(path_, Toy1d());
+  const Dataset d = ReadDataset(path_, Toy1d().description());
   EXPECT_FALSE(d.manifest_checked);
   EXPECT_EQ(d.size(), 50);
 }
 
 TEST(ReadDataset, NonIntegerTraj) {
   const std::string path = ::testing::TempDir() + "/safed_traj.csv";
-  WriteFileAtomic(path, "x0,u0,xdot0,traj,t\n1,2,3,0.5,0\n");
+  WriteFileAtomic(path, "x,u,xdot_x,traj,t\n1,2,3,0.5,0\n");
   try {
-    ReadDataset(path, Toy1d());
+    ReadDataset(path, Toy1d().description());
     FAIL();
   } catch (const InputError& e) {
     EXPECT_NE(e.problem().find("traj must be a non-negative integer"), std::string::npos);
     EXPECT_EQ(e.location(), path + ":2: column 4 (traj)");
   }
   std::remove(path.c_str());
+}
+
+// The columns are found by name: any order reads the same numbers; every header fault is named.
+TEST(ReadDataset, ColumnsByNameInAnyOrder) {
+  const std::string path = ::testing::TempDir() + "/safed_named.csv";
+  const SystemDescription jackal = MakeTrueSystem("jackal")->description();
+  WriteFileAtomic(path,
+                  "xdot_omega,alpha,px,t,py,theta,v,omega,a,xdot_px,xdot_py,xdot_theta,xdot_v,traj\n"
+                  "14,7,1,0.5,2,3,4,5,6,8,9,10,11,3\n");
+  const Dataset d = ReadDataset(path, jackal);
+  ASSERT_EQ(d.size(), 1);
+  EXPECT_EQ(d.x.row(0), Eigen::RowVectorXd::LinSpaced(5, 1, 5));
+  EXPECT_EQ(d.u.row(0), Eigen::RowVector2d(6, 7));
+  EXPECT_EQ(d.xdot.row(0), (Eigen::RowVectorXd(5) << 8, 9, 10, 11, 14).finished());
+  EXPECT_TRUE(d.has_rollout_columns);
+  EXPECT_EQ(d.traj[0], 3);
+  EXPECT_EQ(d.t_s[0], 0.5);
+  std::remove(path.c_str());
+}
+
+TEST(ReadDataset, HeaderFaultsAreNamed) {
+  const std::string path = ::testing::TempDir() + "/safed_faults.csv";
+  const SystemDescription toy = Toy1d().description();
+  const auto expect = [&](const std::string& csv, const std::string& problem,
+                          const std::string& location) {
+    WriteFileAtomic(path, csv);
+    try {
+      ReadDataset(path, toy);
+      ADD_FAILURE() << "accepted " << csv;
+    } catch (const InputError& e) {
+      EXPECT_NE(e.problem().find(problem), std::string::npos) << e.what();
+      EXPECT_EQ(e.location(), path + location) << e.what();
+    }
+  };
+  expect("x,u\n1,2\n", "missing column 'xdot_x' of system 'toy1d'", ":1");
+  expect("x,u,xdot_x,speed\n1,2,3,4\n", "column 'speed' is not a column of system 'toy1d'",
+         ":1: column 4");
+  expect("x,u,x,xdot_x\n1,2,3,4\n", "column 'x' appears twice", ":1: column 3");
+  expect("x,u,xdot_x,traj\n1,2,3,0\n", "traj and t come together", ":1");
+  expect("x0,u0,xdot0\n1,2,3\n", "positional names x0, u0, xdot0 are safed-dataset/1", ":1: column 1");
+  std::remove(path.c_str());
+}
+
+TEST_F(ReadDatasetTest, OlderManifestIsRefusedWithTheRegeneratingCommand) {
+  std::string manifest = ReadFileBytes(path_ + ".json");
+  const auto pos = manifest.find("safed-dataset/2");
+  ASSERT_NE(pos, std::string::npos);
+  manifest.replace(pos, 15, "safed-dataset/1");
+  WriteFileAtomic(path_ + ".json", manifest);
+  try {
+    ReadDataset(path_, Toy1d().description());
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(e.problem().find("regenerate with `safed data generate`"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

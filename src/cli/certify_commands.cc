@@ -88,8 +88,7 @@ nlohmann::json Provenance(const ModelBundle& model, const CertifyArgs& args,
 
 void RunCertify(const CertifyArgs& args) {
   const ModelBundle model = LoadModelBundle(args.model);
-  const auto system = MakeTrueSystem(model.system);
-  const Dataset validation = ReadDataset(args.validation, *system);
+  const Dataset validation = ReadDataset(args.validation, model.description);
   const TrustedDomain domain = DomainOfBundle(model);
   CheckWritablePath(args.out);
   if (!args.report.empty()) CheckWritablePath(args.report);

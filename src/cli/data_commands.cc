@@ -12,6 +12,8 @@
 #include "common/progress.h"
 #include "datasets/dataset.h"
 #include "datasets/generate.h"
+#include "certificates/strict_json.h"
+#include "system/description.h"
 
 namespace safed::cli {
 namespace {
@@ -31,7 +33,11 @@ std::string Join(const std::vector<std::string>& names) {
   return s;
 }
 
-void RunSystems() {
+void RunSystems(const std::string& describe) {
+  if (!describe.empty()) {
+    std::printf("%s", strict::JsonText(SystemDescriptionToJson(MakeTrueSystem(describe)->description())).c_str());
+    return;
+  }
   for (const auto& name : TrueSystemNames()) {
     const auto system = MakeTrueSystem(name);
     std::printf("%s: n = %d, m = %d%s\n", name.c_str(), system->state_dim(), system->input_dim(),
@@ -55,8 +61,9 @@ void RunGenerate(GenerateArgs& args) {
   GenerateOptions& o = args.options;
   o.mode = ParseSampleMode(args.mode, "--mode");
   if (!args.terrain.empty()) {
-    if (o.system != "jackal") {
-      throw InputError("--terrain applies to the jackal only, not '" + o.system + "'",
+    if (!MakeTrueSystem(o.system)->has_terrain()) {
+      throw InputError("--terrain applies to a simulator with terrain (the jackal), not '" +
+                           o.system + "'",
                        "--terrain");
     }
     o.terrain = ParseJackalTerrain(args.terrain, "--terrain");
@@ -81,6 +88,7 @@ void RunGenerate(GenerateArgs& args) {
 struct InspectArgs {
   std::string file;
   std::string system;
+  std::string system_file;
 };
 
 void RunInspect(const InspectArgs& args) {
@@ -98,11 +106,15 @@ void RunInspect(const InspectArgs& args) {
       system_name = manifest["system"].get<std::string>();
     }
   }
-  if (system_name.empty()) {
-    throw InputError("no manifest beside the file; name the system with --system", args.file);
+  if (system_name.empty() && args.system_file.empty()) {
+    throw InputError("no manifest beside the file; name the system with --system or --system-file",
+                     args.file);
   }
-  const auto system = MakeTrueSystem(system_name);
-  const Dataset data = ReadDataset(args.file, *system);
+  const SystemDescription system = args.system_file.empty()
+                                       ? MakeTrueSystem(system_name)->description()
+                                       : ReadSystemDescription(args.system_file);
+  system_name = system.name;
+  const Dataset data = ReadDataset(args.file, system);
   std::printf("%s: %lld rows of %s", args.file.c_str(), static_cast<long long>(data.size()),
               system_name.c_str());
   if (manifest.is_object()) {
@@ -117,8 +129,8 @@ void RunInspect(const InspectArgs& args) {
     std::printf(", %lld rollouts", static_cast<long long>(data.traj.back() + 1));
   }
   std::printf("\n");
-  const auto names = system->state_names();
-  for (int i = 0; i < system->state_dim(); ++i) {
+  const auto names = system.state_names();
+  for (int i = 0; i < system.state_dim(); ++i) {
     const auto col = data.xdot.col(i);
     const auto xcol = data.x.col(i);
     if (data.size() == 0) break;
@@ -131,7 +143,10 @@ void RunInspect(const InspectArgs& args) {
 
 void RegisterDataCommands(CLI::App& app) {
   auto* systems = app.add_subcommand("systems", "List the simulated true systems");
-  systems->callback(RunSystems);
+  auto describe = std::make_shared<std::string>();
+  systems->add_option("--describe", *describe,
+                      "Print this system's description (safed-system/1 JSON) instead");
+  systems->callback([describe] { RunSystems(*describe); });
 
   auto* data = app.add_subcommand("data", "Generate and inspect true-system datasets");
   data->require_subcommand(1);
@@ -168,7 +183,8 @@ void RegisterDataCommands(CLI::App& app) {
   auto* inspect = data->add_subcommand(
       "inspect", "Read a dataset strictly (header, every field, manifest digest) and summarise");
   inspect->add_option("file", insp->file, "Dataset CSV")->required();
-  inspect->add_option("--system", insp->system, "System (default: from the manifest)");
+  inspect->add_option("--system", insp->system, "Built-in system (default: from the manifest)");
+  inspect->add_option("--system-file", insp->system_file, "A system description (safed-system/1)");
   inspect->callback([insp] { RunInspect(*insp); });
 }
 

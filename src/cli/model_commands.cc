@@ -1,10 +1,19 @@
 // safed model inspect DIR: load a model bundle with every check and describe it.
+// safed model describe --model DIR [--system-file FILE]: write the system description into
+// model.json (safed-model/2 bundles become /3; a bundle of a system of your own takes its
+// description from FILE).
 #include <cstdio>
 #include <memory>
 #include <string>
 
 #include "cli/commands.h"
+#include <nlohmann/json.hpp>
+
+#include "common/error.h"
+#include "common/file_io.h"
+#include "datasets/true_system.h"
 #include "models/bundle.h"
+#include "system/description.h"
 
 namespace safed::cli {
 namespace {
@@ -21,6 +30,11 @@ void RunInspect(const std::string& dir) {
   std::printf("  metric       %s%s\n", b.metric->kind().c_str(),
               indices.empty() ? "" : (" of states [" + indices + "]").c_str());
   std::printf("  lambda       %.17g 1/s\n", b.lambda);
+  std::string states;
+  for (const auto& v : b.description.states) {
+    states += (states.empty() ? "" : ", ") + v.name + " [" + v.unit + (v.angle ? ", angle" : "") + "]";
+  }
+  std::printf("  states       %s\n", states.c_str());
   std::printf("  orthogonality condition by construction: %s\n",
               b.orthogonality_by_construction ? "yes" : "no");
   for (const auto& [name, digest] : b.file_sha256) {
@@ -28,16 +42,45 @@ void RunInspect(const std::string& dir) {
   }
 }
 
+// The system a bundle names (safed-model/2: a string; /3: its description's name).
+std::string NamedSystem(const std::string& dir) {
+  const std::string path = dir + "/model.json";
+  const nlohmann::json j = ParseBundleManifest(ReadFileBytes(path), path);
+  const nlohmann::json system = j.is_object() ? j.value("system", nlohmann::json()) : nlohmann::json();
+  if (system.is_string()) return system.get<std::string>();
+  if (system.is_object() && system.contains("name") && system["name"].is_string()) {
+    return system["name"].get<std::string>();
+  }
+  throw InputError("names no system", path + ": field 'system'");
+}
+
+void RunDescribe(const std::string& dir, const std::string& system_file) {
+  const SystemDescription d = system_file.empty() ? MakeTrueSystem(NamedSystem(dir))->description()
+                                                  : ReadSystemDescription(system_file);
+  const ModelBundle b = DescribeModelBundle(dir, d);
+  std::printf("%s: described as %s (%d states, %d inputs), model.json sha256 %s\n", dir.c_str(),
+              b.system.c_str(), b.nx, b.nu, b.manifest_sha256.c_str());
+}
+
 }  // namespace
 
 void RegisterModelCommands(CLI::App& app) {
-  auto* model = app.add_subcommand("model", "Inspect trained model bundles");
+  auto* model = app.add_subcommand("model", "Inspect model bundles and describe their system");
   model->require_subcommand(1);
   auto dir = std::make_shared<std::string>();
   auto* inspect = model->add_subcommand(
       "inspect", "Load a bundle with every check (digests, dimensions, structure) and describe it");
   inspect->add_option("dir", *dir, "Bundle folder (with model.json)")->required();
   inspect->callback([dir] { RunInspect(*dir); });
+
+  auto describe_dir = std::make_shared<std::string>();
+  auto system_file = std::make_shared<std::string>();
+  auto* describe = model->add_subcommand(
+      "describe", "Write a system description into a bundle's model.json (safed-model/2 -> /3)");
+  describe->add_option("--model", *describe_dir, "Bundle folder (with model.json)")->required();
+  describe->add_option("--system-file", *system_file,
+                       "Description (safed-system/1; default: the built-in system the bundle names)");
+  describe->callback([describe_dir, system_file] { RunDescribe(*describe_dir, *system_file); });
 }
 
 }  // namespace safed::cli

@@ -85,9 +85,8 @@ Loaded Load(const CommonArgs& a, bool need_certificate, const char* why) {
   if (l.scenario.input_set) {
     std::tie(l.u_lower, l.u_upper) = *l.scenario.input_set;
   } else {
-    const Box u = MakeTrueSystem(l.model.system)->input_set();
-    l.u_lower = u.lower;
-    l.u_upper = u.upper;
+    l.u_lower = l.model.description.input_set.lower;
+    l.u_upper = l.model.description.input_set.upper;
   }
   if (!a.cert.empty()) {
     std::vector<certificates::PublicKey> keys;

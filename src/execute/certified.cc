@@ -112,7 +112,7 @@ nlohmann::json CertifiedExecution::Provenance() const {
                                             {"sha256", scenario->sha256}}
                            : nlohmann::json(nullptr);
   j["true_system"] = system->name();
-  if (plan.system == "jackal") j["terrain"] = JackalTerrainName(inputs.terrain);
+  if (system->has_terrain()) j["terrain"] = JackalTerrainName(inputs.terrain);
   return j;
 }
 

@@ -595,7 +595,7 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     WriteDataset(GenerateDataset(*in.system, g, [&](std::int64_t rows) { progress.Update(rows); }), validation_path);
     progress.Finish();
   }
-  const Dataset validation = ReadDataset(validation_path, *in.system);
+  const Dataset validation = ReadDataset(validation_path, in.system->description());
   const std::string validation_sha = Sha256HexOfFile(validation_path);
   const double t_data = Seconds(t_start);
 
@@ -763,7 +763,7 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
         {"report", "certification_report.html"},
         {"validation", {{"file", "validation.csv"}, {"sha256", validation_sha}, {"rows", cs.validation_rows},
                         {"rows_in_domain", cs.validation_rows_in_domain}, {"mode", "uniform"},
-                        {"terrain", model.system == "jackal" ? json(JackalTerrainName(o.terrain)) : json(nullptr)}}}}},
+                        {"terrain", in.system->has_terrain() ? json(JackalTerrainName(o.terrain)) : json(nullptr)}}}}},
       {"constants", ConstantsJson(cs, model.lambda)},
       {"lipschitz_baseline", {{"xi", Num(lb.xi)}, {"finite", lb.finite}, {"bound", Num(lb.bound)}, {"reason", lb.reason}}},
       {"planners", planners},

@@ -71,7 +71,7 @@ Dataset Generate(const TrueSystem& system, std::int64_t rows, std::uint64_t seed
   g.seed = seed;
   g.mode = SampleMode::kUniform;
   WriteDataset(GenerateDataset(system, g), path);
-  return ReadDataset(path, system);
+  return ReadDataset(path, system.description());
 }
 
 }  // namespace

@@ -98,7 +98,7 @@ FitOptions Fit(const json& j, std::uint64_t seed, bool quiet, const std::string&
 }
 
 Dataset Read(const std::string& path, const TrueSystem& system, const std::string& option) {
-  Dataset d = ReadDataset(path, system);
+  Dataset d = ReadDataset(path, system.description());
   if (d.size() < kMinRows) {
     throw InputError("too few rows (" + std::to_string(d.size()) + ", need at least " +
                          std::to_string(kMinRows) + ")",
@@ -564,7 +564,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   if (!TrainSupported(req.system)) DefaultTrainConfig(req.system);  // throws, naming it
   const json config = ReadConfig(req);
   const std::unique_ptr<TrueSystem> sys =
-      MakeTrueSystem(req.system, req.system == "jackal" ? JackalTerrain::kSmooth : JackalTerrain::kMixed);
+      MakeTrueSystem(req.system, JackalTerrain::kSmooth);  // terrain: for the jackal's f only
   const Dataset train = Read(req.data, *sys, "--data");
   std::optional<Dataset> dist, val;
   if (!req.disturbance_data.empty()) dist = Read(req.disturbance_data, *sys, "--disturbance-data");
@@ -875,7 +875,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   provenance["quality"] = quality;
 
   WriteBundleAtomically(req.out_dir, [&](const std::string& dir) {
-    WriteModelBundle(dir, req.system, *dynamics, *wbound, *metric, lambda, provenance,
+    WriteModelBundle(dir, sys->description(), *dynamics, *wbound, *metric, lambda, provenance,
                      DType::kF64, domain, {gain.get(), flat_gain.get(), gain_positions});
     LoadModelBundle(dir);  // everything written must load
   });

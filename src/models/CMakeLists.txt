@@ -12,4 +12,4 @@ add_library(safed_models
   bundle.cc
 )
 add_library(safed::models ALIAS safed_models)
-target_link_libraries(safed_models PUBLIC safed::common safed::datasets)
+target_link_libraries(safed_models PUBLIC safed::common safed::system safed::datasets)

@@ -313,17 +313,20 @@ Eigen::MatrixXd TensorMatrix(const SafetensorsFile& file, const std::string& nam
   return Eigen::Map<const RowMajor>(it->second.values.data(), rows, cols);
 }
 
+nlohmann::json ParseBundleManifest(const std::string& bytes, const std::string& path) {
+  try {
+    return nlohmann::json::parse(bytes);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(std::string("not valid JSON (") + e.what() + ")", path);
+  }
+}
+
 ModelBundle LoadModelBundle(const std::string& dir) {
   Loader ld;
   ld.dir = dir;
   ld.manifest_path = dir + "/model.json";
   const std::string manifest_bytes = ReadFileBytes(ld.manifest_path);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(manifest_bytes);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(std::string("not valid JSON (") + e.what() + ")", ld.manifest_path);
-  }
+  const nlohmann::json j = ParseBundleManifest(manifest_bytes, ld.manifest_path);
   if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
   static const char* kKeys[] = {"format",  "system", "nx",    "nu",         "dynamics", "disturbance",
                                 "metric",  "lambda", "files", "provenance", "domain",   "controller"};
@@ -334,17 +337,23 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
   const std::string format = ld.String(j, "format", "model.json");
   if (format != kModelFormat) {
-    throw InputError("format '" + format + "' is not '" + kModelFormat + "'" +
-                         (format == "safed-model/1"
-                              ? " (safed-model/1 named no controller; regenerate the bundle "
-                                "with `safed train`)"
-                              : ""),
+    const char* why = format == "safed-model/1"
+                          ? " (safed-model/1 named no controller; regenerate the bundle with "
+                            "`safed train`)"
+                      : format == "safed-model/2"
+                          ? " (safed-model/2 named its system without describing it; add the "
+                            "description with `safed model describe --model DIR`, or "
+                            "`--system-file FILE` for a system of your own)"
+                          : "";
+    throw InputError("format '" + format + "' is not '" + kModelFormat + "'" + why,
                      ld.manifest_path);
   }
   ModelBundle b;
   b.dir = dir;
   b.manifest_sha256 = Sha256Hex(manifest_bytes);
-  b.system = ld.String(j, "system", "model.json");
+  b.description = SystemDescriptionFromJson(ld.Field(j, "system", "model.json"), ld.manifest_path,
+                                            "system");
+  b.system = b.description.name;
   const auto& nx = ld.Field(j, "nx", "model.json");
   const auto& nu = ld.Field(j, "nu", "model.json");
   if (!nx.is_number_unsigned() || !nu.is_number_unsigned() || nx.get<int>() < 1 ||
@@ -353,6 +362,13 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
   b.nx = nx.get<int>();
   b.nu = nu.get<int>();
+  if (b.description.state_dim() != b.nx || b.description.input_dim() != b.nu) {
+    throw InputError("the system description has " + std::to_string(b.description.state_dim()) +
+                         " states and " + std::to_string(b.description.input_dim()) +
+                         " inputs, the bundle declares nx = " + std::to_string(b.nx) +
+                         ", nu = " + std::to_string(b.nu),
+                     ld.manifest_path + ": field 'system'");
+  }
   const auto& lambda = ld.Field(j, "lambda", "model.json");
   if (!lambda.is_number() || !(lambda.get<double>() > 0) || !std::isfinite(lambda.get<double>())) {
     throw InputError("lambda must be a positive number, got " + lambda.dump(), ld.manifest_path);
@@ -446,14 +462,18 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   return b;
 }
 
-void WriteModelBundle(const std::string& dir, const std::string& system,
+void WriteModelBundle(const std::string& dir, const SystemDescription& system,
                       const Dynamics& dynamics, const DisturbanceBound& disturbance,
                       const Metric& metric, double lambda, const nlohmann::json& provenance,
                       DType dtype, const nlohmann::json& domain,
                       const BundleController& controller) {
   nlohmann::json j;
+  if (system.state_dim() != dynamics.state_dim() || system.input_dim() != dynamics.input_dim()) {
+    throw InputError("the description of '" + system.name + "' does not match the model's size",
+                     dir + "/model.json");
+  }
   j["format"] = kModelFormat;
-  j["system"] = system;
+  j["system"] = SystemDescriptionToJson(system);
   j["nx"] = dynamics.state_dim();
   j["nu"] = dynamics.input_dim();
   j["lambda"] = lambda;
@@ -543,6 +563,28 @@ void WriteModelBundle(const std::string& dir, const std::string& system,
   }
   j["files"] = files;
   WriteFileAtomic(dir + "/model.json", j.dump(2) + "\n");
+}
+
+ModelBundle DescribeModelBundle(const std::string& dir, const SystemDescription& system) {
+  const std::string path = dir + "/model.json";
+  nlohmann::json j = ParseBundleManifest(ReadFileBytes(path), path);
+  const auto format = j.is_object() ? j.value("format", std::string()) : std::string();
+  if (format != "safed-model/2" && format != kModelFormat) {
+    throw InputError("format '" + format + "' cannot be described (safed-model/2 or /3 only)", path);
+  }
+  const nlohmann::json nx = j.value("nx", nlohmann::json()), nu = j.value("nu", nlohmann::json());
+  if (!nx.is_number_integer() || !nu.is_number_integer() || nx.get<int>() != system.state_dim() ||
+      nu.get<int>() != system.input_dim()) {
+    throw InputError("the description of '" + system.name + "' has " +
+                         std::to_string(system.state_dim()) + " states and " +
+                         std::to_string(system.input_dim()) + " inputs, the bundle nx = " +
+                         nx.dump() + ", nu = " + nu.dump(),
+                     path);
+  }
+  j["format"] = kModelFormat;
+  j["system"] = SystemDescriptionToJson(system);
+  WriteFileAtomic(path, j.dump(2) + "\n");
+  return LoadModelBundle(dir);
 }
 
 }  // namespace safed

@@ -1,7 +1,9 @@
 // Model bundles: a folder with `model.json` and the component files (safetensors).
 //
-// model.json (format "safed-model/2"; docs/formats.md):
-//   {"format": "safed-model/2", "system": "jackal", "nx": 5, "nu": 2,
+// model.json (format "safed-model/3"; docs/formats.md):
+//   {"format": "safed-model/3", "system": {...}, "nx": 5, "nu": 2,
+//    "system": the system's description (system/description.h, safed-system/1), so that the
+//              bundle alone says how its data are read and what U is (nx, nu must match)
 //    "dynamics":    {"kind": "linear", "file": F}                  tensors A (n x n), B (n x m), c (n)
 //                 | {"kind": "known_nominal"}                      (quad10d's paper model)
 //                 | {"kind": "network_f_constant_g", "f": F, "g": F2}   F: an Mlp, F2: tensor g
@@ -28,7 +30,8 @@
 //    "provenance": {...},                          free-form (training data digests, seeds, ...)
 //    "domain": {"x": REGION, "u": REGION}}         optional: the trusted domain D the bundle is
 //                                                  to be certified on (src/domain/domain.h JSON)
-// safed-model/1 (no controller) is refused with the command that regenerates it.
+// safed-model/1 (no controller) and safed-model/2 (a system name, no description) are
+// refused with the command that regenerates them (`safed train`; `safed model describe`).
 // Loading checks the format, every digest, every dimension and the orthogonality structure,
 // and refuses a bundle that does not match with an InputError naming the file and the reason.
 #pragma once
@@ -43,14 +46,16 @@
 #include "models/components.h"
 #include "models/flat_outputs.h"
 #include "models/gain.h"
+#include "system/description.h"
 
 namespace safed {
 
-inline constexpr const char* kModelFormat = "safed-model/2";
+inline constexpr const char* kModelFormat = "safed-model/3";
 
 struct ModelBundle {
   std::string dir;
-  std::string system;
+  std::string system;  // description.name
+  SystemDescription description;
   int nx = 0;
   int nu = 0;
   std::unique_ptr<Dynamics> dynamics;
@@ -81,6 +86,9 @@ enum class ControllerKind { kMinNorm, kLinearGain, kFlatGain };
 ControllerKind ControllerKindOf(const ModelBundle& model);
 const char* ControllerKindName(ControllerKind kind);  // "min_norm", "linear_gain", "flat_gain"
 
+// model.json's bytes as JSON (no checks of its members); throws InputError naming `path`.
+nlohmann::json ParseBundleManifest(const std::string& bytes, const std::string& path);
+
 // Loads and verifies DIR/model.json and its files.
 ModelBundle LoadModelBundle(const std::string& dir);
 
@@ -93,12 +101,17 @@ struct BundleController {
   const FlatFeedbackGain* flat_gain = nullptr;  // written as kind flat_gain (tensor K)
   std::vector<int> position_indices;
 };
-void WriteModelBundle(const std::string& dir, const std::string& system,
+void WriteModelBundle(const std::string& dir, const SystemDescription& system,
                       const Dynamics& dynamics, const DisturbanceBound& disturbance,
                       const Metric& metric, double lambda,
                       const nlohmann::json& provenance = nlohmann::json::object(),
                       DType dtype = DType::kF64, const nlohmann::json& domain = nullptr,
                       const BundleController& controller = {});
+
+// Rewrites DIR/model.json (format safed-model/2 or /3) as safed-model/3 with `system` as its
+// description, keeping every other member; the component files are unchanged. Throws
+// InputError when the description's name or sizes differ from the bundle's. Then loads it.
+ModelBundle DescribeModelBundle(const std::string& dir, const SystemDescription& system);
 
 // Matrices as safetensors tensors (row-major) and back; the reader checks the shape.
 Tensor MatrixTensor(const Eigen::MatrixXd& m, DType dtype);

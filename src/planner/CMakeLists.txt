@@ -2,7 +2,6 @@
 # the plan file and the independent plan checker. Lightweight: Eigen, nanoflann, models,
 # domain, the controller's tube code and the certificate gate; never Ceres or libtorch.
 add_library(safed_planner
-  strict_json.cc
   plan.cc
   scenario.cc
   nearest.cc

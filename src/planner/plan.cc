@@ -4,11 +4,11 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
-#include "planner/strict_json.h"
+#include "certificates/strict_json.h"
 
 namespace safed::planner {
 
-using internal::StrictObject;
+using strict::StrictObject;
 using nlohmann::json;
 
 const char* PlannerKindName(PlannerKind kind) {
@@ -222,11 +222,11 @@ std::string PlanToJsonText(const Plan& p) {
   if (p.tree) {
     j["tree"] = {{"parent", p.tree->parent}, {"states", Rows(p.tree->states)}, {"eta", p.tree->eta}};
   }
-  return internal::JsonText(j);
+  return strict::JsonText(j);
 }
 
 Plan PlanFromJsonText(const std::string& text, const std::string& where) {
-  const json j = internal::ParseJsonText(text, where);
+  const json j = strict::ParseJsonText(text, where);
   StrictObject o(j, where, "");
   if (const std::string format = o.String("format"); format != kPlanFormat) {
     o.Fail("format", "'" + format + "' is not '" + kPlanFormat + "'" +

@@ -14,7 +14,7 @@
 #include "common/file_io.h"
 #include "planner/nearest.h"
 #include "planner/propagate.h"
-#include "planner/strict_json.h"
+#include "certificates/strict_json.h"
 
 namespace safed::planner {
 
@@ -52,7 +52,7 @@ bool PlannerOptions::IsValid(std::string* error) const {
 
 PlannerOptions PlannerOptionsFromJson(const nlohmann::json& j, const std::string& where,
                                       PlannerOptions o) {
-  internal::StrictObject s(j, where, "planner");
+  strict::StrictObject s(j, where, "planner");
   o.dt_s = s.NumberOr("dt_s", o.dt_s);
   o.substeps_per_edge = static_cast<int>(s.IntegerOr("substeps_per_edge", o.substeps_per_edge));
   o.goal_bias = s.NumberOr("goal_bias", o.goal_bias);

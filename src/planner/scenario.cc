@@ -7,11 +7,11 @@
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "common/sha256.h"
-#include "planner/strict_json.h"
+#include "certificates/strict_json.h"
 
 namespace safed::planner {
 
-using internal::StrictObject;
+using strict::StrictObject;
 
 double Obstacle::Distance(const Eigen::VectorXd& p) const {
   switch (kind) {
@@ -105,7 +105,7 @@ Obstacle ReadObstacle(StrictObject& o, int dim) {
 }  // namespace
 
 Scenario ScenarioFromJsonText(const std::string& text, const std::string& where, int nx, int nu) {
-  const nlohmann::json j = internal::ParseJsonText(text, where);
+  const nlohmann::json j = strict::ParseJsonText(text, where);
   StrictObject o(j, where, "");
   if (o.String("format") != kScenarioFormat) {
     o.Fail("format", std::string("not '") + kScenarioFormat + "'");

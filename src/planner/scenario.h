@@ -21,13 +21,14 @@
 //                                            clearance_m and at least min_distance_m apart
 //    "goal": {"indices": [0, 1], "center": [..], "mu": 0.3},   center optional with random
 //    "eta0": 0,                              Riemannian tube bound at the start (default 0)
-//    "input_set": {"lower": [nu], "upper": [nu]},  optional: U (default: the true system's)
+//    "input_set": {"lower": [nu], "upper": [nu]},  optional: U (default: the model's system
+//                                                  description's input_set)
 //    "regions": [{"name": "rough patch", "lower": [..], "upper": [..]}],   drawn only
 //    "planner": {PlannerOptions members, see planner/rrt.h}}
 //
 // Collision geometry: a ball B(p, r) in position space is free when its centre is at distance
 // greater than r from every obstacle (closed sets) and from the complement of the bounds box.
-// Reading is strict (planner/strict_json.h): errors name the file and the JSON path.
+// Reading is strict (certificates/strict_json.h): errors name the file and the JSON path.
 #pragma once
 
 #include <Eigen/Core>

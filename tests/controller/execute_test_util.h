@@ -20,6 +20,7 @@
 #include "execute/certified.h"
 #include "execute/execute.h"
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "planner/plan.h"
 #include "planner/propagate.h"
 #include "tests/planner/planner_test_util.h"
@@ -99,6 +100,7 @@ class DoubleIntegratorSystem final : public TrueSystem {
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd&) const override {
     return Eigen::Vector2d(0.005, 0.01);
   }
+  SystemDescription description() const override { return Describe({"m", "m/s"}, {"m/s^2"}, {}, {0}); }
 };
 
 inline std::string WriteDoubleIntegratorBundle(const std::string& dir) {
@@ -107,7 +109,7 @@ inline std::string WriteDoubleIntegratorBundle(const std::string& dir) {
   const nlohmann::json domain = {
       {"x", BoxJson(Eigen::Vector2d(-3, -2), Eigen::Vector2d(3, 2))},
       {"u", BoxJson(Eigen::VectorXd::Constant(1, -5), Eigen::VectorXd::Constant(1, 5))}};
-  WriteModelBundle(dir, "double_integrator", *b.dynamics, *b.disturbance, *b.metric, b.lambda,
+  safed::WriteModelBundle(dir, DoubleIntegratorSystem().description(), *b.dynamics, *b.disturbance, *b.metric, b.lambda,
                    nlohmann::json::object(), DType::kF64, domain);
   return dir;
 }

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tests/system_test_util.h"
 #include "common/file_io.h"
 #include "tests/cli_test_util.h"
 #include "tests/controller/execute_test_util.h"
@@ -35,7 +36,7 @@ std::string WriteToy1dBundle(const std::string& dir, double w_bound = 0.4) {
   const nlohmann::json domain = {
       {"x", testing::BoxJson(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))},
       {"u", testing::BoxJson(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))}};
-  WriteModelBundle(dir, "toy1d", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
+  testing::WriteModelBundle(dir, "toy1d", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
                    domain);
   return dir;
 }

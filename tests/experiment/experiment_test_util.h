@@ -18,6 +18,7 @@
 #include "datasets/true_system.h"
 #include "experiment/experiment.h"
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "models/gain.h"
 #include "tests/planner/synthetic_models.h"
 #include "tests/verify/verify_test_util.h"
@@ -39,6 +40,9 @@ class PlanarTrueSystem final : public TrueSystem {
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd&) const override {
     return Eigen::Vector4d(0.005, 0.005, 0.01, 0.01);
   }
+  SystemDescription description() const override {
+    return Describe({"m", "m", "m/s", "m/s"}, {"m/s^2", "m/s^2"}, {}, {0, 1});
+  }
 };
 
 inline std::string WriteCertifiablePlanarBundle(const std::string& dir, double lambda = 1.0) {
@@ -49,7 +53,7 @@ inline std::string WriteCertifiablePlanarBundle(const std::string& dir, double l
   const PlanarTrueSystem truth;
   const Box xs = truth.data_domain(), us = truth.input_set();
   const nlohmann::json domain = {{"x", BoxJson(xs.lower, xs.upper)}, {"u", BoxJson(us.lower, us.upper)}};
-  WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
+  safed::WriteModelBundle(dir, truth.description(), LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
                    ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2),
                    ConstantMetric(DoubleIntegratorDualMetric(2)), lambda, {{"trained_by", "tests/experiment (exact model)"}},
                    DType::kF64, domain);

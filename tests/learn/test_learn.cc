@@ -325,7 +325,7 @@ TEST(EndToEnd, TinyJackalConstantWCoversItsRows) {
   const std::string out = Tmp("cbundle"), wtrain = Tmp("cw.csv");
   const ModelBundle b = LoadModelBundle(out);
   EXPECT_EQ(b.disturbance->kind(), "constant");
-  const Dataset w = ReadDataset(wtrain, *MakeTrueSystem("jackal"));
+  const Dataset w = ReadDataset(wtrain, MakeTrueSystem("jackal")->description());
   Eigen::VectorXd largest = Eigen::VectorXd::Zero(5);
   for (Eigen::Index i = 0; i < w.size(); ++i) {
     const Eigen::VectorXd x = w.x.row(i).transpose(), u = w.u.row(i).transpose();

@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "models/mlp.h"
 
 namespace safed::testing {
@@ -100,7 +101,7 @@ inline void WriteJackalLike(const std::string& dir, Rng& rng, std::vector<int> m
   const CholeskyNetworkMetric metric(RandomMlp({s, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
                                      RandomMlp({s, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
                                      metric_indices, 5, 0.05);
-  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277, {{"seed", 7}});
+  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277, {{"seed", 7}});
 }
 
 }  // namespace safed::testing

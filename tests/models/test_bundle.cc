@@ -9,6 +9,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
 
@@ -51,7 +52,7 @@ TEST(Bundle, JackalLikeRoundTrip) {
   EXPECT_EQ(b.file_sha256.size(), 5u);  // f, g, w, W_diag, W_offdiag
   // A second write of the loaded components gives identical files.
   const std::string dir2 = FreshDir("jackal2");
-  WriteModelBundle(dir2, b.system, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
+  safed::WriteModelBundle(dir2, b.description, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
   for (const auto& [name, digest] : b.file_sha256) {
     EXPECT_EQ(LoadModelBundle(dir2).file_sha256.at(name), digest) << name;
   }
@@ -67,7 +68,7 @@ TEST(Bundle, LinearAndConstantComponentsRoundTrip) {
   const ConstantDisturbanceBound w(RandomVector(6, 0, 1, rng), 3);
   Eigen::MatrixXd wm = Eigen::MatrixXd::Identity(6, 6) * 2;
   wm(0, 1) = wm(1, 0) = 0.3;
-  WriteModelBundle(dir, "crazyflie", dyn, w, ConstantMetric(wm), 2.0);
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, ConstantMetric(wm), 2.0);
   const ModelBundle b = LoadModelBundle(dir);
   const Eigen::VectorXd x = RandomVector(6, -1, 1, rng), u = RandomVector(3, -1, 1, rng);
   EXPECT_EQ(b.dynamics->Evaluate(x, u), dyn.Evaluate(x, u));
@@ -82,7 +83,7 @@ TEST(Bundle, NetworkFAndGRoundTrip) {
   const NetworkDynamics dyn(RandomMlp({4, 8, 4}, {Activation::kTanh, Activation::kIdentity}, rng),
                             RandomMlp({4, 8, 8}, {Activation::kTanh, Activation::kIdentity}, rng), 2);
   const NetworkDisturbanceBound w(RandomMlp({6, 8, 4}, {Activation::kReLU, Activation::kSoftplus}, rng), 4, 2);
-  WriteModelBundle(dir, "custom", dyn, w, ConstantMetric(Eigen::MatrixXd::Identity(4, 4)), 0.5);
+  testing::WriteModelBundle(dir, "custom", dyn, w, ConstantMetric(Eigen::MatrixXd::Identity(4, 4)), 0.5);
   const ModelBundle b = LoadModelBundle(dir);
   EXPECT_EQ(b.dynamics->kind(), "network_f_network_g");
   EXPECT_FALSE(b.dynamics->g_is_constant());
@@ -95,7 +96,7 @@ TEST(Bundle, KnownNominalNeedsNoFile) {
   Rng rng(3);
   const std::string dir = FreshDir("quad");
   const NetworkDisturbanceBound w(RandomMlp({14, 8, 10}, {Activation::kReLU, Activation::kSoftplus}, rng), 10, 4);
-  WriteModelBundle(dir, "quad10d", Quad10dNominalDynamics(), w,
+  testing::WriteModelBundle(dir, "quad10d", Quad10dNominalDynamics(), w,
                    ConstantMetric(Eigen::MatrixXd::Identity(10, 10)), 1.29);
   const ModelBundle b = LoadModelBundle(dir);
   EXPECT_EQ(b.dynamics->kind(), "known_nominal");
@@ -144,6 +145,13 @@ TEST(Bundle, InconsistentManifest) {
   std::string dir = FreshDir("dims");
   WriteJackalLike(dir, rng);
   EditManifest(dir, [](nlohmann::json& j) { j["nx"] = 6; });
+  ExpectRefused(dir, "the system description has 5 states and 2 inputs, the bundle declares nx = 6");
+  // With the description grown too, the stored tensors disagree.
+  EditManifest(dir, [](nlohmann::json& j) {
+    j["system"]["states"].push_back({{"name", "extra"}, {"unit", "1"}});
+    j["system"]["data_domain"]["lower"].push_back(0);
+    j["system"]["data_domain"]["upper"].push_back(1);
+  });
   ExpectRefused(dir, "shape");  // g is stored as 5 x 2, the manifest now says 6 x 2
 
   dir = FreshDir("unknown_key");
@@ -154,7 +162,7 @@ TEST(Bundle, InconsistentManifest) {
   dir = FreshDir("format");
   WriteJackalLike(dir, rng);
   EditManifest(dir, [](nlohmann::json& j) { j["format"] = "safed-model/0"; });
-  ExpectRefused(dir, "format 'safed-model/0' is not 'safed-model/2'");
+  ExpectRefused(dir, "format 'safed-model/0' is not 'safed-model/3'");
 
   // The previous version names no controller: refused with the command that regenerates it.
   dir = FreshDir("format1");
@@ -197,7 +205,7 @@ void WriteSelectedDisturbance(const std::string& dir, Rng& rng) {
   const CholeskyNetworkMetric metric(
       RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
       RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng), {0, 1, 2}, 5, 0.05);
-  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277);
+  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.3277);
 }
 
 TEST(Bundle, DisturbanceInputsRoundTrip) {
@@ -213,7 +221,7 @@ TEST(Bundle, DisturbanceInputsRoundTrip) {
   EXPECT_EQ(w->net().input_dim(), 4);
   // Loading, writing and loading again: identical files and identical Evaluate bits.
   const std::string dir2 = FreshDir("w_inputs2");
-  WriteModelBundle(dir2, b.system, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
+  safed::WriteModelBundle(dir2, b.description, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
   EXPECT_EQ(ReadFileBytes(dir + "/model.json"), ReadFileBytes(dir2 + "/model.json"));
   const ModelBundle b2 = LoadModelBundle(dir2);
   for (int k = 0; k < 20; ++k) {
@@ -253,7 +261,7 @@ TEST(Bundle, BadDisturbanceInputsAreRefused) {
   const std::string dir = FreshDir("constant_w_inputs");
   const LinearDynamics dyn(Eigen::MatrixXd::Identity(3, 3), Eigen::MatrixXd::Ones(3, 1),
                            Eigen::VectorXd::Zero(3));
-  WriteModelBundle(dir, "toy", dyn, ConstantDisturbanceBound(Eigen::Vector3d(0.1, 0.2, 0.3), 1),
+  testing::WriteModelBundle(dir, "toy", dyn, ConstantDisturbanceBound(Eigen::Vector3d(0.1, 0.2, 0.3), 1),
                    ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0);
   ASSERT_NO_THROW(LoadModelBundle(dir));
   EditManifest(dir, [](nlohmann::json& j) { j["disturbance"]["inputs"] = {0}; });
@@ -290,7 +298,7 @@ TEST(Bundle, LinearGainControllerRoundTrips) {
   const PlanarRotationMetric metric(Eigen::MatrixXd::Identity(5, 5) * 2.0, 0, 1, 2);
   const Eigen::MatrixXd k = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); });
   const LinearFeedbackGain gain(k, metric);
-  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr, {&gain, nullptr, {0, 1}});
+  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr, {&gain, nullptr, {0, 1}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_TRUE(b.gain);
   EXPECT_EQ(b.gain->k_body(), k);
@@ -316,7 +324,7 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -1, k(axis, 3 + axis) = -3, k(axis, 6 + axis) = -3;
   k(3, 9) = -2;
   const FlatFeedbackGain gain(k, *dyn.flat_outputs(), {0.01, Eigen::Vector4d(1, 0.5, 0.5, 0.5)});
-  WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_TRUE(b.flat_gain && b.flat_metric);
   EXPECT_EQ(b.flat_gain->k(), k);
@@ -328,10 +336,10 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   EXPECT_EQ(b.flat_gain->sampling().nominal_input_abs, Eigen::Vector4d(1, 0.5, 0.5, 0.5));
   EditManifest(dir, [](nlohmann::json& j) { j["controller"].erase("control_period_s"); });
   ExpectRefused(dir, "control_period_s");
-  WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
   EditManifest(dir, [](nlohmann::json& j) { j["controller"]["nominal_input_abs"] = {1, 2}; });
   ExpectRefused(dir, "nominal_input_abs");
-  WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
 
   EditManifest(dir, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 11}; });
   ExpectRefused(dir, "controller.position_indices");
@@ -339,12 +347,12 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   // The flat gain on a constant metric, and a flat metric on dynamics without flat outputs.
   const std::string other = FreshDir("flat2");
   const ConstantMetric constant(Eigen::MatrixXd::Identity(10, 10));
-  WriteModelBundle(other, "quad10d", dyn, w, constant, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(other, "quad10d", dyn, w, constant, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
   ExpectRefused(other, "a flat_gain controller needs a flat metric");
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(10, 4);
   g.bottomRows(4).setIdentity();
   const LinearDynamics linear(Eigen::MatrixXd::Zero(10, 10), g, Eigen::VectorXd::Zero(10));
-  WriteModelBundle(other, "quad10d", linear, w, metric, 0.1, {}, DType::kF64, nullptr, {});
+  testing::WriteModelBundle(other, "quad10d", linear, w, metric, 0.1, {}, DType::kF64, nullptr, {});
   ExpectRefused(other, "a flat metric needs dynamics with flat outputs");
 }
 

@@ -9,6 +9,7 @@
 
 #include "common/error.h"
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
 
@@ -94,7 +95,7 @@ TEST(PlanarMetric, BundleRoundTripIsExact) {
                               .string();
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  WriteModelBundle(dir, "jackal", dyn, w, metric, 0.15, nlohmann::json::object(), DType::kF64);
+  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.15, nlohmann::json::object(), DType::kF64);
   const ModelBundle b = LoadModelBundle(dir);
   EXPECT_EQ(b.metric->kind(), "planar_rotation");
   EXPECT_TRUE(b.orthogonality_by_construction);

@@ -19,6 +19,7 @@
 #include "controller/tube.h"
 #include "datasets/true_system.h"
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "models/gain.h"
 #include "planner/admission.h"
 #include "planner/check.h"
@@ -115,7 +116,7 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
   const nlohmann::json domain = {
       {"x", BoxJson(Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1))},
       {"u", BoxJson(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1))}};
-  WriteModelBundle(dir, "planar", dyn, w, metric, 1.0, nlohmann::json::object(), DType::kF64,
+  testing::WriteModelBundle(dir, "planar", dyn, w, metric, 1.0, nlohmann::json::object(), DType::kF64,
                    domain);
   return dir;
 }
@@ -147,7 +148,7 @@ inline std::string WriteQuad10dBundle(const std::string& dir) {
   const nlohmann::json domain = {
       {"x", BoxJson(lo, hi)},
       {"u", BoxJson(Eigen::Vector4d(-3, -1.5, -1.5, -1.5), Eigen::Vector4d(3, 1.5, 1.5, 1.5))}};
-  WriteModelBundle(dir, "quad10d", dyn, w, metric, 1.29, nlohmann::json::object(), DType::kF64,
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 1.29, nlohmann::json::object(), DType::kF64,
                    domain);
   return dir;
 }
@@ -242,7 +243,7 @@ inline std::string WriteBoundedGainPlanarBundle(const std::string& dir, bool pat
   out.bias = base;
   const NetworkDisturbanceBound patch_w(Mlp({ramp, out}, "py patch w"), 4, 2, {1});
   const DisturbanceBound& wb = patch ? static_cast<const DisturbanceBound&>(patch_w) : constant_w;
-  WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)), wb, metric,
+  testing::WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)), wb, metric,
                    lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
                    DType::kF64, domain, {&gain, nullptr, {0, 1}});
   return dir;
@@ -263,7 +264,7 @@ inline std::string WriteJackalBundle(const std::string& dir, const std::string& 
                                base, rough),
       5, 2);
   const ConstantMetric metric(Eigen::MatrixXd::Identity(5, 5));
-  WriteModelBundle(dir, "jackal", *shipped.dynamics, w, metric, 1.0, nlohmann::json::object(),
+  testing::WriteModelBundle(dir, "jackal", *shipped.dynamics, w, metric, 1.0, nlohmann::json::object(),
                    DType::kF64, shipped.domain);
   return dir;
 }
@@ -296,7 +297,7 @@ inline std::string WriteCrazyflieBundle(const std::string& dir) {
   const nlohmann::json domain = {
       {"x", BoxJson(lo, hi)},
       {"u", BoxJson(Eigen::Vector3d(-0.35, -0.35, -3), Eigen::Vector3d(0.35, 0.35, 3))}};
-  WriteModelBundle(dir, "crazyflie", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
                    domain);
   return dir;
 }

@@ -16,6 +16,7 @@
 #include "datasets/generate.h"
 #include "datasets/systems.h"
 #include "models/bundle.h"
+#include "tests/system_test_util.h"
 #include "tests/cli_test_util.h"
 #include "tests/verify/verify_test_util.h"
 
@@ -35,7 +36,7 @@ Dataset Generate(const std::string& path, std::int64_t rows, std::uint64_t seed)
   o.num_samples = rows;
   o.seed = seed;
   WriteDataset(GenerateDataset(o), path);
-  return ReadDataset(path, Crazyflie());
+  return ReadDataset(path, Crazyflie().description());
 }
 
 void WriteCrazyflieBundle(const std::string& dir, const Dataset& train, double lambda) {
@@ -62,7 +63,7 @@ void WriteCrazyflieBundle(const std::string& dir, const Dataset& train, double l
   const nlohmann::json domain = {
       {"x", {{"kind", "box"}, {"lower", vec(xs.lower)}, {"upper", vec(xs.upper)}}},
       {"u", {{"kind", "box"}, {"lower", vec(us.lower)}, {"upper", vec(us.upper)}}}};
-  WriteModelBundle(dir, "crazyflie", LinearDynamics(a_s, b_s, c_s), ConstantDisturbanceBound(w, 3),
+  testing::WriteModelBundle(dir, "crazyflie", LinearDynamics(a_s, b_s, c_s), ConstantDisturbanceBound(w, 3),
                    ConstantMetric(testing::DoubleIntegratorDualMetric(3)), lambda, {{"trained_by", "test_certify_cli"}}, DType::kF64, domain);
 }
 

@@ -33,7 +33,7 @@ TEST(ShippedCertify, Quad10dCertifiesOnAtLeastFourOfFiveFreshDraws) {
     WriteDataset(GenerateDataset(g), path);
     CertifyOptions o;
     o.seed = seed;
-    const CertifySummary s = Certify(model, domain, ReadDataset(path, *truth), o);
+    const CertifySummary s = Certify(model, domain, ReadDataset(path, truth->description()), o);
     std::printf("validation seed %llu: %s\n", static_cast<unsigned long long>(seed), s.BriefReport().c_str());
     EXPECT_TRUE(s.projections.has_value() || s.status != CertifyStatus::kCertified);
     certified += s.status == CertifyStatus::kCertified;

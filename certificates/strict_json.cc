@@ -1,4 +1,4 @@
-#include "planner/strict_json.h"
+#include "certificates/strict_json.h"
 
 #include <charconv>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 
-namespace safed::planner::internal {
+namespace safed::strict {
 
 using nlohmann::json;
 
@@ -251,4 +251,4 @@ std::string JsonText(const json& value) {
   return out + "\n";
 }
 
-}  // namespace safed::planner::internal
+}  // namespace safed::strict

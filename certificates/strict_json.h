@@ -1,5 +1,5 @@
-// Strict reading and exact writing of the planner's JSON files (plans, scenarios). Internal to
-// safed::planner.
+// Strict reading and exact writing of safed's JSON files (plans, scenarios, system
+// descriptions).
 //
 // StrictObject takes the members of one JSON object one at a time and refuses, with an
 // InputError located as "<file>: field '<path>'" (path like "obstacles[2].radius_m",
@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-namespace safed::planner::internal {
+namespace safed::strict {
 
 // Parses `text` strictly (no duplicate members, no NaN/Infinity); `file` names it in errors.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& file);
@@ -67,4 +67,4 @@ class StrictObject {
 // Pretty JSON text with exact numbers (see the top of this file); ends with a newline.
 std::string JsonText(const nlohmann::json& value);
 
-}  // namespace safed::planner::internal
+}  // namespace safed::strict
