@@ -1,6 +1,7 @@
-// Dataset generation on the true systems (issue 2, shared/notes/conventions.md "Files").
+// Dataset generation on the true systems (docs/formats.md, "Dataset CSV").
 //
-// CSV columns: x0..x{n-1}, u0..u{m-1}, xdot0..xdot{n-1}, plus traj,t for rollouts. Numbers are
+// CSV columns (safed-dataset/2): the system's states and inputs by name, then xdot_<state> for
+// each state (SystemDescription::DatasetColumns), plus traj,t for rollouts. Numbers are
 // written as the shortest decimal that round-trips (std::to_chars), so the same options and
 // seed give byte-identical files on any machine. A manifest FILE.csv.json beside the CSV
 // records the system, dimensions, mode, options, seed, count, generator version and sha256.

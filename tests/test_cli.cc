@@ -93,7 +93,7 @@ TEST(Cli, GeneratesDeterministicallyAndInspects) {
 
 TEST(Cli, InspectReportsBadRowsWithLocation) {
   const std::string path = Tmp("cli_bad.csv");
-  safed::WriteFileAtomic(path, "x0,u0,xdot0\n1,2,3\n1,nan,3\n");
+  safed::WriteFileAtomic(path, "x,u,xdot_x\n1,2,3\n1,nan,3\n");
   ExpectUsageError("data inspect " + path + " --system toy1d", path + ":3:3");
 }
 

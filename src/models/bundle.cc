@@ -409,6 +409,13 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   b.metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b.nx, *b.dynamics);
   if (const auto* fm = dynamic_cast<const FlatMetric*>(b.metric.get())) b.flat_metric = fm;
   LoadController(ld, ld.Field(j, "controller", "model.json"), &b);
+  if (!b.position_indices.empty() && !b.description.position_indices.empty() &&
+      b.position_indices != b.description.position_indices) {
+    throw InputError("the controller's position_indices " + nlohmann::json(b.position_indices).dump() +
+                         " differ from the system description's " +
+                         nlohmann::json(b.description.position_indices).dump(),
+                     ld.manifest_path);
+  }
   for (const auto& [name, digest] : b.file_sha256) {
     if (!ld.used[name]) {
       throw InputError("file '" + name + "' is listed but no component uses it", ld.manifest_path);
@@ -468,6 +475,7 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
                       DType dtype, const nlohmann::json& domain,
                       const BundleController& controller) {
   nlohmann::json j;
+  system.Validate(dir + "/model.json (the description)");
   if (system.state_dim() != dynamics.state_dim() || system.input_dim() != dynamics.input_dim()) {
     throw InputError("the description of '" + system.name + "' does not match the model's size",
                      dir + "/model.json");
@@ -567,11 +575,16 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
 
 ModelBundle DescribeModelBundle(const std::string& dir, const SystemDescription& system) {
   const std::string path = dir + "/model.json";
-  nlohmann::json j = ParseBundleManifest(ReadFileBytes(path), path);
-  const auto format = j.is_object() ? j.value("format", std::string()) : std::string();
+  const std::string old_bytes = ReadFileBytes(path);
+  nlohmann::json j = ParseBundleManifest(old_bytes, path);
+  const nlohmann::json f = j.is_object() ? j.value("format", nlohmann::json()) : nlohmann::json();
+  const std::string format = f.is_string() ? f.get<std::string>() : f.dump();
   if (format != "safed-model/2" && format != kModelFormat) {
-    throw InputError("format '" + format + "' cannot be described (safed-model/2 or /3 only)", path);
+    throw InputError("format '" + format + "' cannot be described (safed-model/2 or /3 only; " +
+                         "regenerate older bundles with `safed train`)",
+                     path);
   }
+  system.Validate(path + " (the description)");
   const nlohmann::json nx = j.value("nx", nlohmann::json()), nu = j.value("nu", nlohmann::json());
   if (!nx.is_number_integer() || !nu.is_number_integer() || nx.get<int>() != system.state_dim() ||
       nu.get<int>() != system.input_dim()) {
@@ -584,7 +597,12 @@ ModelBundle DescribeModelBundle(const std::string& dir, const SystemDescription&
   j["format"] = kModelFormat;
   j["system"] = SystemDescriptionToJson(system);
   WriteFileAtomic(path, j.dump(2) + "\n");
-  return LoadModelBundle(dir);
+  try {
+    return LoadModelBundle(dir);
+  } catch (const InputError&) {
+    WriteFileAtomic(path, old_bytes);  // a bundle that does not load keeps its old model.json
+    throw;
+  }
 }
 
 }  // namespace safed

@@ -109,8 +109,11 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
                       const BundleController& controller = {});
 
 // Rewrites DIR/model.json (format safed-model/2 or /3) as safed-model/3 with `system` as its
-// description, keeping every other member; the component files are unchanged. Throws
-// InputError when the description's name or sizes differ from the bundle's. Then loads it.
+// description (its name may differ from the one the bundle had: a copy describes your robot),
+// keeping every other member; the component files are unchanged. Throws InputError when the
+// description is invalid or its sizes differ from the bundle's, and restores the old
+// model.json when the result does not load. model.json's digest changes: certificates of the
+// bundle no longer match it (certify again).
 ModelBundle DescribeModelBundle(const std::string& dir, const SystemDescription& system);
 
 // Matrices as safetensors tensors (row-major) and back; the reader checks the shape.

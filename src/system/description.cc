@@ -65,6 +65,23 @@ void ValidateBox(const Box& box, const std::vector<SystemVariable>& vars, const 
 
 }  // namespace
 
+void ValidatePositions(const SystemDescription& d, const std::string& where) {
+  if (d.position_indices.empty()) return;
+  if (d.position_indices.size() > 3) {
+    throw InputError("at most 3 position states, got " + std::to_string(d.position_indices.size()),
+                     where);
+  }
+  std::set<int> seen;
+  for (const int i : d.position_indices) {
+    if (i < 0 || i >= d.state_dim() || !seen.insert(i).second || d.states[i].angle) {
+      throw InputError("position index " + std::to_string(i) +
+                           " is not a distinct, non-angle state index in [0, " +
+                           std::to_string(d.state_dim()) + ")",
+                       where);
+    }
+  }
+}
+
 Eigen::VectorXd Box::Sample(Rng& rng) const {
   Eigen::VectorXd p(lower.size());
   for (int i = 0; i < p.size(); ++i) p[i] = rng.Uniform(lower[i], upper[i]);
@@ -101,42 +118,41 @@ std::vector<std::string> SystemDescription::DatasetColumns() const {
 void SystemDescription::Validate(const std::string& file, const std::string& path) const {
   const auto where = [&](const std::string& key) { return FieldAt(file, path, key); };
   if (!IsIdentifier(name)) throw InputError("name '" + name + "' is not an identifier", where("name"));
-  if (states.empty() || inputs.empty()) throw InputError("needs states and inputs", where("states"));
+  if (states.empty()) throw InputError("must list at least one state", where("states"));
+  if (inputs.empty()) throw InputError("must list at least one input", where("inputs"));
+  // Every dataset column once: the names, and xdot_<state>; traj and t are the rollout columns.
   std::set<std::string> columns = {"traj", "t"};
-  for (const std::string& c : DatasetColumns()) {
-    if (!IsIdentifier(c)) {
-      throw InputError("name '" + c + "' is not an identifier ([A-Za-z_][A-Za-z0-9_]*)", where("states"));
+  const auto check = [&](const SystemVariable& v, const std::string& at) {
+    if (!IsIdentifier(v.name)) {
+      throw InputError("name '" + v.name + "' is not an identifier ([A-Za-z_][A-Za-z0-9_]*)",
+                       where(at + ".name"));
     }
-    if (!columns.insert(c).second) {
-      throw InputError("the dataset column '" + c + "' would appear twice (names must be distinct, "
-                       "not 'traj' or 't', and no name may be 'xdot_' plus a state's name)",
-                       where("states"));
+    if (!columns.insert(v.name).second) {
+      throw InputError("the dataset column '" + v.name + "' would appear twice (names must be "
+                       "distinct, not 'traj' or 't', and not 'xdot_' plus a state's name)",
+                       where(at + ".name"));
+    }
+    if (v.unit.empty()) throw InputError("'" + v.name + "' has an empty unit", where(at + ".unit"));
+  };
+  for (int i = 0; i < state_dim(); ++i) check(states[i], "states[" + std::to_string(i) + "]");
+  for (int i = 0; i < input_dim(); ++i) check(inputs[i], "inputs[" + std::to_string(i) + "]");
+  for (int i = 0; i < state_dim(); ++i) {
+    if (!columns.insert("xdot_" + states[i].name).second) {
+      throw InputError("the dataset column 'xdot_" + states[i].name + "' would appear twice",
+                       where("states[" + std::to_string(i) + "].name"));
     }
   }
-  for (const auto& v : states) {
-    if (v.unit.empty()) throw InputError("state '" + v.name + "' has an empty unit", where("states"));
+  if (data_domain.dim() != state_dim()) {
+    throw InputError("has " + std::to_string(data_domain.dim()) + " coordinates, the states " +
+                         std::to_string(state_dim()), where("data_domain"));
   }
-  for (const auto& v : inputs) {
-    if (v.unit.empty()) throw InputError("input '" + v.name + "' has an empty unit", where("inputs"));
-  }
-  if (data_domain.dim() != state_dim() || input_set.dim() != input_dim()) {
-    throw InputError("the boxes' sizes do not match the states and inputs", where("data_domain"));
+  if (input_set.dim() != input_dim()) {
+    throw InputError("has " + std::to_string(input_set.dim()) + " coordinates, the inputs " +
+                         std::to_string(input_dim()), where("input_set"));
   }
   ValidateBox(data_domain, states, where("data_domain"));
   ValidateBox(input_set, inputs, where("input_set"));
-  std::set<int> seen;
-  for (const int i : position_indices) {
-    if (i < 0 || i >= state_dim() || !seen.insert(i).second || states[i].angle) {
-      throw InputError("position index " + std::to_string(i) +
-                           " is not a distinct, non-angle state index in [0, " +
-                           std::to_string(state_dim()) + ")",
-                       where("position_indices"));
-    }
-  }
-  if (position_indices.size() > 3) {
-    throw InputError("at most 3 position states, got " + std::to_string(position_indices.size()),
-                     where("position_indices"));
-  }
+  ValidatePositions(*this, where("position_indices"));
 }
 
 SystemDescription SystemDescriptionFromJson(const nlohmann::json& j, const std::string& file,
@@ -152,7 +168,10 @@ SystemDescription SystemDescriptionFromJson(const nlohmann::json& j, const std::
   d.inputs = ReadVariables(o, "inputs", false);
   d.data_domain = ReadBox(o, "data_domain", d.state_dim());
   d.input_set = ReadBox(o, "input_set", d.input_dim());
-  if (o.Has("position_indices")) d.position_indices = o.Integers("position_indices");
+  if (o.Has("position_indices")) {
+    d.position_indices = o.Integers("position_indices");
+    if (d.position_indices.empty()) o.Fail("position_indices", "must list 1 to 3 states (or be absent)");
+  }
   o.Finish();
   d.Validate(file, path);
   return d;

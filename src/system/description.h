@@ -14,7 +14,9 @@
 // "angle" (default false) marks a state that wraps (radians; its domain within [-pi, pi]).
 // Names are identifiers ([A-Za-z_][A-Za-z0-9_]*), distinct over states and inputs, and name
 // the dataset columns: each state `s` and input `i`, then `xdot_s` for each state (datasets/
-// dataset.h). The same object (with its "format") is model.json's "system" member, so a
+// dataset.h); so no name may be "traj" or "t" (the rollout columns) or "xdot_" plus a state's
+// name. The system's name is an identifier, every unit non-empty, each box's lower below its
+// upper, and position states distinct and not angles. The same object (with its "format") is model.json's "system" member, so a
 // bundle carries the description its certificate covers.
 #pragma once
 
@@ -60,14 +62,16 @@ struct SystemDescription {
   std::vector<int> angle_indices() const;
   // The dataset columns: states, inputs, then "xdot_<state>" for each state.
   std::vector<std::string> DatasetColumns() const;
-  // Throws InputError naming the first violated rule (identifiers, distinct columns, units,
-  // box sizes and order, angles within [-pi, pi], position indices), located as
-  // "<file>: field '<path.member>'".
+  // Throws InputError naming the first violated rule above, located as
+  // "<file>: field '<path.member>'" ("states[2].unit").
   void Validate(const std::string& file, const std::string& path = "") const;
 };
 
 // Reads a description from JSON strictly (every member checked, unknown members refused);
 // `file` locates errors as "<file>: field '<path>'" ("system.states[2].unit").
+// The position-index rules above (1 to 3 distinct, non-angle states, or none).
+void ValidatePositions(const SystemDescription& d, const std::string& where);
+
 SystemDescription SystemDescriptionFromJson(const nlohmann::json& j, const std::string& file,
                                             const std::string& path = "");
 SystemDescription ReadSystemDescription(const std::string& path);

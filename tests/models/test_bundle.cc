@@ -354,6 +354,10 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   const LinearDynamics linear(Eigen::MatrixXd::Zero(10, 10), g, Eigen::VectorXd::Zero(10));
   testing::WriteModelBundle(other, "quad10d", linear, w, metric, 0.1, {}, DType::kF64, nullptr, {});
   ExpectRefused(other, "a flat metric needs dynamics with flat outputs");
+  // The controller's position states are the description's.
+  testing::WriteModelBundle(other, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  EditManifest(other, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 1}; });
+  ExpectRefused(other, "the controller's position_indices [0,1] differ from the system description's [0,1,2]");
 }
 
 }  // namespace
