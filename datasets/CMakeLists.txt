@@ -4,6 +4,7 @@ add_library(safed_datasets
   rollout.cc
   generate.cc
   dataset.cc
+  from_log.cc
 )
 add_library(safed::datasets ALIAS safed_datasets)
 target_include_directories(safed_datasets PUBLIC ${PROJECT_SOURCE_DIR})

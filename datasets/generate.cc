@@ -12,6 +12,13 @@
 namespace safed {
 namespace {
 
+std::string Basename(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+}  // namespace
+
 void AppendRow(const Eigen::VectorXd& x, const Eigen::VectorXd& u, const Eigen::VectorXd& xdot,
                std::string* out) {
   auto append = [out](const Eigen::VectorXd& v) {
@@ -28,13 +35,6 @@ void AppendRow(const Eigen::VectorXd& x, const Eigen::VectorXd& u, const Eigen::
 void EndRow(std::string* out) {
   out->back() = '\n';  // replaces the trailing comma
 }
-
-std::string Basename(const std::string& path) {
-  const auto slash = path.find_last_of('/');
-  return slash == std::string::npos ? path : path.substr(slash + 1);
-}
-
-}  // namespace
 
 bool GenerateOptions::IsValid(std::string* error) const {
   auto fail = [error](const std::string& message) {

@@ -49,6 +49,12 @@ SampleMode ParseSampleMode(const std::string& text, const std::string& where);
 // DatasetColumns), then traj and t for rollouts.
 std::vector<std::string> DatasetHeader(const SystemDescription& system, bool with_rollout_columns);
 
+// One dataset row "x,u,xdot," appended to *out (shortest round-trip decimals), and the row's
+// end (its trailing comma becomes a newline).
+void AppendRow(const Eigen::VectorXd& x, const Eigen::VectorXd& u, const Eigen::VectorXd& xdot,
+               std::string* out);
+void EndRow(std::string* out);
+
 struct GeneratedDataset {
   std::string csv;           // the whole CSV text
   nlohmann::json manifest;   // without the file name (set by WriteDataset)

@@ -18,7 +18,7 @@ endfunction()
 safed_add_test(test_common test_csv.cc test_common.cc)
 target_link_libraries(test_common PRIVATE safed::common)
 
-safed_add_test(test_datasets test_systems.cc test_generate.cc)
+safed_add_test(test_datasets test_systems.cc test_generate.cc test_from_log.cc)
 target_link_libraries(test_datasets PRIVATE safed::datasets)
 
 safed_add_test(test_cli test_cli.cc)
@@ -141,3 +141,10 @@ add_subdirectory(planner)
 add_subdirectory(controller)  # test_execute, test_execute_cli
 add_subdirectory(reports)     # test_report_render (headless Chromium)
 add_subdirectory(experiment)  # test_experiment, test_experiment_cli, test_experiment_render
+
+# The Python package (python/safed): its unittest suite under Debian's python3 (numpy, torch).
+find_program(SAFED_SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME python.export
+         COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests)
+set_tests_properties(python.export PROPERTIES
+  ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python;SAFED_BIN=$<TARGET_FILE:safed>;SAFED_REQUIRE_ALL=1")

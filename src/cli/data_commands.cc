@@ -12,6 +12,7 @@
 #include "common/progress.h"
 #include "datasets/dataset.h"
 #include "datasets/generate.h"
+#include "datasets/from_log.h"
 #include "certificates/strict_json.h"
 #include "system/description.h"
 
@@ -139,6 +140,47 @@ void RunInspect(const InspectArgs& args) {
   }
 }
 
+struct FromLogArgs {
+  std::string log, system, system_file, out;
+  FromLogOptions options;
+  double min_extremal_index = 0.5;
+};
+
+SystemDescription DescribedSystem(const std::string& system, const std::string& system_file) {
+  if (system.empty() == system_file.empty()) {
+    throw InputError("name the system with exactly one of --system and --system-file", "command line");
+  }
+  return system_file.empty() ? MakeTrueSystem(system)->description() : ReadSystemDescription(system_file);
+}
+
+void RunFromLog(const FromLogArgs& a) {
+  const SystemDescription system = DescribedSystem(a.system, a.system_file);
+  if (!(a.min_extremal_index >= 0 && a.min_extremal_index <= 1)) {
+    throw InputError("must be in [0, 1], got " + FormatDouble(a.min_extremal_index),
+                     "--min-extremal-index");
+  }
+  CheckWritablePath(a.out);
+  FromLogSummary s;
+  const GeneratedDataset data = DatasetFromLog(a.log, system, a.options, &s);
+  std::printf("%s: %lld log rows in %lld segments at %g s -> %lld rows (Savitzky-Golay window %d, "
+              "order %d, every %d)\n",
+              a.log.c_str(), static_cast<long long>(s.log_rows), static_cast<long long>(s.segments),
+              s.sample_period_s, static_cast<long long>(s.kept_rows), a.options.window,
+              a.options.order, a.options.every);
+  std::printf("  dependence of the noise proxy: extremal index %.3f (%lld exceedances; 1 when "
+              "independent), lag-1 autocorrelation %.3f (independent: within +-%.3f)\n",
+              s.extremal_index, static_cast<long long>(s.exceedances), s.lag1_autocorrelation,
+              s.band_95);
+  if (s.extremal_index < a.min_extremal_index) {
+    throw InputError("kept rows are dependent: the noise proxy's extremal index " +
+                         FormatDouble(s.extremal_index) + " is below " +
+                         FormatDouble(a.min_extremal_index) + " (raise --every)",
+                     a.log);
+  }
+  WriteDataset(data, a.out);
+  std::printf("wrote %s, sha256 %s\n", a.out.c_str(), data.manifest["sha256"].get<std::string>().c_str());
+}
+
 }  // namespace
 
 void RegisterDataCommands(CLI::App& app) {
@@ -186,6 +228,25 @@ void RegisterDataCommands(CLI::App& app) {
   inspect->add_option("--system", insp->system, "Built-in system (default: from the manifest)");
   inspect->add_option("--system-file", insp->system_file, "A system description (safed-system/1)");
   inspect->callback([insp] { RunInspect(*insp); });
+
+  auto fl = std::make_shared<FromLogArgs>();
+  auto* from_log = data->add_subcommand(
+      "from-log", "Turn a robot's log of (t, x, u) into a dataset of (x, u, xdot) rows");
+  from_log->add_option("--log", fl->log, "Log CSV: t, the states and inputs by name, optional segment")
+      ->required();
+  from_log->add_option("--system", fl->system, "Built-in system");
+  from_log->add_option("--system-file", fl->system_file, "System description (safed-system/1)");
+  from_log->add_option("--out", fl->out, "Output dataset CSV (manifest: OUT.json)")->required();
+  from_log->add_option("--window", fl->options.window, "Savitzky-Golay window in samples (odd)")
+      ->capture_default_str();
+  from_log->add_option("--order", fl->options.order, "Savitzky-Golay polynomial degree")
+      ->capture_default_str();
+  from_log->add_option("--every", fl->options.every, "Keep one window centre in this many (>= window)")
+      ->capture_default_str();
+  from_log->add_option("--min-extremal-index", fl->min_extremal_index,
+                       "Refuse when the kept rows' noise proxy has a smaller extremal index")
+      ->capture_default_str();
+  from_log->callback([fl] { RunFromLog(*fl); });
 }
 
 }  // namespace safed::cli
