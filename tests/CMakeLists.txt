@@ -145,6 +145,10 @@ add_subdirectory(experiment)  # test_experiment, test_experiment_cli, test_exper
 # The Python package (python/safed): its unittest suite under Debian's python3 (numpy, torch).
 find_program(SAFED_SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
 add_test(NAME python.export
-         COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests)
-set_tests_properties(python.export PROPERTIES
+         COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
+                 -p test_export.py)
+add_test(NAME python.audit_own_robot
+         COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
+                 -p test_audit_own_robot.py)
+set_tests_properties(python.export python.audit_own_robot PROPERTIES
   ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python;SAFED_BIN=$<TARGET_FILE:safed>;SAFED_REQUIRE_ALL=1")
