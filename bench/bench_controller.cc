@@ -1,4 +1,4 @@
-// Controller step time (issue 7): one CcmController::Compute = the geodesic (Chebyshev degree
+// Controller step time: one CcmController::Compute = the geodesic (Chebyshev degree
 // 5, 11 Clenshaw-Curtis nodes, warm-started from the previous step) plus the min-norm
 // feedback, along a pair (x*, x) drifting at 100 Hz. Models:
 //   - jackal, the shipped bundle (models/jackal: f 5 -> 128-256-128 -> 5 and the

@@ -1,4 +1,4 @@
-// CSV reader throughput (issue 2 target: 100,000 rows x 25 columns in under 0.5 s).
+// CSV reader throughput (target: 100,000 rows x 25 columns in under 0.5 s).
 // Run: build/bench/bench_csv
 #include <benchmark/benchmark.h>
 

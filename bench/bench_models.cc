@@ -1,4 +1,4 @@
-// Batched network evaluation (issue 4): the paper's quad10d w network (14 -> 3 x 256 -> 10,
+// Batched network evaluation: the paper's quad10d w network (14 -> 3 x 256 -> 10,
 // ReLU, softplus output) and the jackal metric networks (3 -> 256-512-256 -> 5 and -> 10),
 // batches of 1,024 points, one core. Side by side in the same run: libtorch's CPU forward pass
 // of the same networks (float64, one intra-op thread, no autograd) when the build has

@@ -1,4 +1,4 @@
-// Planning time (issue 8): SAFED RRT, the unsafe and the naive planner on the shipped scenarios
+// Planning time: SAFED RRT, the unsafe and the naive planner on the shipped scenarios
 // (datasets/scenarios/*.json) with the synthetic certified models of the planner tests
 // (tests/planner/synthetic_models.h: quad10d's known nominal model, the crazyflie linearised at
 // hover, the jackal's shipped learned dynamics with a w that grows on the rough patch), over

@@ -1,4 +1,4 @@
-# Certificates (issue 6): two libraries.
+# Certificates: two libraries.
 #
 # safed::gate -- everything needed to READ and CHECK a certificate: RFC 8785 canonical JSON and
 # the strict JSON reader, DSSE/Ed25519 verification, public keys, the certificate schema and

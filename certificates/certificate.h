@@ -57,7 +57,7 @@ inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v4";
 inline constexpr char kPredicateTypePrefix[] = "https://safed.dev/certificate/";
 inline constexpr char kPayloadType[] = "application/vnd.in-toto+json";
 
-// The five constants of the tracking tube (../shared/notes/method.md), in this fixed order.
+// The five constants of the tracking tube (docs/method.md), in this fixed order.
 enum class ConstantId { kPhi, kC1bar, kDeltaU, kLThetaw, kLambdaMinM };
 inline constexpr int kNumConstants = 5;
 // "phi", "C1bar", "delta_u", "L_Thetaw", "lambda_min_M": the member names in `constants`.

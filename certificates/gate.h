@@ -1,5 +1,5 @@
 // The validity gate: what a planner or controller checks before it uses a model
-// (../shared/notes/conventions.md, "Validity gate"; issue 6 item 5). Library safed::gate:
+// (docs/method.md, "The certificate gate"). Library safed::gate:
 // depends on safed::common, nlohmann_json and libsodium only (no Ceres, no libtorch).
 //
 // CheckCertificate() runs these checks in this order and stops at the first failure; every

@@ -70,13 +70,20 @@ double SplitSegments(const CsvTable& table, int t_col, int seg_col, const std::s
     }
     ++segments->back().rows;
   }
-  if (table.num_rows < 2) throw InputError("the log needs at least 2 rows", path);
-  const double period = table.at(1, t_col) - table.at(0, t_col);
-  if (!(period > 0)) throw InputError("t must increase, got a step of " + FormatDouble(period), path + ":3");
+  const auto first = std::find_if(segments->begin(), segments->end(),
+                                  [](const Segment& s) { return s.rows >= 2; });
+  if (first == segments->end()) throw InputError("no segment of the log has 2 rows", path);
+  const double period = table.at(first->first + 1, t_col) - table.at(first->first, t_col);
+  if (!(period > 0)) {
+    throw InputError("t must increase, got a step of " + FormatDouble(period),
+                     path + ":" + std::to_string(first->first + 3));
+  }
   for (const Segment& s : *segments) {
     for (std::int64_t r = s.first + 1; r < s.first + s.rows; ++r) {
       const double step = table.at(r, t_col) - table.at(r - 1, t_col);
-      if (std::abs(step - period) > 1e-6 * period) {
+      // 1e-6 of the period, plus the rounding of t itself (timestamps since an epoch).
+      const double tolerance = 1e-6 * period + 8 * 2.3e-16 * std::abs(table.at(r, t_col));
+      if (std::abs(step - period) > tolerance) {
         throw InputError("t steps by " + FormatDouble(step) + ", the log's period is " +
                              FormatDouble(period) + " (the log must be uniformly sampled)",
                          path + ":" + std::to_string(r + 2));
@@ -89,10 +96,13 @@ double SplitSegments(const CsvTable& table, int t_col, int seg_col, const std::s
 }  // namespace
 
 bool FromLogOptions::IsValid(std::string* error) const {
-  if (window < 3 || window % 2 == 0) {
-    *error = "--window must be odd and >= 3, got " + std::to_string(window);
-  } else if (order < 1 || order >= window) {
-    *error = "--order must be in [1, window), got " + std::to_string(order);
+  std::string ignored;
+  if (error == nullptr) error = &ignored;
+  if (window < 3 || window % 2 == 0 || window > 101) {
+    *error = "--window must be odd and in [3, 101], got " + std::to_string(window);
+  } else if (order < 1 || order > window - 2) {
+    // order window - 1 interpolates: every fit residual, hence the noise proxy, would be 0.
+    *error = "--order must be in [1, window - 2], got " + std::to_string(order);
   } else if (every < window) {
     *error = "--every must be >= --window (" + std::to_string(window) + ") so that kept rows "
              "share no log sample, got " + std::to_string(every);
@@ -223,6 +233,14 @@ void Dependence(const std::vector<Eigen::MatrixXd>& rms, FromLogSummary* sum) {
       if (v[r] > threshold) times.back().push_back(static_cast<std::int64_t>(r));
       if (v[r] > threshold) ++sum->exceedances;
     }
+  }
+  std::int64_t gaps = 0;
+  for (const auto& seg : times) gaps += seg.empty() ? 0 : static_cast<std::int64_t>(seg.size()) - 1;
+  if (!(threshold > 0) || gaps < 20) {
+    throw CheckRefused("the dependence of the kept rows cannot be measured: " +
+                           std::to_string(gaps) + " gaps between exceedances of the noise "
+                           "proxy (at least 20 needed; a longer log, or a log with noise)",
+                       "from-log dependence check");
   }
   sum->threshold = threshold;
   sum->extremal_index = ExtremalIndex(times);

@@ -1,4 +1,4 @@
-// The four simulated true systems of shared/notes/systems.md. Constructed directly in tests;
+// The four simulated true systems of docs/systems.md. Constructed directly in tests;
 // elsewhere through MakeTrueSystem(name).
 #pragma once
 

@@ -1,4 +1,4 @@
-// The "true" stochastic systems the project simulates (shared/notes/systems.md).
+// The "true" stochastic systems the project simulates (docs/systems.md).
 //
 // Each system is xdot = h(x, u) + eps with h the noise-free ("nominal") dynamics and eps
 // additive, independent per component, uniform on [-b_k(x), b_k(x)], drawn fresh at every

@@ -1,10 +1,10 @@
-// The experiment report (issue 9 item 4): a self-contained HTML page (no network: no fonts,
+// The experiment report: a self-contained HTML page (no network: no fonts,
 // scripts or external images) with inline SVG, rendered from an experiment's results.json and
 // figures.json (src/experiment/experiment.h). Sections:
 //   - status, certification verdict and its reasons, the certificate's id and digest;
 //   - the results table (per planner: plans found, executions, tube violations, collisions,
 //     domain exits, tracking and goal error mean +- std (worst), plan time, plan checks) beside
-//     the paper's table (systems.md), and the invariants of the SAFED guarantee;
+//     the paper's table (docs/systems.md), and the invariants of the SAFED guarantee;
 //   - per planner the obstacle map in the position plane (x-y; x-z too for 3-D workspaces)
 //     with the plans, their tubes (Euclidean radius eta / sqrt(lambda_min_M)), the executions,
 //     the draw regions (the jackal's rough patch) and one tree per planner where figures.json

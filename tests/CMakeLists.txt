@@ -45,7 +45,7 @@ if(SAFED_WITH_TORCH)
   target_compile_definitions(test_torch_interop PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
-# Certificates (issue 6): canonical JSON, DSSE/Ed25519 vectors, the validity gate and its
+# Certificates: canonical JSON, DSSE/Ed25519 vectors, the validity gate and its
 # security tests, and the certificate CLI.
 safed_add_test(test_certificates
   certificates/test_canonical_json.cc certificates/test_dsse.cc certificates/test_gate.cc)
@@ -121,7 +121,7 @@ add_dependencies(test_certify_cli safed)
 safed_add_test(test_reports reports/test_report.cc)
 target_link_libraries(test_reports PRIVATE safed::reports)
 
-# Learning pipeline (issue 5): built only with libtorch (safed::learn links it; the tests
+# Learning pipeline: built only with libtorch (safed::learn links it; the tests
 # include no libtorch header).
 if(SAFED_WITH_TORCH)
   safed_add_test(test_learn learn/test_learn.cc)
@@ -142,13 +142,18 @@ add_subdirectory(controller)  # test_execute, test_execute_cli
 add_subdirectory(reports)     # test_report_render (headless Chromium)
 add_subdirectory(experiment)  # test_experiment, test_experiment_cli, test_experiment_render
 
-# The Python package (python/safed): its unittest suite under Debian's python3 (numpy, torch).
-find_program(SAFED_SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
-add_test(NAME python.export
-         COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
-                 -p test_export.py)
-add_test(NAME python.audit_own_robot
-         COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
-                 -p test_audit_own_robot.py)
-set_tests_properties(python.export python.audit_own_robot PROPERTIES
-  ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python;SAFED_BIN=$<TARGET_FILE:safed>;SAFED_REQUIRE_ALL=1")
+# The Python package (python/safed): its unittest suites under Debian's python3 (numpy, torch;
+# scripts/setup installs them). Without /usr/bin/python3 they are not registered.
+find_program(SAFED_SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(SAFED_SYSTEM_PYTHON3)
+  add_test(NAME python.export
+           COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
+                   -p test_export.py)
+  add_test(NAME python.audit_own_robot
+           COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
+                   -p test_audit_own_robot.py)
+  set_tests_properties(python.export python.audit_own_robot PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python;SAFED_BIN=$<TARGET_FILE:safed>;SAFED_REQUIRE_ALL=1")
+else()
+  message(WARNING "no /usr/bin/python3: the Python package's tests are not registered")
+endif()

@@ -64,15 +64,15 @@ TEST(SavitzkyGolay, ExactForPolynomialsUpToItsOrder) {
 TEST(FromLog, DerivativesOfAKnownSignalAndAnAngleAcrossTheWrap) {
   const std::string path = ::testing::TempDir() + "/safed_log_known.csv";
   Rng rng(1);
-  WriteFileAtomic(path, Log(2000, 0.01, 0.0, &rng, 2));
+  WriteFileAtomic(path, Log(4000, 0.01, 0.0, &rng, 2));
   FromLogSummary s;
   const GeneratedDataset data = DatasetFromLog(path, OneAngle(), FromLogOptions{}, &s);
   EXPECT_EQ(s.segments, 2);
-  EXPECT_EQ(s.log_rows, 4000);
+  EXPECT_EQ(s.log_rows, 8000);
   EXPECT_DOUBLE_EQ(s.sample_period_s, 0.01);
   WriteDataset(data, path + ".out.csv");
   const Dataset d = ReadDataset(path + ".out.csv", OneAngle());
-  ASSERT_EQ(d.size(), 2 * ((2000 - 11) / 11 + 1));
+  ASSERT_EQ(d.size(), 2 * ((4000 - 11) / 11 + 1));
   // The weights are k / sum k^2 (the odd part of the quadratic fit), so the estimate of a
   // smooth signal's derivative is f' + f''' dt^2 sum k^4 / (6 sum k^2) + O(dt^4): with
   // |sin'''| <= 1 the bias is at most dt^2 1958 / 660 (k = -5..5).
@@ -139,8 +139,21 @@ TEST(FromLog, BadInputIsLocated) {
   expect(ok, "--every must be >= --window", "from-log options", overlap);
   FromLogOptions high;
   high.order = 11;
-  expect(ok, "--order must be in [1, window)", "from-log options", high);
+  expect(ok, "--order must be in [1, window - 2]", "from-log options", high);
+  high.order = 10;  // interpolates: the noise proxy would vanish
+  expect(ok, "--order must be in [1, window - 2]", "from-log options", high);
   expect("t,p,heading,u\n0,0,0,0\n0.1,0,0,0\n", "it needs at least 2", path);
+}
+
+// A log without noise on any state gives no noise proxy: the dependence cannot be measured,
+// and the command says so instead of passing.
+TEST(FromLog, NoNoiseMeansTheDependenceIsUndetermined) {
+  const std::string path = ::testing::TempDir() + "/safed_log_exact.csv";
+  std::string csv = "t,p,heading,u\n";
+  for (int r = 0; r < 2000; ++r) csv += FormatDouble(1.7e9 + r * 0.02) + "," + FormatDouble(0.3 * r * 0.02) + ",0,0\n";
+  WriteFileAtomic(path, csv);  // also: epoch timestamps pass the uniform-period check
+  FromLogSummary s;
+  EXPECT_THROW(DatasetFromLog(path, OneAngle(), FromLogOptions{}, &s), CheckRefused);
 }
 
 }  // namespace

@@ -72,6 +72,9 @@ TEST(SystemDescription, EveryFaultIsLocated) {
   j["states"][0]["name"] = "t";
   ExpectRefused(j, "column 't' would appear twice", "system.json: field 'states[0].name'");
   j = RobotJson();
+  j["inputs"][0]["name"] = "segment";
+  ExpectRefused(j, "column 'segment' would appear twice", "system.json: field 'inputs[0].name'");
+  j = RobotJson();
   j["states"][0]["name"] = "1p";
   ExpectRefused(j, "not an identifier", "system.json: field 'states[0].name'");
   j = RobotJson();

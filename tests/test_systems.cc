@@ -1,5 +1,5 @@
 // The true systems: nominal dynamics against values computed independently (Python's math
-// module, with the formulas of shared/notes/systems.md), the declared noise bound respected
+// module, with the formulas of docs/systems.md), the declared noise bound respected
 // and reached on 10^5 samples, and the rollout simulator.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// The contraction-metric (CCM) conditions, paper eq. (contraction_conditions):
+// The contraction-metric (CCM) conditions (the paper's contraction conditions; docs/method.md):
 //
 //   C1(x) = g_perp^T ( -d_f W(x) + df/dx W(x) + W(x) df/dx^T + 2 lambda W(x) ) g_perp  <= 0,
 //   g_perp^T ( d_{g^j} W(x) + dg^j/dx W + W dg^j/dx^T ) g_perp = 0,  j = 1..m,

@@ -1,4 +1,4 @@
-// From a certification verdict to a signed certificate (issue 6 items 4-5, the certificate
+// From a certification verdict to a signed certificate (the certificate
 // format of certificates/certificate.h): what `safed certify` and `safed experiment` both do
 // after verify/certify.h Certify() returns kCertified. Moved out of src/cli/certify_commands.cc
 // so that the experiment (src/experiment) issues certificates by the same code.

@@ -1,4 +1,4 @@
-// The certification pipeline (issue 6, shared/notes/method.md items 3-5): from a model bundle,
+// The certification pipeline (docs/method.md items 3-5): from a model bundle,
 // its trusted domain D and true-system validation data, bound the five constants that size
 // the tracking tube, each by EVT at confidence psi from its own independent samples
 // (verify/samples.h), and decide.

@@ -1,5 +1,5 @@
 // Samples of the random variables whose maxima (or minimum) are the five certified constants
-// (shared/notes/method.md, item 4). Each generator returns one value per sample; the EVT
+// (docs/method.md, item 4). Each generator returns one value per sample; the EVT
 // engine turns batch maxima of them into psi-confidence bounds. Each constant uses its own
 // stream of the run's seed, so the five sample sets are independent (joint confidence psi^5).
 //

@@ -138,10 +138,18 @@ class AuditYourOwnRobot(unittest.TestCase):
         with open(self.path("train.csv.json")) as f:
             manifest = json.load(f)
         self.assertEqual(manifest["mode"], "log")
-        self.assertGreater(manifest["dependence"]["extremal_index"], 0.5)
+        dependence = manifest["dependence"]
+        self.assertGreater(dependence["exceedances"], 100)
+        self.assertTrue(0.5 <= dependence["extremal_index"] <= 1.0, dependence)
+        # A bound above the measured index refuses (exit 3) and writes nothing.
+        r = run("data", "from-log", "--log", self.path("train_log.csv"), "--system-file",
+                self.path("system.json"), "--out", self.path("strict.csv"),
+                "--min-extremal-index", str(min(1.0, dependence["extremal_index"] + 0.01)), expect=3)
+        self.assertIn("kept rows are dependent", r.stderr)
+        self.assertFalse(os.path.exists(self.path("strict.csv")))
         model = self.path("model")
         w = self.export_model(model)
-        self.assertTrue(np.all(w >= NOISE[:2].min()))
+        self.assertTrue(np.all(w >= NOISE), w)  # w covers the robot's noise bound
         out = run("model", "inspect", model).stdout
         self.assertIn("model bundle of planar_robot", out)
         run("key", "generate", "--out", self.path("k"))

@@ -1,4 +1,4 @@
-// safed key generate; safed cert verify; safed cert show (issue 6). Thin: parse, call the
+// safed key generate; safed cert verify; safed cert show. Thin: parse, call the
 // certificate libraries (certificates/), print.
 #include <sys/stat.h>
 

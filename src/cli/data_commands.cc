@@ -172,7 +172,7 @@ void RunFromLog(const FromLogArgs& a) {
               s.extremal_index, static_cast<long long>(s.exceedances), s.lag1_autocorrelation,
               s.band_95);
   if (s.extremal_index < a.min_extremal_index) {
-    throw InputError("kept rows are dependent: the noise proxy's extremal index " +
+    throw CheckRefused("kept rows are dependent: the noise proxy's extremal index " +
                          FormatDouble(s.extremal_index) + " is below " +
                          FormatDouble(a.min_extremal_index) + " (raise --every)",
                      a.log);

@@ -1,4 +1,4 @@
-// safed execute (issue 7): run a plan K times on the true simulated system with the CCM
+// safed execute: run a plan K times on the true simulated system with the CCM
 // tracking controller, behind the certificate gate. Thin: parse, load and check
 // (execute/certified.h), execute (execute/execute.h), print, write the rollouts file.
 //

@@ -1,4 +1,4 @@
-// safed experiment (issue 9): the paper's experiments on a simulated true system. Thin: parse,
+// safed experiment: the paper's experiments on a simulated true system. Thin: parse,
 // fill the experiment's inputs from --system, call src/experiment, print.
 //
 // Exit codes: 0 the experiment ran and wrote its results (certification refused included: the

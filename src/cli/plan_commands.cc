@@ -1,4 +1,4 @@
-// safed plan; safed plan check (issue 8). Thin: parse, load the model, scenario and
+// safed plan; safed plan check. Thin: parse, load the model, scenario and
 // certificate, call the planner library (src/planner), print.
 //
 // Exit codes: 0 a plan (or a passed check); 2 bad usage or input; 3 the certificate gate

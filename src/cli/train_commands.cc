@@ -1,4 +1,4 @@
-// safed train: train a model bundle from true-system data (issue 5; src/learn/train.h).
+// safed train: train a model bundle from true-system data (src/learn/train.h).
 // Without libtorch (SAFED_WITH_TORCH=OFF) the subcommand exists and refuses with exit 2.
 #include <cstdio>
 #include <memory>

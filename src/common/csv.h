@@ -1,5 +1,5 @@
 // A strict, fast CSV reader for numeric tables (the dataset format of
-// shared/notes/conventions.md, "Files").
+// docs/formats.md).
 //
 // Rules: the first line is a header of column names; every following line is a row with
 // exactly as many comma-separated fields as the header; every field is a complete decimal

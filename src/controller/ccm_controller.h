@@ -1,4 +1,4 @@
-// The CCM tracking controller u = u* + u_fb (paper Sec. IV-C; shared/notes/method.md item 6):
+// The CCM tracking controller u = u* + u_fb (paper Sec. IV-C; docs/method.md item 6):
 // at each control step the geodesic from the nominal state x* to the measured state x
 // (controller/geodesic.h), warm-started from the previous step's, then either the min-norm
 // feedback (controller/feedback.h) that makes its energy decay at rate 2 lambda (the paper's),

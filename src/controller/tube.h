@@ -1,5 +1,5 @@
-// The tracking-tube bound (paper eqs. (trackerr), (plantrackerr), (track_dist_bound),
-// (trk_bnd)), with the project's square-root departure (shared/notes/method.md):
+// The tracking-tube bound (the paper's tracking-error bound, docs/method.md item 7), with the
+// square-root departure (docs/method.md, "Departures"):
 //
 //   eta' = -lambda eta + b(x*, u*) + L_Thetaw (1 + delta_u / sqrt(lambda_min(M))) eta,
 //

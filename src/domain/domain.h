@@ -1,4 +1,4 @@
-// The trusted domain D = D_x x D_u (shared/notes/method.md, item 3): all guarantees hold only
+// The trusted domain D = D_x x D_u (docs/method.md, item 3): all guarantees hold only
 // inside it. Each factor is a Region: a hyper-rectangle, or a union of equal-radius balls
 // around points (a subset of the training data), with the radius from the 90th-percentile
 // rule (the 90th percentile of the distance from each validation point to its nearest

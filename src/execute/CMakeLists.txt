@@ -1,5 +1,5 @@
 # safed::execute — closed-loop execution of plans on the true simulated systems with the CCM
-# controller, behind the certificate gate (issue 7 item 4). Lightweight: the controller, the
+# controller, behind the certificate gate. Lightweight: the controller, the
 # planner's plan/scenario/propagation code, the gate, the true systems; never Ceres or libtorch.
 add_library(safed_execute
   execute.cc

@@ -1,4 +1,4 @@
-// Closed-loop execution of a plan on the true (simulated) stochastic system (issue 7 item 4):
+// Closed-loop execution of a plan on the true (simulated) stochastic system:
 // the evidence that a certified tube translates into safety (paper Sec. V: executions of each
 // plan, tracking error against the tube bound).
 //
@@ -10,13 +10,13 @@
 // clipped. The nominal x*(t) between the plan's grid points is the learned dynamics integrated
 // by RK4 from the plan's x* with the plan's u* (planner/propagate.h IntegrateLearnedDyn, one
 // RK4 step per control period), restarted at every grid point; the tube bound eta(t) on the
-// same grid is the tube ODE (paper eqs. (plantrackerr), (trk_bnd), controller/tube.h, through
+// same grid is the tube ODE (docs/method.md item 7, controller/tube.h, through
 // planner/propagate.h TrkErrBnd) with the certified constants, from eta0.
 //
 // Measured per run, and pooled over runs:
 //   - tracking error ||x - x*||_2 at the control steps (mean, std, worst over time);
 //   - goal error ||x(T)[goal.indices] - goal.center||, reached when <= mu + the Euclidean tube
-//     radius eta(T) / sqrt(lambda_min(M)) (method.md: the guarantee's "eta + mu");
+//     radius eta(T) / sqrt(lambda_min(M)) (docs/method.md: the guarantee's "eta + mu");
 //   - the Riemannian distance d(x, x*) <= sqrt(E), E the controller's geodesic energy (an
 //     upper bound, so the check is conservative), against eta: worst ratio, and tube
 //     violations (control steps with sqrt(E) > eta); also Euclidean violations,

@@ -1,4 +1,4 @@
-# safed::experiment — the paper's experiments (issue 9): fresh validation data, certification,
+# safed::experiment — the paper's experiments: fresh validation data, certification,
 # planning with SAFED RRT and its baselines, execution on the true systems, results and the
 # HTML report. No libtorch.
 add_library(safed_experiment experiment.cc toy1d_figure.cc)

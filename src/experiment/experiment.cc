@@ -803,7 +803,7 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
 
 json PaperResults(const std::string& system) {
   auto stat = [](double mean, double sd, double worst) { return json{{"mean", mean}, {"std", sd}, {"worst", worst}}; };
-  const char* source = "paper result tables (shared/notes/systems.md): tracking error ||x* - x||_2, mean +- std (worst)";
+  const char* source = "paper result tables (docs/systems.md): tracking error ||x* - x||_2, mean +- std (worst)";
   if (system == "quad10d") {
     return {{"source", source}, {"plans", 20}, {"runs", 5},
             {"safed", {{"tracking_error", stat(0.021, 0.009, 0.052)}, {"goal_error", stat(0.038, 0.025, 0.117)}}},

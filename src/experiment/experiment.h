@@ -1,4 +1,4 @@
-// The paper's experiments (issue 9; paper Sec. V, shared/notes/systems.md "The paper's result
+// The paper's experiments (paper Sec. V, docs/systems.md "The paper's result
 // tables"): certify a model bundle on fresh true-system data, plan with SAFED RRT and the two
 // baselines, execute every plan on the true system, and compare.
 //
@@ -117,16 +117,16 @@ struct ExperimentSummary {
 // scenario), before any heavy work where it can be known then.
 ExperimentSummary RunExperiment(const ExperimentInputs& inputs, const ExperimentOptions& options);
 
-// The paper's numbers for `system` (quad10d, crazyflie, jackal; systems.md's table), null for
+// The paper's numbers for `system` (quad10d, crazyflie, jackal; docs/systems.md's table), null for
 // any other.
 nlohmann::json PaperResults(const std::string& system);
 
-// The paper's plans x executions (systems.md): quad10d 20 x 5, crazyflie 20 x 3, jackal 8 x 3
+// The paper's plans x executions (docs/systems.md): quad10d 20 x 5, crazyflie 20 x 3, jackal 8 x 3
 // for SAFED and 5 x 3 for each baseline. Throws InputError naming `system` for another.
 void PaperBudgets(const std::string& system, ExperimentOptions* options);
 
 // The paper's validation-set size: quad10d 100,000, crazyflie 10,800, jackal 1,100 (the
-// w validation set, systems.md). Throws InputError naming `system` for another.
+// w validation set, docs/systems.md). Throws InputError naming `system` for another.
 std::int64_t PaperValidationRows(const std::string& system);
 
 // The certification defaults of an experiment: the validation size and phi's batch count.

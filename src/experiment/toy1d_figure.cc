@@ -313,7 +313,7 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
       "margin:2em;max-width:1250px}.row{display:flex;flex-wrap:wrap;gap:8px}td,th{border:1px solid #999;padding:3px 6px;"
       "font-size:13px}table{border-collapse:collapse}.note{color:#555;font-size:12px}</style></head><body>"
       "<h1>toy1d: the paper's Figure 1</h1><p>xdot = -0.5 x + sin(x) + u + eps, |eps| &le; 0.05 + 0.15 |sin(1.5 x)| "
-      "(systems.md). Model: " + reports::HtmlEscape(results["model"]["kind"].get<std::string>()) + "; " +
+      "(docs/systems.md). Model: " + reports::HtmlEscape(results["model"]["kind"].get<std::string>()) + "; " +
       reports::HtmlEscape(results["model"]["why"].get<std::string>()) + ". w = " + t(results["w"]["c0"]) + " + " +
       t(results["w"]["c1"]) + " |x|. D = [-3, 3] x [-1, 1] (dashed red lines: its x range).</p><div class=\"row\">" +
       reports::RenderPlot(fig) + reports::RenderPlot(sl) + "</div>";

@@ -1,4 +1,4 @@
-// Paper Figure 1 on toy1d (issue 9 item 5; systems.md "toy1d"): data from the true system, a
+// Paper Figure 1 on toy1d (docs/systems.md "toy1d"): data from the true system, a
 // learned model, the verified band hhat +- (w + phi) inside D, and the pairwise slopes of the
 // model error that make the Lipschitz constant unbounded.
 //

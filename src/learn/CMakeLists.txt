@@ -1,4 +1,4 @@
-# safed::learn — training (issue 5): linear least squares and the constant CCM (Eigen, Ipopt),
+# safed::learn — training: linear least squares and the constant CCM (Eigen, Ipopt),
 # the bounded-gain CCM (SDPA), the networks f, w and the neural CCM (libtorch), the training
 # driver and its configuration. Built only with SAFED_WITH_TORCH. libtorch is included in
 # torch_train.cc only; Ipopt in ccm_sdp.cc only; SDPA in gain_sdp.cc only; no public header

@@ -1,4 +1,4 @@
-// The learning pipeline (issue 5; paper Sections IV-B to IV-D; shared/notes/method.md, item 2):
+// The learning pipeline (paper Sections IV-B to IV-D; docs/method.md, item 2):
 //   - mean dynamics: linear least squares for A, B, c (crazyflie; exact, Eigen), a network f
 //     with constant g = [0; I] by MSE (jackal), or the known nominal model (quad10d);
 //   - the disturbance bound w(x, u) >= 0 by a hinge loss so that |xdot - hhat| <= w;

@@ -340,7 +340,7 @@ NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
       const torch::Tensor x = lo_s + span * torch::rand({opt.batch_size, n}, torch::kFloat64);
       adam.zero_grad();
       const Eval ev = evaluate(x);
-      // L1 with the sign corrected (method.md): penalise lambda_max(C1) above tau.
+      // L1 with the sign corrected (docs/method.md): penalise lambda_max(C1) above tau.
       const torch::Tensor l1 = opt.alpha1 * torch::exp(torch::clamp_min(ev.c1_max, opt.tau)).mean();
       const torch::Tensor eig_w = torch::linalg::eigvalsh(ev.w, "L");
       const torch::Tensor cond = eig_w.select(1, n - 1) / eig_w.select(1, 0);

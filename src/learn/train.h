@@ -1,6 +1,6 @@
 // `safed train`: the training driver (no libtorch in this header).
 //
-// Per system (shared/notes/systems.md):
+// Per system (docs/systems.md):
 //   crazyflie  dynamics linear A, B, c by least squares; constant CCM by bisection + Ipopt;
 //              w a network by hinge loss.
 //   jackal     f a network (MSE on smooth-floor data, --data) with g = [0_{3x2}; I_2];

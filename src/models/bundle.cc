@@ -436,7 +436,7 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
   if (b.metric->dim() != b.nx) dims_error("metric", b.metric->dim(), b.nx);
 
-  // Orthogonality by construction (shared/notes/method.md, "Departures").
+  // Orthogonality by construction (docs/method.md, "Departures").
   if (b.metric->is_constant()) {
     b.orthogonality_by_construction = true;
   } else if (b.flat_metric) {

@@ -1,5 +1,5 @@
 // The learned components that the certifier, controller and planner evaluate
-// (shared/notes/method.md, "The chain", item 2):
+// (docs/method.md, "The chain", item 2):
 //   - mean dynamics  hhat(x, u) = f(x) + g(x) u            (Dynamics)
 //   - disturbance bound  w(x, u) >= 0, |h - hhat| <= w      (DisturbanceBound)
 //   - dual contraction metric W(x), M = W^-1, Theta = chol(M) with Theta^T Theta = M  (Metric)

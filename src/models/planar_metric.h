@@ -5,7 +5,7 @@
 // with P a constant symmetric positive definite matrix and T(theta) the rotation by theta in
 // the plane of the coordinates (px_index, py_index), the identity elsewhere. For a robot whose
 // dynamics commute with rotations and translations of its pose (a wheeled robot on a floor:
-// the jackal), the contraction condition (paper eq. contraction_conditions) at x becomes one
+// the jackal), the contraction condition (verify/ccm.h) at x becomes one
 // about body-frame quantities,
 //
 //   T^T C1full(x) T = A'(x) P + P A'(x)^T + 2 lambda P,   A'(x) = T^T (df/dx) T - theta_dot S,

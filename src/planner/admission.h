@@ -1,4 +1,4 @@
-// The certificate gate in front of the planner (issue 8 item 4): a safed or unsafe plan is made
+// The certificate gate in front of the planner: a safed or unsafe plan is made
 // only with a model whose certificate passes the validity gate (certificates/gate.h) for the
 // exact bundle being loaded. The path is the one `safed cert verify --model DIR` takes, with
 // the digests of the bytes the planner loaded (model.json and every file it lists, from

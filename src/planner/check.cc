@@ -91,7 +91,7 @@ void IntegrateRk4(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::Vec
   xdot->row(steps) = d.Evaluate(y, u).transpose();
 }
 
-// The tube ODE of shared/notes/method.md item 7,
+// The tube ODE of docs/method.md item 7,
 //   eta' = a eta + b(t),  a = -lambda + L_Thetaw (1 + delta_u / sqrt(lambda_min_M)),
 //   b(t) = sup over |d| <= w(x*(t), u*) + phi 1 of ||Theta(x*(t)) d||,
 // solved exactly on each fine step with b held at the larger of its two end values:

@@ -1,9 +1,9 @@
-// The independent plan checker (issue 8 item 5, `safed plan check`): re-verifies a plan from
+// The independent plan checker (`safed plan check`): re-verifies a plan from
 // scratch so that a planner bug cannot certify its own output. It trusts nothing the plan
 // computed and shares no numerical code with the planner (only data types and the models'
 // evaluations): its own RK4 re-integrates every edge of the nominal trajectory at `refine`
 // times the plan's resolution (from the plan's state at the edge start, with the plan's u*,
-// through Dynamics::Evaluate); its own solution of the tube ODE (shared/notes/method.md item
+// through Dynamics::Evaluate); its own solution of the tube ODE (docs/method.md item
 // 7: eta' = a eta + b(x*, u*), b the bound of ||Theta d|| over |d| <= w + phi (its own
 // vertex enumeration; controller/tube.h for the definition), exact on each fine step with the
 // disturbance term held at the larger of its end values) runs from the scenario's eta0 over

@@ -21,8 +21,8 @@
 //    "x_star": [[nx] x N],                  nominal states at t_s
 //    "u_star": [[nu] x N],                  u_star[i] applies on [t_i, t_{i+1}); the last row
 //                                           repeats the one before it (constant per edge)
-//    "eta": [N],                            Riemannian tube bound eta(t_i) (paper eq.
-//                                           (trk_bnd)); all 0 for naive plans
+//    "eta": [N],                            Riemannian tube bound eta(t_i) (docs/
+//                                           method.md item 7); all 0 for naive plans
 //    "tube": {"lambda", "phi", "L_Thetaw", "delta_u", "lambda_min_M", "delta_u_radius" (null:
 //             no limit), "projections" (null: the min-norm ball tube; else the bounded-gain
 //             tube's {"state": [nx], "position", "input": [nu], "feedback_norm",
@@ -38,7 +38,7 @@
 //   }
 //
 // The Euclidean tube radius at t_i is EuclideanRadius(eta[i], lambda_min_M)
-// (controller/tube.h, the square-root departure of shared/notes/method.md).
+// (controller/tube.h, the square-root departure of docs/method.md).
 //
 // ReadPlan is strict: every member above is required except "certificate", "tube" and "tree"
 // (which must be present exactly when the planner is not naive, for the first two), no

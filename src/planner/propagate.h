@@ -3,8 +3,8 @@
 //
 // IntegrateLearnedDyn: classical RK4 on the learned mean dynamics xdot = hhat(x, u) =
 // f(x) + g(x) u with u held constant, `substeps` equal steps over [0, dt_s].
-// TrkErrBnd: the tube bound eta along that trajectory, paper eqs. (plantrackerr),
-// (track_dist_bound), (trk_bnd) with the square-root departure, by the controller library's one
+// TrkErrBnd: the tube bound eta along that trajectory, the paper's tracking-error
+// bound (docs/method.md item 7) with the square-root departure, by the controller library's one
 // implementation (controller/tube.h: TubeDisturbanceTerm at every grid point, IntegrateTube).
 // Thread safety: the free functions have no shared state (the models' const methods are
 // reentrant); an Rk4Integrator is not shared between threads.

@@ -20,7 +20,7 @@
 //   naive:  the nominal path is collision-free (no tube, no trusted-domain check).
 // The tube: eta(t) = TrkErrBnd(eta_n, x_c(t), u_c) (line 7; planner/propagate.h, on the
 // controller library's tube ODE), Euclidean radius r = eta / sqrt(lambda_min_M)
-// (controller/tube.h EuclideanRadius, the square-root departure of shared/notes/method.md).
+// (controller/tube.h EuclideanRadius, the square-root departure of docs/method.md).
 // Where the disturbance term is not constant (a non-constant metric or w), each step's term
 // is raised by L_Thetaw sqrt(lambda_max(M)) (L/2 + bow), a Lipschitz bound of its excursion
 // between the grid points (rrt.cc Rrt::Tube), so that a w that turns a corner between them is

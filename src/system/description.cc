@@ -121,7 +121,7 @@ void SystemDescription::Validate(const std::string& file, const std::string& pat
   if (states.empty()) throw InputError("must list at least one state", where("states"));
   if (inputs.empty()) throw InputError("must list at least one input", where("inputs"));
   // Every dataset column once: the names, and xdot_<state>; traj and t are the rollout columns.
-  std::set<std::string> columns = {"traj", "t"};
+  std::set<std::string> columns = {"traj", "t", "segment"};
   const auto check = [&](const SystemVariable& v, const std::string& at) {
     if (!IsIdentifier(v.name)) {
       throw InputError("name '" + v.name + "' is not an identifier ([A-Za-z_][A-Za-z0-9_]*)",
@@ -129,7 +129,7 @@ void SystemDescription::Validate(const std::string& file, const std::string& pat
     }
     if (!columns.insert(v.name).second) {
       throw InputError("the dataset column '" + v.name + "' would appear twice (names must be "
-                       "distinct, not 'traj' or 't', and not 'xdot_' plus a state's name)",
+                       "distinct, not 'traj', 't' or 'segment', and not 'xdot_' plus a state's name)",
                        where(at + ".name"));
     }
     if (v.unit.empty()) throw InputError("'" + v.name + "' has an empty unit", where(at + ".unit"));

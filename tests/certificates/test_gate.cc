@@ -1,4 +1,4 @@
-// The validity gate and certificate issue: the security tests of issue 6 ("Done when").
+// The validity gate and certificate issue: the security tests.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>

@@ -1,4 +1,4 @@
-# Closed-loop execution (issue 7 item 4): the library on a certified synthetic model, and
+# Closed-loop execution: the library on a certified synthetic model, and
 # `safed execute` end to end. (test_controller itself is declared in tests/CMakeLists.txt.)
 safed_add_test(test_execute test_execute.cc)
 target_link_libraries(test_execute PRIVATE safed::execute safed::certificates)

@@ -1,4 +1,4 @@
-// Closed-loop execution (issue 7 item 4) on a certified synthetic model: a double integrator
+// Closed-loop execution on a certified synthetic model: a double integrator
 // with a constant CCM whose certificate (signed with a test key) passes the gate, executing a
 // hand-written feasible nominal trajectory on its true system.
 #include <gtest/gtest.h>

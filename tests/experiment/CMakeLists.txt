@@ -1,4 +1,4 @@
-# Experiments (issue 9): the library end to end on a bundle that certifies, `safed experiment`
+# Experiments: the library end to end on a bundle that certifies, `safed experiment`
 # through the CLI (bad input, the shipped crazyflie refused, toy1d's Figure 1), and the report
 # in headless Chromium.
 safed_add_test(test_experiment test_experiment.cc)

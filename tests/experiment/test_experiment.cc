@@ -1,4 +1,4 @@
-// The experiment end to end (issue 9) on a bundle that certifies for real: the planar double
+// The experiment end to end on a bundle that certifies for real: the planar double
 // integrator of experiment_test_util.h, fresh validation data, Certify, a signed certificate
 // admitted by the gate, SAFED RRT and both baselines, executions on the true system. Checks the
 // guarantee's invariants independently of the library's own booleans (SAFED: no tube

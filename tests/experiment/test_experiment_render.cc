@@ -1,4 +1,4 @@
-// The experiment report rendered by a real browser (issue 9 item 7): a reduced experiment on the
+// The experiment report rendered by a real browser: a reduced experiment on the
 // certifiable planar bundle writes report.html; headless Chromium screenshots it
 // (tests/reports/render_test_util.h) and the PNG is checked for the title, the obstacle maps
 // (brown obstacles, one map band per planner), the plans and tubes (#1f77b4) and the executions

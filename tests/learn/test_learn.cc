@@ -1,4 +1,4 @@
-// The learning pipeline (issue 5): least squares, the constant CCM, the hinge-trained w, the
+// The learning pipeline: least squares, the constant CCM, the hinge-trained w, the
 // strict configuration, and tiny end-to-end trainings loaded through the runtime.
 // Links safed::learn (libtorch inside it); includes no libtorch header.
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-# Planner (issue 8): plan files, scenarios, KD-tree, SAFED RRT and baselines, the gate in front
+# Planner: plan files, scenarios, KD-tree, SAFED RRT and baselines, the gate in front
 # of it, the independent checker (library), and `safed plan` / `safed plan check` (CLI).
 safed_add_test(test_planner test_planner.cc test_scenarios.cc test_tube_geometry.cc)
 target_link_libraries(test_planner PRIVATE safed::planner safed::certificates)

@@ -251,7 +251,7 @@ inline std::string WriteBoundedGainPlanarBundle(const std::string& dir, bool pat
 
 // A jackal bundle: the shipped bundle's learned mean dynamics (f network, g = [0; I]), a
 // constant metric W = I, and w from RoughPatchDisturbanceNet over the scenario's rough patch:
-// [0.01, 0.01, 0.02, 0, 0] on the smooth floor (systems.md), [0.3, 0.3, 0.5, 0, 0] on the patch
+// [0.01, 0.01, 0.02, 0, 0] on the smooth floor (docs/systems.md), [0.3, 0.3, 0.5, 0, 0] on the patch
 // (its noise plus the model's error there), ramps of 0.3 m. D: the shipped bundle's box.
 inline std::string WriteJackalBundle(const std::string& dir, const std::string& shipped_dir) {
   fs::create_directories(dir);

@@ -1,6 +1,6 @@
 // The tube's geometry in the planner and the independent checker beyond the unit-metric,
 // D_u = U fixtures of test_planner.cc: lambda_min(M) != 1 (the Euclidean tube radius is
-// eta / sqrt(lambda_min(M)), shared/notes/method.md "Euclidean vs Riemannian distance"), a
+// eta / sqrt(lambda_min(M)), docs/method.md "Euclidean vs Riemannian distance"), a
 // trusted input set D_u strictly inside U (the feedback-ball branch), and the checker's
 // intervals between fine grid points (not only the points themselves).
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-# The certification report in headless Chromium (issue 6 item 7): screenshot and PNG checks.
+# The certification report in headless Chromium: screenshot and PNG checks.
 # Needs Debian's chromium (scripts/setup); fails, saying so, without it. The structure test
 # (test_reports, no browser) is declared in tests/CMakeLists.txt.
 find_package(ZLIB REQUIRED)

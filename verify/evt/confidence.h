@@ -1,4 +1,4 @@
-// Joint confidence of k psi-confidence bounds, and the inverse (method.md item 4; paper
+// Joint confidence of k psi-confidence bounds, and the inverse (docs/method.md item 4; paper
 // Section IV: psi^5 for the five constants).
 //   kIndependent (bounds from independent sample sets): psi_joint = prod_i psi_i;
 //     inverse psi_each = psi_joint^(1/k).
