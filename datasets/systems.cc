@@ -1,5 +1,6 @@
 #include "datasets/systems.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
@@ -214,6 +215,19 @@ std::unique_ptr<TrueSystem> MakeTrueSystem(const std::string& name, JackalTerrai
   std::string known;
   for (const auto& n : TrueSystemNames()) known += (known.empty() ? "" : ", ") + n;
   throw InputError("unknown system '" + name + "' (known: " + known + ")", "--system");
+}
+
+std::unique_ptr<TrueSystem> MakeSimulatorFor(const std::string& command, const std::string& name,
+                                             const std::string& where, JackalTerrain terrain) {
+  const std::vector<std::string> known = TrueSystemNames();
+  if (std::find(known.begin(), known.end(), name) == known.end()) {
+    std::string list;
+    for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+    throw InputError("safed " + command + " runs on a simulator, and system '" + name +
+                         "' has none (simulators: " + list + ")",
+                     where);
+  }
+  return MakeTrueSystem(name, terrain);
 }
 
 JackalTerrain ParseJackalTerrain(const std::string& text, const std::string& where) {

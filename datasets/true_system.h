@@ -79,6 +79,12 @@ std::vector<std::string> TrueSystemNames();
 std::unique_ptr<TrueSystem> MakeTrueSystem(const std::string& name,
                                            JackalTerrain terrain = JackalTerrain::kMixed);
 
+// The simulator of `name` for a command that needs one (`command`: "execute", "experiment");
+// throws InputError located at `where` saying that the system has none when it is not built in.
+std::unique_ptr<TrueSystem> MakeSimulatorFor(const std::string& command, const std::string& name,
+                                             const std::string& where,
+                                             JackalTerrain terrain = JackalTerrain::kMixed);
+
 // Parses "smooth" | "mixed" | "rough"; throws InputError naming `where` otherwise.
 JackalTerrain ParseJackalTerrain(const std::string& text, const std::string& where);
 std::string JackalTerrainName(JackalTerrain terrain);

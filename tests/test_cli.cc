@@ -42,7 +42,7 @@ TEST(Cli, BadUsage) {
 
 TEST(Cli, UnknownSystem) {
   ExpectUsageError("data generate --system segway --samples 10 --seed 1 --out " + Tmp("a.csv"),
-                   "unknown system 'segway'");
+                   "system 'segway' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
 }
 
 TEST(Cli, NonPositiveSampleCount) {

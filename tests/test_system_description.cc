@@ -176,6 +176,13 @@ TEST(SystemDescriptionCli, ABundleOfAnUndescribedSystemOfYourOwnCertifies) {
   WriteFileAtomic(root + "/model/model.json", manifest.dump(2));
   testing::ExpectCliError("model inspect " + root + "/model", 2,
                           "add the description with `safed model describe --model DIR`");
+  manifest["system"] = "myrobot";
+  WriteFileAtomic(root + "/model/model.json", manifest.dump(2));
+  testing::ExpectCliError("model describe --model " + root + "/model", 2,
+                          "names system 'myrobot', which is not built in: give its description "
+                          "with --system-file");
+  manifest["system"] = "quad10d";
+  WriteFileAtomic(root + "/model/model.json", manifest.dump(2));
   ASSERT_EQ(testing::RunSafed("model describe --model " + root + "/model").exit_code, 0);
   EXPECT_EQ(testing::RunSafed("model inspect " + root + "/model").exit_code, 0);
   fs::remove_all(root);

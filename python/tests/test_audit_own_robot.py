@@ -179,6 +179,9 @@ class AuditYourOwnRobot(unittest.TestCase):
         run("plan", *gate, "--seed", "1", "--out", plan)
         checked = run("plan", "check", plan, *gate).stdout
         self.assertIn("tube checked on", checked)
+        # Executing needs a simulator, which this robot has not: one line says so.
+        r = run("execute", "--plan", plan, *gate, "--out", self.path("runs.json"), expect=2)
+        self.assertIn("system 'planar_robot' has none", r.stderr)
 
     def test_bad_files_are_one_located_error_each(self):
         with open(self.path("val.csv")) as f:

@@ -60,6 +60,7 @@ struct GenerateArgs {
 
 void RunGenerate(GenerateArgs& args) {
   GenerateOptions& o = args.options;
+  MakeSimulatorFor("data generate", o.system, "--system");  // no simulator: fail before any work
   o.mode = ParseSampleMode(args.mode, "--mode");
   if (!args.terrain.empty()) {
     if (!MakeTrueSystem(o.system)->has_terrain()) {
@@ -69,7 +70,6 @@ void RunGenerate(GenerateArgs& args) {
     }
     o.terrain = ParseJackalTerrain(args.terrain, "--terrain");
   }
-  MakeTrueSystem(o.system);  // unknown system: fail before any work
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "command line");
   CheckWritablePath(args.out);  // fail before the work, not after it

@@ -6,6 +6,7 @@
 // --plans or --runs < 1, an unwritable --out, a malformed bundle or scenario); 3 a SAFED
 // invariant did not hold (a tube violation, collision or domain exit of a SAFED execution, a
 // goal error beyond eta(T) + mu, a SAFED plan failing the independent check).
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -35,9 +36,7 @@ struct ExperimentArgs {
 };
 
 void Run(const ExperimentArgs& a) {
-  if (a.system != "quad10d" && a.system != "crazyflie" && a.system != "jackal" && a.system != "toy1d") {
-    throw InputError("unknown system '" + a.system + "' (quad10d, crazyflie, jackal, toy1d)", "--system");
-  }
+  MakeSimulatorFor("experiment", a.system, "--system");  // no simulator: say so first
   if (a.plans_given && a.plans < 1) throw InputError("--plans must be >= 1, got " + std::to_string(a.plans), "--plans");
   if (a.runs_given && a.runs < 1) throw InputError("--runs must be >= 1, got " + std::to_string(a.runs), "--runs");
   if (a.rows_given && a.validation_rows < 1) {

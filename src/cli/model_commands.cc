@@ -2,13 +2,14 @@
 // safed model describe --model DIR [--system-file FILE]: write the system description into
 // model.json (safed-model/2 bundles become /3; a bundle of a system of your own takes its
 // description from FILE).
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
 
-#include "cli/commands.h"
 #include <nlohmann/json.hpp>
 
+#include "cli/commands.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "datasets/true_system.h"
@@ -55,8 +56,19 @@ std::string NamedSystem(const std::string& dir) {
 }
 
 void RunDescribe(const std::string& dir, const std::string& system_file) {
-  const SystemDescription d = system_file.empty() ? MakeTrueSystem(NamedSystem(dir))->description()
-                                                  : ReadSystemDescription(system_file);
+  SystemDescription d;
+  if (system_file.empty()) {
+    const std::string name = NamedSystem(dir);
+    const std::vector<std::string> known = TrueSystemNames();
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      throw InputError("the bundle names system '" + name + "', which is not built in: give its "
+                       "description with --system-file",
+                       dir + "/model.json: field 'system'");
+    }
+    d = MakeTrueSystem(name)->description();
+  } else {
+    d = ReadSystemDescription(system_file);
+  }
   const ModelBundle b = DescribeModelBundle(dir, d);
   std::printf("%s: described as %s (%d states, %d inputs), model.json sha256 %s\n", dir.c_str(),
               b.system.c_str(), b.nx, b.nu, b.manifest_sha256.c_str());

@@ -1,5 +1,9 @@
 #include "execute/certified.h"
 
+#include <algorithm>
+#include <string>
+#include <vector>
+
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
@@ -62,7 +66,7 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
   // (1 for a stationary tube: its box).
   eta0 = plan.tube ? plan.eta0 : InitialEta(scenario ? scenario->eta0 : 0.0, admitted.tube);
   if (!system) {
-    system = MakeTrueSystem(plan.system, in.terrain);
+    system = MakeSimulatorFor("execute", plan.system, where + ": field 'system'", in.terrain);
   } else if (system->name() != plan.system) {
     throw CheckRefused("the true system is '" + system->name() + "', the plan is for '" +
                            plan.system + "'",

@@ -24,7 +24,7 @@ std::string Dir(const std::string& name) {
 
 TEST(ExperimentCli, BadInputExits2WithALocatedMessage) {
   const std::string d = Dir("bad");
-  ExpectCliError("experiment --system mars --out " + d + "/o", 2, "unknown system 'mars' (quad10d, crazyflie, jackal, toy1d): --system");
+  ExpectCliError("experiment --system mars --out " + d + "/o", 2, "system 'mars' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
   ExpectCliError("experiment --system jackal --plans 0 --out " + d + "/o", 2, "--plans must be >= 1, got 0: --plans");
   ExpectCliError("experiment --system jackal --runs 0 --out " + d + "/o", 2, "--runs must be >= 1, got 0: --runs");
   ExpectCliError("experiment --system jackal --validation-rows 0 --out " + d + "/o", 2, "--validation-rows must be >= 1");
