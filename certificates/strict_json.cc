@@ -23,14 +23,20 @@ StrictObject::StrictObject(const json& value, std::string file, std::string path
   }
 }
 
-std::string StrictObject::Path(const std::string& key) const {
-  if (key.empty()) return path_;
-  if (path_.empty()) return key;
-  return key[0] == '[' ? path_ + key : path_ + "." + key;
+std::string FieldPath(const std::string& path, const std::string& key) {
+  if (key.empty()) return path;
+  if (path.empty()) return key;
+  return key[0] == '[' ? path + key : path + "." + key;
 }
 
+std::string FieldWhere(const std::string& file, const std::string& path, const std::string& key) {
+  return file + ": field '" + FieldPath(path, key) + "'";
+}
+
+std::string StrictObject::Path(const std::string& key) const { return FieldPath(path_, key); }
+
 std::string StrictObject::Where(const std::string& key) const {
-  return file_ + ": field '" + Path(key) + "'";
+  return FieldWhere(file_, path_, key);
 }
 
 void StrictObject::Fail(const std::string& key, const std::string& problem) const {

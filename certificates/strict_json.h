@@ -24,6 +24,11 @@ namespace safed::strict {
 // Parses `text` strictly (no duplicate members, no NaN/Infinity); `file` names it in errors.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& file);
 
+// The JSON path of member `key` of the object at `path` ("a.b", "a[2]"), and its location
+// "<file>: field '<path.key>'", the form every error of this file uses.
+std::string FieldPath(const std::string& path, const std::string& key);
+std::string FieldWhere(const std::string& file, const std::string& path, const std::string& key);
+
 class StrictObject {
  public:
   // Throws unless `value` is an object. `path` is its JSON path ("" for the root).

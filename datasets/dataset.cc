@@ -53,52 +53,56 @@ void CheckManifest(const std::string& path, const std::string& csv_bytes,
   data->manifest_checked = true;
 }
 
-std::string JoinNames(const std::vector<std::string>& names) {
-  std::string out;
-  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
-  return out;
-}
 
 // The header's column of each of the system's columns (DatasetColumns order), then traj and t
 // (-1 without rollout columns). Throws naming the first missing, unknown or repeated column.
 std::vector<int> MatchHeader(const std::vector<std::string>& header, const SystemDescription& system,
                              const std::string& path) {
   const std::vector<std::string> wanted = system.DatasetColumns();
-  std::map<std::string, int> at;
-  for (std::size_t c = 0; c < header.size(); ++c) {
-    const std::string where = path + ":1: column " + std::to_string(c + 1);
-    const std::string& name = header[c];
-    const bool known = name == "traj" || name == "t" ||
-                       std::find(wanted.begin(), wanted.end(), name) != wanted.end();
-    if (!known) {
-      const bool positional = name == "x0" || name == "u0" || name == "xdot0";
-      throw InputError("column '" + name + "' is not a column of system '" + system.name +
-                           "' (its columns: " + JoinNames(wanted) + ", and traj, t for rollouts)" +
-                           (positional ? "; positional names x0, u0, xdot0 are safed-dataset/1: "
-                                         "regenerate with `safed data generate`"
-                                       : ""),
-                       where);
-    }
-    if (!at.emplace(name, static_cast<int>(c)).second) {
-      throw InputError("column '" + name + "' appears twice", where);
-    }
-  }
-  std::vector<int> columns;
-  for (const auto& name : wanted) {
-    if (!at.count(name)) {
-      throw InputError("missing column '" + name + "' of system '" + system.name + "'", path + ":1");
-    }
-    columns.push_back(at[name]);
-  }
-  if (at.count("traj") != at.count("t")) {
+  const auto unknown = [&](const std::string& name) {
+    const bool positional = name == "x0" || name == "u0" || name == "xdot0";
+    return "column '" + name + "' is not a column of system '" + system.name +
+           "' (its columns: " + JoinNames(wanted) + ", and traj, t for rollouts)" +
+           (positional ? "; positional names x0, u0, xdot0 are safed-dataset/1: regenerate with "
+                         "`safed data generate`"
+                       : "");
+  };
+  std::vector<int> columns = MatchColumns(header, wanted, {"traj", "t"}, unknown,
+                                          "of system '" + system.name + "'", path);
+  if ((columns[wanted.size()] < 0) != (columns[wanted.size() + 1] < 0)) {
     throw InputError("the rollout columns traj and t come together", path + ":1");
   }
-  columns.push_back(at.count("traj") ? at["traj"] : -1);
-  columns.push_back(at.count("t") ? at["t"] : -1);
   return columns;
 }
 
 }  // namespace
+
+std::vector<int> MatchColumns(const std::vector<std::string>& header,
+                              const std::vector<std::string>& required,
+                              const std::vector<std::string>& optional,
+                              const std::function<std::string(const std::string&)>& unknown,
+                              const std::string& missing_of, const std::string& path) {
+  const auto listed = [](const std::vector<std::string>& names, const std::string& name) {
+    return std::find(names.begin(), names.end(), name) != names.end();
+  };
+  std::map<std::string, int> at;
+  for (std::size_t c = 0; c < header.size(); ++c) {
+    const std::string where = path + ":1: column " + std::to_string(c + 1);
+    if (!listed(required, header[c]) && !listed(optional, header[c])) {
+      throw InputError(unknown(header[c]), where);
+    }
+    if (!at.emplace(header[c], static_cast<int>(c)).second) {
+      throw InputError("column '" + header[c] + "' appears twice", where);
+    }
+  }
+  std::vector<int> columns;
+  for (const auto& name : required) {
+    if (!at.count(name)) throw InputError("missing column '" + name + "' " + missing_of, path + ":1");
+    columns.push_back(at[name]);
+  }
+  for (const auto& name : optional) columns.push_back(at.count(name) ? at[name] : -1);
+  return columns;
+}
 
 Dataset ReadDataset(const std::string& path, const SystemDescription& system) {
   const int n = system.state_dim(), m = system.input_dim();

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,16 @@ struct Dataset {
   bool manifest_checked = false;   // a manifest was present and matched
   Eigen::Index size() const { return x.rows(); }
 };
+
+// The column of each name in `required`, then in `optional` (-1 when absent), in a CSV header.
+// Throws InputError at "<path>:1: column k" for a column in neither list (`unknown(name)` is
+// the message) or repeated, and at "<path>:1" for a missing required one ("missing column
+// 'x' " + missing_of).
+std::vector<int> MatchColumns(const std::vector<std::string>& header,
+                              const std::vector<std::string>& required,
+                              const std::vector<std::string>& optional,
+                              const std::function<std::string(const std::string&)>& unknown,
+                              const std::string& missing_of, const std::string& path);
 
 // Throws InputError with file:line:column for every malformed input.
 Dataset ReadDataset(const std::string& path, const SystemDescription& system);

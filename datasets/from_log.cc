@@ -9,6 +9,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "datasets/dataset.h"
 
 namespace safed {
 namespace {
@@ -24,27 +25,10 @@ std::vector<int> LogColumns(const std::vector<std::string>& header, const System
   std::vector<std::string> wanted = {"t"};
   for (const auto& n : d.state_names()) wanted.push_back(n);
   for (const auto& n : d.input_names()) wanted.push_back(n);
-  std::map<std::string, int> at;
-  for (std::size_t c = 0; c < header.size(); ++c) {
-    const std::string where = path + ":1: column " + std::to_string(c + 1);
-    const bool known = header[c] == "segment" ||
-                       std::find(wanted.begin(), wanted.end(), header[c]) != wanted.end();
-    if (!known) {
-      throw InputError("column '" + header[c] + "' is not t, segment or a state or input of '" +
-                           d.name + "'",
-                       where);
-    }
-    if (!at.emplace(header[c], static_cast<int>(c)).second) {
-      throw InputError("column '" + header[c] + "' appears twice", where);
-    }
-  }
-  std::vector<int> cols;
-  for (const auto& n : wanted) {
-    if (!at.count(n)) throw InputError("missing column '" + n + "' of the log", path + ":1");
-    cols.push_back(at[n]);
-  }
-  cols.push_back(at.count("segment") ? at["segment"] : -1);
-  return cols;
+  const auto unknown = [&](const std::string& name) {
+    return "column '" + name + "' is not t, segment or a state or input of '" + d.name + "'";
+  };
+  return MatchColumns(header, wanted, {"segment"}, unknown, "of the log", path);
 }
 
 struct Segment {
@@ -230,8 +214,10 @@ void Dependence(const std::vector<Eigen::MatrixXd>& rms, FromLogSummary* sum) {
   for (const auto& v : q) {
     times.emplace_back();
     for (std::size_t r = 0; r < v.size(); ++r) {
-      if (v[r] > threshold) times.back().push_back(static_cast<std::int64_t>(r));
-      if (v[r] > threshold) ++sum->exceedances;
+      if (v[r] > threshold) {
+        times.back().push_back(static_cast<std::int64_t>(r));
+        ++sum->exceedances;
+      }
     }
   }
   std::int64_t gaps = 0;

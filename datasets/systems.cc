@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "common/file_io.h"
 
 namespace safed {
 namespace {
@@ -212,19 +213,16 @@ std::unique_ptr<TrueSystem> MakeTrueSystem(const std::string& name, JackalTerrai
   if (name == "quad10d") return std::make_unique<Quad10d>();
   if (name == "crazyflie") return std::make_unique<Crazyflie>();
   if (name == "jackal") return std::make_unique<Jackal>(terrain);
-  std::string known;
-  for (const auto& n : TrueSystemNames()) known += (known.empty() ? "" : ", ") + n;
-  throw InputError("unknown system '" + name + "' (known: " + known + ")", "--system");
+  throw InputError("unknown system '" + name + "' (known: " + JoinNames(TrueSystemNames()) + ")",
+                   "--system");
 }
 
 std::unique_ptr<TrueSystem> MakeSimulatorFor(const std::string& command, const std::string& name,
                                              const std::string& where, JackalTerrain terrain) {
   const std::vector<std::string> known = TrueSystemNames();
   if (std::find(known.begin(), known.end(), name) == known.end()) {
-    std::string list;
-    for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
     throw InputError("safed " + command + " runs on a simulator, and system '" + name +
-                         "' has none (simulators: " + list + ")",
+                         "' has none (simulators: " + JoinNames(known) + ")",
                      where);
   }
   return MakeTrueSystem(name, terrain);

@@ -28,12 +28,6 @@ std::string FormatBox(const Box& box) {
   return s;
 }
 
-std::string Join(const std::vector<std::string>& names) {
-  std::string s;
-  for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
-  return s;
-}
-
 void RunSystems(const std::string& describe) {
   if (!describe.empty()) {
     std::printf("%s", strict::JsonText(SystemDescriptionToJson(MakeTrueSystem(describe)->description())).c_str());
@@ -43,9 +37,9 @@ void RunSystems(const std::string& describe) {
     const auto system = MakeTrueSystem(name);
     std::printf("%s: n = %d, m = %d%s\n", name.c_str(), system->state_dim(), system->input_dim(),
                 system->nominal_known() ? " (nominal model known to the learner)" : "");
-    std::printf("  x = [%s] in %s\n", Join(system->state_names()).c_str(),
+    std::printf("  x = [%s] in %s\n", JoinNames(system->state_names()).c_str(),
                 FormatBox(system->data_domain()).c_str());
-    std::printf("  u = [%s] in %s\n", Join(system->input_names()).c_str(),
+    std::printf("  u = [%s] in %s\n", JoinNames(system->input_names()).c_str(),
                 FormatBox(system->input_set()).c_str());
   }
 }
@@ -60,10 +54,11 @@ struct GenerateArgs {
 
 void RunGenerate(GenerateArgs& args) {
   GenerateOptions& o = args.options;
-  MakeSimulatorFor("data generate", o.system, "--system");  // no simulator: fail before any work
+  // No simulator: fail before any work.
+  const std::unique_ptr<TrueSystem> simulator = MakeSimulatorFor("data generate", o.system, "--system");
   o.mode = ParseSampleMode(args.mode, "--mode");
   if (!args.terrain.empty()) {
-    if (!MakeTrueSystem(o.system)->has_terrain()) {
+    if (!simulator->has_terrain()) {
       throw InputError("--terrain applies to a simulator with terrain (the jackal), not '" +
                            o.system + "'",
                        "--terrain");

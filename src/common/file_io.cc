@@ -77,6 +77,12 @@ void CheckWritablePath(const std::string& path) {
   }
 }
 
+std::string JoinNames(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
 std::string FormatDouble(double value) {
   SAFED_CHECK(std::isfinite(value), "FormatDouble needs a finite value");
   std::array<char, 32> buf;

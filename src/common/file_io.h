@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 #include <string_view>
 
 namespace safed {
@@ -22,5 +23,8 @@ void CheckWritablePath(const std::string& path);
 // Shortest decimal that round-trips to the same double (std::to_chars), e.g. "0.1", "-3e-07".
 // Requires a finite value.
 std::string FormatDouble(double value);
+
+// The names separated by ", " ("" for none).
+std::string JoinNames(const std::vector<std::string>& names);
 
 }  // namespace safed

@@ -43,11 +43,6 @@ Box ReadBox(strict::StrictObject& o, const std::string& key, int dim) {
   return box;
 }
 
-// "<file>: field '<path.key>'", the location strict::StrictObject gives the same member.
-std::string FieldAt(const std::string& file, const std::string& path, const std::string& key) {
-  return file + ": field '" + (path.empty() ? key : path + "." + key) + "'";
-}
-
 void ValidateBox(const Box& box, const std::vector<SystemVariable>& vars, const std::string& where) {
   for (int i = 0; i < box.dim(); ++i) {
     if (!(box.lower[i] < box.upper[i])) {
@@ -116,7 +111,7 @@ std::vector<std::string> SystemDescription::DatasetColumns() const {
 }
 
 void SystemDescription::Validate(const std::string& file, const std::string& path) const {
-  const auto where = [&](const std::string& key) { return FieldAt(file, path, key); };
+  const auto where = [&](const std::string& key) { return strict::FieldWhere(file, path, key); };
   if (!IsIdentifier(name)) throw InputError("name '" + name + "' is not an identifier", where("name"));
   if (states.empty()) throw InputError("must list at least one state", where("states"));
   if (inputs.empty()) throw InputError("must list at least one input", where("inputs"));
