@@ -30,7 +30,8 @@ add_dependencies(test_cli safed)
 safed_add_test(test_models
   models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc
   models/test_model_cli.cc models/test_planar_metric.cc models/test_interval.cc
-  models/test_flat_outputs.cc)
+  models/test_flat_outputs.cc
+  models/test_thrust_vector.cc)
 target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_models safed)
 target_link_libraries(test_models PRIVATE safed::models)
@@ -91,7 +92,7 @@ target_include_directories(test_controller PRIVATE ${PROJECT_SOURCE_DIR})
 safed_add_test(test_domain domain/test_domain.cc)
 target_link_libraries(test_domain PRIVATE safed::domain)
 
-safed_add_test(test_verify verify/test_ccm_samples.cc verify/test_shipped_quad10d.cc)
+safed_add_test(test_verify verify/test_ccm_samples.cc verify/test_shipped_flat.cc)
 target_link_libraries(test_verify PRIVATE safed::verify)
 target_include_directories(test_verify PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_verify PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

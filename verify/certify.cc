@@ -436,7 +436,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
                        const Dataset& validation, const CertifyOptions& o) {
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "certify options");
-  if (!model.dynamics->g_is_constant()) {
+  if (!model.flat_gain && !model.dynamics->g_is_constant()) {  // the flat gain reads no g
     throw InputError("certification needs dynamics with a constant g", model.dir);
   }
   SamplingOptions so;
@@ -502,7 +502,10 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
   }
   const bool exact_feedback = ControllerKindOf(model) != ControllerKind::kMinNorm;
   s.delta_u_radius = exact_feedback ? DomainDiameterBound(domain) : o.delta_u_radius;
-  s.orthogonality_residual = MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
+  // The flat-gain controller does not use the condition: its error dynamics (E) are exact in
+  // the flat coordinates (docs/tracking.md, "Flat coordinates").
+  s.orthogonality_residual =
+      model.flat_gain ? 0.0 : MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
   if (s.orthogonality_residual > o.orthogonality_tolerance) {
     s.reasons.push_back("orthogonality condition violated (residual " +
                         FormatDouble(s.orthogonality_residual) + ")");

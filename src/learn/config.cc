@@ -87,6 +87,12 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
       fail("must be \"constant\" (per-component largest |xdot - hhat| times 1 + margin) or \"network\" (hinge loss)");
     return;
   }
+  if (key == "dynamics") {
+    if (!v.is_string() || (v.get<std::string>() != "thrust_vector" && v.get<std::string>() != "linear"))
+      fail("must be \"thrust_vector\" (crazyflie: the thrust direction known, the linear part by "
+           "least squares) or \"linear\" (the paper's: A x + B u + c by least squares)");
+    return;
+  }
   if (key == "metric" && v.is_string() &&
       (v.get<std::string>() == "planar_gain" || v.get<std::string>() == "flat_gain")) {
     return;
@@ -210,11 +216,38 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
   w["calibration_fraction"] = 0.2;
   w["calibration_coverage"] = 0.995;
   if (system == "crazyflie") {
-    return {{"w", w},
+    return {// The model its physics needs (models/thrust_vector.h): the thrust direction known,
+            // the linear part (drag) by least squares, and the flat-gain controller with its
+            // per-axis box tube on the trusted box "domain".x_lower .. x_upper (the ground
+            // effect's noise grows below pz = 0.3 m). "linear" is the paper's: a linear model
+            // by least squares, a constant CCM by SDP ("ccm"), the min-norm controller, the
+            // network w ("w", with "w_kind": "network") and the union-of-balls domain
+            // ("domain".max_centers).
+            {"dynamics", "thrust_vector"},
+            {"w_kind", "constant"},
+            // Constant w, 1.1 times the largest |xdot - hhat| per component over the rows in
+            // D: at 1.02 the velocities' rare exceedances near the box's low edge (pz = 0.3 m,
+            // where the ground effect's noise peaks) made the upper tail of phi's Z a mixture,
+            // and 1 of 3 fresh 10,800-row draws was refused (xi 0.18, KS p 0.005); at 1.1
+            // every component's excess ends below 0 and phi certifies at 0.
+            {"w_constant", {{"floor", 1e-3}, {"margin", 0.1}}},
+            {"metric", "flat_gain"},
+            {"flat_gain", {{"rates_per_s", {0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}},
+                           {"position_indices", {0, 1, 2}},
+                           {"state_targets", {0.1, 0.1, 0.1, 0.3, 0.3, 0.3}},
+                           {"input_targets", {0.05, 0.05, 0.5}},
+                           {"nominal_input_abs", {0.3, 0.3, 2.5}},
+                           {"control_period_s", 0.01},
+                           {"design_phi", 0.003},
+                           {"lambda_fraction", 0.9},
+                           {"sweeps", 3}}},
+            {"w", w},
             {"ccm", {{"cond_max", 50.0}, {"margin", 0.01}, {"lambda_upper", 10.0},
                      {"lambda_tol", 1e-3}, {"max_iterations", 500},
                      {"lambda_fraction", 0.6}}},
-            {"domain", {{"max_centers", 1000}}}};
+            {"domain", {{"max_centers", 1000},
+                        {"x_lower", {-2.0, -2.0, 0.3, -1.0, -1.0, -1.0}},
+                        {"x_upper", {2.0, 2.0, 2.0, 1.0, 1.0, 1.0}}}}};
   }
   if (system == "jackal") {
     json jw = Net({128}, 300, 2e-3, 256);

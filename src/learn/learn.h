@@ -31,13 +31,13 @@ namespace safed::learn {
 
 // ---------------------------------------------------------------- linear least squares
 struct LinearFit {
-  Eigen::MatrixXd a, b;  // n x n, n x m
-  Eigen::VectorXd c;     // n
+  Eigen::MatrixXd a, b;  // k x n, k x m (k: the targets' columns, n for xdot)
+  Eigen::VectorXd c;     // k
   double rms_residual = 0.0;  // over the fitted data, all components
 };
 
 // Minimises sum_i ||A x_i + B u_i + c - xdot_i||^2 exactly (column-pivoted QR of the design
-// matrix [x u 1]). x: N x n, u: N x m, xdot: N x n. Throws InputError (`where`) when the
+// matrix [x u 1]). x: N x n, u: N x m (m may be 0), xdot: N x k (any targets). Throws InputError (`where`) when the
 // design matrix is rank deficient (fewer rows than n + m + 1, or degenerate data).
 LinearFit FitLinearLeastSquares(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u,
                                 const Eigen::MatrixXd& xdot, const std::string& where);

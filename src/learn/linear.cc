@@ -10,7 +10,7 @@ LinearFit FitLinearLeastSquares(const Eigen::MatrixXd& x, const Eigen::MatrixXd&
                                 const Eigen::MatrixXd& xdot, const std::string& where) {
   const Eigen::Index rows = x.rows();
   const Eigen::Index n = x.cols(), m = u.cols();
-  SAFED_CHECK(u.rows() == rows && xdot.rows() == rows && xdot.cols() == n, "shapes");
+  SAFED_CHECK(u.rows() == rows && xdot.rows() == rows && xdot.cols() >= 1, "shapes");
   const Eigen::Index p = n + m + 1;
   if (rows < p) {
     throw InputError("too few rows for linear least squares (" + std::to_string(rows) +

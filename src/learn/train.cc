@@ -23,6 +23,7 @@
 #include "learn/train.h"
 
 #include "controller/flat_tube.h"
+#include "models/thrust_vector.h"
 #include "models/bundle.h"
 #include "models/planar_metric.h"
 #include "verify/ccm.h"
@@ -364,20 +365,34 @@ Box Quad10dTrustedBox(const json& dj, const Box& data) {
 }
 
 // A trusted state box {"x_lower": [...], "x_upper": [...]} inside the data domain.
-Box TrustedBoxFromConfig(const json& dj, const Box& data) {
+Box TrustedBoxFromConfig(const json& dj, const Box& data, const std::string& field) {
   Box b = data;
   const json& lo = dj.at("x_lower");
   const json& hi = dj.at("x_upper");
   if (lo.size() != static_cast<std::size_t>(data.lower.size()) || hi.size() != lo.size()) {
     throw InputError("x_lower and x_upper need " + std::to_string(data.lower.size()) + " entries",
-                     "config: field 'bounded_gain'");
+                     "config: field '" + field + "'");
   }
   for (Eigen::Index k = 0; k < data.lower.size(); ++k) {
     b.lower[k] = lo[static_cast<std::size_t>(k)].get<double>();
     b.upper[k] = hi[static_cast<std::size_t>(k)].get<double>();
-    CheckTrustedCoordinate(b, data, k, "bounded_gain");
+    CheckTrustedCoordinate(b, data, k, field);
   }
   return b;
+}
+
+// The thrust-vector model (models/thrust_vector.h): the thrust direction and gravity known,
+// A_v and c_v by least squares on v' - T(u), exact.
+std::unique_ptr<Dynamics> FitThrustVector(const Dataset& train, const std::string& where, json* quality) {
+  Eigen::MatrixXd target(train.size(), 3);
+  for (Eigen::Index i = 0; i < train.size(); ++i) {
+    target.row(i) = train.xdot.row(i).tail<3>() -
+                    ThrustVectorDynamics::Thrust(train.u.row(i).transpose(), kGravity_mps2).transpose();
+  }
+  const LinearFit fit = FitLinearLeastSquares(train.x, Eigen::MatrixXd(train.size(), 0), target, where);
+  (*quality)["least_squares_rms_residual"] = fit.rms_residual;
+  (*quality)["dynamics"] = "thrust_vector: p' = v and T(u) known; A_v, c_v by least squares on v' - T(u)";
+  return std::make_unique<ThrustVectorDynamics>(fit.a, fit.c, kGravity_mps2);
 }
 
 // Rows of d inside the box dx x du.
@@ -588,7 +603,25 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   double lambda = 0.0;
   Box trusted_x = sys->data_domain();  // D_x when it is a box (all but the crazyflie's balls)
 
-  if (req.system == "crazyflie") {
+  const std::string crazyflie_dynamics =
+      req.system == "crazyflie" ? config.at("dynamics").get<std::string>() : "";
+  if (crazyflie_dynamics == "thrust_vector") {
+    // The model its physics needs; the flat-gain controller is designed against w, below.
+    const auto t = Clock::now();
+    dynamics = FitThrustVector(train, req.data, &quality);
+    timings["least_squares_s"] = Seconds(t);
+    trusted_x = TrustedBoxFromConfig(config.at("domain"), trusted_x, "domain");
+    if (config.at("metric") != "flat_gain") {
+      throw InputError("thrust_vector dynamics are not control-affine: the metric must be "
+                       "\"flat_gain\", got " + config.at("metric").dump(),
+                       "config: field 'metric'");
+    }
+  } else if (crazyflie_dynamics == "linear") {
+    if (config.at("metric") != "constant") {
+      throw InputError("linear dynamics come with the constant CCM of the min-norm controller: the "
+                       "metric must be \"constant\", got " + config.at("metric").dump(),
+                       "config: field 'metric'");
+    }
     auto t = Clock::now();
     const LinearFit fit = FitLinearLeastSquares(train.x, train.u, train.xdot, req.data);
     dynamics = std::make_unique<LinearDynamics>(fit.a, fit.b, fit.c);
@@ -621,6 +654,10 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     // The per-step log (Ipopt statuses of rejected steps can differ between runs at the last
     // digits, through the threaded linear algebra) goes to the summary, not into model.json.
     solver_log = ccm.log;
+  } else if (req.system == "crazyflie") {
+    throw InputError("the crazyflie's dynamics must be \"thrust_vector\" or \"linear\" (the paper's), got \"" +
+                         crazyflie_dynamics + "\"",
+                     "config: field 'dynamics'");
   } else if (req.system == "quad10d") {
     // The known nominal model (nothing to train) and a constant CCM over the trusted box.
     dynamics = std::make_unique<Quad10dNominalDynamics>();
@@ -675,7 +712,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     t = Clock::now();
     dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
     if (kind == "planar_gain") {
-      trusted_x = TrustedBoxFromConfig(config.at("bounded_gain"), trusted_x);
+      trusted_x = TrustedBoxFromConfig(config.at("bounded_gain"), trusted_x, "bounded_gain");
       // Designed against w, after it (below).
     } else if (kind == "planar") {
       const PlanarCcmOptions po = RobustCcmOptions(config.at("planar_ccm"), req.seed + 1);
@@ -856,7 +893,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
 
   json domain_info;
   json domain;
-  if (req.system == "crazyflie" && val) {
+  if (crazyflie_dynamics == "linear" && val) {
     domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(),
                         req.seed + 5, domain_info);
   } else {

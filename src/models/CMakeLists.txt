@@ -8,6 +8,7 @@ add_library(safed_models
   planar_metric.cc
   gain.cc
   flat_outputs.cc
+  thrust_vector.cc
   interval.cc
   bundle.cc
 )

@@ -1,6 +1,7 @@
 #include "models/bundle.h"
 
 #include "models/planar_metric.h"
+#include "models/thrust_vector.h"
 
 #include <algorithm>
 #include <cmath>
@@ -68,6 +69,22 @@ std::unique_ptr<Dynamics> LoadDynamics(Loader& ld, const nlohmann::json& spec, i
   if (kind == "known_nominal") {
     return std::make_unique<Quad10dNominalDynamics>();
   }
+  if (kind == "thrust_vector") {
+    const auto& g = ld.Field(spec, "gravity_mps2", "dynamics");
+    if (!g.is_number()) throw InputError("dynamics.gravity_mps2 must be a number", ld.manifest_path);
+    const SafetensorsFile t = ld.Tensors(spec, "file", "dynamics");
+    const std::string src = ld.PathOf(spec, "file", "dynamics");
+    if (nx != 6 || nu != 3) {
+      throw InputError("thrust_vector dynamics have 6 states and 3 inputs, the bundle " +
+                           std::to_string(nx) + " and " + std::to_string(nu), ld.manifest_path);
+    }
+    try {
+      return std::make_unique<ThrustVectorDynamics>(TensorMatrix(t, "A_v", 3, 6, src),
+                                                    TensorMatrix(t, "c", 3, 1, src), g.get<double>());
+    } catch (const InputError& e) {
+      throw InputError(e.problem(), src);
+    }
+  }
   if (kind == "network_f_constant_g") {
     Mlp f = Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
     const SafetensorsFile g = ld.Tensors(spec, "g", "dynamics");
@@ -80,7 +97,8 @@ std::unique_ptr<Dynamics> LoadDynamics(Loader& ld, const nlohmann::json& spec, i
     return std::make_unique<NetworkDynamics>(std::move(f), std::move(g), nu);
   }
   throw InputError("unknown dynamics kind '" + kind +
-                       "' (known: linear, known_nominal, network_f_constant_g, network_f_network_g)",
+                       "' (known: linear, known_nominal, thrust_vector, network_f_constant_g, "
+                       "network_f_network_g)",
                    ld.manifest_path);
 }
 
@@ -141,7 +159,7 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
   const std::string kind = ld.String(spec, "kind", "metric");
   if (kind == "flat") {
     if (!dynamics.flat_outputs()) {
-      throw InputError("a flat metric needs dynamics with flat outputs (known_nominal), not '" +
+      throw InputError("a flat metric needs dynamics with flat outputs (known_nominal, thrust_vector), not '" +
                            dynamics.kind() + "'",
                        ld.manifest_path);
     }
@@ -235,6 +253,10 @@ FlatSampling LoadSampling(const Loader& ld, const nlohmann::json& spec, int nu) 
 // gain needs the flat metric).
 void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
   const std::string kind = ld.String(spec, "kind", "controller");
+  if (!b->dynamics->control_affine() && kind != "flat_gain") {
+    throw InputError("dynamics of kind '" + b->dynamics->kind() + "' are not control-affine: "
+                     "their controller must be flat_gain, not " + kind, ld.manifest_path);
+  }
   if (kind == "min_norm") {
     if (spec.size() != 1) throw InputError("a min_norm controller has no other fields", ld.manifest_path);
     return;
@@ -506,6 +528,10 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
                                     matrices({{"A", d->a()}, {"B", d->b()}, {"c", d->c()}}))}};
   } else if (dynamic_cast<const Quad10dNominalDynamics*>(&dynamics)) {
     j["dynamics"] = {{"kind", "known_nominal"}};
+  } else if (const auto* d = dynamic_cast<const ThrustVectorDynamics*>(&dynamics)) {
+    j["dynamics"] = {{"kind", "thrust_vector"},
+                     {"gravity_mps2", d->gravity_mps2()},
+                     {"file", write("dynamics.safetensors", matrices({{"A_v", d->a_v()}, {"c", d->c_v()}}))}};
   } else if (const auto* d = dynamic_cast<const NetworkConstantGDynamics*>(&dynamics)) {
     j["dynamics"] = {{"kind", "network_f_constant_g"},
                      {"f", write("f.safetensors", d->f().ToSafetensors(dtype))},

@@ -6,6 +6,8 @@
 //              bundle alone says how its data are read and what U is (nx, nu must match)
 //    "dynamics":    {"kind": "linear", "file": F}                  tensors A (n x n), B (n x m), c (n)
 //                 | {"kind": "known_nominal"}                      (quad10d's paper model)
+//                 | {"kind": "thrust_vector", "file": F,           tensors A_v (3 x 6), c (3)
+//                    "gravity_mps2": g}              (models/thrust_vector.h; needs flat_gain)
 //                 | {"kind": "network_f_constant_g", "f": F, "g": F2}   F: an Mlp, F2: tensor g
 //                 | {"kind": "network_f_network_g", "f": F, "g": F2}    both Mlps
 //    "disturbance": {"kind": "network", "file": F}                 an Mlp on all of [x; u]

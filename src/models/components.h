@@ -1,6 +1,7 @@
 // The learned components that the certifier, controller and planner evaluate
 // (docs/method.md, "The chain", item 2):
-//   - mean dynamics  hhat(x, u) = f(x) + g(x) u            (Dynamics)
+//   - mean dynamics  hhat(x, u) = f(x) + g(x) u            (Dynamics; or a known nonlinear
+//                                                            input map, models/thrust_vector.h)
 //   - disturbance bound  w(x, u) >= 0, |h - hhat| <= w      (DisturbanceBound)
 //   - dual contraction metric W(x), M = W^-1, Theta = chol(M) with Theta^T Theta = M  (Metric)
 // Each interface is small; implementations are immutable and their const methods reentrant.
@@ -37,7 +38,13 @@ class Dynamics {
   virtual bool g_is_constant() const = 0;
   // The model's flat outputs (models/flat_outputs.h) when it is a known model that has them.
   virtual const FlatOutputs* flat_outputs() const { return nullptr; }
-  Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+  // False for a model whose input enters nonlinearly (models/thrust_vector.h): then F is the
+  // model at u = 0, G is undefined (calling it is a programming error), and only the
+  // flat-gain controller, which inverts the model's own input map, applies (bundle load
+  // refuses the others).
+  virtual bool control_affine() const { return true; }
+  // hhat(x, u): F(x) + G(x) u for a control-affine model.
+  virtual Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
     return F(x) + G(x) * u;
   }
 };

@@ -106,6 +106,14 @@ Eigen::MatrixXd QuadrotorFlatOutputs::InputMap(const Eigen::VectorXd& x) const {
   return n;
 }
 
+Eigen::VectorXd QuadrotorFlatOutputs::FlatInput(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+  return InputMap(x) * u;
+}
+
+Eigen::VectorXd QuadrotorFlatOutputs::InputOfFlat(const Eigen::VectorXd& x, const Eigen::VectorXd& nu) const {
+  return InputMap(x).partialPivLu().solve(nu);
+}
+
 void QuadrotorFlatOutputs::CheckBox(const CoordinateBox& b) const {
   const std::string where = "flat outputs (quadrotor)";
   if (b.lower.size() != 10 || b.upper.size() != 10 || !b.lower.allFinite() || !b.upper.allFinite() ||
@@ -296,8 +304,8 @@ FlatFeedbackGain::FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs
 
 Eigen::VectorXd FlatFeedbackGain::Control(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
                                           const Eigen::VectorXd& x) const {
-  const Eigen::VectorXd nu = outputs_.InputMap(x_star) * u_star + k_ * outputs_.Error(x, x_star);
-  return outputs_.InputMap(x).partialPivLu().solve(nu);
+  const Eigen::VectorXd nu = outputs_.FlatInput(x_star, u_star) + k_ * outputs_.Error(x, x_star);
+  return outputs_.InputOfFlat(x, nu);
 }
 
 // ---------------------------------------------------------------- metric

@@ -1,14 +1,15 @@
 // Flat outputs of a known nominal model, and the controller and metric built on them
 // (docs/tracking.md, "Flat coordinates").
 //
-// A model with flat outputs z = z(x) (n of them) and a flat input nu = N(x) u (N invertible)
-// obeys, exactly, the linear system
+// A model with flat outputs z = z(x) (n of them) and a flat input nu = N(x, u), invertible in
+// u (linear for the quadrotor, N(x) u; nonlinear for the thrust-vector model), obeys, exactly,
+// the linear system
 //
 //   zdot = A z + B nu      (nominal dynamics, no disturbance),
 //
 // and a disturbance d on xdot enters as Dz(x) d, Dz = dz/dx. The flat-gain controller
 //
-//   u = N(x)^-1 (N(x*) u* + K (z(x) - z(x*)))                                       (F1)
+//   u = N(x, .)^-1 (N(x*, u*) + K (z(x) - z(x*)))                                    (F1)
 //
 // makes the error e = z(x) - z(x*) obey e' = (A + B K) e + Dz(x) d exactly, a linear system
 // driven by a bounded input (controller/flat_tube.h bounds it by its impulse response). The
@@ -49,7 +50,9 @@ class FlatOutputs {
   virtual Eigen::MatrixXd Dz(const Eigen::VectorXd& x) const = 0;  // n x n
   // sum_k (d Dz / d x_k)(x) v_k.
   virtual Eigen::MatrixXd DzDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const = 0;
-  virtual Eigen::MatrixXd InputMap(const Eigen::VectorXd& x) const = 0;  // N(x), m x m
+  // The flat input nu = N(x, u) and its inverse in u: InputOfFlat(x, FlatInput(x, u)) = u.
+  virtual Eigen::VectorXd FlatInput(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const = 0;
+  virtual Eigen::VectorXd InputOfFlat(const Eigen::VectorXd& x, const Eigen::VectorXd& nu) const = 0;
   virtual const Eigen::MatrixXd& A() const = 0;                        // n x n
   virtual const Eigen::MatrixXd& B() const = 0;                        // n x m
   // The state coordinates Dz depends on (increasing).
@@ -78,8 +81,9 @@ class FlatOutputs {
                                           const Eigen::VectorXd& nominal_hi,
                                           const Eigen::VectorXd& u_abs,
                                           const CoordinateBox& x_box) const = 0;
-  // Entrywise sup over the box of |(d/dt N(x)) u| along the model, for |u| <= u_abs and a
-  // disturbance |d| <= d_abs on xdot (the rate of the applied flat input while u is held).
+  // Entrywise sup over the box of |d/dt N(x(t), u)| for a held u, |u| <= u_abs, along the
+  // model with a disturbance |d| <= d_abs on xdot (the rate of the applied flat input while u
+  // is held).
   virtual Eigen::VectorXd InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
                                        const CoordinateBox& x_box) const = 0;
   // The smallest and largest singular value of Dz over the box (bounds).
@@ -107,7 +111,10 @@ class QuadrotorFlatOutputs final : public FlatOutputs {
   Eigen::VectorXd Error(const Eigen::VectorXd& x, const Eigen::VectorXd& x_star) const override;
   Eigen::MatrixXd Dz(const Eigen::VectorXd& x) const override;
   Eigen::MatrixXd DzDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const override;
-  Eigen::MatrixXd InputMap(const Eigen::VectorXd& x) const override;
+  Eigen::VectorXd FlatInput(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
+  Eigen::VectorXd InputOfFlat(const Eigen::VectorXd& x, const Eigen::VectorXd& nu) const override;
+  // N(x): the flat input is linear in u, nu = N(x) u.
+  Eigen::MatrixXd InputMap(const Eigen::VectorXd& x) const;
   const Eigen::MatrixXd& A() const override { return a_; }
   const Eigen::MatrixXd& B() const override { return b_; }
   std::vector<int> dz_inputs() const override { return {6, 7, 8}; }

@@ -36,24 +36,29 @@ TEST(ExperimentCli, BadInputExits2WithALocatedMessage) {
   ExpectCliError("experiment --out " + d + "/o", 2, "--system is required");
 }
 
-// The shipped crazyflie bundle does not certify (README "Certification"): the experiment still
-// runs, exits 0, writes no certificate, and only the naive baseline plans and executes.
-TEST(ExperimentCli, ShippedCrazyflieIsRefusedAndOnlyTheNaiveBaselineRuns) {
+// The shipped crazyflie bundle (the thrust-vector model with the flat-gain controller) with
+// the experiment's defaults: certified on fresh data of the paper's size, every SAFED plan found
+// and checked, no violation in any execution, and the naive baseline tracks worse.
+TEST(ExperimentCli, ShippedCrazyflieCertifiesPlansAndExecutesSafely) {
   const std::string d = Dir("crazyflie");
   const std::string src = SAFED_SOURCE_DIR;
   const testing::CliResult r = testing::RunSafed(
       "experiment --system crazyflie --model " + src + "/models/crazyflie --scenario " + src +
-      "/datasets/scenarios/crazyflie.json --plans 1 --runs 1 --quiet --out " + d + "/o");
+      "/datasets/scenarios/crazyflie.json --quiet --out " + d + "/o");
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
-  EXPECT_NE(r.out.find("experiment: certification_refused"), std::string::npos) << r.out;
   const nlohmann::json j = nlohmann::json::parse(ReadFileBytes(d + "/o/results.json"));
-  EXPECT_EQ(j["certified"], false);
-  EXPECT_FALSE(fs::exists(d + "/o/certificate.json"));
-  EXPECT_EQ(j["planners"]["safed"]["plans_found"], 0);
-  EXPECT_EQ(j["planners"]["naive"]["plans_requested"], 1);
-  EXPECT_EQ(j["planners"]["naive"]["executions"].get<int>(), j["planners"]["naive"]["plans_found"].get<int>());
-  EXPECT_TRUE(j["paper"].is_object());
+  EXPECT_EQ(j["certified"], true);
+  EXPECT_EQ(j["status"], "invariants_hold");
   EXPECT_EQ(j["certification"]["validation"]["rows"], 10800);  // the paper's validation size
+  const nlohmann::json& safed = j["planners"]["safed"];
+  EXPECT_GE(safed["found_within_budget_fraction"].get<double>(), 0.9);
+  EXPECT_EQ(safed["plan_check"]["passed"], safed["plans_found"]);
+  EXPECT_GT(safed["executions"].get<int>(), 0);
+  for (const char* k : {"tube_violations", "collisions", "domain_exits"}) EXPECT_EQ(safed[k], 0) << k;
+  EXPECT_EQ(safed["event_steps"]["domain_u_exits"], 0);
+  EXPECT_GT(j["planners"]["naive"]["tracking_error"]["mean"].get<double>(),
+            safed["tracking_error"]["mean"].get<double>());
+  EXPECT_TRUE(fs::exists(d + "/o/certificate.json"));
 }
 
 TEST(ExperimentCli, Toy1dReproducesFigureOne) {

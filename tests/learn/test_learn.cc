@@ -17,6 +17,7 @@
 #include "learn/learn.h"
 #include "learn/train.h"
 #include "models/bundle.h"
+#include "models/thrust_vector.h"
 #include "tests/learn/learn_test_util.h"
 #include "verify/ccm.h"
 
@@ -251,12 +252,13 @@ void ExpectRefusedWithoutBundle(const TrainRequest& req, const std::vector<std::
 TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
   const std::string train = Tmp("train.csv"), val = Tmp("val.csv"), cfg = Tmp("cfg.json"),
                     out = Tmp("bundle");
-  // The paper's data sizes (5,700 training, 10,800 validation rows) and the default w
-  // network; only the bisection tolerance and the number of domain centres are reduced. (With
+  // The paper's design (a linear model, a constant CCM, the network w) at its data sizes
+  // (5,700 training, 10,800 validation rows); only the bisection tolerance and the number of domain centres are reduced. (With
   // 2,000 rows and a smaller w, held-out coverage measured 98.5 %: below the 99 % target.)
   Generate("crazyflie", 5700, 11, JackalTerrain::kMixed, train);
   Generate("crazyflie", 10800, 12, JackalTerrain::kMixed, val);
-  WriteFileAtomic(cfg, R"({"ccm": {"lambda_tol": 0.05}, "domain": {"max_centers": 300}})");
+  WriteFileAtomic(cfg, R"({"dynamics": "linear", "metric": "constant", "w_kind": "network",
+                           "ccm": {"lambda_tol": 0.05}, "domain": {"max_centers": 300}})");
   TrainRequest req = Request("crazyflie", train, cfg, out);
   req.validation_data = val;
   req.seed = 3;
@@ -279,6 +281,32 @@ TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
   for (const auto& e : fs::directory_iterator(fs::path(out).parent_path())) {
     EXPECT_EQ(e.path().filename().string().find(".safed_learn_TinyCrazyflie"), std::string::npos);
   }
+}
+
+// The default crazyflie design: the thrust-vector model (its drag by least squares), the
+// flat-gain controller and its box tube on the trusted box, at the paper's training size.
+TEST(EndToEnd, CrazyflieThrustVectorBundle) {
+  const std::string train = Tmp("train.csv"), out = Tmp("bundle");
+  Generate("crazyflie", 5700, 11, JackalTerrain::kMixed, train);
+  const nlohmann::json q = RunTraining(Request("crazyflie", train, "", out));
+  const ModelBundle b = LoadModelBundle(out);
+  ASSERT_EQ(b.dynamics->kind(), "thrust_vector");
+  EXPECT_FALSE(b.dynamics->control_affine());
+  ASSERT_TRUE(b.flat_gain && b.flat_metric);
+  EXPECT_EQ(b.domain["x"]["kind"], "box");
+  // The learned drag is the stand-in's (datasets/systems.h: 0.21, 0.21, 0.23 per s).
+  const auto& tv = dynamic_cast<const ThrustVectorDynamics&>(*b.dynamics);
+  const Eigen::Vector3d drag(0.21, 0.21, 0.23);
+  EXPECT_LT((tv.a_v().rightCols<3>().diagonal() + drag).cwiseAbs().maxCoeff(), 0.02) << tv.a_v();
+  EXPECT_LT(FlatContractionC1(*b.flat_gain, b.flat_metric->p(), b.lambda), 0.0);
+  // The design's box: every position axis within 0.1 m, the feedback inside U's room.
+  const std::vector<double> h = q["ccm_solver"]["state_half_widths"];
+  for (int k = 0; k < 3; ++k) EXPECT_LT(h[k], 0.1) << k;
+  EXPECT_GE(q["hinge_training"]["fraction_all_components"].get<double>(), 1.0);
+  // Another design needs the flat-gain metric: refused with the field named.
+  const std::string cfg = Tmp("cfg.json");
+  WriteFileAtomic(cfg, R"({"metric": "constant"})");
+  EXPECT_THROW(RunTraining(Request("crazyflie", train, cfg, Tmp("other"))), InputError);
 }
 
 // Trains a tiny jackal bundle (f 32-32, 5 epochs; the neural metric, 3 epochs) on 1,000

@@ -11,6 +11,7 @@
 #include "models/bundle.h"
 #include "tests/system_test_util.h"
 #include "models/planar_metric.h"
+#include "models/thrust_vector.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
@@ -358,6 +359,36 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   testing::WriteModelBundle(other, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
   EditManifest(other, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 1}; });
   ExpectRefused(other, "the controller's position_indices [0,1] differ from the system description's [0,1,2]");
+}
+
+// The thrust-vector model (not control-affine) round trips with its flat-gain controller,
+// and every other controller is refused for it.
+TEST(Bundle, ThrustVectorRoundTripsAndNeedsTheFlatGain) {
+  const std::string dir = FreshDir("thrust");
+  Eigen::MatrixXd a_v = Eigen::MatrixXd::Zero(3, 6);
+  a_v.rightCols<3>() = Eigen::Vector3d(-0.2, -0.2, -0.25).asDiagonal();
+  const ThrustVectorDynamics dyn(a_v, Eigen::Vector3d(0.01, 0.0, -0.02), 9.81);
+  const ConstantDisturbanceBound w(Eigen::VectorXd::Constant(6, 0.05), 3);
+  const FlatMetric metric(Eigen::MatrixXd::Identity(6, 6), *dyn.flat_outputs());
+  Eigen::MatrixXd k = Eigen::MatrixXd::Zero(3, 6);
+  for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -4, k(axis, 3 + axis) = -4;
+  const FlatFeedbackGain gain(k, *dyn.flat_outputs(), {0.01, Eigen::Vector3d(0.3, 0.3, 2.5)});
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  const ModelBundle b = LoadModelBundle(dir);
+  ASSERT_EQ(b.dynamics->kind(), "thrust_vector");
+  const auto& back = dynamic_cast<const ThrustVectorDynamics&>(*b.dynamics);
+  EXPECT_EQ(back.a_v(), a_v);
+  EXPECT_EQ(back.c_v(), Eigen::Vector3d(0.01, 0.0, -0.02));
+  EXPECT_EQ(back.gravity_mps2(), 9.81);
+  EXPECT_EQ(b.flat_gain->k(), k);
+  EditManifest(dir, [](nlohmann::json& j) { j["controller"] = {{"kind", "min_norm"}}; });
+  ExpectRefused(dir, "are not control-affine: their controller must be flat_gain, not min_norm");
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  EditManifest(dir, [](nlohmann::json& j) { j["dynamics"].erase("gravity_mps2"); });
+  ExpectRefused(dir, "missing field 'gravity_mps2'");
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  EditManifest(dir, [](nlohmann::json& j) { j["dynamics"]["gravity_mps2"] = -1; });
+  ExpectRefused(dir, "gravity must be finite and > 0, got -1");
 }
 
 }  // namespace

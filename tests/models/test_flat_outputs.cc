@@ -81,7 +81,7 @@ TEST(QuadrotorFlatOutputs, FlatDynamicsAreExactlyLinear) {
     Eigen::VectorXd u(4);
     for (int i = 0; i < 4; ++i) u[i] = rng.Uniform(-1.5, 1.5);
     const Eigen::VectorXd zdot = f.Dz(x) * dyn.Evaluate(x, u);
-    const Eigen::VectorXd linear = f.A() * f.Z(x) + f.B() * (f.InputMap(x) * u);
+    const Eigen::VectorXd linear = f.A() * f.Z(x) + f.B() * f.FlatInput(x, u);
     EXPECT_LT((zdot - linear).cwiseAbs().maxCoeff(), 1e-12);
   }
 }
@@ -157,7 +157,7 @@ TEST(QuadrotorFlatOutputs, InputHalfWidthsBoundTheFeedback) {
       for (int k = 6; k < 9; ++k) x[k] += rng.Uniform(-h_x[k], h_x[k]);
       if (!Inside(b, x)) continue;
       for (int i = 0; i < 4; ++i) us[i] = rng.Uniform(-u_abs[i], u_abs[i]), v[i] = rng.Uniform(-h_nu[i], h_nu[i]);
-      const Eigen::VectorXd u = f.InputMap(x).partialPivLu().solve(f.InputMap(xs) * us + v);
+      const Eigen::VectorXd u = f.InputOfFlat(x, f.FlatInput(xs, us) + v);
       worst = worst.cwiseMax((u - us).cwiseAbs());
     }
     EXPECT_TRUE((worst.array() <= widths.array()).all()) << worst.transpose() << "\n" << widths.transpose();
