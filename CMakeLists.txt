@@ -42,8 +42,12 @@ if(SAFED_WITH_TORCH AND NOT Torch_FOUND)
 endif()
 message(STATUS "safed: SAFED_WITH_TORCH=${SAFED_WITH_TORCH}")
 
+include(GNUInstallDirs)
+configure_file(cmake/version.h.in ${PROJECT_BINARY_DIR}/include/safed/version.h @ONLY)
+
 # ---- modules (dependencies point one way: common <- datasets <- ... <- cli) ------------------
 add_subdirectory(src/common)
+add_subdirectory(src/physics)
 add_subdirectory(certificates)
 add_subdirectory(src/system)
 add_subdirectory(datasets)
@@ -60,6 +64,30 @@ add_subdirectory(verify)
 add_subdirectory(reports)
 add_subdirectory(src/experiment)
 add_subdirectory(src/cli)
+
+# ---- the installed CMake package: the libraries that consume certificates --------------------
+# `cmake --install build --prefix P` gives find_package(safed CONFIG COMPONENTS gate planner
+# controller) with headers under P/include/safed (cmake/safedConfig.cmake.in).
+include(CMakePackageConfigHelpers)
+set(SAFED_PACKAGE_TARGETS safed_common safed_physics safed_system safed_gate safed_models
+    safed_domain safed_controller safed_planner)
+install(TARGETS ${SAFED_PACKAGE_TARGETS} EXPORT safedTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+foreach(dir common physics system models domain controller planner)
+  file(GLOB _headers "${PROJECT_SOURCE_DIR}/src/${dir}/*.h")
+  install(FILES ${_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/safed/${dir})
+endforeach()
+foreach(h canonical_json certificate dsse gate keys rfc3339 strict_json)  # not signing.h
+  install(FILES ${PROJECT_SOURCE_DIR}/certificates/${h}.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/safed/certificates)
+endforeach()
+install(FILES ${PROJECT_BINARY_DIR}/include/safed/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/safed)
+install(EXPORT safedTargets NAMESPACE safed:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/safed)
+configure_package_config_file(cmake/safedConfig.cmake.in ${PROJECT_BINARY_DIR}/safedConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/safed)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/safedConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/safedConfig.cmake ${PROJECT_BINARY_DIR}/safedConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/safed)
 
 # ---- tests and benchmarks -------------------------------------------------------------------
 include(CTest)

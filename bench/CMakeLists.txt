@@ -29,7 +29,7 @@ if(OMPL_FOUND)
   list(GET OMPL_LIBRARIES 0 SAFED_OMPL_LIBRARY)
   add_executable(bench_planner bench_planner.cc)
   target_include_directories(bench_planner PRIVATE ${PROJECT_SOURCE_DIR} ${OMPL_INCLUDE_DIRS})
-  target_link_libraries(bench_planner PRIVATE safed::planner safed::certificates ${SAFED_OMPL_LIBRARY})
+  target_link_libraries(bench_planner PRIVATE safed::planner safed::certificates safed::datasets ${SAFED_OMPL_LIBRARY})
 endif()
 
 # Whether any constant metric (LQR designs) gives quad10d a tube that fits D (README "Experiments").

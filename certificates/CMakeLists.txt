@@ -14,7 +14,8 @@ add_library(safed_gate
   gate.cc
 )
 add_library(safed::gate ALIAS safed_gate)
-target_include_directories(safed_gate PUBLIC ${PROJECT_SOURCE_DIR})
+set_target_properties(safed_gate PROPERTIES EXPORT_NAME gate)
+target_include_directories(safed_gate PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(safed_gate
   PUBLIC safed::common nlohmann_json::nlohmann_json
   PRIVATE PkgConfig::SODIUM)

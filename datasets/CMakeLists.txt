@@ -8,4 +8,4 @@ add_library(safed_datasets
 )
 add_library(safed::datasets ALIAS safed_datasets)
 target_include_directories(safed_datasets PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(safed_datasets PUBLIC safed::common safed::system)
+target_link_libraries(safed_datasets PUBLIC safed::common safed::system safed::physics)

@@ -93,13 +93,7 @@ Box Quad10d::data_domain() const {
 Box Quad10d::input_set() const { return MakeBox({-3, -1.5, -1.5, -1.5}, {3, 1.5, 1.5, 1.5}); }
 
 void Quad10d::NominalDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out) {
-  const double tau = x[6], roll = x[7], pitch = x[8];
-  Eigen::VectorXd& xdot = *out;
-  xdot.segment<3>(0) = x.segment<3>(3);
-  xdot[3] = -tau * std::sin(pitch);
-  xdot[4] = tau * std::cos(pitch) * std::sin(roll);
-  xdot[5] = kGravity_mps2 - tau * std::cos(pitch) * std::cos(roll);
-  xdot.segment<4>(6).setZero();
+  QuadrotorNominalDrift(x, out);
 }
 
 Eigen::VectorXd Quad10d::Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
@@ -110,20 +104,7 @@ Eigen::VectorXd Quad10d::Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd
 }
 
 Eigen::MatrixXd Quad10d::NominalStateJacobian(const Eigen::VectorXd& x) const {
-  const double tau = x[6], sr = std::sin(x[7]), cr = std::cos(x[7]), sp = std::sin(x[8]),
-               cp = std::cos(x[8]);
-  Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(10, 10);
-  jac.block<3, 3>(0, 3).setIdentity();
-  // v_dot = g e3 - tau [sp, -cp sr, cp cr]; columns tau (6), roll (7), pitch (8).
-  jac(3, 6) = -sp;
-  jac(3, 8) = -tau * cp;
-  jac(4, 6) = cp * sr;
-  jac(4, 7) = tau * cp * cr;
-  jac(4, 8) = -tau * sp * sr;
-  jac(5, 6) = -cp * cr;
-  jac(5, 7) = tau * cp * sr;
-  jac(5, 8) = tau * sp * cr;
-  return jac;
+  return QuadrotorNominalStateJacobian(x);
 }
 
 Eigen::VectorXd Quad10d::NoiseBound(const Eigen::VectorXd& x) const {

@@ -3,10 +3,9 @@
 #pragma once
 
 #include "datasets/true_system.h"
+#include "physics/quadrotor.h"
 
 namespace safed {
-
-constexpr double kGravity_mps2 = 9.81;
 
 // toy1d (paper Figure 1): h = -0.5 x + sin(x) + u, b = 0.05 + 0.15 |sin(1.5 x)|.
 class Toy1d final : public TrueSystem {

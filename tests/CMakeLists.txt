@@ -34,7 +34,7 @@ safed_add_test(test_models
   models/test_thrust_vector.cc)
 target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_models safed)
-target_link_libraries(test_models PRIVATE safed::models)
+target_link_libraries(test_models PRIVATE safed::models safed::datasets)  # the stand-ins as references
 target_include_directories(test_models PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(test_models PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
@@ -158,3 +158,10 @@ if(SAFED_SYSTEM_PYTHON3)
 else()
   message(WARNING "no /usr/bin/python3: the Python package's tests are not registered")
 endif()
+
+# The installed CMake package: the example consumer (examples/consumer) configured, built and
+# run against `cmake --install` of this build tree, its link line checked.
+add_test(NAME package.consumer
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/package/consumer_test.sh ${PROJECT_SOURCE_DIR}
+                 ${PROJECT_BINARY_DIR} $<TARGET_FILE:safed> ${CMAKE_CURRENT_BINARY_DIR}/package_consumer)
+set_tests_properties(package.consumer PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)

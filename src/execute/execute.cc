@@ -10,6 +10,7 @@
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "datasets/rollout.h"
+#include "controller/tube_monitor.h"
 #include "planner/propagate.h"
 
 namespace safed::execute {
@@ -57,27 +58,6 @@ bool InsideProjections(const TubeProjections& p, const std::vector<int>& positio
     if (!within(std::abs(u_fb[i]), eta * p.input[i])) return false;
   }
   return true;
-}
-
-// The stationary tube's scale at x: the largest ratio |x_k - x*_k| / state[k] (1 on the box's
-// boundary), the quantity its eta = 1 bounds.
-double BoxDistance(const TubeProjections& p, const Eigen::VectorXd& e) {
-  double d = 0.0;
-  for (Eigen::Index k = 0; k < e.size(); ++k) {
-    const double r = std::abs(e[k]);
-    d = std::max(d, p.state[k] > 0 ? r / p.state[k] : (r > 0 ? std::numeric_limits<double>::infinity() : 0.0));
-  }
-  return d;
-}
-
-std::unique_ptr<CcmController> MakeController(const ModelBundle& model, const TubeConstants& tube,
-                                              const CcmControllerOptions& options) {
-  if (model.flat_gain) {
-    return std::make_unique<CcmController>(*model.dynamics, *model.flat_metric, *model.flat_gain,
-                                           tube.lambda, options);
-  }
-  return std::make_unique<CcmController>(*model.dynamics, *model.metric, model.gain.get(), tube.lambda,
-                                         options);
 }
 
 NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {

@@ -1,6 +1,7 @@
 # safed::models — the learned-model runtime: safetensors, Eigen networks with exact
 # Jacobians, dynamics / disturbance-bound / metric components, model bundles.
-# Depends on common and datasets (quad10d's known nominal model); never on Ceres or libtorch.
+# Depends on common, system and physics (the known models); never on the simulators, Ceres or
+# libtorch.
 add_library(safed_models
   safetensors.cc
   mlp.cc
@@ -13,4 +14,5 @@ add_library(safed_models
   bundle.cc
 )
 add_library(safed::models ALIAS safed_models)
-target_link_libraries(safed_models PUBLIC safed::common safed::system safed::datasets)
+set_target_properties(safed_models PROPERTIES EXPORT_NAME models)
+target_link_libraries(safed_models PUBLIC safed::common safed::system safed::physics)

@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "common/error.h"
-#include "datasets/systems.h"
+#include "physics/quadrotor.h"
 #include "models/flat_outputs.h"
 #include "models/interval.h"
 
@@ -113,7 +113,7 @@ Eigen::VectorXd Quad10dNominalDynamics::F(const Eigen::VectorXd& x) const {
 void Quad10dNominalDynamics::FInto(const Eigen::VectorXd& x, Eigen::VectorXd* out) const {
   SAFED_CHECK(x.size() == 10, "quad10d state size");
   if (out->size() != 10) out->resize(10);
-  Quad10d::NominalDrift(x, out);
+  QuadrotorNominalDrift(x, out);
 }
 
 Eigen::MatrixXd Quad10dNominalDynamics::G(const Eigen::VectorXd&) const {
@@ -124,7 +124,7 @@ Eigen::MatrixXd Quad10dNominalDynamics::G(const Eigen::VectorXd&) const {
 
 Eigen::MatrixXd Quad10dNominalDynamics::DfDx(const Eigen::VectorXd& x) const {
   SAFED_CHECK(x.size() == 10, "quad10d state size");
-  return Quad10d().NominalStateJacobian(x);
+  return QuadrotorNominalStateJacobian(x);
 }
 
 NetworkConstantGDynamics::NetworkConstantGDynamics(Mlp f, Eigen::MatrixXd g)

@@ -11,6 +11,7 @@ add_library(safed_planner
   check.cc
 )
 add_library(safed::planner ALIAS safed_planner)
+set_target_properties(safed_planner PROPERTIES EXPORT_NAME planner)
 target_link_libraries(safed_planner
   PUBLIC safed::models safed::domain safed::controller safed::gate
   PRIVATE nanoflann::nanoflann)

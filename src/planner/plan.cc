@@ -331,4 +331,9 @@ void WritePlan(const std::string& path, const Plan& plan) {
   WriteFileAtomic(path, PlanToJsonText(plan));
 }
 
+MonitoredPlan MonitoredPlanOf(const Plan& plan) {
+  if (!plan.tube) throw InputError("a naive plan has no certified tube to monitor", "plan");
+  return {plan.t_s, plan.x_star, plan.u_star, plan.eta, *plan.tube};
+}
+
 }  // namespace safed::planner

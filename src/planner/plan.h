@@ -56,6 +56,7 @@
 #include <vector>
 
 #include "controller/tube.h"
+#include "controller/tube_monitor.h"
 
 namespace safed::planner {
 
@@ -145,6 +146,10 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where);
 
 // Reads and checks a plan file; throws InputError naming the file and the JSON path.
 Plan ReadPlan(const std::string& path);
+
+// The plan's nominal and tube for the runtime tube monitor (controller/tube_monitor.h).
+// Throws InputError for a naive plan (it has no tube).
+MonitoredPlan MonitoredPlanOf(const Plan& plan);
 // Writes atomically (common/file_io.h WriteFileAtomic): a failed write leaves no partial file.
 void WritePlan(const std::string& path, const Plan& plan);
 
