@@ -9,6 +9,9 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Position-independent code everywhere: the Python module (python/) links the static libraries
+# into a shared object.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -64,6 +67,7 @@ add_subdirectory(verify)
 add_subdirectory(reports)
 add_subdirectory(src/experiment)
 add_subdirectory(src/cli)
+add_subdirectory(python)
 
 # ---- the installed CMake package: the libraries that consume certificates --------------------
 # `cmake --install build --prefix P` gives find_package(safed CONFIG COMPONENTS gate planner

@@ -153,8 +153,11 @@ if(SAFED_SYSTEM_PYTHON3)
   add_test(NAME python.audit_own_robot
            COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
                    -p test_audit_own_robot.py)
-  set_tests_properties(python.export python.audit_own_robot PROPERTIES
-    ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python;SAFED_BIN=$<TARGET_FILE:safed>;SAFED_REQUIRE_ALL=1")
+  add_test(NAME python.core
+           COMMAND ${SAFED_SYSTEM_PYTHON3} -m unittest discover -s ${PROJECT_SOURCE_DIR}/python/tests
+                   -p test_core.py)
+  set_tests_properties(python.export python.audit_own_robot python.core PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python:${PROJECT_BINARY_DIR}/python;SAFED_BIN=$<TARGET_FILE:safed>;SAFED_REQUIRE_ALL=1")
 else()
   message(WARNING "no /usr/bin/python3: the Python package's tests are not registered")
 endif()

@@ -20,6 +20,11 @@ import numpy as np
 import safed
 
 try:
+    from safed import core
+except ImportError:
+    core = None
+
+try:
     import torch
     from torch import nn
 except ImportError:
@@ -28,8 +33,9 @@ except ImportError:
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 SAFED_BIN = os.environ.get("SAFED_BIN", os.path.join(REPO, "build", "src", "cli", "safed"))
 HAVE_CLI = os.path.isfile(SAFED_BIN) and os.access(SAFED_BIN, os.X_OK)
-if os.environ.get("SAFED_REQUIRE_ALL") == "1" and (torch is None or not HAVE_CLI):
-    raise RuntimeError("SAFED_REQUIRE_ALL=1 needs torch and the CLI at %s" % SAFED_BIN)
+if os.environ.get("SAFED_REQUIRE_ALL") == "1" and (torch is None or not HAVE_CLI or core is None):
+    raise RuntimeError("SAFED_REQUIRE_ALL=1 needs torch, the CLI at %s and the compiled module "
+                       "_safed_core on PYTHONPATH" % SAFED_BIN)
 
 SYSTEM = {
     "format": "safed-system/1", "name": "planar_robot",
@@ -179,9 +185,37 @@ class AuditYourOwnRobot(unittest.TestCase):
         run("plan", *gate, "--seed", "1", "--out", plan)
         checked = run("plan", "check", plan, *gate).stdout
         self.assertIn("tube checked on", checked)
+        if core is not None:
+            self.same_through_python(model, cert, plan, checked)
         # Executing needs a simulator, which this robot has not: one line says so.
         r = run("execute", "--plan", plan, *gate, "--out", self.path("runs.json"), expect=2)
         self.assertIn("system 'planar_robot' has none", r.stderr)
+
+    def same_through_python(self, model, cert, plan, checked):
+        """Certify, verify and check through safed.core: the CLI's numbers, to the bit."""
+        pub = self.path("k.pub")
+        cli = json.loads(run("cert", "verify", cert, "--model", model, "--trust", pub, "--json").stdout)
+        s = core.certify(model, self.path("val.csv"), self.path("k.key"), self.path("cert_py.json"),
+                         seed=3, delta_u_radius=5, phi_batches=250)
+        self.assertTrue(s["certified"], s["brief_report"])
+        self.assertEqual(s["status"], "certified")
+        by_name = {name: c["value"] for name, c in s["constants"].items()}
+        self.assertEqual(by_name, cli["constants"])  # exact: the same code on the same draws
+        v = core.verify_certificate(cert, [pub], model=model)
+        self.assertTrue(v["valid"])
+        self.assertEqual(v["constants"], cli["constants"])
+        c = core.check_plan(plan, model, self.path("scenario.json"), cert=cert, trust=[pub])
+        self.assertTrue(c["passed"], c)
+        self.assertIn(c["brief"], checked)
+        tampered = self.path("tampered_cert.json")
+        with open(cert) as f:
+            text = f.read()
+        with open(tampered, "w") as f:
+            f.write(text.replace('"payload":"eyJ', '"payload":"eyK', 1))
+        bad = core.verify_certificate(tampered, [pub], model=model)
+        self.assertFalse(bad["valid"])
+        r = run("cert", "verify", tampered, "--model", model, "--trust", pub, "--json", expect=3)
+        self.assertEqual(json.loads(r.stdout)["check"], bad["check"])
 
     def test_bad_files_are_one_located_error_each(self):
         with open(self.path("val.csv")) as f:
@@ -197,6 +231,10 @@ class AuditYourOwnRobot(unittest.TestCase):
         r = run("certify", "--model", model, "--validation", bad, "--key", self.path("kb.key"),
                 "--out", self.path("c.json"), expect=2)
         self.assertIn("missing column 'xdot_vy'", r.stderr)
+        if core is not None:  # the same message through Python, as safed.Error
+            with self.assertRaises(safed.Error) as e:
+                core.certify(model, bad, self.path("kb.key"), self.path("c.json"))
+            self.assertIn("safed: error: " + str(e.exception), r.stderr)
         described = dict(SYSTEM, wheels=4)
         with open(self.path("bad_system.json"), "w") as f:
             json.dump(described, f)

@@ -14,6 +14,7 @@
 #include "certificates/keys.h"
 #include "certificates/rfc3339.h"
 #include "certificates/signing.h"
+#include "cli/audit.h"
 #include "cli/commands.h"
 #include "common/error.h"
 #include "common/file_io.h"
@@ -69,17 +70,14 @@ void RunKeyGenerate(const std::string& prefix) {
 
 // ---- safed cert verify --------------------------------------------------------------------
 
-struct VerifyArgs {
-  std::string cert;
-  std::vector<std::string> trust;
-  std::string model_dir;
-  bool json = false;
-  double min_confidence = 0;
-  std::string now;
+struct Verdict {
+  certificates::GatePolicy policy;
+  certificates::GateVerdict v;
 };
 
-void RunVerify(const VerifyArgs& args) {
-  certificates::GatePolicy policy;
+Verdict RunGate(const VerifyArgs& args) {
+  Verdict r;
+  certificates::GatePolicy& policy = r.policy;
   policy.trusted_keys = LoadTrust(args.trust);
   policy.min_confidence = args.min_confidence;
   policy.now_unix_s = args.now.empty() ? static_cast<std::int64_t>(std::time(nullptr))
@@ -91,35 +89,44 @@ void RunVerify(const VerifyArgs& args) {
   }
   std::string error;
   if (!policy.IsValid(&error)) throw InputError(error, "command line");
-  const std::string bytes = ReadCertificateFile(args.cert);
-  const certificates::GateVerdict v = certificates::CheckCertificate(bytes, policy);
-  if (args.json) {
-    nlohmann::json out = {{"certificate", args.cert},
-                          {"valid", v.valid()},
-                          {"check", v.valid() ? "none" : v.check_name()},
-                          {"message", v.message},
-                          {"signerKeyid", v.signer_keyid},
-                          {"payloadSha256", v.payload_sha256},
-                          {"now", certificates::FormatRfc3339Utc(*policy.now_unix_s)},
-                          {"modelFilesChecked", policy.model_files.size()}};
-    if (v.valid()) {
-      const Certificate& c = v.statement->certificate;
-      out["certificateId"] = c.certificate_id;
-      out["serial"] = c.serial;
-      out["expiresAt"] = c.expires_at;
-      out["jointConfidence"] = c.joint_confidence.value;
-      nlohmann::json constants = nlohmann::json::object();
-      for (ConstantId id : certificates::kAllConstants) {
-        constants[certificates::ConstantName(id)] = c.constant(id).value;
-      }
-      out["constants"] = constants;
-      out["deltaURadius"] = c.delta_u_radius;
-      out["controller"] = certificates::CertifiedControllerName(c.controller);
-      out["disturbanceRoute"] = certificates::DisturbanceRouteName(c.disturbance_route);
-      if (c.projections) out["tubeProjections"] = certificates::ProjectionsToJson(c.projections);
+  r.v = certificates::CheckCertificate(ReadCertificateFile(args.cert), policy);
+  return r;
+}
+
+nlohmann::json VerdictJson(const VerifyArgs& args, const Verdict& r) {
+  const certificates::GateVerdict& v = r.v;
+  nlohmann::json out = {{"certificate", args.cert},
+                        {"valid", v.valid()},
+                        {"check", v.valid() ? "none" : v.check_name()},
+                        {"message", v.message},
+                        {"signerKeyid", v.signer_keyid},
+                        {"payloadSha256", v.payload_sha256},
+                        {"now", certificates::FormatRfc3339Utc(*r.policy.now_unix_s)},
+                        {"modelFilesChecked", r.policy.model_files.size()}};
+  if (v.valid()) {
+    const Certificate& c = v.statement->certificate;
+    out["certificateId"] = c.certificate_id;
+    out["serial"] = c.serial;
+    out["expiresAt"] = c.expires_at;
+    out["jointConfidence"] = c.joint_confidence.value;
+    nlohmann::json constants = nlohmann::json::object();
+    for (ConstantId id : certificates::kAllConstants) {
+      constants[certificates::ConstantName(id)] = c.constant(id).value;
     }
-    std::printf("%s\n", out.dump(2).c_str());
+    out["constants"] = constants;
+    out["deltaURadius"] = c.delta_u_radius;
+    out["controller"] = certificates::CertifiedControllerName(c.controller);
+    out["disturbanceRoute"] = certificates::DisturbanceRouteName(c.disturbance_route);
+    if (c.projections) out["tubeProjections"] = certificates::ProjectionsToJson(c.projections);
   }
+  return out;
+}
+
+void RunVerify(const VerifyArgs& args) {
+  const Verdict r = RunGate(args);
+  const certificates::GateVerdict& v = r.v;
+  const certificates::GatePolicy& policy = r.policy;
+  if (args.json) std::printf("%s\n", VerdictJson(args, r).dump(2).c_str());
   if (!v.valid()) {
     throw CheckRefused(std::string("certificate invalid (") + v.check_name() + "): " + v.message,
                        args.cert);
@@ -249,6 +256,8 @@ void RunShow(const ShowArgs& args) {
 }
 
 }  // namespace
+
+nlohmann::json VerifyCertificateFile(const VerifyArgs& args) { return VerdictJson(args, RunGate(args)); }
 
 void RegisterCertCommands(CLI::App& app) {
   auto* key = app.add_subcommand("key", "Signing keys for certificates");

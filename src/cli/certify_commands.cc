@@ -14,6 +14,7 @@
 #include "certificates/gate.h"
 #include "certificates/signing.h"
 #include "certificates/rfc3339.h"
+#include "cli/audit.h"
 #include "cli/commands.h"
 #include "common/error.h"
 #include "common/file_io.h"
@@ -29,18 +30,6 @@ namespace safed::cli {
 namespace {
 
 namespace cert = safed::certificates;
-
-struct CertifyArgs {
-  std::string model, validation, key, out, report;
-  double confidence = 0.99;
-  std::uint64_t seed = 1;
-  int valid_days = 30;
-  int threads = 2;
-  std::string issued_at;  // RFC 3339 UTC; default now
-  std::vector<std::string> plans;  // NAME=BATCHESxSIZE
-  std::int64_t phi_batches = CertifyOptions{}.phi_num_batches;
-  double delta_u_radius = CertifyOptions{}.delta_u_radius;
-};
 
 // "--plan delta_u=100x200": N_s batches of N_b samples for one sampled constant.
 void ApplyPlan(const std::string& text, CertifyOptions* o) {
@@ -86,7 +75,9 @@ nlohmann::json Provenance(const ModelBundle& model, const CertifyArgs& args,
           {"tool_version", std::string("safed ") + SAFED_VERSION}};
 }
 
-void RunCertify(const CertifyArgs& args) {
+}  // namespace
+
+CertifyOutcome CertifyAndSign(const CertifyArgs& args) {
   const ModelBundle model = LoadModelBundle(args.model);
   const Dataset validation = ReadDataset(args.validation, model.description);
   const TrustedDomain domain = DomainOfBundle(model);
@@ -123,24 +114,37 @@ void RunCertify(const CertifyArgs& args) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "command line");
   const CertifySummary s = Certify(model, domain, validation, options);
-  std::printf("%s", s.BriefReport().c_str());
+  CertifyOutcome outcome;
+  outcome.summary = CertifySummaryToJson(s);
+  outcome.brief_report = s.BriefReport();
   const std::string validation_sha = Sha256HexOfFile(args.validation);
   if (!args.report.empty()) {
     WriteFileAtomic(args.report, reports::RenderCertificationReport(
                                      CertifySummaryToJson(s), Provenance(model, args, validation_sha)));
   }
 
-  if (s.status != CertifyStatus::kCertified) {
-    std::string reasons;
-    for (const auto& r : s.reasons) reasons += (reasons.empty() ? "" : "; ") + r;
-    throw CheckRefused("certification refused (" + reasons + ")", args.model);
-  }
+  if (s.status != CertifyStatus::kCertified) return outcome;
 
   const CertificateIssueOptions io{Basename(args.validation), validation_sha, issued_at,
                                    args.valid_days, args.seed, std::string("safed ") + SAFED_VERSION};
   const cert::Certificate c = CertificateFromSummary(model, domain, s, subjects, io, key);
   WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
-  std::printf("wrote %s (certificate %s)\n", args.out.c_str(), c.certificate_id.c_str());
+  outcome.certified = true;
+  outcome.certificate_id = c.certificate_id;
+  return outcome;
+}
+
+namespace {
+
+void RunCertify(const CertifyArgs& args) {
+  const CertifyOutcome o = CertifyAndSign(args);
+  std::printf("%s", o.brief_report.c_str());
+  if (!o.certified) {
+    std::string reasons;
+    for (const auto& r : o.summary.at("reasons")) reasons += (reasons.empty() ? "" : "; ") + r.get<std::string>();
+    throw CheckRefused("certification refused (" + reasons + ")", args.model);
+  }
+  std::printf("wrote %s (certificate %s)\n", args.out.c_str(), o.certificate_id.c_str());
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 
 #include "certificates/keys.h"
 #include "certificates/rfc3339.h"
+#include "cli/audit.h"
 #include "cli/commands.h"
 #include "cli/gate_options.h"
 #include "common/error.h"
@@ -31,11 +32,6 @@ namespace {
 
 using namespace safed::planner;  // NOLINT: the CLI is the planner's front end
 
-// What `plan` and `plan check` both load.
-struct CommonArgs : GateArgs {
-  std::string scenario;
-};
-
 struct PlanArgs {
   CommonArgs common;
   std::string planner = "safed";
@@ -43,12 +39,6 @@ struct PlanArgs {
   std::string out;
   std::int64_t max_iterations = 0;  // 0: the scenario's (or the default)
   bool no_tree = false;
-};
-
-struct CheckArgs {
-  CommonArgs common;
-  std::string plan;
-  int refine = 8;
 };
 
 struct Loaded {
@@ -187,11 +177,16 @@ void RunPlan(const PlanArgs& args) {
   }
 }
 
-void RunCheck(const CheckArgs& args) {
-  const Plan plan = ReadPlan(args.plan);
-  const bool naive = plan.planner == PlannerKind::kNaive;
+struct CheckedPlan {
+  Plan plan;
+  CheckReport report;
+};
+
+CheckedPlan CheckFile(const CheckArgs& args) {
+  CheckedPlan c{ReadPlan(args.plan), {}};
+  const bool naive = c.plan.planner == PlannerKind::kNaive;
   const Loaded l = Load(args.common, !naive,
-                        (std::string("a ") + PlannerKindName(plan.planner) +
+                        (std::string("a ") + PlannerKindName(c.plan.planner) +
                          " plan is checked against its certificate")
                             .c_str());
   CheckInputs in;
@@ -202,14 +197,36 @@ void RunCheck(const CheckArgs& args) {
   if (l.admitted) in.UseCertificate(*l.admitted);
   CheckOptions options;
   options.refine = args.refine;
-  const CheckReport report = CheckPlan(plan, in, options);
+  c.report = CheckPlan(c.plan, in, options);
+  return c;
+}
+
+void RunCheck(const CheckArgs& args) {
+  const CheckedPlan c = CheckFile(args);
   std::printf("safed plan check: %s (%s plan, %d edges)\n", args.plan.c_str(),
-              PlannerKindName(plan.planner), plan.num_edges());
-  std::printf("%s", report.BriefReport().c_str());
-  RefuseIfFailed(report, args.plan);
+              PlannerKindName(c.plan.planner), c.plan.num_edges());
+  std::printf("%s", c.report.BriefReport().c_str());
+  RefuseIfFailed(c.report, args.plan);
 }
 
 }  // namespace
+
+nlohmann::json CheckPlanFile(const CheckArgs& args) {
+  const CheckReport r = CheckFile(args).report;
+  nlohmann::json failures = nlohmann::json::array();
+  for (const CheckFinding& f : r.failures) {
+    failures.push_back({{"check", f.check}, {"index", f.index}, {"t_s", f.t_s}, {"message", f.message}});
+  }
+  return {{"passed", r.passed()},
+          {"failures", failures},
+          {"tube_checked", r.tube_checked},
+          {"fine_points", r.fine_points},
+          {"max_state_deviation", r.max_state_deviation},
+          {"max_eta_understatement", r.max_eta_understatement},
+          {"max_eta", r.max_eta},
+          {"min_clearance_m", r.min_clearance_m},
+          {"brief", r.BriefReport()}};
+}
 
 void RegisterPlanCommands(CLI::App& app) {
   auto args = std::make_shared<PlanArgs>();

@@ -1,0 +1,69 @@
+// The audit path's commands as functions: `safed certify`, `safed cert verify` and
+// `safed plan check` call these, and so does the Python module (python/safed, `safed.core`), so
+// that both give the same numbers from the same code. Each throws InputError for bad input with
+// the message the CLI prints.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli/gate_options.h"
+#include "verify/certify.h"
+
+namespace safed::cli {
+
+struct CertifyArgs {
+  std::string model, validation, key, out, report;
+  double confidence = 0.99;
+  std::uint64_t seed = 1;
+  int valid_days = 30;
+  int threads = 2;
+  std::string issued_at;  // RFC 3339 UTC; default now
+  std::vector<std::string> plans;  // NAME=BATCHESxSIZE
+  std::int64_t phi_batches = CertifyOptions{}.phi_num_batches;
+  double delta_u_radius = CertifyOptions{}.delta_u_radius;
+};
+
+struct CertifyOutcome {
+  nlohmann::json summary;    // CertifySummaryToJson (verify/certify.h)
+  std::string brief_report;  // what `safed certify` prints
+  bool certified = false;
+  std::string certificate_id;  // of the certificate written to args.out (certified only)
+};
+
+// `safed certify`: the summary, the report (args.report, in both outcomes) and, when every
+// constant is certified, the signed certificate at args.out.
+CertifyOutcome CertifyAndSign(const CertifyArgs& args);
+
+struct VerifyArgs {
+  std::string cert;
+  std::vector<std::string> trust;
+  std::string model_dir;
+  bool json = false;
+  double min_confidence = 0;
+  std::string now;
+};
+
+// `safed cert verify --json`: the gate's verdict ({"valid", "check", "message", ...; the
+// constants when valid}).
+nlohmann::json VerifyCertificateFile(const VerifyArgs& args);
+
+// What `plan` and `plan check` both load.
+struct CommonArgs : GateArgs {
+  std::string scenario;
+};
+
+struct CheckArgs {
+  CommonArgs common;
+  std::string plan;
+  int refine = 8;
+};
+
+// `safed plan check`: {"passed", "failures": [{"check", "index", "t_s", "message"}],
+// "tube_checked", "fine_points", "max_state_deviation", "max_eta_understatement", "max_eta",
+// "min_clearance_m", "brief"}.
+nlohmann::json CheckPlanFile(const CheckArgs& args);
+
+}  // namespace safed::cli
