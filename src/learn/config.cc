@@ -88,9 +88,12 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
     return;
   }
   if (key == "dynamics") {
-    if (!v.is_string() || (v.get<std::string>() != "thrust_vector" && v.get<std::string>() != "linear"))
-      fail("must be \"thrust_vector\" (crazyflie: the thrust direction known, the linear part by "
-           "least squares) or \"linear\" (the paper's: A x + B u + c by least squares)");
+    const std::set<std::string> kinds = {"thrust_vector", "linear", "known_nominal", "network_f_constant_g"};
+    if (!v.is_string() || !kinds.count(v.get<std::string>()))
+      fail("must be \"thrust_vector\" (the thrust direction known, the linear part by least "
+           "squares), \"linear\" (A x + B u + c by least squares), \"known_nominal\" (the "
+           "quadrotor's thrust-attitude model) or \"network_f_constant_g\" (a network f, "
+           "g = [0; I])");
     return;
   }
   if (key == "metric" && v.is_string() &&
@@ -261,7 +264,10 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
     json f = Net({128, 256, 128}, 60, 1e-3, 256);
     f["activation"] = "softplus";
     jw["activation"] = "softplus";
-    return {{"f", f},
+    return {// xdot = f(x) + g u with f a network and g = [0; I] (the inputs drive the last
+            // states: the jackal's accelerations).
+            {"dynamics", "network_f_constant_g"},
+            {"f", f},
             // w constant (project choice; the paper: one hidden layer of 128): per component
             // 1.02 times the largest |xdot - hhat| over the w rows (mixed terrain, so the rough
             // patch sets it), floor 0.1 for the exact rows v, omega. A network w that follows
@@ -310,7 +316,10 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
                      {"batch_size", 256}, {"lr", 2e-3}}}};
   }
   if (system == "quad10d") {
-    return {{"w", {{"floor", 1e-3}, {"margin", 0.02}}},
+    return {// The known nominal model (the paper's thrust-attitude quadrotor; nothing to train).
+            {"dynamics", "known_nominal"},
+            {"w_kind", "constant"},
+            {"w_constant", {{"floor", 1e-3}, {"margin", 0.02}}},
             // The flat-coordinate controller (docs/tracking.md, "Flat coordinates"): poles per
             // axis chosen from rates_per_s for the smallest box tube against the targets
             // (x-coordinates: positions, velocities, thrust, roll, pitch, yaw; inputs). "constant"

@@ -572,6 +572,20 @@ json ReadConfig(const TrainRequest& req) {
   return MergeTrainConfig(req.system, user, req.config_path.empty() ? "config" : req.config_path);
 }
 
+// The model kinds of fixed shape: the thrust-vector model has 6 states and 3 inputs, the known
+// nominal model (the quadrotor) 10 and 4; a network f with g = [0; I] needs fewer inputs than
+// states.
+void RequireDimensions(const std::string& kind, int n, int m) {
+  const auto fail = [&](const std::string& shape) {
+    throw InputError("dynamics '" + kind + "' " + shape + "; the system has " + std::to_string(n) +
+                         " states and " + std::to_string(m) + " inputs",
+                     "config: field 'dynamics'");
+  };
+  if (kind == "thrust_vector" && (n != 6 || m != 3)) fail("has 6 states and 3 inputs");
+  if (kind == "known_nominal" && (n != 10 || m != 4)) fail("(the quadrotor's) has 10 states and 4 inputs");
+  if (kind == "network_f_constant_g" && !(m < n)) fail("(g = [0; I]) needs fewer inputs than states");
+}
+
 }  // namespace
 
 nlohmann::json RunTraining(const TrainRequest& req) {
@@ -603,9 +617,11 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   double lambda = 0.0;
   Box trusted_x = sys->data_domain();  // D_x when it is a box (all but the crazyflie's balls)
 
-  const std::string crazyflie_dynamics =
-      req.system == "crazyflie" ? config.at("dynamics").get<std::string>() : "";
-  if (crazyflie_dynamics == "thrust_vector") {
+  // The recipe follows the model's kind (config "dynamics"; each system's default names its
+  // own), not the system's name.
+  const std::string dynamics_kind = config.at("dynamics").get<std::string>();
+  RequireDimensions(dynamics_kind, n, m);
+  if (dynamics_kind == "thrust_vector") {
     // The model its physics needs; the flat-gain controller is designed against w, below.
     const auto t = Clock::now();
     dynamics = FitThrustVector(train, req.data, &quality);
@@ -616,7 +632,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
                        "\"flat_gain\", got " + config.at("metric").dump(),
                        "config: field 'metric'");
     }
-  } else if (crazyflie_dynamics == "linear") {
+  } else if (dynamics_kind == "linear") {
     if (config.at("metric") != "constant") {
       throw InputError("linear dynamics come with the constant CCM of the min-norm controller: the "
                        "metric must be \"constant\", got " + config.at("metric").dump(),
@@ -654,11 +670,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
     // The per-step log (Ipopt statuses of rejected steps can differ between runs at the last
     // digits, through the threaded linear algebra) goes to the summary, not into model.json.
     solver_log = ccm.log;
-  } else if (req.system == "crazyflie") {
-    throw InputError("the crazyflie's dynamics must be \"thrust_vector\" or \"linear\" (the paper's), got \"" +
-                         crazyflie_dynamics + "\"",
-                     "config: field 'dynamics'");
-  } else if (req.system == "quad10d") {
+  } else if (dynamics_kind == "known_nominal") {
     // The known nominal model (nothing to train) and a constant CCM over the trusted box.
     dynamics = std::make_unique<Quad10dNominalDynamics>();
     trusted_x = Quad10dTrustedBox(config.at("domain"), sys->data_domain());
@@ -686,14 +698,14 @@ nlohmann::json RunTraining(const TrainRequest& req) {
       metric = std::move(cr.metric);
       lambda = cr.lambda;
     } else if (kind != "flat_gain") {  // flat_gain: designed against w, below
-      throw InputError("quad10d's metric must be \"flat_gain\", \"constant\" (SDP) or \"neural\", got \"" +
+      throw InputError("the known nominal model's metric must be \"flat_gain\", \"constant\" (SDP) or \"neural\", got \"" +
                            kind + "\"",
                        "config: field 'metric'");
     }
-  } else {  // jackal
+  } else {  // network_f_constant_g (config.cc accepts no other kind)
     const std::string kind = config.at("metric").get<std::string>();
     if (kind != "planar" && kind != "neural" && kind != "planar_gain") {
-      throw InputError("the jackal's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
+      throw InputError("a network f's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
                        "gain by SDP) or \"neural\", got \"" + kind + "\"",
                        "config: field 'metric'");
     }
@@ -738,8 +750,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   if (config.contains("w_inputs")) {
     for (const json& i : config.at("w_inputs")) w_inputs.push_back(i.get<int>());
   }
-  const bool constant_w =
-      req.system == "quad10d" || config.value("w_kind", std::string("network")) == "constant";
+  const bool constant_w = config.value("w_kind", std::string("network")) == "constant";
   if (constant_w) {
     // Constant w: per component (1 + margin) times the largest |xdot - hhat| over the w rows
     // inside D (the minimiser of the hinge term alone is that maximum), at least the floor.
@@ -755,7 +766,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
                            ", need at least " + std::to_string(kMinRows) + ")",
                        (dist ? req.disturbance_data : req.data));
     }
-    const json& wc = config.at(req.system == "quad10d" ? "w" : "w_constant");
+    const json& wc = config.at("w_constant");
     const Eigen::VectorXd wb =
         ((1.0 + wc.at("margin").get<double>()) *
          AbsResidual(*dynamics, in_d).colwise().maxCoeff().transpose())
@@ -893,13 +904,13 @@ nlohmann::json RunTraining(const TrainRequest& req) {
 
   json domain_info;
   json domain;
-  if (crazyflie_dynamics == "linear" && val) {
+  if (dynamics_kind == "linear" && val) {
     domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(),
                         req.seed + 5, domain_info);
   } else {
     domain = BoxDomain(trusted_x, sys->input_set());
     domain_info = {{"kind", "box"},
-                   {"note", req.system == "quad10d"
+                   {"note", dynamics_kind == "known_nominal"
                                 ? "the near-hover part of the data domain (config 'domain') x U"
                                 : trusted_x.lower != sys->data_domain().lower ||
                                           trusted_x.upper != sys->data_domain().upper

@@ -307,6 +307,12 @@ TEST(EndToEnd, CrazyflieThrustVectorBundle) {
   const std::string cfg = Tmp("cfg.json");
   WriteFileAtomic(cfg, R"({"metric": "constant"})");
   EXPECT_THROW(RunTraining(Request("crazyflie", train, cfg, Tmp("other"))), InputError);
+  // The recipe follows the model's kind: a kind of another shape is refused, naming both.
+  WriteFileAtomic(cfg, R"({"dynamics": "known_nominal"})");
+  ExpectRefusedWithoutBundle(Request("crazyflie", train, cfg, Tmp("other")),
+                        {"dynamics 'known_nominal' (the quadrotor's) has 10 states and 4 inputs; the "
+                         "system has 6 states and 3 inputs",
+                         "config: field 'dynamics'"});
 }
 
 // Trains a tiny jackal bundle (f 32-32, 5 epochs; the neural metric, 3 epochs) on 1,000
