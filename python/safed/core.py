@@ -1,6 +1,6 @@
 """The C++ library's audit path from Python: load and evaluate a bundle, certify, verify a
-certificate, check a plan. The functions call the same C++ code as the ``safed`` commands
-(``certify``, ``cert verify``, ``plan check``), so the numbers are the CLI's, to the bit.
+certificate, plan, check a plan. The functions call the same C++ code as the ``safed``
+commands (``certify``, ``cert verify``, ``plan``, ``plan check``), so the numbers are the CLI's, to the bit.
 
 The compiled module ``_safed_core`` is built with the C++ tree (``scripts/build``) into
 ``build/python``; import from the build tree with ``PYTHONPATH=python:build/python``. Every
@@ -20,7 +20,7 @@ except ImportError as e:  # pragma: no cover - depends on the build
         "and put build/python on PYTHONPATH"
     ) from e
 
-__all__ = ["Bundle", "certify", "check_plan", "verify_certificate", "Error"]
+__all__ = ["Bundle", "certify", "check_plan", "plan", "verify_certificate", "Error"]
 
 
 class Bundle:
@@ -75,6 +75,16 @@ def verify_certificate(cert, trust, *, model="", min_confidence=0.0, now=""):
     ``message``, the constants when valid). ``trust``: public key files."""
     return _core.verify_certificate(str(cert), [str(t) for t in trust], str(model),
                                     float(min_confidence), str(now))
+
+
+def plan(model, scenario, out, *, cert="", trust=(), planner="safed", seed=1, max_iterations=0,
+         keep_tree=True, now="", min_confidence=0.0):
+    """``safed plan``: plans on the scenario and writes the plan to ``out`` when one is found;
+    returns ``{"status", "reason", "planner", "brief"}`` (with ``edges``, ``duration_s``,
+    ``iterations`` when solved). A plan not found is a status, not an exception."""
+    return _core.plan(str(model), str(scenario), str(cert), [str(t) for t in trust], str(out),
+                      str(planner), int(seed), int(max_iterations), bool(keep_tree), str(now),
+                      float(min_confidence))
 
 
 def check_plan(plan, model, scenario, *, cert="", trust=(), now="", min_confidence=0.0, refine=8):

@@ -1,6 +1,6 @@
 // _safed_core: the C++ library's audit path for Python (safed.core wraps it; python/README.md).
-// Bundles are loaded and evaluated by the same code as the CLI, and certify, verify and plan
-// check call the CLI's own command functions (cli/audit.h): the same numbers, to the bit.
+// Bundles are loaded and evaluated by the same code as the CLI, and certify, verify, plan and
+// plan check call the CLI's own command functions (cli/audit.h): the same numbers, to the bit.
 // Every safed::InputError and safed::CheckRefused becomes safed.Error (a ValueError) with the
 // message the CLI prints after "safed: error: ".
 #include <pybind11/eigen.h>
@@ -103,6 +103,22 @@ py::object Verify(const std::string& cert, const std::vector<std::string>& trust
   return ToPython(safed::cli::VerifyCertificateFile(a));
 }
 
+py::object Plan(const std::string& model, const std::string& scenario, const std::string& cert,
+               const std::vector<std::string>& trust, const std::string& out, const std::string& planner,
+               std::uint64_t seed, std::int64_t max_iterations, bool keep_tree, const std::string& now,
+               double min_confidence) {
+  safed::cli::PlanArgs a;
+  a.common.model = model, a.common.scenario = scenario, a.common.cert = cert, a.common.trust = trust;
+  a.common.now = now, a.common.min_confidence = min_confidence;
+  a.out = out, a.planner = planner, a.seed = seed, a.max_iterations = max_iterations, a.no_tree = !keep_tree;
+  nlohmann::json j;
+  {
+    py::gil_scoped_release release;
+    j = safed::cli::PlanToFile(a);
+  }
+  return ToPython(j);
+}
+
 py::object CheckPlan(const std::string& plan, const std::string& model, const std::string& scenario,
                      const std::string& cert, const std::vector<std::string>& trust, const std::string& now,
                      double min_confidence, int refine) {
@@ -141,6 +157,9 @@ PYBIND11_MODULE(_safed_core, m) {
         py::arg("delta_u_radius"), py::arg("report"), py::arg("valid_days"), py::arg("issued_at"));
   m.def("verify_certificate", &Verify, py::arg("cert"), py::arg("trust"), py::arg("model"),
         py::arg("min_confidence"), py::arg("now"));
+  m.def("plan", &Plan, py::arg("model"), py::arg("scenario"), py::arg("cert"), py::arg("trust"), py::arg("out"),
+        py::arg("planner"), py::arg("seed"), py::arg("max_iterations"), py::arg("keep_tree"), py::arg("now"),
+        py::arg("min_confidence"));
   m.def("check_plan", &CheckPlan, py::arg("plan"), py::arg("model"), py::arg("scenario"), py::arg("cert"),
         py::arg("trust"), py::arg("now"), py::arg("min_confidence"), py::arg("refine"));
   m.attr("certify_defaults") =

@@ -207,6 +207,14 @@ class AuditYourOwnRobot(unittest.TestCase):
         c = core.check_plan(plan, model, self.path("scenario.json"), cert=cert, trust=[pub])
         self.assertTrue(c["passed"], c)
         self.assertIn(c["brief"], checked)
+        # Planning through Python writes the CLI's plan, byte for byte (same seed, same code).
+        py_plan = self.path("plan_py.json")
+        p = core.plan(model, self.path("scenario.json"), py_plan, cert=cert, trust=[pub], seed=1)
+        self.assertEqual(p["status"], "solved", p)
+        with open(plan, "rb") as a, open(py_plan, "rb") as b:
+            self.assertEqual(a.read(), b.read())
+        self.assertTrue(core.check_plan(py_plan, model, self.path("scenario.json"), cert=cert,
+                                        trust=[pub])["passed"])
         tampered = self.path("tampered_cert.json")
         with open(cert) as f:
             text = f.read()
@@ -248,6 +256,10 @@ class AuditYourOwnRobot(unittest.TestCase):
             f.write(bytes([last[0] ^ 1]))
         r = run("model", "inspect", model, expect=2)
         self.assertIn("sha256 mismatch", r.stderr)
+        if core is not None:
+            with self.assertRaises(safed.Error) as e:
+                core.Bundle(model)
+            self.assertIn("safed: error: " + str(e.exception), r.stderr)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-// The audit path's commands as functions: `safed certify`, `safed cert verify` and
-// `safed plan check` call these, and so does the Python module (python/safed, `safed.core`), so
+// The audit path's commands as functions: `safed certify`, `safed cert verify`, `safed plan`
+// and `safed plan check` call these, and so does the Python module (python/safed, `safed.core`), so
 // that both give the same numbers from the same code. Each throws InputError for bad input with
 // the message the CLI prints.
 #pragma once
@@ -54,6 +54,20 @@ nlohmann::json VerifyCertificateFile(const VerifyArgs& args);
 struct CommonArgs : GateArgs {
   std::string scenario;
 };
+
+struct PlanArgs {
+  CommonArgs common;
+  std::string planner = "safed";
+  std::uint64_t seed = 1;
+  std::string out;
+  std::int64_t max_iterations = 0;  // 0: the scenario's (or the default)
+  bool no_tree = false;
+};
+
+// `safed plan`: {"status", "reason", "planner", "brief"; when solved "edges", "duration_s",
+// "iterations"}; the plan is written to args.out when solved (and args.out is given). A plan
+// not found is a status, not an error.
+nlohmann::json PlanToFile(const PlanArgs& args);
 
 struct CheckArgs {
   CommonArgs common;

@@ -32,15 +32,6 @@ namespace {
 
 using namespace safed::planner;  // NOLINT: the CLI is the planner's front end
 
-struct PlanArgs {
-  CommonArgs common;
-  std::string planner = "safed";
-  std::uint64_t seed = 1;
-  std::string out;
-  std::int64_t max_iterations = 0;  // 0: the scenario's (or the default)
-  bool no_tree = false;
-};
-
 struct Loaded {
   ModelBundle model;
   Scenario scenario;
@@ -97,7 +88,13 @@ double PathLength(const Workspace& w, const Eigen::MatrixXd& x) {
   return len;
 }
 
-void RunPlan(const PlanArgs& args) {
+struct Planned {
+  Loaded l;
+  PlannerKind kind;
+  PlanResult r;
+};
+
+Planned MakePlan(const PlanArgs& args) {
   const PlannerKind kind = ParsePlannerKind(args.planner, "--planner");
   const bool naive = kind == PlannerKind::kNaive;
   if (!args.out.empty()) CheckWritablePath(args.out);
@@ -106,7 +103,7 @@ void RunPlan(const PlanArgs& args) {
                  "safed: warning: the naive planner uses no certificate, no tube and no trusted "
                  "domain: its plans carry no guarantee\n");
   }
-  const Loaded l = Load(args.common, !naive, "the safed and unsafe planners need a certificate");
+  Loaded l = Load(args.common, !naive, "the safed and unsafe planners need a certificate");
   PlannerOptions defaults;
   defaults.kind = kind;
   PlannerOptions options =
@@ -134,7 +131,15 @@ void RunPlan(const PlanArgs& args) {
   problem.seed = args.seed;
   problem.model_sha256 = l.model.manifest_sha256;
   Rng rng(args.seed);
-  const PlanResult r = PlanRrt(problem, options, rng);
+  PlanResult r = PlanRrt(problem, options, rng);
+  return {std::move(l), kind, std::move(r)};  // the planner is done with the pointers into l
+}
+
+void RunPlan(const PlanArgs& args) {
+  const Planned p = MakePlan(args);
+  const Loaded& l = p.l;
+  const PlanResult& r = p.r;
+  const PlannerKind kind = p.kind;
   std::printf("safed plan: %s planner on scenario '%s' (%s), seed %llu\n", PlannerKindName(kind),
               l.scenario.name.c_str(), l.model.system.c_str(),
               static_cast<unsigned long long>(args.seed));
@@ -210,6 +215,22 @@ void RunCheck(const CheckArgs& args) {
 }
 
 }  // namespace
+
+nlohmann::json PlanToFile(const PlanArgs& args) {
+  const Planned p = MakePlan(args);
+  nlohmann::json j = {{"status", PlanStatusName(p.r.summary.status)},
+                      {"reason", p.r.summary.reason},
+                      {"planner", PlannerKindName(p.kind)},
+                      {"brief", p.r.summary.BriefReport()}};
+  if (p.r.plan) {
+    const Plan& plan = *p.r.plan;
+    j["edges"] = plan.num_edges();
+    j["duration_s"] = plan.t_s.back();
+    j["iterations"] = plan.iterations;
+    if (!args.out.empty()) WritePlan(args.out, plan);
+  }
+  return j;
+}
 
 nlohmann::json CheckPlanFile(const CheckArgs& args) {
   const CheckReport r = CheckFile(args).report;
