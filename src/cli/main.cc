@@ -7,6 +7,7 @@
 
 #include "cli/commands.h"
 #include "common/error.h"
+#include "verify/evt/gev_fit.h"
 
 namespace {
 
@@ -18,6 +19,7 @@ int Error(const std::string& what, const std::string& where, int code) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  safed::evt::QuietSolverWarnings();
   CLI::App app{
       "safed: statistical safety certificates for learned stochastic dynamics (SAFED), and "
       "planning only with certified models"};

@@ -1,5 +1,6 @@
 // EVT engine (verify/evt): likelihood derivatives, fits against scipy, exact KS against scipy,
 // bound rules, confidence composition, and a fast fixed-seed subset of the calibration study.
+#include <glog/logging.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -176,6 +177,18 @@ TEST(GevFit, LoglikAtLeastScipysRecorded) {
       EXPECT_TRUE(std::isfinite(fit.se[2]) && fit.se[2] > 0) << r.name;
     }
   }
+}
+
+// A library call changes no process-wide state: the fit leaves glog's threshold as it was
+// (only an application's main raises it, QuietSolverWarnings).
+TEST(GevFit, LeavesTheLoggingThresholdAlone) {
+  const int before = FLAGS_minloglevel;
+  FLAGS_minloglevel = 0;
+  (void)FitGev(LoadValues(kReferences[0].name));
+  EXPECT_EQ(FLAGS_minloglevel, 0);
+  QuietSolverWarnings();
+  EXPECT_EQ(FLAGS_minloglevel, google::GLOG_ERROR);
+  FLAGS_minloglevel = before;
 }
 
 TEST(GevFit, LoglikAtLeastScipysLive) {

@@ -12,7 +12,6 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <mutex>
 #include <numeric>
 #include <sstream>
 #include <utility>
@@ -314,6 +313,10 @@ std::string GevFitSummary::BriefReport() const {
   return o.str();
 }
 
+void QuietSolverWarnings() {
+  if (FLAGS_minloglevel < google::GLOG_ERROR) FLAGS_minloglevel = google::GLOG_ERROR;
+}
+
 GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "GevFitOptions");
@@ -321,12 +324,6 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
   const Standardised s = Standardise(maxima);
   const double m = static_cast<double>(s.z.size());
 
-  // Ceres reports BFGS numerical hiccups through glog warnings; they are expected near the
-  // support boundary and handled here (restarts, Newton polish), so only errors are logged.
-  static std::once_flag quiet_glog;
-  std::call_once(quiet_glog, [] {
-    if (FLAGS_minloglevel < google::GLOG_ERROR) FLAGS_minloglevel = google::GLOG_ERROR;
-  });
   GevFitSummary out;
   ceres::GradientProblemSolver::Options ceres_options;
   ceres_options.line_search_direction_type = ceres::BFGS;
@@ -454,7 +451,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
     }
     return out;
   }
-  if (boundary_nll < best_nll || !std::isfinite(best_nll)) {
+  if (boundary_nll <= best_nll || !std::isfinite(best_nll)) {  // a tie is the boundary's too
     out.status = FitStatus::kBoundary;
     out.regime = FitRegime::kBoundary;
     out.params = ToData(s, boundary);

@@ -67,6 +67,12 @@ struct GevFitSummary {
 };
 
 // Fits the GEV to `maxima` (m >= 3, not all equal; otherwise InputError).
+// For applications (the CLI's main): Ceres reports BFGS numerical hiccups
+// through glog warnings, which FitGev expects near the support boundary and handles (restarts,
+// Newton polish); this raises glog's threshold to errors. It changes process-wide state, so no
+// library function calls it.
+void QuietSolverWarnings();
+
 GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& options = {});
 
 // Profile log-likelihood of xi (Coles 2001, sec. 2.6.6): max over (mu, sigma) with xi fixed.
