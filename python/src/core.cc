@@ -135,14 +135,15 @@ PYBIND11_MODULE(_safed_core, m) {
   m.doc() = "safed's C++ audit path (use safed.core)";
   // Errors are safed.Error, the package's ValueError: import it here (the package's __init__
   // does not import this module, so there is no cycle).
-  static py::object error = py::module_::import("safed").attr("Error");
+  // A leaked reference: a static py::object would be released after the interpreter ends.
+  static PyObject* const error = py::object(py::module_::import("safed").attr("Error")).release().ptr();
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const safed::InputError& e) {
-      PyErr_SetString(error.ptr(), e.what());
+      PyErr_SetString(error, e.what());
     } catch (const safed::CheckRefused& e) {
-      PyErr_SetString(error.ptr(), e.what());
+      PyErr_SetString(error, e.what());
     }
   });
   py::class_<Bundle>(m, "Bundle")

@@ -1,6 +1,6 @@
 // The runtime tube monitor: what a robot's safety layer calls at each control step to learn
 // whether the measured state is inside the certified tube of the plan it executes, with what
-// margin, and which control to apply (docs/audit.md, "From C++").
+// margin, and which control to apply (docs/audit.md, step 6).
 //
 // At time t the monitor computes the nominal x*(t) as the executor does (RK4 on the model from
 // the plan's grid point before t, with that interval's u*), runs the bundle's controller, and
