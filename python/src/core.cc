@@ -33,7 +33,10 @@ void CheckSize(const Eigen::VectorXd& v, int n, const char* what) {
 // A loaded and verified bundle (models/bundle.h).
 class Bundle {
  public:
-  explicit Bundle(const std::string& dir) : b_(std::make_shared<safed::ModelBundle>(safed::LoadModelBundle(dir))) {}
+  explicit Bundle(const std::string& dir) {
+    py::gil_scoped_release release;  // reads and hashes every file
+    b_ = std::make_shared<safed::ModelBundle>(safed::LoadModelBundle(dir));
+  }
   const safed::ModelBundle& get() const { return *b_; }
   Eigen::VectorXd Dynamics(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
     CheckSize(x, b_->nx, "x");
@@ -72,7 +75,7 @@ class Bundle {
   }
 
  private:
-  std::shared_ptr<const safed::ModelBundle> b_;
+  std::shared_ptr<const safed::ModelBundle> b_;  // shared: copies of a Bundle share one load
 };
 
 py::dict Certify(const std::string& model, const std::string& validation, const std::string& key,
@@ -100,13 +103,22 @@ py::object Verify(const std::string& cert, const std::vector<std::string>& trust
                   double min_confidence, const std::string& now) {
   safed::cli::VerifyArgs a;
   a.cert = cert, a.trust = trust, a.model_dir = model, a.min_confidence = min_confidence, a.now = now;
-  return ToPython(safed::cli::VerifyCertificateFile(a));
+  nlohmann::json j;
+  {
+    py::gil_scoped_release release;  // hashes the model folder
+    j = safed::cli::VerifyCertificateFile(a);
+  }
+  return ToPython(j);
 }
 
 py::object Plan(const std::string& model, const std::string& scenario, const std::string& cert,
                const std::vector<std::string>& trust, const std::string& out, const std::string& planner,
                std::uint64_t seed, std::int64_t max_iterations, bool keep_tree, const std::string& now,
                double min_confidence) {
+  if (max_iterations < 0) {
+    throw safed::InputError("max_iterations must be >= 0 (0: the scenario's), got " + std::to_string(max_iterations),
+                            "safed.core.plan");
+  }
   safed::cli::PlanArgs a;
   a.common.model = model, a.common.scenario = scenario, a.common.cert = cert, a.common.trust = trust;
   a.common.now = now, a.common.min_confidence = min_confidence;
@@ -126,7 +138,12 @@ py::object CheckPlan(const std::string& plan, const std::string& model, const st
   a.plan = plan, a.refine = refine;
   a.common.model = model, a.common.scenario = scenario, a.common.cert = cert, a.common.trust = trust;
   a.common.now = now, a.common.min_confidence = min_confidence;
-  return ToPython(safed::cli::CheckPlanFile(a));
+  nlohmann::json j;
+  {
+    py::gil_scoped_release release;  // re-integrates the plan at the finer resolution
+    j = safed::cli::CheckPlanFile(a);
+  }
+  return ToPython(j);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -34,8 +35,11 @@ struct CertifyOutcome {
 };
 
 // `safed certify`: the summary, the report (args.report, in both outcomes) and, when every
-// constant is certified, the signed certificate at args.out.
-CertifyOutcome CertifyAndSign(const CertifyArgs& args);
+// constant is certified, the signed certificate at args.out. `on_summary`, when given, sees
+// the outcome as soon as the statistics are done, before any file is written (the CLI prints
+// the brief report then, so that a failed write does not lose it).
+CertifyOutcome CertifyAndSign(const CertifyArgs& args,
+                              const std::function<void(const CertifyOutcome&)>& on_summary = {});
 
 struct VerifyArgs {
   std::string cert;

@@ -77,7 +77,8 @@ nlohmann::json Provenance(const ModelBundle& model, const CertifyArgs& args,
 
 }  // namespace
 
-CertifyOutcome CertifyAndSign(const CertifyArgs& args) {
+CertifyOutcome CertifyAndSign(const CertifyArgs& args,
+                              const std::function<void(const CertifyOutcome&)>& on_summary) {
   const ModelBundle model = LoadModelBundle(args.model);
   const Dataset validation = ReadDataset(args.validation, model.description);
   const TrustedDomain domain = DomainOfBundle(model);
@@ -117,6 +118,7 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args) {
   CertifyOutcome outcome;
   outcome.summary = CertifySummaryToJson(s);
   outcome.brief_report = s.BriefReport();
+  if (on_summary) on_summary(outcome);
   const std::string validation_sha = Sha256HexOfFile(args.validation);
   if (!args.report.empty()) {
     WriteFileAtomic(args.report, reports::RenderCertificationReport(
@@ -137,8 +139,8 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args) {
 namespace {
 
 void RunCertify(const CertifyArgs& args) {
-  const CertifyOutcome o = CertifyAndSign(args);
-  std::printf("%s", o.brief_report.c_str());
+  const CertifyOutcome o =
+      CertifyAndSign(args, [](const CertifyOutcome& r) { std::printf("%s", r.brief_report.c_str()); });
   if (!o.certified) {
     std::string reasons;
     for (const auto& r : o.summary.at("reasons")) reasons += (reasons.empty() ? "" : "; ") + r.get<std::string>();

@@ -50,11 +50,19 @@ void CheckPlan(const ModelBundle& model, const MonitoredPlan& p) {
   std::string why;
   if (!p.tube.IsValid(&why)) throw InputError("tube: " + why, where);
   if (p.tube.stationary && !p.tube.projections) throw InputError("a stationary tube needs projections", where);
+  if (p.tube.projections && (p.tube.projections->state.size() != model.nx ||
+                             p.tube.projections->input.size() != model.nu)) {
+    throw InputError("the tube's projections are for " + std::to_string(p.tube.projections->state.size()) +
+                         " states and " + std::to_string(p.tube.projections->input.size()) +
+                         " inputs, the model has " + std::to_string(model.nx) + " and " + std::to_string(model.nu),
+                     where);
+  }
 }
 
 }  // namespace
 
 double BoxDistance(const TubeProjections& p, const Eigen::VectorXd& e) {
+  if (!e.allFinite()) return std::numeric_limits<double>::quiet_NaN();  // std::max would skip NaN
   double d = 0.0;
   for (Eigen::Index k = 0; k < e.size(); ++k) {
     const double r = std::abs(e[k]);
@@ -99,11 +107,20 @@ TubeReading TubeMonitor::Check(double t_s, const Eigen::VectorXd& x) {
     r.x_star = Rk4(*model_.dynamics, plan_.x_star.row(i).transpose(), r.u_star, t_s - t[i]);
     r.eta = std::max(plan_.eta[i], plan_.eta[i + 1]);
   }
+  if (!x.allFinite()) {  // no distance to a state that is not a number: outside
+    r.distance = std::numeric_limits<double>::quiet_NaN();
+    r.margin = -kInf;
+    r.u = r.u_star;
+    return r;
+  }
   const ControlStep step = controller_->Compute(r.x_star, r.u_star, x);
   r.u = step.u;
   r.distance = plan_.tube.stationary ? BoxDistance(*plan_.tube.projections, x - r.x_star) : step.distance();
-  r.inside = r.distance <= r.eta && x.allFinite();
-  r.margin = r.eta > 0 ? 1.0 - r.distance / r.eta : (r.distance > 0 ? -kInf : 1.0);
+  // Past the plan's end no tube is certified: outside, whatever the distance.
+  r.inside = r.distance <= r.eta && !r.past_end;
+  r.margin = !std::isfinite(r.distance) ? -kInf
+             : r.eta > 0           ? 1.0 - r.distance / r.eta
+             : (r.distance > 0 ? -kInf : 1.0);
   return r;
 }
 

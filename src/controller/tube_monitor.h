@@ -37,10 +37,12 @@ struct MonitoredPlan {
 };
 
 struct TubeReading {
-  bool inside = false;  // d <= eta (false for a non-finite state or distance)
-  double margin = 0.0;  // 1 - d / eta (-inf when eta is 0 and x is not x*)
+  bool inside = false;  // d <= eta (false for a non-finite state or distance, and past the end)
+  double margin = 0.0;  // 1 - d / eta (-inf when eta is 0 and x is not x*, or d is not finite)
   double distance = 0.0, eta = 0.0;
-  bool past_end = false;  // t after the plan's last time: compared with its final state and tube
+  // t after the plan's last time: no tube is certified there, so inside is false; distance
+  // and margin are against the final state and tube.
+  bool past_end = false;
   Eigen::VectorXd x_star, u_star, u;  // the nominal at t and the control to apply
 };
 
@@ -54,9 +56,9 @@ std::unique_ptr<CcmController> MakeController(const ModelBundle& model, const Tu
 
 class TubeMonitor {
  public:
-  // Throws InputError naming the member when the plan's sizes do not match the model, its
-  // grid is not increasing from 0, an eta is negative or not finite, or the tube is invalid
-  // (a stationary tube needs projections).
+  // Throws InputError naming the member when the plan's sizes (or its tube's projections) do
+  // not match the model, its grid is not increasing from 0, an eta is negative or not finite,
+  // or the tube is invalid (a stationary tube needs projections).
   TubeMonitor(const ModelBundle& model, MonitoredPlan plan, const CcmControllerOptions& options = {});
   // Throws InputError for a negative or non-finite t or an x of the wrong size.
   TubeReading Check(double t_s, const Eigen::VectorXd& x);

@@ -588,7 +588,27 @@ void RequireDimensions(const std::string& kind, int n, int m) {
 
 }  // namespace
 
+namespace {
+nlohmann::json Train(const TrainRequest& req);
+}  // namespace
+
+// A config that names a dynamics kind (or w kind) without the sections its recipe reads is
+// caller data: an InputError naming the missing member, not an internal failure.
 nlohmann::json RunTraining(const TrainRequest& req) {
+  try {
+    return Train(req);
+  } catch (const nlohmann::json::out_of_range& e) {
+    throw InputError(std::string("the configuration lacks what its dynamics and w kinds need (") +
+                         e.what() + ")",
+                     "config");
+  } catch (const nlohmann::json::type_error& e) {
+    throw InputError(std::string("a configuration value has the wrong type (") + e.what() + ")", "config");
+  }
+}
+
+namespace {
+
+nlohmann::json Train(const TrainRequest& req) {
   const auto t0 = Clock::now();
   if (!TrainSupported(req.system)) DefaultTrainConfig(req.system);  // throws, naming it
   const json config = ReadConfig(req);
@@ -933,5 +953,7 @@ nlohmann::json RunTraining(const TrainRequest& req) {
   if (!solver_log.empty()) quality["ccm_solver"]["log"] = solver_log;
   return quality;
 }
+
+}  // namespace
 
 }  // namespace safed::learn

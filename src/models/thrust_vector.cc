@@ -122,6 +122,9 @@ Eigen::VectorXd ThrustVectorFlatOutputs::StateHalfWidths(const Eigen::VectorXd& 
 
 Eigen::Vector3d ThrustVectorFlatOutputs::ThrustAbsBound(const Eigen::VectorXd& u_abs) const {
   const double s = g_ + u_abs[2];
+  if (!(u_abs[0] < kHalfPi && u_abs[1] < kHalfPi && u_abs[2] < g_)) {  // the thrust may point down
+    return {s, s, s + g_};
+  }
   return {s * std::sin(std::min(u_abs[1], kHalfPi)), s * std::sin(std::min(u_abs[0], kHalfPi)),
           std::max(u_abs[2], g_ - SmallestVerticalThrust(u_abs))};
 }

@@ -103,7 +103,8 @@ class ThrustVectorFlatOutputs final : public FlatOutputs {
                            const CoordinateBox& x_box) const override;
 
  private:
-  // Entrywise sup of |T(u)| for |u| <= u_abs (|roll|, |pitch| < pi/2, |a_T| < g).
+  // Entrywise sup of |T(u)| for |u| <= u_abs: in closed form for |roll|, |pitch| < pi/2 and
+  // |a_T| < g, else (g + a_max) (1, 1, 1) + (0, 0, g).
   Eigen::Vector3d ThrustAbsBound(const Eigen::VectorXd& u_abs) const;
   // The smallest t_z = (g + a_T) cos roll cos pitch over |u| <= u_abs.
   double SmallestVerticalThrust(const Eigen::VectorXd& u_abs) const;

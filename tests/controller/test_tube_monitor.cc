@@ -85,7 +85,9 @@ TEST(TubeMonitor, NominalMatchesAFineIntegrationAndSitsOnTheCentre) {
     EXPECT_FALSE(r.past_end);
     EXPECT_EQ(r.u_star, p.u_star.row(i).transpose());
   }
-  EXPECT_TRUE(monitor.Check(2.5, p.x_star.row(2).transpose()).past_end);
+  const TubeReading after = monitor.Check(2.5, p.x_star.row(2).transpose());
+  EXPECT_TRUE(after.past_end);
+  EXPECT_FALSE(after.inside);  // no tube is certified after the plan
 }
 
 TEST(TubeMonitor, BoxTubeMarginsAreTheLargestRatioToTheHalfWidths) {
@@ -106,8 +108,11 @@ TEST(TubeMonitor, BoxTubeMarginsAreTheLargestRatioToTheHalfWidths) {
       EXPECT_TRUE(r.u.allFinite());
     }
   }
-  Eigen::VectorXd bad = Eigen::VectorXd::Constant(6, std::nan(""));
-  EXPECT_FALSE(monitor.Check(t, bad).inside);
+  Eigen::VectorXd bad = monitor.Check(t, Eigen::VectorXd::Zero(6)).x_star;
+  bad[2] = std::nan("");  // one coordinate: the box's max must not skip it
+  const TubeReading r = monitor.Check(t, bad);
+  EXPECT_FALSE(r.inside);
+  EXPECT_EQ(r.margin, -std::numeric_limits<double>::infinity());
 }
 
 TEST(TubeMonitor, RiemannianTubeComparesTheMetricDistanceWithEta) {
@@ -169,6 +174,9 @@ TEST(TubeMonitor, RefusesBadPlansAndInputs) {
   p = c.Plan();
   p.tube.projections.reset();
   refused(p, "stationary tube needs its projections");
+  p = c.Plan();
+  p.tube.projections->state.conservativeResize(5);
+  refused(p, "the tube's projections are for 5 states");
   TubeMonitor monitor(c.m, c.Plan());
   EXPECT_THROW(monitor.Check(-0.1, Eigen::VectorXd::Zero(6)), InputError);
   EXPECT_THROW(monitor.Check(std::nan(""), Eigen::VectorXd::Zero(6)), InputError);

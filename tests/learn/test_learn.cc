@@ -313,6 +313,10 @@ TEST(EndToEnd, CrazyflieThrustVectorBundle) {
                         {"dynamics 'known_nominal' (the quadrotor's) has 10 states and 4 inputs; the "
                          "system has 6 states and 3 inputs",
                          "config: field 'dynamics'"});
+  // A kind whose recipe reads sections the system's config has not: an InputError naming it.
+  WriteFileAtomic(cfg, R"({"dynamics": "network_f_constant_g", "metric": "planar"})");
+  ExpectRefusedWithoutBundle(Request("crazyflie", train, cfg, Tmp("other")),
+                             {"the configuration lacks what its dynamics and w kinds need", "'f'"});
 }
 
 // Trains a tiny jackal bundle (f 32-32, 5 epochs; the neural metric, 3 epochs) on 1,000
