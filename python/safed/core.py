@@ -32,27 +32,25 @@ class Bundle:
         self.nx, self.nu = self.info["nx"], self.info["nu"]
 
     @staticmethod
-    def _vector(v, n, name):
-        a = np.asarray(v, dtype=np.float64).reshape(-1)
-        if a.size != n:
-            raise Error(f"safed.core: {name} has {a.size} entries, the model {n}")
-        return a
+    def _vector(v):
+        # Any array-like as a float64 vector; the C++ side checks its size (safed.Error).
+        return np.asarray(v, dtype=np.float64).reshape(-1)
 
     def dynamics(self, x, u):
         """The learned mean dynamics hhat(x, u) (n,)."""
-        return self._b.dynamics(self._vector(x, self.nx, "x"), self._vector(u, self.nu, "u"))
+        return self._b.dynamics(self._vector(x), self._vector(u))
 
     def dfdx(self, x):
         """d hhat / dx at x (n x n): the exact Jacobian of the model (networks included)."""
-        return self._b.dfdx(self._vector(x, self.nx, "x"))
+        return self._b.dfdx(self._vector(x))
 
     def w(self, x, u):
         """The disturbance bound w(x, u) (n,)."""
-        return self._b.w(self._vector(x, self.nx, "x"), self._vector(u, self.nu, "u"))
+        return self._b.w(self._vector(x), self._vector(u))
 
     def dual_metric(self, x):
         """The dual metric W(x) = M(x)^-1 (n x n)."""
-        return self._b.dual_metric(self._vector(x, self.nx, "x"))
+        return self._b.dual_metric(self._vector(x))
 
 
 def certify(model, validation, key, out, *, confidence=None, seed=1, threads=2, plans=(),
