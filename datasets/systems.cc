@@ -128,13 +128,11 @@ Box Crazyflie::data_domain() const {
 Box Crazyflie::input_set() const { return MakeBox({-0.35, -0.35, -3}, {0.35, 0.35, 3}); }
 
 Eigen::VectorXd Crazyflie::Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
-  const double roll = u[0], pitch = u[1], thrust = kGravity_mps2 + u[2];
   static constexpr double kDrag_per_s[3] = {0.21, 0.21, 0.23};
+  const Eigen::Vector3d thrust = ThrustAcceleration(u, kGravity_mps2);
   Eigen::VectorXd xdot(6);
   xdot.head<3>() = x.segment<3>(3);
-  xdot[3] = thrust * std::cos(roll) * std::sin(pitch) - kDrag_per_s[0] * x[3];
-  xdot[4] = -thrust * std::sin(roll) - kDrag_per_s[1] * x[4];
-  xdot[5] = thrust * std::cos(roll) * std::cos(pitch) - kGravity_mps2 - kDrag_per_s[2] * x[5];
+  for (int i = 0; i < 3; ++i) xdot[3 + i] = thrust[i] - kDrag_per_s[i] * x[3 + i];
   return xdot;
 }
 

@@ -7,6 +7,7 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
+#include "physics/quadrotor.h"
 
 namespace safed {
 namespace {
@@ -38,8 +39,7 @@ const FlatOutputs* ThrustVectorDynamics::flat_outputs() const { return flat_.get
 
 Eigen::Vector3d ThrustVectorDynamics::Thrust(const Eigen::VectorXd& u, double g) {
   SAFED_CHECK(u.size() == 3, "thrust-vector input size");
-  const double s = g + u[2], cr = std::cos(u[0]);
-  return {s * cr * std::sin(u[1]), -s * std::sin(u[0]), s * cr * std::cos(u[1]) - g};
+  return ThrustAcceleration(u, g);
 }
 
 Eigen::VectorXd ThrustVectorDynamics::Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {

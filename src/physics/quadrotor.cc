@@ -31,4 +31,9 @@ Eigen::MatrixXd QuadrotorNominalStateJacobian(const Eigen::VectorXd& x) {
   return jac;
 }
 
+Eigen::Vector3d ThrustAcceleration(const Eigen::VectorXd& u, double g) {
+  const double s = g + u[2], cr = std::cos(u[0]);
+  return {s * cr * std::sin(u[1]), -s * std::sin(u[0]), s * cr * std::cos(u[1]) - g};
+}
+
 }  // namespace safed

@@ -19,4 +19,9 @@ void QuadrotorNominalDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out);
 // dh/dx (h does not depend on x through u: dh/du = [0; I_4]).
 Eigen::MatrixXd QuadrotorNominalStateJacobian(const Eigen::VectorXd& x);
 
+// A multirotor commanded by attitude and collective thrust (the crazyflie; z up),
+// u = (roll, pitch, a_T): the acceleration the thrust gives against gravity,
+// T(u) = (g + a_T) (cos roll sin pitch, -sin roll, cos roll cos pitch) - g e3.
+Eigen::Vector3d ThrustAcceleration(const Eigen::VectorXd& u, double gravity_mps2);
+
 }  // namespace safed
