@@ -11,6 +11,7 @@ add_library(safed_gate
   keys.cc
   rfc3339.cc
   certificate.cc
+  ledger.cc
   gate.cc
 )
 add_library(safed::gate ALIAS safed_gate)

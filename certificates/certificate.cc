@@ -1,12 +1,16 @@
 #include "certificates/certificate.h"
 
+#include "common/confidence.h"
+
 #include <charconv>
 #include <cmath>
 #include <set>
 
 #include "certificates/canonical_json.h"
 #include "certificates/rfc3339.h"
+#include "common/confidence.h"
 #include "common/error.h"
+#include "common/sha256.h"
 #include "common/file_io.h"
 
 namespace safed::certificates {
@@ -93,14 +97,6 @@ std::string GetTime(const json& j, const char* key, const std::string& where) {
   const std::string s = GetString(j, key, where);
   ParseRfc3339Utc(s, where + "/" + key);
   return s;
-}
-
-bool IsSha256Hex(const std::string& s) {
-  if (s.size() != 64) return false;
-  for (char c : s) {
-    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
-  }
-  return true;
 }
 
 std::string GetSha256(const json& j, const char* key, const std::string& where) {
@@ -368,6 +364,14 @@ json CertificateToJson(const Certificate& c) {
                           {"composition", CompositionName(c.joint_confidence.composition)},
                           {"note", c.joint_confidence.note}};
   j["seed"] = std::to_string(c.seed);
+  if (c.ledger) {
+    j["ledger"] = {{"attempt", c.ledger->attempt},
+                   {"chainHead", c.ledger->chain_head},
+                   {"familywiseConfidence", c.ledger->familywise_confidence},
+                   {"modelDigest", c.ledger->model_digest}};
+  } else {
+    j["ledger"] = nullptr;
+  }
   return j;
 }
 
@@ -376,7 +380,7 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
       j, where,
       {"certificateId", "serial", "issuer", "toolVersion", "issuedAt", "notBefore", "expiresAt",
        "system", "validationData", "domain", "lambda", "deltaURadius", "controller",
-       "disturbanceRoute", "tubeProjections", "constants", "jointConfidence", "seed"});
+       "disturbanceRoute", "tubeProjections", "constants", "jointConfidence", "seed", "ledger"});
   Certificate c;
   c.certificate_id = GetString(j, "certificateId", where);
   c.serial = GetInteger(j, "serial", where, 1);
@@ -456,6 +460,13 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
     c.joint_confidence.note = GetString(jc, "note", w, /*allow_empty=*/true);
   }
   c.seed = SeedFromJson(j["seed"], where + "/seed");
+  if (!j["ledger"].is_null()) {
+    const std::string w = where + "/ledger";
+    const json& l = j["ledger"];
+    ExpectObject(l, w, {"attempt", "chainHead", "familywiseConfidence", "modelDigest"});
+    c.ledger = LedgerRecord{GetInteger(l, "attempt", w, 1), GetSha256(l, "chainHead", w),
+                            GetNumber(l, "familywiseConfidence", w), GetSha256(l, "modelDigest", w)};
+  }
   return c;
 }
 
@@ -559,6 +570,7 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
       {"lambda", c.lambda},
       {"deltaURadius", c.delta_u_radius},
       {"jointConfidence/value", c.joint_confidence.value}};
+  if (c.ledger) numbers.push_back({"ledger/familywiseConfidence", c.ledger->familywise_confidence});
   for (ConstantId id : kAllConstants) {
     const std::string n = std::string("constants/") + ConstantName(id);
     const ConstantBound& k = c.constant(id);
@@ -671,21 +683,30 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
                 "jointConfidence/value = " + value_text(joint) + " is not in (0, 1]");
   }
   // 5. joint: may not claim more than its composition of the five gives.
-  double composed = 1.0;
-  for (ConstantId id : kAllConstants) {
-    const double psi = c.constant(id).confidence;
-    if (c.joint_confidence.composition == JointComposition::kProduct) {
-      composed *= psi;
-    } else {
-      composed -= 1.0 - psi;
-    }
-  }
+  std::vector<double> confidences;
+  for (ConstantId id : kAllConstants) confidences.push_back(c.constant(id).confidence);
+  const double composed = safed::JointConfidence(
+      confidences, c.joint_confidence.composition == JointComposition::kProduct
+                       ? Composition::kIndependent
+                       : Composition::kBonferroni);
   constexpr double kRelativeTolerance = 1e-12;  // round-off of five products or sums
   if (joint > composed * (1 + kRelativeTolerance)) {
     return fail(ValueProblem::kJointInconsistent,
                 "jointConfidence/value = " + value_text(joint) + " exceeds the " +
                     CompositionName(c.joint_confidence.composition) + " of the five confidences (" +
                     value_text(composed) + ")");
+  }
+  if (c.ledger) {
+    const double f = c.ledger->familywise_confidence;
+    if (!(f >= 0 && f <= 1)) {
+      return fail(ValueProblem::kConfidence,
+                  "ledger/familywiseConfidence = " + value_text(f) + " is not in [0, 1]");
+    }
+    if (f > joint) {
+      return fail(ValueProblem::kJointInconsistent,
+                  "ledger/familywiseConfidence = " + value_text(f) +
+                      " exceeds the joint confidence " + value_text(joint));
+    }
   }
   return ValueCheck{};
 }

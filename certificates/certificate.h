@@ -3,7 +3,7 @@
 //
 //   {"_type": "https://in-toto.io/Statement/v1",
 //    "subject": [{"name": "<file path in the bundle>", "digest": {"sha256": "<hex>"}}, ...],
-//    "predicateType": "https://safed.dev/certificate/v4",
+//    "predicateType": "https://safed.dev/certificate/v5",
 //    "predicate": <Certificate>}
 //
 // The predicate (member names camelCase, as in-toto's):
@@ -14,7 +14,8 @@
 //   constants {phi, C1bar, delta_u, L_Thetaw, lambda_min_M}, each
 //   {value, sense, confidence, method, samplePlan: null | {numSamples, numBatches, batchSize,
 //   sampler}, gev: null | {mu, sigma, xi}, gofPValue: null | number, seed: null | "<decimal>"},
-//   jointConfidence {value, composition: "product" | "bonferroni", note}, seed "<decimal>".
+//   jointConfidence {value, composition: "product" | "bonferroni", note}, seed "<decimal>",
+//   ledger: null | {attempt, chainHead, familywiseConfidence, modelDigest}.
 // Seeds are decimal strings: JSON numbers are doubles in RFC 8785 and cannot hold every
 // uint64. The GEV parameters use Coles' sign convention (xi < 0: bounded maximum).
 // deltaURadius (v3): delta_u bounds ||u_fb|| / ||x - x*|| only over the pairs it was sampled on,
@@ -35,6 +36,11 @@
 // and tubeProjections are that box itself, eta = 1). A planner or controller refuses a
 // certificate made for another controller than its bundle's.
 //
+// ledger (v5; certificates/ledger.h): when the attempt was recorded in an attempt ledger, its
+// attempt number on the model digest, the ledger's chain head after its line, and the
+// family-wise confidence over the attempts so far (at most jointConfidence). A gate given the
+// ledger finds the line by its chain head and checks it against the certificate.
+//
 // Reading is strict: every member required, none unknown (duplicates are refused earlier, by
 // ParseStrictJson), types and formats checked; errors are InputError naming the JSON path
 // ("predicate/constants/phi/value"). Value ranges (C1bar < 0, ...) are NOT checked by the
@@ -53,7 +59,7 @@
 namespace safed::certificates {
 
 inline constexpr char kStatementType[] = "https://in-toto.io/Statement/v1";
-inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v4";
+inline constexpr char kPredicateType[] = "https://safed.dev/certificate/v5";
 inline constexpr char kPredicateTypePrefix[] = "https://safed.dev/certificate/";
 inline constexpr char kPayloadType[] = "application/vnd.in-toto+json";
 
@@ -140,6 +146,13 @@ struct CertifiedProjections {  // per unit Riemannian distance eta (flat_gain: t
 // The predicate's tubeProjections member (null when absent).
 nlohmann::json ProjectionsToJson(const std::optional<CertifiedProjections>& projections);
 
+struct LedgerRecord {
+  std::int64_t attempt = 0;          // >= 1
+  std::string chain_head;            // sha256 hex: the ledger's head after this attempt
+  double familywise_confidence = 0;  // in [0, jointConfidence]
+  std::string model_digest;          // sha256 hex (certificates/ledger.h ModelDigest)
+};
+
 struct Certificate {
   std::string certificate_id;
   std::int64_t serial = 0;  // >= 1
@@ -159,6 +172,7 @@ struct Certificate {
   std::array<ConstantBound, kNumConstants> constants;  // indexed by ConstantId
   JointConfidence joint_confidence;
   std::uint64_t seed = 0;
+  std::optional<LedgerRecord> ledger;  // set when the attempt was recorded in a ledger
 
   ConstantBound& constant(ConstantId id) { return constants[static_cast<int>(id)]; }
   const ConstantBound& constant(ConstantId id) const { return constants[static_cast<int>(id)]; }
@@ -197,7 +211,8 @@ enum class ValueProblem {
   kOutOfRange,         // projections inconsistent with the controller, C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0, deltaURadius <= 0,
                        // GEV sigma <= 0, an empty box, notBefore >= expiresAt ...
   kConfidence,         // a confidence outside (0, 1] or a p-value outside [0, 1]
-  kJointInconsistent,  // the joint confidence exceeds what its composition gives
+  kJointInconsistent,  // the joint confidence exceeds what its composition gives, or the
+                       // family-wise confidence exceeds the joint one
 };
 
 struct ValueCheck {

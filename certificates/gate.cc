@@ -10,6 +10,7 @@
 
 #include "certificates/canonical_json.h"
 #include "certificates/dsse.h"
+#include "certificates/ledger.h"
 #include "certificates/rfc3339.h"
 #include "common/error.h"
 #include "common/file_io.h"
@@ -26,18 +27,53 @@ GateVerdict Fail(GateVerdict v, GateCheck check, std::string message) {
   return v;
 }
 
-bool IsHex64(const std::string& s) {
-  return s.size() == 64 && std::all_of(s.begin(), s.end(), [](char c) {
-           return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
-         });
-}
-
 bool BoxValid(const std::vector<double>& lo, const std::vector<double>& hi, bool allow_empty) {
   if (lo.size() != hi.size() || (!allow_empty && lo.empty())) return false;
   for (size_t i = 0; i < lo.size(); ++i) {
     if (!std::isfinite(lo[i]) || !std::isfinite(hi[i]) || lo[i] > hi[i]) return false;
   }
   return true;
+}
+
+// The certificate's attempt found in the ledger and matching it, and the ledger policy met.
+std::pair<GateCheck, std::string> CheckLedger(const Certificate& c, const LedgerPolicy& policy) {
+  Ledger ledger;
+  try {
+    ledger = ParseLedger(policy.bytes, policy.name);
+  } catch (const InputError& e) {
+    return {GateCheck::kLedgerInvalid, e.what()};
+  }
+  if (!c.ledger) return {GateCheck::kLedgerMissing, "the certificate records no ledger attempt"};
+  const LedgerRecord& r = *c.ledger;
+  const LedgerEntry* e = ledger.Find(r.chain_head);
+  if (e == nullptr) {
+    return {GateCheck::kLedgerHeadNotFound,
+            "chain head " + r.chain_head + " is not in " + policy.name + " (" +
+                std::to_string(ledger.entries.size()) +
+                " lines): its line was cut off, or this is another ledger"};
+  }
+  const LedgerAttempt& a = e->attempt;
+  const bool same = a.model_digest == r.model_digest && e->attempt_number == r.attempt &&
+                    e->familywise_confidence == r.familywise_confidence &&
+                    a.joint_confidence == c.joint_confidence.value && a.seed == c.seed &&
+                    a.validation_sha256 == c.validation_data.sha256 && a.time == c.issued_at &&
+                    a.verdict == AttemptVerdict::kCertified;
+  if (!same) {
+    return {GateCheck::kLedgerEntryMismatch,
+            "line " + std::to_string(e->index) + " of " + policy.name +
+                " does not record this certificate's attempt: " + e->line};
+  }
+  if (policy.require_first_attempt && r.attempt != 1) {
+    return {GateCheck::kAttemptNotFirst,
+            "attempt " + std::to_string(r.attempt) + " on this model; attempt 1 is required"};
+  }
+  if (r.familywise_confidence < policy.min_familywise_confidence) {
+    return {GateCheck::kFamilywiseBelowPolicy,
+            "family-wise confidence " + FormatDouble(r.familywise_confidence) + " after " +
+                std::to_string(r.attempt) + " attempts is below the required " +
+                FormatDouble(policy.min_familywise_confidence)};
+  }
+  return {GateCheck::kNone, ""};
 }
 
 // Signature stage shared by the gate and the inspection: the pinned key that verifies every
@@ -141,6 +177,18 @@ const char* GateCheckName(GateCheck check) {
       return "joint_confidence_inconsistent";
     case GateCheck::kConfidenceBelowPolicy:
       return "confidence_below_policy";
+    case GateCheck::kLedgerInvalid:
+      return "ledger_invalid";
+    case GateCheck::kLedgerMissing:
+      return "ledger_missing";
+    case GateCheck::kLedgerHeadNotFound:
+      return "ledger_head_not_found";
+    case GateCheck::kLedgerEntryMismatch:
+      return "ledger_entry_mismatch";
+    case GateCheck::kAttemptNotFirst:
+      return "attempt_not_first";
+    case GateCheck::kFamilywiseBelowPolicy:
+      return "familywise_below_policy";
     case GateCheck::kRegionNotBox:
       return "region_not_box";
     case GateCheck::kRegionOutsideDomain:
@@ -170,7 +218,7 @@ bool GatePolicy::IsValid(std::string* error) const {
   }
   std::set<std::string> names;
   for (const ModelFileDigest& f : model_files) {
-    if (!IsValidSubjectName(f.name) || !IsHex64(f.sha256) || !names.insert(f.name).second) {
+    if (!IsValidSubjectName(f.name) || !IsSha256Hex(f.sha256) || !names.insert(f.name).second) {
       *error = "model file '" + f.name + "': invalid or repeated name, or not a sha256 hex";
       return false;
     }
@@ -182,6 +230,11 @@ bool GatePolicy::IsValid(std::string* error) const {
   if (region && (!BoxValid(region->x_lower, region->x_upper, /*allow_empty=*/false) ||
                  !BoxValid(region->u_lower, region->u_upper, /*allow_empty=*/true))) {
     *error = "requested region is not a finite box with lower <= upper";
+    return false;
+  }
+  if (ledger && !(ledger->min_familywise_confidence >= 0 && ledger->min_familywise_confidence <= 1)) {
+    *error = "ledger min_familywise_confidence " + FormatDouble(ledger->min_familywise_confidence) +
+             " is not in [0, 1]";
     return false;
   }
   if (max_envelope_bytes == 0) {
@@ -308,7 +361,12 @@ GateVerdict CheckCertificate(std::string_view envelope_bytes, const GatePolicy& 
                 "joint confidence " + FormatDouble(c.joint_confidence.value) +
                     " is below the required " + FormatDouble(policy.min_confidence));
   }
-  // 10. the requested operating region inside the certified domain
+  // 10. recorded in the caller's attempt ledger
+  if (policy.ledger) {
+    const auto [check, message] = CheckLedger(c, *policy.ledger);
+    if (check != GateCheck::kNone) return Fail(v, check, message);
+  }
+  // 11. the requested operating region inside the certified domain
   if (policy.region) {
     if (!c.domain.box) {
       return Fail(v, GateCheck::kRegionNotBox,

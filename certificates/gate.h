@@ -19,7 +19,7 @@
 //   payload_malformed         the payload is not JSON (or nested too deeply)
 //   payload_not_canonical     the payload bytes are not their own RFC 8785 form
 //   statement_type            _type is not "https://in-toto.io/Statement/v1"
-//   predicate_type            predicateType is not "https://safed.dev/certificate/v3"
+//   predicate_type            predicateType is not "https://safed.dev/certificate/v5"
 //                             (another version of this project's format included)
 //   certificate_schema        a member missing, unknown, of the wrong type or format
 //   subject_missing           a model file the caller checks is not among the subjects
@@ -37,6 +37,16 @@
 //   confidence_out_of_range   a confidence outside (0, 1] or a p-value outside [0, 1]
 //   joint_confidence_inconsistent  the joint confidence exceeds its stated composition
 //   confidence_below_policy   jointConfidence.value < policy.min_confidence
+//   ledger_invalid            (policy.ledger only) the given attempt ledger does not hold: a
+//                             line edited, removed, reordered or cut (certificates/ledger.h)
+//   ledger_missing            the certificate records no ledger attempt
+//   ledger_head_not_found     no line of the ledger has the certificate's chain head (its line
+//                             was cut off the end, or the ledger is another one)
+//   ledger_entry_mismatch     the line differs from the certificate (model digest, attempt,
+//                             family-wise or joint confidence, seed, validation digest, time,
+//                             or a verdict other than certified)
+//   attempt_not_first         policy.ledger requires attempt 1 and the certificate's is later
+//   familywise_below_policy   the family-wise confidence is below the policy's minimum
 //   region_not_box            a region was requested but the domain is not a box
 //   region_outside_domain     the requested state (and input) box is not inside D's box
 // Deny by default: a verdict is valid only when every check ran and passed.
@@ -82,6 +92,12 @@ enum class GateCheck {
   kConfidenceOutOfRange,
   kJointConfidenceInconsistent,
   kConfidenceBelowPolicy,
+  kLedgerInvalid,
+  kLedgerMissing,
+  kLedgerHeadNotFound,
+  kLedgerEntryMismatch,
+  kAttemptNotFirst,
+  kFamilywiseBelowPolicy,
   kRegionNotBox,
   kRegionOutsideDomain,
 };
@@ -103,6 +119,14 @@ struct RequestedRegion {
   std::vector<double> u_lower, u_upper;
 };
 
+// An attempt ledger the certificate must be recorded in (certificates/ledger.h).
+struct LedgerPolicy {
+  std::string bytes;  // the ledger file's bytes as the caller read them
+  std::string name;   // names it in messages (e.g. its path)
+  bool require_first_attempt = false;
+  double min_familywise_confidence = 0;  // in [0, 1]
+};
+
 struct GatePolicy {
   std::vector<PublicKey> trusted_keys;       // pinned; at least one
   double min_confidence = -1;                // required joint confidence, in [0, 1]; must be set
@@ -111,6 +135,7 @@ struct GatePolicy {
   // When true, `model_files` is the whole bundle: every subject must be among them too.
   bool model_files_complete = false;
   std::optional<RequestedRegion> region;
+  std::optional<LedgerPolicy> ledger;  // when set, the certificate must be in this ledger
   std::size_t max_envelope_bytes = std::size_t{1} << 20;  // 1 MiB
 
   bool IsValid(std::string* error) const;

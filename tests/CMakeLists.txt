@@ -49,7 +49,8 @@ endif()
 # Certificates: canonical JSON, DSSE/Ed25519 vectors, the validity gate and its
 # security tests, and the certificate CLI.
 safed_add_test(test_certificates
-  certificates/test_canonical_json.cc certificates/test_dsse.cc certificates/test_gate.cc)
+  certificates/test_canonical_json.cc certificates/test_dsse.cc certificates/test_gate.cc
+  certificates/test_ledger.cc)
 target_link_libraries(test_certificates PRIVATE safed::certificates PkgConfig::SODIUM)
 target_include_directories(test_certificates PRIVATE ${PROJECT_SOURCE_DIR})
 

@@ -23,6 +23,20 @@ TEST(Sha256, Fips180Vectors) {
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
 }
 
+TEST(Sha256, IsSha256HexAcceptsOnlyWhatSha256HexWrites) {
+  const std::string d = Sha256Hex("abc");
+  EXPECT_TRUE(IsSha256Hex(d));
+  EXPECT_FALSE(IsSha256Hex(d.substr(1)));
+  EXPECT_FALSE(IsSha256Hex(d + "0"));
+  std::string upper = d;
+  upper[0] = 'B';
+  EXPECT_FALSE(IsSha256Hex(upper));
+  std::string g = d;
+  g[5] = 'g';
+  EXPECT_FALSE(IsSha256Hex(g));
+  EXPECT_FALSE(IsSha256Hex(""));
+}
+
 TEST(FormatDouble, ShortestRoundTrip) {
   EXPECT_EQ(FormatDouble(0.1), "0.1");
   EXPECT_EQ(FormatDouble(-3e-7), "-3e-07");

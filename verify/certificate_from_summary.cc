@@ -109,6 +109,7 @@ cert::Certificate CertificateFromSummary(const ModelBundle& model, const Trusted
                         "product of the five confidences: independent sample streams per constant; "
                         "exact constants count 1"};
   c.seed = o.seed;
+  c.ledger = o.ledger;
   c.certificate_id = cert::MakeCertificateId(c, subjects);
   return c;
 }

@@ -10,12 +10,14 @@
 //   CertificateFromSummary  the predicate: validity window, validation data, domain (spec, and
 //                           the box when D is one), lambda, the five constants (an "exact"
 //                           constant has no sample plan, GEV, p-value or seed), the joint
-//                           confidence as a product, the seed, and a content-derived id.
+//                           confidence as a product, the seed, the ledger record when
+//                           given, and a content-derived id.
 // Never builds a certificate from a summary that is not kCertified (SAFED_CHECK): a refused
 // model gets no certificate.
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,6 +36,8 @@ struct CertificateIssueOptions {
   int valid_days = 30;            // in [1, 36500]
   std::uint64_t seed = 1;         // the certification seed (CertifyOptions::seed)
   std::string tool_version;       // "safed 0.1.0"
+  // The attempt's line in an attempt ledger (certificates/ledger.h), when one is kept.
+  std::optional<certificates::LedgerRecord> ledger;
   bool IsValid(std::string* error) const;
 };
 

@@ -11,7 +11,7 @@
 #include "controller/flat_tube.h"
 #include "controller/tube_shape.h"
 #include "verify/ccm.h"
-#include "verify/evt/confidence.h"
+#include "common/confidence.h"
 #include "verify/evt/endpoint_bound.h"
 #include "verify/evt/gev.h"
 #include "verify/evt/gof.h"
@@ -489,7 +489,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     confidences.push_back(c.confidence);
     if (!c.certified) s.reasons.push_back(c.name + ": " + c.reason);
   }
-  s.joint_confidence = evt::JointConfidence(confidences, evt::Composition::kIndependent);
+  s.joint_confidence = JointConfidence(confidences, Composition::kIndependent);
   const ConstantEstimate& c1 = s.constant("C1bar");
   if (c1.certified && !(c1.value < 0)) {
     s.reasons.push_back("C1bar: " + FormatDoubleOrInf(c1.value) +

@@ -54,25 +54,32 @@ class Bundle:
 
 
 def certify(model, validation, key, out, *, confidence=None, seed=1, threads=2, plans=(),
-            phi_batches=None, delta_u_radius=None, report="", valid_days=30, issued_at=""):
+            phi_batches=None, delta_u_radius=None, report="", valid_days=30, issued_at="",
+            ledger=""):
     """``safed certify`` with the same options; returns its summary as a dict (``status``,
     ``constants``, ``reasons``, ..., plus ``certified``, ``certificate_id`` and
     ``brief_report``). The certificate is written to ``out`` only when certified; a refusal is
-    a summary with ``certified`` false, not an exception."""
+    a summary with ``certified`` false, not an exception. With ``ledger`` (a file path) the
+    attempt is appended to that attempt ledger and ``ledger`` in the result gives its line
+    (``index``, ``attempt``, ``familywise_confidence``, ``chain_head``)."""
     d = _core.certify_defaults
     return _core.certify(
         str(model), str(validation), str(key), str(out),
         d["confidence"] if confidence is None else float(confidence), int(seed), int(threads),
         [str(p) for p in plans], d["phi_batches"] if phi_batches is None else int(phi_batches),
         d["delta_u_radius"] if delta_u_radius is None else float(delta_u_radius),
-        str(report), int(valid_days), str(issued_at))
+        str(report), int(valid_days), str(issued_at), str(ledger))
 
 
-def verify_certificate(cert, trust, *, model="", min_confidence=0.0, now=""):
+def verify_certificate(cert, trust, *, model="", min_confidence=0.0, now="", ledger="",
+                       require_first_attempt=False, min_familywise_confidence=0.0):
     """``safed cert verify --json``: the gate's verdict as a dict (``valid``, ``check``,
-    ``message``, the constants when valid). ``trust``: public key files."""
+    ``message``, the constants when valid). ``trust``: public key files. ``ledger``: require
+    the certificate's attempt in that attempt ledger (optionally attempt 1, or a family-wise
+    confidence of at least ``min_familywise_confidence``)."""
     return _core.verify_certificate(str(cert), [str(t) for t in trust], str(model),
-                                    float(min_confidence), str(now))
+                                    float(min_confidence), str(now), str(ledger),
+                                    bool(require_first_attempt), float(min_familywise_confidence))
 
 
 def plan(model, scenario, out, *, cert="", trust=(), planner="safed", seed=1, max_iterations=0,

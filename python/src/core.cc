@@ -81,12 +81,13 @@ class Bundle {
 py::dict Certify(const std::string& model, const std::string& validation, const std::string& key,
                  const std::string& out, double confidence, std::uint64_t seed, int threads,
                  const std::vector<std::string>& plans, std::int64_t phi_batches, double delta_u_radius,
-                 const std::string& report, int valid_days, const std::string& issued_at) {
+                 const std::string& report, int valid_days, const std::string& issued_at,
+                 const std::string& ledger) {
   safed::cli::CertifyArgs a;
   a.model = model, a.validation = validation, a.key = key, a.out = out, a.report = report;
   a.confidence = confidence, a.seed = seed, a.threads = threads, a.plans = plans;
   a.phi_batches = phi_batches, a.delta_u_radius = delta_u_radius, a.valid_days = valid_days;
-  a.issued_at = issued_at;
+  a.issued_at = issued_at, a.ledger = ledger;
   safed::cli::CertifyOutcome o;
   {
     py::gil_scoped_release release;  // the sampling threads run without the interpreter
@@ -96,13 +97,21 @@ py::dict Certify(const std::string& model, const std::string& validation, const 
   d["certified"] = o.certified;
   d["certificate_id"] = o.certificate_id;
   d["brief_report"] = o.brief_report;
+  if (o.ledger_entry) {
+    d["ledger"] = py::dict(py::arg("index") = o.ledger_entry->index,
+                           py::arg("attempt") = o.ledger_entry->attempt_number,
+                           py::arg("familywise_confidence") = o.ledger_entry->familywise_confidence,
+                           py::arg("chain_head") = o.ledger_entry->head);
+  }
   return d;
 }
 
 py::object Verify(const std::string& cert, const std::vector<std::string>& trust, const std::string& model,
-                  double min_confidence, const std::string& now) {
+                  double min_confidence, const std::string& now, const std::string& ledger,
+                  bool require_first_attempt, double min_familywise_confidence) {
   safed::cli::VerifyArgs a;
   a.cert = cert, a.trust = trust, a.model_dir = model, a.min_confidence = min_confidence, a.now = now;
+  a.ledger = {ledger, require_first_attempt, min_familywise_confidence};
   nlohmann::json j;
   {
     py::gil_scoped_release release;  // hashes the model folder
@@ -172,9 +181,11 @@ PYBIND11_MODULE(_safed_core, m) {
       .def("dual_metric", &Bundle::DualMetric, py::arg("x"));
   m.def("certify", &Certify, py::arg("model"), py::arg("validation"), py::arg("key"), py::arg("out"),
         py::arg("confidence"), py::arg("seed"), py::arg("threads"), py::arg("plans"), py::arg("phi_batches"),
-        py::arg("delta_u_radius"), py::arg("report"), py::arg("valid_days"), py::arg("issued_at"));
+        py::arg("delta_u_radius"), py::arg("report"), py::arg("valid_days"), py::arg("issued_at"),
+        py::arg("ledger"));
   m.def("verify_certificate", &Verify, py::arg("cert"), py::arg("trust"), py::arg("model"),
-        py::arg("min_confidence"), py::arg("now"));
+        py::arg("min_confidence"), py::arg("now"), py::arg("ledger"), py::arg("require_first_attempt"),
+        py::arg("min_familywise_confidence"));
   m.def("plan", &Plan, py::arg("model"), py::arg("scenario"), py::arg("cert"), py::arg("trust"), py::arg("out"),
         py::arg("planner"), py::arg("seed"), py::arg("max_iterations"), py::arg("keep_tree"), py::arg("now"),
         py::arg("min_confidence"));

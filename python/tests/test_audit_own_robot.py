@@ -195,9 +195,17 @@ class AuditYourOwnRobot(unittest.TestCase):
         """Certify, verify and check through safed.core: the CLI's numbers, to the bit."""
         pub = self.path("k.pub")
         cli = json.loads(run("cert", "verify", cert, "--model", model, "--trust", pub, "--json").stdout)
+        ledger = self.path("attempts.jsonl")
         s = core.certify(model, self.path("val.csv"), self.path("k.key"), self.path("cert_py.json"),
-                         seed=3, delta_u_radius=5, phi_batches=250)
+                         seed=3, delta_u_radius=5, phi_batches=250, ledger=ledger)
         self.assertTrue(s["certified"], s["brief_report"])
+        self.assertEqual((s["ledger"]["index"], s["ledger"]["attempt"]), (1, 1))
+        first = core.verify_certificate(self.path("cert_py.json"), [pub], ledger=ledger,
+                                        require_first_attempt=True)
+        self.assertTrue(first["valid"], first)
+        self.assertEqual(first["ledger"]["chainHead"], s["ledger"]["chain_head"])
+        unrecorded = core.verify_certificate(cert, [pub], ledger=ledger)
+        self.assertEqual(unrecorded["check"], "ledger_missing")
         self.assertEqual(s["status"], "certified")
         by_name = {name: c["value"] for name, c in s["constants"].items()}
         self.assertEqual(by_name, cli["constants"])  # exact: the same code on the same draws

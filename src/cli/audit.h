@@ -7,9 +7,11 @@
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "certificates/ledger.h"
 #include "cli/gate_options.h"
 #include "verify/certify.h"
 
@@ -17,6 +19,7 @@ namespace safed::cli {
 
 struct CertifyArgs {
   std::string model, validation, key, out, report;
+  std::string ledger;  // attempt ledger to append to (certificates/ledger.h); empty: none
   double confidence = 0.99;
   std::uint64_t seed = 1;
   int valid_days = 30;
@@ -32,10 +35,12 @@ struct CertifyOutcome {
   std::string brief_report;  // what `safed certify` prints
   bool certified = false;
   std::string certificate_id;  // of the certificate written to args.out (certified only)
+  std::optional<certificates::LedgerEntry> ledger_entry;  // the line appended to args.ledger
 };
 
-// `safed certify`: the summary, the report (args.report, in both outcomes) and, when every
-// constant is certified, the signed certificate at args.out. `on_summary`, when given, sees
+// `safed certify`: the summary, the attempt's line in args.ledger (in both outcomes, before
+// any other file is written), the report (args.report, in both outcomes) and, when every
+// constant is certified, the signed certificate at args.out (which records the line). `on_summary`, when given, sees
 // the outcome as soon as the statistics are done, before any file is written (the CLI prints
 // the brief report then, so that a failed write does not lose it).
 CertifyOutcome CertifyAndSign(const CertifyArgs& args,
@@ -48,6 +53,7 @@ struct VerifyArgs {
   bool json = false;
   double min_confidence = 0;
   std::string now;
+  LedgerArgs ledger;
 };
 
 // `safed cert verify --json`: the gate's verdict ({"valid", "check", "message", ...; the

@@ -87,10 +87,28 @@ Verdict RunGate(const VerifyArgs& args) {
     if (policy.model_files.empty()) throw InputError("model bundle has no files", "--model");
     policy.model_files_complete = true;  // DIR is the whole bundle: exactly the subjects
   }
+  policy.ledger = LedgerPolicyOf(args.ledger);
   std::string error;
   if (!policy.IsValid(&error)) throw InputError(error, "command line");
   r.v = certificates::CheckCertificate(ReadCertificateFile(args.cert), policy);
   return r;
+}
+
+nlohmann::json LedgerJson(const Certificate& c) {
+  if (!c.ledger) return nullptr;
+  return {{"attempt", c.ledger->attempt},
+          {"chainHead", c.ledger->chain_head},
+          {"familywiseConfidence", c.ledger->familywise_confidence},
+          {"modelDigest", c.ledger->model_digest}};
+}
+
+// "attempt 2 on model <digest>, family-wise confidence 0.94 (ledger chain head <hex>)", or
+// that no ledger recorded it.
+std::string LedgerText(const Certificate& c) {
+  if (!c.ledger) return "none: the attempts on this model were not recorded";
+  return "attempt " + std::to_string(c.ledger->attempt) + " on model " + c.ledger->model_digest +
+         ", family-wise confidence " + FormatDouble(c.ledger->familywise_confidence) +
+         " (ledger chain head " + c.ledger->chain_head + ")";
 }
 
 nlohmann::json VerdictJson(const VerifyArgs& args, const Verdict& r) {
@@ -118,6 +136,7 @@ nlohmann::json VerdictJson(const VerifyArgs& args, const Verdict& r) {
     out["controller"] = certificates::CertifiedControllerName(c.controller);
     out["disturbanceRoute"] = certificates::DisturbanceRouteName(c.disturbance_route);
     if (c.projections) out["tubeProjections"] = certificates::ProjectionsToJson(c.projections);
+    out["ledger"] = LedgerJson(c);
   }
   return out;
 }
@@ -142,6 +161,8 @@ void RunVerify(const VerifyArgs& args) {
     std::printf("  joint confidence %s (required %s)\n",
                 FormatDouble(c.joint_confidence.value).c_str(),
                 FormatDouble(args.min_confidence).c_str());
+    std::printf("  attempts      %s%s\n", LedgerText(c).c_str(),
+                args.ledger.ledger.empty() ? "" : (", found in " + args.ledger.ledger).c_str());
     if (args.model_dir.empty()) {
       std::printf("  model files NOT checked (no --model DIR): the certificate names %zu\n",
                   v.statement->subjects.size());
@@ -245,6 +266,7 @@ void RunShow(const ShowArgs& args) {
                   ? "product"
                   : "bonferroni",
               Safe(c.joint_confidence.note).c_str());
+  std::printf("attempts %s\n", LedgerText(c).c_str());
   std::printf("model files (%zu)\n", s.subjects.size());
   for (const auto& sub : s.subjects) {
     std::printf("  %s  %s\n", sub.sha256.c_str(), Safe(sub.name).c_str());
@@ -291,6 +313,7 @@ void RegisterCertCommands(CLI::App& app) {
       ->check(CLI::Range(0.0, 1.0));
   verify->add_option("--now", verify_args->now,
                      "Check the validity window at this time (YYYY-MM-DDTHH:MM:SSZ; default: now)");
+  AddLedgerOptions(verify, &verify_args->ledger);
   verify->callback([verify_args] { RunVerify(*verify_args); });
 
   auto show_args = std::make_shared<ShowArgs>();

@@ -11,7 +11,9 @@
 #include <string>
 #include <vector>
 
+#include "certificates/canonical_json.h"
 #include "certificates/gate.h"
+#include "certificates/ledger.h"
 #include "certificates/signing.h"
 #include "certificates/rfc3339.h"
 #include "cli/audit.h"
@@ -75,6 +77,31 @@ nlohmann::json Provenance(const ModelBundle& model, const CertifyArgs& args,
           {"tool_version", std::string("safed ") + SAFED_VERSION}};
 }
 
+// The digest of the bundle's manifest as loaded (certificates/ledger.h ModelDigest).
+std::string ModelDigestOf(const ModelBundle& model, const std::string& dir) {
+  const std::string path = dir + "/model.json";
+  const std::string bytes = ReadFileBytes(path);
+  if (Sha256Hex(bytes) != model.manifest_sha256) {
+    throw InputError("model.json changed since the bundle was loaded", path);
+  }
+  return cert::ModelDigest(cert::ParseStrictJsonOrThrow(bytes, path));
+}
+
+// The attempt's line, appended before any other output so that no attempt goes unrecorded.
+cert::LedgerEntry RecordAttempt(const CertifyArgs& args, const std::string& model_digest,
+                                const CertifySummary& s, const std::string& validation_sha,
+                                std::int64_t issued_at) {
+  cert::LedgerAttempt a;
+  a.model_digest = model_digest;
+  a.time = cert::FormatRfc3339Utc(issued_at);
+  a.seed = args.seed;
+  a.validation_sha256 = validation_sha;
+  a.joint_confidence = s.joint_confidence;
+  a.verdict = s.status == CertifyStatus::kCertified ? cert::AttemptVerdict::kCertified
+                                                    : cert::AttemptVerdict::kRefused;
+  return cert::AppendToLedger(args.ledger, a);
+}
+
 }  // namespace
 
 CertifyOutcome CertifyAndSign(const CertifyArgs& args,
@@ -94,6 +121,17 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   if (inside_model(args.out)) throw InputError("the certificate may not be written inside the bundle", args.out);
   if (!args.report.empty() && inside_model(args.report)) {
     throw InputError("the report may not be written inside the bundle", args.report);
+  }
+  if (!args.ledger.empty() && inside_model(args.ledger)) {
+    throw InputError("the ledger may not be kept inside the bundle", args.ledger);
+  }
+  // Read and check the ledger and the model's digest before the work, so that a broken ledger
+  // fails fast.
+  std::string model_digest;
+  if (!args.ledger.empty()) {
+    CheckWritablePath(args.ledger);
+    cert::ReadLedgerFile(args.ledger);
+    model_digest = ModelDigestOf(model, args.model);
   }
   const auto subjects = BundleSubjects(model, args.model);
   if (args.valid_days < 1 || args.valid_days > 36500) {
@@ -118,8 +156,11 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   CertifyOutcome outcome;
   outcome.summary = CertifySummaryToJson(s);
   outcome.brief_report = s.BriefReport();
-  if (on_summary) on_summary(outcome);
   const std::string validation_sha = Sha256HexOfFile(args.validation);
+  if (!args.ledger.empty()) {
+    outcome.ledger_entry = RecordAttempt(args, model_digest, s, validation_sha, issued_at);
+  }
+  if (on_summary) on_summary(outcome);
   if (!args.report.empty()) {
     WriteFileAtomic(args.report, reports::RenderCertificationReport(
                                      CertifySummaryToJson(s), Provenance(model, args, validation_sha)));
@@ -127,8 +168,13 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
 
   if (s.status != CertifyStatus::kCertified) return outcome;
 
-  const CertificateIssueOptions io{Basename(args.validation), validation_sha, issued_at,
-                                   args.valid_days, args.seed, std::string("safed ") + SAFED_VERSION};
+  CertificateIssueOptions io{Basename(args.validation), validation_sha, issued_at,
+                             args.valid_days, args.seed, std::string("safed ") + SAFED_VERSION,
+                             std::nullopt};
+  if (outcome.ledger_entry) {
+    const cert::LedgerEntry& e = *outcome.ledger_entry;
+    io.ledger = cert::LedgerRecord{e.attempt_number, e.head, e.familywise_confidence, model_digest};
+  }
   const cert::Certificate c = CertificateFromSummary(model, domain, s, subjects, io, key);
   WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
   outcome.certified = true;
@@ -138,9 +184,20 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
 
 namespace {
 
+void PrintOutcome(const CertifyArgs& args, const CertifyOutcome& r) {
+  std::printf("%s", r.brief_report.c_str());
+  if (!r.ledger_entry) return;
+  const cert::LedgerEntry& e = *r.ledger_entry;
+  std::printf("ledger %s: line %lld, attempt %lld on this model, family-wise confidence %s "
+              "(chain head %s)\n",
+              args.ledger.c_str(), static_cast<long long>(e.index),
+              static_cast<long long>(e.attempt_number), FormatDouble(e.familywise_confidence).c_str(),
+              e.head.c_str());
+}
+
 void RunCertify(const CertifyArgs& args) {
   const CertifyOutcome o =
-      CertifyAndSign(args, [](const CertifyOutcome& r) { std::printf("%s", r.brief_report.c_str()); });
+      CertifyAndSign(args, [&args](const CertifyOutcome& r) { PrintOutcome(args, r); });
   if (!o.certified) {
     std::string reasons;
     for (const auto& r : o.summary.at("reasons")) reasons += (reasons.empty() ? "" : "; ") + r.get<std::string>();
@@ -162,6 +219,10 @@ void RegisterCertifyCommand(CLI::App& app) {
   c->add_option("--confidence", args->confidence, "psi per constant")->capture_default_str();
   c->add_option("--seed", args->seed, "Seed of every sample stream (recorded)")->capture_default_str();
   c->add_option("--report", args->report, "HTML report, written in both outcomes");
+  c->add_option("--ledger", args->ledger,
+                "Attempt ledger (JSON lines, created when missing): every attempt on the model is "
+                "appended, and the certificate states its attempt number and family-wise "
+                "confidence");
   c->add_option("--valid-days", args->valid_days, "Validity period")->capture_default_str();
   c->add_option("--issued-at", args->issued_at,
                  "Issue time (RFC 3339 UTC, e.g. 2026-12-13T00:00:00Z) instead of now, for "

@@ -58,6 +58,7 @@ void Run(const ExecuteArgs& a) {
   in.now_unix_s = a.now.empty() ? static_cast<std::int64_t>(std::time(nullptr))
                                 : certificates::ParseRfc3339Utc(a.now, "--now");
   in.min_confidence = a.min_confidence;
+  in.ledger = LedgerPolicyOf(a.ledger);
   in.terrain = ParseJackalTerrain(a.terrain, "--terrain");
 
   execute::ExecuteOptions o;

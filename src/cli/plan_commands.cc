@@ -75,7 +75,7 @@ Loaded Load(const CommonArgs& a, bool need_certificate, const char* why) {
     const std::int64_t now = a.now.empty() ? static_cast<std::int64_t>(std::time(nullptr))
                                            : certificates::ParseRfc3339Utc(a.now, "--now");
     l.admitted = AdmitCertificate(l.model, ReadFileBytes(a.cert), a.cert, keys, now,
-                                  a.min_confidence);
+                                  a.min_confidence, LedgerPolicyOf(a.ledger));
   }
   return l;
 }

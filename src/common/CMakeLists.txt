@@ -6,6 +6,7 @@ add_library(safed_common
   csv.cc
   sha256.cc
   progress.cc
+  confidence.cc
 )
 add_library(safed::common ALIAS safed_common)
 set_target_properties(safed_common PROPERTIES EXPORT_NAME common)

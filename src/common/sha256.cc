@@ -22,4 +22,12 @@ std::string Sha256Hex(std::string_view bytes) {
 
 std::string Sha256HexOfFile(const std::string& path) { return Sha256Hex(ReadFileBytes(path)); }
 
+bool IsSha256Hex(std::string_view text) {
+  if (text.size() != 64) return false;
+  for (char c : text) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
 }  // namespace safed

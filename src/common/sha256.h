@@ -8,6 +8,9 @@ namespace safed {
 
 std::string Sha256Hex(std::string_view bytes);
 
+// True when `text` is a digest as Sha256Hex writes it: 64 lowercase hex digits.
+bool IsSha256Hex(std::string_view text);
+
 // Digest of a whole file; throws InputError naming the path if it cannot be read.
 std::string Sha256HexOfFile(const std::string& path);
 

@@ -15,7 +15,7 @@ namespace {
 planner::AdmittedModel Admit(const ModelBundle& model, const CertifiedInputs& in) {
   if (in.trusted_keys.empty()) throw InputError("no trusted key", "--trust");
   return planner::AdmitCertificate(model, ReadFileBytes(in.certificate_path), in.certificate_path,
-                                   in.trusted_keys, in.now_unix_s, in.min_confidence);
+                                   in.trusted_keys, in.now_unix_s, in.min_confidence, in.ledger);
 }
 
 }  // namespace

@@ -25,6 +25,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "certificates/gate.h"
 #include "certificates/keys.h"
 #include "datasets/true_system.h"
 #include "execute/execute.h"
@@ -43,6 +44,7 @@ struct CertifiedInputs {
   std::vector<certificates::PublicKey> trusted_keys;
   std::int64_t now_unix_s = 0;  // when the certificate's validity window is checked
   double min_confidence = 0.0;
+  std::optional<certificates::LedgerPolicy> ledger;  // the attempt ledger to require, if any
   JackalTerrain terrain = JackalTerrain::kMixed;  // the jackal's floor
 };
 

@@ -102,8 +102,10 @@ std::optional<TubeProjections> AdmittedProjections(const ModelBundle& model, con
 AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& bytes,
                                const std::string& path,
                                const std::vector<cert::PublicKey>& trusted_keys,
-                               std::int64_t now_unix_s, double min_confidence) {
+                               std::int64_t now_unix_s, double min_confidence,
+                               const std::optional<cert::LedgerPolicy>& ledger) {
   cert::GatePolicy policy;
+  policy.ledger = ledger;
   policy.trusted_keys = trusted_keys;
   policy.min_confidence = min_confidence;
   policy.now_unix_s = now_unix_s;

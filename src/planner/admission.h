@@ -13,9 +13,11 @@
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "certificates/gate.h"
 #include "certificates/keys.h"
 #include "controller/tube.h"
 #include "domain/domain.h"
@@ -37,11 +39,13 @@ struct AdmittedModel {
 // required joint confidence). Throws CheckRefused("certificate invalid (<check>): <message>",
 // certificate_path) naming the failed gate check (or "system" for a certificate of another
 // system, "domain" for a certified domain that cannot be read), and InputError for an invalid
-// policy (no trusted key, confidence outside [0, 1]).
+// policy (no trusted key, confidence outside [0, 1]). `ledger`, when given, is the attempt
+// ledger the certificate must be recorded in (certificates/gate.h LedgerPolicy).
 AdmittedModel AdmitCertificate(const ModelBundle& model, const std::string& certificate_bytes,
                                const std::string& certificate_path,
                                const std::vector<certificates::PublicKey>& trusted_keys,
-                               std::int64_t now_unix_s, double min_confidence);
+                               std::int64_t now_unix_s, double min_confidence,
+                               const std::optional<certificates::LedgerPolicy>& ledger = {});
 
 // D = D_x x D_u from a domain spec {"x": REGION, "u": REGION} (domain/domain.h JSON): the
 // certificate's domain.spec or a bundle's model.json "domain". Throws InputError naming `where`.

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "common/sha256.h"
 #include "common/file_io.h"
 #include "certificates/strict_json.h"
 
@@ -40,14 +41,6 @@ const char* PlanStatusName(PlanStatus status) {
 
 namespace {
 
-bool IsHex64(const std::string& s) {
-  if (s.size() != 64) return false;
-  for (char c : s) {
-    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
-  }
-  return true;
-}
-
 json Row(const Eigen::MatrixXd& m, Eigen::Index i) {
   json r = json::array();
   for (Eigen::Index j = 0; j < m.cols(); ++j) r.push_back(m(i, j));
@@ -69,13 +62,13 @@ bool IsValidPlan(const Plan& p, std::string* error) {
   };
   const bool naive = p.planner == PlannerKind::kNaive;
   if (p.system.empty()) return fail("system: empty");
-  if (!IsHex64(p.model_sha256)) return fail("model.sha256: not a lowercase sha256 hex digest");
-  if (!IsHex64(p.scenario.sha256)) return fail("scenario.sha256: not a sha256 hex digest");
+  if (!IsSha256Hex(p.model_sha256)) return fail("model.sha256: not a lowercase sha256 hex digest");
+  if (!IsSha256Hex(p.scenario.sha256)) return fail("scenario.sha256: not a sha256 hex digest");
   if (p.certificate.has_value() == naive) {
     return fail(naive ? "certificate: a naive plan has no certificate"
                       : "certificate: required for a safed or unsafe plan");
   }
-  if (p.certificate && !IsHex64(p.certificate->sha256)) {
+  if (p.certificate && !IsSha256Hex(p.certificate->sha256)) {
     return fail("certificate.sha256: not a sha256 hex digest");
   }
   if (p.tube.has_value() == naive) {

@@ -14,7 +14,7 @@
 #include "common/error.h"
 #include "common/rng.h"
 #include "verify/evt/calibration.h"
-#include "verify/evt/confidence.h"
+#include "common/confidence.h"
 #include "verify/evt/endpoint_bound.h"
 #include "verify/evt/gev.h"
 #include "verify/evt/gev_fit.h"

@@ -107,16 +107,49 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   ASSERT_EQ(testing::RunSafed(certify + root + "/cert2.json").exit_code, 0);
   EXPECT_EQ(ReadFileBytes(root + "/cert.json"), ReadFileBytes(root + "/cert2.json"));
 
+  // An attempt ledger: every attempt is appended (refusals too, below), the certificate states
+  // its attempt number and family-wise confidence, and the gate can require them.
+  const std::string ledger = root + "/attempts.jsonl";
+  r = testing::RunSafed(certify + root + "/cert_l1.json --ledger " + ledger);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("line 1, attempt 1 on this model"), std::string::npos) << r.out;
+  r = testing::RunSafed(certify + root + "/cert_l2.json --ledger " + ledger);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("line 2, attempt 2 on this model, family-wise confidence"),
+            std::string::npos) << r.out;
+  r = testing::RunSafed("cert show " + root + "/cert_l2.json");
+  EXPECT_NE(r.out.find("attempts attempt 2 on model"), std::string::npos) << r.out;
+  const std::string verify = "cert verify --trust " + root + "/k.pub --ledger " + ledger + " ";
+  r = testing::RunSafed(verify + root + "/cert_l1.json --require-first-attempt");
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  testing::ExpectCliError(verify + root + "/cert_l2.json --require-first-attempt", 3,
+                          "attempt_not_first");
+  testing::ExpectCliError(verify + root + "/cert_l2.json --min-familywise-confidence 0.99", 3,
+                          "familywise_below_policy");
+  testing::ExpectCliError(verify + root + "/cert.json", 3, "ledger_missing");
+  const std::string kept = ReadFileBytes(ledger);
+  WriteFileAtomic(root + "/cut.jsonl", kept.substr(0, kept.find('\n') + 1));
+  testing::ExpectCliError("cert verify --trust " + root + "/k.pub --ledger " + root +
+                              "/cut.jsonl " + root + "/cert_l2.json",
+                          3, "ledger_head_not_found");
+  testing::ExpectCliError("cert verify --trust " + root + "/k.pub --require-first-attempt " +
+                              root + "/cert_l1.json",
+                          2, "need --ledger");
+
   // lambda = 2: C1 = (4 - 3) I > 0, refused with the reason, no certificate.
   const std::string bad = root + "/bad";
   std::filesystem::create_directories(bad);
   WriteCrazyflieBundle(bad, train, 2.0);
   r = testing::RunSafed("certify --model " + bad + " --validation " + root + "/val.csv --key " +
-                        root + "/k.key --out " + root + "/bad.json");
+                        root + "/k.key --out " + root + "/bad.json --ledger " + ledger);
   EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
   EXPECT_NE(r.err.find("C1bar"), std::string::npos) << r.err;
   struct stat st;
   EXPECT_NE(::stat((root + "/bad.json").c_str(), &st), 0);
+  const std::string after = ReadFileBytes(ledger);  // the refusal is line 3, attempt 1 on its model
+  EXPECT_NE(after.find("\"attempt\":1,\"familywiseConfidence\"", kept.size()), std::string::npos);
+  EXPECT_NE(after.find("\"index\":3"), std::string::npos) << after;
+  EXPECT_NE(after.find("\"verdict\":\"refused\""), std::string::npos) << after;
 
   // Outputs inside the bundle, or a file in the folder that the bundle does not list, would make
   // the certificate vouch for other bytes: refused before any work (exit 2).

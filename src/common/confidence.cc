@@ -1,11 +1,11 @@
-#include "verify/evt/confidence.h"
+#include "common/confidence.h"
 
 #include <cmath>
 #include <string>
 
 #include "common/error.h"
 
-namespace safed::evt {
+namespace safed {
 namespace {
 void CheckConfidence(double c, const std::string& where) {
   if (!(c > 0.0 && c <= 1.0)) {
@@ -36,4 +36,4 @@ double PerBoundConfidence(double joint_confidence, int num_bounds, Composition c
                                                   : 1.0 - (1.0 - joint_confidence) / k;
 }
 
-}  // namespace safed::evt
+}  // namespace safed

@@ -1,0 +1,225 @@
+#include "certificates/ledger.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include "certificates/canonical_json.h"
+#include "certificates/rfc3339.h"
+#include "certificates/strict_json.h"
+#include "common/confidence.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/sha256.h"
+
+namespace safed::certificates {
+namespace {
+
+nlohmann::json EntryJson(const LedgerEntry& e) {
+  const LedgerAttempt& a = e.attempt;
+  return {{"format", kLedgerFormat},
+          {"index", e.index},
+          {"previous", e.previous},
+          {"modelDigest", a.model_digest},
+          {"attempt", e.attempt_number},
+          {"time", a.time},
+          {"seed", std::to_string(a.seed)},
+          {"validationSha256", a.validation_sha256},
+          {"jointConfidence", a.joint_confidence},
+          {"familywiseConfidence", e.familywise_confidence},
+          {"verdict", AttemptVerdictName(a.verdict)}};
+}
+
+// The members of one line, each checked for its type and format (not yet for the chain).
+LedgerEntry ReadEntry(const std::string& line, const std::string& where) {
+  const nlohmann::json value = ParseStrictJsonOrThrow(line, where);
+  strict::StrictObject o(value, where, "");
+  LedgerEntry e;
+  const std::string format = o.String("format");
+  if (format != kLedgerFormat) {
+    o.Fail("format", "is '" + format + "', not '" + kLedgerFormat + "'");
+  }
+  e.index = o.Integer("index");
+  e.previous = o.String("previous");
+  e.attempt.model_digest = o.String("modelDigest");
+  e.attempt_number = o.Integer("attempt");
+  e.attempt.time = o.String("time");
+  e.attempt.seed = o.Uint64String("seed");
+  e.attempt.validation_sha256 = o.String("validationSha256");
+  e.attempt.joint_confidence = o.Number("jointConfidence");
+  e.familywise_confidence = o.Number("familywiseConfidence");
+  const std::string verdict = o.String("verdict");
+  if (verdict == "certified") {
+    e.attempt.verdict = AttemptVerdict::kCertified;
+  } else if (verdict != "refused") {
+    o.Fail("verdict", "is '" + verdict + "', neither 'certified' nor 'refused'");
+  }
+  o.Finish();
+  for (const auto& [key, digest] : {std::pair{"previous", &e.previous},
+                                    {"modelDigest", &e.attempt.model_digest},
+                                    {"validationSha256", &e.attempt.validation_sha256}}) {
+    if (!IsSha256Hex(*digest)) o.Fail(key, "is not a sha256 digest (64 lowercase hex digits)");
+  }
+  std::int64_t unused = 0;
+  if (!TryParseRfc3339Utc(e.attempt.time, &unused)) o.Fail("time", "is not RFC 3339 UTC");
+  if (!(e.attempt.joint_confidence > 0 && e.attempt.joint_confidence <= 1)) {
+    o.Fail("jointConfidence", "is not in (0, 1]");
+  }
+  if (Canonicalize(value, where) != line) {
+    throw InputError("the line is not its own RFC 8785 canonical form", where);
+  }
+  e.line = line;
+  e.head = Sha256Hex(line);
+  return e;
+}
+
+}  // namespace
+
+const char* AttemptVerdictName(AttemptVerdict verdict) {
+  return verdict == AttemptVerdict::kCertified ? "certified" : "refused";
+}
+
+std::string Ledger::Head() const { return entries.empty() ? kLedgerGenesis : entries.back().head; }
+
+const LedgerEntry* Ledger::Find(std::string_view head) const {
+  for (const LedgerEntry& e : entries) {
+    if (e.head == head) return &e;
+  }
+  return nullptr;
+}
+
+LedgerEntry Ledger::Next(const LedgerAttempt& attempt) const {
+  LedgerEntry e;
+  e.attempt = attempt;
+  e.index = static_cast<std::int64_t>(entries.size()) + 1;
+  e.previous = Head();
+  std::vector<double> joints;
+  for (const LedgerEntry& earlier : entries) {
+    if (earlier.attempt.model_digest == attempt.model_digest) {
+      joints.push_back(earlier.attempt.joint_confidence);
+    }
+  }
+  joints.push_back(attempt.joint_confidence);
+  e.attempt_number = static_cast<std::int64_t>(joints.size());
+  e.familywise_confidence = JointConfidence(joints, Composition::kBonferroni);
+  e.line = Canonicalize(EntryJson(e), "ledger line");
+  e.head = Sha256Hex(e.line);
+  return e;
+}
+
+std::string ModelDigest(const nlohmann::json& manifest) {
+  if (!manifest.is_object()) throw InputError("is not a JSON object", "model manifest");
+  nlohmann::json copy = manifest;
+  copy.erase("provenance");
+  return Sha256Hex(Canonicalize(copy, "model manifest"));
+}
+
+Ledger ParseLedger(std::string_view bytes, const std::string& where) {
+  Ledger ledger;
+  std::size_t start = 0;
+  while (start < bytes.size()) {
+    const std::string line_where = where + ": line " + std::to_string(ledger.entries.size() + 1);
+    const std::size_t end = bytes.find('\n', start);
+    if (end == std::string_view::npos) {
+      throw InputError("has no final newline: the ledger was cut while it was written",
+                       line_where);
+    }
+    const LedgerEntry e = ReadEntry(std::string(bytes.substr(start, end - start)), line_where);
+    // The line as it should be, given the lines before it: any difference is an edit, a
+    // removal or a reordering.
+    const LedgerEntry expected = ledger.Next(e.attempt);
+    if (e.index != expected.index) {
+      throw InputError("index " + std::to_string(e.index) + " where " +
+                           std::to_string(expected.index) + " was due (a line removed or moved)",
+                       line_where);
+    }
+    if (e.previous != expected.previous) {
+      throw InputError("previous " + e.previous + " is not the chain head " + expected.previous +
+                           " of the line before (that line was edited, removed or moved)",
+                       line_where);
+    }
+    if (e.attempt_number != expected.attempt_number ||
+        e.familywise_confidence != expected.familywise_confidence) {
+      throw InputError("attempt " + std::to_string(e.attempt_number) + " with family-wise " +
+                           "confidence " + FormatDouble(e.familywise_confidence) +
+                           " where the lines before give attempt " +
+                           std::to_string(expected.attempt_number) + " and " +
+                           FormatDouble(expected.familywise_confidence),
+                       line_where);
+    }
+    ledger.entries.push_back(e);
+    start = end + 1;
+  }
+  return ledger;
+}
+
+Ledger ReadLedgerFile(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return Ledger{};
+  return ParseLedger(ReadFileBytes(path), path);
+}
+
+namespace {
+
+// An open file descriptor holding an exclusive lock, released and closed on destruction.
+class LockedFile {
+ public:
+  explicit LockedFile(const std::string& path)
+      : path_(path), fd_(::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644)) {
+    if (fd_ < 0) Fail("cannot be opened for appending");
+    if (::flock(fd_, LOCK_EX) != 0) Fail("cannot be locked");
+  }
+  ~LockedFile() { ::close(fd_); }  // closing releases the lock
+  LockedFile(const LockedFile&) = delete;
+  LockedFile& operator=(const LockedFile&) = delete;
+
+  std::string ReadAll() const {
+    std::string bytes;
+    char buffer[65536];
+    for (off_t offset = 0;;) {
+      const ssize_t n = ::pread(fd_, buffer, sizeof buffer, offset);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) Fail("cannot be read");
+      if (n == 0) return bytes;
+      bytes.append(buffer, static_cast<std::size_t>(n));
+      offset += n;
+    }
+  }
+
+  void AppendAndSync(const std::string& bytes) const {
+    for (std::size_t done = 0; done < bytes.size();) {
+      const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) Fail("cannot be written");
+      done += static_cast<std::size_t>(n);
+    }
+    if (::fsync(fd_) != 0) Fail("cannot be synced to disk");
+  }
+
+ private:
+  [[noreturn]] void Fail(const std::string& what) const {
+    throw InputError("the ledger " + what + ": " + std::strerror(errno), path_);
+  }
+  std::string path_;
+  int fd_;
+};
+
+}  // namespace
+
+LedgerEntry AppendToLedger(const std::string& path, const LedgerAttempt& attempt) {
+  const LockedFile file(path);
+  const Ledger ledger = ParseLedger(file.ReadAll(), path);
+  const LedgerEntry entry = ledger.Next(attempt);
+  // Check what is written as strictly as what is read.
+  ReadEntry(entry.line, path + ": new line");
+  file.AppendAndSync(entry.line + "\n");
+  return entry;
+}
+
+}  // namespace safed::certificates
