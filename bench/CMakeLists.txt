@@ -46,3 +46,8 @@ endif()
 add_executable(bench_tube_step bench_tube_step.cc)
 target_link_libraries(bench_tube_step PRIVATE safed::planner)
 target_include_directories(bench_tube_step PRIVATE ${PROJECT_SOURCE_DIR})
+
+# The operating characteristic of safed certify on the known-truth suite (docs/operating_characteristic.md).
+add_executable(certify_oc certify_oc.cc)
+target_include_directories(certify_oc PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(certify_oc PRIVATE safed::certify)

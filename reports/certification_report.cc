@@ -88,7 +88,8 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
     h += "</td><td>";
     if (c.contains("gev")) h += Text(c["gev"]["mu"]) + ", " + Text(c["gev"]["sigma"]) + ", " + Text(c["gev"]["xi"]);
     h += "</td><td>" + (c.contains("ks_pvalue") ? Text(c["ks_pvalue"]) : "") + "</td><td>" +
-         (c.contains("gof_pvalue") ? Text(c["gof_pvalue"]) : "") + "</td><td>" + Text(c["sample_extreme"]) +
+         (c.contains("gof_pvalue") ? Text(c["gof_pvalue"]) : "") +
+         (c.value("gof_gated", true) ? "" : " (not gated: fit on xi = -1)") + "</td><td>" + Text(c["sample_extreme"]) +
          "</td><td>" + (c["certified"].get<bool>() ? "certified" : "<span class=\"bad\">" + Text(c["reason"]) + "</span>") +
          "</td></tr>";
   }

@@ -101,6 +101,9 @@ target_compile_definitions(test_verify PRIVATE SAFED_SOURCE_DIR="${PROJECT_SOURC
 safed_add_test(test_certify verify/test_certify.cc)
 target_link_libraries(test_certify PRIVATE safed::certify)
 target_include_directories(test_certify PRIVATE ${PROJECT_SOURCE_DIR})
+safed_add_test(test_operating_characteristic verify/test_operating_characteristic.cc)
+target_link_libraries(test_operating_characteristic PRIVATE safed::certify)
+target_include_directories(test_operating_characteristic PRIVATE ${PROJECT_SOURCE_DIR})
 
 safed_add_test(test_shipped_certify verify/test_shipped_certify.cc)
 target_link_libraries(test_shipped_certify PRIVATE safed::certify safed::datasets)

@@ -67,7 +67,9 @@ ConstantEstimate EvtUpper(const std::string& name, const std::vector<double>& sa
       c.reason = "no finite bound (xi = " + FormatDouble(fit.params.xi) + "): " + bound.reason;
       return c;
     }
-    if (gof.gating_pvalue < o.gof_min_pvalue) {
+    c.gof_gated = o.gof_gate == GofGate::kAllFits ||
+                  (o.gof_gate == GofGate::kInteriorFits && fit.status == evt::FitStatus::kConverged);
+    if (c.gof_gated && gof.gating_pvalue < o.gof_min_pvalue) {
       c.reason = "GEV goodness of fit rejected (bootstrap KS p = " +
                  FormatDouble(gof.gating_pvalue) + " < " + FormatDouble(o.gof_min_pvalue) + ")";
       c.value = bound.upper_bound;
@@ -143,6 +145,26 @@ bool CertifyOptions::IsValid(std::string* error) const {
   return geodesic.IsValid(error);
 }
 
+const char* GofGateName(GofGate gate) {
+  switch (gate) {
+    case GofGate::kInteriorFits:
+      return "interior";
+    case GofGate::kAllFits:
+      return "all";
+    case GofGate::kNone:
+      return "none";
+  }
+  return "?";
+}
+
+GofGate ParseGofGate(const std::string& name, const std::string& where) {
+  for (GofGate g : {GofGate::kInteriorFits, GofGate::kAllFits, GofGate::kNone}) {
+    if (name == GofGateName(g)) return g;
+  }
+  throw InputError("unknown goodness-of-fit gate '" + name + "' (known: interior, all, none)",
+                   where);
+}
+
 const char* CertifyStatusName(CertifyStatus status) {
   return status == CertifyStatus::kCertified ? "certified" : "rejected";
 }
@@ -162,7 +184,7 @@ std::string CertifySummary::BriefReport() const {
       << ", psi " << c.confidence;
     if (c.method != "exact") {
       s << ", " << c.num_batches << " x " << c.batch_size << ", xi " << c.xi << ", gof p "
-        << c.gof_pvalue;
+        << c.gof_pvalue << (c.gof_gated ? "" : " (not gated)");
     }
     s << "]" << (c.certified ? "" : "  NOT CERTIFIED: " + c.reason) << "\n";
   }
@@ -252,6 +274,7 @@ nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
       e["gev"] = {{"mu", c.mu}, {"sigma", c.sigma}, {"xi", c.xi}};
       e["ks_pvalue"] = c.ks_pvalue;
       e["gof_pvalue"] = c.gof_pvalue;
+      e["gof_gated"] = c.gof_gated;
       if (c.maxima.size() >= 2) e["diagnostics"] = Diagnostics(c);
     }
     cs[c.name] = e;

@@ -14,8 +14,9 @@
 //
 // Each EVT constant: samples -> batch maxima (minima for lambda_min_M) -> GEV fit (Ceres) ->
 // psi-confidence end-point bound (verify/evt/endpoint_bound.h) -> goodness of fit, whose
-// gating p-value (parametric bootstrap) must be >= gof_min_pvalue. A constant is certified
-// only when its bound is finite and its fit is not rejected; C1bar must also be < 0. Exact
+// gating p-value (parametric bootstrap) must be >= gof_min_pvalue where the gate applies
+// (GofGate). A constant is certified only when its bound is finite and its fit is not
+// rejected; C1bar must also be < 0. Exact
 // constants have confidence 1. Joint confidence: the product of the five (independent sample
 // streams). phi may come out negative (w already covers the error): the certified value is
 // max(bound, 0), which only enlarges the tube.
@@ -45,6 +46,19 @@ struct SamplePlanOptions {
   std::int64_t batch_size = 100;   // N_b
 };
 
+// Which GEV fits the goodness-of-fit gate can refuse (docs/operating_characteristic.md).
+//   kInteriorFits (default): fits with xi > -1. A fit on the face xi = -1 means the maxima end
+//     at least as steeply as the uniform, which no GEV of the fitted range represents (shape
+//     -2 and steeper), so the KS test rejects it for a misfit in the safe direction: the
+//     order-statistic bound floors its tail index at 1, which only enlarges the bound for a
+//     steeper end (verify/evt/endpoint_bound.h). Those fits are not gated.
+//   kAllFits: every fit (the behaviour before kInteriorFits; refuses most steep ends).
+//   kNone: no goodness-of-fit gate (for the operating characteristic only).
+enum class GofGate { kInteriorFits, kAllFits, kNone };
+const char* GofGateName(GofGate gate);  // "interior", "all", "none"
+// Throws InputError naming `where` for another name.
+GofGate ParseGofGate(const std::string& name, const std::string& where);
+
 struct CertifyOptions {
   double confidence = 0.99;  // psi, per constant
   std::uint64_t seed = 1;
@@ -61,6 +75,7 @@ struct CertifyOptions {
   double pair_radius = 0.05;     // L_Thetaw's pairs
   double delta_u_radius = 0.05;  // delta_u's pairs: |x - x*|_inf <= delta_u_radius
   double gof_min_pvalue = 0.05;
+  GofGate gof_gate = GofGate::kInteriorFits;
   int gof_bootstrap = 199;
   double orthogonality_tolerance = 1e-9;
   std::int64_t orthogonality_samples = 1000;
@@ -86,6 +101,7 @@ struct ConstantEstimate {
   double sample_extreme = 0.0;     // largest (smallest) sample
   double ks_pvalue = 1.0;          // plain, exact
   double gof_pvalue = 1.0;         // gating
+  bool gof_gated = false;          // whether the gate applied to this fit (GofGate)
   std::uint64_t seed = 0;
   std::vector<double> maxima;      // the batch extremes fitted (for reports)
 };

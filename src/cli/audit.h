@@ -28,6 +28,7 @@ struct CertifyArgs {
   std::vector<std::string> plans;  // NAME=BATCHESxSIZE
   std::int64_t phi_batches = CertifyOptions{}.phi_num_batches;
   double delta_u_radius = CertifyOptions{}.delta_u_radius;
+  std::string gof_gate = GofGateName(CertifyOptions{}.gof_gate);
 };
 
 struct CertifyOutcome {

@@ -150,6 +150,7 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   for (const auto& plan : args.plans) ApplyPlan(plan, &options);
   options.phi_num_batches = args.phi_batches;
   options.delta_u_radius = args.delta_u_radius;
+  options.gof_gate = ParseGofGate(args.gof_gate, "--gof-gate");
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "command line");
   const CertifySummary s = Certify(model, domain, validation, options);
@@ -244,6 +245,10 @@ void RegisterCertifyCommand(CLI::App& app) {
   c->add_option("--delta-u-radius", args->delta_u_radius,
                 "delta_u is sampled on pairs with |x - x*|_inf <= this and holds only there; "
                 "the certificate records it and planners keep the tube within it")
+      ->capture_default_str();
+  c->add_option("--gof-gate", args->gof_gate,
+                "Which GEV fits the goodness-of-fit gate may refuse: interior (xi > -1; fits on "
+                "xi = -1 are steep ends the order-statistic bound covers), all, or none")
       ->capture_default_str();
   c->add_option("--threads", args->threads, "Sampling threads (results do not depend on it)")
       ->capture_default_str();

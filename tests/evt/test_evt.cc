@@ -458,5 +458,21 @@ TEST(Calibration, MaxAllowedMissesIsABinomialQuantile) {
   EXPECT_LE(t, 11);
 }
 
+TEST(Calibration, ClopperPearsonMatchesClosedFormsAndTables) {
+  // k = 0 and k = n have closed forms: (1 - alpha/2)^(1/n) edges.
+  EXPECT_NEAR(ClopperPearson(0, 10, 0.95).upper, 1 - std::pow(0.025, 0.1), 1e-12);
+  EXPECT_EQ(ClopperPearson(0, 10, 0.95).lower, 0.0);
+  EXPECT_NEAR(ClopperPearson(10, 10, 0.95).lower, std::pow(0.025, 0.1), 1e-12);
+  EXPECT_EQ(ClopperPearson(10, 10, 0.95).upper, 1.0);
+  // R: binom.test(5, 10)$conf.int = 0.187086 0.812914; binom.test(3, 100) = 0.006230 0.085176.
+  EXPECT_NEAR(ClopperPearson(5, 10, 0.95).lower, 0.187086, 1e-6);
+  EXPECT_NEAR(ClopperPearson(5, 10, 0.95).upper, 0.812914, 1e-6);
+  EXPECT_NEAR(ClopperPearson(3, 100, 0.95).lower, 0.006230, 1e-6);
+  EXPECT_NEAR(ClopperPearson(3, 100, 0.95).upper, 0.085176, 1e-6);
+  EXPECT_THROW(ClopperPearson(11, 10, 0.95), InputError);
+  EXPECT_THROW(ClopperPearson(0, 0, 0.95), InputError);
+  EXPECT_THROW(ClopperPearson(1, 10, 1.0), InputError);
+}
+
 }  // namespace
 }  // namespace safed::evt

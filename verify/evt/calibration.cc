@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <boost/math/distributions/binomial.hpp>
+#include <boost/math/special_functions/beta.hpp>
 #include <cmath>
 #include <limits>
 #include <thread>
@@ -160,6 +161,24 @@ int MaxAllowedMisses(int repetitions, double confidence, double alpha) {
   int t = 0;
   while (t < repetitions && boost::math::cdf(boost::math::complement(misses, t)) > alpha) ++t;
   return t;
+}
+
+ProportionInterval ClopperPearson(int successes, int trials, double confidence) {
+  if (trials < 1 || successes < 0 || successes > trials) {
+    throw InputError("a proportion needs 0 <= k <= n and n >= 1, got k = " +
+                         std::to_string(successes) + ", n = " + std::to_string(trials),
+                     "ClopperPearson");
+  }
+  if (!(confidence > 0.0 && confidence < 1.0)) {
+    throw InputError("confidence must be in (0, 1), got " + std::to_string(confidence),
+                     "ClopperPearson");
+  }
+  const double tail = 0.5 * (1.0 - confidence);
+  const double k = successes, n = trials;
+  ProportionInterval p;
+  if (successes > 0) p.lower = boost::math::ibeta_inv(k, n - k + 1.0, tail);
+  if (successes < trials) p.upper = boost::math::ibeta_inv(k + 1.0, n - k, 1.0 - tail);
+  return p;
 }
 
 }  // namespace safed::evt

@@ -59,4 +59,12 @@ std::vector<CalibrationCell> RunCalibration(const std::string& distribution, int
 // more misses than this rejects "coverage >= psi" at level alpha.
 int MaxAllowedMisses(int repetitions, double confidence, double alpha);
 
+// The Clopper-Pearson interval of a binomial proportion at `confidence` (two-sided, e.g.
+// 0.95): k successes in n trials; lower 0 when k = 0, upper 1 when k = n. InputError for
+// k outside [0, n], n < 1 or a confidence outside (0, 1).
+struct ProportionInterval {
+  double lower = 0.0, upper = 1.0;
+};
+ProportionInterval ClopperPearson(int successes, int trials, double confidence);
+
 }  // namespace safed::evt
