@@ -19,7 +19,8 @@ run() {  # system, data options, certify options
   for i in $(seq 1 "$draws"); do
     local seed=$((7100 + i))
     # shellcheck disable=SC2086
-    "$safed" data generate --system "$system" $data --seed "$seed" --out "$work/val.csv" --quiet
+    "$safed" data generate --system "$system" $data --seed "$seed" --out "$work/val.csv" \
+      --quiet > /dev/null
     local out status=0
     # shellcheck disable=SC2086
     out="$("$safed" certify --model "models/$system" --validation "$work/val.csv" \
