@@ -29,8 +29,11 @@ run() {  # system, data options, certify options
     if [ "$status" -eq 0 ]; then
       certified=$((certified + 1))
       echo "$system seed $seed: certified"
-    else
+    elif [ "$status" -eq 3 ]; then
       echo "$system seed $seed: refused: $(echo "$out" | grep 'error:' | sed 's/.*refused (//')"
+    else
+      echo "$out" >&2
+      exit "$status"
     fi
   done
   echo "$system: $certified of $draws fresh draws certify (gate $gate)"

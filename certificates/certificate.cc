@@ -1,6 +1,5 @@
 #include "certificates/certificate.h"
 
-#include "common/confidence.h"
 
 #include <charconv>
 #include <cmath>
@@ -702,7 +701,7 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
       return fail(ValueProblem::kConfidence,
                   "ledger/familywiseConfidence = " + value_text(f) + " is not in [0, 1]");
     }
-    if (f > joint) {
+    if (f > joint * (1 + kRelativeTolerance)) {
       return fail(ValueProblem::kJointInconsistent,
                   "ledger/familywiseConfidence = " + value_text(f) +
                       " exceeds the joint confidence " + value_text(joint));

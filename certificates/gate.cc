@@ -63,14 +63,21 @@ std::pair<GateCheck, std::string> CheckLedger(const Certificate& c, const Ledger
             "line " + std::to_string(e->index) + " of " + policy.name +
                 " does not record this certificate's attempt: " + e->line};
   }
-  if (policy.require_first_attempt && r.attempt != 1) {
-    return {GateCheck::kAttemptNotFirst,
-            "attempt " + std::to_string(r.attempt) + " on this model; attempt 1 is required"};
+  // The policy holds for every attempt on the model so far, not only those before this one:
+  // whichever certificate is used, any of the attempts may be the one whose bound fails.
+  const LedgerEntry* last = e;
+  for (const LedgerEntry& later : ledger.entries) {
+    if (later.attempt.model_digest == r.model_digest) last = &later;
   }
-  if (r.familywise_confidence < policy.min_familywise_confidence) {
+  const std::string attempts = "attempt " + std::to_string(r.attempt) + " of " +
+                               std::to_string(last->attempt_number) + " on this model";
+  if (policy.require_first_attempt && last->attempt_number != 1) {
+    return {GateCheck::kAttemptNotFirst, attempts + "; a model certified at attempt 1 of 1 is required"};
+  }
+  if (last->familywise_confidence < policy.min_familywise_confidence) {
     return {GateCheck::kFamilywiseBelowPolicy,
-            "family-wise confidence " + FormatDouble(r.familywise_confidence) + " after " +
-                std::to_string(r.attempt) + " attempts is below the required " +
+            "family-wise confidence " + FormatDouble(last->familywise_confidence) + " (" +
+                attempts + ") is below the required " +
                 FormatDouble(policy.min_familywise_confidence)};
   }
   return {GateCheck::kNone, ""};

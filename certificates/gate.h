@@ -45,8 +45,10 @@
 //   ledger_entry_mismatch     the line differs from the certificate (model digest, attempt,
 //                             family-wise or joint confidence, seed, validation digest, time,
 //                             or a verdict other than certified)
-//   attempt_not_first         policy.ledger requires attempt 1 and the certificate's is later
-//   familywise_below_policy   the family-wise confidence is below the policy's minimum
+//   attempt_not_first         policy.ledger requires attempt 1 and the ledger holds more than one
+//                             attempt on the model (this certificate's or a later one)
+//   familywise_below_policy   the family-wise confidence over all the ledger's attempts on the
+//                             model is below the policy's minimum
 //   region_not_box            a region was requested but the domain is not a box
 //   region_outside_domain     the requested state (and input) box is not inside D's box
 // Deny by default: a verdict is valid only when every check ran and passed.

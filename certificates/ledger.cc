@@ -11,6 +11,7 @@
 #include <filesystem>
 
 #include "certificates/canonical_json.h"
+#include "certificates/gate.h"
 #include "certificates/rfc3339.h"
 #include "certificates/strict_json.h"
 #include "common/confidence.h"
@@ -43,7 +44,7 @@ LedgerEntry ReadEntry(const std::string& line, const std::string& where) {
   LedgerEntry e;
   const std::string format = o.String("format");
   if (format != kLedgerFormat) {
-    o.Fail("format", "is '" + format + "', not '" + kLedgerFormat + "'");
+    o.Fail("format", "is '" + PrintableText(format) + "', not '" + kLedgerFormat + "'");
   }
   e.index = o.Integer("index");
   e.previous = o.String("previous");
@@ -58,7 +59,7 @@ LedgerEntry ReadEntry(const std::string& line, const std::string& where) {
   if (verdict == "certified") {
     e.attempt.verdict = AttemptVerdict::kCertified;
   } else if (verdict != "refused") {
-    o.Fail("verdict", "is '" + verdict + "', neither 'certified' nor 'refused'");
+    o.Fail("verdict", "is '" + PrintableText(verdict) + "', neither 'certified' nor 'refused'");
   }
   o.Finish();
   for (const auto& [key, digest] : {std::pair{"previous", &e.previous},
@@ -107,7 +108,7 @@ LedgerEntry Ledger::Next(const LedgerAttempt& attempt) const {
   }
   joints.push_back(attempt.joint_confidence);
   e.attempt_number = static_cast<std::int64_t>(joints.size());
-  e.familywise_confidence = JointConfidence(joints, Composition::kBonferroni);
+  e.familywise_confidence = safed::JointConfidence(joints, Composition::kBonferroni);
   e.line = Canonicalize(EntryJson(e), "ledger line");
   e.head = Sha256Hex(e.line);
   return e;
@@ -161,7 +162,9 @@ Ledger ParseLedger(std::string_view bytes, const std::string& where) {
 
 Ledger ReadLedgerFile(const std::string& path) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) return Ledger{};
+  const bool exists = std::filesystem::exists(path, ec);
+  if (ec) throw InputError("cannot tell whether the ledger exists: " + ec.message(), path);
+  if (!exists) return Ledger{};
   return ParseLedger(ReadFileBytes(path), path);
 }
 
@@ -173,7 +176,12 @@ class LockedFile {
   explicit LockedFile(const std::string& path)
       : path_(path), fd_(::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644)) {
     if (fd_ < 0) Fail("cannot be opened for appending");
-    if (::flock(fd_, LOCK_EX) != 0) Fail("cannot be locked");
+    if (::flock(fd_, LOCK_EX) != 0) {
+      const int error = errno;
+      ::close(fd_);
+      errno = error;
+      Fail("cannot be locked");
+    }
   }
   ~LockedFile() { ::close(fd_); }  // closing releases the lock
   LockedFile(const LockedFile&) = delete;
@@ -192,19 +200,32 @@ class LockedFile {
     }
   }
 
+  // Appends `bytes` and syncs them; on any failure the file is cut back to its old size, so a
+  // failed append leaves the ledger as it was (and the caller's attempt unrecorded).
   void AppendAndSync(const std::string& bytes) const {
+    struct stat st;
+    if (::fstat(fd_, &st) != 0) Fail("cannot be examined");
     for (std::size_t done = 0; done < bytes.size();) {
       const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
       if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) Fail("cannot be written");
+      if (n <= 0) {
+        if (n == 0) errno = EIO;
+        Restore(st.st_size, "cannot be written");
+      }
       done += static_cast<std::size_t>(n);
     }
-    if (::fsync(fd_) != 0) Fail("cannot be synced to disk");
+    if (::fsync(fd_) != 0) Restore(st.st_size, "cannot be synced to disk");
   }
 
  private:
   [[noreturn]] void Fail(const std::string& what) const {
     throw InputError("the ledger " + what + ": " + std::strerror(errno), path_);
+  }
+  [[noreturn]] void Restore(off_t size, const std::string& what) const {
+    const int error = errno;
+    const bool cut = ::ftruncate(fd_, size) == 0 && ::fsync(fd_) == 0;
+    errno = error;
+    Fail(what + (cut ? " (the ledger was left as it was)" : " (and could not be cut back)"));
   }
   std::string path_;
   int fd_;

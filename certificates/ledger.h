@@ -82,9 +82,9 @@ Ledger ParseLedger(std::string_view bytes, const std::string& where);
 Ledger ReadLedgerFile(const std::string& path);
 
 // Appends `attempt` to the ledger file at `path` (created when missing) under an exclusive
-// lock: reads and checks the whole file, writes the new line in one write and fsyncs it.
-// Throws InputError naming `path` when the file cannot be read or written or does not hold,
-// and then appends nothing.
+// lock: reads and checks the whole file, writes the new line and fsyncs it. Throws InputError
+// naming `path` when the file cannot be read or written or does not hold; a write or sync that
+// fails is undone (the file cut back to its old size), so nothing is appended then.
 LedgerEntry AppendToLedger(const std::string& path, const LedgerAttempt& attempt);
 
 }  // namespace safed::certificates

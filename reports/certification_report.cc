@@ -89,7 +89,7 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
     if (c.contains("gev")) h += Text(c["gev"]["mu"]) + ", " + Text(c["gev"]["sigma"]) + ", " + Text(c["gev"]["xi"]);
     h += "</td><td>" + (c.contains("ks_pvalue") ? Text(c["ks_pvalue"]) : "") + "</td><td>" +
          (c.contains("gof_pvalue") ? Text(c["gof_pvalue"]) : "") +
-         (c.value("gof_gated", true) ? "" : " (not gated: fit on xi = -1)") + "</td><td>" + Text(c["sample_extreme"]) +
+         (c.value("gof_gated", true) ? "" : " (not gated)") + "</td><td>" + Text(c["sample_extreme"]) +
          "</td><td>" + (c["certified"].get<bool>() ? "certified" : "<span class=\"bad\">" + Text(c["reason"]) + "</span>") +
          "</td></tr>";
   }

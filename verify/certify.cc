@@ -63,12 +63,12 @@ ConstantEstimate EvtUpper(const std::string& name, const std::vector<double>& sa
     const evt::GofSummary gof = evt::GevGoodnessOfFit(bm.maxima, fit, go);
     c.ks_pvalue = gof.plain.pvalue;
     c.gof_pvalue = gof.gating_pvalue;
+    c.gof_gated = o.gof_gate == GofGate::kAllFits ||
+                  (o.gof_gate == GofGate::kInteriorFits && fit.status == evt::FitStatus::kConverged);
     if (bound.status != evt::BoundStatus::kBounded) {
       c.reason = "no finite bound (xi = " + FormatDouble(fit.params.xi) + "): " + bound.reason;
       return c;
     }
-    c.gof_gated = o.gof_gate == GofGate::kAllFits ||
-                  (o.gof_gate == GofGate::kInteriorFits && fit.status == evt::FitStatus::kConverged);
     if (c.gof_gated && gof.gating_pvalue < o.gof_min_pvalue) {
       c.reason = "GEV goodness of fit rejected (bootstrap KS p = " +
                  FormatDouble(gof.gating_pvalue) + " < " + FormatDouble(o.gof_min_pvalue) + ")";

@@ -101,7 +101,8 @@ struct ConstantEstimate {
   double sample_extreme = 0.0;     // largest (smallest) sample
   double ks_pvalue = 1.0;          // plain, exact
   double gof_pvalue = 1.0;         // gating
-  bool gof_gated = false;          // whether the gate applied to this fit (GofGate)
+  bool gof_gated = false;          // whether the gate applies to this fit (GofGate: a fit on
+                                   // xi = -1 under kInteriorFits, or any under kNone, is not)
   std::uint64_t seed = 0;
   std::vector<double> maxima;      // the batch extremes fitted (for reports)
 };

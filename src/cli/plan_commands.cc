@@ -69,6 +69,10 @@ Loaded Load(const CommonArgs& a, bool need_certificate, const char* why) {
     l.u_lower = l.model.description.input_set.lower;
     l.u_upper = l.model.description.input_set.upper;
   }
+  if (a.cert.empty() && !a.ledger.ledger.empty()) {
+    throw InputError("--ledger needs --cert (the ledger is checked for a certificate's attempt)",
+                     "command line");
+  }
   if (!a.cert.empty()) {
     std::vector<certificates::PublicKey> keys;
     for (const auto& p : a.trust) keys.push_back(certificates::LoadPublicKey(p));

@@ -255,8 +255,7 @@ TEST_F(GateLedger, RefusesWhatTheLedgerDoesNotShow) {
   Certificate other_seed = cert_;
   other_seed.seed += 1;
   EXPECT_STREQ(Check(other_seed, bytes).check_name(), "ledger_entry_mismatch");
-  Certificate claims_first = cert_;
-  claims_first.ledger->attempt = 1;
+  Certificate claims_first = cert_;  // attempt 1, pointing at attempt 2's line
   Record(&cert_);  // a second attempt on M
   claims_first.ledger->chain_head = cert_.ledger->chain_head;
   EXPECT_STREQ(Check(claims_first, ReadFileBytes(path_)).check_name(), "ledger_entry_mismatch");
@@ -272,6 +271,39 @@ TEST_F(GateLedger, EnforcesFirstAttemptAndFamilyWiseConfidence) {
   EXPECT_NEAR(f, 1 - 2 * (1 - cert_.joint_confidence.value), 1e-14);
   EXPECT_TRUE(Check(cert_, bytes, false, f).valid());
   EXPECT_STREQ(Check(cert_, bytes, false, f + 1e-9).check_name(), "familywise_below_policy");
+}
+
+// The policy counts every attempt on the model in the ledger, later ones included: attempt 1's
+// certificate fails "first attempt" once a second attempt exists, and its family-wise
+// confidence is the ledger's latest.
+TEST_F(GateLedger, CountsLaterAttemptsOnTheModelToo) {
+  const Certificate first = cert_;
+  EXPECT_TRUE(Check(first, ReadFileBytes(path_), /*first=*/true).valid());
+  Certificate second = cert_;
+  Record(&second);
+  const std::string bytes = ReadFileBytes(path_);
+  const GateVerdict v = Check(first, bytes, /*first=*/true);
+  EXPECT_STREQ(v.check_name(), "attempt_not_first");
+  EXPECT_NE(v.message.find("attempt 1 of 2 on this model"), std::string::npos) << v.message;
+  const double f2 = second.ledger->familywise_confidence;
+  EXPECT_LT(f2, first.ledger->familywise_confidence);
+  EXPECT_STREQ(Check(first, bytes, false, f2 + 1e-9).check_name(), "familywise_below_policy");
+  EXPECT_TRUE(Check(first, bytes, false, f2).valid());
+}
+
+TEST_F(GateLedger, CertificateLedgerMemberIsReadStrictly) {
+  nlohmann::json j = CertificateToJson(cert_);
+  EXPECT_EQ(CertificateFromJson(j, "p").ledger->chain_head, cert_.ledger->chain_head);
+  for (const auto& [key, value] : {std::pair<const char*, nlohmann::json>{"attempt", 0},
+                                   {"chainHead", "ABC"},
+                                   {"modelDigest", 7},
+                                   {"extra", 1}}) {
+    nlohmann::json bad = j;
+    bad["ledger"][key] = value;
+    EXPECT_THROW(CertificateFromJson(bad, "p"), InputError) << key;
+  }
+  j["ledger"] = nullptr;
+  EXPECT_FALSE(CertificateFromJson(j, "p").ledger.has_value());
 }
 
 TEST_F(GateLedger, RefusesAFamilyWiseConfidenceAboveTheJointOne) {

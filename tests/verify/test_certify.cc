@@ -7,6 +7,7 @@
 #include <limits>
 #include <string>
 
+#include "common/error.h"
 #include "common/file_io.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
@@ -134,6 +135,20 @@ TEST(Certify, DeltaURadiusMustBeFiniteAndPositive) {
     EXPECT_NE(error.find("delta_u_radius must be finite and > 0, got " + FormatDoubleOrInf(r)),
               std::string::npos)
         << error;
+  }
+}
+
+TEST(Certify, GofGateNamesRoundTripAndUnknownOnesAreRefused) {
+  for (GofGate g : {GofGate::kInteriorFits, GofGate::kAllFits, GofGate::kNone}) {
+    EXPECT_EQ(ParseGofGate(GofGateName(g), "--gof-gate"), g);
+  }
+  try {
+    ParseGofGate("bogus", "--gof-gate");
+    ADD_FAILURE() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("'bogus' (known: interior, all, none): --gof-gate"),
+              std::string::npos)
+        << e.what();
   }
 }
 

@@ -120,8 +120,11 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   r = testing::RunSafed("cert show " + root + "/cert_l2.json");
   EXPECT_NE(r.out.find("attempts attempt 2 on model"), std::string::npos) << r.out;
   const std::string verify = "cert verify --trust " + root + "/k.pub --ledger " + ledger + " ";
-  r = testing::RunSafed(verify + root + "/cert_l1.json --require-first-attempt");
+  r = testing::RunSafed(verify + root + "/cert_l1.json");
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  // Attempt 1's certificate once a second attempt exists: the model has had two tries.
+  testing::ExpectCliError(verify + root + "/cert_l1.json --require-first-attempt", 3,
+                          "attempt 1 of 2 on this model");
   testing::ExpectCliError(verify + root + "/cert_l2.json --require-first-attempt", 3,
                           "attempt_not_first");
   testing::ExpectCliError(verify + root + "/cert_l2.json --min-familywise-confidence 0.99", 3,
