@@ -103,7 +103,11 @@ bool GevNegLogLik(const std::vector<double>& z, const GevParams& p, double* nll,
         s = y * EvalG(u).g;
       }
     } else {
-      const double L = std::log1p(u);
+      // For 1 + u in [1/4, 3/4] or above 5/4, log(1 + u) is as accurate as log1p(u): the sum
+      // is rounded by at most half an ulp of 1 (relative 2.2e-16 of the sum) and the logarithm
+      // is at least 0.22 in magnitude; glibc's log is faster than its log1p.
+      const bool plain_log = u >= 0.25 || (u <= -0.25 && u >= -0.75);
+      const double L = plain_log ? std::log(1.0 + u) : std::log1p(u);
       s = L * inv_xi;
       if (want_grad) {
         const double ua = u * a;

@@ -73,6 +73,35 @@ GevParams MomentStart(const Standardised& s, double xi) {
   return p;
 }
 
+// Probability-weighted-moment start (Hosking, Wallis and Wood 1985, with their k = -xi), moved
+// inside the support like the moment starts; usually within sampling error of the optimum, so
+// that Newton needs a few steps from it. xi is kept in [-0.95, 0.9], where the formulas hold.
+GevParams PwmStart(const Standardised& s) {
+  std::vector<double> z = s.z;
+  std::sort(z.begin(), z.end());
+  const double n = static_cast<double>(z.size());
+  double b0 = 0.0, b1 = 0.0, b2 = 0.0;
+  for (std::size_t j = 0; j < z.size(); ++j) {
+    const double r = static_cast<double>(j);
+    b0 += z[j];
+    b1 += r / (n - 1.0) * z[j];
+    b2 += r * (r - 1.0) / ((n - 1.0) * (n - 2.0)) * z[j];
+  }
+  b0 /= n, b1 /= n, b2 /= n;
+  const double c = (2.0 * b1 - b0) / (3.0 * b2 - b0) - std::log(2.0) / std::log(3.0);
+  const double k = std::clamp(7.8590 * c + 2.9554 * c * c, -0.9, 0.95);
+  GevParams p;
+  p.xi = -k;
+  if (std::fabs(k) < 1e-8) return MomentStart(s, 0.0);
+  const double g = std::tgamma(1.0 + k);
+  p.sigma = (2.0 * b1 - b0) * k / (g * (1.0 - std::pow(2.0, -k)));
+  p.mu = b0 + p.sigma * (g - 1.0) / k;
+  const double margin = 0.1 * (s.max - s.min) / std::sqrt(n);
+  if (p.xi < 0.0 && p.UpperEndpoint() <= s.max) p.mu = s.max + margin + p.sigma / p.xi;
+  if (p.xi > 0.0 && p.mu - p.sigma / p.xi >= s.min) p.mu = s.min - margin + p.sigma / p.xi;
+  return p;
+}
+
 // Ceres objective in (mu, log sigma, xi) on standardised data, scaled by 1/m.
 // Stops a BFGS run once it is within kFaceMargin of the face xi = -1: there BFGS only crawls
 // along the support barrier, and the Newton polish (end-point form) and the face's closed-form
@@ -125,9 +154,14 @@ class GevObjective final : public ceres::FirstOrderFunction {
 constexpr double kEndpointBelow = -0.25;
 constexpr double kDecrementPerMaximum = 1e-12;
 
+// With `near` given, also stops (and sets *reached) once every parameter is within
+// kSameOptimum of it: a confirming run that has entered the basin of an optimum already found.
+constexpr double kSameOptimum = 1e-3;  // standardised units (the data have variance 1); the
+                                       // parameters' standard errors are about 1/sqrt(m)
 double NewtonMinimise(const std::vector<double>& z, const std::array<bool, 3>& free,
                       GevParams* p, int max_iterations = 100, Vec3* g_out = nullptr,
-                      Mat3* h_out = nullptr) {
+                      Mat3* h_out = nullptr, const GevParams* near = nullptr,
+                      bool* reached = nullptr) {
   double f;
   Vec3 g;
   Mat3 h;
@@ -233,6 +267,12 @@ double NewtonMinimise(const std::vector<double>& z, const std::array<bool, 3>& f
       }
     }
     if (!moved) break;
+    if (near != nullptr && std::fabs(p->mu - near->mu) < kSameOptimum &&
+        std::fabs(p->sigma - near->sigma) < kSameOptimum &&
+        std::fabs(p->xi - near->xi) < kSameOptimum) {
+      *reached = true;
+      break;
+    }
     if (!have_derivatives) GevNegLogLik(z, *p, &f, &g, &h);
     // No decrease above rounding (e.g. pinned on xi = -1 with the gradient pointing out).
     if (!(f_before - f > 1e-15 * std::fabs(f))) break;
@@ -251,6 +291,17 @@ double BoundaryNll(const Standardised& s, GevParams* p) {
   p->sigma = mean_gap;
   p->mu = s.max - mean_gap;
   return static_cast<double>(s.z.size()) * (std::log(mean_gap) + 1.0);
+}
+
+// A run's end confirms an optimum: interior with a vanishing gradient, or pinned on the face
+// xi = -1 without beating the face's closed-form optimum.
+bool ConfirmedRun(const GevParams& p, const Vec3& g, double f, double m, double boundary_nll,
+                  const GevFitOptions& options) {
+  if (p.xi > kXiMin + 1e-9) {
+    return std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m <
+           options.confirm_gradient_tolerance;
+  }
+  return p.xi < kXiMin + 1e-6 && f >= boundary_nll - 1e-9 * m;
 }
 
 GevParams ToData(const Standardised& s, const GevParams& p) {
@@ -355,18 +406,14 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
       }
     }
   }
-  // Moment starts; ranked by likelihood unless a subsample start leads (then they are
-  // fallbacks, tried in this order without spending an evaluation of the full data on each).
-  for (const double xi0 : {0.0, -0.3, -0.7, 0.3}) {
-    const GevParams start = MomentStart(s, xi0);
-    if (!Feasible(s.z, start)) continue;
-    double f = 0.0;
-    if (!from_subsample) GevNegLogLik(s.z, start, &f, nullptr, nullptr);
-    starts.push_back({f, start});
-  }
-  if (!from_subsample) {
-    std::stable_sort(starts.begin(), starts.end(),
-                     [](const auto& a, const auto& b) { return a.first < b.first; });
+  // Then the probability-weighted-moment start (without a subsample's) and the moment starts,
+  // tried in this order: each is a different region of the parameters, so the confirming run
+  // starts away from the first one.
+  std::vector<GevParams> candidates;
+  if (!from_subsample && s.z.size() >= 3) candidates.push_back(PwmStart(s));
+  for (const double xi0 : {0.0, -0.3, -0.7, 0.3}) candidates.push_back(MomentStart(s, xi0));
+  for (const GevParams& start : candidates) {
+    if (Feasible(s.z, start)) starts.push_back({0.0, start});
   }
 
   GevParams boundary;
@@ -386,7 +433,22 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
     if (confirmed_runs >= wanted_runs) break;
     ++out.num_starts;
     GevParams p = starts[i].second;
-    if (!(from_subsample && i == 0)) {
+    Vec3 g;
+    Mat3 h;
+    // Damped Newton from the start first (a few Hessian passes); BFGS only when it ends at
+    // neither a confirmed interior optimum nor the face's optimum.
+    GevParams newton = p;
+    bool same_as_best = false;
+    double f = NewtonMinimise(s.z, {true, true, true}, &newton, 100, &g, &h,
+                              std::isfinite(best_nll) ? &best : nullptr, &same_as_best);
+    if (same_as_best) {  // the basin of the optimum already found: it is confirmed again
+      ++confirmed_runs;
+      continue;
+    }
+    const bool newton_done = std::isfinite(f) && ConfirmedRun(newton, g, f, m, boundary_nll, options);
+    if (newton_done) {
+      p = newton;
+    } else if (!(from_subsample && i == 0)) {
       double x[3] = {p.mu, std::log(p.sigma), p.xi};
       StopNearFace stop(x);
       ceres::GradientProblemSolver::Options run_options = ceres_options;
@@ -397,17 +459,9 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
       out.num_solver_iterations += static_cast<int>(summary.iterations.size());
       p = GevParams{x[0], std::exp(x[1]), x[2]};
     }
-    Vec3 g;
-    Mat3 h;
-    const double f = NewtonMinimise(s.z, {true, true, true}, &p, 100, &g, &h);
+    if (!newton_done) f = NewtonMinimise(s.z, {true, true, true}, &p, 100, &g, &h);
     if (!std::isfinite(f)) continue;
-    if (p.xi > kXiMin + 1e-9 &&
-        std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m <
-            options.confirm_gradient_tolerance) {
-      ++confirmed_runs;
-    } else if (p.xi < kXiMin + 1e-6 && f >= boundary_nll - 1e-9 * m) {
-      ++confirmed_runs;
-    }
+    if (ConfirmedRun(p, g, f, m, boundary_nll, options)) ++confirmed_runs;
     if (f < best_nll) {
       best_nll = f;
       best = p;

@@ -2,16 +2,19 @@
 // standard errors from the inverse observed information, eq. 3.10 with the observed
 // information matrix in place of I_E).
 //
-// Method: the maxima are standardised (mean 0, sd 1). From moment-matched starts (xi = 0
-// (Gumbel), -0.3, -0.7 and 0.3; best likelihood first) Ceres' GradientProblemSolver (BFGS,
-// Wolfe line search, analytic gradient, parameters (mu, log sigma, xi), at most
-// `max_iterations`) minimises the negative log-likelihood and damped Newton on the analytic
-// Hessian finishes (for xi < -1/4 in the end-point form (log(x_F - max z), sigma, xi), in which
-// the support constraint of the largest maximum is automatic), until two runs confirm an
-// optimum: scaled gradient below `confirm_gradient_tolerance` and observed information
-// positive definite. The best optimum is kept and back-transformed to the data's units. Above
-// 4,000 maxima the fit of a strided 2,000-maximum subsample is the start and Newton alone
-// finishes on the full data (the moment starts are the fallback).
+// Method: the maxima are standardised (mean 0, sd 1). Starts, in this order: the
+// probability-weighted-moment estimate (Hosking, Wallis and Wood 1985) and moment-matched ones
+// (xi = 0 (Gumbel), -0.3, -0.7 and 0.3). From each, damped Newton on the analytic Hessian (for
+// xi < -1/4 in the end-point form (log(x_F - max z), sigma, xi), in which the support
+// constraint of the largest maximum is automatic) runs first; where it ends at neither a
+// confirmed interior optimum nor the face xi = -1, Ceres' GradientProblemSolver (BFGS, Wolfe
+// line search, analytic gradient, parameters (mu, log sigma, xi), at most `max_iterations`)
+// minimises the negative log-likelihood and Newton finishes. Runs continue until two confirm an
+// optimum: scaled gradient below `confirm_gradient_tolerance` and observed information positive
+// definite (a run that comes within 1e-3 of an optimum already found confirms it). The best
+// optimum is kept and back-transformed to the data's units. Above 4,000 maxima the fit of a
+// strided 2,000-maximum subsample is the start and Newton alone finishes on the full data (the
+// moment starts are the fallback).
 //
 // Non-regular region (Smith 1985, "Maximum likelihood estimation in a class of nonregular
 // cases"; Coles 2001, sec. 3.3.2):
