@@ -49,7 +49,7 @@ std::pair<GateCheck, std::string> CheckLedger(const Certificate& c, const Ledger
   if (e == nullptr) {
     return {GateCheck::kLedgerHeadNotFound,
             "chain head " + r.chain_head + " is not in " + policy.name + " (" +
-                std::to_string(ledger.entries.size()) +
+                std::to_string(ledger.entries().size()) +
                 " lines): its line was cut off, or this is another ledger"};
   }
   const LedgerAttempt& a = e->attempt;
@@ -66,7 +66,7 @@ std::pair<GateCheck, std::string> CheckLedger(const Certificate& c, const Ledger
   // The policy holds for every attempt on the model so far, not only those before this one:
   // whichever certificate is used, any of the attempts may be the one whose bound fails.
   const LedgerEntry* last = e;
-  for (const LedgerEntry& later : ledger.entries) {
+  for (const LedgerEntry& later : ledger.entries()) {
     if (later.attempt.model_digest == r.model_digest) last = &later;
   }
   const std::string attempts = "attempt " + std::to_string(r.attempt) + " of " +

@@ -8,7 +8,6 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 
 #include "certificates/canonical_json.h"
 #include "certificates/gate.h"
@@ -86,26 +85,30 @@ const char* AttemptVerdictName(AttemptVerdict verdict) {
   return verdict == AttemptVerdict::kCertified ? "certified" : "refused";
 }
 
-std::string Ledger::Head() const { return entries.empty() ? kLedgerGenesis : entries.back().head; }
+std::string Ledger::Head() const {
+  return entries_.empty() ? kLedgerGenesis : entries_.back().head;
+}
 
 const LedgerEntry* Ledger::Find(std::string_view head) const {
-  for (const LedgerEntry& e : entries) {
+  for (const LedgerEntry& e : entries_) {
     if (e.head == head) return &e;
   }
   return nullptr;
 }
 
+void Ledger::Push(LedgerEntry entry) {
+  joints_by_model_[entry.attempt.model_digest].push_back(entry.attempt.joint_confidence);
+  entries_.push_back(std::move(entry));
+}
+
 LedgerEntry Ledger::Next(const LedgerAttempt& attempt) const {
   LedgerEntry e;
   e.attempt = attempt;
-  e.index = static_cast<std::int64_t>(entries.size()) + 1;
+  e.index = static_cast<std::int64_t>(entries_.size()) + 1;
   e.previous = Head();
+  const auto earlier = joints_by_model_.find(attempt.model_digest);
   std::vector<double> joints;
-  for (const LedgerEntry& earlier : entries) {
-    if (earlier.attempt.model_digest == attempt.model_digest) {
-      joints.push_back(earlier.attempt.joint_confidence);
-    }
-  }
+  if (earlier != joints_by_model_.end()) joints = earlier->second;
   joints.push_back(attempt.joint_confidence);
   e.attempt_number = static_cast<std::int64_t>(joints.size());
   e.familywise_confidence = safed::JointConfidence(joints, Composition::kBonferroni);
@@ -125,7 +128,7 @@ Ledger ParseLedger(std::string_view bytes, const std::string& where) {
   Ledger ledger;
   std::size_t start = 0;
   while (start < bytes.size()) {
-    const std::string line_where = where + ": line " + std::to_string(ledger.entries.size() + 1);
+    const std::string line_where = where + ": line " + std::to_string(ledger.entries().size() + 1);
     const std::size_t end = bytes.find('\n', start);
     if (end == std::string_view::npos) {
       throw InputError("has no final newline: the ledger was cut while it was written",
@@ -154,19 +157,36 @@ Ledger ParseLedger(std::string_view bytes, const std::string& where) {
                            FormatDouble(expected.familywise_confidence),
                        line_where);
     }
-    ledger.entries.push_back(e);
+    ledger.Push(e);
     start = end + 1;
   }
   return ledger;
 }
 
-Ledger ReadLedgerFile(const std::string& path) {
-  std::error_code ec;
-  const bool exists = std::filesystem::exists(path, ec);
-  if (ec) throw InputError("cannot tell whether the ledger exists: " + ec.message(), path);
-  if (!exists) return Ledger{};
-  return ParseLedger(ReadFileBytes(path), path);
+std::string ReadLedgerBytes(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0 && errno == ENOENT) return "";
+  if (fd < 0) throw InputError(std::string("the ledger cannot be opened: ") + std::strerror(errno), path);
+  std::string bytes;
+  bool ok = ::flock(fd, LOCK_SH) == 0;
+  char buffer[65536];
+  for (off_t offset = 0; ok;) {
+    const ssize_t n = ::pread(fd, buffer, sizeof buffer, offset);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      ok = n == 0;
+      break;
+    }
+    bytes.append(buffer, static_cast<std::size_t>(n));
+    offset += n;
+  }
+  const int error = errno;
+  ::close(fd);
+  if (!ok) throw InputError(std::string("the ledger cannot be read: ") + std::strerror(error), path);
+  return bytes;
 }
+
+Ledger ReadLedgerFile(const std::string& path) { return ParseLedger(ReadLedgerBytes(path), path); }
 
 namespace {
 

@@ -24,6 +24,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -59,14 +60,21 @@ struct LedgerEntry {
   std::string head;                  // sha256 hex of `line`: the chain head after it
 };
 
-struct Ledger {
-  std::vector<LedgerEntry> entries;
+class Ledger {
+ public:
+  const std::vector<LedgerEntry>& entries() const { return entries_; }
   // The chain head after the last line (kLedgerGenesis when empty).
   std::string Head() const;
   // The line whose chain head is `head`, or nullptr.
   const LedgerEntry* Find(std::string_view head) const;
   // The line `attempt` would become if appended now.
   LedgerEntry Next(const LedgerAttempt& attempt) const;
+  // Appends a line that Next gave (ParseLedger checks that each line is what Next gives).
+  void Push(LedgerEntry entry);
+
+ private:
+  std::vector<LedgerEntry> entries_;
+  std::map<std::string, std::vector<double>> joints_by_model_;  // joint confidences, in order
 };
 
 // The digest of what a bundle's manifest (model.json) says the model is, without its
@@ -77,6 +85,10 @@ std::string ModelDigest(const nlohmann::json& manifest);
 // Reads the bytes of a ledger file; throws InputError "<where>: line N: ..." for any line that
 // does not hold (see the top of this file). Empty bytes are an empty ledger.
 Ledger ParseLedger(std::string_view bytes, const std::string& where);
+
+// The bytes of the ledger file at `path`, read under a shared lock (so that an append under
+// way is not seen half written); "" when the file does not exist. InputError naming `path`.
+std::string ReadLedgerBytes(const std::string& path);
 
 // The ledger at `path` (an empty ledger when the file does not exist).
 Ledger ReadLedgerFile(const std::string& path);

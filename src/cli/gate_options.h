@@ -2,12 +2,15 @@
 // safed plan check, safed execute), registered in one place so that they read the same.
 #pragma once
 
+#include <sys/stat.h>
+
 #include <CLI/CLI.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "certificates/gate.h"
+#include "certificates/ledger.h"
 #include "common/error.h"
 #include "common/file_io.h"
 
@@ -40,7 +43,10 @@ inline std::optional<certificates::LedgerPolicy> LedgerPolicyOf(const LedgerArgs
     }
     return std::nullopt;
   }
-  return certificates::LedgerPolicy{ReadFileBytes(a.ledger), a.ledger, a.require_first_attempt,
+  struct stat st;
+  if (::stat(a.ledger.c_str(), &st) != 0) throw InputError("no such ledger file", a.ledger);
+  return certificates::LedgerPolicy{certificates::ReadLedgerBytes(a.ledger), a.ledger,
+                                    a.require_first_attempt,
                                     a.min_familywise_confidence};
 }
 

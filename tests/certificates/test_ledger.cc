@@ -65,7 +65,7 @@ void ExpectRefused(const std::string& bytes, const std::string& line, const std:
 
 TEST(Ledger, AppendChainsTheLinesAndCountsAttemptsPerModel) {
   const std::string path = LedgerPath();
-  EXPECT_TRUE(ReadLedgerFile(path).entries.empty());  // no file: an empty ledger
+  EXPECT_TRUE(ReadLedgerFile(path).entries().empty());  // no file: an empty ledger
   const LedgerEntry a1 = AppendToLedger(path, Attempt("A", 1));
   const LedgerEntry b1 = AppendToLedger(path, Attempt("B", 2, 0.99));
   const LedgerEntry a2 = AppendToLedger(path, Attempt("A", 3, 0.95, AttemptVerdict::kCertified));
@@ -110,7 +110,7 @@ TEST(Ledger, DetectsEditedRemovedReorderedAndCutLines) {
   const std::string path = LedgerPath();
   for (std::uint64_t seed = 1; seed <= 4; ++seed) AppendToLedger(path, Attempt("M", seed));
   const std::string bytes = ReadFileBytes(path);
-  ASSERT_EQ(ParseLedger(bytes, "ledger.jsonl").entries.size(), 4u);
+  ASSERT_EQ(ParseLedger(bytes, "ledger.jsonl").entries().size(), 4u);
   std::vector<std::string> lines = Lines(bytes);
 
   std::vector<std::string> edited = lines;  // line 2's seed changed: line 3 no longer chains
@@ -153,7 +153,7 @@ TEST(Ledger, RefusesLinesThatAreNotWhatTheChainGives) {
   ExpectRefused(with("{", "{\"attempt\":1,"), "line 1", "attempt");
   ExpectRefused(with("{", "{\"extra\":1,"), "line 1", "extra");
   ExpectRefused("not json\n", "line 1", "");
-  EXPECT_TRUE(ParseLedger("", "ledger.jsonl").entries.empty());
+  EXPECT_TRUE(ParseLedger("", "ledger.jsonl").entries().empty());
 }
 
 TEST(Ledger, AppendRefusesABrokenLedgerAndWritesNothing) {
@@ -171,13 +171,19 @@ TEST(Ledger, ConcurrentAppendsKeepTheChain) {
   auto append = [&path](const std::string& model) {
     for (std::uint64_t seed = 1; seed <= 20; ++seed) AppendToLedger(path, Attempt(model, seed));
   };
-  std::thread t1(append, "A"), t2(append, "B");
+  // A reader under way meanwhile always sees whole lines (it reads under a shared lock).
+  int reads = 0;
+  std::thread t1(append, "A"), t2(append, "B"), reader([&path, &reads] {
+    for (; reads < 200; ++reads) ParseLedger(ReadLedgerBytes(path), path);
+  });
   t1.join();
   t2.join();
+  reader.join();
+  EXPECT_EQ(reads, 200);
   const Ledger ledger = ReadLedgerFile(path);
-  ASSERT_EQ(ledger.entries.size(), 40u);
+  ASSERT_EQ(ledger.entries().size(), 40u);
   int last_a = 0;
-  for (const LedgerEntry& e : ledger.entries) {
+  for (const LedgerEntry& e : ledger.entries()) {
     if (e.attempt.model_digest == Sha256Hex("A")) last_a = static_cast<int>(e.attempt_number);
   }
   EXPECT_EQ(last_a, 20);
