@@ -41,9 +41,10 @@ struct CertifyOutcome {
 
 // `safed certify`: the summary, the attempt's line in args.ledger (in both outcomes, before
 // any other file is written), the report (args.report, in both outcomes) and, when every
-// constant is certified, the signed certificate at args.out (which records the line). `on_summary`, when given, sees
-// the outcome as soon as the statistics are done, before any file is written (the CLI prints
-// the brief report then, so that a failed write does not lose it).
+// constant is certified, the signed certificate at args.out (which records the line).
+// `on_summary`, when given, sees the outcome once the statistics are done and the attempt is
+// in the ledger, before the report or the certificate is written (the CLI prints the brief
+// report then, so that a failed write does not lose it).
 CertifyOutcome CertifyAndSign(const CertifyArgs& args,
                               const std::function<void(const CertifyOutcome&)>& on_summary = {});
 
