@@ -327,6 +327,14 @@ E GetEnum(const json& j, const char* key, const std::string& where,
 
 }  // namespace
 
+json LedgerToJson(const std::optional<LedgerRecord>& ledger) {
+  if (!ledger) return nullptr;
+  return {{"attempt", ledger->attempt},
+          {"chainHead", ledger->chain_head},
+          {"familywiseConfidence", ledger->familywise_confidence},
+          {"modelDigest", ledger->model_digest}};
+}
+
 json CertificateToJson(const Certificate& c) {
   json j;
   j["certificateId"] = c.certificate_id;
@@ -363,14 +371,7 @@ json CertificateToJson(const Certificate& c) {
                           {"composition", CompositionName(c.joint_confidence.composition)},
                           {"note", c.joint_confidence.note}};
   j["seed"] = std::to_string(c.seed);
-  if (c.ledger) {
-    j["ledger"] = {{"attempt", c.ledger->attempt},
-                   {"chainHead", c.ledger->chain_head},
-                   {"familywiseConfidence", c.ledger->familywise_confidence},
-                   {"modelDigest", c.ledger->model_digest}};
-  } else {
-    j["ledger"] = nullptr;
-  }
+  j["ledger"] = LedgerToJson(c.ledger);
   return j;
 }
 

@@ -153,6 +153,9 @@ struct LedgerRecord {
   std::string model_digest;          // sha256 hex (certificates/ledger.h ModelDigest)
 };
 
+// The predicate's ledger member (null when absent).
+nlohmann::json LedgerToJson(const std::optional<LedgerRecord>& ledger);
+
 struct Certificate {
   std::string certificate_id;
   std::int64_t serial = 0;  // >= 1

@@ -21,6 +21,19 @@
 namespace safed::certificates {
 namespace {
 
+// The whole file behind `fd` from its start into *bytes; false (errno set) on a read error.
+bool ReadWhole(int fd, std::string* bytes) {
+  char buffer[65536];
+  for (off_t offset = 0;;) {
+    const ssize_t n = ::pread(fd, buffer, sizeof buffer, offset);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return false;
+    if (n == 0) return true;
+    bytes->append(buffer, static_cast<std::size_t>(n));
+    offset += n;
+  }
+}
+
 nlohmann::json EntryJson(const LedgerEntry& e) {
   const LedgerAttempt& a = e.attempt;
   return {{"format", kLedgerFormat},
@@ -168,18 +181,7 @@ std::string ReadLedgerBytes(const std::string& path) {
   if (fd < 0 && errno == ENOENT) return "";
   if (fd < 0) throw InputError(std::string("the ledger cannot be opened: ") + std::strerror(errno), path);
   std::string bytes;
-  bool ok = ::flock(fd, LOCK_SH) == 0;
-  char buffer[65536];
-  for (off_t offset = 0; ok;) {
-    const ssize_t n = ::pread(fd, buffer, sizeof buffer, offset);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      ok = n == 0;
-      break;
-    }
-    bytes.append(buffer, static_cast<std::size_t>(n));
-    offset += n;
-  }
+  const bool ok = ::flock(fd, LOCK_SH) == 0 && ReadWhole(fd, &bytes);
   const int error = errno;
   ::close(fd);
   if (!ok) throw InputError(std::string("the ledger cannot be read: ") + std::strerror(error), path);
@@ -209,15 +211,8 @@ class LockedFile {
 
   std::string ReadAll() const {
     std::string bytes;
-    char buffer[65536];
-    for (off_t offset = 0;;) {
-      const ssize_t n = ::pread(fd_, buffer, sizeof buffer, offset);
-      if (n < 0 && errno == EINTR) continue;
-      if (n < 0) Fail("cannot be read");
-      if (n == 0) return bytes;
-      bytes.append(buffer, static_cast<std::size_t>(n));
-      offset += n;
-    }
+    if (!ReadWhole(fd_, &bytes)) Fail("cannot be read");
+    return bytes;
   }
 
   // Appends `bytes` and syncs them; on any failure the file is cut back to its old size, so a

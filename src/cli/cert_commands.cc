@@ -94,14 +94,6 @@ Verdict RunGate(const VerifyArgs& args) {
   return r;
 }
 
-nlohmann::json LedgerJson(const Certificate& c) {
-  if (!c.ledger) return nullptr;
-  return {{"attempt", c.ledger->attempt},
-          {"chainHead", c.ledger->chain_head},
-          {"familywiseConfidence", c.ledger->familywise_confidence},
-          {"modelDigest", c.ledger->model_digest}};
-}
-
 // "attempt 2 on model <digest>, family-wise confidence 0.94 (ledger chain head <hex>)", or
 // that no ledger recorded it.
 std::string LedgerText(const Certificate& c) {
@@ -136,7 +128,7 @@ nlohmann::json VerdictJson(const VerifyArgs& args, const Verdict& r) {
     out["controller"] = certificates::CertifiedControllerName(c.controller);
     out["disturbanceRoute"] = certificates::DisturbanceRouteName(c.disturbance_route);
     if (c.projections) out["tubeProjections"] = certificates::ProjectionsToJson(c.projections);
-    out["ledger"] = LedgerJson(c);
+    out["ledger"] = certificates::LedgerToJson(c.ledger);
   }
   return out;
 }

@@ -389,7 +389,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
 
   // Starts, best likelihood first. Large samples: the fit of a strided subsample of
   // kSubsample maxima comes first (it is within sampling error of the optimum).
-  std::vector<std::pair<double, GevParams>> starts;
+  std::vector<GevParams> starts;
   bool from_subsample = false;
   if (s.z.size() > 2 * kSubsample) {
     std::vector<double> sub;
@@ -402,7 +402,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
       double f;
       if (GevNegLogLik(s.z, q, &f, nullptr, nullptr)) {
         from_subsample = true;
-        starts.push_back({-kInf, q});
+        starts.push_back(q);
       }
     }
   }
@@ -413,7 +413,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
   if (!from_subsample && s.z.size() >= 3) candidates.push_back(PwmStart(s));
   for (const double xi0 : {0.0, -0.3, -0.7, 0.3}) candidates.push_back(MomentStart(s, xi0));
   for (const GevParams& start : candidates) {
-    if (Feasible(s.z, start)) starts.push_back({0.0, start});
+    if (Feasible(s.z, start)) starts.push_back(start);
   }
 
   GevParams boundary;
@@ -432,7 +432,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
   for (std::size_t i = 0; i < starts.size(); ++i) {
     if (confirmed_runs >= wanted_runs) break;
     ++out.num_starts;
-    GevParams p = starts[i].second;
+    GevParams p = starts[i];
     Vec3 g;
     Mat3 h;
     // Damped Newton from the start first (a few Hessian passes); BFGS only when it ends at
