@@ -1,8 +1,9 @@
 // Planning time: SAFED RRT, the unsafe and the naive planner on the shipped scenarios
-// (datasets/scenarios/*.json) with the synthetic certified models of the planner tests
-// (tests/planner/synthetic_models.h: quad10d's known nominal model, the crazyflie linearised at
-// hover, the jackal's shipped learned dynamics with a w that grows on the rough patch), over
-// seeds 1..N, and OMPL's ompl::control::RRT (Debian libompl-dev) on the same naive problem:
+// (datasets/scenarios/*.json) with the shipped bundles models/quad10d and models/crazyflie and
+// the certificates reports/generated/*/certificate.json (scripts/reports), and for the jackal,
+// whose shipped bundle is refused, the synthetic certified model of the planner tests
+// (tests/planner/synthetic_models.h: the shipped learned f with a w that grows on the rough
+// patch), over seeds 1..N, and OMPL's ompl::control::RRT (Debian libompl-dev) on the same naive problem:
 //   - the same propagator: planner/propagate.h Rk4Integrator (one object kept by the OMPL
 //     propagator, so its work vectors persist as the planner's do), one OMPL propagation step =
 //     one RK4 substep (dt_s / substeps_per_edge), every control held for exactly
@@ -29,7 +30,7 @@
 // Run from the repository root:
 //   build/bench/bench_planner [--seeds N] [--scenarios quad10d,crazyflie,jackal]
 //                              [--max-iterations M] [--planners safed,naive,...] [--stats 1]
-//                              [--check 1]
+//                              [--check 1] [--kernel reference|avx2_fma]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -94,11 +95,13 @@ class WeightedSubsetSpace : public ob::RealVectorStateSpace {
 };
 
 // One RK4 step per call, by the planner's own integrator object (planner/propagate.h
-// Rk4Integrator: the same arithmetic and the same work vectors kept between calls).
+// Rk4Integrator: the same arithmetic, the same network kernel and the same work vectors kept
+// between calls; OMPL propagates one control at a time, so its stages are not batched).
 class Rk4Propagator : public oc::StatePropagator {
  public:
-  Rk4Propagator(const oc::SpaceInformationPtr& si, const safed::Dynamics& d)
-      : oc::StatePropagator(si), d_(d), rk4_(d), x_(d.state_dim()), u_(d.input_dim()),
+  Rk4Propagator(const oc::SpaceInformationPtr& si, const safed::Dynamics& d,
+                safed::NetworkKernel kernel)
+      : oc::StatePropagator(si), d_(d), rk4_(d, kernel), x_(d.state_dim()), u_(d.input_dim()),
         k1_(d.state_dim()), out_(d.state_dim()) {}
   void propagate(const ob::State* state, const oc::Control* control, double duration,
                  ob::State* result) const override {
@@ -159,9 +162,13 @@ struct Run {
   double no_progress = 0, collision = 0, domain = 0, feedback = 0;
 };
 
+// --kernel: how every planner, OMPL's included, evaluates a network f.
+safed::NetworkKernel g_kernel = safed::FastestNetworkKernel();
+
 Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
              std::int64_t max_iterations) {
   safed::planner::PlannerOptions o = p.Options(PlannerKind::kNaive);
+  o.network_kernel = g_kernel;
   if (max_iterations > 0) o.max_iterations = max_iterations;
   const safed::planner::PlanProblem prob = p.Problem(PlannerKind::kNaive, seed);
   const int nx = p.model.nx, nu = p.model.nu;
@@ -183,7 +190,7 @@ Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
   }
   cspace->setBounds(cb);
   auto si = std::make_shared<oc::SpaceInformation>(space, cspace);
-  si->setStatePropagator(std::make_shared<Rk4Propagator>(si, *p.model.dynamics));
+  si->setStatePropagator(std::make_shared<Rk4Propagator>(si, *p.model.dynamics, o.network_kernel));
   si->setPropagationStepSize(o.dt_s / o.substeps_per_edge);
   si->setMinMaxControlDuration(o.substeps_per_edge, o.substeps_per_edge);
   const safed::planner::Workspace& w = p.scenario.workspace;
@@ -229,6 +236,7 @@ Run RunSafed(const safed::testing::CertifiedProblem& p, PlannerKind kind, std::u
   safed::planner::PlannerOptions o = p.Options(kind);
   if (max_iterations > 0) o.max_iterations = max_iterations;
   o.require_progress = require_progress;
+  o.network_kernel = g_kernel;
   safed::Rng rng(seed);
   const auto t0 = std::chrono::steady_clock::now();
   const safed::planner::PlanResult r = safed::planner::PlanRrt(p.Problem(kind, seed), o, rng);
@@ -374,6 +382,8 @@ int main(int argc, char** argv) {
       g_check = std::atoi(argv[i + 1]) != 0;
     } else if (a == "--stats") {
       g_stats = std::atoi(argv[i + 1]) != 0;
+    } else if (a == "--kernel") {
+      g_kernel = safed::ParseNetworkKernel(argv[i + 1], "--kernel");
     } else if (a == "--max-iterations") {
       max_iterations = std::atoll(argv[i + 1]);
     } else {
@@ -393,22 +403,25 @@ int main(int argc, char** argv) {
     const std::string dir = tmp + "/" + name;
     fs::remove_all(dir);
     fs::create_directories(dir);
-    safed::TubeConstants k;
-    if (name == "quad10d") {
-      safed::testing::WriteQuad10dBundle(dir + "/bundle");
-      k = safed::testing::Quad10dConstants();
-    } else if (name == "crazyflie") {
-      safed::testing::WriteCrazyflieBundle(dir + "/bundle");
-      k = safed::testing::CrazyflieConstants();
+    // The shipped bundles with the certificates scripts/reports issued for them; the jackal
+    // ships no certificate (refused), so its tree plans on the synthetic certified model
+    // (the shipped f, a w that grows on the rough patch).
+    std::unique_ptr<safed::testing::CertifiedProblem> shipped;
+    if (name == "quad10d" || name == "crazyflie") {
+      const std::string reports = "reports/generated/" + name;
+      shipped = std::make_unique<safed::testing::CertifiedProblem>(
+          safed::testing::CertifiedProblem::Shipped{"models/" + name, reports + "/certificate.json",
+                                                    reports + "/auditor.pub",
+                                                    "datasets/scenarios/" + name + ".json"});
     } else if (name == "jackal") {
       safed::testing::WriteJackalBundle(dir + "/bundle", "models/jackal");
-      k = safed::testing::JackalConstants();
+      shipped = std::make_unique<safed::testing::CertifiedProblem>(
+          dir, safed::testing::JackalConstants(), "", "datasets/scenarios/jackal.json");
     } else {
       std::fprintf(stderr, "unknown scenario %s\n", name.c_str());
       return 2;
     }
-    const safed::testing::CertifiedProblem p(dir, k, "",
-                                             "datasets/scenarios/" + name + ".json");
+    const safed::testing::CertifiedProblem& p = *shipped;
     std::vector<Row> rows;
     for (Row& r : Planners(max_iterations)) {
       if (only.empty() || ("," + only + ",").find("," + r.name + ",") != std::string::npos) {

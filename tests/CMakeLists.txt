@@ -31,7 +31,7 @@ safed_add_test(test_models
   models/test_safetensors.cc models/test_mlp.cc models/test_components.cc models/test_bundle.cc
   models/test_model_cli.cc models/test_planar_metric.cc models/test_interval.cc
   models/test_flat_outputs.cc
-  models/test_thrust_vector.cc)
+  models/test_thrust_vector.cc models/test_network_kernel.cc)
 target_compile_definitions(test_models PRIVATE SAFED_BIN="$<TARGET_FILE:safed>")
 add_dependencies(test_models safed)
 target_link_libraries(test_models PRIVATE safed::models safed::datasets)  # the stand-ins as references

@@ -74,6 +74,7 @@ struct PlanArgs {
   std::string out;
   std::int64_t max_iterations = 0;  // 0: the scenario's (or the default)
   bool no_tree = false;
+  std::string network_kernel;  // empty: the fastest this processor runs
 };
 
 // `safed plan`: {"status", "reason", "planner", "brief"; when solved "edges", "duration_s",

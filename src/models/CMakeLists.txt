@@ -5,6 +5,7 @@
 add_library(safed_models
   safetensors.cc
   mlp.cc
+  network_kernel.cc
   components.cc
   planar_metric.cc
   gain.cc

@@ -10,6 +10,17 @@
 #include "models/interval.h"
 
 namespace safed {
+
+void Dynamics::FColumnsIntoKernel(const Eigen::MatrixXd& x, Eigen::MatrixXd* out,
+                                  NetworkKernel kernel) const {
+  if (out->rows() != x.rows() || out->cols() != x.cols()) out->resize(x.rows(), x.cols());
+  Eigen::VectorXd xc(x.rows()), fc(x.rows());
+  for (Eigen::Index c = 0; c < x.cols(); ++c) {
+    xc = x.col(c);
+    FIntoKernel(xc, &fc, kernel);
+    out->col(c) = fc;
+  }
+}
 namespace {
 
 std::string Dims(Eigen::Index r, Eigen::Index c) {

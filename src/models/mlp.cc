@@ -123,6 +123,76 @@ Eigen::VectorXd Mlp::Forward(const Eigen::VectorXd& x) const {
   return a;
 }
 
+namespace {
+
+// The activation in place over n values by the vector kernels (tanh by libm).
+void ActivateAvx2(Activation a, double* z, int n) {
+  switch (a) {
+    case Activation::kIdentity:
+      return;
+    case Activation::kReLU:
+      kernels::ReluAvx2(z, n);
+      return;
+    case Activation::kTanh:
+      for (int i = 0; i < n; ++i) z[i] = std::tanh(z[i]);
+      return;
+    case Activation::kSoftplus:
+      kernels::SoftplusAvx2Fma(z, n);
+      return;
+  }
+}
+
+}  // namespace
+
+void Mlp::ForwardInto(const Eigen::VectorXd& x, Eigen::VectorXd* out, NetworkKernel kernel) const {
+  SAFED_CHECK(x.size() == input_dim(), "Mlp::ForwardInto input size");
+  if (kernel == NetworkKernel::kReference) {
+    *out = Forward(x);
+    return;
+  }
+  if (out->size() != output_dim()) out->resize(output_dim());
+  ForwardAvx2(x.data(), 1, out->data());
+}
+
+void Mlp::ForwardColumnsInto(const Eigen::MatrixXd& x, Eigen::MatrixXd* out,
+                             NetworkKernel kernel) const {
+  SAFED_CHECK(x.rows() == input_dim(), "Mlp::ForwardColumnsInto input rows");
+  if (out->rows() != output_dim() || out->cols() != x.cols()) out->resize(output_dim(), x.cols());
+  if (kernel == NetworkKernel::kReference) {
+    for (Eigen::Index c = 0; c < x.cols(); ++c) out->col(c) = Forward(x.col(c));
+    return;
+  }
+  for (Eigen::Index c = 0; c < x.cols(); c += kMaxColumns) {
+    const int m = static_cast<int>(std::min<Eigen::Index>(kMaxColumns, x.cols() - c));
+    ForwardAvx2(x.data() + c * x.rows(), m, out->data() + c * output_dim());
+  }
+}
+
+void Mlp::ForwardAvx2(const double* x, int m, double* out) const {
+  SAFED_CHECK(NetworkKernelSupported(NetworkKernel::kAvx2Fma) && m >= 1 && m <= kMaxColumns,
+              "Mlp::ForwardAvx2 needs AVX2 and FMA and 1 to 6 columns");
+  // The activations in two per-thread buffers that persist across calls (no allocation).
+  thread_local std::vector<double> buffers[2];
+  const double* in = x;
+  for (std::size_t k = 0; k < layers_.size(); ++k) {
+    const DenseLayer& l = layers_[k];
+    const int rows = static_cast<int>(l.weight.rows());
+    std::vector<double>& z = buffers[k % 2];
+    const std::size_t size = static_cast<std::size_t>(rows) * static_cast<std::size_t>(m);
+    if (z.size() < size) z.resize(size);
+    if (m == 1) {
+      kernels::DenseAvx2Fma(l.weight.data(), l.bias.data(), in, rows,
+                            static_cast<int>(l.weight.cols()), z.data());
+    } else {
+      kernels::DenseBatchAvx2Fma(l.weight.data(), l.bias.data(), in, rows,
+                                 static_cast<int>(l.weight.cols()), m, z.data());
+    }
+    ActivateAvx2(l.activation, z.data(), rows * m);
+    in = z.data();
+  }
+  std::copy(in, in + static_cast<std::ptrdiff_t>(output_dim()) * m, out);
+}
+
 Eigen::MatrixXd Mlp::ForwardBatch(const Eigen::MatrixXd& x) const {
   SAFED_CHECK(x.rows() == input_dim(), "Mlp::ForwardBatch input rows");
   // The hidden activations live in two per-thread buffers that persist across calls: a fresh

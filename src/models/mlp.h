@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "models/network_kernel.h"
 #include "models/safetensors.h"
 
 namespace safed {
@@ -46,6 +47,15 @@ class Mlp {
   Activation output_activation() const { return layers_.back().activation; }
 
   Eigen::VectorXd Forward(const Eigen::VectorXd& x) const;
+  // Forward(x) into *out (resized when its size differs) by `kernel` (models/network_kernel.h):
+  // kReference gives Forward's bits, kAvx2Fma differs by rounding only (bounded there). The
+  // kernel must be supported by this processor (NetworkKernelSupported).
+  void ForwardInto(const Eigen::VectorXd& x, Eigen::VectorXd* out, NetworkKernel kernel) const;
+  // The columns of x (input_dim x m) into the columns of *out (output_dim x m, resized when
+  // its shape differs), each with the bits ForwardInto gives for it; kAvx2Fma reads each
+  // weight once for up to 6 columns.
+  void ForwardColumnsInto(const Eigen::MatrixXd& x, Eigen::MatrixXd* out,
+                          NetworkKernel kernel) const;
   // Batched: columns of `x` (input_dim x N) are points; returns output_dim x N.
   Eigen::MatrixXd ForwardBatch(const Eigen::MatrixXd& x) const;
   // Input Jacobian dy/dx (output_dim x input_dim); optionally the output too.
@@ -62,6 +72,10 @@ class Mlp {
   SafetensorsFile ToSafetensors(DType dtype = DType::kF64) const;
 
  private:
+  static constexpr int kMaxColumns = 6;  // kernels::DenseBatchAvx2Fma's limit
+  // m <= kMaxColumns column-major points x into out by the AVX2/FMA kernels.
+  void ForwardAvx2(const double* x, int m, double* out) const;
+
   std::vector<DenseLayer> layers_;
 };
 

@@ -19,8 +19,9 @@ void CheckDimensions(const Dynamics& d, const Eigen::VectorXd& x, const Eigen::V
 
 }  // namespace
 
-Rk4Integrator::Rk4Integrator(const Dynamics& dynamics)
+Rk4Integrator::Rk4Integrator(const Dynamics& dynamics, NetworkKernel kernel)
     : d_(dynamics),
+      kernel_(kernel),
       linear_(dynamic_cast<const LinearDynamics*>(&dynamics)),
       constant_g_(dynamics.g_is_constant()) {
   const int n = d_.state_dim();
@@ -51,7 +52,7 @@ void Rk4Integrator::Evaluate(const Eigen::VectorXd& x, Eigen::VectorXd* out) {
     *out += linear_->c();
     *out += gu_;
   } else if (constant_g_) {
-    d_.FInto(x, out);
+    d_.FIntoKernel(x, out, kernel_);
     *out += gu_;
   } else {
     *out = d_.Evaluate(x, u_);
@@ -64,7 +65,7 @@ void Rk4Integrator::FreeDrift(const Eigen::VectorXd& x, Eigen::VectorXd* out) co
     out->noalias() = linear_->a() * x;
     *out += linear_->c();
   } else {
-    d_.FInto(x, out);
+    d_.FIntoKernel(x, out, kernel_);
   }
 }
 
@@ -107,6 +108,86 @@ void Rk4Integrator::Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& 
   if (!end_derivative) return;
   Evaluate(x_, &k_);
   e->xdot.row(substeps) = k_.transpose();
+}
+
+void Rk4Integrator::EvaluateColumns(const Eigen::MatrixXd& x, Eigen::MatrixXd* out) {
+  d_.FColumnsIntoKernel(x, out, kernel_);
+  for (Eigen::Index c = 0; c < x.cols(); ++c) out->col(c) += gus_.col(c);
+}
+
+void Rk4Integrator::IntegrateColumns(const Eigen::VectorXd& x0,
+                                     const std::vector<const Eigen::VectorXd*>& us, double dt_s,
+                                     int substeps, const std::vector<EdgeTrajectory*>& edges,
+                                     const Eigen::VectorXd& f0,
+                                     const std::function<bool(const Eigen::VectorXd&)>* stop,
+                                     std::vector<char>* stopped) {
+  SAFED_CHECK(us.size() == edges.size(), "IntegrateColumns: one edge per input");
+  SAFED_CHECK(!stop || stopped, "IntegrateColumns: stop needs a stopped vector");
+  SAFED_CHECK(substeps >= 1 && dt_s > 0, "edge integration needs dt_s > 0 and substeps >= 1");
+  if (stopped) stopped->assign(us.size(), 0);
+  if (linear_ || !constant_g_) {  // no network to share: one input at a time
+    for (std::size_t c = 0; c < us.size(); ++c) {
+      Integrate(x0, *us[c], dt_s, substeps, edges[c], &f0, /*end_derivative=*/false);
+      for (Eigen::Index k = 1; stop && k <= substeps && !(*stopped)[c]; ++k) {
+        x_ = edges[c]->x.row(k).transpose();
+        (*stopped)[c] = (*stop)(x_);
+      }
+    }
+    return;
+  }
+  const Eigen::Index n = x0.size();
+  live_.clear();
+  gus_.resize(n, static_cast<Eigen::Index>(us.size()));
+  for (std::size_t c = 0; c < us.size(); ++c) {
+    CheckDimensions(d_, x0, *us[c]);
+    SetInput(*us[c]);  // g u by SetInput's arithmetic
+    gus_.col(static_cast<Eigen::Index>(c)) = gu_;
+    live_.push_back(static_cast<Eigen::Index>(c));
+    EdgeTrajectory* e = edges[c];
+    if (e->x.rows() != substeps + 1 || e->x.cols() != n) e->x.resize(substeps + 1, n);
+    if (e->xdot.rows() != substeps + 1 || e->xdot.cols() != n) e->xdot.resize(substeps + 1, n);
+    e->x.row(0) = x0.transpose();
+  }
+  const double h = dt_s / substeps;
+  xs_ = x0.replicate(1, gus_.cols());
+  for (int k = 0; k < substeps && !live_.empty(); ++k) {
+    if (k == 0) {
+      ks_ = f0.replicate(1, gus_.cols());
+      ks_ += gus_;
+    } else {
+      EvaluateColumns(xs_, &ks_);
+    }
+    tmps_ = xs_ + 0.5 * h * ks_;  // Step's stages, column by column
+    EvaluateColumns(tmps_, &k2s_);
+    tmps_ = xs_ + 0.5 * h * k2s_;
+    EvaluateColumns(tmps_, &k3s_);
+    tmps_ = xs_ + h * k3s_;
+    EvaluateColumns(tmps_, &k4s_);
+    tmps_ = xs_ + h / 6.0 * (ks_ + 2.0 * k2s_ + 2.0 * k3s_ + k4s_);
+    xs_.swap(tmps_);
+    Eigen::Index kept = 0;
+    for (Eigen::Index j = 0; j < xs_.cols(); ++j) {
+      const std::size_t c = static_cast<std::size_t>(live_[static_cast<std::size_t>(j)]);
+      edges[c]->xdot.row(k) = ks_.col(j).transpose();
+      edges[c]->x.row(k + 1) = xs_.col(j).transpose();
+      if (stop) {
+        x_ = xs_.col(j);
+        (*stopped)[c] = (*stop)(x_);
+        if ((*stopped)[c]) continue;
+      }
+      if (kept != j) {  // close the gap: later columns move left, their bits unchanged
+        xs_.col(kept) = xs_.col(j);
+        gus_.col(kept) = gus_.col(j);
+        live_[static_cast<std::size_t>(kept)] = live_[static_cast<std::size_t>(j)];
+      }
+      ++kept;
+    }
+    if (kept != xs_.cols()) {
+      xs_.conservativeResize(n, kept);
+      gus_.conservativeResize(n, kept);
+      live_.resize(static_cast<std::size_t>(kept));
+    }
+  }
 }
 
 void Rk4Integrator::EndDerivative(const Eigen::VectorXd& u, EdgeTrajectory* e) {

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <vector>
 
 #include "controller/tube.h"
@@ -31,7 +32,9 @@ struct EdgeTrajectory {
 // bits as a plain implementation's). Not thread-safe: one object per thread.
 class Rk4Integrator {
  public:
-  explicit Rk4Integrator(const Dynamics& dynamics);
+  // `kernel` evaluates a network f (Dynamics::FIntoKernel); kReference: the reference bits.
+  explicit Rk4Integrator(const Dynamics& dynamics,
+                         NetworkKernel kernel = NetworkKernel::kReference);
   const Dynamics& dynamics() const { return d_; }
   // Sets u (held constant) for the following calls.
   void SetInput(const Eigen::VectorXd& u);
@@ -48,6 +51,17 @@ class Rk4Integrator {
   void Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s, int substeps,
                  EdgeTrajectory* e, const Eigen::VectorXd* f0 = nullptr,
                  bool end_derivative = true);
+  // Integrate (end_derivative false) for several inputs from one x0 in lockstep, g constant:
+  // every RK4 stage evaluates the drift of all the states in one Dynamics::FColumnsIntoKernel
+  // call, so that a network's weights are read once per stage for all of them. *edges[i] gets
+  // the bits Integrate(x0, *us[i], dt_s, substeps, edges[i], &f0, false) gives.
+  // With `stop`, an input whose state at a grid point satisfies it leaves the lockstep there:
+  // (*stopped)[i] is then true and *edges[i] is valid only up to that point.
+  void IntegrateColumns(const Eigen::VectorXd& x0, const std::vector<const Eigen::VectorXd*>& us,
+                        double dt_s, int substeps, const std::vector<EdgeTrajectory*>& edges,
+                        const Eigen::VectorXd& f0,
+                        const std::function<bool(const Eigen::VectorXd&)>* stop = nullptr,
+                        std::vector<char>* stopped = nullptr);
   // Sets the last row of e->xdot to hhat(x_end, u).
   void EndDerivative(const Eigen::VectorXd& u, EdgeTrajectory* e);
   // f(x) into *out (the drift, u = 0 in f + g u); requires dynamics().g_is_constant().
@@ -55,10 +69,15 @@ class Rk4Integrator {
 
  private:
   const Dynamics& d_;
+  NetworkKernel kernel_;
   const LinearDynamics* linear_ = nullptr;
   bool constant_g_ = false;
   Eigen::MatrixXd g_;
   Eigen::VectorXd u_, gu_, cgu_, k2_, k3_, k4_, tmp_, x_, k_;
+  Eigen::MatrixXd gus_, xs_, ks_, k2s_, k3s_, k4s_, tmps_;  // IntegrateColumns' columns
+  std::vector<Eigen::Index> live_;  // the input of each of those columns
+  // The drift of each column of x plus its column of gus_, into *out.
+  void EvaluateColumns(const Eigen::MatrixXd& x, Eigen::MatrixXd* out);
 };
 
 EdgeTrajectory IntegrateLearnedDyn(const Dynamics& dynamics, const Eigen::VectorXd& x0,

@@ -5,8 +5,9 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
-#include <chrono>
+#include <functional>
 #include <limits>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 
@@ -47,6 +48,10 @@ bool PlannerOptions::IsValid(std::string* error) const {
     return fail("tube_margin_fraction must be in [0, 1]");
   }
   if (max_extension_failures < 0) return fail("max_extension_failures must be >= 0");
+  if (!NetworkKernelSupported(network_kernel)) {
+    return fail(std::string("network_kernel ") + NetworkKernelName(network_kernel) +
+                " is not supported by this processor");
+  }
   return true;
 }
 
@@ -154,12 +159,13 @@ struct Candidate {
   Eigen::VectorXd u;
   EdgeTrajectory edge;
   double d2 = 0.0;
+  bool stopped = false;  // its nominal hit an obstacle at a grid point (refused, not integrated on)
 };
 
 class Rrt {
  public:
   Rrt(const PlanProblem& p, const PlannerOptions& o)
-      : p_(p), o_(o), w_(p.scenario->workspace), rk4_(*p.model->dynamics) {
+      : p_(p), o_(o), w_(p.scenario->workspace), rk4_(*p.model->dynamics, o.network_kernel) {
     tube_ = o.kind != PlannerKind::kNaive;
     tube_collisions_ = o.kind == PlannerKind::kSafed;
     x_box_ = {p.domain->x.bounding_lower(), p.domain->x.bounding_upper()};
@@ -785,6 +791,24 @@ PlanResult Rrt::Run(Rng& rng) {
   }
 
   std::vector<Candidate> candidates(o_.num_candidate_controls);
+  std::vector<const Eigen::VectorXd*> inputs;
+  std::vector<EdgeTrajectory*> edges;
+  for (Candidate& c : candidates) {
+    inputs.push_back(&c.u);
+    edges.push_back(&c.edge);
+  }
+  // Without the progress test no candidate needs its end state unless it is kept, so a
+  // candidate stops at the first grid point whose nominal position is in collision: every
+  // planner kind refuses both intervals at such a point (the interval test of CheckEdge
+  // fails whenever an endpoint's ball of radius 0 does), so the plan is the same.
+  std::vector<char> stopped;
+  Eigen::VectorXd stop_position(w_.dim());
+  const std::function<bool(const Eigen::VectorXd&)> in_collision =
+      [this, &stop_position](const Eigen::VectorXd& x) {
+        for (int j = 0; j < w_.dim(); ++j) stop_position[j] = x[w_.position_indices[j]];
+        return std::isfinite(stop_position.sum()) && !w_.BallFree(stop_position, 0.0);
+      };
+  const auto* stop = o_.require_progress ? nullptr : &in_collision;
   std::vector<int> order(candidates.size());
   std::vector<double> eta;
   Eigen::VectorXd xn(p_.model->nx), fn(p_.model->nx);
@@ -801,19 +825,44 @@ PlanResult Rrt::Run(Rng& rng) {
       return finish(PlanStatus::kNoPlanWithinBudget,
                     "wall-time budget of " + FormatDouble(o_.max_wall_time_s) + " s used up");
     }
-    const Eigen::VectorXd xd = SampleState(rng);
+    const Eigen::VectorXd xd = p_.state_sampler ? p_.state_sampler->Sample(rng) : SampleState(rng);
+    if (xd.size() != p_.model->nx) {
+      throw InputError("the state sampler returned " + std::to_string(xd.size()) +
+                       " coordinates, the model has " + std::to_string(p_.model->nx),
+                       "planner parts");
+    }
     double d2_near = 0.0;
     const int near = index.Nearest(xd, &d2_near);
     {
       const EdgeTrajectory& ne = nodes_[near].edge;
       xn = ne.x.row(ne.x.rows() - 1).transpose();
     }
-    if (shared_drift) rk4_.FreeDrift(xn, &fn);  // f(x_n): one evaluation for all candidates
     for (Candidate& c : candidates) {
-      SampleControl(rng, &c.u, nodes_[near].eta.back(), xn);
-      rk4_.Integrate(xn, c.u, o_.dt_s, o_.substeps_per_edge, &c.edge,
-                     shared_drift ? &fn : nullptr, /*end_derivative=*/false);
-      c.d2 = SquaredDistance(c.edge.x, last, xd);
+      if (p_.control_sampler) {
+        p_.control_sampler->Sample(rng, xn, nodes_[near].eta.back(), &c.u);
+        if (c.u.size() != p_.model->nu) {
+          throw InputError("the control sampler returned " + std::to_string(c.u.size()) +
+                           " inputs, the model has " + std::to_string(p_.model->nu),
+                           "planner parts");
+        }
+      } else {
+        SampleControl(rng, &c.u, nodes_[near].eta.back(), xn);
+      }
+    }
+    if (shared_drift) {  // f(x_n) once, and each stage of every candidate in one call
+      rk4_.FreeDrift(xn, &fn);
+      rk4_.IntegrateColumns(xn, inputs, o_.dt_s, o_.substeps_per_edge, edges, fn, stop,
+                            &stopped);
+      for (std::size_t i = 0; i < candidates.size(); ++i) candidates[i].stopped = stopped[i] != 0;
+    } else {
+      for (Candidate& c : candidates) {
+        rk4_.Integrate(xn, c.u, o_.dt_s, o_.substeps_per_edge, &c.edge, nullptr,
+                       /*end_derivative=*/false);
+      }
+    }
+    for (Candidate& c : candidates) {
+      c.d2 = c.stopped ? std::numeric_limits<double>::infinity()
+                       : SquaredDistance(c.edge.x, last, xd);
     }
     // Nearest to x_d first; a stable insertion sort (k is small; no allocation).
     for (std::size_t i = 0; i < order.size(); ++i) {
@@ -828,6 +877,11 @@ PlanResult Rrt::Run(Rng& rng) {
     bool extended = false, refused = false;  // refused: progress made, but a check failed
     for (int ci : order) {
       Candidate& c = candidates[ci];
+      if (c.stopped) {  // refused at a grid point in collision
+        refused = true;
+        ++s.rejected_collision;
+        continue;
+      }
       if (!std::isfinite(c.d2) || !c.edge.x.allFinite()) continue;
       if (o_.require_progress && !(c.d2 < d2_near)) {
         ++s.rejected_no_progress;

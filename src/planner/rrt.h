@@ -118,6 +118,9 @@ struct PlannerOptions {
   // anyway and spends its budget (the tests use it to show that the refusal is certain).
   bool tube_precheck = true;
   bool keep_tree = true;                  // return the tree (for plots) with the plan
+  // How a network f is evaluated along the edges (models/network_kernel.h): the fastest this
+  // processor runs; kReference for the reference bits (plans then repeat on every machine).
+  NetworkKernel network_kernel = FastestNetworkKernel();
 
   bool IsValid(std::string* error) const;
 };
@@ -126,6 +129,26 @@ struct PlannerOptions {
 // not settable there). Throws InputError naming `where` and the member.
 PlannerOptions PlannerOptionsFromJson(const nlohmann::json& j, const std::string& where,
                                       PlannerOptions defaults = {});
+
+// Replaceable parts. A part only proposes: every edge still passes the planner kind's checks
+// (tube, D, feedback, collisions), so a custom sampler changes how fast a plan is found, never
+// what a kept edge guarantees. Parts are called from the planning thread only.
+//
+// The target state x_d of an iteration (the default: uniform in D_x, the goal coordinates set
+// to the goal centre with probability goal_bias). Must return a state of size nx.
+class StateSampler {
+ public:
+  virtual ~StateSampler() = default;
+  virtual Eigen::VectorXd Sample(Rng& rng) = 0;
+};
+
+// A candidate control u_c for an edge from x_n, whose tube starts at eta_n (the default: the
+// SampleCandidateControl above). Must leave *u of size nu.
+class ControlSampler {
+ public:
+  virtual ~ControlSampler() = default;
+  virtual void Sample(Rng& rng, const Eigen::VectorXd& x_n, double eta_n, Eigen::VectorXd* u) = 0;
+};
 
 // What the planner plans with. Non-owning: every pointer must outlive PlanRrt.
 struct PlanProblem {
@@ -136,6 +159,8 @@ struct PlanProblem {
   Eigen::VectorXd start;                 // nx (planner/scenario.h ResolveStartGoal)
   PlanGoal goal;
   Eigen::VectorXd input_lower, input_upper;  // U (nu); naive samples controls here
+  StateSampler* state_sampler = nullptr;      // null: the default above
+  ControlSampler* control_sampler = nullptr;  // null: the planner kind's default
   // Recorded in the plan file:
   std::uint64_t seed = 0;  // the seed the caller's Rng was constructed with
   std::string model_sha256;

@@ -12,6 +12,8 @@
 #include <string>
 
 #include "certificates/certificate.h"
+#include "certificates/dsse.h"
+#include "certificates/rfc3339.h"
 #include "certificates/keys.h"
 #include "certificates/signing.h"
 #include "common/file_io.h"
@@ -339,18 +341,32 @@ class CertifiedProblem {
         key(PlannerTestKey()) {
     IssueTestCertificate(bundle, constants, dir + "/cert.json", key);
     WriteTestPublicKey(dir, key);
-    model = LoadModelBundle(bundle);
-    scenario = planner::ReadScenario(this->scenario_path, model.nx, model.nu);
-    if (scenario.input_set) {
-      std::tie(u_lower, u_upper) = *scenario.input_set;
-    } else {
-      const Box u = MakeTrueSystem(model.system)->input_set();
-      u_lower = u.lower;
-      u_upper = u.upper;
-    }
+    Load();
     admitted.emplace(planner::AdmitCertificate(model, ReadFileBytes(dir + "/cert.json"),
                                                "cert.json", {key.public_key()},
                                                kPlanTestNowUnix, 0.0));
+  }
+
+  // A shipped bundle with the certificate `safed certify` issued for it, admitted at the
+  // certificate's notBefore time (so that it still loads after the certificate expires).
+  struct Shipped {
+    std::string bundle_dir, certificate_path, public_key_path, scenario_path;
+  };
+  explicit CertifiedProblem(const Shipped& s)
+      : bundle(s.bundle_dir), scenario_path(s.scenario_path), key(PlannerTestKey()) {
+    Load();
+    const std::string bytes = ReadFileBytes(s.certificate_path);
+    certificates::DsseEnvelope envelope;
+    std::string error;
+    if (!certificates::ParseEnvelope(bytes, &envelope, &error)) {
+      throw std::runtime_error(s.certificate_path + ": " + error);
+    }
+    const std::int64_t not_before = certificates::ParseRfc3339Utc(
+        nlohmann::json::parse(envelope.payload)["predicate"]["notBefore"].get<std::string>(),
+        s.certificate_path);
+    admitted.emplace(planner::AdmitCertificate(model, bytes, s.certificate_path,
+                                               {certificates::LoadPublicKey(s.public_key_path)},
+                                               not_before, 0.0));
   }
 
   planner::PlanProblem Problem(planner::PlannerKind kind, std::uint64_t seed) const {
@@ -406,6 +422,19 @@ class CertifiedProblem {
   planner::Scenario scenario;
   Eigen::VectorXd u_lower, u_upper;
   std::optional<planner::AdmittedModel> admitted;
+
+ private:
+  void Load() {
+    model = LoadModelBundle(bundle);
+    scenario = planner::ReadScenario(scenario_path, model.nx, model.nu);
+    if (scenario.input_set) {
+      std::tie(u_lower, u_upper) = *scenario.input_set;
+    } else {
+      const Box u = MakeTrueSystem(model.system)->input_set();
+      u_lower = u.lower;
+      u_upper = u.upper;
+    }
+  }
 };
 
 // True when the report has a failure of `check`.

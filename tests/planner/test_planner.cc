@@ -297,6 +297,60 @@ TEST(SafedRrt, IsDeterministicForASeed) {
   EXPECT_NE(PlanToJsonText(*a.plan), PlanToJsonText(*c.plan));
 }
 
+// A control sampler of the user's: bang-bang controls at 0.8 of U's corners. SAFED plans with
+// it, every edge's control is one of its draws, and the plan passes the independent checker;
+// a sampler that returns the wrong size is refused by name.
+class CornerControls final : public ControlSampler {
+ public:
+  CornerControls(Eigen::VectorXd lo, Eigen::VectorXd hi) : lo_(std::move(lo)), hi_(std::move(hi)) {}
+  void Sample(Rng& rng, const Eigen::VectorXd&, double, Eigen::VectorXd* u) override {
+    ++calls;
+    u->resize(lo_.size());
+    for (Eigen::Index i = 0; i < u->size(); ++i) {
+      (*u)[i] = 0.8 * (rng.Uniform01() < 0.5 ? lo_[i] : hi_[i]);
+    }
+  }
+  int calls = 0;
+
+ private:
+  Eigen::VectorXd lo_, hi_;
+};
+
+class WrongSize final : public ControlSampler {
+ public:
+  void Sample(Rng&, const Eigen::VectorXd&, double, Eigen::VectorXd* u) override { u->resize(1); }
+};
+
+TEST(PlannerParts, ACustomControlSamplerPlansAndPassesTheChecker) {
+  const PlanarFixture fx;
+  CornerControls corners(fx.u_lower, fx.u_upper);
+  PlanProblem problem = fx.Problem(PlannerKind::kSafed, 3);
+  problem.control_sampler = &corners;
+  Rng rng(3);
+  const PlanResult r = PlanRrt(problem, fx.Options(PlannerKind::kSafed), rng);
+  ASSERT_EQ(r.summary.status, PlanStatus::kSolved) << r.summary.BriefReport();
+  EXPECT_GT(corners.calls, 0);
+  for (Eigen::Index i = 0; i < r.plan->u_star.rows(); ++i) {
+    for (Eigen::Index j = 0; j < r.plan->u_star.cols(); ++j) {
+      const double u = r.plan->u_star(i, j);
+      EXPECT_TRUE(u == 0.8 * fx.u_lower[j] || u == 0.8 * fx.u_upper[j]) << u;
+    }
+  }
+  const CheckReport c = fx.Check(*r.plan);
+  EXPECT_TRUE(c.passed()) << c.BriefReport();
+
+  WrongSize wrong;
+  problem.control_sampler = &wrong;
+  Rng rng2(3);
+  try {
+    PlanRrt(problem, fx.Options(PlannerKind::kSafed), rng2);
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("control sampler returned 1 inputs"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(SafedRrt, UnreachableGoalEndsWithNoPlanWithinBudget) {
   // A closed box around the goal.
   const PlanarFixture fx(safed::testing::PlanarScenarioText(

@@ -156,6 +156,47 @@ TEST(Propagate, IntegratorMatchesAPlainRk4BitForBit) {
   }
 }
 
+// IntegrateColumns (every candidate's stages in one drift call) gives each input the bits
+// Integrate gives it alone, with either network kernel, on a network f (the shipped jackal's)
+// and on the linear and known models (which integrate one input at a time).
+TEST(Propagate, ColumnsInLockstepGiveEachInputsBits) {
+  const std::string dir = PlannerTestDir();
+  safed::testing::WritePlanarBundle(dir + "/planar");
+  safed::testing::WriteQuad10dBundle(dir + "/quad10d");
+  for (const std::string& path : {dir + "/planar", dir + "/quad10d",
+                                 std::string(SAFED_SOURCE_DIR) + "/models/jackal"}) {
+    const ModelBundle model = LoadModelBundle(path);
+    for (NetworkKernel kernel : {NetworkKernel::kReference, FastestNetworkKernel()}) {
+      SCOPED_TRACE(path + " " + NetworkKernelName(kernel));
+      Rk4Integrator rk4(*model.dynamics, kernel), alone(*model.dynamics, kernel);
+      Rng rng(4);
+      Eigen::VectorXd x0(model.nx);
+      for (int i = 0; i < model.nx; ++i) x0[i] = rng.Uniform(-1, 1);
+      if (model.nx == 10) x0[6] = 9.81;
+      if (model.nx == 5) x0[3] = 0.8;  // the jackal's forward speed, inside its domain
+      std::vector<Eigen::VectorXd> us(7);
+      std::vector<EdgeTrajectory> edges(7);
+      std::vector<const Eigen::VectorXd*> inputs;
+      std::vector<EdgeTrajectory*> outs;
+      for (std::size_t c = 0; c < us.size(); ++c) {
+        us[c].resize(model.nu);
+        for (int i = 0; i < model.nu; ++i) us[c][i] = rng.Uniform(-0.5, 0.5);
+        inputs.push_back(&us[c]);
+        outs.push_back(&edges[c]);
+      }
+      Eigen::VectorXd f0;
+      rk4.FreeDrift(x0, &f0);
+      rk4.IntegrateColumns(x0, inputs, 0.75, 5, outs, f0);
+      for (std::size_t c = 0; c < us.size(); ++c) {
+        EdgeTrajectory e;
+        alone.Integrate(x0, us[c], 0.75, 5, &e, &f0, /*end_derivative=*/false);
+        EXPECT_EQ(edges[c].x, e.x) << "input " << c;
+        EXPECT_EQ(edges[c].xdot.topRows(5), e.xdot.topRows(5)) << "input " << c;
+      }
+    }
+  }
+}
+
 // ---- lambda_min(M) != 1 -----------------------------------------------------------------
 
 // ||x - x*|| <= d(x, x*) / sqrt(lambda_min(M)) for the bundle's constant metric (d is the
