@@ -96,15 +96,16 @@ TubeReading TubeMonitor::Check(double t_s, const Eigen::VectorXd& x) {
   TubeReading r;
   const std::vector<double>& t = plan_.t_s;
   const auto last = static_cast<Eigen::Index>(t.size()) - 1;
-  if (t_s >= t.back()) {
-    r.past_end = t_s > t.back();
+  const double snapped = t_s + kGridSnap_s;  // see the header: a clock a rounding off the grid
+  if (snapped >= t.back()) {
+    r.past_end = t_s > t.back() + kGridSnap_s;
     r.x_star = plan_.x_star.row(last).transpose();
     r.u_star = plan_.u_star.row(last).transpose();
     r.eta = plan_.eta.back();
   } else {
-    const auto i = static_cast<Eigen::Index>(std::upper_bound(t.begin(), t.end(), t_s) - t.begin()) - 1;
+    const auto i = static_cast<Eigen::Index>(std::upper_bound(t.begin(), t.end(), snapped) - t.begin()) - 1;
     r.u_star = plan_.u_star.row(i).transpose();
-    r.x_star = Rk4(*model_.dynamics, plan_.x_star.row(i).transpose(), r.u_star, t_s - t[i]);
+    r.x_star = Rk4(*model_.dynamics, plan_.x_star.row(i).transpose(), r.u_star, std::max(t_s - t[i], 0.0));
     r.eta = std::max(plan_.eta[i], plan_.eta[i + 1]);
   }
   if (!x.allFinite()) {  // no distance to a state that is not a number: outside

@@ -11,6 +11,13 @@
 //   - the stationary box tube (flat gain): d = max_k |x_k - x*_k| / h_k against 1.
 // margin = 1 - d / eta: 1 on the nominal, 0 on the tube's boundary, negative outside.
 //
+// Grid times. A time within kGridSnap_s (1 ns) below a grid point t_i counts as t_i: a robot's
+// clock of steps x period lands a rounding error off the plan's grid (120 x 0.01 s against a
+// t_i of 1.2000000000000002), and the control it holds from there must be the next interval's
+// u*. Holding the previous edge's u* for a whole period past a switch is outside the tube's
+// zero-order-hold bound, which assumes control steps at the grid points (the crazyflie's box
+// tube leaves by 31 % after a 10 ms hold of a 0.46 rad roll jump).
+//
 // Contract: Check is called with non-decreasing times along one trajectory (the controller's
 // warm start carries over); one monitor per trajectory, not thread-safe; the model must
 // outlive it.
@@ -25,6 +32,8 @@
 #include "models/bundle.h"
 
 namespace safed {
+
+inline constexpr double kGridSnap_s = 1e-9;  // see "Grid times" above
 
 // The nominal and its certified tube as a plan file holds them (planner/plan.h: t_s, x_star,
 // u_star, eta, tube).

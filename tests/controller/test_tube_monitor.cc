@@ -90,6 +90,25 @@ TEST(TubeMonitor, NominalMatchesAFineIntegrationAndSitsOnTheCentre) {
   EXPECT_FALSE(after.inside);  // no tube is certified after the plan
 }
 
+// A clock a rounding below a grid point (steps x period) reads the next interval: its u* and
+// its nominal; a nanosecond-scale difference past the end is still the end.
+TEST(TubeMonitor, AClockARoundingOffTheGridReadsTheNextInterval) {
+  const Crazyflie c;
+  MonitoredPlan p = c.Plan();
+  p.t_s[1] = std::nextafter(1.0, 2.0);  // 1.0000000000000002, as i x dt_s / S can round
+  TubeMonitor monitor(c.m, p);
+  const TubeReading before = monitor.Check(1.0 - 1e-6, p.x_star.row(1).transpose());
+  EXPECT_EQ(before.u_star, p.u_star.row(0).transpose());
+  const TubeReading r = monitor.Check(1.0, p.x_star.row(1).transpose());
+  EXPECT_EQ(r.u_star, p.u_star.row(1).transpose());
+  EXPECT_EQ(r.x_star, p.x_star.row(1).transpose());
+  EXPECT_TRUE(r.inside);
+  const TubeReading end = monitor.Check(2.0 - 1e-12, p.x_star.row(2).transpose());
+  EXPECT_FALSE(end.past_end);
+  EXPECT_TRUE(monitor.Check(2.0 + 1e-12, p.x_star.row(2).transpose()).inside);
+  EXPECT_TRUE(monitor.Check(2.0 + 1e-6, p.x_star.row(2).transpose()).past_end);
+}
+
 TEST(TubeMonitor, BoxTubeMarginsAreTheLargestRatioToTheHalfWidths) {
   const Crazyflie c;
   TubeMonitor monitor(c.m, c.Plan());
