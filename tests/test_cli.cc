@@ -45,6 +45,16 @@ TEST(Cli, UnknownSystem) {
                    "system 'segway' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
 }
 
+// A name with an escape sequence and a byte 0xff reaches the terminal escaped, not raw.
+TEST(Cli, MessagesQuoteCallerBytesEscaped) {
+  const CliResult r = RunSafed("data generate --system '\x1b[31mseg\xff' --samples 10 --seed 1 --out " +
+                               Tmp("a.csv"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("system '\\x1b[31mseg\\xff' has none"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\x1b'), std::string::npos);
+  EXPECT_EQ(r.err.find('\xff'), std::string::npos);
+}
+
 TEST(Cli, NonPositiveSampleCount) {
   ExpectUsageError("data generate --system toy1d --samples 0 --seed 1 --out " + Tmp("a.csv"),
                    "sample count must be positive, got 0");

@@ -16,6 +16,24 @@
 namespace safed {
 namespace {
 
+// Caller data in messages reaches the terminal escaped: control characters (ESC of a colour
+// sequence, CR, NUL, DEL, the C1 controls) and bytes outside well-formed UTF-8 (0xff, an
+// overlong form, a surrogate, a cut sequence) as \xNN, the backslash doubled; printable ASCII
+// and well-formed UTF-8 kept.
+TEST(EscapeForTerminal, ControlsAndIllFormedBytesAreEscapedTextIsKept) {
+  EXPECT_EQ(EscapeForTerminal("model.json: field 'name'"), "model.json: field 'name'");
+  EXPECT_EQ(EscapeForTerminal("caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80"),
+            "caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x98\x80");
+  EXPECT_EQ(EscapeForTerminal("\x1b[31mred\x1b[0m"), "\\x1b[31mred\\x1b[0m");
+  EXPECT_EQ(EscapeForTerminal(std::string("a\0b\r\n\x7f", 6)), "a\\x00b\\x0d\\x0a\\x7f");
+  EXPECT_EQ(EscapeForTerminal("\xff"), "\\xff");
+  EXPECT_EQ(EscapeForTerminal("\xc2\x9b"), "\\xc2\\x9b");       // C1 CSI
+  EXPECT_EQ(EscapeForTerminal("\xc0\xaf"), "\\xc0\\xaf");       // overlong '/'
+  EXPECT_EQ(EscapeForTerminal("\xed\xa0\x80"), "\\xed\\xa0\\x80");  // a surrogate
+  EXPECT_EQ(EscapeForTerminal("ok\xe2\x82"), "ok\\xe2\\x82");     // cut off
+  EXPECT_EQ(EscapeForTerminal("a\\b"), "a\\\\b");
+}
+
 TEST(Sha256, Fips180Vectors) {
   EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");

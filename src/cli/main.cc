@@ -11,8 +11,10 @@
 
 namespace {
 
+// Messages quote caller data (names, JSON members, file names): escaped for the terminal.
 int Error(const std::string& what, const std::string& where, int code) {
-  std::fprintf(stderr, "safed: error: %s: %s\n", what.c_str(), where.c_str());
+  std::fprintf(stderr, "safed: error: %s: %s\n", safed::EscapeForTerminal(what).c_str(),
+               safed::EscapeForTerminal(where).c_str());
   return code;
 }
 
@@ -45,7 +47,7 @@ int main(int argc, char** argv) {
   } catch (const safed::InputError& e) {
     return Error(e.problem(), e.location(), 2);
   } catch (const safed::CheckRefused& e) {
-    std::fprintf(stderr, "safed: error: %s\n", e.what());
+    std::fprintf(stderr, "safed: error: %s\n", safed::EscapeForTerminal(e.what()).c_str());
     return 3;
   } catch (const std::exception& e) {
     return Error(e.what(), "unexpected failure", 1);

@@ -9,6 +9,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace safed {
 
@@ -32,6 +33,13 @@ class CheckRefused : public std::runtime_error {
   CheckRefused(const std::string& what, const std::string& where)
       : std::runtime_error(what + ": " + where) {}
 };
+
+// `text` safe to print on a terminal: every byte of a control character (C0, DEL, and the C1
+// controls U+0080..U+009F, so ESC sequences and CSI cannot act) and every byte that is not part
+// of well-formed UTF-8 becomes "\xNN"; a backslash becomes "\\" so that the escapes are
+// unambiguous; everything else (printable ASCII, well-formed UTF-8) is kept. A message quotes
+// caller data (file names, JSON members): the CLI prints every message through this.
+std::string EscapeForTerminal(std::string_view text);
 
 [[noreturn]] void AbortInvariant(const char* condition, const char* file, int line,
                                  const std::string& message);
