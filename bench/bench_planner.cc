@@ -14,11 +14,11 @@
 //     goal centre), best-of-k controls (SimpleDirectedControlSampler with k candidates), the
 //     same weighted nearest-neighbour distance (OMPL's default GNAT over it), the goal ball
 //     tested at edge ends, and the same iteration and wall-time budgets.
-// What differs is the algorithm: OMPL's RRT keeps any valid edge, with no progress test (with
-// the control duration fixed it never keeps part of an edge). The row "naive-noprog" is the
-// naive planner without its progress test (PlannerOptions::require_progress = false): the same
-// algorithm as OMPL's, so its ratio compares the implementations; "safed-noprog" is SAFED RRT
-// without it. Every run counts, solved or not (an unsolved run
+// Our planners run without Algorithm 1's progress test (the default), as OMPL's RRT does, so
+// OMPL / naive compares implementations of nearly one algorithm: OMPL keeps the candidate
+// nearest to the sample if it is valid over its whole duration (with the duration fixed it
+// never keeps part of an edge), ours the nearest valid one. The "-prog" rows add the progress
+// test. Every run counts, solved or not (an unsolved run
 // counts the time it took to use up its budget). Prints per scenario and planner: solved runs,
 // median and 90th-percentile planning time, median iterations, the median time of the solved
 // runs, the mean time per iteration, and the ratios OMPL / naive and SAFED / naive of the
@@ -30,7 +30,7 @@
 // Run from the repository root:
 //   build/bench/bench_planner [--seeds N] [--scenarios quad10d,crazyflie,jackal]
 //                              [--max-iterations M] [--planners safed,naive,...] [--stats 1]
-//                              [--check 1] [--kernel reference|avx2_fma]
+//                              [--check 1] [--kernel reference|avx2_fma] [--kernels 1]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -55,6 +55,9 @@
 #include <ompl/util/Console.h>
 #include <ompl/util/RandomNumbers.h>
 
+#include "models/bundle.h"
+#include "models/components.h"
+#include "models/network_kernel.h"
 #include "planner/propagate.h"
 #include "planner/rrt.h"
 #include "planner/scenario.h"
@@ -232,7 +235,7 @@ bool g_check = false;  // --check 1: the independent checker on every safed and 
 int g_checked = 0, g_check_failures = 0;
 
 Run RunSafed(const safed::testing::CertifiedProblem& p, PlannerKind kind, std::uint64_t seed,
-             std::int64_t max_iterations, bool require_progress = true) {
+             std::int64_t max_iterations, bool require_progress = false) {
   safed::planner::PlannerOptions o = p.Options(kind);
   if (max_iterations > 0) o.max_iterations = max_iterations;
   o.require_progress = require_progress;
@@ -285,23 +288,24 @@ struct Row {
   double Median() const { return Quantile(Seconds(), 0.5); }
 };
 
-// The planners, in the order printed. The "-noprog" rows drop Algorithm 1's progress test.
+// The planners, in the order printed. The "-prog" rows add Algorithm 1's progress test
+// (PlannerOptions::require_progress, off by default).
 std::vector<Row> Planners(std::int64_t max_iterations) {
   auto ours = [max_iterations](PlannerKind kind, bool progress) {
     return [=](const safed::testing::CertifiedProblem& p, std::uint64_t seed) {
       return RunSafed(p, kind, seed, max_iterations, progress);
     };
   };
-  return {{"safed", ours(PlannerKind::kSafed, true), {}},
-          {"unsafe", ours(PlannerKind::kUnsafe, true), {}},
-          {"naive", ours(PlannerKind::kNaive, true), {}},
+  return {{"safed", ours(PlannerKind::kSafed, false), {}},
+          {"unsafe", ours(PlannerKind::kUnsafe, false), {}},
+          {"naive", ours(PlannerKind::kNaive, false), {}},
           {"ompl-rrt",
            [max_iterations](const safed::testing::CertifiedProblem& p, std::uint64_t seed) {
              return RunOmpl(p, seed, max_iterations);
            },
            {}},
-          {"safed-noprog", ours(PlannerKind::kSafed, false), {}},
-          {"naive-noprog", ours(PlannerKind::kNaive, false), {}}};
+          {"safed-prog", ours(PlannerKind::kSafed, true), {}},
+          {"naive-prog", ours(PlannerKind::kNaive, true), {}}};
 }
 
 const Row* Find(const std::vector<Row>& rows, const std::string& name) {
@@ -357,11 +361,63 @@ void Print(const std::string& scenario, const std::vector<Row>& rows) {
     const Row *ra = Find(rows, a), *rb = Find(rows, b);
     if (ra && rb) std::printf("  median time %s / %s = %.2f%s\n", a, b, ra->Median() / rb->Median(), label);
   };
-  ratio("ompl-rrt", "naive", " (target >= 1)");
+  ratio("ompl-rrt", "naive", " (target >= 1; the same algorithm, the implementations compared)");
   ratio("safed", "naive", " (target <= 2)");
   ratio("unsafe", "naive", "");
-  ratio("ompl-rrt", "naive-noprog", " (the same algorithm: the implementations compared)");
-  ratio("safed-noprog", "naive-noprog", "");
+  ratio("naive-prog", "naive", " (Algorithm 1's progress test against none)");
+  ratio("safed-prog", "safed", "");
+}
+
+// The jackal's f (the planner's network: 5 -> 128 -> 256 -> 128 -> 5, softplus) at the
+// planner's shapes, one state and the 6 candidates of an iteration, by each kernel, against
+// the AVX2/FMA kernel's peak on this machine: its batched product on a cache-resident
+// 256 x 256 layer with 6 columns (no activation). GFLOP/s count 2 flops a multiply-add.
+void PrintNetworkKernels() {
+  const safed::ModelBundle m = safed::LoadModelBundle("models/jackal");
+  const auto* d = dynamic_cast<const safed::NetworkConstantGDynamics*>(m.dynamics.get());
+  if (!d) return;
+  const safed::Mlp& f = d->f();
+  double macs = 0.0;
+  for (const safed::DenseLayer& l : f.layers()) macs += static_cast<double>(l.weight.size());
+  auto time_per_call = [](const std::function<void(int)>& call) {
+    int n = 1;
+    double s = 0.0;
+    while (s < 0.2) {
+      n *= 2;
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int i = 0; i < n; ++i) call(i);
+      s = Seconds(t0);
+    }
+    return s / n;
+  };
+  std::printf("network kernels (the jackal's f, %.0f multiply-adds a point)\n", macs);
+  Eigen::MatrixXd xs = Eigen::MatrixXd::Constant(5, 6, 0.3), ys;
+  Eigen::VectorXd x = xs.col(0), y;
+  for (safed::NetworkKernel k : {safed::NetworkKernel::kReference, safed::NetworkKernel::kAvx2Fma}) {
+    if (!safed::NetworkKernelSupported(k)) continue;
+    const double one = time_per_call([&](int i) {
+      x[0] = 1e-6 * i;
+      f.ForwardInto(x, &y, k);
+    });
+    const double six = time_per_call([&](int i) {
+      xs(0, 0) = 1e-6 * i;
+      f.ForwardColumnsInto(xs, &ys, k);
+    });
+    std::printf("  %-9s one state %6.2f us (%5.1f GFLOP/s), 6 states %6.2f us (%5.1f GFLOP/s)\n",
+                safed::NetworkKernelName(k), 1e6 * one, 2 * macs / one * 1e-9, 1e6 * six,
+                12 * macs / six * 1e-9);
+  }
+  if (safed::NetworkKernelSupported(safed::NetworkKernel::kAvx2Fma)) {
+    const Eigen::MatrixXd w = Eigen::MatrixXd::Constant(256, 256, 1e-3);
+    const Eigen::VectorXd b = Eigen::VectorXd::Zero(256);
+    Eigen::MatrixXd a = Eigen::MatrixXd::Constant(256, 6, 0.5), z(256, 6);
+    const double peak = time_per_call([&](int i) {
+      a(0, 0) = 1e-6 * i;
+      safed::kernels::DenseBatchAvx2Fma(w.data(), b.data(), a.data(), 256, 256, 6, z.data());
+    });
+    std::printf("  peak of the avx2_fma product (256 x 256, 6 columns): %.1f GFLOP/s\n",
+                12 * 256 * 256 / peak * 1e-9);
+  }
 }
 
 }  // namespace
@@ -370,6 +426,7 @@ int main(int argc, char** argv) {
   int seeds = 20;
   std::int64_t max_iterations = 0;
   std::string scenarios = "quad10d,crazyflie,jackal", only;
+  bool kernels = false;  // --kernels 1: the network kernels' speed first
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--seeds") {
@@ -382,6 +439,8 @@ int main(int argc, char** argv) {
       g_check = std::atoi(argv[i + 1]) != 0;
     } else if (a == "--stats") {
       g_stats = std::atoi(argv[i + 1]) != 0;
+    } else if (a == "--kernels") {
+      kernels = std::atoi(argv[i + 1]) != 0;
     } else if (a == "--kernel") {
       g_kernel = safed::ParseNetworkKernel(argv[i + 1], "--kernel");
     } else if (a == "--max-iterations") {
@@ -392,6 +451,7 @@ int main(int argc, char** argv) {
     }
   }
   if (seeds < 1) return 2;
+  if (kernels) PrintNetworkKernels();
   ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
   ompl::RNG::setSeed(20261213);  // OMPL seeds every RNG from this one sequence
   const std::string tmp = (fs::temp_directory_path() / ("safed_bench_planner_" +

@@ -114,6 +114,9 @@ Planned MakePlan(const PlanArgs& args) {
       PlannerOptionsFromJson(l.scenario.planner_options, args.common.scenario, defaults);
   if (args.max_iterations > 0) options.max_iterations = args.max_iterations;
   if (args.no_tree) options.keep_tree = false;
+  if (!args.network_kernel.empty()) {
+    options.network_kernel = ParseNetworkKernel(args.network_kernel, "--network-kernel");
+  }
 
   // D: the certified one, or for the naive planner (which only samples it) the bundle's.
   std::optional<TrustedDomain> bundle_domain;
@@ -268,6 +271,9 @@ void RegisterPlanCommands(CLI::App& app) {
                    "Iteration budget (default: the scenario's planner options)")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{100000000}));
   plan->add_flag("--no-tree", args->no_tree, "Leave the tree out of the plan file");
+  plan->add_option("--network-kernel", args->network_kernel,
+                   "How a network f is evaluated: reference (the certified bits; the same plan "
+                   "on every machine) or avx2_fma (the default where the processor has them)");
 
   auto check_args = std::make_shared<CheckArgs>();
   auto* check = plan->add_subcommand(

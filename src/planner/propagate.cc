@@ -80,9 +80,10 @@ void Rk4Integrator::Step(const Eigen::VectorXd& x, const Eigen::VectorXd& k1, do
   out->noalias() = x + h / 6.0 * (k1 + 2.0 * k2_ + 2.0 * k3_ + k4_);
 }
 
-void Rk4Integrator::Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s,
+bool Rk4Integrator::Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s,
                               int substeps, EdgeTrajectory* e, const Eigen::VectorXd* f0,
-                              bool end_derivative) {
+                              bool end_derivative,
+                              const std::function<bool(const Eigen::VectorXd&)>* stop) {
   SAFED_CHECK(!f0 || (constant_g_ && f0->size() == x0.size()), "Integrate: f0 needs a constant g");
   SAFED_CHECK(substeps >= 1 && dt_s > 0, "edge integration needs dt_s > 0 and substeps >= 1");
   CheckDimensions(d_, x0, u);
@@ -104,10 +105,12 @@ void Rk4Integrator::Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& 
     Step(x_, k_, h, &tmp_);  // tmp_ is free again once Step has formed its last stage
     x_.swap(tmp_);
     e->x.row(k + 1) = x_.transpose();
+    if (stop && (*stop)(x_)) return true;
   }
-  if (!end_derivative) return;
+  if (!end_derivative) return false;
   Evaluate(x_, &k_);
   e->xdot.row(substeps) = k_.transpose();
+  return false;
 }
 
 void Rk4Integrator::EvaluateColumns(const Eigen::MatrixXd& x, Eigen::MatrixXd* out) {
@@ -118,20 +121,19 @@ void Rk4Integrator::EvaluateColumns(const Eigen::MatrixXd& x, Eigen::MatrixXd* o
 void Rk4Integrator::IntegrateColumns(const Eigen::VectorXd& x0,
                                      const std::vector<const Eigen::VectorXd*>& us, double dt_s,
                                      int substeps, const std::vector<EdgeTrajectory*>& edges,
-                                     const Eigen::VectorXd& f0,
+                                     const Eigen::VectorXd* f0,
                                      const std::function<bool(const Eigen::VectorXd&)>* stop,
                                      std::vector<char>* stopped) {
   SAFED_CHECK(us.size() == edges.size(), "IntegrateColumns: one edge per input");
   SAFED_CHECK(!stop || stopped, "IntegrateColumns: stop needs a stopped vector");
   SAFED_CHECK(substeps >= 1 && dt_s > 0, "edge integration needs dt_s > 0 and substeps >= 1");
   if (stopped) stopped->assign(us.size(), 0);
+  SAFED_CHECK((f0 != nullptr) == constant_g_, "IntegrateColumns: f0 exactly for a constant g");
   if (linear_ || !constant_g_) {  // no network to share: one input at a time
     for (std::size_t c = 0; c < us.size(); ++c) {
-      Integrate(x0, *us[c], dt_s, substeps, edges[c], &f0, /*end_derivative=*/false);
-      for (Eigen::Index k = 1; stop && k <= substeps && !(*stopped)[c]; ++k) {
-        x_ = edges[c]->x.row(k).transpose();
-        (*stopped)[c] = (*stop)(x_);
-      }
+      const bool hit = Integrate(x0, *us[c], dt_s, substeps, edges[c], f0,
+                                 /*end_derivative=*/false, stop);
+      if (stopped) (*stopped)[c] = hit;
     }
     return;
   }
@@ -152,7 +154,7 @@ void Rk4Integrator::IntegrateColumns(const Eigen::VectorXd& x0,
   xs_ = x0.replicate(1, gus_.cols());
   for (int k = 0; k < substeps && !live_.empty(); ++k) {
     if (k == 0) {
-      ks_ = f0.replicate(1, gus_.cols());
+      ks_ = f0->replicate(1, gus_.cols());
       ks_ += gus_;
     } else {
       EvaluateColumns(xs_, &ks_);

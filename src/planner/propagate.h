@@ -48,18 +48,22 @@ class Rk4Integrator {
   // stage is then f0 + g u, with the same bits as evaluating it (g constant only).
   // With end_derivative false the last row of e->xdot is left unset (EndDerivative fills it
   // when it is needed: the planner needs it only for the candidates it checks).
-  void Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s, int substeps,
+  // With `stop`, the integration ends at the first grid point whose state satisfies it (then
+  // true is returned and *e is valid only up to that point; end_derivative is not applied).
+  bool Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s, int substeps,
                  EdgeTrajectory* e, const Eigen::VectorXd* f0 = nullptr,
-                 bool end_derivative = true);
-  // Integrate (end_derivative false) for several inputs from one x0 in lockstep, g constant:
-  // every RK4 stage evaluates the drift of all the states in one Dynamics::FColumnsIntoKernel
-  // call, so that a network's weights are read once per stage for all of them. *edges[i] gets
-  // the bits Integrate(x0, *us[i], dt_s, substeps, edges[i], &f0, false) gives.
+                 bool end_derivative = true,
+                 const std::function<bool(const Eigen::VectorXd&)>* stop = nullptr);
+  // Integrate (end_derivative false) for several inputs from one x0; with a constant g in
+  // lockstep: every RK4 stage evaluates the drift of all the states in one
+  // Dynamics::FColumnsIntoKernel call, so that a network's weights are read once per stage for
+  // all of them. *edges[i] gets the bits Integrate(x0, *us[i], dt_s, substeps, edges[i], f0,
+  // false) gives. f0 (f(x0), FreeDrift) must be given exactly when g is constant.
   // With `stop`, an input whose state at a grid point satisfies it leaves the lockstep there:
   // (*stopped)[i] is then true and *edges[i] is valid only up to that point.
   void IntegrateColumns(const Eigen::VectorXd& x0, const std::vector<const Eigen::VectorXd*>& us,
                         double dt_s, int substeps, const std::vector<EdgeTrajectory*>& edges,
-                        const Eigen::VectorXd& f0,
+                        const Eigen::VectorXd* f0,
                         const std::function<bool(const Eigen::VectorXd&)>* stop = nullptr,
                         std::vector<char>* stopped = nullptr);
   // Sets the last row of e->xdot to hhat(x_end, u).

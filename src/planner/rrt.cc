@@ -849,17 +849,11 @@ PlanResult Rrt::Run(Rng& rng) {
         SampleControl(rng, &c.u, nodes_[near].eta.back(), xn);
       }
     }
-    if (shared_drift) {  // f(x_n) once, and each stage of every candidate in one call
-      rk4_.FreeDrift(xn, &fn);
-      rk4_.IntegrateColumns(xn, inputs, o_.dt_s, o_.substeps_per_edge, edges, fn, stop,
-                            &stopped);
-      for (std::size_t i = 0; i < candidates.size(); ++i) candidates[i].stopped = stopped[i] != 0;
-    } else {
-      for (Candidate& c : candidates) {
-        rk4_.Integrate(xn, c.u, o_.dt_s, o_.substeps_per_edge, &c.edge, nullptr,
-                       /*end_derivative=*/false);
-      }
-    }
+    // f(x_n) once for a constant g, and each stage of every candidate in one call.
+    if (shared_drift) rk4_.FreeDrift(xn, &fn);
+    rk4_.IntegrateColumns(xn, inputs, o_.dt_s, o_.substeps_per_edge, edges,
+                          shared_drift ? &fn : nullptr, stop, &stopped);
+    for (std::size_t i = 0; i < candidates.size(); ++i) candidates[i].stopped = stopped[i] != 0;
     for (Candidate& c : candidates) {
       c.d2 = c.stopped ? std::numeric_limits<double>::infinity()
                        : SquaredDistance(c.edge.x, last, xd);

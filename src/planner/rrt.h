@@ -9,11 +9,12 @@
 // x_n, i.e. in D_u and U shrunk by the feedback radius of eta_n, which every edge from x_n
 // needs at least: the draws a certain refusal would waste are not made), each integrated over
 // dt_s by IntegrateLearnedDyn's RK4 (substeps_per_edge steps, planner/propagate.h
-// Rk4Integrator, its work vectors and f(x_n) shared by the k candidates) and tried
-// nearest-to-x_d first; the first that
-// passes joins the tree as the node (x_c(dt), eta(dt)). An edge passes when it makes progress
-// (d(x_c(dt), x_d) < d(x_n, x_d), algorithm line 11), its u_c is in U, and at every check
-// interval [t_k, t_k+1] of its grid (lines 8-10, "InCollision", "InDU", "InDX"):
+// Rk4Integrator: f(x_n) shared by the k candidates, their stages evaluated together, a network
+// f by PlannerOptions::network_kernel) and tried nearest-to-x_d first; the first that
+// passes joins the tree as the node (x_c(dt), eta(dt)). An edge passes when (only with
+// require_progress, off by default) it makes progress (d(x_c(dt), x_d) < d(x_n, x_d),
+// algorithm line 11), its u_c is in U, and at every check interval [t_k, t_k+1] of its grid
+// (lines 8-10, "InCollision", "InDU", "InDX"):
 //   safed:  the tube ball is collision-free, the tube ball is inside D_x, the feedback ball
 //           B(u_c, FeedbackBallRadius(eta)) is inside D_u and U;
 //   unsafe: the nominal path is collision-free, tube ball in D_x, feedback ball in D_u;
@@ -47,8 +48,9 @@
 // which refusal counter of PlanSummary an edge lands in.
 //
 // Dead ends (project choice). A node from which max_extension_failures consecutive iterations
-// found no admissible edge among the candidates that made progress (a tube grown too wide for
-// D_x, a node facing a wall; iterations where no candidate made progress do not count) is
+// found no admissible edge among the candidates that made progress (every candidate without
+// the progress test; a tube grown too wide for D_x, a node facing a wall; iterations where no
+// candidate made progress do not count) is
 // retired from the nearest-neighbour index, so that the samples of its Voronoi region go to
 // other nodes; it stays in the tree. Without it, one node whose tube grew on the jackal's
 // rough patch attracts most samples and the tree stops growing everywhere.
@@ -111,9 +113,11 @@ struct PlannerOptions {
   std::vector<double> nearest_weights;    // empty: all 1
   double tube_margin_fraction = 0.01;     // see "Between grid points" above
   int max_extension_failures = 25;        // see "Dead ends" above; 0: never retire a node
-  // Algorithm 1's progress test (||x_c(dt) - x_d|| < ||x_n - x_d||). Off only to compare with
-  // planners that have none (OMPL's control::RRT, bench/bench_planner.cc).
-  bool require_progress = true;
+  // Algorithm 1's progress test (||x_c(dt) - x_d|| < ||x_n - x_d||, line 11). Off by default:
+  // without it every planner kind reaches the goal in fewer iterations on the shipped scenarios
+  // (README, "Planner"), and every kept edge passes the same checks either way. Without it a
+  // candidate also stops integrating at its first grid point in collision (rrt.cc).
+  bool require_progress = false;
   // Refuse at once when no edge can be kept (kTubeCannotFit, above). Off: Algorithm 1 runs
   // anyway and spends its budget (the tests use it to show that the refusal is certain).
   bool tube_precheck = true;

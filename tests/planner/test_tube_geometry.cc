@@ -5,7 +5,9 @@
 // intervals between fine grid points (not only the points themselves).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <functional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -186,12 +188,33 @@ TEST(Propagate, ColumnsInLockstepGiveEachInputsBits) {
       }
       Eigen::VectorXd f0;
       rk4.FreeDrift(x0, &f0);
-      rk4.IntegrateColumns(x0, inputs, 0.75, 5, outs, f0);
+      rk4.IntegrateColumns(x0, inputs, 0.75, 5, outs, &f0);
       for (std::size_t c = 0; c < us.size(); ++c) {
         EdgeTrajectory e;
         alone.Integrate(x0, us[c], 0.75, 5, &e, &f0, /*end_derivative=*/false);
         EXPECT_EQ(edges[c].x, e.x) << "input " << c;
         EXPECT_EQ(edges[c].xdot.topRows(5), e.xdot.topRows(5)) << "input " << c;
+      }
+      // With a stop rule (the first coordinate past the median end value): an input stops at
+      // its first grid point past it, with the same bits up to there; the others run on.
+      std::vector<double> ends;
+      for (const EdgeTrajectory& e : edges) ends.push_back(e.x(5, 0));
+      std::nth_element(ends.begin(), ends.begin() + 3, ends.end());
+      const double limit = ends[3];
+      const std::function<bool(const Eigen::VectorXd&)> past = [limit](const Eigen::VectorXd& x) {
+        return x[0] > limit;
+      };
+      std::vector<EdgeTrajectory> cut(7);
+      std::vector<EdgeTrajectory*> cut_outs;
+      for (EdgeTrajectory& e : cut) cut_outs.push_back(&e);
+      std::vector<char> stopped;
+      rk4.IntegrateColumns(x0, inputs, 0.75, 5, cut_outs, &f0, &past, &stopped);
+      for (std::size_t c = 0; c < us.size(); ++c) {
+        int first = -1;
+        for (int k = 1; k <= 5 && first < 0; ++k) first = edges[c].x(k, 0) > limit ? k : -1;
+        EXPECT_EQ(stopped[c] != 0, first >= 0) << "input " << c;
+        const int rows = first >= 0 ? first + 1 : 6;
+        EXPECT_EQ(cut[c].x.topRows(rows), edges[c].x.topRows(rows)) << "input " << c;
       }
     }
   }
