@@ -38,7 +38,7 @@ class CheckRefused : public std::runtime_error {
 // controls U+0080..U+009F, so ESC sequences and CSI cannot act) and every byte that is not part
 // of well-formed UTF-8 becomes "\xNN"; a backslash becomes "\\" so that the escapes are
 // unambiguous; everything else (printable ASCII, well-formed UTF-8) is kept. A message quotes
-// caller data (file names, JSON members): the CLI prints every message through this.
+// caller data (file names, JSON members): the CLI prints every error message through this.
 std::string EscapeForTerminal(std::string_view text);
 
 [[noreturn]] void AbortInvariant(const char* condition, const char* file, int line,

@@ -32,15 +32,18 @@ class Dynamics {
   // F(x) into *out (resized to n when its size differs), the same bits as F: a model may
   // override it to allocate nothing (the planner's and the executor's integrators call it).
   virtual void FInto(const Eigen::VectorXd& x, Eigen::VectorXd* out) const { *out = F(x); }
-  // FInto by a network kernel (models/network_kernel.h): a network model evaluates with it,
-  // any other model ignores it (kReference gives FInto's bits).
+  // FInto by a network kernel (models/network_kernel.h): a network f with a constant g
+  // (NetworkConstantGDynamics) evaluates with it, every other model ignores it (kReference
+  // gives FInto's bits).
   virtual void FIntoKernel(const Eigen::VectorXd& x, Eigen::VectorXd* out, NetworkKernel) const {
     FInto(x, out);
   }
   // F of each column of x (n x m) into the columns of *out (resized when its shape differs),
-  // each with FIntoKernel's bits for it; a network model evaluates them together.
+  // each with FIntoKernel's bits for it; a model that evaluates them together (reading its
+  // weights once for all columns) says so by evaluates_columns_together.
   virtual void FColumnsIntoKernel(const Eigen::MatrixXd& x, Eigen::MatrixXd* out,
                                   NetworkKernel kernel) const;
+  virtual bool evaluates_columns_together() const { return false; }
   virtual Eigen::MatrixXd G(const Eigen::VectorXd& x) const = 0;  // n x m
   virtual Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const = 0;
   // True if G does not depend on x (then G(x) may be called with any x).
@@ -115,6 +118,7 @@ class NetworkConstantGDynamics final : public Dynamics {
                           NetworkKernel kernel) const override {
     f_.ForwardColumnsInto(x, out, kernel);
   }
+  bool evaluates_columns_together() const override { return true; }
   Eigen::MatrixXd G(const Eigen::VectorXd&) const override { return g_; }
   Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override { return f_.Jacobian(x); }
   bool g_is_constant() const override { return true; }

@@ -1,10 +1,15 @@
 #include "models/network_kernel.h"
 
-#include <immintrin.h>
-
 #include <cmath>
 
 #include "common/error.h"
+
+#if defined(__x86_64__)
+#define SAFED_HAVE_AVX2_KERNEL 1
+#include <immintrin.h>
+#else
+#define SAFED_HAVE_AVX2_KERNEL 0
+#endif
 
 namespace safed {
 
@@ -30,7 +35,11 @@ bool NetworkKernelSupported(NetworkKernel kernel) {
     case NetworkKernel::kReference:
       return true;
     case NetworkKernel::kAvx2Fma:
+#if SAFED_HAVE_AVX2_KERNEL
       return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+      return false;
+#endif
   }
   return false;
 }
@@ -41,6 +50,7 @@ NetworkKernel FastestNetworkKernel() {
 }
 
 namespace kernels {
+#if SAFED_HAVE_AVX2_KERNEL
 namespace {
 
 #define SAFED_AVX2_FMA __attribute__((target("avx2,fma")))
@@ -49,15 +59,18 @@ namespace {
 // exact in 31 bits times n and a low part), exp(r) by its Taylor polynomial of degree 13
 // (remainder below r^14 / 14! < 5e-18 relative), times 2^n built in the exponent bits
 // (n >= -1010, a normal number).
+constexpr double kLn2Hi = 0.693147180369123816490;   // ln 2 = kLn2Hi + kLn2Lo, kLn2Hi
+constexpr double kLn2Lo = 1.90821492927058770002e-10;  // exact times any |n| <= 1024
+
 SAFED_AVX2_FMA inline __m256d ExpNonPositive(__m256d y) {
   const __m256d kLog2e = _mm256_set1_pd(1.4426950408889634);
-  const __m256d kLn2Hi = _mm256_set1_pd(0.693147180369123816490);
-  const __m256d kLn2Lo = _mm256_set1_pd(1.90821492927058770002e-10);
+  const __m256d ln2_hi = _mm256_set1_pd(kLn2Hi);
+  const __m256d ln2_lo = _mm256_set1_pd(kLn2Lo);
   y = _mm256_max_pd(y, _mm256_set1_pd(-700.0));
   const __m256d n = _mm256_round_pd(_mm256_mul_pd(y, kLog2e),
                                     _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m256d r = _mm256_fnmadd_pd(n, kLn2Hi, y);
-  r = _mm256_fnmadd_pd(n, kLn2Lo, r);
+  __m256d r = _mm256_fnmadd_pd(n, ln2_hi, y);
+  r = _mm256_fnmadd_pd(n, ln2_lo, r);
   // 1/k! for k = 13 down to 0.
   static constexpr double kInvFactorial[14] = {
       1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
@@ -90,8 +103,8 @@ SAFED_AVX2_FMA inline __m256d Log1pUnit(__m256d t) {
   __m256d p = _mm256_set1_pd(1.0 / 21.0);
   for (int j = 9; j >= 0; --j) p = _mm256_fmadd_pd(p, s2, _mm256_set1_pd(1.0 / (2 * j + 1)));
   const __m256d log_mp = _mm256_mul_pd(_mm256_add_pd(s, s), p);
-  const __m256d kln2 = _mm256_fmadd_pd(k, _mm256_set1_pd(0.693147180369123816490),
-                                       _mm256_mul_pd(k, _mm256_set1_pd(1.90821492927058770002e-10)));
+  const __m256d kln2 = _mm256_fmadd_pd(k, _mm256_set1_pd(kLn2Hi),
+                                       _mm256_mul_pd(k, _mm256_set1_pd(kLn2Lo)));
   return _mm256_add_pd(_mm256_add_pd(kln2, log_mp), _mm256_div_pd(c, m));
 }
 
@@ -217,9 +230,26 @@ SAFED_AVX2_FMA void SoftplusAvx2Fma(double* z, int n) {
 SAFED_AVX2_FMA void ReluAvx2(double* z, int n) {
   int i = 0;
   const __m256d zero = _mm256_setzero_pd();
-  for (; i + 4 <= n; i += 4) _mm256_storeu_pd(z + i, _mm256_max_pd(_mm256_loadu_pd(z + i), zero));
-  for (; i < n; ++i) z[i] = z[i] > 0.0 ? z[i] : 0.0;
+  // max_pd returns its second operand when either is NaN: NaN stays NaN.
+  for (; i + 4 <= n; i += 4) _mm256_storeu_pd(z + i, _mm256_max_pd(zero, _mm256_loadu_pd(z + i)));
+  for (; i < n; ++i) z[i] = z[i] > 0.0 || std::isnan(z[i]) ? z[i] : 0.0;
 }
 
+#else  // no AVX2 kernel on this architecture: NetworkKernelSupported says so, callers check it
+
+void DenseAvx2Fma(const double*, const double*, const double*, int, int, double*) {
+  SAFED_CHECK(false, "the AVX2/FMA kernel is not built for this processor");
+}
+void DenseBatchAvx2Fma(const double*, const double*, const double*, int, int, int, double*) {
+  SAFED_CHECK(false, "the AVX2/FMA kernel is not built for this processor");
+}
+void SoftplusAvx2Fma(double*, int) {
+  SAFED_CHECK(false, "the AVX2/FMA kernel is not built for this processor");
+}
+void ReluAvx2(double*, int) {
+  SAFED_CHECK(false, "the AVX2/FMA kernel is not built for this processor");
+}
+
+#endif
 }  // namespace kernels
 }  // namespace safed

@@ -6,12 +6,16 @@
 //   kReference: Mlp::Forward itself (Eigen's product, libm's exp and log1p): the float64
 //               reference every certified number is computed with.
 //   kAvx2Fma:   z = W a + b accumulated column by column with fused multiply-adds (the same
-//               terms in another order: |z - z_ref| <= 2 n u sum_j |W_ij a_j| with n the
-//               layer's input width and u = 2^-53, the standard bound of a dot product), and
+//               terms in another order: |z_i - z_ref,i| <= 2 (n + 1) u (|b_i| + sum_j
+//               |W_ij a_j|) with n the layer's input width and u = 2^-53, twice the standard
+//               bound of a sum of n + 1 terms), and
 //               softplus as max(z, 0) + log1p(exp(-|z|)) with polynomial exp and log1p
 //               (relative error below 4e-16 each; tested against libm over z in [-700, 20];
-//               for z < -700 the value, below 1e-304, is returned as 0). ReLU and the
-//               identity are exact; tanh calls libm per element.
+//               for z < -700 the value, below 1e-304, is returned as 0). ReLU (NaN kept)
+//               and the identity are exact; tanh calls libm per element.
+//
+// On processors other than x86-64 the AVX2/FMA kernel is not compiled: NetworkKernelSupported
+// says false for it and the reference kernel is the fastest.
 //
 // Both run in float64; the difference is rounding only. Which kernel a caller uses is its
 // choice (the planner's PlannerOptions::network_kernel); nothing here is process-wide state.

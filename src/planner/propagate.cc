@@ -129,7 +129,8 @@ void Rk4Integrator::IntegrateColumns(const Eigen::VectorXd& x0,
   SAFED_CHECK(substeps >= 1 && dt_s > 0, "edge integration needs dt_s > 0 and substeps >= 1");
   if (stopped) stopped->assign(us.size(), 0);
   SAFED_CHECK((f0 != nullptr) == constant_g_, "IntegrateColumns: f0 exactly for a constant g");
-  if (linear_ || !constant_g_) {  // no network to share: one input at a time
+  // One input at a time unless the model evaluates columns together (a network f).
+  if (linear_ || !constant_g_ || !d_.evaluates_columns_together()) {
     for (std::size_t c = 0; c < us.size(); ++c) {
       const bool hit = Integrate(x0, *us[c], dt_s, substeps, edges[c], f0,
                                  /*end_derivative=*/false, stop);
@@ -138,6 +139,7 @@ void Rk4Integrator::IntegrateColumns(const Eigen::VectorXd& x0,
     return;
   }
   const Eigen::Index n = x0.size();
+  SAFED_CHECK(f0->size() == n, "IntegrateColumns: f0 has the state's size");
   live_.clear();
   gus_.resize(n, static_cast<Eigen::Index>(us.size()));
   for (std::size_t c = 0; c < us.size(); ++c) {

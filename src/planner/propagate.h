@@ -54,8 +54,9 @@ class Rk4Integrator {
                  EdgeTrajectory* e, const Eigen::VectorXd* f0 = nullptr,
                  bool end_derivative = true,
                  const std::function<bool(const Eigen::VectorXd&)>* stop = nullptr);
-  // Integrate (end_derivative false) for several inputs from one x0; with a constant g in
-  // lockstep: every RK4 stage evaluates the drift of all the states in one
+  // Integrate (end_derivative false) for several inputs from one x0; in lockstep for a model
+  // that evaluates columns together (Dynamics::evaluates_columns_together, a network f with a
+  // constant g): every RK4 stage evaluates the drift of all the states in one
   // Dynamics::FColumnsIntoKernel call, so that a network's weights are read once per stage for
   // all of them. *edges[i] gets the bits Integrate(x0, *us[i], dt_s, substeps, edges[i], f0,
   // false) gives. f0 (f(x0), FreeDrift) must be given exactly when g is constant.

@@ -219,6 +219,11 @@ class Rrt {
     return s;
   }
   Eigen::VectorXd SampleState(Rng& rng) const;
+  // x_d from the problem's state sampler or SampleState; InputError for a wrong size.
+  Eigen::VectorXd SampleTarget(Rng& rng) const;
+  // u_c from the problem's control sampler or SampleControl; InputError for a wrong size.
+  void SampleCandidateControl(Rng& rng, const Eigen::VectorXd& x_n, double eta_n,
+                              Eigen::VectorXd* u) const;
   void SampleControl(Rng& rng, Eigen::VectorXd* u, double eta_n, const Eigen::VectorXd& x_n) const;
   // The feedback's half-width per input at eta, for nominal states in [lo, hi] and |u*| <= u_abs:
   // the stationary flat tube's bound for that range (FlatOutputs::InputHalfWidths), else the
@@ -267,6 +272,41 @@ class Rrt {
     return std::sqrt(std::max(es.eigenvalues().maxCoeff(), 0.0));
   }
 };
+
+Eigen::VectorXd Rrt::SampleTarget(Rng& rng) const {
+  const Eigen::VectorXd xd = p_.state_sampler ? p_.state_sampler->Sample(rng) : SampleState(rng);
+  if (xd.size() != p_.model->nx || !xd.allFinite()) {
+    throw InputError("the state sampler returned " + std::to_string(xd.size()) +
+                         " coordinates (finite: " + (xd.allFinite() ? "yes" : "no") +
+                         "), the model has " + std::to_string(p_.model->nx),
+                     "planner parts");
+  }
+  return xd;
+}
+
+void Rrt::SampleCandidateControl(Rng& rng, const Eigen::VectorXd& x_n, double eta_n,
+                                 Eigen::VectorXd* u) const {
+  if (!p_.control_sampler) return SampleControl(rng, u, eta_n, x_n);
+  p_.control_sampler->Sample(rng, x_n, eta_n, u);
+  if (u->size() != p_.model->nu) {
+    throw InputError("the control sampler returned " + std::to_string(u->size()) +
+                         " inputs, the model has " + std::to_string(p_.model->nu),
+                     "planner parts");
+  }
+}
+
+void NearestFirst(const std::vector<Candidate>& candidates, std::vector<int>* order) {
+  // A stable insertion sort by d2 (k is small; no allocation).
+  for (std::size_t i = 0; i < order->size(); ++i) {
+    const int ci = static_cast<int>(i);
+    std::size_t j = i;
+    while (j > 0 && candidates[ci].d2 < candidates[(*order)[j - 1]].d2) {
+      (*order)[j] = (*order)[j - 1];
+      --j;
+    }
+    (*order)[j] = ci;
+  }
+}
 
 Eigen::VectorXd Rrt::SampleState(Rng& rng) const {
   Eigen::VectorXd x = p_.domain->x.Sample(rng);
@@ -798,15 +838,21 @@ PlanResult Rrt::Run(Rng& rng) {
     edges.push_back(&c.edge);
   }
   // Without the progress test no candidate needs its end state unless it is kept, so a
-  // candidate stops at the first grid point whose nominal position is in collision: every
-  // planner kind refuses both intervals at such a point (the interval test of CheckEdge
-  // fails whenever an endpoint's ball of radius 0 does), so the plan is the same.
+  // candidate stops at the first grid point whose nominal position is in collision by more than
+  // kStopDepth_m: every planner kind refuses both intervals at such a point (CheckEdge's test
+  // (2) needs an endpoint clearance above the robot radius, test (1) a free ball that contains
+  // the point's; the depth keeps rounding out of it). The kept edge is the same; the refusal
+  // counters are not comparable with the progress test's (a stopped candidate counts as a
+  // collision), and a candidate whose integration would turn non-finite after the point now
+  // counts as refused rather than skipped (it feeds the dead-end count).
+  constexpr double kStopDepth_m = 1e-9;
   std::vector<char> stopped;
   Eigen::VectorXd stop_position(w_.dim());
   const std::function<bool(const Eigen::VectorXd&)> in_collision =
       [this, &stop_position](const Eigen::VectorXd& x) {
         for (int j = 0; j < w_.dim(); ++j) stop_position[j] = x[w_.position_indices[j]];
-        return std::isfinite(stop_position.sum()) && !w_.BallFree(stop_position, 0.0);
+        return std::isfinite(stop_position.sum()) &&
+               w_.Clearance(stop_position) < w_.robot_radius_m - kStopDepth_m;
       };
   const auto* stop = o_.require_progress ? nullptr : &in_collision;
   std::vector<int> order(candidates.size());
@@ -825,30 +871,14 @@ PlanResult Rrt::Run(Rng& rng) {
       return finish(PlanStatus::kNoPlanWithinBudget,
                     "wall-time budget of " + FormatDouble(o_.max_wall_time_s) + " s used up");
     }
-    const Eigen::VectorXd xd = p_.state_sampler ? p_.state_sampler->Sample(rng) : SampleState(rng);
-    if (xd.size() != p_.model->nx) {
-      throw InputError("the state sampler returned " + std::to_string(xd.size()) +
-                       " coordinates, the model has " + std::to_string(p_.model->nx),
-                       "planner parts");
-    }
+    const Eigen::VectorXd xd = SampleTarget(rng);
     double d2_near = 0.0;
     const int near = index.Nearest(xd, &d2_near);
     {
       const EdgeTrajectory& ne = nodes_[near].edge;
       xn = ne.x.row(ne.x.rows() - 1).transpose();
     }
-    for (Candidate& c : candidates) {
-      if (p_.control_sampler) {
-        p_.control_sampler->Sample(rng, xn, nodes_[near].eta.back(), &c.u);
-        if (c.u.size() != p_.model->nu) {
-          throw InputError("the control sampler returned " + std::to_string(c.u.size()) +
-                           " inputs, the model has " + std::to_string(p_.model->nu),
-                           "planner parts");
-        }
-      } else {
-        SampleControl(rng, &c.u, nodes_[near].eta.back(), xn);
-      }
-    }
+    for (Candidate& c : candidates) SampleCandidateControl(rng, xn, nodes_[near].eta.back(), &c.u);
     // f(x_n) once for a constant g, and each stage of every candidate in one call.
     if (shared_drift) rk4_.FreeDrift(xn, &fn);
     rk4_.IntegrateColumns(xn, inputs, o_.dt_s, o_.substeps_per_edge, edges,
@@ -858,16 +888,7 @@ PlanResult Rrt::Run(Rng& rng) {
       c.d2 = c.stopped ? std::numeric_limits<double>::infinity()
                        : SquaredDistance(c.edge.x, last, xd);
     }
-    // Nearest to x_d first; a stable insertion sort (k is small; no allocation).
-    for (std::size_t i = 0; i < order.size(); ++i) {
-      const int ci = static_cast<int>(i);
-      std::size_t j = i;
-      while (j > 0 && candidates[ci].d2 < candidates[order[j - 1]].d2) {
-        order[j] = order[j - 1];
-        --j;
-      }
-      order[j] = ci;
-    }
+    NearestFirst(candidates, &order);
     bool extended = false, refused = false;  // refused: progress made, but a check failed
     for (int ci : order) {
       Candidate& c = candidates[ci];

@@ -78,9 +78,11 @@
 // state's, input's and the position's projection of eta_1 (inflated) must fit its set
 // (ShapedTubeCannotFit). Algorithm 1 returns when any x_c(t) of an
 // edge enters the goal ball; here only the edge's end counts, so that every plan ends inside
-// the goal ball (no partial last edge). Deterministic for a seed: every draw comes from the
-// Rng passed in; only the wall-time budget, when it is what stops the run, depends on the
-// machine.
+// the goal ball (no partial last edge). Deterministic for a seed and a network kernel: every
+// draw comes from the Rng passed in; only the wall-time budget, when it is what stops the run,
+// depends on the machine. The default kernel is the processor's fastest (network_kernel): the
+// AVX2/FMA kernel finds the same tree as the reference on the tested seeds, with the nominal
+// within rounding, but a rounding can in principle flip a check at its boundary.
 // Thread safety: PlanRrt uses no shared state; the problem's objects must outlive the call.
 #pragma once
 

@@ -48,6 +48,20 @@ TEST(NetworkKernel, SoftplusMatchesLibm) {
   EXPECT_LT(worst, 1e-15);
 }
 
+TEST(NetworkKernel, ReluIsExactAndKeepsNaN) {
+  SKIP_WITHOUT_AVX2_FMA();
+  std::vector<double> v = {-2.0, 3.5, -1e-300, 1e-300, std::numeric_limits<double>::quiet_NaN(),
+                           -std::numeric_limits<double>::infinity(), 7.0};
+  kernels::ReluAvx2(v.data(), static_cast<int>(v.size()));  // one register and a tail of 3
+  EXPECT_EQ(v[0], 0.0);
+  EXPECT_EQ(v[1], 3.5);
+  EXPECT_EQ(v[2], 0.0);
+  EXPECT_EQ(v[3], 1e-300);
+  EXPECT_TRUE(std::isnan(v[4]));
+  EXPECT_EQ(v[5], 0.0);
+  EXPECT_EQ(v[6], 7.0);
+}
+
 TEST(NetworkKernel, SoftplusEdgesMatchPyTorch) {
   SKIP_WITHOUT_AVX2_FMA();
   const double inf = std::numeric_limits<double>::infinity();

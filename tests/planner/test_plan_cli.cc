@@ -8,6 +8,7 @@
 
 #include "common/file_io.h"
 #include "models/bundle.h"
+#include "models/network_kernel.h"
 #include "planner/plan.h"
 #include "tests/cli_test_util.h"
 #include "tests/planner/planner_test_util.h"
@@ -184,6 +185,44 @@ TEST(PlanCliShipped, JackalBundleAndScenario) {
   ASSERT_EQ(naive.exit_code, 0) << naive.out << naive.err;
   const CliResult check = RunSafed("plan check " + out + scenario + " --model " + bundle);
   EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+}
+
+// The reference kernel gives the plans the planner gave before its candidates were integrated
+// together (tests/data/jackal_naive_seed6_plan_before.json: `safed plan --planner naive` on the
+// shipped jackal, seed 6, with Algorithm 1's progress test, the default then, written by
+// commit 4d9a62e without its tree): the same grid, nominal, inputs and iterations, bit for bit.
+// The AVX2/FMA kernel, where the processor has it, finds the same tree (the same iterations)
+// with the nominal within 1e-12, and both plans pass the independent checker.
+TEST(PlanCliShipped, ReferenceKernelGivesThePlansOfBeforeAndAvx2StaysWithinRounding) {
+  const std::string dir = safed::testing::PlannerTestDir();
+  const std::string src = SAFED_SOURCE_DIR;
+  nlohmann::json s = nlohmann::json::parse(ReadFileBytes(src + "/datasets/scenarios/jackal.json"));
+  s["planner"]["require_progress"] = true;
+  WriteFileAtomic(dir + "/scenario.json", s.dump(2));
+  const std::string args = " --scenario " + dir + "/scenario.json --model " + src +
+                           "/models/jackal --planner naive --seed 6 --no-tree";
+  const Plan before = ReadPlan(src + "/tests/data/jackal_naive_seed6_plan_before.json");
+  std::vector<std::string> kernels = {"reference"};
+  if (NetworkKernelSupported(NetworkKernel::kAvx2Fma)) kernels.push_back("avx2_fma");
+  for (const std::string& k : kernels) {
+    SCOPED_TRACE(k);
+    const std::string out = dir + "/" + k + ".json";
+    const CliResult r = RunSafed("plan" + args + " --network-kernel " + k + " --out " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+    const Plan p = ReadPlan(out);
+    EXPECT_EQ(p.iterations, before.iterations);
+    ASSERT_EQ(p.t_s, before.t_s);
+    if (k == "reference") {
+      EXPECT_EQ(p.x_star, before.x_star);
+      EXPECT_EQ(p.u_star, before.u_star);
+    } else {
+      EXPECT_LE((p.x_star - before.x_star).cwiseAbs().maxCoeff(), 1e-12);
+      EXPECT_EQ(p.u_star, before.u_star);  // the same draws
+    }
+    const CliResult check = RunSafed("plan check " + out + " --scenario " + dir +
+                                     "/scenario.json --model " + src + "/models/jackal");
+    EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+  }
 }
 
 }  // namespace

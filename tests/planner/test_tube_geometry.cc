@@ -159,8 +159,8 @@ TEST(Propagate, IntegratorMatchesAPlainRk4BitForBit) {
 }
 
 // IntegrateColumns (every candidate's stages in one drift call) gives each input the bits
-// Integrate gives it alone, with either network kernel, on a network f (the shipped jackal's)
-// and on the linear and known models (which integrate one input at a time).
+// Integrate gives it alone, with either network kernel, on a network f (the shipped jackal's,
+// in lockstep) and on the linear and known models (one input at a time: no network to share).
 TEST(Propagate, ColumnsInLockstepGiveEachInputsBits) {
   const std::string dir = PlannerTestDir();
   safed::testing::WritePlanarBundle(dir + "/planar");
