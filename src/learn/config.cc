@@ -319,7 +319,12 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
     return {// The known nominal model (the paper's thrust-attitude quadrotor; nothing to train).
             {"dynamics", "known_nominal"},
             {"w_kind", "constant"},
-            {"w_constant", {{"floor", 1e-3}, {"margin", 0.02}}},
+            // A margin of 0.05 over the largest training residual: at 0.02 pitch's true noise
+            // bound was 1.7 % above w and phi's fit was refused on 3 of 10 fresh draws (9 of 10
+            // certify at 0.05, with 19 of 20 SAFED plans; models/README.md, "Fresh draws"). The
+            // floor, twice the noisy components' smallest slack, keeps the exact yaw row from
+            // setting the batch maxima of phi.
+            {"w_constant", {{"floor", 0.002}, {"margin", 0.05}}},
             // The flat-coordinate controller (docs/tracking.md, "Flat coordinates"): poles per
             // axis chosen from rates_per_s for the smallest box tube against the targets
             // (x-coordinates: positions, velocities, thrust, roll, pitch, yaw; inputs). "constant"
