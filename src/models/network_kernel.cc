@@ -123,45 +123,12 @@ SAFED_AVX2_FMA inline __m256d Softplus4(__m256d z) {
 
 }  // namespace
 
-SAFED_AVX2_FMA void DenseAvx2Fma(const double* w, const double* b, const double* a, int rows,
-                                 int cols, double* z) {
-  int i = 0;
-  for (; i + 16 <= rows; i += 16) {  // 16 rows in four registers, over every column
-    __m256d z0 = _mm256_loadu_pd(b + i), z1 = _mm256_loadu_pd(b + i + 4),
-            z2 = _mm256_loadu_pd(b + i + 8), z3 = _mm256_loadu_pd(b + i + 12);
-    const double* col = w + i;
-    for (int j = 0; j < cols; ++j, col += rows) {
-      const __m256d aj = _mm256_broadcast_sd(a + j);
-      z0 = _mm256_fmadd_pd(_mm256_loadu_pd(col), aj, z0);
-      z1 = _mm256_fmadd_pd(_mm256_loadu_pd(col + 4), aj, z1);
-      z2 = _mm256_fmadd_pd(_mm256_loadu_pd(col + 8), aj, z2);
-      z3 = _mm256_fmadd_pd(_mm256_loadu_pd(col + 12), aj, z3);
-    }
-    _mm256_storeu_pd(z + i, z0);
-    _mm256_storeu_pd(z + i + 4, z1);
-    _mm256_storeu_pd(z + i + 8, z2);
-    _mm256_storeu_pd(z + i + 12, z3);
-  }
-  for (; i + 4 <= rows; i += 4) {
-    __m256d acc = _mm256_loadu_pd(b + i);
-    const double* col = w + i;
-    for (int j = 0; j < cols; ++j, col += rows) {
-      acc = _mm256_fmadd_pd(_mm256_loadu_pd(col), _mm256_broadcast_sd(a + j), acc);
-    }
-    _mm256_storeu_pd(z + i, acc);
-  }
-  for (; i < rows; ++i) {
-    double acc = b[i];
-    for (int j = 0; j < cols; ++j) acc = std::fma(w[i + static_cast<long>(j) * rows], a[j], acc);
-    z[i] = acc;
-  }
-}
-
 namespace {
 
 // M points, rows [i, i + 4 R) with R registers per point: z(row, c) = b(row) + sum_j
-// W(row, j) a(j, c), accumulated over j in order with one fused multiply-add each, as
-// DenseAvx2Fma does per row.
+// W(row, j) a(j, c), accumulated over j in order with one fused multiply-add each. Every
+// block size and the scalar tail do the same operations per row, so a column's bits do not
+// depend on M or on where its rows fall.
 template <int M, int R>
 SAFED_AVX2_FMA inline void DenseBlock(const double* w, const double* b, const double* a, int rows,
                                       int cols, int i, double* z) {
@@ -185,11 +152,14 @@ SAFED_AVX2_FMA inline void DenseBlock(const double* w, const double* b, const do
   }
 }
 
+// Blocks of 16 rows for one point, 8 for several (the accumulators must fit 16 registers),
+// then 4, then one row at a time.
 template <int M>
 SAFED_AVX2_FMA void DenseBatchFixed(const double* w, const double* b, const double* a, int rows,
                                     int cols, double* z) {
+  constexpr int kWide = M == 1 ? 4 : 2;
   int i = 0;
-  for (; i + 8 <= rows; i += 8) DenseBlock<M, 2>(w, b, a, rows, cols, i, z);
+  for (; i + 4 * kWide <= rows; i += 4 * kWide) DenseBlock<M, kWide>(w, b, a, rows, cols, i, z);
   for (; i + 4 <= rows; i += 4) DenseBlock<M, 1>(w, b, a, rows, cols, i, z);
   for (; i < rows; ++i) {
     for (int c = 0; c < M; ++c) {
@@ -202,6 +172,11 @@ SAFED_AVX2_FMA void DenseBatchFixed(const double* w, const double* b, const doub
 }
 
 }  // namespace
+
+SAFED_AVX2_FMA void DenseAvx2Fma(const double* w, const double* b, const double* a, int rows,
+                                 int cols, double* z) {
+  DenseBatchFixed<1>(w, b, a, rows, cols, z);
+}
 
 SAFED_AVX2_FMA void DenseBatchAvx2Fma(const double* w, const double* b, const double* a, int rows,
                                       int cols, int m, double* z) {

@@ -17,6 +17,12 @@ void CheckDimensions(const Dynamics& d, const Eigen::VectorXd& x, const Eigen::V
   SAFED_CHECK(x.size() == d.state_dim() && u.size() == d.input_dim(), "integration dimensions");
 }
 
+// e sized for `substeps` steps of n states (reallocated only when its shape differs).
+void ResizeEdge(int substeps, Eigen::Index n, EdgeTrajectory* e) {
+  if (e->x.rows() != substeps + 1 || e->x.cols() != n) e->x.resize(substeps + 1, n);
+  if (e->xdot.rows() != substeps + 1 || e->xdot.cols() != n) e->xdot.resize(substeps + 1, n);
+}
+
 }  // namespace
 
 Rk4Integrator::Rk4Integrator(const Dynamics& dynamics, NetworkKernel kernel)
@@ -89,9 +95,7 @@ bool Rk4Integrator::Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& 
   CheckDimensions(d_, x0, u);
   SetInput(u);
   const double h = dt_s / substeps;
-  const Eigen::Index n = x0.size();
-  if (e->x.rows() != substeps + 1 || e->x.cols() != n) e->x.resize(substeps + 1, n);
-  if (e->xdot.rows() != substeps + 1 || e->xdot.cols() != n) e->xdot.resize(substeps + 1, n);
+  ResizeEdge(substeps, x0.size(), e);
   x_ = x0;
   e->x.row(0) = x_.transpose();
   for (int k = 0; k < substeps; ++k) {
@@ -147,10 +151,8 @@ void Rk4Integrator::IntegrateColumns(const Eigen::VectorXd& x0,
     SetInput(*us[c]);  // g u by SetInput's arithmetic
     gus_.col(static_cast<Eigen::Index>(c)) = gu_;
     live_.push_back(static_cast<Eigen::Index>(c));
-    EdgeTrajectory* e = edges[c];
-    if (e->x.rows() != substeps + 1 || e->x.cols() != n) e->x.resize(substeps + 1, n);
-    if (e->xdot.rows() != substeps + 1 || e->xdot.cols() != n) e->xdot.resize(substeps + 1, n);
-    e->x.row(0) = x0.transpose();
+    ResizeEdge(substeps, n, edges[c]);
+    edges[c]->x.row(0) = x0.transpose();
   }
   const double h = dt_s / substeps;
   xs_ = x0.replicate(1, gus_.cols());
