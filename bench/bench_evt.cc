@@ -1,4 +1,4 @@
-// GEV fit speed (README "EVT engine"): FitGev on 1,000 and 100,000 maxima (Google Benchmark,
+// GEV fit speed (docs/evt.md, "Speed"): FitGev on 1,000 and 100,000 maxima (Google Benchmark,
 // median of repetitions), then scipy's genextreme.fit on the same data when /usr/bin/python3
 // has scipy, with the ratio. Data: maxima of blocks of 50 triangular(0, 1/2, 1) samples
 // (xi ~ -1/2) and of 50 uniforms (xi ~ -1), Rng seed 1.

@@ -1,4 +1,4 @@
-// The EVT calibration study (README "EVT engine"): coverage and median excess of the
+// The EVT calibration study (docs/evt.md, "Calibration"): coverage and median excess of the
 // psi = 0.95 and 0.99 end-point bounds over repetitions, per distribution and sample plan
 // (N_s batches of N_b). Prints a Markdown table.
 //

@@ -1,5 +1,5 @@
 // Would another constant metric give quad10d a certified tube that fits its trusted box?
-// (README "Experiments"). The shipped bundle's SAFED runs are refused at once
+// (docs/experiments.md). The shipped bundle's SAFED runs are refused at once
 // (tube_cannot_fit: after one edge its feedback ball has a radius of 173, U a width of 6);
 // this program asks whether that is the SDP metric's fault or the system's.
 //

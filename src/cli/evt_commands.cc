@@ -1,5 +1,5 @@
 // safed evt fit: GEV fit, psi-confidence bound of the maximum, KS goodness of fit
-// (README "EVT engine"; verify/evt/).
+// (docs/evt.md; verify/evt/).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -219,7 +219,7 @@ void RegisterEvtCommands(CLI::App& app) {
   evt->require_subcommand(1);
   auto args = std::make_shared<EvtFitArgs>();
   auto* fit = evt->add_subcommand(
-      "fit", "Fit a GEV to maxima and bound the maximum with confidence PSI (README 'EVT engine')");
+      "fit", "Fit a GEV to maxima and bound the maximum with confidence PSI (docs/evt.md)");
   fit->add_option("file", args->file,
                   "One number per line ('#' comments, blank lines ignored), a CSV with --column, "
                   "or - for stdin")

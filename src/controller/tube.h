@@ -89,8 +89,9 @@ double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_wid
 //     the other components and turns the planar pair, whose components then stay within its
 //     norm. It depends on x only through w, so a constant w gives a constant b and
 //     L_Thetaw = 0, where the supremum itself would turn with theta (a box does not rotate).
-// Project departure (README, "Departures"): the paper writes ||Theta(x*)(w + phi)||, the norm
-// at the one vertex d = w + phi, which is below the supremum whenever M couples two disturbed
+// Project departure (docs/method.md, "Departures from the paper's text"): the paper writes
+// ||Theta(x*)(w + phi)||, the norm at the one vertex d = w + phi, which is below the supremum
+// whenever M couples two disturbed
 // components with a negative entry (M = [[1, -0.5], [-0.5, 1]], w = (1, 1): 1 at that vertex,
 // sqrt(3) at (1, -1)), so it is not a bound of ||Theta (h - hhat)||. L_Thetaw is the
 // Lipschitz constant of this scalar b (verify/samples.h), so the tube's chain

@@ -1,6 +1,6 @@
 // Training configuration: per-system defaults, strict merge and validation.
 //
-// Where the defaults follow the paper and where this project chose (README, "Training"):
+// Where the defaults follow the paper and where this project chose (docs/training.md, "Training"):
 //   crazyflie w: paper 5 x 1024; here 2 x 128 (repository size and 2-core training time).
 //   jackal f: paper 128-256-128 ReLU; here softplus (C1 is built from df/dx, which a ReLU
 //   network makes discontinuous). w: paper one hidden layer of 128 (kept, softplus).

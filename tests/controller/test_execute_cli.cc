@@ -241,7 +241,7 @@ void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const 
 }
 
 // SAFED RRT on the system's shipped scenario refuses at once: the certified tube's feedback
-// ball is wider than D_u after one edge (README, "Planner").
+// ball is wider than D_u after one edge (docs/planning.md, "Planner").
 void ExpectSafedPlanRefusedAtOnce(const std::string& system, const testing::CertifiedCase& c) {
   const std::string dir = std::filesystem::path(c.certificate_path).parent_path().string();
   const testing::CliResult r = RunSafed(

@@ -442,7 +442,7 @@ TEST(Calibration, ShippedBoundCoversOnBoundedData) {
 }
 
 // The same check has teeth: the delta-method bound (Wald end point) fails it on uniform
-// maxima (its measured coverage there is about 0.83 at psi = 0.95; README table).
+// maxima (its measured coverage there is about 0.83 at psi = 0.95; docs/evt.md, "Calibration").
 TEST(Calibration, DeltaMethodFailsTheSameCheck) {
   const int reps = 300;
   const auto cells = RunCalibration("uniform", 200, 100, reps, {0.95},

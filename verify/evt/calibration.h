@@ -1,4 +1,4 @@
-// Calibration study of the end-point bounds (README "EVT engine"): bounded distributions with
+// Calibration study of the end-point bounds (docs/evt.md, "Calibration"): bounded distributions with
 // a known supremum, sample plans (N_s batches of N_b), coverage P(bound >= supremum) and the
 // median excess (bound - supremum) over repetitions. Shared by tests/evt (a fast fixed-seed
 // subset) and bench/bench_evt_calibration (the full table).

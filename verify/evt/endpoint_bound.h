@@ -18,7 +18,7 @@
 //      (x_F - x), so the pivot holds up to the exponential-vs-uniform spacing (O(k/m)).
 //      k = clamp(round(sqrt(m)), 4, m/4) unless given.
 // The bound is never below the sample maximum. Rationale and the calibration study that shows
-// coverage: README "EVT engine".
+// coverage: docs/evt.md, "Calibration".
 //
 // Comparison methods (not covering in the non-regular region; for the calibration study):
 //   kDeltaMethod: x_F_hat + z_psi se(x_F_hat), se by the delta method from the inverse
