@@ -325,9 +325,9 @@ namespace {
 // (after phi, which the L_Thetaw route reads).
 void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
                         const CertifyOptions& o, const SamplingOptions& so, CertifySummary* s) {
-  const bool linear = model.dynamics->kind() == "linear";
+  const bool linear = model.dynamics->as_linear() != nullptr;
   const bool constant_metric = model.metric->is_constant();
-  const bool constant_w = model.disturbance->kind() == "constant";
+  const bool constant_w = model.disturbance->is_constant();
   // C1bar.
   const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
   const LinearFeedbackGain* gain = model.gain.get();
@@ -370,7 +370,7 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
   }
   if (gain) {
     // delta_u and L_Thetaw are in already (AppendExactGainConstants).
-  } else if (constant_w && (constant_metric || model.metric->kind() == "planar_rotation")) {
+  } else if (constant_w && (constant_metric || model.metric->planar_frame().has_value())) {
     s->constants.push_back(Exact(
         "L_Thetaw", true, 0.0,
         constant_metric ? "the disturbance term is constant (constant metric and w)"
@@ -398,7 +398,7 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
                   FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
         lo.seed, o));
   }
-  if (constant_metric || model.metric->kind() == "planar_rotation") {
+  if (constant_metric || model.metric->planar_frame().has_value()) {
     // A rotation-invariant metric M(x) = T(theta) P^-1 T(theta)^T has the eigenvalues of P^-1
     // at every x (models/planar_metric.h).
     s->constants.push_back(Exact("lambda_min_M", false,

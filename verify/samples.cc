@@ -156,7 +156,7 @@ struct SmoothFactor {
 };
 
 bool LocalLipschitzApplies(const Metric& metric) {
-  return metric.is_constant() || dynamic_cast<const PlanarRotationMetric*>(&metric) != nullptr;
+  return metric.is_constant() || metric.planar_frame().has_value();
 }
 
 SmoothFactor MakeSmoothFactor(const Metric& metric) {

@@ -112,7 +112,7 @@ double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
 }
 
 bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w) {
-  return w.kind() == "constant" &&
+  return w.is_constant() &&
          (metric.is_constant() || metric.planar_frame().has_value());
 }
 

@@ -185,7 +185,7 @@ json C1Quality(const Dynamics& dyn, const Metric& metric, const LinearFeedbackGa
     const Eigen::VectorXd me = metric.MEigenvalues(x);
     m_min = std::min(m_min, me[0]);
     m_max = std::max(m_max, me[me.size() - 1]);
-    if (metric.is_constant() && dyn.kind() == "linear" && i == 0) {
+    if (metric.is_constant() && dyn.as_linear() != nullptr && i == 0) {
       count = 1;  // constant metric, linear dynamics: C1 is the same at every x
       break;
     }

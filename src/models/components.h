@@ -22,6 +22,8 @@ namespace safed {
 class FlatOutputs;  // models/flat_outputs.h
 
 // ---------------------------------------------------------------- dynamics
+class LinearDynamics;
+
 class Dynamics {
  public:
   virtual ~Dynamics() = default;
@@ -48,6 +50,8 @@ class Dynamics {
   virtual Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const = 0;
   // True if G does not depend on x (then G(x) may be called with any x).
   virtual bool g_is_constant() const = 0;
+  // This model as linear dynamics f = A x + c, g = B, or null when it is not one.
+  virtual const LinearDynamics* as_linear() const { return nullptr; }
   // The model's flat outputs (models/flat_outputs.h) when it is a known model that has them.
   virtual const FlatOutputs* flat_outputs() const { return nullptr; }
   // False for a model whose input enters nonlinearly (models/thrust_vector.h): then F is the
@@ -72,6 +76,7 @@ class LinearDynamics final : public Dynamics {
   Eigen::MatrixXd G(const Eigen::VectorXd&) const override { return b_; }
   Eigen::MatrixXd DfDx(const Eigen::VectorXd&) const override { return a_; }
   bool g_is_constant() const override { return true; }
+  const LinearDynamics* as_linear() const override { return this; }
   const Eigen::MatrixXd& a() const { return a_; }
   const Eigen::MatrixXd& b() const { return b_; }
   const Eigen::VectorXd& c() const { return c_; }
@@ -170,6 +175,8 @@ class DisturbanceBound {
   // The coordinates of the concatenated [x; u] (indices 0 .. n + m - 1, increasing) that w
   // depends on (empty for a constant bound).
   virtual std::vector<int> input_indices() const = 0;
+  // w is one vector, the same at every (x, u).
+  virtual bool is_constant() const { return false; }
 };
 
 // w(x, u) = net(s), s = [x; u] or the selected coordinates [x; u][input_indices]; the output
@@ -216,6 +223,7 @@ class ConstantDisturbanceBound final : public DisturbanceBound {
  public:
   ConstantDisturbanceBound(Eigen::VectorXd b, int input_dim);
   std::string kind() const override { return "constant"; }
+  bool is_constant() const override { return true; }
   int state_dim() const override { return static_cast<int>(b_.size()); }
   int input_dim() const override { return m_; }
   Eigen::VectorXd Evaluate(const Eigen::VectorXd&, const Eigen::VectorXd&) const override {

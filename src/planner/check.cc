@@ -453,7 +453,7 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
   const double root_lambda = tube ? std::sqrt(in.tube->lambda_min_m) : 1.0;
   std::vector<int> pos = w.position_indices, all(model.nx);
   for (int i = 0; i < model.nx; ++i) all[i] = i;
-  const bool constant_term = model.metric->is_constant() && model.disturbance->kind() == "constant";
+  const bool constant_term = model.metric->is_constant() && model.disturbance->is_constant();
   double eta_edge_start = eta0;
   report.min_clearance_m = std::numeric_limits<double>::infinity();
   report.fine_points = 1;

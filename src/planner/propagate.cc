@@ -28,7 +28,7 @@ void ResizeEdge(int substeps, Eigen::Index n, EdgeTrajectory* e) {
 Rk4Integrator::Rk4Integrator(const Dynamics& dynamics, NetworkKernel kernel)
     : d_(dynamics),
       kernel_(kernel),
-      linear_(dynamic_cast<const LinearDynamics*>(&dynamics)),
+      linear_(dynamics.as_linear()),
       constant_g_(dynamics.g_is_constant()) {
   const int n = d_.state_dim();
   if (constant_g_) g_ = d_.G(Eigen::VectorXd::Zero(n));
@@ -257,7 +257,7 @@ std::vector<double> TrkErrBnd(const Metric& metric, const DisturbanceBound& w,
     return eta;
   }
   // With a constant metric and a constant w the disturbance term is the same everywhere.
-  const bool constant_term = metric.is_constant() && w.kind() == "constant";
+  const bool constant_term = metric.is_constant() && w.is_constant();
   std::vector<double> terms(n);
   for (Eigen::Index k = 0; k < n; ++k) {
     terms[k] = constant_term && k > 0
