@@ -6,6 +6,11 @@ add_library(safed_planner
   scenario.cc
   nearest.cc
   propagate.cc
+  edge_validator.cc
+  edge_tube.cc
+  samplers.cc
+  candidates.cc
+  tube_precheck.cc
   rrt.cc
   admission.cc
   check.cc

@@ -351,13 +351,77 @@ TEST(PlannerParts, ACustomControlSamplerPlansAndPassesTheChecker) {
   }
 }
 
-TEST(SafedRrt, UnreachableGoalEndsWithNoPlanWithinBudget) {
-  // A closed box around the goal.
-  const PlanarFixture fx(safed::testing::PlanarScenarioText(
+// A check of the user's: a keep-out half-plane (the second position above y_max) on every grid
+// point of an edge. It runs after the kind's own checks, so the refusals it counts are edges
+// those passed; the plan keeps out and still passes the independent checker.
+class KeepBelow final : public EdgeCheckStep {
+ public:
+  KeepBelow(int index, double y_max) : index_(index), y_max_(y_max) {}
+  EdgeVerdict Check(const CandidateEdge& e) override {
+    ++calls;
+    for (Eigen::Index k = 0; k < e.nominal.x.rows(); ++k) {
+      if (e.nominal.x(k, index_) > y_max_) return EdgeVerdict::kExtraCheck;
+    }
+    return EdgeVerdict::kPass;
+  }
+  int calls = 0;
+
+ private:
+  int index_;
+  double y_max_;
+};
+
+TEST(PlannerParts, AnExtraEdgeCheckRefusesMoreEdgesAndThePlanKeepsOut) {
+  const PlanarFixture fx;
+  const int y = fx.scenario.workspace.position_indices[1];
+  KeepBelow keep_below(y, 0.3);
+  PlanProblem problem = fx.Problem(PlannerKind::kSafed, 3);
+  problem.extra_edge_check = &keep_below;
+  Rng rng(3);
+  const PlanResult r = PlanRrt(problem, fx.Options(PlannerKind::kSafed), rng);
+  ASSERT_EQ(r.summary.status, PlanStatus::kSolved) << r.summary.BriefReport();
+  EXPECT_GT(r.summary.rejected_extra_check, 0);
+  EXPECT_GE(keep_below.calls, r.summary.rejected_extra_check + r.summary.tree_nodes - 1);
+  EXPECT_LE(r.plan->x_star.col(y).maxCoeff(), 0.3);
+  const CheckReport c = fx.Check(*r.plan);
+  EXPECT_TRUE(c.passed()) << c.BriefReport();
+  // Without it the same seed's tree goes above the line.
+  Rng rng2(3);
+  const PlanResult free =
+      PlanRrt(fx.Problem(PlannerKind::kSafed, 3), fx.Options(PlannerKind::kSafed), rng2);
+  ASSERT_TRUE(free.tree.has_value());
+  EXPECT_GT(free.tree->states.col(y).maxCoeff(), 0.3);
+}
+
+// The planar scenario with a closed box around the goal: no plan exists.
+std::string BoxedGoalScenario() {
+  return safed::testing::PlanarScenarioText(
       R"(, {"kind": "box", "lower": [3, -1.5], "upper": [4.8, -1.2]},
          {"kind": "box", "lower": [3, 1.2], "upper": [4.8, 1.5]},
          {"kind": "box", "lower": [3, -1.5], "upper": [3.3, 1.5]},
-         {"kind": "box", "lower": [4.5, -1.5], "upper": [4.8, 1.5]})"));
+         {"kind": "box", "lower": [4.5, -1.5], "upper": [4.8, 1.5]})");
+}
+
+// The caller's stop request, asked every 16 iterations, ends a run that would go on (a goal in
+// a closed box) with its reason.
+TEST(PlannerParts, AStopRequestEndsTheRunWithItsReason) {
+  const PlanarFixture boxed(BoxedGoalScenario());
+  PlanProblem problem = boxed.Problem(PlannerKind::kSafed, 3);
+  int asked = 0;
+  problem.stop_requested = [&asked] { return ++asked >= 2; };
+  PlannerOptions options = boxed.Options(PlannerKind::kSafed);
+  options.max_iterations = 1000000;
+  options.max_wall_time_s = 0.0;
+  Rng rng(3);
+  const PlanResult r = PlanRrt(problem, options, rng);
+  EXPECT_EQ(r.summary.status, PlanStatus::kNoPlanWithinBudget);
+  EXPECT_EQ(r.summary.reason, "stopped at the caller's request");
+  EXPECT_EQ(r.summary.iterations, 32);
+  EXPECT_EQ(asked, 2);
+}
+
+TEST(SafedRrt, UnreachableGoalEndsWithNoPlanWithinBudget) {
+  const PlanarFixture fx(BoxedGoalScenario());
   const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 1500);
   EXPECT_EQ(r.summary.status, PlanStatus::kNoPlanWithinBudget);
   EXPECT_FALSE(r.plan.has_value());
