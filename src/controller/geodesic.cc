@@ -296,7 +296,13 @@ Eigen::VectorXd GeodesicSolver::Reduce(const Eigen::MatrixXd& gradient) const {
 }
 
 double GeodesicSolver::Energy(const Eigen::MatrixXd& c, Eigen::MatrixXd* gradient) const {
-  SAFED_CHECK(c.rows() == metric_.dim() && c.cols() == options_.degree + 1, "coefficient shape");
+  if (c.rows() != metric_.dim() || c.cols() != options_.degree + 1) {
+    throw InputError("the coefficients are " + std::to_string(c.rows()) + " x " +
+                         std::to_string(c.cols()) + ", the solver needs " +
+                         std::to_string(metric_.dim()) + " x " +
+                         std::to_string(options_.degree + 1),
+                     "geodesic energy");
+  }
   const Eigen::MatrixXd points = c * basis_, tangents = c * dbasis_;
   MetricBatch batch;
   metric_.WBatch(points, &batch);
@@ -362,7 +368,12 @@ void GeodesicSolver::Finish(const Eigen::VectorXd& x_star, const Eigen::VectorXd
 Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x,
                                const Geodesic* warm_start) const {
   const int n = metric_.dim(), k_nodes = options_.num_nodes;
-  SAFED_CHECK(x_star.size() == n && x.size() == n, "geodesic endpoint sizes");
+  if (x_star.size() != n || x.size() != n) {
+    throw InputError("the endpoints have " + std::to_string(x_star.size()) + " and " +
+                         std::to_string(x.size()) + " coordinates, the metric " +
+                         std::to_string(n),
+                     "geodesic");
+  }
   const Eigen::MatrixXd line = StraightLine(x_star, x);
   Geodesic result;
   result.status = GeodesicStatus::kStraightLine;

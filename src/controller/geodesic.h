@@ -95,11 +95,13 @@ class GeodesicSolver {
   // Geodesic from x_star (s = 0) to x (s = 1); `warm_start` (a previous geodesic of the same
   // degree, e.g. from the last control step) is a second starting curve: its interior
   // coefficients, refitted to the new ends (and, for kQuasiNewton, its BFGS matrix).
+  // Throws InputError when an endpoint's size is not the metric's dimension.
   Geodesic Solve(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x,
                  const Geodesic* warm_start = nullptr) const;
 
   // The energy of the curve with these coefficients (any coefficients: all K nodes are
   // evaluated, in one batch), and its gradient (n x (D+1)) if asked, from the same pass.
+  // Throws InputError when the coefficients are not n x (D+1).
   double Energy(const Eigen::MatrixXd& coefficients, Eigen::MatrixXd* gradient = nullptr) const;
 
   const GeodesicOptions& options() const { return options_; }

@@ -75,6 +75,24 @@ TEST(Geodesic, ConstantMetricIsTheStraightLine) {
   EXPECT_EQ(g.points.col(g.points.cols() - 1), x);
 }
 
+// Caller data of the wrong shape is an InputError naming the sizes, not an abort.
+TEST(Geodesic, WrongSizesAreInputErrorsNamingThem) {
+  Rng rng(1);
+  const CholeskyNetworkMetric metric = NetworkMetric(rng);
+  const GeodesicSolver solver(metric);
+  const Eigen::VectorXd x5 = Eigen::VectorXd::Zero(5), x4 = Eigen::VectorXd::Zero(4);
+  auto expect_input_error = [](const auto& call, const std::string& fragment) {
+    try {
+      call();
+      ADD_FAILURE() << "no InputError for " << fragment;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect_input_error([&] { solver.Solve(x5, x4); }, "the endpoints have 5 and 4 coordinates");
+  expect_input_error([&] { solver.Energy(Eigen::MatrixXd::Zero(5, 3)); }, "are 5 x 3");
+}
+
 TEST(Geodesic, EnergyGradientMatchesFiniteDifferences) {
   Rng rng(1);
   const CholeskyNetworkMetric metric = NetworkMetric(rng);
