@@ -1,4 +1,4 @@
-# Benchmarks (Google Benchmark). Not run by ctest; see README "Benchmarks".
+# Benchmarks (Google Benchmark). Not run by ctest; see docs/benchmarks.md.
 add_executable(bench_csv bench_csv.cc)
 target_link_libraries(bench_csv PRIVATE safed::datasets benchmark::benchmark)
 
@@ -9,7 +9,7 @@ if(SAFED_WITH_TORCH)
   target_link_libraries(bench_models PRIVATE ${TORCH_LIBRARIES})
 endif()
 
-# EVT engine: fit timing with scipy side by side, and the calibration study (README "EVT engine").
+# EVT engine: fit timing with scipy side by side, and the calibration study (docs/evt.md).
 add_executable(bench_evt bench_evt.cc)
 target_link_libraries(bench_evt PRIVATE safed::verify_evt benchmark::benchmark)
 target_compile_definitions(bench_evt PRIVATE
@@ -20,7 +20,7 @@ target_link_libraries(bench_evt_calibration PRIVATE safed::verify_evt)
 add_executable(bench_controller bench_controller.cc)
 target_link_libraries(bench_controller PRIVATE safed::controller)
 
-# Planner: SAFED RRT, its baselines and OMPL's control::RRT side by side (README "Benchmarks").
+# Planner: SAFED RRT, its baselines and OMPL's control::RRT side by side (docs/benchmarks.md).
 # OMPL (Debian libompl-dev) is used here only; without it the benchmark is not built.
 # Only libompl itself is linked: omplConfig.cmake also lists the Boost development libraries
 # it was built with, which the benchmark does not use (and Debian may not have installed).
@@ -32,7 +32,7 @@ if(OMPL_FOUND)
   target_link_libraries(bench_planner PRIVATE safed::planner safed::certificates safed::datasets ${SAFED_OMPL_LIBRARY})
 endif()
 
-# Whether any constant metric (LQR designs) gives quad10d a tube that fits D (README "Experiments").
+# Whether any constant metric (LQR designs) gives quad10d a tube that fits D (docs/experiments.md).
 add_executable(quad10d_tube_feasibility quad10d_tube_feasibility.cc)
 target_link_libraries(quad10d_tube_feasibility PRIVATE safed::controller safed::datasets safed::models)
 
@@ -51,3 +51,8 @@ target_include_directories(bench_tube_step PRIVATE ${PROJECT_SOURCE_DIR})
 add_executable(certify_oc certify_oc.cc)
 target_include_directories(certify_oc PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(certify_oc PRIVATE safed::certify)
+
+# The largest C1 a search finds over a bundle's D_x (docs/operating_characteristic.md).
+add_executable(c1_sup_search c1_sup_search.cc)
+target_include_directories(c1_sup_search PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(c1_sup_search PRIVATE safed::certify)

@@ -1,0 +1,95 @@
+// A search for the largest C1 of a bundle over its trusted domain D_x, to compare the
+// statistics with: the largest lambda_max(C1(x)) over `samples` uniform states (the certifier's
+// own stream is not used), then a compass search (step halving, inside D_x) from each of the
+// `top` largest. What it finds is a lower bound of the true supremum: when it is >= 0 the
+// contraction condition fails somewhere in D_x and a refusal of C1bar is right; when it stays
+// below a certified C1bar the certificate is not contradicted. Not run by ctest.
+//
+//   build/bench/c1_sup_search BUNDLE_DIR [samples=400000] [top=20] [seed=1]
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "common/rng.h"
+#include "verify/ccm.h"
+#include "verify/certify.h"
+
+namespace {
+
+struct Probe {
+  const safed::ModelBundle& model;
+  Eigen::MatrixXd g_perp;
+  double operator()(const Eigen::VectorXd& x) const {
+    const safed::LinearFeedbackGain* gain = model.gain.get();
+    return gain ? safed::MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric, *gain,
+                                                   model.lambda, x)
+                : safed::MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda, x, g_perp);
+  }
+};
+
+// Compass search from x inside `region`: each coordinate +-step, the best improvement taken,
+// the step halved when none improves, until it is below 1e-7 of the box's width.
+double Climb(const Probe& c1, const safed::Region& region, Eigen::VectorXd x,
+             Eigen::VectorXd* best) {
+  const Eigen::VectorXd width = region.bounding_upper() - region.bounding_lower();
+  double value = c1(x);
+  for (double step = 0.02; step > 1e-7;) {
+    bool improved = false;
+    for (Eigen::Index i = 0; i < x.size(); ++i) {
+      for (double sign : {-1.0, 1.0}) {
+        Eigen::VectorXd y = x;
+        y[i] += sign * step * width[i];
+        if (!region.Contains(y)) continue;
+        const double v = c1(y);
+        if (v > value) value = v, x = y, improved = true;
+      }
+    }
+    if (!improved) step *= 0.5;
+  }
+  *best = x;
+  return value;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: %s BUNDLE_DIR [samples] [top] [seed]\n", argv[0]);
+    return 2;
+  }
+  const safed::ModelBundle model = safed::LoadModelBundle(argv[1]);
+  const long samples = argc > 2 ? std::atol(argv[2]) : 400000;
+  const int top = argc > 3 ? std::atoi(argv[3]) : 20;
+  safed::Rng rng(argc > 4 ? std::strtoull(argv[4], nullptr, 10) : 1);
+  const safed::TrustedDomain domain = safed::DomainOfBundle(model);
+  const Probe c1{model, safed::AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)))};
+  std::vector<std::pair<double, Eigen::VectorXd>> found;
+  for (long k = 0; k < samples; ++k) {
+    Eigen::VectorXd x = domain.x.Sample(rng);
+    found.emplace_back(c1(x), std::move(x));
+    if (static_cast<int>(found.size()) > 4 * top) {
+      std::nth_element(found.begin(), found.begin() + top, found.end(),
+                       [](const auto& a, const auto& b) { return a.first > b.first; });
+      found.resize(top);
+    }
+  }
+  std::sort(found.begin(), found.end(),
+            [](const auto& a, const auto& b) { return a.first > b.first; });
+  found.resize(std::min<std::size_t>(found.size(), top));
+  std::printf("largest lambda_max(C1) over %ld uniform states of D_x: %.6f\n", samples,
+              found.front().first);
+  double overall = found.front().first;
+  Eigen::VectorXd argmax = found.front().second;
+  for (const auto& [v, x] : found) {
+    Eigen::VectorXd at;
+    const double climbed = Climb(c1, domain.x, x, &at);
+    std::printf("  from %.6f: %.6f\n", v, climbed);
+    if (climbed > overall) overall = climbed, argmax = at;
+  }
+  std::printf("largest found: %.6f at x = [", overall);
+  for (Eigen::Index i = 0; i < argmax.size(); ++i) std::printf(i ? ", %.6g" : "%.6g", argmax[i]);
+  std::printf("]\n");
+  return 0;
+}
