@@ -7,8 +7,8 @@
 //   - jackal-shaped with the paper's network sizes (f as above; W diag and off-diagonal nets
 //     3 -> 256-512-256 -> 5 / 10, ReLU) and random weights: the quasi-Newton default, and
 //     a coarser curve (degree 3 on 5 nodes), no solver iterations at all (the better of the
-//     straight line and the warm start: the cheapest sound upper bound), and Ipopt (the former solver, tolerance 1e-7, up
-//     to 40 iterations) for comparison;
+//     straight line and the warm start: the cheapest sound upper bound), and Ipopt (the former
+//     solver, tolerance 1e-7, up to 40 iterations) for comparison;
 //   - quad10d: the known nominal model with a constant metric (the straight line, no solver),
 //     and with a network metric of the paper's jackal sizes on (vx, vy, vz) (3 -> 256-512-256
 //     -> 10 / 45), random weights.
@@ -38,7 +38,8 @@ safed::Mlp Net(std::vector<int> sizes, Activation hidden, Activation out, safed:
   for (std::size_t k = 0; k + 1 < sizes.size(); ++k) {
     safed::DenseLayer l;
     const double b = 1.0 / std::sqrt(static_cast<double>(sizes[k]));
-    l.weight = Eigen::MatrixXd::NullaryExpr(sizes[k + 1], sizes[k], [&]() { return rng.Uniform(-b, b); });
+    l.weight =
+        Eigen::MatrixXd::NullaryExpr(sizes[k + 1], sizes[k], [&]() { return rng.Uniform(-b, b); });
     l.bias = Eigen::VectorXd::NullaryExpr(sizes[k + 1], [&]() { return rng.Uniform(-b, b); });
     l.activation = k + 2 == sizes.size() ? out : hidden;
     layers.push_back(std::move(l));
@@ -62,7 +63,8 @@ void Run(const char* name, const safed::Dynamics& dyn, const safed::Metric& metr
     pair(k, &xs, &x);
     const auto t0 = std::chrono::steady_clock::now();
     const safed::ControlStep step = controller.Compute(xs, u_star, x);
-    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+    us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
     if (!step.u.allFinite()) std::abort();
     fallbacks += step.geodesic_status == safed::GeodesicStatus::kFallback;
     iterations += step.geodesic_iterations;
@@ -74,9 +76,11 @@ void Run(const char* name, const safed::Dynamics& dyn, const safed::Metric& metr
     }
   }
   std::sort(us.begin(), us.end());
-  const double median = us[us.size() / 2], p99 = us[static_cast<std::size_t>(0.99 * (us.size() - 1))];
-  std::printf("%-52s median %8.1f us  p99 %8.1f us  iterations %4.1f  fallbacks %d  E/E_line %.4f\n",
-              name, median, p99, static_cast<double>(iterations) / steps, fallbacks, ratio / steps);
+  const double median = us[us.size() / 2],
+               p99 = us[static_cast<std::size_t>(0.99 * (us.size() - 1))];
+  std::printf(
+      "%-52s median %8.1f us  p99 %8.1f us  iterations %4.1f  fallbacks %d  E/E_line %.4f\n", name,
+      median, p99, static_cast<double>(iterations) / steps, fallbacks, ratio / steps);
 }
 
 }  // namespace
@@ -106,27 +110,33 @@ int main(int argc, char** argv) {
     Run(name.c_str(), *bundle.dynamics, *bundle.metric, bundle.lambda, quasi_newton, steps, jackal);
     // The shipped f with a Cholesky network metric of the size the bundle first had
     // (3 -> 64-64 -> 5 / 10), random weights.
-    const safed::CholeskyNetworkMetric metric(Net({3, 64, 64, 5}, Activation::kReLU, Activation::kSoftplus, rng),
-                                              Net({3, 64, 64, 10}, Activation::kReLU, Activation::kIdentity, rng),
-                                              {0, 1, 2}, 5, 0.1);
-    Run("jackal, shipped f, W nets 64-64", *bundle.dynamics, metric, 0.33, quasi_newton, steps, jackal);
+    const safed::CholeskyNetworkMetric metric(
+        Net({3, 64, 64, 5}, Activation::kReLU, Activation::kSoftplus, rng),
+        Net({3, 64, 64, 10}, Activation::kReLU, Activation::kIdentity, rng), {0, 1, 2}, 5, 0.1);
+    Run("jackal, shipped f, W nets 64-64", *bundle.dynamics, metric, 0.33, quasi_newton, steps,
+        jackal);
   }
   {
     Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
     g.bottomRows(2).setIdentity();
-    const safed::NetworkConstantGDynamics dyn(Net({5, 128, 256, 128, 5}, Activation::kReLU, Activation::kIdentity, rng), g);
-    const safed::CholeskyNetworkMetric metric(Net({3, 256, 512, 256, 5}, Activation::kReLU, Activation::kSoftplus, rng),
-                                              Net({3, 256, 512, 256, 10}, Activation::kReLU, Activation::kIdentity, rng),
-                                              {0, 1, 2}, 5, 0.1);
-    Run("jackal-shaped, paper sizes (W nets 256-512-256)", dyn, metric, 0.33, quasi_newton, steps, jackal);
+    const safed::NetworkConstantGDynamics dyn(
+        Net({5, 128, 256, 128, 5}, Activation::kReLU, Activation::kIdentity, rng), g);
+    const safed::CholeskyNetworkMetric metric(
+        Net({3, 256, 512, 256, 5}, Activation::kReLU, Activation::kSoftplus, rng),
+        Net({3, 256, 512, 256, 10}, Activation::kReLU, Activation::kIdentity, rng), {0, 1, 2}, 5,
+        0.1);
+    Run("jackal-shaped, paper sizes (W nets 256-512-256)", dyn, metric, 0.33, quasi_newton, steps,
+        jackal);
     safed::CcmControllerOptions coarse = quasi_newton;
     coarse.geodesic.degree = 3;
     coarse.geodesic.num_nodes = 5;
     Run("  same, degree 3 on 5 nodes", dyn, metric, 0.33, coarse, steps, jackal);
     safed::CcmControllerOptions no_iterations = quasi_newton;
     no_iterations.geodesic.max_iterations = 0;
-    Run("  same, no iterations (best of line, warm start)", dyn, metric, 0.33, no_iterations, steps, jackal);
-    Run("  same, Ipopt (tol 1e-7, <= 40 iterations)", dyn, metric, 0.33, ipopt, std::min(steps, 100), jackal);
+    Run("  same, no iterations (best of line, warm start)", dyn, metric, 0.33, no_iterations, steps,
+        jackal);
+    Run("  same, Ipopt (tol 1e-7, <= 40 iterations)", dyn, metric, 0.33, ipopt,
+        std::min(steps, 100), jackal);
   }
   const Pair quad = [](int k, Eigen::VectorXd* xs, Eigen::VectorXd* x) {
     xs->setZero(10);
@@ -140,13 +150,16 @@ int main(int argc, char** argv) {
   const safed::Quad10dNominalDynamics quad10d;
   {
     const safed::ConstantMetric metric(Eigen::MatrixXd::Identity(10, 10) * 2.0);
-    Run("quad10d, constant metric (straight line)", quad10d, metric, 1.29, quasi_newton, steps, quad);
+    Run("quad10d, constant metric (straight line)", quad10d, metric, 1.29, quasi_newton, steps,
+        quad);
   }
   {
-    const safed::CholeskyNetworkMetric metric(Net({3, 256, 512, 256, 10}, Activation::kReLU, Activation::kSoftplus, rng),
-                                              Net({3, 256, 512, 256, 45}, Activation::kReLU, Activation::kIdentity, rng),
-                                              {3, 4, 5}, 10, 0.1);
-    Run("quad10d, network metric on v (256-512-256)", quad10d, metric, 1.29, quasi_newton, steps, quad);
+    const safed::CholeskyNetworkMetric metric(
+        Net({3, 256, 512, 256, 10}, Activation::kReLU, Activation::kSoftplus, rng),
+        Net({3, 256, 512, 256, 45}, Activation::kReLU, Activation::kIdentity, rng), {3, 4, 5}, 10,
+        0.1);
+    Run("quad10d, network metric on v (256-512-256)", quad10d, metric, 1.29, quasi_newton, steps,
+        quad);
   }
   return 0;
 }

@@ -58,9 +58,13 @@ void BM_Bound(benchmark::State& state) {
 }
 
 BENCHMARK_CAPTURE(BM_FitGev, triangular, std::string("triangular"))
-    ->Arg(1000)->Arg(100000)->Unit(benchmark::kMillisecond);
+    ->Arg(1000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_FitGev, uniform, std::string("uniform"))
-    ->Arg(1000)->Arg(100000)->Unit(benchmark::kMillisecond);
+    ->Arg(1000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Bound)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 // Median in-process time of FitGev over `reps` calls.
@@ -78,7 +82,8 @@ double MedianFitSeconds(const std::vector<double>& z, int reps, double* loglik) 
 
 void SideBySide() {
   std::printf("\nside by side with scipy.stats.genextreme.fit (median wall time, same data):\n");
-  std::printf("| data | m | safed FitGev | safed loglik | scipy fit | scipy loglik | scipy / safed |\n");
+  std::printf(
+      "| data | m | safed FitGev | safed loglik | scipy fit | scipy loglik | scipy / safed |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
   for (const std::string dist : {"triangular", "uniform"}) {
     for (const int m : {1000, 100000}) {
@@ -101,8 +106,8 @@ void SideBySide() {
         std::printf("| %s | %d | %.3f ms | %.6f | %.1f ms | %.6f | %.1f |\n", dist.c_str(), m,
                     ours * 1e3, ll, scipy_s * 1e3, scipy_ll, scipy_s / ours);
       } else {
-        std::printf("| %s | %d | %.3f ms | %.6f | (no scipy) | | |\n", dist.c_str(), m,
-                    ours * 1e3, ll);
+        std::printf("| %s | %d | %.3f ms | %.6f | (no scipy) | | |\n", dist.c_str(), m, ours * 1e3,
+                    ll);
       }
     }
   }

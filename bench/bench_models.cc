@@ -45,8 +45,10 @@ safed::Mlp MakeMlp(const Arch& a, safed::Rng& rng) {
   for (std::size_t k = 0; k < a.widths.size(); ++k) {
     safed::DenseLayer l;
     const double bound = 1.0 / std::sqrt(in);
-    l.weight = Eigen::MatrixXd::NullaryExpr(a.widths[k], in, [&]() { return rng.Uniform(-bound, bound); });
-    l.bias = Eigen::VectorXd::NullaryExpr(a.widths[k], [&]() { return rng.Uniform(-bound, bound); });
+    l.weight =
+        Eigen::MatrixXd::NullaryExpr(a.widths[k], in, [&]() { return rng.Uniform(-bound, bound); });
+    l.bias =
+        Eigen::VectorXd::NullaryExpr(a.widths[k], [&]() { return rng.Uniform(-bound, bound); });
     l.activation = k + 1 == a.widths.size() ? a.out : a.hidden;
     layers.push_back(std::move(l));
     in = a.widths[k];
@@ -64,7 +66,8 @@ void Report(benchmark::State& state, const Arch& a) {
 void EigenForward(benchmark::State& state, const Arch& a) {
   safed::Rng rng(1);
   const safed::Mlp net = MakeMlp(a, rng);
-  const Eigen::MatrixXd x = Eigen::MatrixXd::NullaryExpr(a.in, kBatch, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd x =
+      Eigen::MatrixXd::NullaryExpr(a.in, kBatch, [&]() { return rng.Uniform(-1, 1); });
   for (auto _ : state) {
     Eigen::MatrixXd y = net.ForwardBatch(x);
     benchmark::DoNotOptimize(y.data());
@@ -82,16 +85,18 @@ BENCHMARK(BM_Eigen_JackalMetricOffdiag)->Unit(benchmark::kMicrosecond);
 // The matrix-multiply peak this build of Eigen reaches on this core.
 void BM_Eigen_Gemm256x256x1024(benchmark::State& state) {
   safed::Rng rng(2);
-  const Eigen::MatrixXd w = Eigen::MatrixXd::NullaryExpr(256, 256, [&]() { return rng.Uniform(-1, 1); });
-  const Eigen::MatrixXd x = Eigen::MatrixXd::NullaryExpr(256, kBatch, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd w =
+      Eigen::MatrixXd::NullaryExpr(256, 256, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd x =
+      Eigen::MatrixXd::NullaryExpr(256, kBatch, [&]() { return rng.Uniform(-1, 1); });
   Eigen::MatrixXd y(256, kBatch);
   for (auto _ : state) {
     y.noalias() = w * x;
     benchmark::DoNotOptimize(y.data());
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * 2.0 * 256 * 256 * kBatch * 1e-9,
-      benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * 2.0 * 256 * 256 * kBatch * 1e-9,
+                         benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_Eigen_Gemm256x256x1024)->Unit(benchmark::kMicrosecond);
 

@@ -3,7 +3,8 @@
 // the certificates reports/generated/*/certificate.json (scripts/reports), and for the jackal,
 // whose shipped bundle is refused, the synthetic certified model of the planner tests
 // (tests/planner/synthetic_models.h: the shipped learned f with a w that grows on the rough
-// patch), over seeds 1..N, and OMPL's ompl::control::RRT (Debian libompl-dev) on the same naive problem:
+// patch), over seeds 1..N, and OMPL's ompl::control::RRT (Debian libompl-dev) on the same naive
+// problem:
 //   - the same propagator: planner/propagate.h Rk4Integrator (one object kept by the OMPL
 //     propagator, so its work vectors persist as the planner's do), one OMPL propagation step =
 //     one RK4 substep (dt_s / substeps_per_edge), every control held for exactly
@@ -104,8 +105,13 @@ class Rk4Propagator : public oc::StatePropagator {
  public:
   Rk4Propagator(const oc::SpaceInformationPtr& si, const safed::Dynamics& d,
                 safed::NetworkKernel kernel)
-      : oc::StatePropagator(si), d_(d), rk4_(d, kernel), x_(d.state_dim()), u_(d.input_dim()),
-        k1_(d.state_dim()), out_(d.state_dim()) {}
+      : oc::StatePropagator(si),
+        d_(d),
+        rk4_(d, kernel),
+        x_(d.state_dim()),
+        u_(d.input_dim()),
+        k1_(d.state_dim()),
+        out_(d.state_dim()) {}
   void propagate(const ob::State* state, const oc::Control* control, double duration,
                  ob::State* result) const override {
     const int nx = d_.state_dim(), nu = d_.input_dim();
@@ -169,7 +175,7 @@ struct Run {
 safed::NetworkKernel g_kernel = safed::FastestNetworkKernel();
 
 Run RunOmpl(const safed::testing::CertifiedProblem& p, std::uint64_t seed,
-             std::int64_t max_iterations) {
+            std::int64_t max_iterations) {
   safed::planner::PlannerOptions o = p.Options(PlannerKind::kNaive);
   o.network_kernel = g_kernel;
   if (max_iterations > 0) o.max_iterations = max_iterations;
@@ -335,14 +341,16 @@ void Print(const std::string& scenario, const std::vector<Row>& rows) {
       }
     }
     char solved_median[32] = "-";
-    if (!solved_s.empty()) std::snprintf(solved_median, sizeof solved_median, "%.4f", Quantile(solved_s, 0.5));
+    if (!solved_s.empty())
+      std::snprintf(solved_median, sizeof solved_median, "%.4f", Quantile(solved_s, 0.5));
     std::printf("  %-12s %4d/%-3zu %12.4f %12.4f %12.0f %16s %10.1f\n", row.name.c_str(), solved,
                 row.runs.size(), row.Median(), Quantile(row.Seconds(), 0.9), Quantile(it, 0.5),
                 solved_median, 1e6 * total_s / std::max(total_it, 1.0));
   }
   if (g_stats) {
-    std::printf("  mean per run, candidate edges refused by: no progress / collision / D_x / "
-                "feedback (ours only)\n");
+    std::printf(
+        "  mean per run, candidate edges refused by: no progress / collision / D_x / "
+        "feedback (ours only)\n");
     for (const Row& row : rows) {
       double n = 0, c = 0, d = 0, f = 0, it = 0;
       for (const Run& r : row.runs) {
@@ -353,13 +361,14 @@ void Print(const std::string& scenario, const std::vector<Row>& rows) {
         it += r.iterations;
       }
       const double m = static_cast<double>(std::max<std::size_t>(row.runs.size(), 1));
-      std::printf("  %-12s iterations %.0f: %.0f / %.0f / %.0f / %.0f\n", row.name.c_str(),
-                  it / m, n / m, c / m, d / m, f / m);
+      std::printf("  %-12s iterations %.0f: %.0f / %.0f / %.0f / %.0f\n", row.name.c_str(), it / m,
+                  n / m, c / m, d / m, f / m);
     }
   }
   auto ratio = [&rows](const char* a, const char* b, const char* label) {
     const Row *ra = Find(rows, a), *rb = Find(rows, b);
-    if (ra && rb) std::printf("  median time %s / %s = %.2f%s\n", a, b, ra->Median() / rb->Median(), label);
+    if (ra && rb)
+      std::printf("  median time %s / %s = %.2f%s\n", a, b, ra->Median() / rb->Median(), label);
   };
   ratio("ompl-rrt", "naive", " (target >= 1; the same algorithm, the implementations compared)");
   ratio("safed", "naive", " (target <= 2)");
@@ -393,7 +402,8 @@ void PrintNetworkKernels() {
   std::printf("network kernels (the jackal's f, %.0f multiply-adds a point)\n", macs);
   Eigen::MatrixXd xs = Eigen::MatrixXd::Constant(5, 6, 0.3), ys;
   Eigen::VectorXd x = xs.col(0), y;
-  for (safed::NetworkKernel k : {safed::NetworkKernel::kReference, safed::NetworkKernel::kAvx2Fma}) {
+  for (safed::NetworkKernel k :
+       {safed::NetworkKernel::kReference, safed::NetworkKernel::kAvx2Fma}) {
     if (!safed::NetworkKernelSupported(k)) continue;
     const double one = time_per_call([&](int i) {
       x[0] = 1e-6 * i;
@@ -454,9 +464,8 @@ int main(int argc, char** argv) {
   if (kernels) PrintNetworkKernels();
   ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
   ompl::RNG::setSeed(20261213);  // OMPL seeds every RNG from this one sequence
-  const std::string tmp = (fs::temp_directory_path() / ("safed_bench_planner_" +
-                                                        std::to_string(::getpid())))
-                              .string();
+  const std::string tmp =
+      (fs::temp_directory_path() / ("safed_bench_planner_" + std::to_string(::getpid()))).string();
   std::stringstream list(scenarios);
   std::string name;
   while (std::getline(list, name, ',')) {
@@ -497,9 +506,10 @@ int main(int argc, char** argv) {
   }
   fs::remove_all(tmp);
   if (g_check) {
-    std::printf("\nindependent checker: %d of %d safed/unsafe plans failed (unsafe: a check other "
-                "than collision_tube)\n", g_check_failures,
-                g_checked);
+    std::printf(
+        "\nindependent checker: %d of %d safed/unsafe plans failed (unsafe: a check other "
+        "than collision_tube)\n",
+        g_check_failures, g_checked);
   }
   return 0;
 }

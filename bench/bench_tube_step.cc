@@ -30,8 +30,9 @@ double MedianMicroseconds(const std::function<void()>& f) {
   for (int rep = 0; rep < 21; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
     for (int i = 0; i < 2000; ++i) f();
-    us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() /
-                 2000.0);
+    us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() /
+        2000.0);
   }
   std::sort(us.begin(), us.end());
   return us[us.size() / 2];
@@ -42,8 +43,10 @@ safed::Mlp JackalSizedW(safed::Rng& rng) {
   const int sizes[] = {2, 128, 5};
   for (int k = 0; k < 2; ++k) {
     const double b = 1.0 / std::sqrt(static_cast<double>(sizes[k]));
-    layers[k].weight = Eigen::MatrixXd::NullaryExpr(sizes[k + 1], sizes[k], [&]() { return rng.Uniform(-b, b); });
-    layers[k].bias = Eigen::VectorXd::NullaryExpr(sizes[k + 1], [&]() { return rng.Uniform(-b, b); });
+    layers[k].weight =
+        Eigen::MatrixXd::NullaryExpr(sizes[k + 1], sizes[k], [&]() { return rng.Uniform(-b, b); });
+    layers[k].bias =
+        Eigen::VectorXd::NullaryExpr(sizes[k + 1], [&]() { return rng.Uniform(-b, b); });
     layers[k].activation = safed::Activation::kSoftplus;
   }
   layers[2].weight = Eigen::MatrixXd::Identity(5, 5) * 0.03;  // w about 0.02, as trained
@@ -59,9 +62,10 @@ int main(int argc, char** argv) {
   const safed::ModelBundle bundle = safed::LoadModelBundle(dir);
   safed::Rng rng(3);
   const safed::NetworkDisturbanceBound w(JackalSizedW(rng), 5, 2, {0, 1});
-  const safed::PlanarRotationMetric& metric = dynamic_cast<const safed::PlanarRotationMetric&>(*bundle.metric);
-  const safed::LinearFeedbackGain gain(Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); }),
-                                       metric);
+  const safed::PlanarRotationMetric& metric =
+      dynamic_cast<const safed::PlanarRotationMetric&>(*bundle.metric);
+  const safed::LinearFeedbackGain gain(
+      Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); }), metric);
   safed::TubeConstants c;
   c.lambda = 0.15;
   c.phi = 0.003;
@@ -73,8 +77,10 @@ int main(int argc, char** argv) {
   const Eigen::VectorXd x1 = safed::planner::Rk4Step(*bundle.dynamics, x0, u, h);
   const Eigen::VectorXd bow = Eigen::VectorXd::Constant(5, 1e-4);
   double sink = 0.0;
-  const double rk4 = MedianMicroseconds([&]() { sink += safed::planner::Rk4Step(*bundle.dynamics, x0, u, h)[0]; });
-  const double term = MedianMicroseconds([&]() { sink += safed::TubeDisturbanceTerm(metric, w, x0, u, c.phi); });
+  const double rk4 =
+      MedianMicroseconds([&]() { sink += safed::planner::Rk4Step(*bundle.dynamics, x0, u, h)[0]; });
+  const double term =
+      MedianMicroseconds([&]() { sink += safed::TubeDisturbanceTerm(metric, w, x0, u, c.phi); });
   int iterations = 0;
   const double step = MedianMicroseconds([&]() {
     const safed::TubeStepResult r = safed::TubeStepOverSet(metric, w, c, x0, x1, bow, u, 0.1, h);

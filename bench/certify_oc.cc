@@ -137,11 +137,13 @@ int main(int argc, char** argv) {
   }
   const std::vector<SuiteCase> suite = safed::oc::Suite();
   const double delta_u_truth = safed::oc::DeltaUTruth(safed::oc::SuiteModel(suite.front()));
-  std::printf("draws %d per cell; delta_u truth %.6g; psi 0.99 per constant; certify seed "
-              "500000 + draw\n\n",
-              a.draws, delta_u_truth);
-  std::printf("| case | safe | unsafe mass | phi truth | rows | GoF gate | certified [95 %% CI] | "
-              "false certificates [95 %% CI] | refused by |\n|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "draws %d per cell; delta_u truth %.6g; psi 0.99 per constant; certify seed "
+      "500000 + draw\n\n",
+      a.draws, delta_u_truth);
+  std::printf(
+      "| case | safe | unsafe mass | phi truth | rows | GoF gate | certified [95 %% CI] | "
+      "false certificates [95 %% CI] | refused by |\n|---|---|---|---|---|---|---|---|---|\n");
   for (std::size_t i = 0; i < suite.size(); ++i) {
     const SuiteCase& c = suite[i];
     bool wanted = a.cases.empty();
@@ -151,9 +153,9 @@ int main(int argc, char** argv) {
       for (safed::GofGate gate : a.gates) {
         const Tally t = RunCell(c, static_cast<int>(i), rows, gate, a, delta_u_truth);
         std::printf("| %s | %s | %.3f | %.4g | %d | %s | %s | %s | %s |\n", c.name.c_str(),
-                    c.safe ? "yes" : "no", c.unsafe_mass, c.phi_true, rows, safed::GofGateName(gate),
-                    Rate(t.certified, t.draws).c_str(), Rate(t.false_certificates, t.draws).c_str(),
-                    Refusals(t).c_str());
+                    c.safe ? "yes" : "no", c.unsafe_mass, c.phi_true, rows,
+                    safed::GofGateName(gate), Rate(t.certified, t.draws).c_str(),
+                    Rate(t.false_certificates, t.draws).c_str(), Refusals(t).c_str());
         std::fflush(stdout);
       }
     }

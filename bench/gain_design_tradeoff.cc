@@ -105,9 +105,10 @@ int main(int argc, char** argv) {
       const auto& e = r.sdp.evaluation;
       const double v = e.group_extents[1], om = e.group_extents[2];
       const double a = e.input_extents[0], al = e.input_extents[1];
-      std::printf("%6.2f %6.2f %6.3f | %7.3f %7.3f %7.3f %7.3f %7.3f | %8.3f %8.3f %8.3f %8.3f | %6.2f\n",
-                  omega, pos_target, r.lambda, e.group_extents[0], v, om, a, al, 0.45 - v,
-                  omega - om, 0.6 - a, 0.8 - al, e.max_ratio);
+      std::printf(
+          "%6.2f %6.2f %6.3f | %7.3f %7.3f %7.3f %7.3f %7.3f | %8.3f %8.3f %8.3f %8.3f | %6.2f\n",
+          omega, pos_target, r.lambda, e.group_extents[0], v, om, a, al, 0.45 - v, omega - om,
+          0.6 - a, 0.8 - al, e.max_ratio);
       std::fflush(stdout);
     }
   }

@@ -12,8 +12,8 @@
 // min-norm feedback's constraint at that rate, so ||u_fb|| <= ||K dx||: delta_u <= ||K||
 // (Euclidean) and ||u_fb|| <= ||K P^-1/2|| d (Riemannian), upper bounds of the feedback. The
 // rate is the one K keeps, not the best a CCM could certify for P. With the shipped bundle's
-// constant w (phi <= 0, as certified) the steady tube is eta = b / lambda, b = MaxMNormOverBox(P, w)
-// (controller/tube.h), and each design is scored in two geometries:
+// constant w (phi <= 0, as certified) the steady tube is eta = b / lambda, b = MaxMNormOverBox(P,
+// w) (controller/tube.h), and each design is scored in two geometries:
 //   - the certificate's (what the planner checks): the ball radius eta / sqrt(lambda_min(P)) in
 //     every state coordinate, and the feedback ball delta_u times it;
 //   - the tightest for a constant metric: the ellipsoid's extents eta sqrt(W_kk), W = P^-1, and
@@ -46,8 +46,8 @@ constexpr double kG = 9.81;
 
 // The stabilising solution of A^T P + P A - P B R^-1 B^T P + Q = 0 from the stable invariant
 // subspace of the Hamiltonian; empty when it has no n stable eigenvalues.
-Eigen::MatrixXd Riccati(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const Eigen::MatrixXd& q,
-                        double r) {
+Eigen::MatrixXd Riccati(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
+                        const Eigen::MatrixXd& q, double r) {
   const Eigen::Index n = a.rows();
   Eigen::MatrixXd h(2 * n, 2 * n);
   h << a, -b * b.transpose() / r, -q, -a.transpose();
@@ -77,10 +77,11 @@ struct Design {
 
 void Report(const char* which, const Design& d, int g) {
   const Score& s = d.geometry[g];
-  std::printf("    %s: q_p %g q_v %g q_tau %g q_att %g r %g alpha %g -> lambda %.3f, delta_u <= %.2f\n",
-              which, d.qp, d.qv, d.qt, d.qa, d.r, d.alpha, d.lambda, d.delta_u);
-  std::printf("      state ratio %.2f (state %d), feedback ratio %.2f%s\n", s.state, s.worst_state, s.feedback,
-              g == 0 ? "" : " (Riemannian bound)");
+  std::printf(
+      "    %s: q_p %g q_v %g q_tau %g q_att %g r %g alpha %g -> lambda %.3f, delta_u <= %.2f\n",
+      which, d.qp, d.qv, d.qt, d.qa, d.r, d.alpha, d.lambda, d.delta_u);
+  std::printf("      state ratio %.2f (state %d), feedback ratio %.2f%s\n", s.state, s.worst_state,
+              s.feedback, g == 0 ? "" : " (Riemannian bound)");
 }
 
 void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust_hi_g,
@@ -130,18 +131,21 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
               double lambda = 1e300;
               for (const Eigen::MatrixXd& a : jacobians) {
                 const Eigen::MatrixXd acl = a - b * k;
-                const Eigen::MatrixXd s = l_inv * (acl.transpose() * p + p * acl) * l_inv.transpose();
-                lambda = std::min(
-                    lambda, -0.5 * Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (s + s.transpose()))
-                                       .eigenvalues()
-                                       .maxCoeff());
+                const Eigen::MatrixXd s =
+                    l_inv * (acl.transpose() * p + p * acl) * l_inv.transpose();
+                lambda = std::min(lambda, -0.5 * Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(
+                                                     0.5 * (s + s.transpose()))
+                                                     .eigenvalues()
+                                                     .maxCoeff());
               }
               if (!(lambda > 0)) continue;
               ++contracting;
               Design d;
-              d.qp = qp, d.qv = qv, d.qt = qt, d.qa = qa, d.r = r, d.alpha = alpha, d.lambda = lambda;
+              d.qp = qp, d.qv = qv, d.qt = qt, d.qa = qa, d.r = r, d.alpha = alpha,
+              d.lambda = lambda;
               const double eta = safed::MaxMNormOverBox(p, w) / lambda;
-              const double lmin = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(p).eigenvalues()[0];
+              const double lmin =
+                  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(p).eigenvalues()[0];
               d.ball = eta / std::sqrt(lmin);
               d.delta_u = Eigen::JacobiSVD<Eigen::MatrixXd>(k).singularValues()[0];
               const Eigen::MatrixXd w_dual = p.inverse();
@@ -161,14 +165,17 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
               }
               ball.feedback = d.delta_u * d.ball / input_half;
               ellipsoid.feedback =
-                  eta * Eigen::JacobiSVD<Eigen::MatrixXd>(k * l_inv.transpose()).singularValues()[0] / input_half;
+                  eta *
+                  Eigen::JacobiSVD<Eigen::MatrixXd>(k * l_inv.transpose()).singularValues()[0] /
+                  input_half;
               for (int g = 0; g < 2; ++g) {
                 if (d.geometry[g].state < best_state[g].geometry[g].state) best_state[g] = d;
                 if (d.geometry[g].worst() < best_worst[g].geometry[g].worst()) best_worst[g] = d;
               }
             }
-  std::printf("%s: tilt +-%.3f rad, thrust [%.2f g, %.2f g]; %d designs, %d contract over D's sample\n",
-              label, tilt_rad, thrust_lo_g, thrust_hi_g, designs, contracting);
+  std::printf(
+      "%s: tilt +-%.3f rad, thrust [%.2f g, %.2f g]; %d designs, %d contract over D's sample\n",
+      label, tilt_rad, thrust_lo_g, thrust_hi_g, designs, contracting);
   const char* names[2] = {"the certificate's geometry (ball)", "the ellipsoid geometry"};
   for (int g = 0; g < 2; ++g) {
     std::printf("  %s\n", names[g]);
@@ -181,11 +188,13 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
 
 int main() {
   const safed::ModelBundle model = safed::LoadModelBundle("models/quad10d");
-  const Eigen::VectorXd w = model.disturbance->Evaluate(Eigen::VectorXd::Zero(10), Eigen::VectorXd::Zero(4));
+  const Eigen::VectorXd w =
+      model.disturbance->Evaluate(Eigen::VectorXd::Zero(10), Eigen::VectorXd::Zero(4));
   std::printf("w (models/quad10d, constant): ");
   for (int i = 0; i < 10; ++i) std::printf("%.4f ", w[i]);
-  std::printf("\nratio = what the tube needs / the room D gives (state ratio > 1: no nominal fits in D_x, "
-              "not even at rest)\n");
+  std::printf(
+      "\nratio = what the tube needs / the room D gives (state ratio > 1: no nominal fits in D_x, "
+      "not even at rest)\n");
   Study("shipped D_x", M_PI / 6, 0.8, 1.25, w);
   Study("narrower D_x", 0.2, 0.9, 1.1, w);
   return 0;

@@ -1,6 +1,5 @@
 #include "certificates/certificate.h"
 
-
 #include <charconv>
 #include <cmath>
 #include <set>
@@ -9,8 +8,8 @@
 #include "certificates/rfc3339.h"
 #include "common/confidence.h"
 #include "common/error.h"
-#include "common/sha256.h"
 #include "common/file_io.h"
+#include "common/sha256.h"
 
 namespace safed::certificates {
 namespace {
@@ -246,17 +245,23 @@ bool IsValidSubjectName(std::string_view name) {
 
 const char* CertifiedControllerName(CertifiedController c) {
   switch (c) {
-    case CertifiedController::kMinNorm: return "min_norm";
-    case CertifiedController::kLinearGain: return "linear_gain";
-    case CertifiedController::kFlatGain: return "flat_gain";
+    case CertifiedController::kMinNorm:
+      return "min_norm";
+    case CertifiedController::kLinearGain:
+      return "linear_gain";
+    case CertifiedController::kFlatGain:
+      return "flat_gain";
   }
   SAFED_CHECK(false, "controller kind");
 }
 const char* DisturbanceRouteName(DisturbanceRoute r) {
   switch (r) {
-    case DisturbanceRoute::kLipschitz: return "lipschitz";
-    case DisturbanceRoute::kInterval: return "interval";
-    case DisturbanceRoute::kImpulseResponse: return "impulse_response";
+    case DisturbanceRoute::kLipschitz:
+      return "lipschitz";
+    case DisturbanceRoute::kInterval:
+      return "interval";
+    case DisturbanceRoute::kImpulseResponse:
+      return "impulse_response";
   }
   SAFED_CHECK(false, "disturbance route");
 }
@@ -264,9 +269,12 @@ const char* DisturbanceRouteName(DisturbanceRoute r) {
 // The disturbance route each controller's tube takes.
 DisturbanceRoute RouteOf(CertifiedController c) {
   switch (c) {
-    case CertifiedController::kMinNorm: return DisturbanceRoute::kLipschitz;
-    case CertifiedController::kLinearGain: return DisturbanceRoute::kInterval;
-    case CertifiedController::kFlatGain: return DisturbanceRoute::kImpulseResponse;
+    case CertifiedController::kMinNorm:
+      return DisturbanceRoute::kLipschitz;
+    case CertifiedController::kLinearGain:
+      return DisturbanceRoute::kInterval;
+    case CertifiedController::kFlatGain:
+      return DisturbanceRoute::kImpulseResponse;
   }
   SAFED_CHECK(false, "controller kind");
 }
@@ -290,7 +298,8 @@ std::optional<CertifiedProjections> ProjectionsFromJson(const json& j, const std
   if (j.is_null()) return std::nullopt;
   const bool flat = j.is_object() && j.contains("flatInput");
   if (flat) {
-    ExpectObject(j, w, {"state", "positionIndices", "position", "input", "feedbackNorm", "flatInput"});
+    ExpectObject(j, w,
+                 {"state", "positionIndices", "position", "input", "feedbackNorm", "flatInput"});
   } else {
     ExpectObject(j, w, {"state", "positionIndices", "position", "input", "feedbackNorm"});
   }
@@ -298,7 +307,8 @@ std::optional<CertifiedProjections> ProjectionsFromJson(const json& j, const std
   if (flat) p.flat_input = GetNumberArray(j, "flatInput", w);
   p.state = GetNumberArray(j, "state", w);
   const json& idx = j["positionIndices"];
-  if (!idx.is_array() || idx.empty()) throw InputError("expected a non-empty array", w + "/positionIndices");
+  if (!idx.is_array() || idx.empty())
+    throw InputError("expected a non-empty array", w + "/positionIndices");
   for (std::size_t k = 0; k < idx.size(); ++k) {
     if (!idx[k].is_number_integer() || idx[k].get<std::int64_t>() < 0 ||
         idx[k].get<std::int64_t>() >= static_cast<std::int64_t>(p.state.size())) {
@@ -424,16 +434,15 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
   }
   c.lambda = GetNumber(j, "lambda", where);
   c.delta_u_radius = GetNumber(j, "deltaURadius", where);
-  c.controller = GetEnum<CertifiedController>(
-      j, "controller", where,
-      {{"min_norm", CertifiedController::kMinNorm},
-       {"linear_gain", CertifiedController::kLinearGain},
-       {"flat_gain", CertifiedController::kFlatGain}});
-  c.disturbance_route = GetEnum<DisturbanceRoute>(
-      j, "disturbanceRoute", where,
-      {{"lipschitz", DisturbanceRoute::kLipschitz},
-       {"interval", DisturbanceRoute::kInterval},
-       {"impulse_response", DisturbanceRoute::kImpulseResponse}});
+  c.controller = GetEnum<CertifiedController>(j, "controller", where,
+                                              {{"min_norm", CertifiedController::kMinNorm},
+                                               {"linear_gain", CertifiedController::kLinearGain},
+                                               {"flat_gain", CertifiedController::kFlatGain}});
+  c.disturbance_route =
+      GetEnum<DisturbanceRoute>(j, "disturbanceRoute", where,
+                                {{"lipschitz", DisturbanceRoute::kLipschitz},
+                                 {"interval", DisturbanceRoute::kInterval},
+                                 {"impulse_response", DisturbanceRoute::kImpulseResponse}});
   c.projections = ProjectionsFromJson(j["tubeProjections"], where + "/tubeProjections");
   {
     const std::string w = where + "/constants";
@@ -464,8 +473,9 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
     const std::string w = where + "/ledger";
     const json& l = j["ledger"];
     ExpectObject(l, w, {"attempt", "chainHead", "familywiseConfidence", "modelDigest"});
-    c.ledger = LedgerRecord{GetInteger(l, "attempt", w, 1), GetSha256(l, "chainHead", w),
-                            GetNumber(l, "familywiseConfidence", w), GetSha256(l, "modelDigest", w)};
+    c.ledger =
+        LedgerRecord{GetInteger(l, "attempt", w, 1), GetSha256(l, "chainHead", w),
+                     GetNumber(l, "familywiseConfidence", w), GetSha256(l, "modelDigest", w)};
   }
   return c;
 }

@@ -127,8 +127,16 @@ struct ValidationData {
   std::int64_t num_samples = 0;
 };
 
-enum class CertifiedController { kMinNorm, kLinearGain, kFlatGain };  // "min_norm" / "linear_gain" / "flat_gain"
-enum class DisturbanceRoute { kLipschitz, kInterval, kImpulseResponse };  // "lipschitz" / "interval" / "impulse_response"
+enum class CertifiedController {
+  kMinNorm,
+  kLinearGain,
+  kFlatGain
+};  // "min_norm" / "linear_gain" / "flat_gain"
+enum class DisturbanceRoute {
+  kLipschitz,
+  kInterval,
+  kImpulseResponse
+};  // "lipschitz" / "interval" / "impulse_response"
 const char* CertifiedControllerName(CertifiedController c);
 const char* DisturbanceRouteName(DisturbanceRoute r);
 // The disturbance route each controller's tube takes (the only one a certificate may name).
@@ -138,7 +146,7 @@ struct CertifiedProjections {  // per unit Riemannian distance eta (flat_gain: t
   std::vector<double> state;   // n
   std::vector<int> position_indices;  // the state coordinates `position` projects onto
   double position = 0;
-  std::vector<double> input;   // m
+  std::vector<double> input;  // m
   double feedback_norm = 0;
   std::vector<double> flat_input;  // m for flat_gain ("flatInput": |K e|), else empty (absent)
 };
@@ -167,11 +175,11 @@ struct Certificate {
   std::string system;      // the true system the validation data came from
   ValidationData validation_data;
   Domain domain;
-  double lambda = 0;  // contraction rate the constants are certified for
+  double lambda = 0;          // contraction rate the constants are certified for
   double delta_u_radius = 0;  // delta_u holds for |x - x*|_inf <= this (> 0)
   CertifiedController controller = CertifiedController::kMinNorm;
   DisturbanceRoute disturbance_route = DisturbanceRoute::kLipschitz;
-  std::optional<CertifiedProjections> projections;  // set exactly for kLinearGain and kFlatGain
+  std::optional<CertifiedProjections> projections;     // set exactly for kLinearGain and kFlatGain
   std::array<ConstantBound, kNumConstants> constants;  // indexed by ConstantId
   JointConfidence joint_confidence;
   std::uint64_t seed = 0;
@@ -209,11 +217,12 @@ bool IsValidSubjectName(std::string_view name);
 // Why a certificate's values are not acceptable (the gate reports each on its own).
 enum class ValueProblem {
   kNone,
-  kNotFinite,          // a number is NaN or infinite
-  kSense,              // a constant has the wrong sense for its meaning
-  kOutOfRange,         // projections inconsistent with the controller, C1bar >= 0, lambda_min_M <= 0, phi/delta_u/L_Thetaw < 0, lambda <= 0, deltaURadius <= 0,
-                       // GEV sigma <= 0, an empty box, notBefore >= expiresAt ...
-  kConfidence,         // a confidence outside (0, 1] or a p-value outside [0, 1]
+  kNotFinite,   // a number is NaN or infinite
+  kSense,       // a constant has the wrong sense for its meaning
+  kOutOfRange,  // projections inconsistent with the controller, C1bar >= 0, lambda_min_M <= 0,
+                // phi/delta_u/L_Thetaw < 0, lambda <= 0, deltaURadius <= 0, GEV sigma <= 0, an
+                // empty box, notBefore >= expiresAt ...
+  kConfidence,  // a confidence outside (0, 1] or a p-value outside [0, 1]
   kJointInconsistent,  // the joint confidence exceeds what its composition gives, or the
                        // family-wise confidence exceeds the joint one
 };

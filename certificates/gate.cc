@@ -72,13 +72,14 @@ std::pair<GateCheck, std::string> CheckLedger(const Certificate& c, const Ledger
   const std::string attempts = "attempt " + std::to_string(r.attempt) + " of " +
                                std::to_string(last->attempt_number) + " on this model";
   if (policy.require_first_attempt && last->attempt_number != 1) {
-    return {GateCheck::kAttemptNotFirst, attempts + "; a model certified at attempt 1 of 1 is required"};
+    return {GateCheck::kAttemptNotFirst,
+            attempts + "; a model certified at attempt 1 of 1 is required"};
   }
   if (last->familywise_confidence < policy.min_familywise_confidence) {
-    return {GateCheck::kFamilywiseBelowPolicy,
-            "family-wise confidence " + FormatDouble(last->familywise_confidence) + " (" +
-                attempts + ") is below the required " +
-                FormatDouble(policy.min_familywise_confidence)};
+    return {GateCheck::kFamilywiseBelowPolicy, "family-wise confidence " +
+                                                   FormatDouble(last->familywise_confidence) +
+                                                   " (" + attempts + ") is below the required " +
+                                                   FormatDouble(policy.min_familywise_confidence)};
   }
   return {GateCheck::kNone, ""};
 }
@@ -239,7 +240,8 @@ bool GatePolicy::IsValid(std::string* error) const {
     *error = "requested region is not a finite box with lower <= upper";
     return false;
   }
-  if (ledger && !(ledger->min_familywise_confidence >= 0 && ledger->min_familywise_confidence <= 1)) {
+  if (ledger &&
+      !(ledger->min_familywise_confidence >= 0 && ledger->min_familywise_confidence <= 1)) {
     *error = "ledger min_familywise_confidence " + FormatDouble(ledger->min_familywise_confidence) +
              " is not in [0, 1]";
     return false;

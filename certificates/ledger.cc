@@ -144,8 +144,7 @@ Ledger ParseLedger(std::string_view bytes, const std::string& where) {
     const std::string line_where = where + ": line " + std::to_string(ledger.entries().size() + 1);
     const std::size_t end = bytes.find('\n', start);
     if (end == std::string_view::npos) {
-      throw InputError("has no final newline: the ledger was cut while it was written",
-                       line_where);
+      throw InputError("has no final newline: the ledger was cut while it was written", line_where);
     }
     const LedgerEntry e = ReadEntry(std::string(bytes.substr(start, end - start)), line_where);
     // The line as it should be, given the lines before it: any difference is an edit, a
@@ -179,12 +178,14 @@ Ledger ParseLedger(std::string_view bytes, const std::string& where) {
 std::string ReadLedgerBytes(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0 && errno == ENOENT) return "";
-  if (fd < 0) throw InputError(std::string("the ledger cannot be opened: ") + std::strerror(errno), path);
+  if (fd < 0)
+    throw InputError(std::string("the ledger cannot be opened: ") + std::strerror(errno), path);
   std::string bytes;
   const bool ok = ::flock(fd, LOCK_SH) == 0 && ReadWhole(fd, &bytes);
   const int error = errno;
   ::close(fd);
-  if (!ok) throw InputError(std::string("the ledger cannot be read: ") + std::strerror(error), path);
+  if (!ok)
+    throw InputError(std::string("the ledger cannot be read: ") + std::strerror(error), path);
   return bytes;
 }
 

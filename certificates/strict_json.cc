@@ -63,7 +63,8 @@ double FiniteNumber(const json& v, const StrictObject& o, const std::string& pat
 
 std::int64_t IntegerOf(const json& v, const StrictObject& o, const std::string& path) {
   if (v.is_number_unsigned() &&
-      v.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())) {
+      v.get<std::uint64_t>() >
+          static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())) {
     o.Fail(path, "integer out of range");
   }
   if (!v.is_number_integer()) o.Fail(path, "must be an integer");
@@ -162,8 +163,8 @@ Eigen::MatrixXd StrictObject::Rows(const std::string& key, int rows, int cols) {
     const std::string row = key + "[" + std::to_string(i) + "]";
     if (!v[i].is_array()) Fail(row, "must be an array of numbers");
     if (static_cast<int>(v[i].size()) != cols) {
-      Fail(row, "has " + std::to_string(v[i].size()) + " entries, expected " +
-                    std::to_string(cols));
+      Fail(row,
+           "has " + std::to_string(v[i].size()) + " entries, expected " + std::to_string(cols));
     }
     for (int j = 0; j < cols; ++j) {
       out(static_cast<Eigen::Index>(i), j) =

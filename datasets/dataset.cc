@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <fstream>
+#include <map>
 
 #include <nlohmann/json.hpp>
 
@@ -53,11 +53,10 @@ void CheckManifest(const std::string& path, const std::string& csv_bytes,
   data->manifest_checked = true;
 }
 
-
 // The header's column of each of the system's columns (DatasetColumns order), then traj and t
 // (-1 without rollout columns). Throws naming the first missing, unknown or repeated column.
-std::vector<int> MatchHeader(const std::vector<std::string>& header, const SystemDescription& system,
-                             const std::string& path) {
+std::vector<int> MatchHeader(const std::vector<std::string>& header,
+                             const SystemDescription& system, const std::string& path) {
   const std::vector<std::string> wanted = system.DatasetColumns();
   const auto unknown = [&](const std::string& name) {
     const bool positional = name == "x0" || name == "u0" || name == "xdot0";
@@ -67,8 +66,8 @@ std::vector<int> MatchHeader(const std::vector<std::string>& header, const Syste
                          "`safed data generate`"
                        : "");
   };
-  std::vector<int> columns = MatchColumns(header, wanted, {"traj", "t"}, unknown,
-                                          "of system '" + system.name + "'", path);
+  std::vector<int> columns =
+      MatchColumns(header, wanted, {"traj", "t"}, unknown, "of system '" + system.name + "'", path);
   if ((columns[wanted.size()] < 0) != (columns[wanted.size() + 1] < 0)) {
     throw InputError("the rollout columns traj and t come together", path + ":1");
   }
@@ -97,7 +96,8 @@ std::vector<int> MatchColumns(const std::vector<std::string>& header,
   }
   std::vector<int> columns;
   for (const auto& name : required) {
-    if (!at.count(name)) throw InputError("missing column '" + name + "' " + missing_of, path + ":1");
+    if (!at.count(name))
+      throw InputError("missing column '" + name + "' " + missing_of, path + ":1");
     columns.push_back(at[name]);
   }
   for (const auto& name : optional) columns.push_back(at.count(name) ? at[name] : -1);

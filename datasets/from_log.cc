@@ -47,7 +47,9 @@ double SplitSegments(const CsvTable& table, int t_col, int seg_col, const std::s
     }
     if (segments->empty() || s != seen.back()) {
       if (std::find(seen.begin(), seen.end(), s) != seen.end()) {
-        throw InputError("segment " + FormatDouble(s) + " resumes after another: segments must be contiguous", where);
+        throw InputError(
+            "segment " + FormatDouble(s) + " resumes after another: segments must be contiguous",
+            where);
       }
       seen.push_back(s);
       segments->push_back({static_cast<std::int64_t>(r), 0});
@@ -88,8 +90,10 @@ bool FromLogOptions::IsValid(std::string* error) const {
     // order window - 1 interpolates: every fit residual, hence the noise proxy, would be 0.
     *error = "--order must be in [1, window - 2], got " + std::to_string(order);
   } else if (every < window) {
-    *error = "--every must be >= --window (" + std::to_string(window) + ") so that kept rows "
-             "share no log sample, got " + std::to_string(every);
+    *error = "--every must be >= --window (" + std::to_string(window) +
+             ") so that kept rows "
+             "share no log sample, got " +
+             std::to_string(every);
   } else {
     return true;
   }
@@ -180,7 +184,8 @@ std::vector<std::vector<double>> NoiseProxy(const std::vector<Eigen::MatrixXd>& 
     for (const auto& m : rms) {
       for (Eigen::Index r = 0; r < m.rows(); ++r) all.push_back(m(r, k));
     }
-    std::nth_element(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2), all.end());
+    std::nth_element(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2),
+                     all.end());
     median[k] = all[all.size() / 2];
   }
   std::vector<std::vector<double>> out;
@@ -209,7 +214,8 @@ void Dependence(const std::vector<Eigen::MatrixXd>& rms, FromLogSummary* sum) {
   }
   std::vector<double> sorted = all;
   std::sort(sorted.begin(), sorted.end());
-  const double threshold = sorted[static_cast<std::size_t>(0.95 * static_cast<double>(sorted.size() - 1))];
+  const double threshold =
+      sorted[static_cast<std::size_t>(0.95 * static_cast<double>(sorted.size() - 1))];
   std::vector<std::vector<std::int64_t>> times;
   for (const auto& v : q) {
     times.emplace_back();
@@ -223,10 +229,11 @@ void Dependence(const std::vector<Eigen::MatrixXd>& rms, FromLogSummary* sum) {
   std::int64_t gaps = 0;
   for (const auto& seg : times) gaps += seg.empty() ? 0 : static_cast<std::int64_t>(seg.size()) - 1;
   if (!(threshold > 0) || gaps < 20) {
-    throw CheckRefused("the dependence of the kept rows cannot be measured: " +
-                           std::to_string(gaps) + " gaps between exceedances of the noise "
-                           "proxy (at least 20 needed; a longer log, or a log with noise)",
-                       "from-log dependence check");
+    throw CheckRefused(
+        "the dependence of the kept rows cannot be measured: " + std::to_string(gaps) +
+            " gaps between exceedances of the noise "
+            "proxy (at least 20 needed; a longer log, or a log with noise)",
+        "from-log dependence check");
   }
   sum->threshold = threshold;
   sum->extremal_index = ExtremalIndex(times);
@@ -248,16 +255,20 @@ nlohmann::json LogManifest(const SystemDescription& system, const FromLogOptions
   j["input_names"] = system.input_names();
   j["columns"] = DatasetHeader(system, true);
   j["mode"] = "log";
-  j["log"] = {{"sha256", log_sha256}, {"rows", sum.log_rows}, {"segments", sum.segments},
+  j["log"] = {{"sha256", log_sha256},
+              {"rows", sum.log_rows},
+              {"segments", sum.segments},
               {"sample_period_s", sum.sample_period_s}};
-  j["differentiation"] = {{"method", "savitzky_golay"}, {"window", options.window},
+  j["differentiation"] = {{"method", "savitzky_golay"},
+                          {"window", options.window},
                           {"order", options.order},
                           {"weights", std::vector<double>(c.data(), c.data() + c.size())}};
   j["subsample_every"] = options.every;
   j["sample_spacing_s"] = options.every * sum.sample_period_s;
   j["dependence"] = {
-      {"proxy", "per kept row, the largest over states of its window's polynomial-fit residual RMS "
-                "divided by that state's median"},
+      {"proxy",
+       "per kept row, the largest over states of its window's polynomial-fit residual RMS "
+       "divided by that state's median"},
       {"extremal_index", sum.extremal_index},
       {"estimator", "Ferro-Segers intervals, exceedances of the proxy's 0.95 quantile"},
       {"threshold", sum.threshold},
@@ -313,7 +324,8 @@ GeneratedDataset DatasetFromLog(const std::string& path, const SystemDescription
       ++data.num_rows;
     }
     Eigen::MatrixXd mat(static_cast<Eigen::Index>(rows.size()), n);
-    for (std::size_t r = 0; r < rows.size(); ++r) mat.row(static_cast<Eigen::Index>(r)) = rows[r].transpose();
+    for (std::size_t r = 0; r < rows.size(); ++r)
+      mat.row(static_cast<Eigen::Index>(r)) = rows[r].transpose();
     rms.push_back(mat);
   }
   if (data.num_rows < 2) {

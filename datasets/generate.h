@@ -33,9 +33,9 @@ struct GenerateOptions {
   SampleMode mode = SampleMode::kUniform;
   JackalTerrain terrain = JackalTerrain::kMixed;  // jackal only
   // Rollout mode only:
-  double dt_s = 0.02;              // simulation step
-  int subsample_every = 10;        // keep one step in this many (spacing subsample_every*dt_s)
-  int control_hold_steps = 5;      // a random control is held for this many steps
+  double dt_s = 0.02;                // simulation step
+  int subsample_every = 10;          // keep one step in this many (spacing subsample_every*dt_s)
+  int control_hold_steps = 5;        // a random control is held for this many steps
   int max_steps_per_rollout = 1000;  // a rollout also ends when it leaves the data domain
 
   // Ceres-style validation: false and a message naming the offending option.
@@ -56,8 +56,8 @@ void AppendRow(const Eigen::VectorXd& x, const Eigen::VectorXd& u, const Eigen::
 void EndRow(std::string* out);
 
 struct GeneratedDataset {
-  std::string csv;           // the whole CSV text
-  nlohmann::json manifest;   // without the file name (set by WriteDataset)
+  std::string csv;          // the whole CSV text
+  nlohmann::json manifest;  // without the file name (set by WriteDataset)
   std::int64_t num_rows = 0;
   std::int64_t num_rollouts = 0;  // 0 in uniform mode
 };

@@ -7,8 +7,7 @@
 namespace safed {
 
 Eigen::VectorXd StepHeldNoise(const TrueSystem& system, const Eigen::VectorXd& x,
-                              const Eigen::VectorXd& u, const Eigen::VectorXd& noise,
-                              double dt_s) {
+                              const Eigen::VectorXd& u, const Eigen::VectorXd& noise, double dt_s) {
   auto f = [&](const Eigen::VectorXd& s) -> Eigen::VectorXd {
     return system.Nominal(s, u) + noise;
   };
@@ -28,8 +27,8 @@ Rollout SimulateRollout(const TrueSystem& system, const Eigen::VectorXd& x0,
                      system.name() + " rollout");
   }
   if (controls.cols() != m) {
-    throw InputError("controls have " + std::to_string(controls.cols()) +
-                         " columns, expected " + std::to_string(m),
+    throw InputError("controls have " + std::to_string(controls.cols()) + " columns, expected " +
+                         std::to_string(m),
                      system.name() + " rollout");
   }
   if (!(dt_s > 0.0)) {

@@ -13,8 +13,7 @@ namespace safed {
 
 // One RK4 step of xdot = Nominal(x, u) + noise (noise, u constant over the step).
 Eigen::VectorXd StepHeldNoise(const TrueSystem& system, const Eigen::VectorXd& x,
-                              const Eigen::VectorXd& u, const Eigen::VectorXd& noise,
-                              double dt_s);
+                              const Eigen::VectorXd& u, const Eigen::VectorXd& noise, double dt_s);
 
 struct Rollout {
   Eigen::MatrixXd states;    // (T + 1) x n: x_0 .. x_T

@@ -144,9 +144,7 @@ Eigen::VectorXd Crazyflie::NoiseBound(const Eigen::VectorXd& x) const {
 }
 
 // ---------------------------------------------------------------------------- jackal
-std::vector<std::string> Jackal::state_names() const {
-  return {"px", "py", "theta", "v", "omega"};
-}
+std::vector<std::string> Jackal::state_names() const { return {"px", "py", "theta", "v", "omega"}; }
 std::vector<std::string> Jackal::input_names() const { return {"a", "alpha"}; }
 
 Box Jackal::data_domain() const {

@@ -53,8 +53,7 @@ class TrueSystem {
   Eigen::VectorXd SampleNoise(const Eigen::VectorXd& x, Rng& rng) const;
 
   // xdot = Nominal(x, u) + SampleNoise(x, rng).
-  Eigen::VectorXd SampleXdot(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
-                             Rng& rng) const {
+  Eigen::VectorXd SampleXdot(const Eigen::VectorXd& x, const Eigen::VectorXd& u, Rng& rng) const {
     return Nominal(x, u) + SampleNoise(x, rng);
   }
 

@@ -25,7 +25,8 @@ std::string FitPlots(const std::string& name, const nlohmann::json& c) {
   const std::vector<double> y = Vec(d["maxima_sorted"]), pp = Vec(d["plotting_positions"]),
                             cdf = Vec(d["model_cdf"]), q = Vec(d["model_quantiles"]);
   const bool lower = c["sense"] == "lower";
-  std::string h = "<div class=\"fit\"><h3>" + HtmlEscape(name) + (lower ? " (fitted to -x)" : "") + "</h3>";
+  std::string h =
+      "<div class=\"fit\"><h3>" + HtmlEscape(name) + (lower ? " (fitted to -x)" : "") + "</h3>";
   PlotSpec prob{"probability plot", "empirical i/(m+1)", "model G(y_i)", 300, 240, {}, {}};
   prob.series.push_back({pp, cdf, "#1f77b4", false, false, "maxima"});
   prob.series.push_back({{0, 1}, {0, 1}, "#888", true, false, "y = x"});
@@ -60,7 +61,8 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
   std::string h =
       "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>safed certification report</title>"
       "<style>body{font-family:sans-serif;margin:2em;max-width:1100px}td,th{border:1px solid #999;"
-      "padding:3px 6px;font-size:13px}table{border-collapse:collapse}.bad{color:#b00}.good{color:#070}"
+      "padding:3px "
+      "6px;font-size:13px}table{border-collapse:collapse}.bad{color:#b00}.good{color:#070}"
       ".fit svg{margin-right:8px}</style></head><body>";
   h += "<h1>Certification report: " + Text(p.value("system", "")) + "</h1>";
   h += std::string("<p id=\"verdict\">Verdict: <b class=\"") + (ok ? "good" : "bad") + "\">" +
@@ -71,32 +73,42 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
     for (const auto& reason : r["reasons"]) h += "<li class=\"bad\">" + Text(reason) + "</li>";
     h += "</ul>";
   }
-  h += "<h2>Constants</h2><table id=\"constants\"><tr><th>constant</th><th>bound</th><th>confidence</th>"
-       "<th>method</th><th>plan (batches x size)</th><th>GEV mu, sigma, xi</th><th>KS p (plain)</th>"
-       "<th>gating p</th><th>largest sample</th><th>status</th></tr>";
+  h +=
+      "<h2>Constants</h2><table "
+      "id=\"constants\"><tr><th>constant</th><th>bound</th><th>confidence</th>"
+      "<th>method</th><th>plan (batches x size)</th><th>GEV mu, sigma, xi</th><th>KS p (plain)</th>"
+      "<th>gating p</th><th>largest sample</th><th>status</th></tr>";
   for (const char* name : {"phi", "C1bar", "delta_u", "L_Thetaw", "lambda_min_M"}) {
     if (!r["constants"].contains(name)) continue;
     const nlohmann::json& c = r["constants"][name];
     const bool lower = c["sense"] == "lower";
-    h += "<tr><td>" + std::string(name) + "</td><td>" + (lower ? "&ge; " : "&le; ") + Text(c["value"]) +
-         "</td><td>" + Text(c["confidence"]) + "</td><td>" + Text(c["method"]) + "</td><td>";
+    h += "<tr><td>" + std::string(name) + "</td><td>" + (lower ? "&ge; " : "&le; ") +
+         Text(c["value"]) + "</td><td>" + Text(c["confidence"]) + "</td><td>" + Text(c["method"]) +
+         "</td><td>";
     if (c.contains("plan")) {
-      h += Text(c["plan"]["num_batches"]) + " x " + Text(c["plan"]["batch_size"]) + " (" + Text(c["sampler"]) + ")";
+      h += Text(c["plan"]["num_batches"]) + " x " + Text(c["plan"]["batch_size"]) + " (" +
+           Text(c["sampler"]) + ")";
     } else {
       h += Text(c["sampler"]);
     }
     h += "</td><td>";
-    if (c.contains("gev")) h += Text(c["gev"]["mu"]) + ", " + Text(c["gev"]["sigma"]) + ", " + Text(c["gev"]["xi"]);
+    if (c.contains("gev"))
+      h += Text(c["gev"]["mu"]) + ", " + Text(c["gev"]["sigma"]) + ", " + Text(c["gev"]["xi"]);
     h += "</td><td>" + (c.contains("ks_pvalue") ? Text(c["ks_pvalue"]) : "") + "</td><td>" +
          (c.contains("gof_pvalue") ? Text(c["gof_pvalue"]) : "") +
-         (c.value("gof_gated", true) ? "" : " (not gated)") + "</td><td>" + Text(c["sample_extreme"]) +
-         "</td><td>" + (c["certified"].get<bool>() ? "certified" : "<span class=\"bad\">" + Text(c["reason"]) + "</span>") +
+         (c.value("gof_gated", true) ? "" : " (not gated)") + "</td><td>" +
+         Text(c["sample_extreme"]) + "</td><td>" +
+         (c["certified"].get<bool>() ? "certified"
+                                     : "<span class=\"bad\">" + Text(c["reason"]) + "</span>") +
          "</td></tr>";
   }
   h += "</table>";
   if (r.contains("delta_u_radius")) {
-    h += "<p id=\"delta-u-radius\">delta_u bounds ||u_fb|| / ||x - x*|| on the pairs it was sampled on, "
-         "|x - x*|_inf &le; " + Text(r["delta_u_radius"]) + " (state units), and only there: a planner "
+    h += "<p id=\"delta-u-radius\">delta_u bounds ||u_fb|| / ||x - x*|| on the pairs it was "
+         "sampled on, "
+         "|x - x*|_inf &le; " +
+         Text(r["delta_u_radius"]) +
+         " (state units), and only there: a planner "
          "keeps the tube's Euclidean radius eta / sqrt(lambda_min_M) within it.</p>";
   }
   h += "<h2>EVT fit diagnostics</h2>";
@@ -104,22 +116,27 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
     if (it.value().contains("diagnostics")) h += FitPlots(it.key(), it.value());
   }
   const nlohmann::json& l = r["lipschitz_baseline"];
-  h += "<h2>Lipschitz baseline</h2><p>EVT on pairwise slopes of the model error over the validation "
-       "data (the paper's comparison): fitted shape xi = " + Text(l["xi"]) + ", " +
-       (l["finite"].get<bool>() ? "finite constant " + Text(l["bound"]) : "no finite constant (" + Text(l["reason"]) + ")") +
-       ".</p>";
+  h +=
+      "<h2>Lipschitz baseline</h2><p>EVT on pairwise slopes of the model error over the validation "
+      "data (the paper's comparison): fitted shape xi = " +
+      Text(l["xi"]) + ", " +
+      (l["finite"].get<bool>() ? "finite constant " + Text(l["bound"])
+                               : "no finite constant (" + Text(l["reason"]) + ")") +
+      ".</p>";
   h += "<h2>Provenance</h2><ul>";
   for (auto it = p.begin(); it != p.end(); ++it) {
     if (it.value().is_object()) {
       for (auto f = it.value().begin(); f != it.value().end(); ++f) {
-        h += "<li>" + HtmlEscape(it.key()) + " " + HtmlEscape(f.key()) + ": " + Text(f.value()) + "</li>";
+        h += "<li>" + HtmlEscape(it.key()) + " " + HtmlEscape(f.key()) + ": " + Text(f.value()) +
+             "</li>";
       }
     } else {
       h += "<li>" + HtmlEscape(it.key()) + ": " + Text(it.value()) + "</li>";
     }
   }
-  h += "<li>orthogonality residual: " + Text(r["orthogonality_residual"]) + "</li><li>validation rows: " +
-       Text(r["validation_rows"]) + " (" + Text(r["validation_rows_in_domain"]) + " inside D)</li></ul>";
+  h += "<li>orthogonality residual: " + Text(r["orthogonality_residual"]) +
+       "</li><li>validation rows: " + Text(r["validation_rows"]) + " (" +
+       Text(r["validation_rows_in_domain"]) + " inside D)</li></ul>";
   return h + "</body></html>\n";
 }
 

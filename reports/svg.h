@@ -10,8 +10,8 @@ namespace safed::reports {
 struct Series {
   std::vector<double> x, y;
   std::string color = "#1f77b4";
-  bool line = false;   // polyline instead of dots
-  bool bars = false;   // histogram bars (x = bin left edges, last x = right edge of last bin)
+  bool line = false;  // polyline instead of dots
+  bool bars = false;  // histogram bars (x = bin left edges, last x = right edge of last bin)
   std::string label;
 };
 

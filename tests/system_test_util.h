@@ -32,8 +32,7 @@ inline void WriteModelBundle(const std::string& dir, const std::string& system,
                              const nlohmann::json& provenance = nlohmann::json::object(),
                              DType dtype = DType::kF64, const nlohmann::json& domain = nullptr,
                              const BundleController& controller = {}) {
-  safed::WriteModelBundle(dir,
-                          DescriptionFor(system, dynamics.state_dim(), dynamics.input_dim()),
+  safed::WriteModelBundle(dir, DescriptionFor(system, dynamics.state_dim(), dynamics.input_dim()),
                           dynamics, disturbance, metric, lambda, provenance, dtype, domain,
                           controller);
 }

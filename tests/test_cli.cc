@@ -41,14 +41,15 @@ TEST(Cli, BadUsage) {
 }
 
 TEST(Cli, UnknownSystem) {
-  ExpectUsageError("data generate --system segway --samples 10 --seed 1 --out " + Tmp("a.csv"),
-                   "system 'segway' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
+  ExpectUsageError(
+      "data generate --system segway --samples 10 --seed 1 --out " + Tmp("a.csv"),
+      "system 'segway' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
 }
 
 // A name with an escape sequence and a byte 0xff reaches the terminal escaped, not raw.
 TEST(Cli, MessagesQuoteCallerBytesEscaped) {
-  const CliResult r = RunSafed("data generate --system '\x1b[31mseg\xff' --samples 10 --seed 1 --out " +
-                               Tmp("a.csv"));
+  const CliResult r = RunSafed(
+      "data generate --system '\x1b[31mseg\xff' --samples 10 --seed 1 --out " + Tmp("a.csv"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("system '\\x1b[31mseg\\xff' has none"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find('\x1b'), std::string::npos);
@@ -70,21 +71,22 @@ TEST(Cli, UnwritableOutputPath) {
 }
 
 TEST(Cli, BadModeAndTerrain) {
-  ExpectUsageError("data generate --system toy1d --samples 10 --seed 1 --mode walk --out " +
-                       Tmp("a.csv"),
-                   "unknown mode 'walk'");
-  ExpectUsageError("data generate --system toy1d --samples 10 --seed 1 --terrain rough --out " +
-                       Tmp("a.csv"),
-                   "simulator with terrain");
-  ExpectUsageError("data generate --system jackal --samples 10 --seed 1 --terrain mud --out " +
-                       Tmp("a.csv"),
-                   "unknown terrain 'mud'");
+  ExpectUsageError(
+      "data generate --system toy1d --samples 10 --seed 1 --mode walk --out " + Tmp("a.csv"),
+      "unknown mode 'walk'");
+  ExpectUsageError(
+      "data generate --system toy1d --samples 10 --seed 1 --terrain rough --out " + Tmp("a.csv"),
+      "simulator with terrain");
+  ExpectUsageError(
+      "data generate --system jackal --samples 10 --seed 1 --terrain mud --out " + Tmp("a.csv"),
+      "unknown terrain 'mud'");
 }
 
 TEST(Cli, GeneratesDeterministicallyAndInspects) {
   const std::string a = Tmp("cli_a.csv"), b = Tmp("cli_b.csv");
-  const std::string args = "data generate --system jackal --terrain mixed --mode rollout "
-                           "--samples 300 --seed 4 --quiet --out ";
+  const std::string args =
+      "data generate --system jackal --terrain mixed --mode rollout "
+      "--samples 300 --seed 4 --quiet --out ";
   CliResult r = RunSafed(args + a);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("300 rows of jackal"), std::string::npos) << r.out;
@@ -96,7 +98,8 @@ TEST(Cli, GeneratesDeterministicallyAndInspects) {
   // Inspecting as another system is a located header error.
   ExpectUsageError("data inspect " + a + " --system quad10d", "manifest names system");
   std::remove((a + ".json").c_str());
-  ExpectUsageError("data inspect " + a + " --system quad10d", "is not a column of system 'quad10d'");
+  ExpectUsageError("data inspect " + a + " --system quad10d",
+                   "is not a column of system 'quad10d'");
   ExpectUsageError("data inspect " + a, "name the system with --system");
   ExpectUsageError("data inspect " + Tmp("missing.csv") + " --system toy1d", "cannot read file");
 }

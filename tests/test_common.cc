@@ -27,10 +27,10 @@ TEST(EscapeForTerminal, ControlsAndIllFormedBytesAreEscapedTextIsKept) {
   EXPECT_EQ(EscapeForTerminal("\x1b[31mred\x1b[0m"), "\\x1b[31mred\\x1b[0m");
   EXPECT_EQ(EscapeForTerminal(std::string("a\0b\r\n\x7f", 6)), "a\\x00b\\x0d\\x0a\\x7f");
   EXPECT_EQ(EscapeForTerminal("\xff"), "\\xff");
-  EXPECT_EQ(EscapeForTerminal("\xc2\x9b"), "\\xc2\\x9b");       // C1 CSI
-  EXPECT_EQ(EscapeForTerminal("\xc0\xaf"), "\\xc0\\xaf");       // overlong '/'
+  EXPECT_EQ(EscapeForTerminal("\xc2\x9b"), "\\xc2\\x9b");           // C1 CSI
+  EXPECT_EQ(EscapeForTerminal("\xc0\xaf"), "\\xc0\\xaf");           // overlong '/'
   EXPECT_EQ(EscapeForTerminal("\xed\xa0\x80"), "\\xed\\xa0\\x80");  // a surrogate
-  EXPECT_EQ(EscapeForTerminal("ok\xe2\x82"), "ok\\xe2\\x82");     // cut off
+  EXPECT_EQ(EscapeForTerminal("ok\xe2\x82"), "ok\\xe2\\x82");       // cut off
   EXPECT_EQ(EscapeForTerminal("a\\b"), "a\\\\b");
 }
 

@@ -47,9 +47,8 @@ TEST(Csv, HeaderOnlyIsAnEmptyTable) {
 
 TEST(Csv, RoundTripsShortestDecimals) {
   const double v = 0.1 + 0.2;  // 0.30000000000000004
-  const CsvTable table =
-      ParseCsv("x0,u0,xdot0\n0.30000000000000004,5e-324,1.7976931348623157e308\n", "d.csv",
-               &kHeader);
+  const CsvTable table = ParseCsv(
+      "x0,u0,xdot0\n0.30000000000000004,5e-324,1.7976931348623157e308\n", "d.csv", &kHeader);
   EXPECT_EQ(table.at(0, 0), v);
   EXPECT_EQ(table.at(0, 1), 5e-324);
   EXPECT_EQ(table.at(0, 2), 1.7976931348623157e308);
@@ -65,7 +64,9 @@ TEST(Csv, WrongHeaderNamesTheColumn) {
   ExpectError("x0,u1,xdot0\n1,2,3\n", "column 2 is 'u1', expected 'u0'", "d.csv:1:4");
 }
 
-TEST(Csv, HeaderMissingColumn) { ExpectError("x0,u0\n1,2\n", "missing column 'xdot0'", "d.csv:1:7"); }
+TEST(Csv, HeaderMissingColumn) {
+  ExpectError("x0,u0\n1,2\n", "missing column 'xdot0'", "d.csv:1:7");
+}
 
 TEST(Csv, HeaderExtraColumn) {
   ExpectError("x0,u0,xdot0,z\n1,2,3,4\n", "unexpected extra column 'z'", "d.csv:1:13");
@@ -73,7 +74,9 @@ TEST(Csv, HeaderExtraColumn) {
 
 TEST(Csv, EmptyColumnName) { ExpectError("x0,,xdot0\n", "empty column name", "d.csv:1:4"); }
 
-TEST(Csv, ShortRow) { ExpectError("x0,u0,xdot0\n1,2,3\n4,5\n", "short row (2 fields", "d.csv:3:4"); }
+TEST(Csv, ShortRow) {
+  ExpectError("x0,u0,xdot0\n1,2,3\n4,5\n", "short row (2 fields", "d.csv:3:4");
+}
 
 TEST(Csv, ExtraField) {
   ExpectError("x0,u0,xdot0\n1,2,3,9\n", "extra field (4 fields, expected 3)", "d.csv:2:7");

@@ -36,8 +36,8 @@ std::string Log(int rows, double dt, double noise, Rng* rng, int segments = 1) {
       const double t = r * dt;
       const double e = noise * (2 * rng->Uniform01() - 1);
       const double h = std::remainder(3 * t, 2 * kPi);
-      csv += FormatDouble(t) + "," + FormatDouble(std::sin(t) + e) + "," + FormatDouble(h) + ",0.5," +
-             std::to_string(s) + "\n";
+      csv += FormatDouble(t) + "," + FormatDouble(std::sin(t) + e) + "," + FormatDouble(h) +
+             ",0.5," + std::to_string(s) + "\n";
     }
   }
   return csv;
@@ -125,10 +125,12 @@ TEST(FromLog, BadInputIsLocated) {
   std::string ok = "t,p,heading,u\n";
   for (int r = 0; r < 40; ++r) ok += FormatDouble(r * 0.1) + ",0,0,0\n";
   expect("t,p,u\n0,0,0\n", "missing column 'heading'", path + ":1");
-  expect("t,p,heading,u,speed\n0,0,0,0,0\n", "column 'speed' is not t, segment", path + ":1: column 5");
-  expect("t,p,heading,u\n0,0,0,0\n0.1,0,0,0\n0.3,0,0,0\n", "the log must be uniformly sampled", path + ":4");
-  expect("t,p,heading,u,segment\n0,0,0,0,0\n0.1,0,0,0,1\n0.2,0,0,0,0\n", "segments must be contiguous",
+  expect("t,p,heading,u,speed\n0,0,0,0,0\n", "column 'speed' is not t, segment",
+         path + ":1: column 5");
+  expect("t,p,heading,u\n0,0,0,0\n0.1,0,0,0\n0.3,0,0,0\n", "the log must be uniformly sampled",
          path + ":4");
+  expect("t,p,heading,u,segment\n0,0,0,0,0\n0.1,0,0,0,1\n0.2,0,0,0,0\n",
+         "segments must be contiguous", path + ":4");
   expect("t,p,heading,u,segment\n0,0,0,0,-1\n0.1,0,0,0,-1\n", "non-negative integer", path + ":2");
   expect("t,p,heading,u\n0,0,0,0\n0,0,0,0\n", "t must increase", path + ":3");
   FromLogOptions even;
@@ -150,7 +152,8 @@ TEST(FromLog, BadInputIsLocated) {
 TEST(FromLog, NoNoiseMeansTheDependenceIsUndetermined) {
   const std::string path = ::testing::TempDir() + "/safed_log_exact.csv";
   std::string csv = "t,p,heading,u\n";
-  for (int r = 0; r < 2000; ++r) csv += FormatDouble(1.7e9 + r * 0.02) + "," + FormatDouble(0.3 * r * 0.02) + ",0,0\n";
+  for (int r = 0; r < 2000; ++r)
+    csv += FormatDouble(1.7e9 + r * 0.02) + "," + FormatDouble(0.3 * r * 0.02) + ",0,0\n";
   WriteFileAtomic(path, csv);  // also: epoch timestamps pass the uniform-period check
   FromLogSummary s;
   EXPECT_THROW(DatasetFromLog(path, OneAngle(), FromLogOptions{}, &s), CheckRefused);

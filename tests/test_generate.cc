@@ -13,7 +13,6 @@
 #include "datasets/generate.h"
 #include "datasets/systems.h"
 
-
 namespace safed {
 namespace {
 
@@ -85,8 +84,8 @@ TEST(Generate, ManifestDescribesTheData) {
   EXPECT_EQ(j["sha256"], Sha256Hex(d.csv));
   EXPECT_EQ(j["rollouts"], d.num_rollouts);
   EXPECT_DOUBLE_EQ(j["sample_spacing_s"].get<double>(), 0.2);
-  EXPECT_FALSE(GenerateDataset(Options("toy1d", 3, 5, SampleMode::kUniform)).manifest.contains(
-      "terrain"));
+  EXPECT_FALSE(
+      GenerateDataset(Options("toy1d", 3, 5, SampleMode::kUniform)).manifest.contains("terrain"));
 }
 
 TEST(Generate, RejectsInvalidOptions) {
@@ -236,9 +235,10 @@ TEST(ReadDataset, NonIntegerTraj) {
 TEST(ReadDataset, ColumnsByNameInAnyOrder) {
   const std::string path = ::testing::TempDir() + "/safed_named.csv";
   const SystemDescription jackal = MakeTrueSystem("jackal")->description();
-  WriteFileAtomic(path,
-                  "xdot_omega,alpha,px,t,py,theta,v,omega,a,xdot_px,xdot_py,xdot_theta,xdot_v,traj\n"
-                  "14,7,1,0.5,2,3,4,5,6,8,9,10,11,3\n");
+  WriteFileAtomic(
+      path,
+      "xdot_omega,alpha,px,t,py,theta,v,omega,a,xdot_px,xdot_py,xdot_theta,xdot_v,traj\n"
+      "14,7,1,0.5,2,3,4,5,6,8,9,10,11,3\n");
   const Dataset d = ReadDataset(path, jackal);
   ASSERT_EQ(d.size(), 1);
   EXPECT_EQ(d.x.row(0), Eigen::RowVectorXd::LinSpaced(5, 1, 5));
@@ -269,7 +269,8 @@ TEST(ReadDataset, HeaderFaultsAreNamed) {
          ":1: column 4");
   expect("x,u,x,xdot_x\n1,2,3,4\n", "column 'x' appears twice", ":1: column 3");
   expect("x,u,xdot_x,traj\n1,2,3,0\n", "traj and t come together", ":1");
-  expect("x0,u0,xdot0\n1,2,3\n", "positional names x0, u0, xdot0 are safed-dataset/1", ":1: column 1");
+  expect("x0,u0,xdot0\n1,2,3\n", "positional names x0, u0, xdot0 are safed-dataset/1",
+         ":1: column 1");
   std::remove(path.c_str());
 }
 
@@ -283,7 +284,8 @@ TEST_F(ReadDatasetTest, OlderManifestIsRefusedWithTheRegeneratingCommand) {
     ReadDataset(path_, Toy1d().description());
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(e.problem().find("regenerate with `safed data generate`"), std::string::npos) << e.what();
+    EXPECT_NE(e.problem().find("regenerate with `safed data generate`"), std::string::npos)
+        << e.what();
   }
 }
 

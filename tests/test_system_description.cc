@@ -91,7 +91,8 @@ TEST(SystemDescription, EveryFaultIsLocated) {
   ExpectRefused(j, "lower -1 is not below upper -1 for 'p'", "system.json: field 'data_domain'");
   j = RobotJson();
   j["data_domain"]["upper"][1] = 4;
-  ExpectRefused(j, "the angle 'heading' must stay within [-pi, pi]", "system.json: field 'data_domain'");
+  ExpectRefused(j, "the angle 'heading' must stay within [-pi, pi]",
+                "system.json: field 'data_domain'");
   j = RobotJson();
   j["position_indices"] = {1};
   ExpectRefused(j, "position index 1 is not a distinct, non-angle state index",
@@ -130,7 +131,9 @@ TEST(SystemDescriptionCli, ABundleOfAnUndescribedSystemOfYourOwnCertifies) {
   d.name = "myrobot";
   WriteFileAtomic(root + "/system.json", strict::JsonText(SystemDescriptionToJson(d)));
   ASSERT_EQ(testing::RunSafed("model describe --model " + root + "/model --system-file " + root +
-                              "/system.json").exit_code, 0);
+                              "/system.json")
+                .exit_code,
+            0);
   const testing::CliResult inspect = testing::RunSafed("model inspect " + root + "/model");
   EXPECT_EQ(inspect.exit_code, 0) << inspect.err;
   EXPECT_NE(inspect.out.find("model bundle of myrobot"), std::string::npos) << inspect.out;
@@ -154,7 +157,9 @@ TEST(SystemDescriptionCli, ABundleOfAnUndescribedSystemOfYourOwnCertifies) {
   const testing::CliResult shown = testing::RunSafed("cert show " + root + "/cert.json");
   EXPECT_NE(shown.out.find("myrobot"), std::string::npos) << shown.out;
   EXPECT_EQ(testing::RunSafed("cert verify " + root + "/cert.json --model " + root +
-                              "/model --trust " + root + "/k.pub").exit_code, 0);
+                              "/model --trust " + root + "/k.pub")
+                .exit_code,
+            0);
 
   // A CSV missing a column is one located error, exit 2.
   std::string csv = data.csv;
@@ -167,9 +172,9 @@ TEST(SystemDescriptionCli, ABundleOfAnUndescribedSystemOfYourOwnCertifies) {
   json bad = SystemDescriptionToJson(d);
   bad["wheels"] = 4;
   WriteFileAtomic(root + "/bad_system.json", bad.dump());
-  testing::ExpectCliError("model describe --model " + root + "/model --system-file " + root +
-                              "/bad_system.json",
-                          2, "bad_system.json: field 'wheels'");
+  testing::ExpectCliError(
+      "model describe --model " + root + "/model --system-file " + root + "/bad_system.json", 2,
+      "bad_system.json: field 'wheels'");
   json manifest = json::parse(ReadFileBytes(root + "/model/model.json"));
   manifest["format"] = "safed-model/2";
   manifest["system"] = "quad10d";

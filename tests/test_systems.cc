@@ -36,9 +36,16 @@ TEST(Quad10d, NominalMatchesHandComputedValues) {
   EXPECT_NEAR(xdot[8], -0.5, kTol);
   EXPECT_NEAR(xdot[9], 0.2, kTol);
   const Eigen::VectorXd b = quad.NoiseBound(x);
-  const double expected_b[10] = {0.01, 0.01, 0.01, 0.04207354924039483, 0.02080734182735712,
-                                 0.007056000402993361, 0.038081477762255886,
-                                 0.06965029156946181, 0.013906853155654287, 0.0};
+  const double expected_b[10] = {0.01,
+                                 0.01,
+                                 0.01,
+                                 0.04207354924039483,
+                                 0.02080734182735712,
+                                 0.007056000402993361,
+                                 0.038081477762255886,
+                                 0.06965029156946181,
+                                 0.013906853155654287,
+                                 0.0};
   for (int i = 0; i < 10; ++i) EXPECT_NEAR(b[i], expected_b[i], kTol) << i;
   EXPECT_TRUE(quad.nominal_known());
 }

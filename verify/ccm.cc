@@ -15,14 +15,13 @@ Eigen::MatrixXd AnnihilatorOfG(const Eigen::MatrixXd& g) {
   return q.rightCols(g.rows() - rank);
 }
 
-Eigen::MatrixXd ContractionMatrixC1(const Dynamics& dynamics, const Metric& metric,
-                                    double lambda, const Eigen::VectorXd& x,
-                                    const Eigen::MatrixXd& g_perp) {
+Eigen::MatrixXd ContractionMatrixC1(const Dynamics& dynamics, const Metric& metric, double lambda,
+                                    const Eigen::VectorXd& x, const Eigen::MatrixXd& g_perp) {
   SAFED_CHECK(dynamics.g_is_constant(), "C1 needs a constant g");
   const Eigen::MatrixXd w = metric.W(x);
   const Eigen::MatrixXd a = dynamics.DfDx(x) * w;
-  const Eigen::MatrixXd inner = -metric.WDirectional(x, dynamics.F(x)) + a + a.transpose() +
-                                2.0 * lambda * w;
+  const Eigen::MatrixXd inner =
+      -metric.WDirectional(x, dynamics.F(x)) + a + a.transpose() + 2.0 * lambda * w;
   const Eigen::MatrixXd c1 = g_perp.transpose() * inner * g_perp;
   return 0.5 * (c1 + c1.transpose());
 }
@@ -53,8 +52,8 @@ Eigen::MatrixXd ClosedLoopContractionMatrix(const Dynamics& dynamics, const Metr
   const Eigen::MatrixXd w = metric.W(x);
   const Eigen::MatrixXd acl = dynamics.DfDx(x) + dynamics.G(x) * gain.K(x);
   const Eigen::MatrixXd aw = acl * w;
-  const Eigen::MatrixXd c = -metric.WDirectional(x, dynamics.F(x)) + aw + aw.transpose() +
-                            2.0 * lambda * w;
+  const Eigen::MatrixXd c =
+      -metric.WDirectional(x, dynamics.F(x)) + aw + aw.transpose() + 2.0 * lambda * w;
   return 0.5 * (c + c.transpose());
 }
 

@@ -20,9 +20,8 @@ namespace safed {
 Eigen::MatrixXd AnnihilatorOfG(const Eigen::MatrixXd& g);
 
 // C1(x) for dynamics with constant g (aborts otherwise: checked once by the caller).
-Eigen::MatrixXd ContractionMatrixC1(const Dynamics& dynamics, const Metric& metric,
-                                    double lambda, const Eigen::VectorXd& x,
-                                    const Eigen::MatrixXd& g_perp);
+Eigen::MatrixXd ContractionMatrixC1(const Dynamics& dynamics, const Metric& metric, double lambda,
+                                    const Eigen::VectorXd& x, const Eigen::MatrixXd& g_perp);
 
 // The largest eigenvalue of the symmetric matrix C1(x).
 double MaxEigenvalueC1(const Dynamics& dynamics, const Metric& metric, double lambda,

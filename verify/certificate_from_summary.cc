@@ -44,7 +44,8 @@ bool CertificateIssueOptions::IsValid(std::string* error) const {
     return fail("valid_days must be in [1, 36500], got " + std::to_string(valid_days));
   }
   if (validation_name.empty()) return fail("the validation file's name is empty");
-  if (validation_sha256.size() != 64) return fail("validation_sha256 '" + validation_sha256 + "' is not 64 hex digits");
+  if (validation_sha256.size() != 64)
+    return fail("validation_sha256 '" + validation_sha256 + "' is not 64 hex digits");
   if (tool_version.empty()) return fail("tool_version is empty");
   return true;
 }
@@ -56,14 +57,16 @@ std::vector<cert::Subject> BundleSubjects(const ModelBundle& model, const std::s
   for (const auto& f : cert::ModelDirectoryDigests(dir)) {
     const auto it = expected.find(f.name);
     if (it == expected.end() || it->second != f.sha256) {
-      throw InputError("file '" + f.name + "' is not part of the loaded bundle (or changed since it was loaded)",
-                       dir);
+      throw InputError(
+          "file '" + f.name + "' is not part of the loaded bundle (or changed since it was loaded)",
+          dir);
     }
     expected.erase(it);
     subjects.push_back({f.name, f.sha256});
   }
   if (!expected.empty()) {
-    throw InputError("bundle file '" + expected.begin()->first + "' vanished since it was loaded", dir);
+    throw InputError("bundle file '" + expected.begin()->first + "' vanished since it was loaded",
+                     dir);
   }
   return subjects;
 }
@@ -87,7 +90,9 @@ cert::Certificate CertificateFromSummary(const ModelBundle& model, const Trusted
   c.validation_data = {o.validation_name, o.validation_sha256, s.validation_rows_in_domain};
   c.domain.spec = model.domain;
   if (domain.x.is_box() && domain.u.is_box()) {
-    auto v = [](const Eigen::VectorXd& e) { return std::vector<double>(e.data(), e.data() + e.size()); };
+    auto v = [](const Eigen::VectorXd& e) {
+      return std::vector<double>(e.data(), e.data() + e.size());
+    };
     c.domain.box = cert::DomainBox{v(domain.x.lower()), v(domain.x.upper()), v(domain.u.lower()),
                                    v(domain.u.upper())};
   }
@@ -100,8 +105,10 @@ cert::Certificate CertificateFromSummary(const ModelBundle& model, const Trusted
     c.disturbance_route = cert::RouteOf(c.controller);
     c.projections = cert::CertifiedProjections{
         std::vector<double>(p.state.data(), p.state.data() + p.state.size()),
-        model.position_indices, p.position,
-        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm,
+        model.position_indices,
+        p.position,
+        std::vector<double>(p.input.data(), p.input.data() + p.input.size()),
+        p.feedback_norm,
         std::vector<double>(p.flat_input.data(), p.flat_input.data() + p.flat_input.size())};
   }
   for (const auto& est : s.constants) c.constant(IdOf(est.name)) = ToBound(est);

@@ -33,9 +33,9 @@ struct CertificateIssueOptions {
   std::string validation_name;    // the validation file's name (no folder)
   std::string validation_sha256;  // of its bytes
   std::int64_t issued_at_unix_s = 0;
-  int valid_days = 30;            // in [1, 36500]
-  std::uint64_t seed = 1;         // the certification seed (CertifyOptions::seed)
-  std::string tool_version;       // "safed 0.1.0"
+  int valid_days = 30;       // in [1, 36500]
+  std::uint64_t seed = 1;    // the certification seed (CertifyOptions::seed)
+  std::string tool_version;  // "safed 0.1.0"
   // The attempt's line in an attempt ledger (certificates/ledger.h), when one is kept.
   std::optional<certificates::LedgerRecord> ledger;
   bool IsValid(std::string* error) const;

@@ -6,12 +6,12 @@
 #include <limits>
 #include <sstream>
 
+#include "common/confidence.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "controller/flat_tube.h"
 #include "controller/tube_shape.h"
 #include "verify/ccm.h"
-#include "common/confidence.h"
 #include "verify/evt/endpoint_bound.h"
 #include "verify/evt/gev.h"
 #include "verify/evt/gof.h"
@@ -41,7 +41,8 @@ ConstantEstimate EvtUpper(const std::string& name, const std::vector<double>& sa
     }
   }
   try {
-    const evt::BatchMaxima bm = evt::ComputeBatchMaxima(samples, static_cast<std::size_t>(batch_size));
+    const evt::BatchMaxima bm =
+        evt::ComputeBatchMaxima(samples, static_cast<std::size_t>(batch_size));
     c.maxima = bm.maxima;
     c.num_batches = static_cast<std::int64_t>(bm.maxima.size());
     c.sample_extreme = *std::max_element(samples.begin(), samples.end());
@@ -63,15 +64,16 @@ ConstantEstimate EvtUpper(const std::string& name, const std::vector<double>& sa
     const evt::GofSummary gof = evt::GevGoodnessOfFit(bm.maxima, fit, go);
     c.ks_pvalue = gof.plain.pvalue;
     c.gof_pvalue = gof.gating_pvalue;
-    c.gof_gated = o.gof_gate == GofGate::kAllFits ||
-                  (o.gof_gate == GofGate::kInteriorFits && fit.status == evt::FitStatus::kConverged);
+    c.gof_gated = o.gof_gate == GofGate::kAllFits || (o.gof_gate == GofGate::kInteriorFits &&
+                                                      fit.status == evt::FitStatus::kConverged);
     if (bound.status != evt::BoundStatus::kBounded) {
       c.reason = "no finite bound (xi = " + FormatDouble(fit.params.xi) + "): " + bound.reason;
       return c;
     }
     if (c.gof_gated && gof.gating_pvalue < o.gof_min_pvalue) {
-      c.reason = "GEV goodness of fit rejected (bootstrap KS p = " +
-                 FormatDouble(gof.gating_pvalue) + " < " + FormatDouble(o.gof_min_pvalue) + ")";
+      c.reason =
+          "GEV goodness of fit rejected (bootstrap KS p = " + FormatDouble(gof.gating_pvalue) +
+          " < " + FormatDouble(o.gof_min_pvalue) + ")";
       c.value = bound.upper_bound;
       return c;
     }
@@ -180,8 +182,8 @@ std::string CertifySummary::BriefReport() const {
   std::ostringstream s;
   s << CertifyStatusName(status) << " (joint confidence " << joint_confidence << ")\n";
   for (const auto& c : constants) {
-    s << "  " << c.name << (c.upper ? " <= " : " >= ") << c.value << "  [" << c.method
-      << ", psi " << c.confidence;
+    s << "  " << c.name << (c.upper ? " <= " : " >= ") << c.value << "  [" << c.method << ", psi "
+      << c.confidence;
     if (c.method != "exact") {
       s << ", " << c.num_batches << " x " << c.batch_size << ", xi " << c.xi << ", gof p "
         << c.gof_pvalue << (c.gof_gated ? "" : " (not gated)");
@@ -190,8 +192,8 @@ std::string CertifySummary::BriefReport() const {
   }
   s << "  delta_u holds for |x - x*|_inf <= " << delta_u_radius << "\n";
   s << "  orthogonality residual " << orthogonality_residual << "\n";
-  s << "  Lipschitz baseline: xi " << lipschitz.xi << (lipschitz.finite ? ", finite" : ", unbounded")
-    << "\n";
+  s << "  Lipschitz baseline: xi " << lipschitz.xi
+    << (lipschitz.finite ? ", finite" : ", unbounded") << "\n";
   for (const auto& r : reasons) s << "  reason: " << r << "\n";
   return s.str();
 }
@@ -204,7 +206,9 @@ std::string FormatDoubleOrInf(double v) {
 
 namespace {
 
-nlohmann::json Finite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+nlohmann::json Finite(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
 
 nlohmann::json Diagnostics(const ConstantEstimate& c) {
   nlohmann::json d;
@@ -251,22 +255,26 @@ nlohmann::json CertifySummaryToJson(const CertifySummary& s) {
         {"position", p.position},
         {"input", std::vector<double>(p.input.data(), p.input.data() + p.input.size())},
         {"feedback_norm", p.feedback_norm},
-        {"method", s.controller == "flat_gain"
-                       ? "exact box of the impulse response (docs/tracking.md, \"The per-axis tube\")"
-                       : "exact (docs/tracking.md, \"Tube projections\")"}};
+        {"method",
+         s.controller == "flat_gain"
+             ? "exact box of the impulse response (docs/tracking.md, \"The per-axis tube\")"
+             : "exact (docs/tracking.md, \"Tube projections\")"}};
   }
   j["validation_rows"] = s.validation_rows;
   j["validation_rows_in_domain"] = s.validation_rows_in_domain;
-  j["lipschitz_baseline"] = {{"xi", s.lipschitz.xi}, {"finite", s.lipschitz.finite},
-                             {"bound", Finite(s.lipschitz.bound)}, {"reason", s.lipschitz.reason}};
+  j["lipschitz_baseline"] = {{"xi", s.lipschitz.xi},
+                             {"finite", s.lipschitz.finite},
+                             {"bound", Finite(s.lipschitz.bound)},
+                             {"reason", s.lipschitz.reason}};
   nlohmann::json cs = nlohmann::json::object();
   for (const auto& c : s.constants) {
-    nlohmann::json e = {{"value", Finite(c.value)}, {"sense", c.upper ? "upper" : "lower"},
-                        {"certified", c.certified}, {"reason", c.reason},
+    nlohmann::json e = {{"value", Finite(c.value)},   {"sense", c.upper ? "upper" : "lower"},
+                        {"certified", c.certified},   {"reason", c.reason},
                         {"confidence", c.confidence}, {"method", c.method},
-                        {"sampler", c.sampler}, {"sample_extreme", Finite(c.sample_extreme)}};
+                        {"sampler", c.sampler},       {"sample_extreme", Finite(c.sample_extreme)}};
     if (c.method != "exact") {
-      e["plan"] = {{"num_samples", c.num_samples}, {"num_batches", c.num_batches},
+      e["plan"] = {{"num_samples", c.num_samples},
+                   {"num_batches", c.num_batches},
                    {"batch_size", c.batch_size}};
       e["seed"] = std::to_string(c.seed);
     }
@@ -342,11 +350,9 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
   } else {
     SamplingOptions c1o = so;
     c1o.seed = Stream(o.seed, ConstantStream::kC1);
-    s->constants.push_back(EvtUpper("C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o),
-                                   o.c1.batch_size,
-                                   gain ? "uniform on D_x, closed-loop condition"
-                                        : "uniform on D_x",
-                                   c1o.seed, o));
+    s->constants.push_back(EvtUpper(
+        "C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o), o.c1.batch_size,
+        gain ? "uniform on D_x, closed-loop condition" : "uniform on D_x", c1o.seed, o));
   }
   if (gain) {
     // The bounded-gain controller's exact constants (docs/tracking.md, "Tube projections").
@@ -363,8 +369,8 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
             (constant_metric ? std::string("a constant metric (the straight line)")
                              : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
                                    std::to_string(o.geodesic.degree) + ", " +
-                                   std::to_string(o.geodesic.num_nodes) + " nodes, <= " +
-                                   std::to_string(o.geodesic.max_iterations) +
+                                   std::to_string(o.geodesic.num_nodes) +
+                                   " nodes, <= " + std::to_string(o.geodesic.max_iterations) +
                                    " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
         du.seed, o));
   }
@@ -401,10 +407,9 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
   if (constant_metric || model.metric->planar_frame().has_value()) {
     // A rotation-invariant metric M(x) = T(theta) P^-1 T(theta)^T has the eigenvalues of P^-1
     // at every x (models/planar_metric.h).
-    s->constants.push_back(Exact("lambda_min_M", false,
-                                model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx))[0],
-                                constant_metric ? "constant metric"
-                                                : "rotation-invariant metric (eigenvalues of P^-1)"));
+    s->constants.push_back(Exact(
+        "lambda_min_M", false, model.metric->MEigenvalues(Eigen::VectorXd::Zero(model.nx))[0],
+        constant_metric ? "constant metric" : "rotation-invariant metric (eigenvalues of P^-1)"));
   } else {
     SamplingOptions mo = so;
     mo.seed = Stream(o.seed, ConstantStream::kLambdaMinM);
@@ -413,7 +418,6 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
         SampleLambdaMinM(model, domain, o.lambda_min_m.num_batches * o.lambda_min_m.batch_size, mo),
         o.lambda_min_m.batch_size, "uniform on D_x", mo.seed, o));
   }
-
 }
 
 CoordinateBox BoxOf(const Region& r) { return {r.bounding_lower(), r.bounding_upper()}; }
@@ -422,13 +426,15 @@ CoordinateBox BoxOf(const Region& r) { return {r.bounding_lower(), r.bounding_up
 // C1bar the one constant closed-loop matrix, delta_u and lambda_min_M closed-form bounds over
 // D_x, L_Thetaw 0 (not used: the tube bounds w over D by its interval bound), and the box tube
 // (T1) from the certified phi (none when phi is not certified: the model is refused then).
-void AppendFlatGainConstants(const ModelBundle& model, const TrustedDomain& domain, CertifySummary* s) {
+void AppendFlatGainConstants(const ModelBundle& model, const TrustedDomain& domain,
+                             CertifySummary* s) {
   const FlatFeedbackGain& gain = *model.flat_gain;
   const CoordinateBox x_box = BoxOf(domain.x), u_box = BoxOf(domain.u);
   const double c1 = FlatContractionC1(gain, model.flat_metric->p(), model.lambda);
-  s->constants.push_back(Exact("C1bar", true, c1,
-                               "one constant matrix: lambda_max(P^-1/2 (A_cl^T P + P A_cl) P^-1/2) + "
-                               "2 lambda in the flat coordinates"));
+  s->constants.push_back(
+      Exact("C1bar", true, c1,
+            "one constant matrix: lambda_max(P^-1/2 (A_cl^T P + P A_cl) P^-1/2) + "
+            "2 lambda in the flat coordinates"));
   const FlatOutputs& flat = gain.outputs();
   const Eigen::VectorXd u_abs_max = u_box.lower.cwiseAbs().cwiseMax(u_box.upper.cwiseAbs());
   const double s_min = flat.DzSigmaMin(x_box);
@@ -439,7 +445,8 @@ void AppendFlatGainConstants(const ModelBundle& model, const TrustedDomain& doma
                                "not used: the tube bounds w over D_x x D_u (interval bound of w)"));
   s->constants.push_back(Exact(
       "lambda_min_M", false,
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(model.flat_metric->p()).eigenvalues()[0] * s_min * s_min,
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(model.flat_metric->p()).eigenvalues()[0] *
+          s_min * s_min,
       "lambda_min(P) sigma_min(Dz)^2 over D_x"));
   const ConstantEstimate& phi = s->constants.front();
   SAFED_CHECK(phi.name == "phi", "phi is estimated first");
@@ -483,8 +490,8 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     c.value = kInf;
     c.confidence = o.confidence;
     c.method = evt::ToString(evt::BoundMethod::kOrderStatistic);
-    c.reason = "too few validation rows inside D (" + std::to_string(phi.values.size()) +
-               ") for " + std::to_string(o.phi_num_batches) + " batches";
+    c.reason = "too few validation rows inside D (" + std::to_string(phi.values.size()) + ") for " +
+               std::to_string(o.phi_num_batches) + " batches";
     s.constants.push_back(c);
   } else {
     // Batches over a seeded permutation of the rows: rollout data in file order is correlated
@@ -494,8 +501,8 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     for (std::size_t i = shuffled.size(); i > 1; --i) {
       std::swap(shuffled[i - 1], shuffled[shuffle.UniformIndex(i)]);
     }
-    ConstantEstimate c = EvtUpper("phi", shuffled, phi_batch,
-                                  "validation rows in D, seeded permutation", o.seed, o);
+    ConstantEstimate c =
+        EvtUpper("phi", shuffled, phi_batch, "validation rows in D, seeded permutation", o.seed, o);
     if (c.certified) c.value = std::max(c.value, 0.0);
     s.constants.push_back(c);
   }
@@ -539,7 +546,8 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
   // rows in D (Chou et al. 2021; the paper's comparison).
   std::vector<Eigen::Index> rows;
   for (Eigen::Index r = 0; r < validation.size(); ++r) {
-    if (domain.Contains(validation.x.row(r).transpose(), validation.u.row(r).transpose())) rows.push_back(r);
+    if (domain.Contains(validation.x.row(r).transpose(), validation.u.row(r).transpose()))
+      rows.push_back(r);
   }
   if (rows.size() >= 2) {
     auto error_at = [&](Eigen::Index r) {
@@ -547,8 +555,8 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
                              model.dynamics->Evaluate(validation.x.row(r).transpose(),
                                                       validation.u.row(r).transpose()));
     };
-    const std::vector<double> slopes = ParallelSamples(
-        o.lipschitz_pairs, o.seed, /*stream=*/6, o.num_threads, [&](Rng& rng) {
+    const std::vector<double> slopes =
+        ParallelSamples(o.lipschitz_pairs, o.seed, /*stream=*/6, o.num_threads, [&](Rng& rng) {
           const Eigen::Index a = rows[rng.UniformIndex(rows.size())];
           Eigen::Index b = rows[rng.UniformIndex(rows.size())];
           while (b == a) b = rows[rng.UniformIndex(rows.size())];

@@ -33,9 +33,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "controller/tube.h"
 #include "datasets/dataset.h"
 #include "domain/domain.h"
-#include "controller/tube.h"
 #include "models/bundle.h"
 #include "verify/samples.h"
 
@@ -72,8 +72,8 @@ struct CertifyOptions {
   SamplePlanOptions l_theta_w{1000, 100};
   SamplePlanOptions lambda_min_m{1000, 100};
   std::int64_t lipschitz_pairs = 20000;  // batches of 100
-  double pair_radius = 0.05;     // L_Thetaw's pairs
-  double delta_u_radius = 0.05;  // delta_u's pairs: |x - x*|_inf <= delta_u_radius
+  double pair_radius = 0.05;             // L_Thetaw's pairs
+  double delta_u_radius = 0.05;          // delta_u's pairs: |x - x*|_inf <= delta_u_radius
   double gof_min_pvalue = 0.05;
   GofGate gof_gate = GofGate::kInteriorFits;
   int gof_bootstrap = 199;
@@ -87,24 +87,24 @@ enum class CertifyStatus { kCertified, kRejected };
 const char* CertifyStatusName(CertifyStatus status);
 
 struct ConstantEstimate {
-  std::string name;      // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
-  bool upper = true;     // sense
+  std::string name;   // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
+  bool upper = true;  // sense
   bool certified = false;
-  std::string reason;    // why not certified (empty when certified)
-  double value = 0.0;    // the certified value (bound), +-infinity when none
+  std::string reason;  // why not certified (empty when certified)
+  double value = 0.0;  // the certified value (bound), +-infinity when none
   double confidence = 1.0;
-  std::string method;    // "exact" or the EVT bound method
+  std::string method;  // "exact" or the EVT bound method
   std::int64_t num_samples = 0, num_batches = 0, batch_size = 0;
   std::string sampler;
   bool has_gev = false;
   double mu = 0, sigma = 0, xi = 0;
-  double sample_extreme = 0.0;     // largest (smallest) sample
-  double ks_pvalue = 1.0;          // plain, exact
-  double gof_pvalue = 1.0;         // gating
-  bool gof_gated = false;          // whether the gate applies to this fit (GofGate: a fit on
-                                   // xi = -1 under kInteriorFits, or any under kNone, is not)
+  double sample_extreme = 0.0;  // largest (smallest) sample
+  double ks_pvalue = 1.0;       // plain, exact
+  double gof_pvalue = 1.0;      // gating
+  bool gof_gated = false;       // whether the gate applies to this fit (GofGate: a fit on
+                                // xi = -1 under kInteriorFits, or any under kNone, is not)
   std::uint64_t seed = 0;
-  std::vector<double> maxima;      // the batch extremes fitted (for reports)
+  std::vector<double> maxima;  // the batch extremes fitted (for reports)
 };
 
 struct LipschitzBaseline {
@@ -116,11 +116,11 @@ struct LipschitzBaseline {
 
 struct CertifySummary {
   CertifyStatus status = CertifyStatus::kRejected;
-  std::vector<std::string> reasons;     // one per failed check
+  std::vector<std::string> reasons;         // one per failed check
   std::vector<ConstantEstimate> constants;  // phi, C1bar, delta_u, L_Thetaw, lambda_min_M
   double joint_confidence = 0.0;
   double delta_u_radius = 0.0;  // delta_u holds for |x - x*|_inf <= this (its pairs' radius)
-  std::string controller;  // ControllerKindName of the bundle's controller
+  std::string controller;       // ControllerKindName of the bundle's controller
   // The bounded-gain controller's exact tube projections per unit eta, or the flat-gain
   // controller's box tube (null for min-norm).
   std::optional<TubeProjections> projections;

@@ -57,7 +57,8 @@ bool SamplingOptions::IsValid(std::string* error) const {
   if (!(std::isfinite(delta_u_radius) && delta_u_radius > 0)) {
     return fail("delta_u_radius must be finite and > 0, got " + std::to_string(delta_u_radius));
   }
-  if (!(std::isfinite(phi) && phi >= 0)) return fail("phi must be finite and >= 0, got " + std::to_string(phi));
+  if (!(std::isfinite(phi) && phi >= 0))
+    return fail("phi must be finite and >= 0, got " + std::to_string(phi));
   return geodesic.IsValid(error);
 }
 
@@ -104,7 +105,8 @@ PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
       ++s.rows_outside_domain;
       continue;
     }
-    const Eigen::VectorXd err = (validation.xdot.row(r).transpose() - model.dynamics->Evaluate(x, u)).cwiseAbs();
+    const Eigen::VectorXd err =
+        (validation.xdot.row(r).transpose() - model.dynamics->Evaluate(x, u)).cwiseAbs();
     s.values.push_back((err - model.disturbance->Evaluate(x, u)).maxCoeff());
   }
   return s;
@@ -134,8 +136,8 @@ std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& 
   CheckModelDomain(model, domain);
   const GeodesicSolver solver(*model.metric, options.geodesic);
   return ParallelSamples(
-      count, options.seed, static_cast<std::uint64_t>(ConstantStream::kDeltaU),
-      options.num_threads, [&](Rng& rng) {
+      count, options.seed, static_cast<std::uint64_t>(ConstantStream::kDeltaU), options.num_threads,
+      [&](Rng& rng) {
         const Eigen::VectorXd x_star = domain.x.Sample(rng), u_star = domain.u.Sample(rng);
         const Eigen::VectorXd x = NearbyPoint(domain.x, x_star, options.delta_u_radius, rng);
         const Geodesic g = solver.Solve(x_star, x);
@@ -162,8 +164,8 @@ bool LocalLipschitzApplies(const Metric& metric) {
 SmoothFactor MakeSmoothFactor(const Metric& metric) {
   SmoothFactor f;
   f.planar = dynamic_cast<const PlanarRotationMetric*>(&metric);
-  const Eigen::MatrixXd m0 =
-      f.planar ? Eigen::MatrixXd(f.planar->p().inverse()) : metric.M(Eigen::VectorXd::Zero(metric.dim()));
+  const Eigen::MatrixXd m0 = f.planar ? Eigen::MatrixXd(f.planar->p().inverse())
+                                      : metric.M(Eigen::VectorXd::Zero(metric.dim()));
   const Eigen::MatrixXd sym = 0.5 * (m0 + m0.transpose());
   f.u = sym.llt().matrixU();
   f.u_inv = f.u.inverse();
@@ -234,11 +236,12 @@ std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain&
   CheckModelDomain(model, domain);
   if (LocalLipschitzApplies(*model.metric)) {
     const SmoothFactor f = MakeSmoothFactor(*model.metric);
-    return ParallelSamples(count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
-                           options.num_threads, [&](Rng& rng) {
-                             const Eigen::VectorXd x = domain.x.Sample(rng), u = domain.u.Sample(rng);
-                             return LocalLipschitz(model, f, x, u, options.phi);
-                           });
+    return ParallelSamples(
+        count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
+        options.num_threads, [&](Rng& rng) {
+          const Eigen::VectorXd x = domain.x.Sample(rng), u = domain.u.Sample(rng);
+          return LocalLipschitz(model, f, x, u, options.phi);
+        });
   }
   return ParallelSamples(
       count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
@@ -247,7 +250,8 @@ std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain&
         const Eigen::VectorXd x2 = NearbyPoint(domain.x, x, options.pair_radius, rng);
         const Eigen::VectorXd u2 = NearbyPoint(domain.u, u, options.pair_radius, rng);
         const double b1 = TubeDisturbanceTerm(*model.metric, *model.disturbance, x, u, options.phi);
-        const double b2 = TubeDisturbanceTerm(*model.metric, *model.disturbance, x2, u2, options.phi);
+        const double b2 =
+            TubeDisturbanceTerm(*model.metric, *model.disturbance, x2, u2, options.phi);
         const Eigen::VectorXd dx = x2 - x;
         const double d = std::sqrt(dx.dot(model.metric->M(0.5 * (x + x2)) * dx));
         return std::abs(b1 - b2) / (d + (u2 - u).norm());
@@ -257,11 +261,10 @@ std::vector<double> SampleLThetaW(const ModelBundle& model, const TrustedDomain&
 std::vector<double> SampleLambdaMinM(const ModelBundle& model, const TrustedDomain& domain,
                                      std::int64_t count, const SamplingOptions& options) {
   CheckModelDomain(model, domain);
-  return ParallelSamples(count, options.seed,
-                         static_cast<std::uint64_t>(ConstantStream::kLambdaMinM),
-                         options.num_threads, [&](Rng& rng) {
-                           return model.metric->MEigenvalues(domain.x.Sample(rng))[0];
-                         });
+  return ParallelSamples(
+      count, options.seed, static_cast<std::uint64_t>(ConstantStream::kLambdaMinM),
+      options.num_threads,
+      [&](Rng& rng) { return model.metric->MEigenvalues(domain.x.Sample(rng))[0]; });
 }
 
 double MaxOrthogonalityResidual(const ModelBundle& model, const TrustedDomain& domain,
@@ -271,8 +274,8 @@ double MaxOrthogonalityResidual(const ModelBundle& model, const TrustedDomain& d
     throw InputError("the orthogonality check needs dynamics with a constant g", model.dir);
   }
   const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
-  const std::vector<double> r = ParallelSamples(
-      count, options.seed, /*stream=*/5, options.num_threads, [&](Rng& rng) {
+  const std::vector<double> r =
+      ParallelSamples(count, options.seed, /*stream=*/5, options.num_threads, [&](Rng& rng) {
         // The closed-loop condition needs d_{g^j} W = 0 itself, the CCM's only on g_perp.
         const Eigen::VectorXd x = domain.x.Sample(rng);
         return model.gain ? FullOrthogonalityResidual(*model.dynamics, *model.metric, x)

@@ -48,8 +48,8 @@ struct SamplingOptions {
   int num_threads = 2;
   double pair_radius = 0.05;     // for L_Thetaw pairs (state units)
   double delta_u_radius = 0.05;  // delta_u pairs: |x - x*|_inf <= this (state units)
-  GeodesicOptions geodesic;   // the controller's geodesic, for delta_u
-  double phi = 0.0;           // the certified phi, in L_Thetaw's disturbance term (>= 0)
+  GeodesicOptions geodesic;      // the controller's geodesic, for delta_u
+  double phi = 0.0;              // the certified phi, in L_Thetaw's disturbance term (>= 0)
   bool IsValid(std::string* error) const;
 };
 

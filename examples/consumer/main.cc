@@ -38,8 +38,8 @@ int Run(int argc, char** argv) {
       model, certificate, argv[2], {safed::certificates::LoadPublicKey(argv[3])},
       static_cast<std::int64_t>(std::time(nullptr)), 0.95);
   const safed::planner::Plan plan = safed::planner::ReadPlan(argv[4]);
-  if (!plan.certificate || plan.certificate->sha256 != admitted.certificate.sha256 ||
-      !plan.tube || !(*plan.tube == admitted.tube)) {
+  if (!plan.certificate || plan.certificate->sha256 != admitted.certificate.sha256 || !plan.tube ||
+      !(*plan.tube == admitted.tube)) {
     std::fprintf(stderr, "the plan was not made with this certificate\n");
     return 3;
   }
@@ -55,7 +55,8 @@ int Run(int argc, char** argv) {
     const safed::TubeReading r = monitor.Check(t, x);
     worst = std::min(worst, r.margin);
     if (!r.inside) {
-      std::printf("stopped at t = %.2f s: outside the tube (distance %.4g, bound %.4g)\n", t, r.distance, r.eta);
+      std::printf("stopped at t = %.2f s: outside the tube (distance %.4g, bound %.4g)\n", t,
+                  r.distance, r.eta);
       return 4;
     }
     // The robot: the model with the control held for dt and the push (Euler, 10 substeps).

@@ -20,12 +20,14 @@ namespace py = pybind11;
 namespace {
 
 // nlohmann::json to Python through its text (exact: numbers are written round-trip).
-py::object ToPython(const nlohmann::json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
+py::object ToPython(const nlohmann::json& j) {
+  return py::module_::import("json").attr("loads")(j.dump());
+}
 
 void CheckSize(const Eigen::VectorXd& v, int n, const char* what) {
   if (v.size() != n) {
-    throw safed::InputError(std::string(what) + " has " + std::to_string(v.size()) + " entries, the model " +
-                                std::to_string(n),
+    throw safed::InputError(std::string(what) + " has " + std::to_string(v.size()) +
+                                " entries, the model " + std::to_string(n),
                             "safed.core");
   }
 }
@@ -80,9 +82,9 @@ class Bundle {
 
 py::dict Certify(const std::string& model, const std::string& validation, const std::string& key,
                  const std::string& out, double confidence, std::uint64_t seed, int threads,
-                 const std::vector<std::string>& plans, std::int64_t phi_batches, double delta_u_radius,
-                 const std::string& report, int valid_days, const std::string& issued_at,
-                 const std::string& ledger) {
+                 const std::vector<std::string>& plans, std::int64_t phi_batches,
+                 double delta_u_radius, const std::string& report, int valid_days,
+                 const std::string& issued_at, const std::string& ledger) {
   safed::cli::CertifyArgs a;
   a.model = model, a.validation = validation, a.key = key, a.out = out, a.report = report;
   a.confidence = confidence, a.seed = seed, a.threads = threads, a.plans = plans;
@@ -106,11 +108,13 @@ py::dict Certify(const std::string& model, const std::string& validation, const 
   return d;
 }
 
-py::object Verify(const std::string& cert, const std::vector<std::string>& trust, const std::string& model,
-                  double min_confidence, const std::string& now, const std::string& ledger,
-                  bool require_first_attempt, double min_familywise_confidence) {
+py::object Verify(const std::string& cert, const std::vector<std::string>& trust,
+                  const std::string& model, double min_confidence, const std::string& now,
+                  const std::string& ledger, bool require_first_attempt,
+                  double min_familywise_confidence) {
   safed::cli::VerifyArgs a;
-  a.cert = cert, a.trust = trust, a.model_dir = model, a.min_confidence = min_confidence, a.now = now;
+  a.cert = cert, a.trust = trust, a.model_dir = model, a.min_confidence = min_confidence,
+  a.now = now;
   a.ledger = {ledger, require_first_attempt, min_familywise_confidence};
   nlohmann::json j;
   {
@@ -121,17 +125,20 @@ py::object Verify(const std::string& cert, const std::vector<std::string>& trust
 }
 
 py::object Plan(const std::string& model, const std::string& scenario, const std::string& cert,
-               const std::vector<std::string>& trust, const std::string& out, const std::string& planner,
-               std::uint64_t seed, std::int64_t max_iterations, bool keep_tree, const std::string& now,
-               double min_confidence) {
+                const std::vector<std::string>& trust, const std::string& out,
+                const std::string& planner, std::uint64_t seed, std::int64_t max_iterations,
+                bool keep_tree, const std::string& now, double min_confidence) {
   if (max_iterations < 0) {
-    throw safed::InputError("max_iterations must be >= 0 (0: the scenario's), got " + std::to_string(max_iterations),
-                            "safed.core.plan");
+    throw safed::InputError(
+        "max_iterations must be >= 0 (0: the scenario's), got " + std::to_string(max_iterations),
+        "safed.core.plan");
   }
   safed::cli::PlanArgs a;
-  a.common.model = model, a.common.scenario = scenario, a.common.cert = cert, a.common.trust = trust;
+  a.common.model = model, a.common.scenario = scenario, a.common.cert = cert,
+  a.common.trust = trust;
   a.common.now = now, a.common.min_confidence = min_confidence;
-  a.out = out, a.planner = planner, a.seed = seed, a.max_iterations = max_iterations, a.no_tree = !keep_tree;
+  a.out = out, a.planner = planner, a.seed = seed, a.max_iterations = max_iterations,
+  a.no_tree = !keep_tree;
   nlohmann::json j;
   {
     py::gil_scoped_release release;
@@ -141,11 +148,12 @@ py::object Plan(const std::string& model, const std::string& scenario, const std
 }
 
 py::object CheckPlan(const std::string& plan, const std::string& model, const std::string& scenario,
-                     const std::string& cert, const std::vector<std::string>& trust, const std::string& now,
-                     double min_confidence, int refine) {
+                     const std::string& cert, const std::vector<std::string>& trust,
+                     const std::string& now, double min_confidence, int refine) {
   safed::cli::CheckArgs a;
   a.plan = plan, a.refine = refine;
-  a.common.model = model, a.common.scenario = scenario, a.common.cert = cert, a.common.trust = trust;
+  a.common.model = model, a.common.scenario = scenario, a.common.cert = cert,
+  a.common.trust = trust;
   a.common.now = now, a.common.min_confidence = min_confidence;
   nlohmann::json j;
   {
@@ -162,7 +170,8 @@ PYBIND11_MODULE(_safed_core, m) {
   // Errors are safed.Error, the package's ValueError: import it here (the package's __init__
   // does not import this module, so there is no cycle).
   // A leaked reference: a static py::object would be released after the interpreter ends.
-  static PyObject* const error = py::object(py::module_::import("safed").attr("Error")).release().ptr();
+  static PyObject* const error =
+      py::object(py::module_::import("safed").attr("Error")).release().ptr();
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
@@ -179,18 +188,19 @@ PYBIND11_MODULE(_safed_core, m) {
       .def("dfdx", &Bundle::DfDx, py::arg("x"))
       .def("w", &Bundle::W, py::arg("x"), py::arg("u"))
       .def("dual_metric", &Bundle::DualMetric, py::arg("x"));
-  m.def("certify", &Certify, py::arg("model"), py::arg("validation"), py::arg("key"), py::arg("out"),
-        py::arg("confidence"), py::arg("seed"), py::arg("threads"), py::arg("plans"), py::arg("phi_batches"),
-        py::arg("delta_u_radius"), py::arg("report"), py::arg("valid_days"), py::arg("issued_at"),
-        py::arg("ledger"));
+  m.def("certify", &Certify, py::arg("model"), py::arg("validation"), py::arg("key"),
+        py::arg("out"), py::arg("confidence"), py::arg("seed"), py::arg("threads"),
+        py::arg("plans"), py::arg("phi_batches"), py::arg("delta_u_radius"), py::arg("report"),
+        py::arg("valid_days"), py::arg("issued_at"), py::arg("ledger"));
   m.def("verify_certificate", &Verify, py::arg("cert"), py::arg("trust"), py::arg("model"),
-        py::arg("min_confidence"), py::arg("now"), py::arg("ledger"), py::arg("require_first_attempt"),
-        py::arg("min_familywise_confidence"));
-  m.def("plan", &Plan, py::arg("model"), py::arg("scenario"), py::arg("cert"), py::arg("trust"), py::arg("out"),
-        py::arg("planner"), py::arg("seed"), py::arg("max_iterations"), py::arg("keep_tree"), py::arg("now"),
-        py::arg("min_confidence"));
-  m.def("check_plan", &CheckPlan, py::arg("plan"), py::arg("model"), py::arg("scenario"), py::arg("cert"),
-        py::arg("trust"), py::arg("now"), py::arg("min_confidence"), py::arg("refine"));
+        py::arg("min_confidence"), py::arg("now"), py::arg("ledger"),
+        py::arg("require_first_attempt"), py::arg("min_familywise_confidence"));
+  m.def("plan", &Plan, py::arg("model"), py::arg("scenario"), py::arg("cert"), py::arg("trust"),
+        py::arg("out"), py::arg("planner"), py::arg("seed"), py::arg("max_iterations"),
+        py::arg("keep_tree"), py::arg("now"), py::arg("min_confidence"));
+  m.def("check_plan", &CheckPlan, py::arg("plan"), py::arg("model"), py::arg("scenario"),
+        py::arg("cert"), py::arg("trust"), py::arg("now"), py::arg("min_confidence"),
+        py::arg("refine"));
   m.attr("certify_defaults") =
       py::dict(py::arg("confidence") = safed::cli::CertifyArgs{}.confidence,
                py::arg("phi_batches") = safed::cli::CertifyArgs{}.phi_batches,

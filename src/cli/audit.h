@@ -24,7 +24,7 @@ struct CertifyArgs {
   std::uint64_t seed = 1;
   int valid_days = 30;
   int threads = 2;
-  std::string issued_at;  // RFC 3339 UTC; default now
+  std::string issued_at;           // RFC 3339 UTC; default now
   std::vector<std::string> plans;  // NAME=BATCHESxSIZE
   std::int64_t phi_batches = CertifyOptions{}.phi_num_batches;
   double delta_u_radius = CertifyOptions{}.delta_u_radius;

@@ -239,14 +239,14 @@ void RunShow(const ShowArgs& args) {
               certificates::CertifiedControllerName(c.controller),
               certificates::DisturbanceRouteName(c.disturbance_route));
   if (c.projections) {
-    std::printf("  tube per unit eta: states %s, position %s (states %s), inputs %s, "
-                "||u_fb|| %s\n",
-                Vector(c.projections->state).c_str(), FormatDouble(c.projections->position).c_str(),
-                Vector(std::vector<double>(c.projections->position_indices.begin(),
-                                           c.projections->position_indices.end()))
-                    .c_str(),
-                Vector(c.projections->input).c_str(),
-                FormatDouble(c.projections->feedback_norm).c_str());
+    std::printf(
+        "  tube per unit eta: states %s, position %s (states %s), inputs %s, "
+        "||u_fb|| %s\n",
+        Vector(c.projections->state).c_str(), FormatDouble(c.projections->position).c_str(),
+        Vector(std::vector<double>(c.projections->position_indices.begin(),
+                                   c.projections->position_indices.end()))
+            .c_str(),
+        Vector(c.projections->input).c_str(), FormatDouble(c.projections->feedback_norm).c_str());
   }
   std::printf("  seed          %llu\n", static_cast<unsigned long long>(c.seed));
   std::printf("constants\n");
@@ -271,7 +271,9 @@ void RunShow(const ShowArgs& args) {
 
 }  // namespace
 
-nlohmann::json VerifyCertificateFile(const VerifyArgs& args) { return VerdictJson(args, RunGate(args)); }
+nlohmann::json VerifyCertificateFile(const VerifyArgs& args) {
+  return VerdictJson(args, RunGate(args));
+}
 
 void RegisterCertCommands(CLI::App& app) {
   auto* key = app.add_subcommand("key", "Signing keys for certificates");

@@ -3,9 +3,9 @@
 // (exit 3, no certificate).
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -14,8 +14,8 @@
 #include "certificates/canonical_json.h"
 #include "certificates/gate.h"
 #include "certificates/ledger.h"
-#include "certificates/signing.h"
 #include "certificates/rfc3339.h"
+#include "certificates/signing.h"
 #include "cli/audit.h"
 #include "cli/commands.h"
 #include "common/error.h"
@@ -46,7 +46,8 @@ void ApplyPlan(const std::string& text, CertifyOptions* o) {
     plan.batch_size = std::stoll(text.substr(x + 1), &used);
     if (used != text.size() - x - 1) throw std::invalid_argument("");
   } catch (const std::exception&) {
-    throw InputError("plan '" + text + "' is not NAME=BATCHESxSIZE (e.g. delta_u=100x200)", "--plan");
+    throw InputError("plan '" + text + "' is not NAME=BATCHESxSIZE (e.g. delta_u=100x200)",
+                     "--plan");
   }
   SamplePlanOptions* target = name == "C1bar"          ? &o->c1
                               : name == "delta_u"      ? &o->delta_u
@@ -114,11 +115,13 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   // Outputs may not go inside the bundle (the certificate's subjects are its files).
   const auto inside_model = [&](const std::string& path) {
     const auto dir = std::filesystem::weakly_canonical(args.model);
-    const auto parent = std::filesystem::weakly_canonical(std::filesystem::absolute(path)).parent_path();
+    const auto parent =
+        std::filesystem::weakly_canonical(std::filesystem::absolute(path)).parent_path();
     const auto mismatch = std::mismatch(dir.begin(), dir.end(), parent.begin(), parent.end());
     return mismatch.first == dir.end();
   };
-  if (inside_model(args.out)) throw InputError("the certificate may not be written inside the bundle", args.out);
+  if (inside_model(args.out))
+    throw InputError("the certificate may not be written inside the bundle", args.out);
   if (!args.report.empty() && inside_model(args.report)) {
     throw InputError("the report may not be written inside the bundle", args.report);
   }
@@ -163,14 +166,19 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   }
   if (on_summary) on_summary(outcome);
   if (!args.report.empty()) {
-    WriteFileAtomic(args.report, reports::RenderCertificationReport(
-                                     CertifySummaryToJson(s), Provenance(model, args, validation_sha)));
+    WriteFileAtomic(args.report,
+                    reports::RenderCertificationReport(CertifySummaryToJson(s),
+                                                       Provenance(model, args, validation_sha)));
   }
 
   if (s.status != CertifyStatus::kCertified) return outcome;
 
-  CertificateIssueOptions io{Basename(args.validation), validation_sha, issued_at,
-                             args.valid_days, args.seed, std::string("safed ") + SAFED_VERSION,
+  CertificateIssueOptions io{Basename(args.validation),
+                             validation_sha,
+                             issued_at,
+                             args.valid_days,
+                             args.seed,
+                             std::string("safed ") + SAFED_VERSION,
                              std::nullopt};
   if (outcome.ledger_entry) {
     const cert::LedgerEntry& e = *outcome.ledger_entry;
@@ -189,11 +197,12 @@ void PrintOutcome(const CertifyArgs& args, const CertifyOutcome& r) {
   std::printf("%s", r.brief_report.c_str());
   if (!r.ledger_entry) return;
   const cert::LedgerEntry& e = *r.ledger_entry;
-  std::printf("ledger %s: line %lld, attempt %lld on this model, family-wise confidence %s "
-              "(chain head %s)\n",
-              args.ledger.c_str(), static_cast<long long>(e.index),
-              static_cast<long long>(e.attempt_number), FormatDouble(e.familywise_confidence).c_str(),
-              e.head.c_str());
+  std::printf(
+      "ledger %s: line %lld, attempt %lld on this model, family-wise confidence %s "
+      "(chain head %s)\n",
+      args.ledger.c_str(), static_cast<long long>(e.index),
+      static_cast<long long>(e.attempt_number), FormatDouble(e.familywise_confidence).c_str(),
+      e.head.c_str());
 }
 
 void RunCertify(const CertifyArgs& args) {
@@ -201,7 +210,8 @@ void RunCertify(const CertifyArgs& args) {
       CertifyAndSign(args, [&args](const CertifyOutcome& r) { PrintOutcome(args, r); });
   if (!o.certified) {
     std::string reasons;
-    for (const auto& r : o.summary.at("reasons")) reasons += (reasons.empty() ? "" : "; ") + r.get<std::string>();
+    for (const auto& r : o.summary.at("reasons"))
+      reasons += (reasons.empty() ? "" : "; ") + r.get<std::string>();
     throw CheckRefused("certification refused (" + reasons + ")", args.model);
   }
   std::printf("wrote %s (certificate %s)\n", args.out.c_str(), o.certificate_id.c_str());
@@ -218,7 +228,8 @@ void RegisterCertifyCommand(CLI::App& app) {
   c->add_option("--key", args->key, "Signing key PREFIX.key")->required();
   c->add_option("--out", args->out, "Certificate to write (only when certified)")->required();
   c->add_option("--confidence", args->confidence, "psi per constant")->capture_default_str();
-  c->add_option("--seed", args->seed, "Seed of every sample stream (recorded)")->capture_default_str();
+  c->add_option("--seed", args->seed, "Seed of every sample stream (recorded)")
+      ->capture_default_str();
   c->add_option("--report", args->report, "HTML report, written in both outcomes");
   c->add_option("--ledger", args->ledger,
                 "Attempt ledger (JSON lines, created when missing): every attempt on the model is "
@@ -226,8 +237,8 @@ void RegisterCertifyCommand(CLI::App& app) {
                 "confidence");
   c->add_option("--valid-days", args->valid_days, "Validity period")->capture_default_str();
   c->add_option("--issued-at", args->issued_at,
-                 "Issue time (RFC 3339 UTC, e.g. 2026-12-13T00:00:00Z) instead of now, for "
-                 "reproducible certificates");
+                "Issue time (RFC 3339 UTC, e.g. 2026-12-13T00:00:00Z) instead of now, for "
+                "reproducible certificates");
   const CertifyOptions defaults;
   auto plan = [](const char* name, const SamplePlanOptions& p) {
     return std::string(name) + "=" + std::to_string(p.num_batches) + "x" +

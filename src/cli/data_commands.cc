@@ -6,14 +6,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "certificates/strict_json.h"
 #include "cli/commands.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/progress.h"
 #include "datasets/dataset.h"
-#include "datasets/generate.h"
 #include "datasets/from_log.h"
-#include "certificates/strict_json.h"
+#include "datasets/generate.h"
 #include "system/description.h"
 
 namespace safed::cli {
@@ -30,7 +30,9 @@ std::string FormatBox(const Box& box) {
 
 void RunSystems(const std::string& describe) {
   if (!describe.empty()) {
-    std::printf("%s", strict::JsonText(SystemDescriptionToJson(MakeTrueSystem(describe)->description())).c_str());
+    std::printf(
+        "%s",
+        strict::JsonText(SystemDescriptionToJson(MakeTrueSystem(describe)->description())).c_str());
     return;
   }
   for (const auto& name : TrueSystemNames()) {
@@ -55,13 +57,14 @@ struct GenerateArgs {
 void RunGenerate(GenerateArgs& args) {
   GenerateOptions& o = args.options;
   // No simulator: fail before any work.
-  const std::unique_ptr<TrueSystem> simulator = MakeSimulatorFor("data generate", o.system, "--system");
+  const std::unique_ptr<TrueSystem> simulator =
+      MakeSimulatorFor("data generate", o.system, "--system");
   o.mode = ParseSampleMode(args.mode, "--mode");
   if (!args.terrain.empty()) {
     if (!simulator->has_terrain()) {
-      throw InputError("--terrain applies to a simulator with terrain (the jackal), not '" +
-                           o.system + "'",
-                       "--terrain");
+      throw InputError(
+          "--terrain applies to a simulator with terrain (the jackal), not '" + o.system + "'",
+          "--terrain");
     }
     o.terrain = ParseJackalTerrain(args.terrain, "--terrain");
   }
@@ -143,9 +146,11 @@ struct FromLogArgs {
 
 SystemDescription DescribedSystem(const std::string& system, const std::string& system_file) {
   if (system.empty() == system_file.empty()) {
-    throw InputError("name the system with exactly one of --system and --system-file", "command line");
+    throw InputError("name the system with exactly one of --system and --system-file",
+                     "command line");
   }
-  return system_file.empty() ? MakeTrueSystem(system)->description() : ReadSystemDescription(system_file);
+  return system_file.empty() ? MakeTrueSystem(system)->description()
+                             : ReadSystemDescription(system_file);
 }
 
 void RunFromLog(const FromLogArgs& a) {
@@ -157,23 +162,25 @@ void RunFromLog(const FromLogArgs& a) {
   CheckWritablePath(a.out);
   FromLogSummary s;
   const GeneratedDataset data = DatasetFromLog(a.log, system, a.options, &s);
-  std::printf("%s: %lld log rows in %lld segments at %g s -> %lld rows (Savitzky-Golay window %d, "
-              "order %d, every %d)\n",
-              a.log.c_str(), static_cast<long long>(s.log_rows), static_cast<long long>(s.segments),
-              s.sample_period_s, static_cast<long long>(s.kept_rows), a.options.window,
-              a.options.order, a.options.every);
-  std::printf("  dependence of the noise proxy: extremal index %.3f (%lld exceedances; 1 when "
-              "independent), lag-1 autocorrelation %.3f (independent: within +-%.3f)\n",
-              s.extremal_index, static_cast<long long>(s.exceedances), s.lag1_autocorrelation,
-              s.band_95);
+  std::printf(
+      "%s: %lld log rows in %lld segments at %g s -> %lld rows (Savitzky-Golay window %d, "
+      "order %d, every %d)\n",
+      a.log.c_str(), static_cast<long long>(s.log_rows), static_cast<long long>(s.segments),
+      s.sample_period_s, static_cast<long long>(s.kept_rows), a.options.window, a.options.order,
+      a.options.every);
+  std::printf(
+      "  dependence of the noise proxy: extremal index %.3f (%lld exceedances; 1 when "
+      "independent), lag-1 autocorrelation %.3f (independent: within +-%.3f)\n",
+      s.extremal_index, static_cast<long long>(s.exceedances), s.lag1_autocorrelation, s.band_95);
   if (s.extremal_index < a.min_extremal_index) {
     throw CheckRefused("kept rows are dependent: the noise proxy's extremal index " +
-                         FormatDouble(s.extremal_index) + " is below " +
-                         FormatDouble(a.min_extremal_index) + " (raise --every)",
-                     a.log);
+                           FormatDouble(s.extremal_index) + " is below " +
+                           FormatDouble(a.min_extremal_index) + " (raise --every)",
+                       a.log);
   }
   WriteDataset(data, a.out);
-  std::printf("wrote %s, sha256 %s\n", a.out.c_str(), data.manifest["sha256"].get<std::string>().c_str());
+  std::printf("wrote %s, sha256 %s\n", a.out.c_str(),
+              data.manifest["sha256"].get<std::string>().c_str());
 }
 
 }  // namespace
@@ -193,8 +200,7 @@ void RegisterDataCommands(CLI::App& app) {
       "generate", "Sample (x, u, xdot) from a true system into a CSV and its manifest");
   generate->add_option("--system", gen->options.system, "toy1d | quad10d | crazyflie | jackal")
       ->required();
-  generate->add_option("--samples", gen->options.num_samples, "Number of rows (> 0)")
-      ->required();
+  generate->add_option("--samples", gen->options.num_samples, "Number of rows (> 0)")->required();
   generate->add_option("--seed", gen->options.seed, "Random seed (recorded in the manifest)")
       ->required();
   generate->add_option("--out", gen->out, "Output CSV (manifest: OUT.json)")->required();
@@ -204,14 +210,17 @@ void RegisterDataCommands(CLI::App& app) {
       ->default_str("mixed");
   generate->add_option("--dt", gen->options.dt_s, "rollout: simulation step in seconds")
       ->capture_default_str();
-  generate->add_option("--subsample-every", gen->options.subsample_every,
-                       "rollout: keep one step in this many")
+  generate
+      ->add_option("--subsample-every", gen->options.subsample_every,
+                   "rollout: keep one step in this many")
       ->capture_default_str();
-  generate->add_option("--hold-steps", gen->options.control_hold_steps,
-                       "rollout: steps a random control is held")
+  generate
+      ->add_option("--hold-steps", gen->options.control_hold_steps,
+                   "rollout: steps a random control is held")
       ->capture_default_str();
-  generate->add_option("--max-steps", gen->options.max_steps_per_rollout,
-                       "rollout: longest rollout in steps")
+  generate
+      ->add_option("--max-steps", gen->options.max_steps_per_rollout,
+                   "rollout: longest rollout in steps")
       ->capture_default_str();
   generate->add_flag("--quiet", gen->quiet, "No progress output");
   generate->callback([gen] { RunGenerate(*gen); });
@@ -227,7 +236,8 @@ void RegisterDataCommands(CLI::App& app) {
   auto fl = std::make_shared<FromLogArgs>();
   auto* from_log = data->add_subcommand(
       "from-log", "Turn a robot's log of (t, x, u) into a dataset of (x, u, xdot) rows");
-  from_log->add_option("--log", fl->log, "Log CSV: t, the states and inputs by name, optional segment")
+  from_log
+      ->add_option("--log", fl->log, "Log CSV: t, the states and inputs by name, optional segment")
       ->required();
   from_log->add_option("--system", fl->system, "Built-in system");
   from_log->add_option("--system-file", fl->system_file, "System description (safed-system/1)");
@@ -236,10 +246,12 @@ void RegisterDataCommands(CLI::App& app) {
       ->capture_default_str();
   from_log->add_option("--order", fl->options.order, "Savitzky-Golay polynomial degree")
       ->capture_default_str();
-  from_log->add_option("--every", fl->options.every, "Keep one window centre in this many (>= window)")
+  from_log
+      ->add_option("--every", fl->options.every, "Keep one window centre in this many (>= window)")
       ->capture_default_str();
-  from_log->add_option("--min-extremal-index", fl->min_extremal_index,
-                       "Refuse when the kept rows' noise proxy has a smaller extremal index")
+  from_log
+      ->add_option("--min-extremal-index", fl->min_extremal_index,
+                   "Refuse when the kept rows' noise proxy has a smaller extremal index")
       ->capture_default_str();
   from_log->callback([fl] { RunFromLog(*fl); });
 }

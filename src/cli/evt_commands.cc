@@ -102,17 +102,17 @@ void RunEvtFit(const EvtFitArgs& args) {
   std::size_t dropped = 0;
   if (args.block_size > 0) {
     if (values.size() < static_cast<std::size_t>(args.block_size)) {
-      throw InputError("fewer values (" + std::to_string(values.size()) +
-                           ") than one block of " + std::to_string(args.block_size),
+      throw InputError("fewer values (" + std::to_string(values.size()) + ") than one block of " +
+                           std::to_string(args.block_size),
                        source);
     }
-    evt::BatchMaxima bm = evt::ComputeBatchMaxima(values, static_cast<std::size_t>(args.block_size));
+    evt::BatchMaxima bm =
+        evt::ComputeBatchMaxima(values, static_cast<std::size_t>(args.block_size));
     maxima = std::move(bm.maxima);
     dropped = bm.num_dropped;
   }
   if (maxima.size() < 10) {
-    throw InputError("at least 10 maxima are needed, got " + std::to_string(maxima.size()),
-                     source);
+    throw InputError("at least 10 maxima are needed, got " + std::to_string(maxima.size()), source);
   }
   bool all_equal = true;
   for (double v : maxima) all_equal = all_equal && v == maxima[0];
@@ -143,8 +143,9 @@ void RunEvtFit(const EvtFitArgs& args) {
     reason = "GEV fit failed: " + fit.reason;
   } else if (gof.gating_pvalue < 0.05) {
     status = "rejected_fit";
-    reason = "KS goodness of fit rejected (parametric-bootstrap p = " +
-             FormatDouble(gof.gating_pvalue) + " < 0.05)";
+    reason =
+        "KS goodness of fit rejected (parametric-bootstrap p = " + FormatDouble(gof.gating_pvalue) +
+        " < 0.05)";
   } else if (bound.status == evt::BoundStatus::kBounded) {
     status = "bounded";
     upper_bound = bound.upper_bound;
@@ -195,15 +196,16 @@ void RunEvtFit(const EvtFitArgs& args) {
                 dropped);
   }
   std::printf("\n  GEV fit %s (%s): mu = %.8g, sigma = %.8g, xi = %.6g, loglik = %.8g\n",
-              evt::ToString(fit.status), evt::ToString(fit.regime), fit.params.mu,
-              fit.params.sigma, fit.params.xi, fit.loglik);
-  std::printf("  se: mu %.3g, sigma %.3g, xi %.3g; fit %.3f ms\n", fit.se[0], fit.se[1],
-              fit.se[2], fit_seconds * 1e3);
+              evt::ToString(fit.status), evt::ToString(fit.regime), fit.params.mu, fit.params.sigma,
+              fit.params.xi, fit.loglik);
+  std::printf("  se: mu %.3g, sigma %.3g, xi %.3g; fit %.3f ms\n", fit.se[0], fit.se[1], fit.se[2],
+              fit_seconds * 1e3);
   std::printf("  end point estimate %.8g, sample maximum %.8g\n", endpoint, bound.sample_maximum);
-  std::printf("  KS D = %.5g, p = %.4g (exact, conservative); gating p = %.4g (parametric "
-              "bootstrap, %d, seed %llu)\n",
-              gof.plain.statistic, gof.plain.pvalue, gof.gating_pvalue, gof.num_bootstrap,
-              static_cast<unsigned long long>(gof.seed));
+  std::printf(
+      "  KS D = %.5g, p = %.4g (exact, conservative); gating p = %.4g (parametric "
+      "bootstrap, %d, seed %llu)\n",
+      gof.plain.statistic, gof.plain.pvalue, gof.gating_pvalue, gof.num_bootstrap,
+      static_cast<unsigned long long>(gof.seed));
   if (status == "bounded") {
     std::printf("  %s: maximum <= %.10g with confidence %g (%s)\n", status.c_str(), upper_bound,
                 args.confidence, bound.method.c_str());
@@ -225,9 +227,9 @@ void RegisterEvtCommands(CLI::App& app) {
                   "or - for stdin")
       ->required();
   fit->add_option("--column", args->column, "CSV column to read (the file has a header)");
-  auto* block = fit->add_option(
-      "--block-size", args->block_size,
-      "Reduce consecutive groups of B values to their maxima (remainder dropped)");
+  auto* block =
+      fit->add_option("--block-size", args->block_size,
+                      "Reduce consecutive groups of B values to their maxima (remainder dropped)");
   fit->add_option("--confidence", args->confidence, "Confidence psi of the bound")
       ->capture_default_str();
   fit->add_flag("--json", args->json, "One JSON object on stdout");

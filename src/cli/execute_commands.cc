@@ -102,7 +102,8 @@ void Run(const ExecuteArgs& a) {
                  FormatDouble(problem.tube.delta_u_radius).c_str());
   }
   std::printf("%s", summary.BriefReport().c_str());
-  WriteFileAtomic(a.out, execute::RolloutsJson(summary, problem, o, loaded.Provenance()).dump() + "\n");
+  WriteFileAtomic(a.out,
+                  execute::RolloutsJson(summary, problem, o, loaded.Provenance()).dump() + "\n");
   std::printf("wrote %s\n", a.out.c_str());
 }
 
@@ -117,7 +118,8 @@ void RegisterExecuteCommand(CLI::App& app) {
   cmd->add_option("--plan", a->plan, "Plan file (safed-plan/3)");
   AddGateOptions(cmd, a.get());
   cmd->add_option("--out", a->out, "Write the rollouts here (format safed-rollouts/1)");
-  cmd->add_option("--runs", a->runs, "Number of executions K (default 20)")->check(CLI::Range(1, 1000000));
+  cmd->add_option("--runs", a->runs, "Number of executions K (default 20)")
+      ->check(CLI::Range(1, 1000000));
   cmd->add_option("--seed", a->seed, "Seed of the noise draws (default 1)");
   cmd->add_option("--scenario", a->scenario,
                   "The plan's scenario file (optional): obstacles for the collision count, and "

@@ -37,10 +37,13 @@ struct ExperimentArgs {
 
 void Run(const ExperimentArgs& a) {
   MakeSimulatorFor("experiment", a.system, "--system");  // no simulator: say so first
-  if (a.plans_given && a.plans < 1) throw InputError("--plans must be >= 1, got " + std::to_string(a.plans), "--plans");
-  if (a.runs_given && a.runs < 1) throw InputError("--runs must be >= 1, got " + std::to_string(a.runs), "--runs");
+  if (a.plans_given && a.plans < 1)
+    throw InputError("--plans must be >= 1, got " + std::to_string(a.plans), "--plans");
+  if (a.runs_given && a.runs < 1)
+    throw InputError("--runs must be >= 1, got " + std::to_string(a.runs), "--runs");
   if (a.rows_given && a.validation_rows < 1) {
-    throw InputError("--validation-rows must be >= 1, got " + std::to_string(a.validation_rows), "--validation-rows");
+    throw InputError("--validation-rows must be >= 1, got " + std::to_string(a.validation_rows),
+                     "--validation-rows");
   }
   if (a.out.empty()) throw InputError("missing --out DIR", "command line");
 
@@ -55,7 +58,8 @@ void Run(const ExperimentArgs& a) {
     return;
   }
 
-  const std::unique_ptr<TrueSystem> system = MakeTrueSystem(a.system, ParseJackalTerrain(a.terrain, "--terrain"));
+  const std::unique_ptr<TrueSystem> system =
+      MakeTrueSystem(a.system, ParseJackalTerrain(a.terrain, "--terrain"));
   experiment::ExperimentInputs in;
   in.model_dir = a.model.empty() ? "models/" + a.system : a.model;
   in.scenario_path = a.scenario.empty() ? "datasets/scenarios/" + a.system + ".json" : a.scenario;
@@ -81,11 +85,13 @@ void Run(const ExperimentArgs& a) {
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "command line");
 
-  std::printf("safed experiment: %s, model %s, scenario %s, seed %llu (safed %d x %d, unsafe %d x %d, naive %d x %d "
-              "plans x runs; %lld validation rows)\n",
-              a.system.c_str(), in.model_dir.c_str(), in.scenario_path.c_str(), static_cast<unsigned long long>(a.seed),
-              o.safed.plans, o.safed.runs, o.unsafe.plans, o.unsafe.runs, o.naive.plans, o.naive.runs,
-              static_cast<long long>(o.validation_rows));
+  std::printf(
+      "safed experiment: %s, model %s, scenario %s, seed %llu (safed %d x %d, unsafe %d x %d, "
+      "naive %d x %d "
+      "plans x runs; %lld validation rows)\n",
+      a.system.c_str(), in.model_dir.c_str(), in.scenario_path.c_str(),
+      static_cast<unsigned long long>(a.seed), o.safed.plans, o.safed.runs, o.unsafe.plans,
+      o.unsafe.runs, o.naive.plans, o.naive.runs, static_cast<long long>(o.validation_rows));
   const experiment::ExperimentSummary s = experiment::RunExperiment(in, o);
   std::printf("%s", s.BriefReport().c_str());
   if (s.status == experiment::ExperimentStatus::kInvariantViolated) {
@@ -104,23 +110,32 @@ void RegisterExperimentCommand(CLI::App& app) {
       "results.json and report.html (toy1d: the paper's Figure 1)");
   cmd->add_option("--system", a->system, "quad10d, crazyflie, jackal or toy1d")->required();
   cmd->add_option("--model", a->model, "Model bundle to certify (default models/SYSTEM)");
-  cmd->add_option("--scenario", a->scenario, "Planning scenario (default datasets/scenarios/SYSTEM.json)");
-  auto* plans = cmd->add_option("--plans", a->plans,
-                                "Plans per planner (default the paper's: quad10d 20, crazyflie 20, jackal 8 "
-                                "SAFED and 5 per baseline)");
-  auto* runs = cmd->add_option("--runs", a->runs, "Executions per plan (default the paper's: 5, 3, 3)");
+  cmd->add_option("--scenario", a->scenario,
+                  "Planning scenario (default datasets/scenarios/SYSTEM.json)");
+  auto* plans =
+      cmd->add_option("--plans", a->plans,
+                      "Plans per planner (default the paper's: quad10d 20, crazyflie 20, jackal 8 "
+                      "SAFED and 5 per baseline)");
+  auto* runs =
+      cmd->add_option("--runs", a->runs, "Executions per plan (default the paper's: 5, 3, 3)");
   cmd->add_option("--seed", a->seed, "Seed every other seed derives from (recorded; default 1)");
-  auto* rows = cmd->add_option("--validation-rows", a->validation_rows,
-                               "Fresh i.i.d. validation rows (default the paper's, quad10d 100000 and "
-                               "crazyflie 10800, but jackal 110000 (the paper's 1100 cannot certify phi "
-                               "on this stand-in); toy1d 2000)");
-  auto* phi_batches = cmd->add_option("--phi-batches", a->phi_batches,
-                                      "N_s for phi (default 50; jackal 250)");
-  cmd->add_option("--out", a->out, "Output folder (created; results.json, report.html, ...)")->required();
-  cmd->add_option("--terrain", a->terrain, "jackal floor for data and executions: smooth, mixed (default), rough");
-  cmd->add_option("--max-iterations", a->max_iterations, "Planner iteration budget (default: the scenario's)");
-  cmd->add_option("--max-wall-time", a->max_wall_time_s, "Planner wall-time budget per plan, s (default: the scenario's)");
-  cmd->add_option("--threads", a->threads, "Certification sampling threads (results do not depend on it)")
+  auto* rows =
+      cmd->add_option("--validation-rows", a->validation_rows,
+                      "Fresh i.i.d. validation rows (default the paper's, quad10d 100000 and "
+                      "crazyflie 10800, but jackal 110000 (the paper's 1100 cannot certify phi "
+                      "on this stand-in); toy1d 2000)");
+  auto* phi_batches =
+      cmd->add_option("--phi-batches", a->phi_batches, "N_s for phi (default 50; jackal 250)");
+  cmd->add_option("--out", a->out, "Output folder (created; results.json, report.html, ...)")
+      ->required();
+  cmd->add_option("--terrain", a->terrain,
+                  "jackal floor for data and executions: smooth, mixed (default), rough");
+  cmd->add_option("--max-iterations", a->max_iterations,
+                  "Planner iteration budget (default: the scenario's)");
+  cmd->add_option("--max-wall-time", a->max_wall_time_s,
+                  "Planner wall-time budget per plan, s (default: the scenario's)");
+  cmd->add_option("--threads", a->threads,
+                  "Certification sampling threads (results do not depend on it)")
       ->capture_default_str();
   cmd->add_option("--confidence", a->confidence, "psi per constant")->capture_default_str();
   cmd->add_option("--delta-u-radius", a->delta_u_radius,

@@ -46,8 +46,7 @@ inline std::optional<certificates::LedgerPolicy> LedgerPolicyOf(const LedgerArgs
   struct stat st;
   if (::stat(a.ledger.c_str(), &st) != 0) throw InputError("no such ledger file", a.ledger);
   return certificates::LedgerPolicy{certificates::ReadLedgerBytes(a.ledger), a.ledger,
-                                    a.require_first_attempt,
-                                    a.min_familywise_confidence};
+                                    a.require_first_attempt, a.min_familywise_confidence};
 }
 
 struct GateArgs {

@@ -27,13 +27,15 @@ void RunInspect(const std::string& dir) {
               b.dynamics->g_is_constant() ? " (constant g)" : "");
   std::printf("  disturbance  %s\n", b.disturbance->kind().c_str());
   std::string indices;
-  for (int i : b.metric->input_indices()) indices += (indices.empty() ? "" : ", ") + std::to_string(i);
+  for (int i : b.metric->input_indices())
+    indices += (indices.empty() ? "" : ", ") + std::to_string(i);
   std::printf("  metric       %s%s\n", b.metric->kind().c_str(),
               indices.empty() ? "" : (" of states [" + indices + "]").c_str());
   std::printf("  lambda       %.17g 1/s\n", b.lambda);
   std::string states;
   for (const auto& v : b.description.states) {
-    states += (states.empty() ? "" : ", ") + v.name + " [" + v.unit + (v.angle ? ", angle" : "") + "]";
+    states +=
+        (states.empty() ? "" : ", ") + v.name + " [" + v.unit + (v.angle ? ", angle" : "") + "]";
   }
   std::printf("  states       %s\n", states.c_str());
   std::printf("  orthogonality condition by construction: %s\n",
@@ -47,7 +49,8 @@ void RunInspect(const std::string& dir) {
 std::string NamedSystem(const std::string& dir) {
   const std::string path = dir + "/model.json";
   const nlohmann::json j = ParseBundleManifest(ReadFileBytes(path), path);
-  const nlohmann::json system = j.is_object() ? j.value("system", nlohmann::json()) : nlohmann::json();
+  const nlohmann::json system =
+      j.is_object() ? j.value("system", nlohmann::json()) : nlohmann::json();
   if (system.is_string()) return system.get<std::string>();
   if (system.is_object() && system.contains("name") && system["name"].is_string()) {
     return system["name"].get<std::string>();
@@ -61,8 +64,9 @@ void RunDescribe(const std::string& dir, const std::string& system_file) {
     const std::string name = NamedSystem(dir);
     const std::vector<std::string> known = TrueSystemNames();
     if (std::find(known.begin(), known.end(), name) == known.end()) {
-      throw InputError("the bundle names system '" + name + "', which is not built in: give its "
-                       "description with --system-file",
+      throw InputError("the bundle names system '" + name +
+                           "', which is not built in: give its "
+                           "description with --system-file",
                        dir + "/model.json: field 'system'");
     }
     d = MakeTrueSystem(name)->description();
@@ -90,8 +94,9 @@ void RegisterModelCommands(CLI::App& app) {
   auto* describe = model->add_subcommand(
       "describe", "Write a system description into a bundle's model.json (safed-model/2 -> /3)");
   describe->add_option("--model", *describe_dir, "Bundle folder (with model.json)")->required();
-  describe->add_option("--system-file", *system_file,
-                       "Description (safed-system/1; default: the built-in system the bundle names)");
+  describe->add_option(
+      "--system-file", *system_file,
+      "Description (safed-system/1; default: the built-in system the bundle names)");
   describe->callback([describe_dir, system_file] { RunDescribe(*describe_dir, *system_file); });
 }
 

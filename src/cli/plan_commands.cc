@@ -153,14 +153,13 @@ void RunPlan(const PlanArgs& args) {
   if (l.admitted) {
     std::printf("  certificate %s valid (joint confidence %s, expires %s)\n",
                 l.admitted->certificate.certificate_id.c_str(),
-                FormatDouble(l.admitted->joint_confidence).c_str(),
-                l.admitted->expires_at.c_str());
+                FormatDouble(l.admitted->joint_confidence).c_str(), l.admitted->expires_at.c_str());
   }
   std::printf("%s", r.summary.BriefReport().c_str());
   if (r.summary.status != PlanStatus::kSolved) {
-    throw CheckRefused(std::string("no plan (") + PlanStatusName(r.summary.status) + "): " +
-                           r.summary.reason,
-                       args.common.scenario);
+    throw CheckRefused(
+        std::string("no plan (") + PlanStatusName(r.summary.status) + "): " + r.summary.reason,
+        args.common.scenario);
   }
   const Plan& plan = *r.plan;
   double max_eta = 0.0;
@@ -175,13 +174,13 @@ void RunPlan(const PlanArgs& args) {
   }
   std::printf("\n");
   for (const DrawRegion& region : l.scenario.regions) {
-    std::printf("region '%s': %s of the plan's length, %s of the tree's nodes inside\n",
-                region.name.c_str(),
-                FormatDouble(PathFractionInRegion(l.scenario.workspace, region, plan.x_star)).c_str(),
-                plan.tree ? FormatDouble(FractionInRegion(l.scenario.workspace, region,
-                                                          plan.tree->states))
-                                .c_str()
-                          : "-");
+    std::printf(
+        "region '%s': %s of the plan's length, %s of the tree's nodes inside\n",
+        region.name.c_str(),
+        FormatDouble(PathFractionInRegion(l.scenario.workspace, region, plan.x_star)).c_str(),
+        plan.tree ? FormatDouble(FractionInRegion(l.scenario.workspace, region, plan.tree->states))
+                        .c_str()
+                  : "-");
   }
   if (!args.out.empty()) {
     WritePlan(args.out, plan);
@@ -243,7 +242,8 @@ nlohmann::json CheckPlanFile(const CheckArgs& args) {
   const CheckReport r = CheckFile(args).report;
   nlohmann::json failures = nlohmann::json::array();
   for (const CheckFinding& f : r.failures) {
-    failures.push_back({{"check", f.check}, {"index", f.index}, {"t_s", f.t_s}, {"message", f.message}});
+    failures.push_back(
+        {{"check", f.check}, {"index", f.index}, {"t_s", f.t_s}, {"message", f.message}});
   }
   return {{"passed", r.passed()},
           {"failures", failures},
@@ -282,8 +282,9 @@ void RegisterPlanCommands(CLI::App& app) {
       "exit 3 naming the failed check");
   check->add_option("plan", check_args->plan, "Plan file (safed-plan/3)")->required();
   AddCommonOptions(check, &check_args->common);
-  check->add_option("--refine", check_args->refine,
-                    "Fine RK4 steps per plan grid interval (default 8)")
+  check
+      ->add_option("--refine", check_args->refine,
+                   "Fine RK4 steps per plan grid interval (default 8)")
       ->check(CLI::Range(1, 1000));
   check->callback([check_args] { RunCheck(*check_args); });
   plan->callback([args, check] {

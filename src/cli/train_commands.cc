@@ -22,7 +22,8 @@ void RegisterTrainCommand(CLI::App& app) {
   };
   auto args = std::make_shared<Args>();
   cmd->add_option("--system", args->system, "System: crazyflie | jackal")->required();
-  cmd->add_option("--data", args->data, "Training CSV (jackal: smooth-floor data for f and the CCM)")
+  cmd->add_option("--data", args->data,
+                  "Training CSV (jackal: smooth-floor data for f and the CCM)")
       ->required();
   cmd->add_option("--disturbance-data", args->disturbance,
                   "CSV to train w on (default: --data; jackal: mixed-terrain data)");

@@ -118,8 +118,8 @@ CsvTable ParseCsv(std::string_view text, const std::string& source,
     }
     std::string detail;
     if (i < table.header.size() && i < expected_header->size()) {
-      detail = "column " + std::to_string(i + 1) + " is " + Quote(table.header[i]) +
-               ", expected " + Quote((*expected_header)[i]);
+      detail = "column " + std::to_string(i + 1) + " is " + Quote(table.header[i]) + ", expected " +
+               Quote((*expected_header)[i]);
     } else if (i < expected_header->size()) {
       detail = "missing column " + Quote((*expected_header)[i]);
     } else {
@@ -157,12 +157,12 @@ CsvTable ParseCsv(std::string_view text, const std::string& source,
         auto r = std::from_chars(first, first + fields[i].size(), parsed);
         const bool nonfinite = r.ec == std::errc() && r.ptr == first + fields[i].size();
         const bool out_of_range = r.ec == std::errc::result_out_of_range;
-        const char* kind = nonfinite      ? "non-finite value "
-                           : out_of_range ? "value out of range "
+        const char* kind = nonfinite           ? "non-finite value "
+                           : out_of_range      ? "value out of range "
                            : fields[i].empty() ? "empty field "
                                                : "non-numeric field ";
-        throw InputError(kind + Quote(fields[i]) + " in column " + std::to_string(i + 1) +
-                             " (" + table.header[i] + ")",
+        throw InputError(kind + Quote(fields[i]) + " in column " + std::to_string(i + 1) + " (" +
+                             table.header[i] + ")",
                          Where(source, line_no, col));
       }
       table.values.push_back(value);

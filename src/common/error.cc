@@ -66,8 +66,7 @@ std::string EscapeForTerminal(std::string_view text) {
   return out;
 }
 
-void AbortInvariant(const char* condition, const char* file, int line,
-                    const std::string& message) {
+void AbortInvariant(const char* condition, const char* file, int line, const std::string& message) {
   std::fprintf(stderr, "safed: internal error: invariant '%s' failed at %s:%d: %s\n", condition,
                file, line, message.c_str());
   std::abort();

@@ -47,7 +47,7 @@ std::string EscapeForTerminal(std::string_view text);
 }  // namespace safed
 
 // Aborts with a message for a broken internal invariant (never for user input).
-#define SAFED_CHECK(cond, msg)                                           \
-  do {                                                                   \
+#define SAFED_CHECK(cond, msg)                                            \
+  do {                                                                    \
     if (!(cond)) ::safed::AbortInvariant(#cond, __FILE__, __LINE__, msg); \
   } while (0)

@@ -9,8 +9,7 @@ namespace safed {
 
 std::string Sha256Hex(std::string_view bytes) {
   unsigned char digest[crypto_hash_sha256_BYTES];
-  crypto_hash_sha256(digest, reinterpret_cast<const unsigned char*>(bytes.data()),
-                     bytes.size());
+  crypto_hash_sha256(digest, reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size());
   static const char kHex[] = "0123456789abcdef";
   std::string hex(2 * sizeof(digest), '0');
   for (size_t i = 0; i < sizeof(digest); ++i) {

@@ -32,9 +32,9 @@ CcmController::CcmController(const Dynamics& dynamics, const Metric& metric,
       options_(options),
       solver_(metric, CheckedGeodesicOptions(options)) {
   if (!(lambda_ > 0) || !std::isfinite(lambda_)) {
-    throw InputError("contraction rate lambda must be positive and finite, got " +
-                         std::to_string(lambda_),
-                     "controller");
+    throw InputError(
+        "contraction rate lambda must be positive and finite, got " + std::to_string(lambda_),
+        "controller");
   }
   if (metric_.dim() != dynamics_.state_dim()) {
     throw InputError("metric has dimension " + std::to_string(metric_.dim()) +
@@ -56,7 +56,8 @@ CcmController::CcmController(const Dynamics& dynamics, const FlatMetric& metric,
                              const CcmControllerOptions& options)
     : CcmController(dynamics, metric, nullptr, lambda, options) {
   if (&gain.outputs() != dynamics.flat_outputs() || &metric.outputs() != &gain.outputs()) {
-    throw InputError("the flat gain and metric must be on the dynamics' own flat outputs", "controller");
+    throw InputError("the flat gain and metric must be on the dynamics' own flat outputs",
+                     "controller");
   }
   flat_gain_ = &gain;
   flat_metric_ = &metric;

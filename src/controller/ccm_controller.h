@@ -27,12 +27,12 @@ struct CcmControllerOptions {
 };
 
 struct ControlStep {
-  Eigen::VectorXd u;         // u* + u_fb (never clipped: leaving D_u is the caller's event)
-  FeedbackResult feedback;   // u_fb, whether the constraint was active, feasibility
-  double energy = 0.0;       // geodesic energy E (an upper bound of d(x*, x)^2)
+  Eigen::VectorXd u;        // u* + u_fb (never clipped: leaving D_u is the caller's event)
+  FeedbackResult feedback;  // u_fb, whether the constraint was active, feasibility
+  double energy = 0.0;      // geodesic energy E (an upper bound of d(x*, x)^2)
   GeodesicStatus geodesic_status = GeodesicStatus::kStraightLine;
   int geodesic_iterations = 0;
-  double distance() const;   // sqrt(energy) >= d(x*, x)
+  double distance() const;  // sqrt(energy) >= d(x*, x)
 };
 
 class CcmController {

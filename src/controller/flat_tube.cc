@@ -21,7 +21,8 @@ struct Roots {
 Roots SymmetricRoots(const Eigen::MatrixXd& p) {
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(p);
   if (es.info() != Eigen::Success || !(es.eigenvalues().minCoeff() > 0)) {
-    throw InputError("the Lyapunov matrix P must be symmetric positive definite", "impulse response");
+    throw InputError("the Lyapunov matrix P must be symmetric positive definite",
+                     "impulse response");
   }
   const Eigen::VectorXd s = es.eigenvalues().cwiseSqrt();
   return {es.eigenvectors() * s.asDiagonal() * es.eigenvectors().transpose(),
@@ -38,7 +39,9 @@ double AbsLineIntegral(double y0, double d, double h) {
 
 double ContractionC1(const Eigen::MatrixXd& a, const Roots& r, double lambda) {
   const Eigen::MatrixXd s = r.inv_half * a.transpose() * r.half + r.half * a * r.inv_half;
-  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (s + s.transpose())).eigenvalues().maxCoeff() +
+  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (s + s.transpose()))
+             .eigenvalues()
+             .maxCoeff() +
          2 * lambda;
 }
 
@@ -73,14 +76,16 @@ Eigen::MatrixXd ImpulseResponseL1(const Eigen::MatrixXd& a, const Eigen::MatrixX
   const double rho = std::max(0.0, std::expm1(a_norm * h) / a_norm - h - 0.5 * a_norm * h * h);
   const double rho_max = std::max(0.0, std::expm1(a_norm * h) - a_norm * h);
   const double horizon = std::log(1e6) / lambda;  // the tail is then <= 1e-6 value / lambda
-  const long steps = per_block * static_cast<long>(std::ceil(horizon / h / static_cast<double>(per_block)));
+  const long steps =
+      per_block * static_cast<long>(std::ceil(horizon / h / static_cast<double>(per_block)));
   const Eigen::MatrixXd step = (a * h).exp(), ca = c * a;
   const Eigen::VectorXd c_norm = c.rowwise().norm();
   const Eigen::Index outs = c.rows();
   Eigen::MatrixXd phi = Eigen::MatrixXd::Identity(n, n), sum = Eigen::MatrixXd::Zero(outs, n);
   // Block maxima M_k over [k T, (k + 1) T]; the sum T (2 M_0 + sum_k max(M_k, M_k+1)) (one M_0
   // more than the bound needs: conservative).
-  Eigen::MatrixXd block_max = Eigen::MatrixXd::Zero(outs, n), previous = Eigen::MatrixXd::Zero(outs, n);
+  Eigen::MatrixXd block_max = Eigen::MatrixXd::Zero(outs, n),
+                  previous = Eigen::MatrixXd::Zero(outs, n);
   if (block_sum) block_sum->setZero(outs, n);
   for (long k = 0; k < steps; ++k) {
     const Eigen::MatrixXd y = c * phi, dy = ca * phi;
@@ -90,9 +95,11 @@ Eigen::MatrixXd ImpulseResponseL1(const Eigen::MatrixXd& a, const Eigen::MatrixX
     }
     sum += remainder * rho;
     if (block_sum) {
-      block_max = block_max.cwiseMax((y.cwiseAbs().cwiseMax((y + h * dy).cwiseAbs())) + remainder * rho_max);
+      block_max = block_max.cwiseMax((y.cwiseAbs().cwiseMax((y + h * dy).cwiseAbs())) +
+                                     remainder * rho_max);
       if ((k + 1) % per_block == 0) {
-        *block_sum += block_s * (k + 1 == per_block ? Eigen::MatrixXd(2 * block_max) : previous.cwiseMax(block_max));
+        *block_sum += block_s * (k + 1 == per_block ? Eigen::MatrixXd(2 * block_max)
+                                                    : previous.cwiseMax(block_max));
         previous = block_max;
         block_max.setZero();
       }
@@ -104,7 +111,8 @@ Eigen::MatrixXd ImpulseResponseL1(const Eigen::MatrixXd& a, const Eigen::MatrixX
   const Eigen::VectorXd tail_col = (r.half * phi).colwise().norm().transpose();
   const Eigen::MatrixXd tail = value_row * tail_col.transpose();
   if (block_sum) {  // the tail's blocks, from its envelope (and the last block's neighbour)
-    *block_sum += block_s * previous.cwiseMax(tail) + block_s * tail / -std::expm1(-lambda * block_s);
+    *block_sum +=
+        block_s * previous.cwiseMax(tail) + block_s * tail / -std::expm1(-lambda * block_s);
   }
   return sum + tail / lambda;
 }
@@ -120,8 +128,9 @@ namespace {
 // most a + |K B| |delta| with a = sup |(d/dt N(x)) u_c| + sup |(d/dt N(x*)) u*| +
 // sup |K A_cl e| (the box's own output K A_cl) + |K| D, so |delta| <= T (I - T |K B|)^-1 a.
 // Infinite when T |K B| is not a contraction.
-Eigen::VectorXd HoldMismatch(const FlatFeedbackGain& gain, const FlatTube& t, const Eigen::VectorXd& w_sup,
-                             const Eigen::VectorXd& u_nominal, const CoordinateBox& x_box) {
+Eigen::VectorXd HoldMismatch(const FlatFeedbackGain& gain, const FlatTube& t,
+                             const Eigen::VectorXd& w_sup, const Eigen::VectorXd& u_nominal,
+                             const CoordinateBox& x_box) {
   const FlatOutputs& f = gain.outputs();
   const int m = f.input_dim();
   const double period = gain.sampling().control_period_s;
@@ -141,9 +150,9 @@ Eigen::VectorXd HoldMismatch(const FlatFeedbackGain& gain, const FlatTube& t, co
 // The mismatch is a sawtooth, |delta(t)| <= r (t - t_c) with r = hold / T: over each hold
 // period its integral is r T^2 / 2, so its response is at most the block sum (each period
 // within two blocks of length T) times r T / 2 = hold / 2.
-void BoxFromResponse(const FlatFeedbackGain& gain, const Eigen::MatrixXd& l1, const Eigen::MatrixXd& blocks,
-                     const Eigen::VectorXd& hold, const Eigen::VectorXd& u_nominal,
-                     const CoordinateBox& x_box, FlatTube* t) {
+void BoxFromResponse(const FlatFeedbackGain& gain, const Eigen::MatrixXd& l1,
+                     const Eigen::MatrixXd& blocks, const Eigen::VectorXd& hold,
+                     const Eigen::VectorXd& u_nominal, const CoordinateBox& x_box, FlatTube* t) {
   const FlatOutputs& flat = gain.outputs();
   const int n = flat.state_dim(), m = flat.input_dim();
   Eigen::VectorXd h = l1 * t->disturbance;
@@ -154,7 +163,8 @@ void BoxFromResponse(const FlatFeedbackGain& gain, const Eigen::MatrixXd& l1, co
   TubeProjections& pr = t->projections;
   pr.flat_input = t->nu_half_widths;
   pr.state = flat.StateHalfWidths(t->z_half_widths, x_box);
-  pr.input = flat.InputHalfWidths(t->nu_half_widths, pr.state, x_box.lower, x_box.upper, u_nominal, x_box);
+  pr.input =
+      flat.InputHalfWidths(t->nu_half_widths, pr.state, x_box.lower, x_box.upper, u_nominal, x_box);
 }
 
 }  // namespace
@@ -176,8 +186,8 @@ FlatTube FlatTubeBounds(const FlatFeedbackGain& gain, const FlatMetric& metric, 
   outputs << Eigen::MatrixXd::Identity(n, n), gain.k(), gain.k() * gain.ClosedLoop();
   const double period = gain.sampling().control_period_s;
   Eigen::MatrixXd blocks;
-  const Eigen::MatrixXd l1 =
-      ImpulseResponseL1(gain.ClosedLoop(), outputs, metric.p(), lambda, period, period > 0 ? &blocks : nullptr);
+  const Eigen::MatrixXd l1 = ImpulseResponseL1(gain.ClosedLoop(), outputs, metric.p(), lambda,
+                                               period, period > 0 ? &blocks : nullptr);
   const Eigen::VectorXd u_box_abs = u_box.lower.cwiseAbs().cwiseMax(u_box.upper.cwiseAbs());
   const Eigen::VectorXd& u_nominal =
       gain.sampling().nominal_input_abs.size() ? gain.sampling().nominal_input_abs : u_box_abs;
@@ -203,8 +213,9 @@ FlatTube FlatTubeBounds(const FlatFeedbackGain& gain, const FlatMetric& metric, 
   pr.position = std::sqrt(pos2);
   pr.feedback_norm = pr.input.norm();
   const double s_min = flat.DzSigmaMin(x_box);
-  t.lambda_min_m = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(metric.p()).eigenvalues().minCoeff() *
-                   s_min * s_min;
+  t.lambda_min_m =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(metric.p()).eigenvalues().minCoeff() * s_min *
+      s_min;
   t.delta_u = flat.FeedbackLipschitz(gain.k().operatorNorm(), u_box_abs, x_box);
   return t;
 }

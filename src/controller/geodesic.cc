@@ -5,9 +5,9 @@
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
 
-#include <algorithm>
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -78,7 +78,7 @@ class GeodesicNlp final : public Ipopt::TNLP {
       double at0 = 0.0, at1 = 0.0;
       for (int j = 0; j < p_; ++j) {
         at0 += (j % 2 == 0 ? 1.0 : -1.0) * c(i, j);  // T_j(-1) = (-1)^j
-        at1 += c(i, j);                                // T_j(1) = 1
+        at1 += c(i, j);                              // T_j(1) = 1
       }
       g[i] = at0;
       g[n_ + i] = at1;
@@ -155,13 +155,15 @@ void ClenshawCurtis(int n_intervals, Eigen::VectorXd* nodes, Eigen::VectorXd* we
   if (n % 2 == 0) {
     (*weights)[0] = (*weights)[n] = 1.0 / (nn - 1.0);
     for (int k = 1; k < n / 2; ++k) {
-      for (int i = 1; i < n; ++i) v[i - 1] -= 2.0 * std::cos(2.0 * k * kPi * i / n) / (4.0 * k * k - 1.0);
+      for (int i = 1; i < n; ++i)
+        v[i - 1] -= 2.0 * std::cos(2.0 * k * kPi * i / n) / (4.0 * k * k - 1.0);
     }
     for (int i = 1; i < n; ++i) v[i - 1] -= std::cos(n * kPi * i / n) / (nn - 1.0);
   } else {
     (*weights)[0] = (*weights)[n] = 1.0 / nn;
     for (int k = 1; k <= (n - 1) / 2; ++k) {
-      for (int i = 1; i < n; ++i) v[i - 1] -= 2.0 * std::cos(2.0 * k * kPi * i / n) / (4.0 * k * k - 1.0);
+      for (int i = 1; i < n; ++i)
+        v[i - 1] -= 2.0 * std::cos(2.0 * k * kPi * i / n) / (4.0 * k * k - 1.0);
     }
   }
   for (int i = 1; i < n; ++i) (*weights)[i] = 2.0 * v[i - 1] / n;
@@ -215,10 +217,10 @@ double Geodesic::distance() const { return std::sqrt(energy); }
 
 struct GeodesicSolver::Work {
   Eigen::LLT<Eigen::MatrixXd> node, start, end;  // W at an interior node, W(x*), W(x)
-  Eigen::MatrixXd tangents;  // n x K, of the last FixedEndEnergy
-  Eigen::MatrixXd mv;        // n x K: M(gamma) gamma_s at the nodes, of the last FixedEndEnergy
-  MetricBatch first;         // the straight line's K nodes, then the warm start's interior
-  MetricBatch iterate;       // a trial curve's K - 2 interior nodes
+  Eigen::MatrixXd tangents;                      // n x K, of the last FixedEndEnergy
+  Eigen::MatrixXd mv;   // n x K: M(gamma) gamma_s at the nodes, of the last FixedEndEnergy
+  MetricBatch first;    // the straight line's K nodes, then the warm start's interior
+  MetricBatch iterate;  // a trial curve's K - 2 interior nodes
 };
 
 GeodesicSolver::GeodesicSolver(const Metric& metric, const GeodesicOptions& options)
@@ -275,7 +277,8 @@ Eigen::MatrixXd GeodesicSolver::StraightLine(const Eigen::VectorXd& x_star,
   return c;
 }
 
-Eigen::MatrixXd GeodesicSolver::Expand(const Eigen::VectorXd& z, const Eigen::MatrixXd& line) const {
+Eigen::MatrixXd GeodesicSolver::Expand(const Eigen::VectorXd& z,
+                                       const Eigen::MatrixXd& line) const {
   const Eigen::Index n = line.rows();
   Eigen::MatrixXd c = line;
   for (int j = 2; j <= options_.degree; ++j) {
@@ -325,8 +328,8 @@ double GeodesicSolver::Energy(const Eigen::MatrixXd& c, Eigen::MatrixXd* gradien
   return energy;
 }
 
-double GeodesicSolver::FixedEndEnergy(const Eigen::MatrixXd& c, const MetricBatch& batch,
-                                      int first, Work* work) const {
+double GeodesicSolver::FixedEndEnergy(const Eigen::MatrixXd& c, const MetricBatch& batch, int first,
+                                      Work* work) const {
   const int k_last = options_.num_nodes - 1;
   work->tangents.noalias() = c * dbasis_;
   work->mv.resize(c.rows(), options_.num_nodes);
@@ -370,8 +373,7 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
   const int n = metric_.dim(), k_nodes = options_.num_nodes;
   if (x_star.size() != n || x.size() != n) {
     throw InputError("the endpoints have " + std::to_string(x_star.size()) + " and " +
-                         std::to_string(x.size()) + " coordinates, the metric " +
-                         std::to_string(n),
+                         std::to_string(x.size()) + " coordinates, the metric " + std::to_string(n),
                      "geodesic");
   }
   const Eigen::MatrixXd line = StraightLine(x_star, x);
@@ -400,10 +402,9 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
   // One batch: the straight line's K nodes (ends exact), then the warm start's interior.
   const int interior_columns = static_cast<int>(line.cols()) - 2;
   const Eigen::Index nf = static_cast<Eigen::Index>(n) * interior_columns;
-  const bool warm = warm_start != nullptr && interior_columns > 0 &&
-                    warm_start->coefficients.rows() == n &&
-                    warm_start->coefficients.cols() == line.cols() &&
-                    warm_start->coefficients.allFinite();
+  const bool warm =
+      warm_start != nullptr && interior_columns > 0 && warm_start->coefficients.rows() == n &&
+      warm_start->coefficients.cols() == line.cols() && warm_start->coefficients.allFinite();
   Eigen::MatrixXd c_warm;
   Eigen::MatrixXd points(n, warm ? 2 * k_nodes - 2 : k_nodes);
   points.leftCols(k_nodes) = line * basis_;
@@ -573,10 +574,9 @@ Eigen::MatrixXd GeodesicSolver::SolveQuasiNewton(const Eigen::MatrixXd& line, co
   return Expand(z, line);
 }
 
-Eigen::MatrixXd GeodesicSolver::SolveIpopt(const Eigen::VectorXd& x_star,
-                                           const Eigen::VectorXd& x, const Eigen::MatrixXd& line,
-                                           const Start& start, Work* work,
-                                           Geodesic* result) const {
+Eigen::MatrixXd GeodesicSolver::SolveIpopt(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x,
+                                           const Eigen::MatrixXd& line, const Start& start,
+                                           Work* work, Geodesic* result) const {
   const int n = static_cast<int>(line.rows()), k_nodes = options_.num_nodes;
   Ipopt::ApplicationReturnStatus status;
   Ipopt::SmartPtr<GeodesicNlp> nlp;
@@ -595,14 +595,15 @@ Eigen::MatrixXd GeodesicSolver::SolveIpopt(const Eigen::VectorXd& x_star,
     app->Options()->SetStringValue("jac_c_constant", "yes");
     nlp = new GeodesicNlp(*this, n, static_cast<int>(line.cols()), x_star, x, start.c);
     status = app->Initialize();
-    if (status == Ipopt::Solve_Succeeded) status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
+    if (status == Ipopt::Solve_Succeeded)
+      status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
     const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
     result->iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
   }
-  const bool usable = (status == Ipopt::Solve_Succeeded ||
-                       status == Ipopt::Solved_To_Acceptable_Level ||
-                       status == Ipopt::Maximum_Iterations_Exceeded) &&
-                      nlp->solution().size() == line.size() && nlp->solution().allFinite();
+  const bool usable =
+      (status == Ipopt::Solve_Succeeded || status == Ipopt::Solved_To_Acceptable_Level ||
+       status == Ipopt::Maximum_Iterations_Exceeded) &&
+      nlp->solution().size() == line.size() && nlp->solution().allFinite();
   if (!usable) {
     result->status = GeodesicStatus::kFallback;
     result->message = "Ipopt status " + std::to_string(static_cast<int>(status));
@@ -610,10 +611,10 @@ Eigen::MatrixXd GeodesicSolver::SolveIpopt(const Eigen::VectorXd& x_star,
   }
   // Refit the ends exactly (c_0 and c_1 from the interior coefficients) and evaluate.
   const Eigen::MatrixXd& solution = nlp->solution();
-  const Eigen::MatrixXd c = Expand(
-      Eigen::Map<const Eigen::VectorXd>(solution.rightCols(line.cols() - 2).data(),
-                                        n * (line.cols() - 2)),
-      line);
+  const Eigen::MatrixXd c =
+      Expand(Eigen::Map<const Eigen::VectorXd>(solution.rightCols(line.cols() - 2).data(),
+                                               n * (line.cols() - 2)),
+             line);
   metric_.WBatch(c * basis_.middleCols(1, k_nodes - 2), &work->iterate);
   const double energy = FixedEndEnergy(c, work->iterate, 0, work);
   if (!(energy <= result->straight_line_energy)) {

@@ -50,8 +50,8 @@ enum class GeodesicMethod { kQuasiNewton, kIpopt };
 const char* GeodesicMethodName(GeodesicMethod method);
 
 struct GeodesicOptions {
-  int degree = 5;        // D, Chebyshev degree
-  int num_nodes = 11;    // K >= D + 1 Chebyshev-Gauss-Lobatto nodes
+  int degree = 5;      // D, Chebyshev degree
+  int num_nodes = 11;  // K >= D + 1 Chebyshev-Gauss-Lobatto nodes
   GeodesicMethod method = GeodesicMethod::kQuasiNewton;
   int max_iterations = 20;  // accepted quasi-Newton steps (kIpopt: Ipopt's max_iter)
   // kQuasiNewton: stop when the predicted decrease of the quadratic model,

@@ -22,12 +22,14 @@ bool TubeConstants::IsValid(std::string* error) const {
     if (!std::isfinite(v)) return fail("tube constants must be finite");
   }
   if (!(lambda > 0)) return fail("lambda must be > 0, got " + std::to_string(lambda));
-  if (!(lambda_min_m > 0)) return fail("lambda_min(M) must be > 0, got " + std::to_string(lambda_min_m));
+  if (!(lambda_min_m > 0))
+    return fail("lambda_min(M) must be > 0, got " + std::to_string(lambda_min_m));
   if (phi < 0 || l_theta_w < 0 || delta_u < 0) {
     return fail("phi, L_Thetaw and delta_u must be >= 0");
   }
   if (!(delta_u_radius > 0)) {
-    return fail("delta_u_radius must be > 0 (infinity: no limit), got " + std::to_string(delta_u_radius));
+    return fail("delta_u_radius must be > 0 (infinity: no limit), got " +
+                std::to_string(delta_u_radius));
   }
   if (stationary && (!projections || projections->flat_input.size() == 0)) {
     return fail("a stationary tube needs its projections with flat_input");
@@ -50,15 +52,19 @@ double MaxMNormOverBox(const Eigen::MatrixXd& m, const Eigen::VectorXd& half_wid
     // it the tube: the planner refuses that candidate, the checker and execution report it.
     if (!std::isfinite(v)) return std::numeric_limits<double>::quiet_NaN();
     if (v < 0) {
-      throw InputError("disturbance half-width " + std::to_string(i) + " must be >= 0, got " +
-                       std::to_string(v), "tube disturbance term");
+      throw InputError(
+          "disturbance half-width " + std::to_string(i) + " must be >= 0, got " + std::to_string(v),
+          "tube disturbance term");
     }
     if (v > 0) active.push_back(i);
   }
   constexpr std::size_t kMaxActive = 24;
   if (active.size() > kMaxActive) {
-    throw InputError(std::to_string(active.size()) + " disturbed components; the exact box supremum enumerates 2^(k-1) vertices and is limited to k <= " +
-                     std::to_string(kMaxActive), "tube disturbance term");
+    throw InputError(std::to_string(active.size()) +
+                         " disturbed components; the exact box supremum enumerates 2^(k-1) "
+                         "vertices and is limited to k <= " +
+                         std::to_string(kMaxActive),
+                     "tube disturbance term");
   }
   Eigen::VectorXd s = Eigen::VectorXd::Ones(n);
   if (signs) *signs = s;
@@ -112,8 +118,7 @@ double TubeDisturbanceTerm(const Metric& metric, const DisturbanceBound& w,
 }
 
 bool DisturbanceTermIsConstant(const Metric& metric, const DisturbanceBound& w) {
-  return w.is_constant() &&
-         (metric.is_constant() || metric.planar_frame().has_value());
+  return w.is_constant() && (metric.is_constant() || metric.planar_frame().has_value());
 }
 
 double TubeGrowthRate(const TubeConstants& c) {
@@ -125,8 +130,7 @@ double TubeGrowthRate(const TubeConstants& c) {
 std::vector<double> IntegrateTube(const std::vector<double>& times_s,
                                   const std::vector<double>& disturbance_terms, double eta0,
                                   const TubeConstants& c) {
-  SAFED_CHECK(times_s.size() == disturbance_terms.size() && !times_s.empty(),
-              "tube grid sizes");
+  SAFED_CHECK(times_s.size() == disturbance_terms.size() && !times_s.empty(), "tube grid sizes");
   const double a = TubeGrowthRate(c);
   std::vector<double> eta(times_s.size());
   eta[0] = eta0;
@@ -177,8 +181,11 @@ double StateHalfWidth(double eta, const TubeConstants& c, Eigen::Index k) {
 double InitialEta(double eta0, const TubeConstants& c) {
   if (!c.stationary) return eta0;
   if (eta0 != 0.0) {
-    throw InputError("the flat controller's tube holds for runs that start on the nominal: eta0 "
-                     "must be 0, got " + std::to_string(eta0), "eta0");
+    throw InputError(
+        "the flat controller's tube holds for runs that start on the nominal: eta0 "
+        "must be 0, got " +
+            std::to_string(eta0),
+        "eta0");
   }
   return 1.0;
 }

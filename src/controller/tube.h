@@ -4,7 +4,8 @@
 //   eta' = -lambda eta + b(x*, u*) + L_Thetaw (1 + delta_u / sqrt(lambda_min(M))) eta,
 //
 // b the disturbance term (below: the bound of ||Theta d|| over |d| <= w + phi; the paper
-// writes ||Theta(x*)(w(x*, u*) + phi 1)||), where eta(t) >= d(x(t), x*(t)) is a Riemannian distance, and
+// writes ||Theta(x*)(w(x*, u*) + phi 1)||), where eta(t) >= d(x(t), x*(t)) is a Riemannian
+// distance, and
 //   ||x1 - x2|| <= d(x1, x2) / sqrt(lambda_min(M))      (M >= lambda_min I along the geodesic)
 // converts it to a Euclidean radius. The text divides by lambda_min(M) without the root, which
 // is only conservative when lambda_min(M) <= 1; the root is used everywhere here.
@@ -63,10 +64,9 @@ struct TubeConstants {
   bool stationary = false;
   bool IsValid(std::string* error) const;
   bool operator==(const TubeConstants& o) const {
-    return lambda == o.lambda && phi == o.phi && l_theta_w == o.l_theta_w &&
-           delta_u == o.delta_u && lambda_min_m == o.lambda_min_m &&
-           delta_u_radius == o.delta_u_radius && projections == o.projections &&
-           stationary == o.stationary;
+    return lambda == o.lambda && phi == o.phi && l_theta_w == o.l_theta_w && delta_u == o.delta_u &&
+           lambda_min_m == o.lambda_min_m && delta_u_radius == o.delta_u_radius &&
+           projections == o.projections && stationary == o.stationary;
   }
 };
 

@@ -16,7 +16,8 @@ constexpr double kMaxStep_s = 0.005;  // RK4 step of the nominal between grid po
 
 std::string Show(double v) { return std::isfinite(v) ? FormatDouble(v) : std::to_string(v); }
 
-Eigen::VectorXd Rk4(const Dynamics& d, Eigen::VectorXd x, const Eigen::VectorXd& u, double duration_s) {
+Eigen::VectorXd Rk4(const Dynamics& d, Eigen::VectorXd x, const Eigen::VectorXd& u,
+                    double duration_s) {
   const int steps = static_cast<int>(std::ceil(duration_s / kMaxStep_s));
   const double h = steps > 0 ? duration_s / steps : 0.0;
   for (int s = 0; s < steps; ++s) {
@@ -30,31 +31,39 @@ Eigen::VectorXd Rk4(const Dynamics& d, Eigen::VectorXd x, const Eigen::VectorXd&
 void CheckPlan(const ModelBundle& model, const MonitoredPlan& p) {
   const std::string where = "monitored plan";
   const auto n = static_cast<Eigen::Index>(p.t_s.size());
-  if (n < 1 || p.x_star.rows() != n || p.u_star.rows() != n || static_cast<Eigen::Index>(p.eta.size()) != n) {
-    throw InputError("t_s, x_star, u_star and eta must have the same number of points (at least 1)", where);
+  if (n < 1 || p.x_star.rows() != n || p.u_star.rows() != n ||
+      static_cast<Eigen::Index>(p.eta.size()) != n) {
+    throw InputError("t_s, x_star, u_star and eta must have the same number of points (at least 1)",
+                     where);
   }
   if (p.x_star.cols() != model.nx || p.u_star.cols() != model.nu) {
     throw InputError("x_star must have " + std::to_string(model.nx) + " columns and u_star " +
                          std::to_string(model.nu) + " (the model's), they have " +
-                         std::to_string(p.x_star.cols()) + " and " + std::to_string(p.u_star.cols()),
+                         std::to_string(p.x_star.cols()) + " and " +
+                         std::to_string(p.u_star.cols()),
                      where);
   }
   for (Eigen::Index i = 0; i < n; ++i) {
     if (!(i == 0 ? p.t_s[0] == 0.0 : p.t_s[i] > p.t_s[i - 1]) || !std::isfinite(p.t_s[i])) {
-      throw InputError("t_s must increase from 0, t_s[" + std::to_string(i) + "] = " + Show(p.t_s[i]), where);
+      throw InputError(
+          "t_s must increase from 0, t_s[" + std::to_string(i) + "] = " + Show(p.t_s[i]), where);
     }
     if (!(p.eta[i] >= 0) || !std::isfinite(p.eta[i])) {
-      throw InputError("eta[" + std::to_string(i) + "] = " + Show(p.eta[i]) + " must be finite and >= 0", where);
+      throw InputError(
+          "eta[" + std::to_string(i) + "] = " + Show(p.eta[i]) + " must be finite and >= 0", where);
     }
   }
   std::string why;
   if (!p.tube.IsValid(&why)) throw InputError("tube: " + why, where);
-  if (p.tube.stationary && !p.tube.projections) throw InputError("a stationary tube needs projections", where);
+  if (p.tube.stationary && !p.tube.projections)
+    throw InputError("a stationary tube needs projections", where);
   if (p.tube.projections && (p.tube.projections->state.size() != model.nx ||
                              p.tube.projections->input.size() != model.nu)) {
-    throw InputError("the tube's projections are for " + std::to_string(p.tube.projections->state.size()) +
-                         " states and " + std::to_string(p.tube.projections->input.size()) +
-                         " inputs, the model has " + std::to_string(model.nx) + " and " + std::to_string(model.nu),
+    throw InputError("the tube's projections are for " +
+                         std::to_string(p.tube.projections->state.size()) + " states and " +
+                         std::to_string(p.tube.projections->input.size()) +
+                         " inputs, the model has " + std::to_string(model.nx) + " and " +
+                         std::to_string(model.nu),
                      where);
   }
 }
@@ -77,20 +86,23 @@ std::unique_ptr<CcmController> MakeController(const ModelBundle& model, const Tu
     return std::make_unique<CcmController>(*model.dynamics, *model.flat_metric, *model.flat_gain,
                                            tube.lambda, options);
   }
-  return std::make_unique<CcmController>(*model.dynamics, *model.metric, model.gain.get(), tube.lambda,
-                                         options);
+  return std::make_unique<CcmController>(*model.dynamics, *model.metric, model.gain.get(),
+                                         tube.lambda, options);
 }
 
-TubeMonitor::TubeMonitor(const ModelBundle& model, MonitoredPlan plan, const CcmControllerOptions& options)
+TubeMonitor::TubeMonitor(const ModelBundle& model, MonitoredPlan plan,
+                         const CcmControllerOptions& options)
     : model_(model), plan_(std::move(plan)) {
   CheckPlan(model_, plan_);
   controller_ = MakeController(model_, plan_.tube, options);
 }
 
 TubeReading TubeMonitor::Check(double t_s, const Eigen::VectorXd& x) {
-  if (!(t_s >= 0) || !std::isfinite(t_s)) throw InputError("t must be finite and >= 0, got " + Show(t_s), "tube monitor");
+  if (!(t_s >= 0) || !std::isfinite(t_s))
+    throw InputError("t must be finite and >= 0, got " + Show(t_s), "tube monitor");
   if (x.size() != model_.nx) {
-    throw InputError("the state has " + std::to_string(x.size()) + " entries, the model " + std::to_string(model_.nx),
+    throw InputError("the state has " + std::to_string(x.size()) + " entries, the model " +
+                         std::to_string(model_.nx),
                      "tube monitor");
   }
   TubeReading r;
@@ -103,9 +115,11 @@ TubeReading TubeMonitor::Check(double t_s, const Eigen::VectorXd& x) {
     r.u_star = plan_.u_star.row(last).transpose();
     r.eta = plan_.eta.back();
   } else {
-    const auto i = static_cast<Eigen::Index>(std::upper_bound(t.begin(), t.end(), snapped) - t.begin()) - 1;
+    const auto i =
+        static_cast<Eigen::Index>(std::upper_bound(t.begin(), t.end(), snapped) - t.begin()) - 1;
     r.u_star = plan_.u_star.row(i).transpose();
-    r.x_star = Rk4(*model_.dynamics, plan_.x_star.row(i).transpose(), r.u_star, std::max(t_s - t[i], 0.0));
+    r.x_star =
+        Rk4(*model_.dynamics, plan_.x_star.row(i).transpose(), r.u_star, std::max(t_s - t[i], 0.0));
     r.eta = std::max(plan_.eta[i], plan_.eta[i + 1]);
   }
   if (!x.allFinite()) {  // no distance to a state that is not a number: outside
@@ -116,12 +130,13 @@ TubeReading TubeMonitor::Check(double t_s, const Eigen::VectorXd& x) {
   }
   const ControlStep step = controller_->Compute(r.x_star, r.u_star, x);
   r.u = step.u;
-  r.distance = plan_.tube.stationary ? BoxDistance(*plan_.tube.projections, x - r.x_star) : step.distance();
+  r.distance =
+      plan_.tube.stationary ? BoxDistance(*plan_.tube.projections, x - r.x_star) : step.distance();
   // Past the plan's end no tube is certified: outside, whatever the distance.
   r.inside = r.distance <= r.eta && !r.past_end;
   r.margin = !std::isfinite(r.distance) ? -kInf
-             : r.eta > 0           ? 1.0 - r.distance / r.eta
-             : (r.distance > 0 ? -kInf : 1.0);
+             : r.eta > 0                ? 1.0 - r.distance / r.eta
+                                        : (r.distance > 0 ? -kInf : 1.0);
   return r;
 }
 

@@ -68,7 +68,8 @@ class TubeMonitor {
   // Throws InputError naming the member when the plan's sizes (or its tube's projections) do
   // not match the model, its grid is not increasing from 0, an eta is negative or not finite,
   // or the tube is invalid (a stationary tube needs projections).
-  TubeMonitor(const ModelBundle& model, MonitoredPlan plan, const CcmControllerOptions& options = {});
+  TubeMonitor(const ModelBundle& model, MonitoredPlan plan,
+              const CcmControllerOptions& options = {});
   // Throws InputError for a negative or non-finite t or an x of the wrong size.
   TubeReading Check(double t_s, const Eigen::VectorXd& x);
   const MonitoredPlan& plan() const { return plan_; }

@@ -70,7 +70,8 @@ TubeProjections ExactTubeProjections(const Metric& metric, const LinearFeedbackG
                      where);
   }
   for (int k : position_indices) {
-    if (k < 0 || k >= n) throw InputError("position index " + std::to_string(k) + " outside the state", where);
+    if (k < 0 || k >= n)
+      throw InputError("position index " + std::to_string(k) + " outside the state", where);
   }
   // P: W at theta = 0 (W itself for a constant metric).
   const Eigen::MatrixXd p = metric.W(Eigen::VectorXd::Zero(n));
@@ -83,10 +84,11 @@ TubeProjections ExactTubeProjections(const Metric& metric, const LinearFeedbackG
     std::sort(sorted.begin(), sorted.end());
     std::sort(want.begin(), want.end());
     if (sorted != want) {
-      throw InputError("a rotation-invariant metric's projections need the workspace positions "
-                       "to be its plane (" + std::to_string(frame->px) + ", " +
-                           std::to_string(frame->py) + ")",
-                       where);
+      throw InputError(
+          "a rotation-invariant metric's projections need the workspace positions "
+          "to be its plane (" +
+              std::to_string(frame->px) + ", " + std::to_string(frame->py) + ")",
+          where);
     }
     t.position = plane;
   } else {
@@ -117,10 +119,9 @@ double DisturbanceTermOverBox(const Metric& metric, const DisturbanceBound& w,
 }
 
 TubeStepResult TubeStepOverSet(const Metric& metric, const DisturbanceBound& w,
-                               const TubeConstants& c,
-                               const Eigen::VectorXd& x_a, const Eigen::VectorXd& x_b,
-                               const Eigen::VectorXd& bow, const Eigen::VectorXd& u_star,
-                               double eta_start, double h) {
+                               const TubeConstants& c, const Eigen::VectorXd& x_a,
+                               const Eigen::VectorXd& x_b, const Eigen::VectorXd& bow,
+                               const Eigen::VectorXd& u_star, double eta_start, double h) {
   SAFED_CHECK(c.projections.has_value(), "TubeStepOverSet needs the tube's projections");
   const TubeProjections& proj = *c.projections;
   TubeStepResult r;
@@ -135,9 +136,9 @@ TubeStepResult TubeStepOverSet(const Metric& metric, const DisturbanceBound& w,
   double radius = eta_start;
   constexpr int kMaxIterations = 30;
   for (r.iterations = 1; r.iterations <= kMaxIterations; ++r.iterations) {
-    const double b = DisturbanceTermOverBox(metric, w, lo - radius * proj.state,
-                                            hi + radius * proj.state, u_star - radius * proj.input,
-                                            u_star + radius * proj.input, c.phi);
+    const double b =
+        DisturbanceTermOverBox(metric, w, lo - radius * proj.state, hi + radius * proj.state,
+                               u_star - radius * proj.input, u_star + radius * proj.input, c.phi);
     if (!std::isfinite(b)) return r;
     // eta' = -lambda eta + b from eta_start: monotone towards b / lambda.
     const double end = TubeClosedForm(eta_start, b, h, c);

@@ -29,7 +29,6 @@
 
 namespace safed {
 
-
 // Exact projections (above). Throws InputError when the metric is neither constant nor
 // rotation-invariant, when the gain's sizes differ from the metric's, or when a
 // rotation-invariant metric's plane is not the position indices.
@@ -42,22 +41,20 @@ TubeProjections ExactTubeProjections(const Metric& metric, const LinearFeedbackG
 // NaN when w's bound is not finite.
 double DisturbanceTermOverBox(const Metric& metric, const DisturbanceBound& w,
                               const Eigen::VectorXd& x_lo, const Eigen::VectorXd& x_hi,
-                              const Eigen::VectorXd& u_lo, const Eigen::VectorXd& u_hi,
-                              double phi);
+                              const Eigen::VectorXd& u_lo, const Eigen::VectorXd& u_hi, double phi);
 
 // One step of the tube over its set: nominal from x_a to x_b (with `bow`, per coordinate, the
 // nominal's largest excursion from the chord, >= 0), nominal input u_star, over h seconds.
 struct TubeStepResult {
-  double eta_end = 0.0;   // eta at the step's end (infinity: no radius was accepted)
-  double radius = 0.0;    // the accepted r >= eta over the whole step
-  double term = 0.0;      // b(r)
+  double eta_end = 0.0;  // eta at the step's end (infinity: no radius was accepted)
+  double radius = 0.0;   // the accepted r >= eta over the whole step
+  double term = 0.0;     // b(r)
   int iterations = 0;
 };
 // `c` must carry projections (TubeGrowthRate(c) = -lambda).
 TubeStepResult TubeStepOverSet(const Metric& metric, const DisturbanceBound& w,
-                               const TubeConstants& c,
-                               const Eigen::VectorXd& x_a, const Eigen::VectorXd& x_b,
-                               const Eigen::VectorXd& bow, const Eigen::VectorXd& u_star,
-                               double eta_start, double h);
+                               const TubeConstants& c, const Eigen::VectorXd& x_a,
+                               const Eigen::VectorXd& x_b, const Eigen::VectorXd& bow,
+                               const Eigen::VectorXd& u_star, double eta_start, double h);
 
 }  // namespace safed

@@ -104,8 +104,11 @@ Eigen::VectorXd Region::Sample(Rng& rng) const {
 }
 
 nlohmann::json Region::ToJson() const {
-  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
-  if (impl_->box) return {{"kind", "box"}, {"lower", vec(impl_->lower)}, {"upper", vec(impl_->upper)}};
+  auto vec = [](const Eigen::VectorXd& v) {
+    return std::vector<double>(v.data(), v.data() + v.size());
+  };
+  if (impl_->box)
+    return {{"kind", "box"}, {"lower", vec(impl_->lower)}, {"upper", vec(impl_->upper)}};
   nlohmann::json centers = nlohmann::json::array();
   for (Eigen::Index i = 0; i < impl_->centers.rows(); ++i) {
     centers.push_back(vec(impl_->centers.row(i).transpose()));

@@ -40,10 +40,10 @@ class Region {
   // The region's bounding box (a box's own bounds; a ball union's centres' box widened by r).
   Eigen::VectorXd bounding_lower() const;
   Eigen::VectorXd bounding_upper() const;
-  const Eigen::VectorXd& lower() const;   // box only (or the centres' bounding box)
+  const Eigen::VectorXd& lower() const;  // box only (or the centres' bounding box)
   const Eigen::VectorXd& upper() const;
-  const Eigen::MatrixXd& centers() const; // ball union only
-  double radius() const;                  // ball union only
+  const Eigen::MatrixXd& centers() const;  // ball union only
+  double radius() const;                   // ball union only
 
   bool Contains(const Eigen::VectorXd& p) const;
   // Sound test of B(c, r) subset region (exact for a box).

@@ -31,9 +31,9 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
 
   const std::string& where = in.plan_path;
   if (plan.system != model.system) {
-    throw CheckRefused("the plan is for system '" + plan.system + "', the model for '" +
-                           model.system + "'",
-                       where + ": field 'system'");
+    throw CheckRefused(
+        "the plan is for system '" + plan.system + "', the model for '" + model.system + "'",
+        where + ": field 'system'");
   }
   if (plan.model_sha256 != model.manifest_sha256) {
     throw CheckRefused("the plan was made with another model (model.json sha256 " +
@@ -47,7 +47,8 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
                        where + ": field 'certificate.sha256'");
   }
   if (plan.tube && !(*plan.tube == admitted.tube)) {
-    throw CheckRefused("the plan's tube constants are not the certificate's", where + ": field 'tube'");
+    throw CheckRefused("the plan's tube constants are not the certificate's",
+                       where + ": field 'tube'");
   }
   if (!in.scenario_path.empty()) {
     scenario.emplace(planner::ReadScenario(in.scenario_path, model.nx, model.nu));
@@ -68,9 +69,9 @@ CertifiedExecution::CertifiedExecution(const CertifiedInputs& in, std::unique_pt
   if (!system) {
     system = MakeSimulatorFor("execute", plan.system, where + ": field 'system'", in.terrain);
   } else if (system->name() != plan.system) {
-    throw CheckRefused("the true system is '" + system->name() + "', the plan is for '" +
-                           plan.system + "'",
-                       where + ": field 'system'");
+    throw CheckRefused(
+        "the true system is '" + system->name() + "', the plan is for '" + plan.system + "'",
+        where + ": field 'system'");
   }
   // With the scenario, a safed or unsafe plan is re-verified from scratch by the planner's
   // independent checker (planner/check.h: dynamics, the tube against the certificate's

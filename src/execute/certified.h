@@ -45,7 +45,7 @@ struct CertifiedInputs {
   std::int64_t now_unix_s = 0;  // when the certificate's validity window is checked
   double min_confidence = 0.0;
   std::optional<certificates::LedgerPolicy> ledger;  // the attempt ledger to require, if any
-  JackalTerrain terrain = JackalTerrain::kMixed;  // the jackal's floor
+  JackalTerrain terrain = JackalTerrain::kMixed;     // the jackal's floor
 };
 
 class CertifiedExecution {
@@ -64,7 +64,7 @@ class CertifiedExecution {
   CertifiedInputs inputs;
   ModelBundle model;
   planner::AdmittedModel admitted;
-  std::string plan_bytes;   // the plan file as read once: parsed and hashed from these bytes
+  std::string plan_bytes;  // the plan file as read once: parsed and hashed from these bytes
   planner::Plan plan;
   std::string plan_sha256;
   std::optional<planner::Scenario> scenario;

@@ -9,8 +9,8 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
-#include "datasets/rollout.h"
 #include "controller/tube_monitor.h"
+#include "datasets/rollout.h"
 #include "planner/propagate.h"
 
 namespace safed::execute {
@@ -44,8 +44,8 @@ struct NominalGrid {
 };
 
 // The bounded-gain tube's projections hold for the error e = x - x* and feedback u_fb.
-bool InsideProjections(const TubeProjections& p, const std::vector<int>& position, const Eigen::VectorXd& e,
-                       const Eigen::VectorXd& u_fb, double eta) {
+bool InsideProjections(const TubeProjections& p, const std::vector<int>& position,
+                       const Eigen::VectorXd& e, const Eigen::VectorXd& u_fb, double eta) {
   constexpr double kRoundOff = 1e-9;
   auto within = [&](double v, double bound) { return v <= bound * (1 + kRoundOff) + 1e-12; };
   for (Eigen::Index k = 0; k < e.size(); ++k) {
@@ -77,9 +77,8 @@ NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {
     }
     const Eigen::VectorXd x0 = plan.x_star.row(i).transpose(), u = plan.u_star.row(i).transpose();
     const planner::EdgeTrajectory edge = planner::IntegrateLearnedDyn(dyn, x0, u, h, steps);
-    const std::vector<double> etas =
-        planner::TrkErrBnd(*p.model->metric, *p.model->disturbance, p.tube, edge.x, u, h, eta,
-                           &edge.xdot);
+    const std::vector<double> etas = planner::TrkErrBnd(*p.model->metric, *p.model->disturbance,
+                                                        p.tube, edge.x, u, h, eta, &edge.xdot);
     for (int j = 0; j < steps; ++j) {
       g.t_s.push_back(plan.t_s[i] + h * j / steps);
       xs.push_back(edge.x.row(j).transpose());
@@ -88,8 +87,9 @@ NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {
     }
     eta = etas.back();
     const Eigen::VectorXd next = plan.x_star.row(i + 1).transpose();
-    g.max_deviation = std::max(g.max_deviation, (edge.x.row(steps).transpose() - next).cwiseAbs().maxCoeff() /
-                                                    (1.0 + next.cwiseAbs().maxCoeff()));
+    g.max_deviation =
+        std::max(g.max_deviation, (edge.x.row(steps).transpose() - next).cwiseAbs().maxCoeff() /
+                                      (1.0 + next.cwiseAbs().maxCoeff()));
   }
   const int last = plan.num_points() - 1;
   g.t_s.push_back(plan.t_s[last]);
@@ -106,12 +106,13 @@ NominalGrid BuildNominal(const ExecuteProblem& p, const ExecuteOptions& o) {
 }
 
 void CheckProblem(const ExecuteProblem& p) {
-  SAFED_CHECK(p.plan && p.model && p.system && p.domain, "ExecuteProblem needs plan, model, system, domain");
+  SAFED_CHECK(p.plan && p.model && p.system && p.domain,
+              "ExecuteProblem needs plan, model, system, domain");
   const planner::Plan& plan = *p.plan;
   if (plan.system != p.model->system) {
-    throw CheckRefused("plan is for system '" + plan.system + "', the model for '" +
-                           p.model->system + "'",
-                       "plan: field 'system'");
+    throw CheckRefused(
+        "plan is for system '" + plan.system + "', the model for '" + p.model->system + "'",
+        "plan: field 'system'");
   }
   if (plan.state_dim() != p.model->nx || plan.input_dim() != p.model->nu ||
       p.system->state_dim() != p.model->nx || p.system->input_dim() != p.model->nu) {
@@ -155,8 +156,8 @@ bool ExecuteOptions::IsValid(std::string* error) const {
   }
   if (Multiple(control_period_s, sim_dt_s) == 0) {
     return fail("the control period " + FormatDouble(control_period_s) +
-                " s must be an integer multiple of the simulation step " +
-                FormatDouble(sim_dt_s) + " s");
+                " s must be an integer multiple of the simulation step " + FormatDouble(sim_dt_s) +
+                " s");
   }
   if (!(noise_scale >= 0) || !std::isfinite(noise_scale)) {
     return fail("the noise scale must be finite and >= 0, got " + FormatDouble(noise_scale));
@@ -193,9 +194,11 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   const TrustedDomain& domain = *p.domain;
 
   // (A flat gain certified for continuous control, period 0, admits no hold at all.)
-  if (model.flat_gain && o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
+  if (model.flat_gain &&
+      o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
     throw InputError("the control period " + FormatDouble(o.control_period_s) +
-                         " s is longer than the " + FormatDouble(model.flat_gain->sampling().control_period_s) +
+                         " s is longer than the " +
+                         FormatDouble(model.flat_gain->sampling().control_period_s) +
                          " s the flat controller's tube is certified for",
                      "control period");
   }
@@ -203,10 +206,11 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   const NominalGrid nominal = BuildNominal(p, o);
   s.max_nominal_deviation = nominal.max_deviation;
   if (nominal.max_deviation > o.nominal_tolerance) {
-    throw CheckRefused("the plan's x* is not a solution of the model's dynamics (largest relative "
-                       "deviation " + FormatDouble(nominal.max_deviation) + " > " +
-                           FormatDouble(o.nominal_tolerance) + ")",
-                       "plan: field 'x_star'");
+    throw CheckRefused(
+        "the plan's x* is not a solution of the model's dynamics (largest relative "
+        "deviation " +
+            FormatDouble(nominal.max_deviation) + " > " + FormatDouble(o.nominal_tolerance) + ")",
+        "plan: field 'x_star'");
   }
   for (Eigen::Index k = 0; k < nominal.x.rows(); ++k) {
     const Eigen::VectorXd xs = nominal.x.row(k).transpose(), us = nominal.u.row(k).transpose();
@@ -221,8 +225,7 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
     break;
   }
   for (double e : nominal.eta) s.max_eta = std::max(s.max_eta, e);
-  s.tube_within_delta_u_radius =
-      StateRadius(s.max_eta, p.tube) <= p.tube.delta_u_radius;
+  s.tube_within_delta_u_radius = StateRadius(s.max_eta, p.tube) <= p.tube.delta_u_radius;
   const int steps = static_cast<int>(nominal.x.rows()) - 1;
   const int sim_per_control = Multiple(o.control_period_s, o.sim_dt_s);
   s.control_steps = steps;
@@ -236,7 +239,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
     run.run = r;
     run.seed = StreamSeed(o.seed, kExecuteStream, static_cast<std::uint64_t>(r));
     Rng rng(run.seed);
-    const std::unique_ptr<CcmController> controller_ptr = MakeController(model, p.tube, o.controller);
+    const std::unique_ptr<CcmController> controller_ptr =
+        MakeController(model, p.tube, o.controller);
     CcmController& controller = *controller_ptr;
     std::vector<double> errors, times;
     std::vector<Eigen::VectorXd> kept_x, kept_xs, kept_u;
@@ -254,20 +258,22 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
       const ControlStep step = controller.Compute(xs, us, x);
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       const double eta = nominal.eta[c], err = (x - xs).norm();
-      const double d = p.tube.stationary ? BoxDistance(*p.tube.projections, x - xs) : step.distance();
+      const double d =
+          p.tube.stationary ? BoxDistance(*p.tube.projections, x - xs) : step.distance();
       errors.push_back(err);
-      const double ratio = eta > 0 ? d / eta : (d > 0 ? std::numeric_limits<double>::infinity() : 0.0);
+      const double ratio =
+          eta > 0 ? d / eta : (d > 0 ? std::numeric_limits<double>::infinity() : 0.0);
       run.worst_distance_ratio = std::max(run.worst_distance_ratio, ratio);
       // NaN-aware: a diverged state, distance or tube counts as a violation.
       if (!(d <= eta)) ++run.events.tube_violations;
       if (!(err <= StateRadius(eta, p.tube))) ++run.events.euclidean_violations;
       if (!(std::isfinite(eta) && x.allFinite() && step.u.allFinite())) ++run.events.non_finite;
-      if (step.feedback.feasible && step.feedback.u_fb.norm() > p.tube.delta_u * err * (1 + 1e-9) + 1e-12) {
+      if (step.feedback.feasible &&
+          step.feedback.u_fb.norm() > p.tube.delta_u * err * (1 + 1e-9) + 1e-12) {
         ++run.events.delta_u_exceeded;  // the certified ||u_fb|| <= delta_u ||x - x*|| failed
       }
-      if (p.tube.projections &&
-          !InsideProjections(*p.tube.projections, model.position_indices, x - xs,
-                             step.feedback.u_fb, eta)) {
+      if (p.tube.projections && !InsideProjections(*p.tube.projections, model.position_indices,
+                                                   x - xs, step.feedback.u_fb, eta)) {
         ++run.events.projection_violations;
       }
       if (step.geodesic_status == GeodesicStatus::kFallback) ++run.events.geodesic_fallbacks;
@@ -336,7 +342,8 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   const EventCounts& e = s.events;
   count(s.runs_with_tube_violation,
         e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations,
-        "left the tube (Riemannian or Euclidean check, or a non-finite state)", "control-step events");
+        "left the tube (Riemannian or Euclidean check, or a non-finite state)",
+        "control-step events");
   count(s.runs_with_collision, e.collisions, "collided", "simulation steps");
   count(s.runs_leaving_domain_x, e.domain_x_exits, "left D_x", "simulation steps");
   count(s.runs_leaving_domain_u, e.domain_u_exits, "left D_u", "control steps");

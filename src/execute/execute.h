@@ -93,8 +93,8 @@ SeriesStats Summarize(const std::vector<double>& values);
 // Subsampled trajectory (rows: kept control steps).
 struct RunTrajectory {
   std::vector<double> t_s;
-  Eigen::MatrixXd x, x_star, u;     // u: the applied u* + u_fb (at T: u*(T))
-  std::vector<double> distance;    // sqrt(E) >= d(x, x*)
+  Eigen::MatrixXd x, x_star, u;  // u: the applied u* + u_fb (at T: u*(T))
+  std::vector<double> distance;  // sqrt(E) >= d(x, x*)
   std::vector<double> eta;
 };
 
@@ -107,8 +107,8 @@ struct EventCounts {
   int domain_u_exits = 0;        // control steps with u outside D_u
   int geodesic_fallbacks = 0;
   int infeasible_feedback = 0;
-  int non_finite = 0;            // control steps with a non-finite state, control or eta
-  int delta_u_exceeded = 0;      // control steps with ||u_fb|| > delta_u ||x - x*|| (reported)
+  int non_finite = 0;        // control steps with a non-finite state, control or eta
+  int delta_u_exceeded = 0;  // control steps with ||u_fb|| > delta_u ||x - x*|| (reported)
   // Bounded-gain tube: control steps where a projection failed (a state's |x_k - x*_k| >
   // eta state[k], the positions' norm > eta position, or an input's |u_fb,i| > eta input[i]).
   int projection_violations = 0;
@@ -123,11 +123,11 @@ struct TimeStats {
 
 struct RunResult {
   int run = 0;
-  std::uint64_t seed = 0;            // this run's Rng seed
-  SeriesStats tracking_error;        // ||x - x*||_2 over the control steps and T
+  std::uint64_t seed = 0;      // this run's Rng seed
+  SeriesStats tracking_error;  // ||x - x*||_2 over the control steps and T
   double goal_error = 0.0;
   bool goal_reached = false;
-  double worst_distance_ratio = 0.0; // max sqrt(E) / eta (infinite when eta = 0 < sqrt(E))
+  double worst_distance_ratio = 0.0;  // max sqrt(E) / eta (infinite when eta = 0 < sqrt(E))
   EventCounts events;
   TimeStats controller_time;
   RunTrajectory trajectory;
@@ -142,7 +142,7 @@ const char* ExecuteStatusName(ExecuteStatus status);  // "inside_tube", "violate
 struct ExecutionSummary {
   ExecuteStatus status = ExecuteStatus::kInsideTube;
   std::string reason;
-  int control_steps = 0;     // per run, excluding the final time
+  int control_steps = 0;  // per run, excluding the final time
   int sim_steps_per_control = 1;
   bool collisions_checked = false;
   double max_nominal_deviation = 0.0;  // of the plan's x* from the re-integration
@@ -157,12 +157,12 @@ struct ExecutionSummary {
   SeriesStats goal_error;      // over runs
   int goals_reached = 0;
   double worst_distance_ratio = 0.0;
-  EventCounts events;          // summed over runs
+  EventCounts events;  // summed over runs
   // A run "left the tube" when the Riemannian or the Euclidean check failed or its state,
   // control or eta became non-finite at some control step.
   int runs_with_tube_violation = 0, runs_with_collision = 0;
   int runs_leaving_domain_x = 0, runs_leaving_domain_u = 0;
-  TimeStats controller_time;   // pooled over every step of every run
+  TimeStats controller_time;  // pooled over every step of every run
   std::vector<RunResult> runs;
   std::string BriefReport() const;
 };

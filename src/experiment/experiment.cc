@@ -53,9 +53,10 @@ json Vec(const Eigen::VectorXd& v) {
 }
 
 // "K of N plans not found (status: count, ...); the first: <its reason>".
-std::string NotFoundReason(const std::map<std::string, int>& status_counts, int not_found, int requested,
-                           const std::string& first_reason) {
-  std::string s = std::to_string(not_found) + " of " + std::to_string(requested) + " plans not found (";
+std::string NotFoundReason(const std::map<std::string, int>& status_counts, int not_found,
+                           int requested, const std::string& first_reason) {
+  std::string s =
+      std::to_string(not_found) + " of " + std::to_string(requested) + " plans not found (";
   bool first = true;
   for (const auto& [name, n] : status_counts) {
     if (name == planner::PlanStatusName(planner::PlanStatus::kSolved)) continue;
@@ -103,13 +104,15 @@ std::vector<Eigen::Index> Spread(Eigen::Index n, int count) {
     return idx;
   }
   for (int k = 0; k < count; ++k) {
-    idx.push_back(static_cast<Eigen::Index>(std::llround(static_cast<double>(k) * (n - 1) / (count - 1))));
+    idx.push_back(
+        static_cast<Eigen::Index>(std::llround(static_cast<double>(k) * (n - 1) / (count - 1))));
   }
   idx.erase(std::unique(idx.begin(), idx.end()), idx.end());
   return idx;
 }
 
-json Positions(const planner::Workspace& w, const Eigen::MatrixXd& states, const std::vector<Eigen::Index>& idx) {
+json Positions(const planner::Workspace& w, const Eigen::MatrixXd& states,
+               const std::vector<Eigen::Index>& idx) {
   json a = json::array();
   for (Eigen::Index i : idx) a.push_back(Vec(w.Position(states.row(i).transpose())));
   return a;
@@ -130,10 +133,13 @@ json WorkspaceJson(const planner::Scenario& s, const TrueSystem& system) {
         obstacles.push_back({{"kind", "box"}, {"lower", Vec(o.lower)}, {"upper", Vec(o.upper)}});
         break;
       case planner::Obstacle::Kind::kSphere:
-        obstacles.push_back({{"kind", "sphere"}, {"center", Vec(o.center)}, {"radius_m", o.radius_m}});
+        obstacles.push_back(
+            {{"kind", "sphere"}, {"center", Vec(o.center)}, {"radius_m", o.radius_m}});
         break;
       case planner::Obstacle::Kind::kCylinder:
-        obstacles.push_back({{"kind", "cylinder"}, {"center", Vec(o.center)}, {"radius_m", o.radius_m},
+        obstacles.push_back({{"kind", "cylinder"},
+                             {"center", Vec(o.center)},
+                             {"radius_m", o.radius_m},
                              {"axis_range", {Num(o.axis_lower), Num(o.axis_upper)}}});
         break;
     }
@@ -145,26 +151,33 @@ json WorkspaceJson(const planner::Scenario& s, const TrueSystem& system) {
   json names = json::array();
   const std::vector<std::string> state_names = system.state_names();
   for (int i : w.position_indices) {
-    names.push_back(i < static_cast<int>(state_names.size()) ? state_names[i] : "x" + std::to_string(i));
+    names.push_back(i < static_cast<int>(state_names.size()) ? state_names[i]
+                                                             : "x" + std::to_string(i));
   }
-  return {{"position_indices", w.position_indices}, {"position_names", names},
-          {"lower", Vec(w.lower)}, {"upper", Vec(w.upper)}, {"robot_radius_m", w.robot_radius_m},
-          {"obstacles", obstacles}, {"regions", regions}};
+  return {{"position_indices", w.position_indices},
+          {"position_names", names},
+          {"lower", Vec(w.lower)},
+          {"upper", Vec(w.upper)},
+          {"robot_radius_m", w.robot_radius_m},
+          {"obstacles", obstacles},
+          {"regions", regions}};
 }
 
 json ConstantsJson(const CertifySummary& s, double lambda) {
   json c = json::object();
   for (const ConstantEstimate& e : s.constants) {
-    json j = {{"value", Num(e.value)}, {"sense", e.upper ? "upper" : "lower"},
-              {"certified", e.certified}, {"reason", e.reason}, {"confidence", e.confidence},
-              {"method", e.method}, {"seed", Seed(e.seed)}};
+    json j = {{"value", Num(e.value)},      {"sense", e.upper ? "upper" : "lower"},
+              {"certified", e.certified},   {"reason", e.reason},
+              {"confidence", e.confidence}, {"method", e.method},
+              {"seed", Seed(e.seed)}};
     if (e.has_gev) j["gev"] = {{"mu", Num(e.mu)}, {"sigma", Num(e.sigma)}, {"xi", Num(e.xi)}};
     c[e.name] = j;
   }
   c["lambda"] = {{"value", lambda}, {"source", "the bundle's contraction rate (model.json)"}};
   c["delta_u_radius"] = {{"value", s.delta_u_radius},
-                         {"source", "delta_u holds for |x - x*|_inf <= this (its pairs' radius); "
-                                    "the planners keep the tube within it"}};
+                         {"source",
+                          "delta_u holds for |x - x*|_inf <= this (its pairs' radius); "
+                          "the planners keep the tube within it"}};
   return c;
 }
 
@@ -178,7 +191,7 @@ struct Context {
   Eigen::VectorXd u_lower, u_upper;
   std::optional<planner::AdmittedModel> admitted;  // set when certified
   std::optional<TrustedDomain> bundle_domain;      // D for the naive planner without certificate
-  std::string refusal;                             // why safed/unsafe cannot plan ("" when certified)
+  std::string refusal;  // why safed/unsafe cannot plan ("" when certified)
   Progress* progress = nullptr;
   std::int64_t progress_done = 0;
 };
@@ -191,7 +204,8 @@ struct PlannerRecord {
   int plans_found = 0, checks_passed = 0, execution_refusals = 0;
 };
 
-PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const PlannerBudget& budget) {
+PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index,
+                         const PlannerBudget& budget) {
   const ExperimentOptions& o = *c.options;
   const bool naive = kind == PlannerKind::kNaive;
   const bool tube_checked = c.admitted.has_value();
@@ -208,14 +222,23 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
   json tree_figure = nullptr;
 
   if (!naive && !c.admitted) {
-    rec.results = {{"plans_requested", budget.plans}, {"plans_found", 0}, {"runs_per_plan", budget.runs},
-                   {"executions", 0}, {"tube_checked", false}, {"tube_violations", nullptr},
-                   {"collisions", 0}, {"domain_exits", 0}, {"goals_reached", nullptr},
+    rec.results = {{"plans_requested", budget.plans},
+                   {"plans_found", 0},
+                   {"runs_per_plan", budget.runs},
+                   {"executions", 0},
+                   {"tube_checked", false},
+                   {"tube_violations", nullptr},
+                   {"collisions", 0},
+                   {"domain_exits", 0},
+                   {"goals_reached", nullptr},
                    {"goals_within_mu", 0},
-                   {"tracking_error", Stats({})}, {"goal_error", Stats({})},
-                   {"plan_time_s", Stats({})}, {"found_within_budget_fraction", 0.0},
+                   {"tracking_error", Stats({})},
+                   {"goal_error", Stats({})},
+                   {"plan_time_s", Stats({})},
+                   {"found_within_budget_fraction", 0.0},
                    {"plan_check", {{"checked", 0}, {"passed", 0}, {"failures", json::object()}}},
-                   {"reason", "refused: " + c.refusal}, {"plans", json::array()}};
+                   {"reason", "refused: " + c.refusal},
+                   {"plans", json::array()}};
     rec.figure = {{"plans", json::array()}, {"tree", nullptr}, {"tube_checked", false}};
     c.progress_done += budget.plans;
     if (c.progress) c.progress->Update(c.progress_done);
@@ -236,7 +259,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
   for (int i = 0; i < budget.plans; ++i) {
     const std::uint64_t seed = StreamSeed(o.seed, kPlanStream, static_cast<std::uint64_t>(i));
     const std::uint64_t exec_seed =
-        StreamSeed(o.seed, kExecuteStream + static_cast<std::uint64_t>(kind_index), static_cast<std::uint64_t>(i));
+        StreamSeed(o.seed, kExecuteStream + static_cast<std::uint64_t>(kind_index),
+                   static_cast<std::uint64_t>(i));
     planner::PlannerOptions po;
     po.kind = kind;
     po = planner::PlannerOptionsFromJson(c.scenario->planner_options, c.scenario_path, po);
@@ -262,9 +286,13 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
     const planner::PlanResult r = planner::PlanRrt(problem, po, rng);
     plan_times.push_back(r.summary.wall_time_s);
     ++status_counts[planner::PlanStatusName(r.summary.status)];
-    json entry = {{"index", i}, {"seed", Seed(seed)}, {"status", planner::PlanStatusName(r.summary.status)},
-                  {"reason", r.summary.reason}, {"iterations", r.summary.iterations},
-                  {"tree_nodes", r.summary.tree_nodes}, {"plan_time_s", r.summary.wall_time_s}};
+    json entry = {{"index", i},
+                  {"seed", Seed(seed)},
+                  {"status", planner::PlanStatusName(r.summary.status)},
+                  {"reason", r.summary.reason},
+                  {"iterations", r.summary.iterations},
+                  {"tree_nodes", r.summary.tree_nodes},
+                  {"plan_time_s", r.summary.wall_time_s}};
     if (r.tree && tree_figure.is_null() && !c.scenario->regions.empty()) {
       // One tree per planner, for scenarios with regions to see it against (the jackal's patch).
       const planner::PlanTree& t = *r.tree;
@@ -276,13 +304,17 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         const int parent = t.parent[static_cast<std::size_t>(node)];
         if (parent < 0) continue;
         json seg = Vec(c.scenario->workspace.Position(t.states.row(parent).transpose()));
-        for (const auto& v : Vec(c.scenario->workspace.Position(t.states.row(node).transpose()))) seg.push_back(v);
+        for (const auto& v : Vec(c.scenario->workspace.Position(t.states.row(node).transpose())))
+          seg.push_back(v);
         segments.push_back(seg);
       }
-      tree_figure = {{"plan_index", i}, {"nodes", static_cast<int>(t.parent.size())}, {"segments", segments}};
+      tree_figure = {
+          {"plan_index", i}, {"nodes", static_cast<int>(t.parent.size())}, {"segments", segments}};
     }
     for (std::size_t g = 0; g < c.scenario->regions.size(); ++g) {
-      if (r.tree) region_tree[g].push_back(planner::FractionInRegion(c.scenario->workspace, c.scenario->regions[g], r.tree->states));
+      if (r.tree)
+        region_tree[g].push_back(planner::FractionInRegion(c.scenario->workspace,
+                                                           c.scenario->regions[g], r.tree->states));
     }
     if (r.summary.status != planner::PlanStatus::kSolved) {
       if (first_failure.empty()) first_failure = r.summary.reason;
@@ -294,12 +326,14 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
     ++rec.plans_found;
     planner::Plan plan = *r.plan;
     plan.tree.reset();
-    const std::string plan_file = std::string(planner::PlannerKindName(kind)) + "-" + std::to_string(i) + ".json";
+    const std::string plan_file =
+        std::string(planner::PlannerKindName(kind)) + "-" + std::to_string(i) + ".json";
     planner::WritePlan(c.plans_dir + "/" + plan_file, plan);
     entry["file"] = "plans/" + plan_file;
     entry["duration_s"] = plan.t_s.back();
     for (std::size_t g = 0; g < c.scenario->regions.size(); ++g) {
-      region_path[g].push_back(planner::PathFractionInRegion(c.scenario->workspace, c.scenario->regions[g], plan.x_star));
+      region_path[g].push_back(planner::PathFractionInRegion(c.scenario->workspace,
+                                                             c.scenario->regions[g], plan.x_star));
     }
 
     // The independent check, with the certificate's constants when there is one.
@@ -316,7 +350,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
       failed.push_back(f.check);
     }
     rec.checks_passed += check.passed();
-    entry["check"] = {{"passed", check.passed()}, {"tube_checked", check.tube_checked}, {"failed", failed}};
+    entry["check"] = {
+        {"passed", check.passed()}, {"tube_checked", check.tube_checked}, {"failed", failed}};
 
     // Executions on the true system.
     execute::ExecuteProblem ep;
@@ -325,7 +360,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
     ep.system = c.system;
     ep.domain = &domain;
     ep.tube = tube;
-    ep.eta0 = plan.tube ? plan.eta0 : InitialEta(c.scenario->eta0, tube);  // the box for a stationary tube
+    ep.eta0 = plan.tube ? plan.eta0
+                        : InitialEta(c.scenario->eta0, tube);  // the box for a stationary tube
     ep.workspace = &c.scenario->workspace;
     execute::ExecuteOptions eo = o.execute;
     eo.runs = budget.runs;
@@ -348,12 +384,14 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         // Per position axis, the tube's half-width at its largest eta (StateHalfWidth: the
         // projection on that state, or the ball).
         json axes = json::array();
-        for (int k : c.scenario->workspace.position_indices) axes.push_back(StateHalfWidth(eta_max, *plan.tube, k));
+        for (int k : c.scenario->workspace.position_indices)
+          axes.push_back(StateHalfWidth(eta_max, *plan.tube, k));
         entry["position_tube_m"]["axis_max"] = axes;
       } else {
         fig_plan["tube_radius"] = nullptr;
       }
-      fig_plan["goal"] = {{"indices", plan.goal.indices}, {"center", Vec(plan.goal.center)}, {"mu", plan.goal.mu}};
+      fig_plan["goal"] = {
+          {"indices", plan.goal.indices}, {"center", Vec(plan.goal.center)}, {"mu", plan.goal.mu}};
     }
     json fig_runs = json::array(), run_goal = json::array(), run_tracking = json::array();
     try {
@@ -372,15 +410,18 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         run_goal.push_back(Num(run.goal_error));
         run_tracking.push_back(Num(run.tracking_error.mean));
         const execute::EventCounts& e = run.events;
-        rec.tube_violations +=
-            (e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations) > 0;
+        rec.tube_violations += (e.tube_violations + e.euclidean_violations + e.non_finite +
+                                e.projection_violations) > 0;
         rec.collisions += e.collisions > 0;
         rec.domain_exits += (e.domain_x_exits + e.domain_u_exits) > 0;
         const execute::RunTrajectory& tr = run.trajectory;
-        const std::vector<Eigen::Index> idx = Spread(static_cast<Eigen::Index>(tr.t_s.size()), o.figure_points);
+        const std::vector<Eigen::Index> idx =
+            Spread(static_cast<Eigen::Index>(tr.t_s.size()), o.figure_points);
         std::vector<double> err;
-        for (Eigen::Index k = 0; k < tr.x.rows(); ++k) err.push_back((tr.x.row(k) - tr.x_star.row(k)).norm());
-        json fr = {{"run", run.run}, {"t_s", Pick(tr.t_s, idx)},
+        for (Eigen::Index k = 0; k < tr.x.rows(); ++k)
+          err.push_back((tr.x.row(k) - tr.x_star.row(k)).norm());
+        json fr = {{"run", run.run},
+                   {"t_s", Pick(tr.t_s, idx)},
                    {"positions", Positions(c.scenario->workspace, tr.x, idx)},
                    {"tracking_error", Pick(err, idx)}};
         if (tube_checked) {
@@ -433,7 +474,8 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
       {"plan_time_s", plan_time},
       {"found_within_budget_fraction", static_cast<double>(rec.plans_found) / budget.plans},
       {"plan_status", statuses},
-      {"plan_check", {{"checked", rec.plans_found}, {"passed", rec.checks_passed}, {"failures", checks}}},
+      {"plan_check",
+       {{"checked", rec.plans_found}, {"passed", rec.checks_passed}, {"failures", checks}}},
       {"execution_refusals", rec.execution_refusals},
       {"event_steps",
        {{"tube_violations", tube_checked ? json(steps.tube_violations) : json(nullptr)},
@@ -445,10 +487,13 @@ PlannerRecord RunPlanner(Context& c, PlannerKind kind, int kind_index, const Pla
         {"geodesic_fallbacks", steps.geodesic_fallbacks},
         {"infeasible_feedback", steps.infeasible_feedback},
         {"delta_u_exceeded", tube_checked ? json(steps.delta_u_exceeded) : json(nullptr)},
-        {"projection_violations", tube_checked ? json(steps.projection_violations) : json(nullptr)}}},
+        {"projection_violations",
+         tube_checked ? json(steps.projection_violations) : json(nullptr)}}},
       {"regions", regions},
-      {"reason", rec.plans_found == budget.plans ? "" : NotFoundReason(status_counts, budget.plans - rec.plans_found,
-                                                                          budget.plans, first_failure)},
+      {"reason", rec.plans_found == budget.plans
+                     ? ""
+                     : NotFoundReason(status_counts, budget.plans - rec.plans_found, budget.plans,
+                                      first_failure)},
       {"plans", plans}};
   if (!tube_checked) {
     rec.results["tube_note"] =
@@ -487,21 +532,31 @@ bool ExperimentOptions::IsValid(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (validation_rows < 1) return fail("validation rows must be >= 1, got " + std::to_string(validation_rows));
-  const std::pair<const char*, const PlannerBudget*> budgets[] = {{"safed", &safed}, {"unsafe", &unsafe}, {"naive", &naive}};
+  if (validation_rows < 1)
+    return fail("validation rows must be >= 1, got " + std::to_string(validation_rows));
+  const std::pair<const char*, const PlannerBudget*> budgets[] = {
+      {"safed", &safed}, {"unsafe", &unsafe}, {"naive", &naive}};
   for (const auto& [name, b] : budgets) {
-    if (b->plans < 1) return fail(std::string(name) + " plans must be >= 1, got " + std::to_string(b->plans));
-    if (b->runs < 1) return fail(std::string(name) + " runs must be >= 1, got " + std::to_string(b->runs));
+    if (b->plans < 1)
+      return fail(std::string(name) + " plans must be >= 1, got " + std::to_string(b->plans));
+    if (b->runs < 1)
+      return fail(std::string(name) + " runs must be >= 1, got " + std::to_string(b->runs));
   }
-  if (valid_days < 1 || valid_days > 36500) return fail("valid days must be in [1, 36500], got " + std::to_string(valid_days));
-  if (issued_at_unix_s < 0) return fail("issued_at must be >= 0, got " + std::to_string(issued_at_unix_s));
-  if (max_iterations < 0) return fail("max iterations must be >= 0, got " + std::to_string(max_iterations));
+  if (valid_days < 1 || valid_days > 36500)
+    return fail("valid days must be in [1, 36500], got " + std::to_string(valid_days));
+  if (issued_at_unix_s < 0)
+    return fail("issued_at must be >= 0, got " + std::to_string(issued_at_unix_s));
+  if (max_iterations < 0)
+    return fail("max iterations must be >= 0, got " + std::to_string(max_iterations));
   if (!(max_wall_time_s >= 0) || !std::isfinite(max_wall_time_s)) {
     return fail("max wall time must be finite and >= 0, got " + std::to_string(max_wall_time_s));
   }
-  if (figure_points < 2) return fail("figure points must be >= 2, got " + std::to_string(figure_points));
-  if (figure_time_series < 0) return fail("figure time series must be >= 0, got " + std::to_string(figure_time_series));
-  if (figure_tree_edges < 0) return fail("figure tree edges must be >= 0, got " + std::to_string(figure_tree_edges));
+  if (figure_points < 2)
+    return fail("figure points must be >= 2, got " + std::to_string(figure_points));
+  if (figure_time_series < 0)
+    return fail("figure time series must be >= 0, got " + std::to_string(figure_time_series));
+  if (figure_tree_edges < 0)
+    return fail("figure tree edges must be >= 0, got " + std::to_string(figure_tree_edges));
   std::string sub;
   if (!certify.IsValid(&sub)) return fail("certification: " + sub);
   if (!execute.IsValid(&sub)) return fail("execution: " + sub);
@@ -509,7 +564,8 @@ bool ExperimentOptions::IsValid(std::string* error) const {
 }
 
 std::string ExperimentSummary::BriefReport() const {
-  std::string s = std::string("experiment: ") + ExperimentStatusName(status) + (reason.empty() ? "" : " (" + reason + ")") + "\n";
+  std::string s = std::string("experiment: ") + ExperimentStatusName(status) +
+                  (reason.empty() ? "" : " (" + reason + ")") + "\n";
   if (results.contains("planners")) {
     for (const char* name : {"safed", "unsafe", "naive"}) {
       const json& p = results["planners"][name];
@@ -519,21 +575,23 @@ std::string ExperimentSummary::BriefReport() const {
         return std::string(buf);
       };
       auto stat = [&](const json& j) {
-        return j["mean"].is_number() ? g3(j["mean"].get<double>()) + " +- " +
-                                           g3(j["std"].get<double>()) + " (" +
-                                           g3(j["worst"].get<double>()) + ")"
-                                     : std::string("-");
+        return j["mean"].is_number()
+                   ? g3(j["mean"].get<double>()) + " +- " + g3(j["std"].get<double>()) + " (" +
+                         g3(j["worst"].get<double>()) + ")"
+                   : std::string("-");
       };
-      s += std::string("  ") + name + ": " + std::to_string(p["plans_found"].get<int>()) + "/" +
-           std::to_string(p["plans_requested"].get<int>()) + " plans, " +
-           std::to_string(p["executions"].get<int>()) + " executions, tube violations " +
-           (p["tube_violations"].is_null() ? "-" : std::to_string(p["tube_violations"].get<int>())) +
-           ", collisions " + std::to_string(p["collisions"].get<int>()) + ", domain exits " +
-           std::to_string(p["domain_exits"].get<int>()) + "; tracking " + stat(p["tracking_error"]) +
-           ", goal " + stat(p["goal_error"]) + "\n";
+      s +=
+          std::string("  ") + name + ": " + std::to_string(p["plans_found"].get<int>()) + "/" +
+          std::to_string(p["plans_requested"].get<int>()) + " plans, " +
+          std::to_string(p["executions"].get<int>()) + " executions, tube violations " +
+          (p["tube_violations"].is_null() ? "-" : std::to_string(p["tube_violations"].get<int>())) +
+          ", collisions " + std::to_string(p["collisions"].get<int>()) + ", domain exits " +
+          std::to_string(p["domain_exits"].get<int>()) + "; tracking " + stat(p["tracking_error"]) +
+          ", goal " + stat(p["goal_error"]) + "\n";
     }
   }
-  s += "wrote " + results_path + ", " + report_path + (certificate_path.empty() ? "" : ", " + certificate_path) + "\n";
+  s += "wrote " + results_path + ", " + report_path +
+       (certificate_path.empty() ? "" : ", " + certificate_path) + "\n";
   return s;
 }
 
@@ -549,13 +607,15 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     const auto dir = fs::weakly_canonical(fs::absolute(in.model_dir));
     const auto target = fs::weakly_canonical(fs::absolute(in.out_dir));
     const auto mismatch = std::mismatch(dir.begin(), dir.end(), target.begin(), target.end());
-    if (mismatch.first == dir.end()) throw InputError("the output folder may not be inside the bundle", in.out_dir);
+    if (mismatch.first == dir.end())
+      throw InputError("the output folder may not be inside the bundle", in.out_dir);
   }
   {
     std::error_code ec;
     fs::create_directories(in.out_dir, ec);
     if (ec || !fs::is_directory(in.out_dir)) {
-      throw InputError("cannot create the output folder (" + (ec ? ec.message() : std::string("not a folder")) + ")",
+      throw InputError("cannot create the output folder (" +
+                           (ec ? ec.message() : std::string("not a folder")) + ")",
                        in.out_dir);
     }
     CheckWritablePath(in.out_dir + "/results.json");
@@ -566,17 +626,21 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     }
     fs::remove_all(in.out_dir + "/plans", ec);
     fs::create_directories(in.out_dir + "/plans", ec);
-    if (ec) throw InputError("cannot create the plans folder (" + ec.message() + ")", in.out_dir + "/plans");
+    if (ec)
+      throw InputError("cannot create the plans folder (" + ec.message() + ")",
+                       in.out_dir + "/plans");
   }
   const std::string out = in.out_dir;
   const ModelBundle model = LoadModelBundle(in.model_dir);
   if (model.system != in.system->name()) {
-    throw InputError("the bundle is for system '" + model.system + "', the true system is '" + in.system->name() + "'",
+    throw InputError("the bundle is for system '" + model.system + "', the true system is '" +
+                         in.system->name() + "'",
                      in.model_dir + "/model.json: field 'system'");
   }
   const planner::Scenario scenario = planner::ReadScenario(in.scenario_path, model.nx, model.nu);
   if (scenario.system != model.system) {
-    throw InputError("the scenario is for system '" + scenario.system + "', the model for '" + model.system + "'",
+    throw InputError("the scenario is for system '" + scenario.system + "', the model for '" +
+                         model.system + "'",
                      in.scenario_path + ": field 'system'");
   }
   const TrustedDomain bundle_domain = DomainOfBundle(model);
@@ -592,7 +656,8 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     g.mode = SampleMode::kUniform;
     g.terrain = o.terrain;
     Progress progress("validation data", o.validation_rows, o.progress);
-    WriteDataset(GenerateDataset(*in.system, g, [&](std::int64_t rows) { progress.Update(rows); }), validation_path);
+    WriteDataset(GenerateDataset(*in.system, g, [&](std::int64_t rows) { progress.Update(rows); }),
+                 validation_path);
     progress.Finish();
   }
   const Dataset validation = ReadDataset(validation_path, in.system->description());
@@ -607,7 +672,9 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
   const certificates::SecretKey secret_key = certificates::LoadSecretKey(key_prefix + ".key");
   CertifyOptions co = o.certify;
   co.seed = StreamSeed(o.seed, kCertifyStream, 0);
-  if (o.progress) std::fprintf(stderr, "certifying %s (seed %llu)...\n", model.dir.c_str(), static_cast<unsigned long long>(co.seed));
+  if (o.progress)
+    std::fprintf(stderr, "certifying %s (seed %llu)...\n", model.dir.c_str(),
+                 static_cast<unsigned long long>(co.seed));
   const auto t_certify = std::chrono::steady_clock::now();
   const CertifySummary cs = Certify(model, bundle_domain, validation, co);
   const double certify_s = Seconds(t_certify);
@@ -627,23 +694,27 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
     io.valid_days = o.valid_days;
     io.seed = co.seed;
     io.tool_version = std::string("safed ") + SAFED_VERSION;
-    const certificates::Certificate cert = CertificateFromSummary(model, bundle_domain, cs, subjects, io, secret_key);
+    const certificates::Certificate cert =
+        CertificateFromSummary(model, bundle_domain, cs, subjects, io, secret_key);
     const std::string bytes = certificates::SignCertificate(cert, subjects, secret_key);
     WriteFileAtomic(certificate_path, bytes);
     certificate_sha = Sha256Hex(bytes);
     certificate_id = cert.certificate_id;
     // Through the gate, as every planner admits a certificate.
-    ctx.admitted.emplace(planner::AdmitCertificate(model, ReadFileBytes(certificate_path), certificate_path,
-                                                   {public_key}, now, 0.0));
+    ctx.admitted.emplace(planner::AdmitCertificate(model, ReadFileBytes(certificate_path),
+                                                   certificate_path, {public_key}, now, 0.0));
   } else {
     for (const auto& r : cs.reasons) ctx.refusal += (ctx.refusal.empty() ? "" : "; ") + r;
     ctx.refusal = "certification refused (" + ctx.refusal + ")";
   }
   const nlohmann::json cert_provenance = {
-      {"system", model.system}, {"model_dir", model.dir}, {"model_sha256", model.manifest_sha256},
+      {"system", model.system},
+      {"model_dir", model.dir},
+      {"model_sha256", model.manifest_sha256},
       {"files", model.file_sha256},
       {"validation", {{"path", validation_path}, {"sha256", validation_sha}}},
-      {"seed", std::to_string(co.seed)}, {"confidence", co.confidence},
+      {"seed", std::to_string(co.seed)},
+      {"confidence", co.confidence},
       {"tool_version", std::string("safed ") + SAFED_VERSION},
       {"certificate_sha256", certified ? json(certificate_sha) : json("none (refused)")}};
   WriteFileAtomic(out + "/certification_report.html",
@@ -665,7 +736,8 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
   }
   if (!certified) ctx.bundle_domain.emplace(planner::BundleDomain(model));
   const PlannerBudget budgets[] = {o.safed, o.unsafe, o.naive};
-  Progress progress("planning and executing", o.safed.plans + o.unsafe.plans + o.naive.plans, o.progress);
+  Progress progress("planning and executing", o.safed.plans + o.unsafe.plans + o.naive.plans,
+                    o.progress);
   ctx.progress = &progress;
   json planners = json::object(), figure_planners = json::object();
   PlannerRecord safed_record;
@@ -723,23 +795,29 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
   }
 
   // 4. results.json, figures.json, report.html.
-  json seeds = {{"experiment", Seed(o.seed)}, {"validation", Seed(validation_seed)}, {"certify", Seed(co.seed)}};
+  json seeds = {{"experiment", Seed(o.seed)},
+                {"validation", Seed(validation_seed)},
+                {"certify", Seed(co.seed)}};
   {
     json plan_seeds = json::array(), exec_seeds = json::object();
     int most = std::max({o.safed.plans, o.unsafe.plans, o.naive.plans});
-    for (int i = 0; i < most; ++i) plan_seeds.push_back(Seed(StreamSeed(o.seed, kPlanStream, static_cast<std::uint64_t>(i))));
+    for (int i = 0; i < most; ++i)
+      plan_seeds.push_back(Seed(StreamSeed(o.seed, kPlanStream, static_cast<std::uint64_t>(i))));
     for (int k = 0; k < 3; ++k) {
       json s = json::array();
       for (int i = 0; i < budgets[k].plans; ++i) {
-        s.push_back(Seed(StreamSeed(o.seed, kExecuteStream + static_cast<std::uint64_t>(k), static_cast<std::uint64_t>(i))));
+        s.push_back(Seed(StreamSeed(o.seed, kExecuteStream + static_cast<std::uint64_t>(k),
+                                    static_cast<std::uint64_t>(i))));
       }
       exec_seeds[planner::PlannerKindName(kKinds[k])] = s;
     }
     seeds["plans"] = plan_seeds;
     seeds["executions"] = exec_seeds;
     seeds["derivation"] =
-        "validation: StreamSeed(seed, 'valid', 0); certify: StreamSeed(seed, 'cert', 0); plan i (every "
-        "planner): StreamSeed(seed, 'plan', i); executions of plan i of planner k (safed 0, unsafe 1, "
+        "validation: StreamSeed(seed, 'valid', 0); certify: StreamSeed(seed, 'cert', 0); plan i "
+        "(every "
+        "planner): StreamSeed(seed, 'plan', i); executions of plan i of planner k (safed 0, unsafe "
+        "1, "
         "naive 2): StreamSeed(seed, 'exec' + k, i), run r then StreamSeed(that, execute stream, r)";
   }
   const LipschitzBaseline& lb = cs.lipschitz;
@@ -755,26 +833,39 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
         {"joint_confidence", Num(cs.joint_confidence)},
         {"confidence_per_constant", co.confidence},
         {"orthogonality_residual", Num(cs.orthogonality_residual)},
-        {"certificate", certified ? json{{"file", "certificate.json"}, {"sha256", certificate_sha},
-                                         {"id", certificate_id}, {"signer_keyid", public_key.keyid},
-                                         {"public_key", "auditor.pub"}, {"issued_at", certificates::FormatRfc3339Utc(now)},
+        {"certificate", certified ? json{{"file", "certificate.json"},
+                                         {"sha256", certificate_sha},
+                                         {"id", certificate_id},
+                                         {"signer_keyid", public_key.keyid},
+                                         {"public_key", "auditor.pub"},
+                                         {"issued_at", certificates::FormatRfc3339Utc(now)},
                                          {"valid_days", o.valid_days}}
                                   : json(nullptr)},
         {"report", "certification_report.html"},
-        {"validation", {{"file", "validation.csv"}, {"sha256", validation_sha}, {"rows", cs.validation_rows},
-                        {"rows_in_domain", cs.validation_rows_in_domain}, {"mode", "uniform"},
-                        {"terrain", in.system->has_terrain() ? json(JackalTerrainName(o.terrain)) : json(nullptr)}}}}},
+        {"validation",
+         {{"file", "validation.csv"},
+          {"sha256", validation_sha},
+          {"rows", cs.validation_rows},
+          {"rows_in_domain", cs.validation_rows_in_domain},
+          {"mode", "uniform"},
+          {"terrain",
+           in.system->has_terrain() ? json(JackalTerrainName(o.terrain)) : json(nullptr)}}}}},
       {"constants", ConstantsJson(cs, model.lambda)},
-      {"lipschitz_baseline", {{"xi", Num(lb.xi)}, {"finite", lb.finite}, {"bound", Num(lb.bound)}, {"reason", lb.reason}}},
+      {"lipschitz_baseline",
+       {{"xi", Num(lb.xi)},
+        {"finite", lb.finite},
+        {"bound", Num(lb.bound)},
+        {"reason", lb.reason}}},
       {"planners", planners},
       {"invariants", inv},
       {"seeds", seeds},
       {"paper", in.paper},
       {"options",
        {{"validation_rows", o.validation_rows},
-        {"budgets", {{"safed", {{"plans", o.safed.plans}, {"runs", o.safed.runs}}},
-                     {"unsafe", {{"plans", o.unsafe.plans}, {"runs", o.unsafe.runs}}},
-                     {"naive", {{"plans", o.naive.plans}, {"runs", o.naive.runs}}}}},
+        {"budgets",
+         {{"safed", {{"plans", o.safed.plans}, {"runs", o.safed.runs}}},
+          {"unsafe", {{"plans", o.unsafe.plans}, {"runs", o.unsafe.runs}}},
+          {"naive", {{"plans", o.naive.plans}, {"runs", o.naive.runs}}}}},
         {"max_iterations", o.max_iterations},
         {"max_wall_time_s", o.max_wall_time_s},
         {"sim_dt_s", o.execute.sim_dt_s},
@@ -782,10 +873,17 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
         {"noise_scale", o.execute.noise_scale},
         {"certify_threads", co.num_threads}}},
       {"provenance",
-       {{"model_dir", in.model_dir}, {"model_sha256", model.manifest_sha256},
-        {"scenario", {{"file", in.scenario_path}, {"name", scenario.name}, {"sha256", scenario.sha256}}},
-        {"true_system", in.system->name()}, {"tool_version", std::string("safed ") + SAFED_VERSION}}},
-      {"timing_s", {{"validation_data", t_data}, {"certify", certify_s}, {"plan_and_execute", plan_s}, {"total", Seconds(t_start)}}}};
+       {{"model_dir", in.model_dir},
+        {"model_sha256", model.manifest_sha256},
+        {"scenario",
+         {{"file", in.scenario_path}, {"name", scenario.name}, {"sha256", scenario.sha256}}},
+        {"true_system", in.system->name()},
+        {"tool_version", std::string("safed ") + SAFED_VERSION}}},
+      {"timing_s",
+       {{"validation_data", t_data},
+        {"certify", certify_s},
+        {"plan_and_execute", plan_s},
+        {"total", Seconds(t_start)}}}};
   const json figures = {{"format", "safed-experiment-figures/1"},
                         {"system", model.system},
                         {"workspace", WorkspaceJson(scenario, *in.system)},
@@ -802,24 +900,44 @@ ExperimentSummary RunExperiment(const ExperimentInputs& in, const ExperimentOpti
 }
 
 json PaperResults(const std::string& system) {
-  auto stat = [](double mean, double sd, double worst) { return json{{"mean", mean}, {"std", sd}, {"worst", worst}}; };
-  const char* source = "paper result tables (docs/systems.md): tracking error ||x* - x||_2, mean +- std (worst)";
+  auto stat = [](double mean, double sd, double worst) {
+    return json{{"mean", mean}, {"std", sd}, {"worst", worst}};
+  };
+  const char* source =
+      "paper result tables (docs/systems.md): tracking error ||x* - x||_2, mean +- std (worst)";
   if (system == "quad10d") {
-    return {{"source", source}, {"plans", 20}, {"runs", 5},
-            {"safed", {{"tracking_error", stat(0.021, 0.009, 0.052)}, {"goal_error", stat(0.038, 0.025, 0.117)}}},
-            {"naive", {{"tracking_error", stat(5.47e3, 2.88e4, 2.48e5)}, {"goal_error", stat(7.24e3, 3.52e4, 3.95e5)}}}};
+    return {{"source", source},
+            {"plans", 20},
+            {"runs", 5},
+            {"safed",
+             {{"tracking_error", stat(0.021, 0.009, 0.052)},
+              {"goal_error", stat(0.038, 0.025, 0.117)}}},
+            {"naive",
+             {{"tracking_error", stat(5.47e3, 2.88e4, 2.48e5)},
+              {"goal_error", stat(7.24e3, 3.52e4, 3.95e5)}}}};
   }
   if (system == "crazyflie") {
-    return {{"source", source}, {"plans", 20}, {"runs", 3},
-            {"safed", {{"tracking_error", stat(0.066, 0.012, 0.121)}, {"goal_error", stat(0.107, 0.042, 0.203)}}},
+    return {{"source", source},
+            {"plans", 20},
+            {"runs", 3},
+            {"safed",
+             {{"tracking_error", stat(0.066, 0.012, 0.121)},
+              {"goal_error", stat(0.107, 0.042, 0.203)}}},
             {"naive", {{"tracking_error", stat(0.198, 0.044, 0.294)}, {"goal_error", "aborted"}}}};
   }
   if (system == "jackal") {
-    return {{"source", source}, {"plans", 8}, {"runs", 3},
-            {"safed", {{"tracking_error", stat(0.193, 0.0529, 0.256)}, {"goal_error", stat(0.187, 0.0556, 0.262)}}},
-            {"naive", {{"tracking_error", stat(0.512, 0.450, 1.514)}, {"goal_error", stat(1.24, 1.06, 3.60)}}},
-            {"unsafe", {{"note", "tracking like SAFED, but 40 % of executions hit a barrel; SAFED none"},
-                        {"collision_fraction", 0.4}}}};
+    return {
+        {"source", source},
+        {"plans", 8},
+        {"runs", 3},
+        {"safed",
+         {{"tracking_error", stat(0.193, 0.0529, 0.256)},
+          {"goal_error", stat(0.187, 0.0556, 0.262)}}},
+        {"naive",
+         {{"tracking_error", stat(0.512, 0.450, 1.514)}, {"goal_error", stat(1.24, 1.06, 3.60)}}},
+        {"unsafe",
+         {{"note", "tracking like SAFED, but 40 % of executions hit a barrel; SAFED none"},
+          {"collision_fraction", 0.4}}}};
   }
   return nullptr;
 }
@@ -833,7 +951,8 @@ void PaperBudgets(const std::string& system, ExperimentOptions* o) {
     o->safed = {8, 3};
     o->unsafe = o->naive = {5, 3};
   } else {
-    throw InputError("no paper budget for system '" + system + "' (quad10d, crazyflie, jackal)", "--system");
+    throw InputError("no paper budget for system '" + system + "' (quad10d, crazyflie, jackal)",
+                     "--system");
   }
 }
 
@@ -841,7 +960,9 @@ std::int64_t PaperValidationRows(const std::string& system) {
   if (system == "quad10d") return 100000;
   if (system == "crazyflie") return 10800;
   if (system == "jackal") return 1100;
-  throw InputError("no paper validation size for system '" + system + "' (quad10d, crazyflie, jackal)", "--system");
+  throw InputError(
+      "no paper validation size for system '" + system + "' (quad10d, crazyflie, jackal)",
+      "--system");
 }
 
 void CertificationDefaults(const std::string& system, ExperimentOptions* o) {

@@ -87,27 +87,27 @@ struct ExperimentOptions {
 };
 
 struct ExperimentInputs {
-  std::string model_dir;       // the bundle to certify
-  std::string scenario_path;   // the planning scenario (its system must be the bundle's)
+  std::string model_dir;               // the bundle to certify
+  std::string scenario_path;           // the planning scenario (its system must be the bundle's)
   const TrueSystem* system = nullptr;  // the true system (data and executions); its name must
                                        // be the bundle's
-  std::string out_dir;         // created when missing
+  std::string out_dir;                 // created when missing
   // The paper's table row for this system (results.json "paper"); null when none.
   nlohmann::json paper = nullptr;
 };
 
 enum class ExperimentStatus {
-  kInvariantsHold,      // certified, and every SAFED invariant holds
-  kInvariantViolated,   // certified, and some SAFED invariant does not hold
-  kRefused,             // certification refused: only the naive baseline ran
-  kNoSafedExecution,    // certified, but SAFED RRT found no plan (the invariants are vacuous)
+  kInvariantsHold,     // certified, and every SAFED invariant holds
+  kInvariantViolated,  // certified, and some SAFED invariant does not hold
+  kRefused,            // certification refused: only the naive baseline ran
+  kNoSafedExecution,   // certified, but SAFED RRT found no plan (the invariants are vacuous)
 };
 const char* ExperimentStatusName(ExperimentStatus status);  // "invariants_hold", ...
 
 struct ExperimentSummary {
   ExperimentStatus status = ExperimentStatus::kRefused;
   std::string reason;
-  nlohmann::json results;  // what results.json holds
+  nlohmann::json results;                                   // what results.json holds
   std::string results_path, report_path, certificate_path;  // certificate: "" when refused
   std::string BriefReport() const;
 };

@@ -40,7 +40,8 @@ struct SplineModel {
   double c0 = 0.0, c1 = 0.0;  // w = c0 + c1 |x|
   double F(double x) const {  // the x part: sum_j a_j relu(x - k_j) + a_0
     double f = a[static_cast<Eigen::Index>(knots.size())];
-    for (std::size_t j = 0; j < knots.size(); ++j) f += a[static_cast<Eigen::Index>(j)] * std::max(0.0, x - knots[j]);
+    for (std::size_t j = 0; j < knots.size(); ++j)
+      f += a[static_cast<Eigen::Index>(j)] * std::max(0.0, x - knots[j]);
     return f;
   }
   double H(double x, double u) const { return F(x) + beta * u; }
@@ -51,7 +52,8 @@ Eigen::MatrixXd Features(const SplineModel& m, const Eigen::VectorXd& x, const E
   const Eigen::Index n = x.size(), k = static_cast<Eigen::Index>(m.knots.size());
   Eigen::MatrixXd z(n, k + 2);
   for (Eigen::Index i = 0; i < n; ++i) {
-    for (Eigen::Index j = 0; j < k; ++j) z(i, j) = std::max(0.0, x[i] - m.knots[static_cast<std::size_t>(j)]);
+    for (Eigen::Index j = 0; j < k; ++j)
+      z(i, j) = std::max(0.0, x[i] - m.knots[static_cast<std::size_t>(j)]);
     z(i, k) = 1.0;
     z(i, k + 1) = u[i];
   }
@@ -60,11 +62,14 @@ Eigen::MatrixXd Features(const SplineModel& m, const Eigen::VectorXd& x, const E
 
 double Quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
-  const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) - (q > 0 ? 1 : 0));
+  const std::size_t i = std::min(
+      v.size() - 1,
+      static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) - (q > 0 ? 1 : 0));
   return v[i];
 }
 
-Dataset Generate(const TrueSystem& system, std::int64_t rows, std::uint64_t seed, const std::string& path) {
+Dataset Generate(const TrueSystem& system, std::int64_t rows, std::uint64_t seed,
+                 const std::string& path) {
   GenerateOptions g;
   g.system = system.name();
   g.num_samples = rows;
@@ -81,29 +86,41 @@ bool Toy1dFigureOptions::IsValid(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (training_rows < 10) return fail("training rows must be >= 10, got " + std::to_string(training_rows));
+  if (training_rows < 10)
+    return fail("training rows must be >= 10, got " + std::to_string(training_rows));
   if (num_knots < 2) return fail("knots must be >= 2, got " + std::to_string(num_knots));
-  if (!(w_coverage > 0 && w_coverage < 1)) return fail("w coverage must be in (0, 1), got " + std::to_string(w_coverage));
-  if (!(confidence > 0 && confidence < 1)) return fail("confidence must be in (0, 1), got " + std::to_string(confidence));
-  if (phi_batches < 10) return fail("phi batches must be >= 10, got " + std::to_string(phi_batches));
+  if (!(w_coverage > 0 && w_coverage < 1))
+    return fail("w coverage must be in (0, 1), got " + std::to_string(w_coverage));
+  if (!(confidence > 0 && confidence < 1))
+    return fail("confidence must be in (0, 1), got " + std::to_string(confidence));
+  if (phi_batches < 10)
+    return fail("phi batches must be >= 10, got " + std::to_string(phi_batches));
   if (validation_rows < 2 * phi_batches) {
-    return fail("validation rows must be >= 2 x phi batches (" + std::to_string(2 * phi_batches) + "), got " +
-                std::to_string(validation_rows));
+    return fail("validation rows must be >= 2 x phi batches (" + std::to_string(2 * phi_batches) +
+                "), got " + std::to_string(validation_rows));
   }
   if (lipschitz_pairs < static_cast<std::int64_t>(10 * kLipschitzBatch)) {
     return fail("Lipschitz pairs must be >= 1000, got " + std::to_string(lipschitz_pairs));
   }
-  if (figure_points < 10) return fail("figure points must be >= 10, got " + std::to_string(figure_points));
+  if (figure_points < 10)
+    return fail("figure points must be >= 10, got " + std::to_string(figure_points));
   return true;
 }
 
 std::string Toy1dFigureSummary::BriefReport() const {
   std::string s = "toy1d (paper Figure 1): ";
   const json& phi = results["phi"];
-  s += "phi " + (phi["bound"].is_number() ? FormatDouble(phi["bound"].get<double>()) : std::string("unbounded")) +
-       " (xi " + (phi["xi"].is_number() ? FormatDouble(phi["xi"].get<double>()) : "-") + "); Lipschitz baseline xi " +
-       (results["lipschitz_baseline"]["xi"].is_number() ? FormatDouble(results["lipschitz_baseline"]["xi"].get<double>()) : "-") +
-       ", " + (results["lipschitz_baseline"]["finite"].get<bool>() ? "finite" : "no finite constant") + "\n";
+  s += "phi " +
+       (phi["bound"].is_number() ? FormatDouble(phi["bound"].get<double>())
+                                 : std::string("unbounded")) +
+       " (xi " + (phi["xi"].is_number() ? FormatDouble(phi["xi"].get<double>()) : "-") +
+       "); Lipschitz baseline xi " +
+       (results["lipschitz_baseline"]["xi"].is_number()
+            ? FormatDouble(results["lipschitz_baseline"]["xi"].get<double>())
+            : "-") +
+       ", " +
+       (results["lipschitz_baseline"]["finite"].get<bool>() ? "finite" : "no finite constant") +
+       "\n";
   return s + "wrote " + results_path + ", " + report_path + "\n";
 }
 
@@ -114,12 +131,15 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     std::error_code ec;
     fs::create_directories(out, ec);
     if (ec || !fs::is_directory(out)) {
-      throw InputError("cannot create the output folder (" + (ec ? ec.message() : std::string("not a folder")) + ")", out);
+      throw InputError("cannot create the output folder (" +
+                           (ec ? ec.message() : std::string("not a folder")) + ")",
+                       out);
     }
     CheckWritablePath(out + "/results.json");
   }
   const std::unique_ptr<TrueSystem> system = MakeTrueSystem("toy1d");
-  const std::uint64_t train_seed = StreamSeed(o.seed, kTrainStream, 0), valid_seed = StreamSeed(o.seed, kValidStream, 0),
+  const std::uint64_t train_seed = StreamSeed(o.seed, kTrainStream, 0),
+                      valid_seed = StreamSeed(o.seed, kValidStream, 0),
                       pair_seed = StreamSeed(o.seed, kPairStream, 0);
   Progress progress("toy1d figure", 4, o.progress);
   const Dataset train = Generate(*system, o.training_rows, train_seed, out + "/train.csv");
@@ -129,7 +149,8 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
 
   // The model: least squares on the spline features.
   SplineModel m;
-  for (int j = 0; j < o.num_knots; ++j) m.knots.push_back(xs.lower[0] + (xs.upper[0] - xs.lower[0]) * j / o.num_knots);
+  for (int j = 0; j < o.num_knots; ++j)
+    m.knots.push_back(xs.lower[0] + (xs.upper[0] - xs.lower[0]) * j / o.num_knots);
   const Eigen::MatrixXd z = Features(m, train.x.col(0), train.u.col(0));
   const Eigen::VectorXd theta = z.colPivHouseholderQr().solve(train.xdot.col(0));
   m.a = theta.head(o.num_knots + 1);
@@ -143,7 +164,8 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     const Eigen::Vector2d c = y.colPivHouseholderQr().solve(r);
     m.c1 = std::max(0.0, c[1]);
     std::vector<double> excess;
-    for (Eigen::Index i = 0; i < r.size(); ++i) excess.push_back(r[i] - m.c1 * std::abs(train.x(i, 0)));
+    for (Eigen::Index i = 0; i < r.size(); ++i)
+      excess.push_back(r[i] - m.c1 * std::abs(train.x(i, 0)));
     m.c0 = std::max(0.0, Quantile(excess, o.w_coverage));
   }
   progress.Update(2);
@@ -164,7 +186,10 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
   double phi = std::numeric_limits<double>::infinity();
   {
     const std::size_t batch = zvals.size() / static_cast<std::size_t>(o.phi_batches);
-    if (batch < 1) throw InputError("too few validation rows inside D for " + std::to_string(o.phi_batches) + " batches", "validation rows");
+    if (batch < 1)
+      throw InputError(
+          "too few validation rows inside D for " + std::to_string(o.phi_batches) + " batches",
+          "validation rows");
     const evt::BatchMaxima bm = evt::ComputeBatchMaxima(zvals, batch);
     const evt::GevFitSummary fit = evt::FitGev(bm.maxima);
     evt::BoundOptions bo;
@@ -173,14 +198,24 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     const evt::GofSummary gof = evt::GevGoodnessOfFit(bm.maxima, fit);
     const bool bounded = b.status == evt::BoundStatus::kBounded && gof.gating_pvalue >= 0.05;
     if (bounded) phi = std::max(0.0, b.upper_bound);
-    phi_json = {{"bound", Num(bounded ? phi : std::numeric_limits<double>::infinity())},
-                {"raw_bound", Num(b.upper_bound)}, {"certified", bounded},
-                {"reason", bounded ? "" : (b.status == evt::BoundStatus::kBounded ? "goodness of fit rejected" : b.reason)},
-                {"xi", Num(fit.params.xi)}, {"mu", Num(fit.params.mu)}, {"sigma", Num(fit.params.sigma)},
-                {"gof_pvalue", Num(gof.gating_pvalue)}, {"sample_maximum", Num(b.sample_maximum)},
-                {"num_batches", static_cast<int>(bm.maxima.size())}, {"batch_size", static_cast<int>(batch)},
-                {"confidence", o.confidence}, {"method", b.method},
-                {"note", "phi = max(bound, 0) as the certifier does; certified only with the bootstrap p >= 0.05"}};
+    phi_json = {
+        {"bound", Num(bounded ? phi : std::numeric_limits<double>::infinity())},
+        {"raw_bound", Num(b.upper_bound)},
+        {"certified", bounded},
+        {"reason", bounded ? ""
+                           : (b.status == evt::BoundStatus::kBounded ? "goodness of fit rejected"
+                                                                     : b.reason)},
+        {"xi", Num(fit.params.xi)},
+        {"mu", Num(fit.params.mu)},
+        {"sigma", Num(fit.params.sigma)},
+        {"gof_pvalue", Num(gof.gating_pvalue)},
+        {"sample_maximum", Num(b.sample_maximum)},
+        {"num_batches", static_cast<int>(bm.maxima.size())},
+        {"batch_size", static_cast<int>(batch)},
+        {"confidence", o.confidence},
+        {"method", b.method},
+        {"note",
+         "phi = max(bound, 0) as the certifier does; certified only with the bootstrap p >= 0.05"}};
   }
   progress.Update(3);
 
@@ -193,7 +228,8 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     constexpr Eigen::Index kNeighbourWindow = 32;
     std::vector<Eigen::Index> by_x(static_cast<std::size_t>(valid.size()));
     for (Eigen::Index i = 0; i < valid.size(); ++i) by_x[static_cast<std::size_t>(i)] = i;
-    std::sort(by_x.begin(), by_x.end(), [&](Eigen::Index a, Eigen::Index b) { return valid.x(a, 0) < valid.x(b, 0); });
+    std::sort(by_x.begin(), by_x.end(),
+              [&](Eigen::Index a, Eigen::Index b) { return valid.x(a, 0) < valid.x(b, 0); });
     auto dist = [&](Eigen::Index i, Eigen::Index j) {
       return std::abs(valid.x(i, 0) - valid.x(j, 0)) + std::abs(valid.u(i, 0) - valid.u(j, 0));
     };
@@ -214,7 +250,8 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
       }
       const double d = dist(i, j);
       if (i == j || !(d > 0)) continue;
-      slopes.push_back(std::abs(err[static_cast<std::size_t>(i)] - err[static_cast<std::size_t>(j)]) / d);
+      slopes.push_back(
+          std::abs(err[static_cast<std::size_t>(i)] - err[static_cast<std::size_t>(j)]) / d);
       pair_distance.push_back(d);
     }
   }
@@ -226,9 +263,13 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     bo.confidence = o.confidence;
     const evt::BoundSummary b = evt::UpperBoundOfMaximum(bm.maxima, fit, bo);
     const bool finite = b.status == evt::BoundStatus::kBounded;
-    lip = {{"xi", Num(fit.params.xi)}, {"finite", finite}, {"bound", Num(finite ? b.upper_bound : INFINITY)},
-           {"reason", finite ? "" : b.reason}, {"num_pairs", static_cast<int>(slopes.size())},
-           {"batch_size", static_cast<int>(kLipschitzBatch)}, {"largest_slope", Num(*std::max_element(slopes.begin(), slopes.end()))}};
+    lip = {{"xi", Num(fit.params.xi)},
+           {"finite", finite},
+           {"bound", Num(finite ? b.upper_bound : INFINITY)},
+           {"reason", finite ? "" : b.reason},
+           {"num_pairs", static_cast<int>(slopes.size())},
+           {"batch_size", static_cast<int>(kLipschitzBatch)},
+           {"largest_slope", Num(*std::max_element(slopes.begin(), slopes.end()))}};
   }
   progress.Update(4);
   progress.Finish();
@@ -256,28 +297,52 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
   json results = {
       {"format", "safed-toy1d-figure/1"},
       {"system", "toy1d"},
-      {"figure", "paper Figure 1: data, learned model, verified band w + phi inside D, pairwise slopes"},
+      {"figure",
+       "paper Figure 1: data, learned model, verified band w + phi inside D, pairwise slopes"},
       {"model",
-       {{"kind", "linear spline in x plus beta u (a one-hidden-layer ReLU network with fixed knots), least squares"},
-        {"why", "no toy1d bundle exists and this build has no libtorch: fitted here in closed form"},
-        {"knots", knots}, {"coefficients", coeffs}, {"beta", m.beta},
-        {"training_rows", train.size()}, {"training_rms_error", std::sqrt(r.squaredNorm() / static_cast<double>(r.size()))}}},
-      {"w", {{"kind", "c0 + c1 |x|"}, {"c0", m.c0}, {"c1", m.c1}, {"coverage_target", o.w_coverage}}},
-      {"domain", {{"x", {xs.lower[0], xs.upper[0]}}, {"u", {us.lower[0], us.upper[0]}}, {"kind", "the data domain box"}}},
+       {{"kind",
+         "linear spline in x plus beta u (a one-hidden-layer ReLU network with fixed knots), least "
+         "squares"},
+        {"why",
+         "no toy1d bundle exists and this build has no libtorch: fitted here in closed form"},
+        {"knots", knots},
+        {"coefficients", coeffs},
+        {"beta", m.beta},
+        {"training_rows", train.size()},
+        {"training_rms_error", std::sqrt(r.squaredNorm() / static_cast<double>(r.size()))}}},
+      {"w",
+       {{"kind", "c0 + c1 |x|"}, {"c0", m.c0}, {"c1", m.c1}, {"coverage_target", o.w_coverage}}},
+      {"domain",
+       {{"x", {xs.lower[0], xs.upper[0]}},
+        {"u", {us.lower[0], us.upper[0]}},
+        {"kind", "the data domain box"}}},
       {"phi", phi_json},
       {"lipschitz_baseline", lip},
       {"band_vs_true_noise_bound",
        {{"max_true_outside_band_at_u0", Num(max_excess_true)},
-        {"note", "> 0 where the true h +- b leaves the verified band hhat +- (w + phi) at u = 0 on a grid of D"}}},
-      {"validation", {{"rows", valid.size()}, {"rows_in_domain", static_cast<int>(rows_in_d.size())},
-                      {"sha256", Sha256HexOfFile(out + "/validation.csv")}}},
-      {"seeds", {{"experiment", std::to_string(o.seed)}, {"training", std::to_string(train_seed)},
-                 {"validation", std::to_string(valid_seed)}, {"pairs", std::to_string(pair_seed)}}}};
+        {"note",
+         "> 0 where the true h +- b leaves the verified band hhat +- (w + phi) at u = 0 on a grid "
+         "of D"}}},
+      {"validation",
+       {{"rows", valid.size()},
+        {"rows_in_domain", static_cast<int>(rows_in_d.size())},
+        {"sha256", Sha256HexOfFile(out + "/validation.csv")}}},
+      {"seeds",
+       {{"experiment", std::to_string(o.seed)},
+        {"training", std::to_string(train_seed)},
+        {"validation", std::to_string(valid_seed)},
+        {"pairs", std::to_string(pair_seed)}}}};
 
   // The report: data and band; slopes against pair distance.
   using reports::PlotSpec;
   using reports::Series;
-  PlotSpec fig{"toy1d: data (u removed by the model's beta), hhat and the verified band", "x", "xdot - beta u", 640, 420, {}, {}};
+  PlotSpec fig{"toy1d: data (u removed by the model's beta), hhat and the verified band",
+               "x",
+               "xdot - beta u",
+               640,
+               420,
+               {},
+               {}};
   {
     std::vector<double> dx, dy;
     const Eigen::Index step = std::max<Eigen::Index>(1, valid.size() / o.figure_points);
@@ -295,10 +360,17 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     }
     fig.vertical_lines = {xs.lower[0], xs.upper[0]};
   }
-  PlotSpec sl{"pairwise slopes of the model error", "log10 |x - x'| + |u - u'|", "log10 slope", 520, 420, {}, {}};
+  PlotSpec sl{"pairwise slopes of the model error",
+              "log10 |x - x'| + |u - u'|",
+              "log10 slope",
+              520,
+              420,
+              {},
+              {}};
   {
     std::vector<double> lx, ly;
-    const std::size_t step = std::max<std::size_t>(1, slopes.size() / static_cast<std::size_t>(o.figure_points));
+    const std::size_t step =
+        std::max<std::size_t>(1, slopes.size() / static_cast<std::size_t>(o.figure_points));
     for (std::size_t i = 0; i < slopes.size(); i += step) {
       if (slopes[i] > 0) {
         lx.push_back(std::log10(pair_distance[i]));
@@ -307,25 +379,44 @@ Toy1dFigureSummary RunToy1dFigure(const std::string& out, const Toy1dFigureOptio
     }
     sl.series.push_back({lx, ly, "#1f77b4", false, false, "slopes"});
   }
-  auto t = [](const json& j) { return j.is_number() ? reports::HtmlEscape(FormatDouble(j.get<double>())) : std::string("&infin;"); };
+  auto t = [](const json& j) {
+    return j.is_number() ? reports::HtmlEscape(FormatDouble(j.get<double>()))
+                         : std::string("&infin;");
+  };
   std::string h =
-      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>safed toy1d figure</title><style>body{font-family:sans-serif;"
-      "margin:2em;max-width:1250px}.row{display:flex;flex-wrap:wrap;gap:8px}td,th{border:1px solid #999;padding:3px 6px;"
-      "font-size:13px}table{border-collapse:collapse}.note{color:#555;font-size:12px}</style></head><body>"
-      "<h1>toy1d: the paper's Figure 1</h1><p>xdot = -0.5 x + sin(x) + u + eps, |eps| &le; 0.05 + 0.15 |sin(1.5 x)| "
-      "(docs/systems.md). Model: " + reports::HtmlEscape(results["model"]["kind"].get<std::string>()) + "; " +
-      reports::HtmlEscape(results["model"]["why"].get<std::string>()) + ". w = " + t(results["w"]["c0"]) + " + " +
-      t(results["w"]["c1"]) + " |x|. D = [-3, 3] x [-1, 1] (dashed red lines: its x range).</p><div class=\"row\">" +
+      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>safed toy1d "
+      "figure</title><style>body{font-family:sans-serif;"
+      "margin:2em;max-width:1250px}.row{display:flex;flex-wrap:wrap;gap:8px}td,th{border:1px solid "
+      "#999;padding:3px 6px;"
+      "font-size:13px}table{border-collapse:collapse}.note{color:#555;font-size:12px}</style></"
+      "head><body>"
+      "<h1>toy1d: the paper's Figure 1</h1><p>xdot = -0.5 x + sin(x) + u + eps, |eps| &le; 0.05 + "
+      "0.15 |sin(1.5 x)| "
+      "(docs/systems.md). Model: " +
+      reports::HtmlEscape(results["model"]["kind"].get<std::string>()) + "; " +
+      reports::HtmlEscape(results["model"]["why"].get<std::string>()) +
+      ". w = " + t(results["w"]["c0"]) + " + " + t(results["w"]["c1"]) +
+      " |x|. D = [-3, 3] x [-1, 1] (dashed red lines: its x range).</p><div class=\"row\">" +
       reports::RenderPlot(fig) + reports::RenderPlot(sl) + "</div>";
-  h += "<table><tr><th>quantity</th><th>value</th></tr><tr><td>phi (psi = " + t(json(o.confidence)) + ")</td><td>" + t(phi_json["bound"]) +
-       (phi_json["certified"].get<bool>() ? "" : " (" + reports::HtmlEscape(phi_json["reason"].get<std::string>()) + ")") +
-       "</td></tr><tr><td>phi fit xi, bootstrap p</td><td>" + t(phi_json["xi"]) + ", " + t(phi_json["gof_pvalue"]) +
-       "</td></tr><tr><td>Lipschitz baseline xi</td><td>" + t(lip["xi"]) + "</td></tr><tr><td>Lipschitz constant</td><td>" +
-       (lip["finite"].get<bool>() ? t(lip["bound"]) : "no finite bound: " + reports::HtmlEscape(lip["reason"].get<std::string>())) +
-       "</td></tr><tr><td>largest sampled slope</td><td>" + t(lip["largest_slope"]) + "</td></tr></table>";
-  h += "<p class=\"note\">Seeds: experiment " + reports::HtmlEscape(std::to_string(o.seed)) + ", training " +
-       std::to_string(train_seed) + ", validation " + std::to_string(valid_seed) + ", pairs " + std::to_string(pair_seed) +
-       ". Slopes shrink the denominator without shrinking the noise difference, so they grow without bound as pairs get "
+  h +=
+      "<table><tr><th>quantity</th><th>value</th></tr><tr><td>phi (psi = " + t(json(o.confidence)) +
+      ")</td><td>" + t(phi_json["bound"]) +
+      (phi_json["certified"].get<bool>()
+           ? ""
+           : " (" + reports::HtmlEscape(phi_json["reason"].get<std::string>()) + ")") +
+      "</td></tr><tr><td>phi fit xi, bootstrap p</td><td>" + t(phi_json["xi"]) + ", " +
+      t(phi_json["gof_pvalue"]) + "</td></tr><tr><td>Lipschitz baseline xi</td><td>" +
+      t(lip["xi"]) + "</td></tr><tr><td>Lipschitz constant</td><td>" +
+      (lip["finite"].get<bool>()
+           ? t(lip["bound"])
+           : "no finite bound: " + reports::HtmlEscape(lip["reason"].get<std::string>())) +
+      "</td></tr><tr><td>largest sampled slope</td><td>" + t(lip["largest_slope"]) +
+      "</td></tr></table>";
+  h += "<p class=\"note\">Seeds: experiment " + reports::HtmlEscape(std::to_string(o.seed)) +
+       ", training " + std::to_string(train_seed) + ", validation " + std::to_string(valid_seed) +
+       ", pairs " + std::to_string(pair_seed) +
+       ". Slopes shrink the denominator without shrinking the noise difference, so they grow "
+       "without bound as pairs get "
        "closer: the fitted shape xi &gt; 0 leaves no finite end point.</p></body></html>\n";
 
   Toy1dFigureSummary s;

@@ -39,10 +39,10 @@ struct Toy1dFigureOptions {
   std::int64_t validation_rows = 2000;
   int num_knots = 12;
   double w_coverage = 0.95;
-  double confidence = 0.99;       // psi
-  int phi_batches = 50;           // N_s for phi (N_b = floor(rows / N_s))
+  double confidence = 0.99;              // psi
+  int phi_batches = 50;                  // N_s for phi (N_b = floor(rows / N_s))
   std::int64_t lipschitz_pairs = 20000;  // batches of 100
-  int figure_points = 1500;       // data points and slopes drawn
+  int figure_points = 1500;              // data points and slopes drawn
   bool progress = true;
   bool IsValid(std::string* error) const;
 };

@@ -57,8 +57,13 @@ class CcmNlp final : public Ipopt::TNLP {
  public:
   CcmNlp(const std::vector<Eigen::MatrixXd>& a_set, const Eigen::MatrixXd& gp, double lambda,
          const ConstantCcmOptions& opt)
-      : a_set_(a_set), gp_(gp), lambda_(lambda), opt_(opt), n_(static_cast<int>(gp.rows())),
-        p_(static_cast<int>(gp.cols())), na_(static_cast<int>(a_set.size())) {
+      : a_set_(a_set),
+        gp_(gp),
+        lambda_(lambda),
+        opt_(opt),
+        n_(static_cast<int>(gp.rows())),
+        p_(static_cast<int>(gp.cols())),
+        na_(static_cast<int>(a_set.size())) {
     nv_ = 3 * Tri(n_) + 1 + na_ * Tri(p_);
     nc_ = 2 * Tri(n_) + na_ * Tri(p_);
     for (int b = 0; b < 2 + na_; ++b) {
@@ -131,8 +136,7 @@ class CcmNlp final : public Ipopt::TNLP {
     grad[TIndex()] = -1.0;
     return true;
   }
-  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index,
-              Ipopt::Number* g) override {
+  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Number* g) override {
     for (int b = 0; b < 2 + na_; ++b) Block(b, x, g + BlockOffset(b));
     return true;
   }
@@ -160,7 +164,9 @@ class CcmNlp final : public Ipopt::TNLP {
         xp[static_cast<std::size_t>(var)] = x[var] - h;
         Block(b, xp.data(), gm.data());
         xp[static_cast<std::size_t>(var)] = x[var];
-        for (int r = 0; r < rows_b; ++r) values[k++] = (gp[static_cast<std::size_t>(r)] - gm[static_cast<std::size_t>(r)]) / (2.0 * h);
+        for (int r = 0; r < rows_b; ++r)
+          values[k++] =
+              (gp[static_cast<std::size_t>(r)] - gm[static_cast<std::size_t>(r)]) / (2.0 * h);
       }
     }
     return true;
@@ -214,8 +220,7 @@ struct Attempt {
 };
 
 Attempt TryLambda(const std::vector<Eigen::MatrixXd>& a_set, const Eigen::MatrixXd& b,
-                  const Eigen::MatrixXd& gp,
-                  double lambda, const ConstantCcmOptions& opt) {
+                  const Eigen::MatrixXd& gp, double lambda, const ConstantCcmOptions& opt) {
   static std::mutex ipopt_mutex;
   std::lock_guard<std::mutex> lock(ipopt_mutex);
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
@@ -226,7 +231,8 @@ Attempt TryLambda(const std::vector<Eigen::MatrixXd>& a_set, const Eigen::Matrix
   app->Options()->SetNumericValue("tol", 1e-9);
   Ipopt::SmartPtr<CcmNlp> nlp = new CcmNlp(a_set, gp, lambda, opt);
   Ipopt::ApplicationReturnStatus status = app->Initialize();
-  if (status == Ipopt::Solve_Succeeded) status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
+  if (status == Ipopt::Solve_Succeeded)
+    status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(nlp));
   Attempt at;
   at.status = std::to_string(static_cast<int>(status));
   if (nlp->w_.size() == 0) return at;
@@ -241,8 +247,8 @@ Attempt TryLambda(const std::vector<Eigen::MatrixXd>& a_set, const Eigen::Matrix
   at.max_eig = -std::numeric_limits<double>::infinity();
   for (const Eigen::MatrixXd& a : a_set) {
     const LinearDynamics dyn(a, b, Eigen::VectorXd::Zero(a.rows()));
-    at.max_eig = std::max(at.max_eig, MaxEigenvalueC1(dyn, metric, lambda,
-                                                      Eigen::VectorXd::Zero(a.rows()), gp));
+    at.max_eig = std::max(
+        at.max_eig, MaxEigenvalueC1(dyn, metric, lambda, Eigen::VectorXd::Zero(a.rows()), gp));
   }
   at.ok = std::isfinite(at.max_eig) && at.max_eig <= -0.5 * opt.margin &&
           at.eig_max / at.eig_min <= 1.01 * opt.cond_max;

@@ -13,9 +13,9 @@
 //   jackal network w: size penalty 0.05 and calibration to 90 % coverage (see the defaults).
 //   quad10d: the paper learns w (3 x 256) and a neural CCM on the known nominal model over
 //   the data domain; here w is a constant (per-component largest |xdot - hhat| on the rows in
-//   D, times 1 + margin, with a floor) and W a constant CCM by the robust SDP, on a trusted domain that is the
-//   near-hover part of the data domain (thrust in [0.8 g, 1.25 g], roll and pitch within
-//   pi/6): over the data domain's +-pi/3 and [0.5 g, 2 g] no constant W contracts (lambda
+//   D, times 1 + margin, with a floor) and W a constant CCM by the robust SDP, on a trusted domain
+//   that is the near-hover part of the data domain (thrust in [0.8 g, 1.25 g], roll and pitch
+//   within pi/6): over the data domain's +-pi/3 and [0.5 g, 2 g] no constant W contracts (lambda
 //   collapses to 0). With W and w constant, Theta w is constant: L_Thetaw = 0 exactly.
 //   "metric": "neural" trains the paper's neural CCM instead (neural_ccm; see the defaults).
 //   jackal w: constant by default (w_kind, w_constant; see the defaults), the paper's hinge
@@ -33,7 +33,10 @@ namespace {
 using nlohmann::json;
 
 json Net(std::vector<int> hidden, int epochs, double lr, int batch) {
-  return {{"hidden", hidden}, {"activation", "relu"}, {"epochs", epochs}, {"lr", lr},
+  return {{"hidden", hidden},
+          {"activation", "relu"},
+          {"epochs", epochs},
+          {"lr", lr},
           {"batch_size", batch}};
 }
 
@@ -84,16 +87,20 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   }
   if (key == "w_kind") {
     if (!v.is_string() || (v.get<std::string>() != "constant" && v.get<std::string>() != "network"))
-      fail("must be \"constant\" (per-component largest |xdot - hhat| times 1 + margin) or \"network\" (hinge loss)");
+      fail(
+          "must be \"constant\" (per-component largest |xdot - hhat| times 1 + margin) or "
+          "\"network\" (hinge loss)");
     return;
   }
   if (key == "dynamics") {
-    const std::set<std::string> kinds = {"thrust_vector", "linear", "known_nominal", "network_f_constant_g"};
+    const std::set<std::string> kinds = {"thrust_vector", "linear", "known_nominal",
+                                         "network_f_constant_g"};
     if (!v.is_string() || !kinds.count(v.get<std::string>()))
-      fail("must be \"thrust_vector\" (the thrust direction known, the linear part by least "
-           "squares), \"linear\" (A x + B u + c by least squares), \"known_nominal\" (the "
-           "quadrotor's thrust-attitude model) or \"network_f_constant_g\" (a network f, "
-           "g = [0; I])");
+      fail(
+          "must be \"thrust_vector\" (the thrust direction known, the linear part by least "
+          "squares), \"linear\" (A x + B u + c by least squares), \"known_nominal\" (the "
+          "quadrotor's thrust-attitude model) or \"network_f_constant_g\" (a network f, "
+          "g = [0; I])");
     return;
   }
   if (key == "metric" && v.is_string() &&
@@ -103,10 +110,11 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   if (key == "metric") {
     if (!v.is_string() || (v.get<std::string>() != "planar" && v.get<std::string>() != "neural" &&
                            v.get<std::string>() != "constant"))
-      fail("must be \"planar\" (jackal: W = T(theta) P T(theta)^T by SDP), \"planar_gain\" (the "
-           "same metric with the bounded-gain controller, by SDP), \"flat_gain\" (quad10d: "
-           "the flat-coordinate controller and metric), \"constant\" (quad10d: constant W by "
-           "SDP) or \"neural\" (the paper's networks)");
+      fail(
+          "must be \"planar\" (jackal: W = T(theta) P T(theta)^T by SDP), \"planar_gain\" (the "
+          "same metric with the bounded-gain controller, by SDP), \"flat_gain\" (quad10d: "
+          "the flat-coordinate controller and metric), \"constant\" (quad10d: constant W by "
+          "SDP) or \"neural\" (the paper's networks)");
     return;
   }
   if (key == "activation") {
@@ -119,10 +127,10 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
   if (!v.is_number()) fail("must be a number");
   const double x = v.get<double>();
   if (!std::isfinite(x)) fail("must be finite");
-  const std::set<std::string> integers = {"epochs", "batch_size", "points_per_epoch",
-                                          "max_iterations", "max_centers",
-                                          "initial_points", "check_points", "add_per_round",
-                                          "rounds", "lambda_grid", "refine_iterations", "sweeps"};
+  const std::set<std::string> integers = {"epochs",         "batch_size",        "points_per_epoch",
+                                          "max_iterations", "max_centers",       "initial_points",
+                                          "check_points",   "add_per_round",     "rounds",
+                                          "lambda_grid",    "refine_iterations", "sweeps"};
   if (integers.count(key)) {
     if (!v.is_number_integer()) fail("must be an integer");
     const long long i = v.get<long long>();
@@ -179,13 +187,15 @@ void CheckValue(const std::string& path, const std::string& key, const json& v,
 
 void Merge(json& base, const json& user, const std::string& prefix, const std::string& where) {
   if (!user.is_object()) {
-    throw InputError("must be a JSON object", where + (prefix.empty() ? "" : ": field '" + prefix + "'"));
+    throw InputError("must be a JSON object",
+                     where + (prefix.empty() ? "" : ": field '" + prefix + "'"));
   }
   for (auto it = user.begin(); it != user.end(); ++it) {
     const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
     if (!base.contains(it.key())) {
       std::string known;
-      for (auto k = base.begin(); k != base.end(); ++k) known += (known.empty() ? "" : ", ") + k.key();
+      for (auto k = base.begin(); k != base.end(); ++k)
+        known += (known.empty() ? "" : ", ") + k.key();
       throw InputError("unknown key '" + it.key() + "' (known: " + known + ")",
                        where + ": field '" + path + "'");
     }
@@ -202,8 +212,10 @@ void Merge(json& base, const json& user, const std::string& prefix, const std::s
 void CheckAll(const json& j, const std::string& prefix, const std::string& where) {
   for (auto it = j.begin(); it != j.end(); ++it) {
     const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
-    if (it.value().is_object()) CheckAll(it.value(), path, where);
-    else CheckValue(path, it.key(), it.value(), where);
+    if (it.value().is_object())
+      CheckAll(it.value(), path, where);
+    else
+      CheckValue(path, it.key(), it.value(), where);
   }
 }
 
@@ -235,22 +247,28 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
             // every component's excess ends below 0 and phi certifies at 0.
             {"w_constant", {{"floor", 1e-3}, {"margin", 0.1}}},
             {"metric", "flat_gain"},
-            {"flat_gain", {{"rates_per_s", {0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}},
-                           {"position_indices", {0, 1, 2}},
-                           {"state_targets", {0.1, 0.1, 0.1, 0.3, 0.3, 0.3}},
-                           {"input_targets", {0.05, 0.05, 0.5}},
-                           {"nominal_input_abs", {0.3, 0.3, 2.5}},
-                           {"control_period_s", 0.01},
-                           {"design_phi", 0.003},
-                           {"lambda_fraction", 0.9},
-                           {"sweeps", 3}}},
+            {"flat_gain",
+             {{"rates_per_s", {0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}},
+              {"position_indices", {0, 1, 2}},
+              {"state_targets", {0.1, 0.1, 0.1, 0.3, 0.3, 0.3}},
+              {"input_targets", {0.05, 0.05, 0.5}},
+              {"nominal_input_abs", {0.3, 0.3, 2.5}},
+              {"control_period_s", 0.01},
+              {"design_phi", 0.003},
+              {"lambda_fraction", 0.9},
+              {"sweeps", 3}}},
             {"w", w},
-            {"ccm", {{"cond_max", 50.0}, {"margin", 0.01}, {"lambda_upper", 10.0},
-                     {"lambda_tol", 1e-3}, {"max_iterations", 500},
-                     {"lambda_fraction", 0.6}}},
-            {"domain", {{"max_centers", 1000},
-                        {"x_lower", {-2.0, -2.0, 0.3, -1.0, -1.0, -1.0}},
-                        {"x_upper", {2.0, 2.0, 2.0, 1.0, 1.0, 1.0}}}}};
+            {"ccm",
+             {{"cond_max", 50.0},
+              {"margin", 0.01},
+              {"lambda_upper", 10.0},
+              {"lambda_tol", 1e-3},
+              {"max_iterations", 500},
+              {"lambda_fraction", 0.6}}},
+            {"domain",
+             {{"max_centers", 1000},
+              {"x_lower", {-2.0, -2.0, 0.3, -1.0, -1.0, -1.0}},
+              {"x_upper", {2.0, 2.0, 2.0, 1.0, 1.0, 1.0}}}}};
   }
   if (system == "jackal") {
     json jw = Net({128}, 300, 2e-3, 256);
@@ -288,81 +306,120 @@ nlohmann::json DefaultTrainConfig(const std::string& system) {
             // metric and gain by one SDP against w, whose targets are the tube's steady
             // extents; on the trusted box x_lower .. x_upper (|omega| <= 0.6: over the data
             // domain's +-1.25 the feedback is about twice as large).
-            {"bounded_gain", {{"x_lower", {-4.2, -3.1, -M_PI, 0.3, -0.6}},
-                              {"x_upper", {3.2, 3.1, M_PI, 1.2, 0.6}},
-                              {"position_indices", {0, 1}},
-                              {"position_target", 0.4},
-                              {"state_targets", {0.0, 0.0, 0.0, 0.4, 0.8}},
-                              {"input_targets", {0.45, 0.6}},
-                              {"design_quantile", 0.5},
-                              {"design_phi", 0.003},
-                              {"lambda_fraction", 0.9},
-                              {"lambda_lo", 0.05},
-                              {"lambda_hi", 1.0},
-                              {"lambda_grid", 10},
-                              {"refine_iterations", 8},
-                              {"initial_points", 32},
-                              {"check_points", 4000},
-                              {"add_per_round", 16},
-                              {"rounds", 6}}},
-            {"planar_ccm", {{"cond_max", 20.0}, {"margin", 0.02}, {"lambda_upper", 2.0},
-                            {"lambda_tol", 1e-3}, {"max_iterations", 500},
-                            {"lambda_fraction", 0.5}, {"initial_points", 32},
-                            {"check_points", 20000}, {"add_per_round", 16}, {"rounds", 5}}},
-            {"ccm", {{"diag_hidden", {64, 64}}, {"offdiag_hidden", {64, 64}},
-                     {"lambda_hidden", {32, 32}}, {"activation", "relu"}, {"w_lb", 0.1},
-                     {"tau", -0.05}, {"alpha1", 1.0}, {"alpha2", 0.001}, {"alpha3", 0.1},
-                     {"lambda_cap", 2.0}, {"lambda_fixed", 0.05}, {"epochs", 300}, {"points_per_epoch", 4096},
-                     {"batch_size", 256}, {"lr", 2e-3}}}};
+            {"bounded_gain",
+             {{"x_lower", {-4.2, -3.1, -M_PI, 0.3, -0.6}},
+              {"x_upper", {3.2, 3.1, M_PI, 1.2, 0.6}},
+              {"position_indices", {0, 1}},
+              {"position_target", 0.4},
+              {"state_targets", {0.0, 0.0, 0.0, 0.4, 0.8}},
+              {"input_targets", {0.45, 0.6}},
+              {"design_quantile", 0.5},
+              {"design_phi", 0.003},
+              {"lambda_fraction", 0.9},
+              {"lambda_lo", 0.05},
+              {"lambda_hi", 1.0},
+              {"lambda_grid", 10},
+              {"refine_iterations", 8},
+              {"initial_points", 32},
+              {"check_points", 4000},
+              {"add_per_round", 16},
+              {"rounds", 6}}},
+            {"planar_ccm",
+             {{"cond_max", 20.0},
+              {"margin", 0.02},
+              {"lambda_upper", 2.0},
+              {"lambda_tol", 1e-3},
+              {"max_iterations", 500},
+              {"lambda_fraction", 0.5},
+              {"initial_points", 32},
+              {"check_points", 20000},
+              {"add_per_round", 16},
+              {"rounds", 5}}},
+            {"ccm",
+             {{"diag_hidden", {64, 64}},
+              {"offdiag_hidden", {64, 64}},
+              {"lambda_hidden", {32, 32}},
+              {"activation", "relu"},
+              {"w_lb", 0.1},
+              {"tau", -0.05},
+              {"alpha1", 1.0},
+              {"alpha2", 0.001},
+              {"alpha3", 0.1},
+              {"lambda_cap", 2.0},
+              {"lambda_fixed", 0.05},
+              {"epochs", 300},
+              {"points_per_epoch", 4096},
+              {"batch_size", 256},
+              {"lr", 2e-3}}}};
   }
   if (system == "quad10d") {
-    return {// The known nominal model (the paper's thrust-attitude quadrotor; nothing to train).
-            {"dynamics", "known_nominal"},
-            {"w_kind", "constant"},
-            // A margin of 0.05 over the largest training residual: at 0.02 pitch's true noise
-            // bound was 1.7 % above w and phi's fit was refused on 3 of 10 fresh draws (9 of 10
-            // certify at 0.05, with 19 of 20 SAFED plans; models/README.md, "Fresh draws"). The
-            // floor, twice the noisy components' smallest slack, keeps the exact yaw row from
-            // setting the batch maxima of phi.
-            {"w_constant", {{"floor", 0.002}, {"margin", 0.05}}},
-            // The flat-coordinate controller (docs/tracking.md, "Flat coordinates"): poles per
-            // axis chosen from rates_per_s for the smallest box tube against the targets
-            // (x-coordinates: positions, velocities, thrust, roll, pitch, yaw; inputs). "constant"
-            // gives the constant CCM by SDP with the min-norm controller (the paper's).
-            {"metric", "flat_gain"},
-            {"flat_gain", {{"rates_per_s", {0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}},
-                           {"position_indices", {0, 1, 2}},
-                           {"state_targets", {0.15, 0.15, 0.15, 0.3, 0.3, 0.3, 0.5, 0.1, 0.1, 0.1}},
-                           {"input_targets", {1.8, 0.9, 0.9, 0.9}},
-                           // The nominal inputs the tube is certified for (the planner keeps
-                           // |u*| within them) and at which the input targets are judged.
-                           {"nominal_input_abs", {1.5, 0.8, 0.8, 0.8}},
-                           // The controller's hold: safed execute's default control period.
-                           {"control_period_s", 0.01},
-                           {"design_phi", 0.003},
-                           {"lambda_fraction", 0.9},
-                           {"sweeps", 3}}},
-            // The paper's neural CCM (W of (vx, vy, vz); paper 3 x 256 networks, here 64-64
-            // for 2-core training) at the paper's lambda = 1.29 (a constant), tau -0.1 (paper
-            // -0.01), 1,200 epochs, on the trusted box, with "metric": "neural"; not the
-            // default: it reaches C1 < 0 on 99.905 % of D_x (models/quad10d_neural), so C1bar
-            // is positive somewhere and it cannot certify. At lambda 1.0 and the same
-            // settings the training diverged (C1 < 0 nowhere); at 300 epochs, tau -0.05: 99.77 %.
-            {"neural_ccm", {{"diag_hidden", {64, 64}}, {"offdiag_hidden", {64, 64}},
-                            {"lambda_hidden", {32, 32}}, {"activation", "relu"}, {"w_lb", 0.1},
-                            {"tau", -0.1}, {"alpha1", 1.0}, {"alpha2", 0.001}, {"alpha3", 0.1},
-                            {"lambda_cap", 2.0}, {"lambda_fixed", 1.29}, {"epochs", 1200},
-                            {"points_per_epoch", 4096}, {"batch_size", 256}, {"lr", 2e-3}}},
-            {"ccm", {{"cond_max", 200.0}, {"margin", 0.01}, {"lambda_upper", 5.0},
-                     {"lambda_tol", 1e-2}, {"max_iterations", 500}, {"lambda_fraction", 0.8},
-                     {"initial_points", 32}, {"check_points", 20000}, {"add_per_round", 16},
-                     {"rounds", 5}}},
-            // The trusted box: thrust and tilt near hover. The flat tube's jerk disturbance grows
-            // with thrust times the sine of the tilt (the attitude noise turns the thrust), so
-            // the default is 15 degrees and 0.85 g .. 1.15 g (the constant CCM shipped before
-            // used 30 degrees and 0.8 g .. 1.25 g: {"thrust_min_over_g": 0.8, ...}).
-            {"domain", {{"thrust_min_over_g", 0.85}, {"thrust_max_over_g", 1.15},
-                        {"max_tilt_rad", M_PI / 12}}}};
+    return {
+        // The known nominal model (the paper's thrust-attitude quadrotor; nothing to train).
+        {"dynamics", "known_nominal"},
+        {"w_kind", "constant"},
+        // A margin of 0.05 over the largest training residual: at 0.02 pitch's true noise
+        // bound was 1.7 % above w and phi's fit was refused on 3 of 10 fresh draws (9 of 10
+        // certify at 0.05, with 19 of 20 SAFED plans; models/README.md, "Fresh draws"). The
+        // floor, twice the noisy components' smallest slack, keeps the exact yaw row from
+        // setting the batch maxima of phi.
+        {"w_constant", {{"floor", 0.002}, {"margin", 0.05}}},
+        // The flat-coordinate controller (docs/tracking.md, "Flat coordinates"): poles per
+        // axis chosen from rates_per_s for the smallest box tube against the targets
+        // (x-coordinates: positions, velocities, thrust, roll, pitch, yaw; inputs). "constant"
+        // gives the constant CCM by SDP with the min-norm controller (the paper's).
+        {"metric", "flat_gain"},
+        {"flat_gain",
+         {{"rates_per_s", {0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0}},
+          {"position_indices", {0, 1, 2}},
+          {"state_targets", {0.15, 0.15, 0.15, 0.3, 0.3, 0.3, 0.5, 0.1, 0.1, 0.1}},
+          {"input_targets", {1.8, 0.9, 0.9, 0.9}},
+          // The nominal inputs the tube is certified for (the planner keeps
+          // |u*| within them) and at which the input targets are judged.
+          {"nominal_input_abs", {1.5, 0.8, 0.8, 0.8}},
+          // The controller's hold: safed execute's default control period.
+          {"control_period_s", 0.01},
+          {"design_phi", 0.003},
+          {"lambda_fraction", 0.9},
+          {"sweeps", 3}}},
+        // The paper's neural CCM (W of (vx, vy, vz); paper 3 x 256 networks, here 64-64
+        // for 2-core training) at the paper's lambda = 1.29 (a constant), tau -0.1 (paper
+        // -0.01), 1,200 epochs, on the trusted box, with "metric": "neural"; not the
+        // default: it reaches C1 < 0 on 99.905 % of D_x (models/quad10d_neural), so C1bar
+        // is positive somewhere and it cannot certify. At lambda 1.0 and the same
+        // settings the training diverged (C1 < 0 nowhere); at 300 epochs, tau -0.05: 99.77 %.
+        {"neural_ccm",
+         {{"diag_hidden", {64, 64}},
+          {"offdiag_hidden", {64, 64}},
+          {"lambda_hidden", {32, 32}},
+          {"activation", "relu"},
+          {"w_lb", 0.1},
+          {"tau", -0.1},
+          {"alpha1", 1.0},
+          {"alpha2", 0.001},
+          {"alpha3", 0.1},
+          {"lambda_cap", 2.0},
+          {"lambda_fixed", 1.29},
+          {"epochs", 1200},
+          {"points_per_epoch", 4096},
+          {"batch_size", 256},
+          {"lr", 2e-3}}},
+        {"ccm",
+         {{"cond_max", 200.0},
+          {"margin", 0.01},
+          {"lambda_upper", 5.0},
+          {"lambda_tol", 1e-2},
+          {"max_iterations", 500},
+          {"lambda_fraction", 0.8},
+          {"initial_points", 32},
+          {"check_points", 20000},
+          {"add_per_round", 16},
+          {"rounds", 5}}},
+        // The trusted box: thrust and tilt near hover. The flat tube's jerk disturbance grows
+        // with thrust times the sine of the tilt (the attitude noise turns the thrust), so
+        // the default is 15 degrees and 0.85 g .. 1.15 g (the constant CCM shipped before
+        // used 30 degrees and 0.8 g .. 1.25 g: {"thrust_min_over_g": 0.8, ...}).
+        {"domain",
+         {{"thrust_min_over_g", 0.85}, {"thrust_max_over_g", 1.15}, {"max_tilt_rad", M_PI / 12}}}};
   }
   throw InputError("training is not implemented for system '" + system +
                        "' (supported: crazyflie, jackal, quad10d)",

@@ -28,7 +28,8 @@ Eigen::MatrixXd ChainGain(const FlatOutputs& f, const std::vector<double>& omega
   const std::vector<std::vector<int>> chains = f.chains();
   for (std::size_t i = 0; i < chains.size(); ++i) {
     const int r = static_cast<int>(chains[i].size());
-    for (int j = 0; j < r; ++j) k(static_cast<Eigen::Index>(i), chains[i][j]) = -Binomial(r, j) * std::pow(omegas[i], r - j);
+    for (int j = 0; j < r; ++j)
+      k(static_cast<Eigen::Index>(i), chains[i][j]) = -Binomial(r, j) * std::pow(omegas[i], r - j);
   }
   return k;
 }
@@ -44,7 +45,8 @@ Eigen::MatrixXd Lyapunov(const Eigen::MatrixXd& a) {
       l.block(i * n, j * n, n, n) += a(j, i) * id;              // A^T (x) I
     }
   }
-  const Eigen::VectorXd vec_p = l.partialPivLu().solve(-Eigen::Map<const Eigen::VectorXd>(id.data(), n * n));
+  const Eigen::VectorXd vec_p =
+      l.partialPivLu().solve(-Eigen::Map<const Eigen::VectorXd>(id.data(), n * n));
   const Eigen::MatrixXd p = Eigen::Map<const Eigen::MatrixXd>(vec_p.data(), n, n);
   return 0.5 * (p + p.transpose());
 }
@@ -81,7 +83,8 @@ Candidate Evaluate(const FlatOutputs& f, const DisturbanceBound& w, const Coordi
   try {
     const FlatFeedbackGain gain(c.k, f, {o.control_period_s, o.nominal_input_abs});
     c.p = Lyapunov(gain.ClosedLoop());
-    const double lmax = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(c.p).eigenvalues().maxCoeff();
+    const double lmax =
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(c.p).eigenvalues().maxCoeff();
     c.lambda = o.lambda_fraction / (2.0 * lmax);
     const FlatMetric metric(c.p, f);
     const FlatTube tube = FlatTubeBounds(gain, metric, c.lambda, w, o.design_phi, xb, ub, pos);
@@ -95,8 +98,11 @@ Candidate Evaluate(const FlatOutputs& f, const DisturbanceBound& w, const Coordi
                                        o.nominal_input_abs, xb);
     // The largest ratio, ties (and near-ties) broken by the mean: a design that meets the
     // binding target also keeps the other outputs small.
-    c.ratio = std::max(Ratio(c.projections.state, o.state_targets), Ratio(c.design_input, o.input_targets)) +
-              0.1 * 0.5 * (MeanRatio(c.projections.state, o.state_targets) + MeanRatio(c.design_input, o.input_targets));
+    c.ratio = std::max(Ratio(c.projections.state, o.state_targets),
+                       Ratio(c.design_input, o.input_targets)) +
+              0.1 * 0.5 *
+                  (MeanRatio(c.projections.state, o.state_targets) +
+                   MeanRatio(c.design_input, o.input_targets));
   } catch (const InputError&) {
     c.ratio = kInf;  // not Hurwitz, or an attitude the tube cannot bound: not a candidate
   }
@@ -112,11 +118,14 @@ bool FlatGainOptions::IsValid(std::string* why) const {
   };
   if (rates_per_s.empty()) return fail("rates_per_s must list at least one rate");
   for (double r : rates_per_s) {
-    if (!(r > 0) || !std::isfinite(r)) return fail("rates_per_s must be > 0, got " + FormatDouble(r));
+    if (!(r > 0) || !std::isfinite(r))
+      return fail("rates_per_s must be > 0, got " + FormatDouble(r));
   }
   if (!(design_phi >= 0) || !std::isfinite(design_phi)) return fail("design_phi must be >= 0");
-  if (!(control_period_s > 0) || !std::isfinite(control_period_s)) return fail("control_period_s must be > 0");
-  if (!(lambda_fraction > 0 && lambda_fraction < 1)) return fail("lambda_fraction must be in (0, 1)");
+  if (!(control_period_s > 0) || !std::isfinite(control_period_s))
+    return fail("control_period_s must be > 0");
+  if (!(lambda_fraction > 0 && lambda_fraction < 1))
+    return fail("lambda_fraction must be in (0, 1)");
   if (sweeps < 1) return fail("sweeps must be >= 1");
   if (!(state_targets.array() >= 0).all() || !(input_targets.array() >= 0).all() ||
       !(nominal_input_abs.array() >= 0).all()) {
@@ -125,15 +134,17 @@ bool FlatGainOptions::IsValid(std::string* why) const {
   return true;
 }
 
-FlatGainDesign DesignFlatGain(const FlatOutputs& f, const DisturbanceBound& w, const CoordinateBox& xb,
-                              const CoordinateBox& ub, const std::vector<int>& pos,
-                              const FlatGainOptions& o) {
+FlatGainDesign DesignFlatGain(const FlatOutputs& f, const DisturbanceBound& w,
+                              const CoordinateBox& xb, const CoordinateBox& ub,
+                              const std::vector<int>& pos, const FlatGainOptions& o) {
   std::string why;
   if (!o.IsValid(&why)) throw InputError(why, "flat_gain options");
   if (o.state_targets.size() != f.state_dim() || o.input_targets.size() != f.input_dim() ||
       o.nominal_input_abs.size() != f.input_dim()) {
-    throw InputError("state_targets needs " + std::to_string(f.state_dim()) + " values, input_targets and "
-                         "nominal_input_abs " + std::to_string(f.input_dim()),
+    throw InputError("state_targets needs " + std::to_string(f.state_dim()) +
+                         " values, input_targets and "
+                         "nominal_input_abs " +
+                         std::to_string(f.input_dim()),
                      "flat_gain options");
   }
   const std::size_t chains = f.chains().size();
@@ -155,7 +166,8 @@ FlatGainDesign DesignFlatGain(const FlatOutputs& f, const DisturbanceBound& w, c
     trace.push_back({{"sweep", sweep}, {"omegas_per_s", omegas}, {"max_ratio", best.ratio}});
   }
   if (!std::isfinite(best.ratio)) {
-    throw InputError("no candidate rate gives a finite flat tube on the trusted box", "flat_gain options");
+    throw InputError("no candidate rate gives a finite flat tube on the trusted box",
+                     "flat_gain options");
   }
   FlatGainDesign d;
   d.k = best.k;
@@ -165,7 +177,9 @@ FlatGainDesign DesignFlatGain(const FlatOutputs& f, const DisturbanceBound& w, c
   d.omegas_per_s = omegas;
   d.control_period_s = o.control_period_s;
   d.nominal_input_abs = o.nominal_input_abs;
-  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  auto vec = [](const Eigen::VectorXd& v) {
+    return std::vector<double>(v.data(), v.data() + v.size());
+  };
   d.info = {{"method", "pole placement per integrator chain, coordinate descent on the box tube"},
             {"omegas_per_s", omegas},
             {"max_ratio", best.ratio},

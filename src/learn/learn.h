@@ -31,24 +31,25 @@ namespace safed::learn {
 
 // ---------------------------------------------------------------- linear least squares
 struct LinearFit {
-  Eigen::MatrixXd a, b;  // k x n, k x m (k: the targets' columns, n for xdot)
-  Eigen::VectorXd c;     // k
+  Eigen::MatrixXd a, b;       // k x n, k x m (k: the targets' columns, n for xdot)
+  Eigen::VectorXd c;          // k
   double rms_residual = 0.0;  // over the fitted data, all components
 };
 
 // Minimises sum_i ||A x_i + B u_i + c - xdot_i||^2 exactly (column-pivoted QR of the design
-// matrix [x u 1]). x: N x n, u: N x m (m may be 0), xdot: N x k (any targets). Throws InputError (`where`) when the
-// design matrix is rank deficient (fewer rows than n + m + 1, or degenerate data).
+// matrix [x u 1]). x: N x n, u: N x m (m may be 0), xdot: N x k (any targets). Throws InputError
+// (`where`) when the design matrix is rank deficient (fewer rows than n + m + 1, or degenerate
+// data).
 LinearFit FitLinearLeastSquares(const Eigen::MatrixXd& x, const Eigen::MatrixXd& u,
                                 const Eigen::MatrixXd& xdot, const std::string& where);
 
 // ---------------------------------------------------------------- constant CCM (SDP)
 struct ConstantCcmOptions {
-  double cond_max = 50.0;       // W in [I, cond_max I]
-  double margin = 0.01;         // required: lambda_max(g_perp^T (...) g_perp) <= -margin
-  double lambda_upper = 20.0;   // bisection bracket [0, lambda_upper]
-  double lambda_tol = 1e-3;     // bisection stops when the bracket is this narrow
-  int max_iterations = 500;     // Ipopt iterations per feasibility problem
+  double cond_max = 50.0;      // W in [I, cond_max I]
+  double margin = 0.01;        // required: lambda_max(g_perp^T (...) g_perp) <= -margin
+  double lambda_upper = 20.0;  // bisection bracket [0, lambda_upper]
+  double lambda_tol = 1e-3;    // bisection stops when the bracket is this narrow
+  int max_iterations = 500;    // Ipopt iterations per feasibility problem
   // The rate used: this fraction of the largest feasible lambda, with W re-solved there
   // (maximising the margin). Below 1 it leaves slack in C1 (project choice; the paper used
   // lambda = 2.0 on its CrazyFlie).
@@ -56,16 +57,16 @@ struct ConstantCcmOptions {
 };
 
 struct ConstantCcmResult {
-  bool feasible = false;        // a W was found and checked for some lambda > 0
-  Eigen::MatrixXd w;            // the dual metric (n x n)
-  double lambda = 0.0;          // the rate used: lambda_fraction * lambda_max_feasible
+  bool feasible = false;             // a W was found and checked for some lambda > 0
+  Eigen::MatrixXd w;                 // the dual metric (n x n)
+  double lambda = 0.0;               // the rate used: lambda_fraction * lambda_max_feasible
   double lambda_max_feasible = 0.0;  // the largest lambda the bisection found feasible
-  double lambda_infeasible = 0.0;  // the smallest lambda tried that failed (bracket's top)
+  double lambda_infeasible = 0.0;    // the smallest lambda tried that failed (bracket's top)
   // Evidence, recomputed in Eigen from the returned W (not taken from the solver):
-  double max_eig_c1 = 0.0;      // lambda_max(g_perp^T (A W + W A^T + 2 lambda W) g_perp)
+  double max_eig_c1 = 0.0;  // lambda_max(g_perp^T (A W + W A^T + 2 lambda W) g_perp)
   double w_eig_min = 0.0, w_eig_max = 0.0;  // eigenvalues of W (M's are their inverses)
-  int solves = 0;               // Ipopt solves in the bisection
-  std::vector<std::string> log; // one line per bisection step
+  int solves = 0;                           // Ipopt solves in the bisection
+  std::vector<std::string> log;             // one line per bisection step
 };
 
 // g_perp = AnnihilatorOfG(B) (verify/ccm.h). A lambda is accepted only when the W that Ipopt
@@ -102,9 +103,9 @@ struct PlanarCcmOptions {
 struct PlanarCcmResult {
   std::unique_ptr<PlanarRotationMetric> metric;  // null when the SDP was infeasible
   double lambda = 0.0;
-  int states = 0;                 // states in the last SDP
-  nlohmann::json info;            // rounds, eigenvalues of P, the rate and its fraction
-  std::vector<std::string> log;   // the bisection steps of every round
+  int states = 0;                // states in the last SDP
+  nlohmann::json info;           // rounds, eigenvalues of P, the rate and its fraction
+  std::vector<std::string> log;  // the bisection steps of every round
 };
 
 PlanarCcmResult TrainPlanarCcm(const Dynamics& dynamics, const Box& state_box,
@@ -160,7 +161,7 @@ struct SdpSolution {
   bool primal_feasible = false;  // phase pdOPT, pFEAS or pdFEAS
   int iterations = 0;
   double primal_objective = 0.0, dual_objective = 0.0;
-  double seconds = 0.0;          // wall time of the solve (input, solve, output)
+  double seconds = 0.0;  // wall time of the solve (input, solve, output)
 };
 
 // Solves with SDPA: no display, one SDPA thread, OpenBLAS held at one thread for the solve;
@@ -199,7 +200,7 @@ struct GainSdpProblem {
   Eigen::MatrixXd b;                                  // B, n x m, constant
   std::vector<Eigen::VectorXd> disturbance_vertices;  // d_j, n each (DisturbanceVertices)
   std::vector<OutputGroup> groups;
-  Eigen::VectorXd input_targets;                      // c_i > 0, m
+  Eigen::VectorXd input_targets;  // c_i > 0, m
 };
 
 struct GainSdpOptions {
@@ -217,11 +218,11 @@ struct GainSdpOptions {
 
 // What a (W, K, lambda) achieves, recomputed in Eigen (never taken from a solver).
 struct GainDesignEvaluation {
-  double eta_ss = 0.0;              // max_j sqrt(d_j^T W^-1 d_j) / lambda
-  double disturbance_norm = 0.0;    // max_j sqrt(d_j^T W^-1 d_j) ((D) holds when <= 1)
+  double eta_ss = 0.0;                // max_j sqrt(d_j^T W^-1 d_j) / lambda
+  double disturbance_norm = 0.0;      // max_j sqrt(d_j^T W^-1 d_j) ((D) holds when <= 1)
   std::vector<double> group_extents;  // eta_ss sqrt(lambda_max(C_g W C_g^T)), per group
   std::vector<double> input_extents;  // eta_ss sqrt((K W K^T)_ii), per input
-  double max_ratio = 0.0;           // largest extent / target over groups and inputs
+  double max_ratio = 0.0;             // largest extent / target over groups and inputs
   // lambda_max(A_i W + W A_i^T + B K W + W K^T B^T + 2 lambda W), largest over a_set.
   double max_eig_closed_loop = 0.0;
   double w_eig_min = 0.0, w_eig_max = 0.0;
@@ -230,8 +231,7 @@ struct GainDesignEvaluation {
 // lambda_max(A W + W A^T + B K W + W K^T B^T + 2 lambda W): the closed-loop contraction
 // condition at one A (<= -margin / 2 is required).
 double ClosedLoopMaxEigenvalue(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
-                               const Eigen::MatrixXd& w, const Eigen::MatrixXd& k,
-                               double lambda);
+                               const Eigen::MatrixXd& w, const Eigen::MatrixXd& k, double lambda);
 
 // Throws InputError unless W is symmetric positive definite and the shapes match `problem`.
 GainDesignEvaluation EvaluateGainDesign(const GainSdpProblem& problem, const Eigen::MatrixXd& w,
@@ -265,7 +265,7 @@ struct GainSdpResult {
   Eigen::MatrixXd w;  // n x n (the metric's P in the body frame)
   Eigen::MatrixXd k;  // m x n, K = Y W^-1
   double lambda = 0.0;
-  double tau = 0.0;  // SDPA's objective at that rate
+  double tau = 0.0;                 // SDPA's objective at that rate
   GainDesignEvaluation evaluation;  // of (w, k, lambda); sqrt(tau) ~ evaluation.max_ratio
   GainSdpSummary summary;
 };
@@ -287,8 +287,8 @@ GainSdpResult SolveBoundedGainSdp(const GainSdpProblem& problem, const GainSdpOp
 // |(w_px, w_py)| / cos(pi / sides), vertices at angles 2 pi k / sides; the other nonzero
 // components take both signs. 12 sides and 3 other nonzero components give 96 vertices.
 // Throws InputError for negative or non-finite w, bad indices or sides < 3.
-std::vector<Eigen::VectorXd> DisturbanceVertices(const Eigen::VectorXd& w, int px = -1,
-                                                 int py = -1, int sides = 12);
+std::vector<Eigen::VectorXd> DisturbanceVertices(const Eigen::VectorXd& w, int px = -1, int py = -1,
+                                                 int sides = 12);
 
 // The cutting-plane trainer: samples states in the box (seeded Rng; half of them with the
 // actuated coordinates, the rows where g is nonzero, at random faces of the box), forms A_i =
@@ -344,9 +344,9 @@ BoundedGainResult TrainBoundedGainCcm(const Dynamics& dyn, const Box& state_box,
 // Lyapunov equation A_cl^T P + P A_cl = -I; lambda = lambda_fraction times the rate it
 // certifies, 1 / (2 lambda_max(P)).
 struct FlatGainOptions {
-  std::vector<double> rates_per_s;  // candidate omegas, each > 0
-  Eigen::VectorXd state_targets;    // n
-  Eigen::VectorXd input_targets;    // m
+  std::vector<double> rates_per_s;    // candidate omegas, each > 0
+  Eigen::VectorXd state_targets;      // n
+  Eigen::VectorXd input_targets;      // m
   Eigen::VectorXd nominal_input_abs;  // m: the |u*| the input targets are judged at, and the
                                       // nominal bound the controller is certified for
   double control_period_s = 0.01;     // the controller's hold (FlatSampling)
@@ -359,7 +359,7 @@ struct FlatGainOptions {
 struct FlatGainDesign {
   Eigen::MatrixXd k, p;
   double lambda = 0.0;
-  double max_ratio = 0.0;  // the objective at the design (<= 1: every target met)
+  double max_ratio = 0.0;            // the objective at the design (<= 1: every target met)
   std::vector<double> omegas_per_s;  // per chain
   double control_period_s = 0.0;     // the options' sampling, for the gain
   Eigen::VectorXd nominal_input_abs;
@@ -396,8 +396,8 @@ using EpochCallback =
 
 // MSE fit of f(x) (network on the full state) with xdot - g u as the target. Returns the
 // network as the runtime stores it (input normalisation folded into the first layer, exactly).
-Mlp TrainMeanNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& target,
-                     const MlpSpec& spec, const FitOptions& options, const EpochCallback& cb);
+Mlp TrainMeanNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& target, const MlpSpec& spec,
+                     const FitOptions& options, const EpochCallback& cb);
 
 // Hinge fit of w(x, u) >= 0 (softplus output):
 //   loss = mean_{i,k} (relu(|r_ik| - w_ik) + size_penalty * w_ik) / s_k,
@@ -414,12 +414,12 @@ struct NeuralCcmOptions {
   double w_lb = 0.1;
   double tau = -0.01;
   double alpha1 = 1.0, alpha2 = 0.01, alpha3 = 0.1;
-  double lambda_cap = 2.0;         // lambda(x) = lambda_cap * sigmoid(net)
+  double lambda_cap = 2.0;  // lambda(x) = lambda_cap * sigmoid(net)
   // > 0: a constant rate, not learned (L3 is then constant and dropped); the bundle's
   // lambda. 0: the paper's lambda(x) network, the bundle's lambda its minimum.
   double lambda_fixed = 0.0;
   int epochs = 200;
-  int points_per_epoch = 4096;     // fresh uniform points of D_x each epoch
+  int points_per_epoch = 4096;  // fresh uniform points of D_x each epoch
   int batch_size = 256;
   double lr = 1e-3;
   std::uint64_t seed = 1;

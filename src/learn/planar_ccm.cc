@@ -27,8 +27,8 @@ template <class Jacobian, class MakeMetric>
 LoopResult CuttingPlanes(const Dynamics& dyn, const Box& dx, const PlanarCcmOptions& o,
                          Jacobian jacobian, MakeMetric make) {
   const int n = dyn.state_dim(), m = dyn.input_dim();
-  SAFED_CHECK(dyn.g_is_constant() && dx.lower.size() == n && o.initial_points >= 1 && o.rounds >= 1 &&
-                  o.check_points >= 0 && o.add_per_round >= 0,
+  SAFED_CHECK(dyn.g_is_constant() && dx.lower.size() == n && o.initial_points >= 1 &&
+                  o.rounds >= 1 && o.check_points >= 0 && o.add_per_round >= 0,
               "robust CCM options");
   const Eigen::MatrixXd g = dyn.G(dx.lower);
   const Eigen::MatrixXd gp = AnnihilatorOfG(g);
@@ -59,14 +59,18 @@ LoopResult CuttingPlanes(const Dynamics& dyn, const Box& dx, const PlanarCcmOpti
       max_eig = std::max(max_eig, e);
       if (e > -0.5 * o.sdp.margin) worst.emplace_back(e, x);
     }
-    out.history.push_back({{"round", round}, {"states", a_set.size()}, {"lambda", out.r.lambda},
+    out.history.push_back({{"round", round},
+                           {"states", a_set.size()},
+                           {"lambda", out.r.lambda},
                            {"lambda_max_feasible", out.r.lambda_max_feasible},
-                           {"max_eig_c1_on_set", out.r.max_eig_c1}, {"max_eig_c1_check", max_eig},
+                           {"max_eig_c1_on_set", out.r.max_eig_c1},
+                           {"max_eig_c1_check", max_eig},
                            {"check_violations", worst.size()}});
     if (worst.empty() || round + 1 >= o.rounds) break;
     std::sort(worst.begin(), worst.end(),
               [](const auto& a, const auto& b) { return a.first > b.first; });
-    for (std::size_t k = 0; k < worst.size() && k < static_cast<std::size_t>(o.add_per_round); ++k) {
+    for (std::size_t k = 0; k < worst.size() && k < static_cast<std::size_t>(o.add_per_round);
+         ++k) {
       a_set.push_back(jacobian(worst[k].second));
     }
   }
@@ -97,7 +101,8 @@ nlohmann::json Info(const std::string& kind, const std::string& matrix, const Lo
 
 PlanarCcmResult TrainPlanarCcm(const Dynamics& dyn, const Box& dx, const PlanarCcmOptions& o) {
   SAFED_CHECK(dyn.state_dim() >= 3, "planar CCM needs a heading");
-  const PlanarRotationMetric frame(Eigen::MatrixXd::Identity(dyn.state_dim(), dyn.state_dim()), 0, 1, 2);
+  const PlanarRotationMetric frame(Eigen::MatrixXd::Identity(dyn.state_dim(), dyn.state_dim()), 0,
+                                   1, 2);
   LoopResult l = CuttingPlanes(
       dyn, dx, o,
       [&](const Eigen::VectorXd& x) {

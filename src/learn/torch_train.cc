@@ -53,7 +53,7 @@ Activation ParseHidden(const std::string& name) {
 struct Net {
   torch::nn::Sequential seq;
   std::vector<torch::nn::Linear> linears;
-  std::vector<Activation> acts;  // after each linear
+  std::vector<Activation> acts;     // after each linear
   torch::Tensor in_mean, in_std;    // 1 x d
   torch::Tensor out_mean, out_std;  // 1 x o (identity output only; else 0 and 1)
 };
@@ -87,8 +87,8 @@ void SetInputScaling(Net& net, const torch::Tensor& x) {
   net.in_mean = x.mean(0, true);
   net.in_std = x.std(0, /*unbiased=*/false, /*keepdim=*/true).clamp_min(1e-8);
   // A constant column (std ~ 0) is centred only.
-  net.in_std = torch::where(x.std(0, false, true) < 1e-12, torch::ones_like(net.in_std),
-                            net.in_std);
+  net.in_std =
+      torch::where(x.std(0, false, true) < 1e-12, torch::ones_like(net.in_std), net.in_std);
 }
 
 torch::Tensor Forward(Net& net, const torch::Tensor& x) {
@@ -98,20 +98,27 @@ torch::Tensor Forward(Net& net, const torch::Tensor& x) {
 
 torch::Tensor Act(Activation a, const torch::Tensor& z) {
   switch (a) {
-    case Activation::kReLU: return torch::relu(z);
-    case Activation::kTanh: return torch::tanh(z);
-    case Activation::kSoftplus: return torch::nn::functional::softplus(z);
-    case Activation::kIdentity: return z;
+    case Activation::kReLU:
+      return torch::relu(z);
+    case Activation::kTanh:
+      return torch::tanh(z);
+    case Activation::kSoftplus:
+      return torch::nn::functional::softplus(z);
+    case Activation::kIdentity:
+      return z;
   }
   return z;
 }
 torch::Tensor ActDerivative(Activation a, const torch::Tensor& z) {
   switch (a) {
-    case Activation::kReLU: return (z > 0).to(torch::kFloat64);
-    case Activation::kTanh: return 1.0 - torch::tanh(z).pow(2);
+    case Activation::kReLU:
+      return (z > 0).to(torch::kFloat64);
+    case Activation::kTanh:
+      return 1.0 - torch::tanh(z).pow(2);
     case Activation::kSoftplus:  // PyTorch's threshold 20: linear above
       return torch::where(z > 20.0, torch::ones_like(z), torch::sigmoid(z));
-    case Activation::kIdentity: return torch::ones_like(z);
+    case Activation::kIdentity:
+      return torch::ones_like(z);
   }
   return torch::ones_like(z);
 }
@@ -186,7 +193,8 @@ void Fit(const std::vector<torch::Tensor>& params, std::int64_t rows, const FitO
       torch::Tensor loss = loss_fn(idx, terms);
       loss.backward();
       adam.step();
-      if (sums.empty()) sums = terms;
+      if (sums.empty())
+        sums = terms;
       else
         for (std::size_t k = 0; k < terms.size(); ++k) sums[k].second += terms[k].second;
       ++batches;
@@ -200,8 +208,8 @@ std::vector<torch::Tensor> Params(const Net& net) { return net.seq->parameters()
 
 }  // namespace
 
-Mlp TrainMeanNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& target,
-                     const MlpSpec& spec, const FitOptions& opt, const EpochCallback& cb) {
+Mlp TrainMeanNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& target, const MlpSpec& spec,
+                     const FitOptions& opt, const EpochCallback& cb) {
   Setup(opt.seed);
   const torch::Tensor xt = ToTorch(x), yt = ToTorch(target);
   Net net = BuildNet(static_cast<int>(x.cols()), static_cast<int>(target.cols()), spec,
@@ -211,7 +219,8 @@ Mlp TrainMeanNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& target,
   net.out_std = yt.std(0, false, true).clamp_min(1e-8);
   const torch::Tensor yn = (yt - net.out_mean) / net.out_std;
   Fit(Params(net), x.rows(), opt, cb, [&](const torch::Tensor& idx, Terms& terms) {
-    const torch::Tensor pred = net.seq->forward((xt.index_select(0, idx) - net.in_mean) / net.in_std);
+    const torch::Tensor pred =
+        net.seq->forward((xt.index_select(0, idx) - net.in_mean) / net.in_std);
     torch::Tensor loss = (pred - yn.index_select(0, idx)).pow(2).mean();
     terms = {{"mse", loss.item<double>()}};
     return loss;
@@ -268,7 +277,8 @@ NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
   Net off = BuildNet(ns, n_off, opt.offdiag, Activation::kIdentity);
   Net lam = BuildNet(ns, 1, opt.lambda_net, Activation::kIdentity);
   const torch::Tensor lo_s = ToTorch(x_lower.transpose()), hi_s = ToTorch(x_upper.transpose());
-  torch::Tensor idx_t = torch::tensor(std::vector<std::int64_t>(input_indices.begin(), input_indices.end()));
+  torch::Tensor idx_t =
+      torch::tensor(std::vector<std::int64_t>(input_indices.begin(), input_indices.end()));
   for (Net* net : {&diag, &off, &lam}) {
     net->in_mean = 0.5 * (lo_s + hi_s).index_select(1, idx_t);
     net->in_std = (0.5 * (hi_s - lo_s).index_select(1, idx_t) / std::sqrt(3.0)).clamp_min(1e-8);
@@ -313,12 +323,11 @@ NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
     const auto [o, od] = ForwardTangent(off, s, sdot);
     const torch::Tensor l = assemble(d, o), ldot = assemble(dd, od);
     const torch::Tensor w = torch::matmul(l, l.transpose(1, 2)) + opt.w_lb * eye;
-    const torch::Tensor wdot = torch::matmul(ldot, l.transpose(1, 2)) +
-                               torch::matmul(l, ldot.transpose(1, 2));
-    const torch::Tensor lambda =
-        opt.lambda_fixed > 0.0
-            ? torch::full({x.size(0)}, opt.lambda_fixed, torch::kFloat64)
-            : opt.lambda_cap * torch::sigmoid(Forward(lam, s)).squeeze(1);
+    const torch::Tensor wdot =
+        torch::matmul(ldot, l.transpose(1, 2)) + torch::matmul(l, ldot.transpose(1, 2));
+    const torch::Tensor lambda = opt.lambda_fixed > 0.0
+                                     ? torch::full({x.size(0)}, opt.lambda_fixed, torch::kFloat64)
+                                     : opt.lambda_cap * torch::sigmoid(Forward(lam, s)).squeeze(1);
     const torch::Tensor jw = torch::matmul(jac, w);
     const torch::Tensor inner = -wdot + jw + jw.transpose(1, 2) + 2.0 * lambda.view({-1, 1, 1}) * w;
     const torch::Tensor c1 = torch::matmul(torch::matmul(gp.t(), inner), gp);
@@ -345,8 +354,8 @@ NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
       const torch::Tensor eig_w = torch::linalg::eigvalsh(ev.w, "L");
       const torch::Tensor cond = eig_w.select(1, n - 1) / eig_w.select(1, 0);
       const torch::Tensor l2 = opt.alpha2 * torch::sqrt(cond).mean();
-      const torch::Tensor l3 =
-          opt.lambda_fixed > 0.0 ? torch::zeros({}, torch::kFloat64) : -opt.alpha3 * ev.lambda.min();
+      const torch::Tensor l3 = opt.lambda_fixed > 0.0 ? torch::zeros({}, torch::kFloat64)
+                                                      : -opt.alpha3 * ev.lambda.min();
       const torch::Tensor loss = l1 + l2 + l3;
       loss.backward();
       adam.step();
@@ -377,7 +386,8 @@ Eigen::MatrixXd TorchForward(const Mlp& mlp, const Eigen::MatrixXd& x) {
   torch::NoGradGuard guard;
   torch::nn::Sequential seq;
   for (const DenseLayer& layer : mlp.layers()) {
-    torch::nn::Linear lin(static_cast<int>(layer.weight.cols()), static_cast<int>(layer.weight.rows()));
+    torch::nn::Linear lin(static_cast<int>(layer.weight.cols()),
+                          static_cast<int>(layer.weight.rows()));
     lin->to(torch::kFloat64);
     lin->weight.copy_(ToTorch(layer.weight));
     lin->bias.copy_(ToTorch(layer.bias).squeeze(1));

@@ -23,9 +23,9 @@
 #include "learn/train.h"
 
 #include "controller/flat_tube.h"
-#include "models/thrust_vector.h"
 #include "models/bundle.h"
 #include "models/planar_metric.h"
+#include "models/thrust_vector.h"
 #include "verify/ccm.h"
 
 namespace safed::learn {
@@ -45,7 +45,9 @@ double Seconds(Clock::time_point since) {
 class EpochPrinter {
  public:
   EpochPrinter(std::string label, bool quiet)
-      : label_(std::move(label)), quiet_(quiet), tty_(isatty(STDERR_FILENO) == 1),
+      : label_(std::move(label)),
+        quiet_(quiet),
+        tty_(isatty(STDERR_FILENO) == 1),
         start_(Clock::now()) {}
   void operator()(int epoch, int total, const std::vector<std::pair<std::string, double>>& t) {
     if (quiet_ || total <= 0) return;
@@ -132,8 +134,10 @@ json HingeCoverage(const Dynamics& dyn, const DisturbanceBound& w, const Dataset
     const Eigen::VectorXd wb = w.Evaluate(x, u);
     bool ok = true;
     for (Eigen::Index k = 0; k < n; ++k) {
-      if (r[k] <= wb[k]) per[k] += 1.0;
-      else ok = false;
+      if (r[k] <= wb[k])
+        per[k] += 1.0;
+      else
+        ok = false;
       max_excess = std::max(max_excess, r[k] - wb[k]);
     }
     if (ok) ++all;
@@ -252,7 +256,8 @@ BoundedGainOptions GainOptions(const json& bg, const Eigen::VectorXd& design, st
   const json& st = bg.at("state_targets");
   for (std::size_t k = 0; k < st.size(); ++k) {
     if (st[k].get<double>() > 0) {
-      o.groups.push_back({"state " + std::to_string(k), {static_cast<int>(k)}, st[k].get<double>()});
+      o.groups.push_back(
+          {"state " + std::to_string(k), {static_cast<int>(k)}, st[k].get<double>()});
     }
   }
   o.input_targets = JsonVector(bg.at("input_targets"));
@@ -303,8 +308,8 @@ std::unique_ptr<Metric> TrainNeuralMetric(const Dynamics& dynamics, const std::v
                                           double* lambda) {
   const NeuralCcmOptions no = NeuralOptions(cc, req.seed + 1);
   EpochPrinter cp("W (CCM)", req.quiet);
-  NeuralCcmResult ncr = TrainNeuralCcm(dynamics, dynamics.G(box.lower), idx, box.lower,
-                                       box.upper, no, std::ref(cp));
+  NeuralCcmResult ncr =
+      TrainNeuralCcm(dynamics, dynamics.G(box.lower), idx, box.lower, box.upper, no, std::ref(cp));
   *lambda = ncr.lambda;
   return std::make_unique<CholeskyNetworkMetric>(std::move(ncr.diag), std::move(ncr.offdiag), idx,
                                                  dynamics.state_dim(), no.w_lb);
@@ -337,11 +342,13 @@ PlanarCcmOptions RobustCcmOptions(const json& pj, std::uint64_t seed) {
 
 // Coordinate k of the trusted box b is non-empty and inside the data domain (InputError at
 // the config block `field` otherwise).
-void CheckTrustedCoordinate(const Box& b, const Box& data, Eigen::Index k, const std::string& field) {
+void CheckTrustedCoordinate(const Box& b, const Box& data, Eigen::Index k,
+                            const std::string& field) {
   if (!(b.lower[k] < b.upper[k]) || b.lower[k] < data.lower[k] || b.upper[k] > data.upper[k]) {
     throw InputError("trusted box [" + FormatDouble(b.lower[k]) + ", " + FormatDouble(b.upper[k]) +
-                         "] of state " + std::to_string(k) + " is empty or leaves the data domain [" +
-                         FormatDouble(data.lower[k]) + ", " + FormatDouble(data.upper[k]) + "]",
+                         "] of state " + std::to_string(k) +
+                         " is empty or leaves the data domain [" + FormatDouble(data.lower[k]) +
+                         ", " + FormatDouble(data.upper[k]) + "]",
                      "config: field '" + field + "'");
   }
 }
@@ -383,15 +390,19 @@ Box TrustedBoxFromConfig(const json& dj, const Box& data, const std::string& fie
 
 // The thrust-vector model (models/thrust_vector.h): the thrust direction and gravity known,
 // A_v and c_v by least squares on v' - T(u), exact.
-std::unique_ptr<Dynamics> FitThrustVector(const Dataset& train, const std::string& where, json* quality) {
+std::unique_ptr<Dynamics> FitThrustVector(const Dataset& train, const std::string& where,
+                                          json* quality) {
   Eigen::MatrixXd target(train.size(), 3);
   for (Eigen::Index i = 0; i < train.size(); ++i) {
-    target.row(i) = train.xdot.row(i).tail<3>() -
-                    ThrustVectorDynamics::Thrust(train.u.row(i).transpose(), kGravity_mps2).transpose();
+    target.row(i) =
+        train.xdot.row(i).tail<3>() -
+        ThrustVectorDynamics::Thrust(train.u.row(i).transpose(), kGravity_mps2).transpose();
   }
-  const LinearFit fit = FitLinearLeastSquares(train.x, Eigen::MatrixXd(train.size(), 0), target, where);
+  const LinearFit fit =
+      FitLinearLeastSquares(train.x, Eigen::MatrixXd(train.size(), 0), target, where);
   (*quality)["least_squares_rms_residual"] = fit.rms_residual;
-  (*quality)["dynamics"] = "thrust_vector: p' = v and T(u) known; A_v, c_v by least squares on v' - T(u)";
+  (*quality)["dynamics"] =
+      "thrust_vector: p' = v and T(u) known; A_v, c_v by least squares on v' - T(u)";
   return std::make_unique<ThrustVectorDynamics>(fit.a, fit.c, kGravity_mps2);
 }
 
@@ -399,7 +410,8 @@ std::unique_ptr<Dynamics> FitThrustVector(const Dataset& train, const std::strin
 Dataset RowsInside(const Dataset& d, const Box& dx, const Box& du) {
   std::vector<Eigen::Index> keep;
   for (Eigen::Index i = 0; i < d.size(); ++i) {
-    if (dx.Contains(d.x.row(i).transpose()) && du.Contains(d.u.row(i).transpose())) keep.push_back(i);
+    if (dx.Contains(d.x.row(i).transpose()) && du.Contains(d.u.row(i).transpose()))
+      keep.push_back(i);
   }
   Dataset out = d;
   out.x.resize(static_cast<Eigen::Index>(keep.size()), d.x.cols());
@@ -429,7 +441,8 @@ json BallDomain(const Dataset& train, const Dataset& val, int max_centers, std::
   for (Eigen::Index i = 0; i < n; ++i) pick[i] = i;
   Rng rng(seed);
   for (Eigen::Index i = n - 1; i > 0; --i) {  // Fisher-Yates, portable
-    std::swap(pick[i], pick[static_cast<Eigen::Index>(rng.UniformIndex(static_cast<std::uint64_t>(i) + 1))]);
+    std::swap(pick[i],
+              pick[static_cast<Eigen::Index>(rng.UniformIndex(static_cast<std::uint64_t>(i) + 1))]);
   }
   const Eigen::Index k = std::min<Eigen::Index>(n, max_centers);
   Eigen::MatrixXd cx(k, train.x.cols()), cu(k, train.u.cols());
@@ -438,20 +451,25 @@ json BallDomain(const Dataset& train, const Dataset& val, int max_centers, std::
     cu.row(i) = train.u.row(pick[i]);
   }
   const double rx = PercentileRadius(cx, val.x), ru = PercentileRadius(cu, val.u);
-  info = {{"kind", "ball_union"}, {"centers", k}, {"r_x", rx}, {"r_u", ru},
+  info = {{"kind", "ball_union"},
+          {"centers", k},
+          {"r_x", rx},
+          {"r_u", ru},
           {"rule", "90th percentile of validation-to-nearest-centre distance"}};
   return {{"x", Region::MakeBallUnion(cx, rx).ToJson()},
           {"u", Region::MakeBallUnion(cu, ru).ToJson()}};
 }
 
 json FileInfo(const std::string& path, const Dataset& d) {
-  return {{"name", fs::path(path).filename().string()}, {"sha256", Sha256HexOfFile(path)},
+  return {{"name", fs::path(path).filename().string()},
+          {"sha256", Sha256HexOfFile(path)},
           {"rows", d.size()}};
 }
 
 // Writes into a fresh temporary sibling of `out`, then renames it into place (an existing
 // bundle at `out` is replaced only after the new one is complete).
-void WriteBundleAtomically(const std::string& out, const std::function<void(const std::string&)>& write) {
+void WriteBundleAtomically(const std::string& out,
+                           const std::function<void(const std::string&)>& write) {
   const fs::path target = fs::absolute(out).lexically_normal();
   const fs::path parent = target.parent_path();
   if (!fs::is_directory(parent)) {
@@ -461,8 +479,9 @@ void WriteBundleAtomically(const std::string& out, const std::function<void(cons
     throw InputError("exists and is not a folder", out + " (--out)");
   }
   if (fs::is_directory(target) && !fs::is_empty(target) && !fs::exists(target / "model.json")) {
-    throw InputError("folder exists, is not empty and holds no model bundle (refusing to replace it)",
-                     out + " (--out)");
+    throw InputError(
+        "folder exists, is not empty and holds no model bundle (refusing to replace it)",
+        out + " (--out)");
   }
   const std::string stem = target.filename().string();
   fs::path tmp = parent / ("." + stem + ".tmp-" + std::to_string(::getpid()));
@@ -548,7 +567,8 @@ FlatGainDesign DesignFlat(const FlatOutputs& flat, const DisturbanceBound& w, co
   *positions = fj.at("position_indices").get<std::vector<int>>();
   for (int i : *positions) {
     if (i >= flat.state_dim()) {
-      throw InputError("position index " + std::to_string(i) + " is not a state", "config: field 'flat_gain.position_indices'");
+      throw InputError("position index " + std::to_string(i) + " is not a state",
+                       "config: field 'flat_gain.position_indices'");
     }
   }
   try {
@@ -582,8 +602,10 @@ void RequireDimensions(const std::string& kind, int n, int m) {
                      "config: field 'dynamics'");
   };
   if (kind == "thrust_vector" && (n != 6 || m != 3)) fail("has 6 states and 3 inputs");
-  if (kind == "known_nominal" && (n != 10 || m != 4)) fail("(the quadrotor's) has 10 states and 4 inputs");
-  if (kind == "network_f_constant_g" && !(m < n)) fail("(g = [0; I]) needs fewer inputs than states");
+  if (kind == "known_nominal" && (n != 10 || m != 4))
+    fail("(the quadrotor's) has 10 states and 4 inputs");
+  if (kind == "network_f_constant_g" && !(m < n))
+    fail("(g = [0; I]) needs fewer inputs than states");
 }
 
 }  // namespace
@@ -602,7 +624,8 @@ nlohmann::json RunTraining(const TrainRequest& req) {
                          e.what() + ")",
                      "config");
   } catch (const nlohmann::json::type_error& e) {
-    throw InputError(std::string("a configuration value has the wrong type (") + e.what() + ")", "config");
+    throw InputError(std::string("a configuration value has the wrong type (") + e.what() + ")",
+                     "config");
   }
 }
 
@@ -648,15 +671,19 @@ nlohmann::json Train(const TrainRequest& req) {
     timings["least_squares_s"] = Seconds(t);
     trusted_x = TrustedBoxFromConfig(config.at("domain"), trusted_x, "domain");
     if (config.at("metric") != "flat_gain") {
-      throw InputError("thrust_vector dynamics are not control-affine: the metric must be "
-                       "\"flat_gain\", got " + config.at("metric").dump(),
-                       "config: field 'metric'");
+      throw InputError(
+          "thrust_vector dynamics are not control-affine: the metric must be "
+          "\"flat_gain\", got " +
+              config.at("metric").dump(),
+          "config: field 'metric'");
     }
   } else if (dynamics_kind == "linear") {
     if (config.at("metric") != "constant") {
-      throw InputError("linear dynamics come with the constant CCM of the min-norm controller: the "
-                       "metric must be \"constant\", got " + config.at("metric").dump(),
-                       "config: field 'metric'");
+      throw InputError(
+          "linear dynamics come with the constant CCM of the min-norm controller: the "
+          "metric must be \"constant\", got " +
+              config.at("metric").dump(),
+          "config: field 'metric'");
     }
     auto t = Clock::now();
     const LinearFit fit = FitLinearLeastSquares(train.x, train.u, train.xdot, req.data);
@@ -699,7 +726,8 @@ nlohmann::json Train(const TrainRequest& req) {
     if (kind == "neural") {
       // The paper's neural CCM on the known nominal model: W(vx, vy, vz) (g = [0; I_4]) over
       // the trusted box.
-      metric = TrainNeuralMetric(*dynamics, {3, 4, 5}, trusted_x, config.at("neural_ccm"), req, &lambda);
+      metric =
+          TrainNeuralMetric(*dynamics, {3, 4, 5}, trusted_x, config.at("neural_ccm"), req, &lambda);
       timings["ccm_s"] = Seconds(t);
     } else if (kind == "constant") {
       const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
@@ -718,16 +746,20 @@ nlohmann::json Train(const TrainRequest& req) {
       metric = std::move(cr.metric);
       lambda = cr.lambda;
     } else if (kind != "flat_gain") {  // flat_gain: designed against w, below
-      throw InputError("the known nominal model's metric must be \"flat_gain\", \"constant\" (SDP) or \"neural\", got \"" +
-                           kind + "\"",
-                       "config: field 'metric'");
+      throw InputError(
+          "the known nominal model's metric must be \"flat_gain\", \"constant\" (SDP) or "
+          "\"neural\", got \"" +
+              kind + "\"",
+          "config: field 'metric'");
     }
   } else {  // network_f_constant_g (config.cc accepts no other kind)
     const std::string kind = config.at("metric").get<std::string>();
     if (kind != "planar" && kind != "neural" && kind != "planar_gain") {
-      throw InputError("a network f's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
-                       "gain by SDP) or \"neural\", got \"" + kind + "\"",
-                       "config: field 'metric'");
+      throw InputError(
+          "a network f's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
+          "gain by SDP) or \"neural\", got \"" +
+              kind + "\"",
+          "config: field 'metric'");
     }
     auto t = Clock::now();
     Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
@@ -760,7 +792,8 @@ nlohmann::json Train(const TrainRequest& req) {
       metric = std::move(pc.metric);
       lambda = pc.lambda;
     } else {
-      metric = TrainNeuralMetric(*dynamics, {0, 1, 2}, sys->data_domain(), config.at("ccm"), req, &lambda);
+      metric = TrainNeuralMetric(*dynamics, {0, 1, 2}, sys->data_domain(), config.at("ccm"), req,
+                                 &lambda);
       timings["ccm_s"] = Seconds(t);
     }
   }
@@ -787,10 +820,9 @@ nlohmann::json Train(const TrainRequest& req) {
                        (dist ? req.disturbance_data : req.data));
     }
     const json& wc = config.at("w_constant");
-    const Eigen::VectorXd wb =
-        ((1.0 + wc.at("margin").get<double>()) *
-         AbsResidual(*dynamics, in_d).colwise().maxCoeff().transpose())
-            .cwiseMax(wc.at("floor").get<double>());
+    const Eigen::VectorXd wb = ((1.0 + wc.at("margin").get<double>()) *
+                                AbsResidual(*dynamics, in_d).colwise().maxCoeff().transpose())
+                                   .cwiseMax(wc.at("floor").get<double>());
     wbound = std::make_unique<ConstantDisturbanceBound>(wb, m);
     timings["w_s"] = Seconds(t);
     quality["w_constant"] = {{"rows_in_domain", in_d.size()},
@@ -809,8 +841,8 @@ nlohmann::json Train(const TrainRequest& req) {
     // Deterministic split into fitting and calibration rows. Rollout data is split by whole
     // trajectories (rows of one trajectory are correlated; calibration rows must be
     // independent of the fitting rows); uniform data by rows.
-    const Eigen::Index target_cal = static_cast<Eigen::Index>(
-        std::floor(wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
+    const Eigen::Index target_cal = static_cast<Eigen::Index>(std::floor(
+        wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
     std::vector<Eigen::Index> order;
     Eigen::Index n_cal = 0;
     {
@@ -831,7 +863,8 @@ nlohmann::json Train(const TrainRequest& req) {
       }
       // Calibration groups from the back until target_cal rows; fitting rows first in `order`.
       std::size_t split = groups.size();
-      while (split > 1 && n_cal < target_cal) n_cal += static_cast<Eigen::Index>(groups[--split].size());
+      while (split > 1 && n_cal < target_cal)
+        n_cal += static_cast<Eigen::Index>(groups[--split].size());
       for (const auto& grp : groups) order.insert(order.end(), grp.begin(), grp.end());
     }
     auto rows_of = [&](const Eigen::MatrixXd& m, Eigen::Index from, Eigen::Index to) {
@@ -862,16 +895,16 @@ nlohmann::json Train(const TrainRequest& req) {
   std::vector<int> gain_positions;
   if (!metric && dynamics->flat_outputs()) {
     const auto t = Clock::now();
-    const FlatGainDesign d = DesignFlat(*dynamics->flat_outputs(), *wbound, trusted_x, sys->input_set(),
-                                        config.at("flat_gain"), &gain_positions);
+    const FlatGainDesign d = DesignFlat(*dynamics->flat_outputs(), *wbound, trusted_x,
+                                        sys->input_set(), config.at("flat_gain"), &gain_positions);
     timings["ccm_s"] = Seconds(t);
     quality["ccm_solver"] = d.info;
     Say(req.quiet, "flat gain: poles per chain " + nlohmann::json(d.omegas_per_s).dump() +
                        ", lambda " + FormatDouble(d.lambda) + ", largest tube / target " +
                        FormatDouble(d.max_ratio));
     metric = std::make_unique<FlatMetric>(d.p, *dynamics->flat_outputs());
-    flat_gain = std::make_unique<FlatFeedbackGain>(d.k, *dynamics->flat_outputs(),
-                                                   FlatSampling{d.control_period_s, d.nominal_input_abs});
+    flat_gain = std::make_unique<FlatFeedbackGain>(
+        d.k, *dynamics->flat_outputs(), FlatSampling{d.control_period_s, d.nominal_input_abs});
     lambda = d.lambda;
     quality["c1"] = {{"method", "exact: one constant matrix in the flat coordinates"},
                      {"max_eig_c1", FlatContractionC1(*flat_gain, d.p, lambda)}};
@@ -909,8 +942,8 @@ nlohmann::json Train(const TrainRequest& req) {
   // Hinge coverage on the rows inside D (w is a claim about D only; for the crazyflie's ball
   // domain, rows of its data box).
   const Box& du = sys->input_set();
-  quality["hinge_training"] =
-      HingeCoverage(*dynamics, *wbound, RowsInside(wdata, trusted_x, du), "training (w), rows in D");
+  quality["hinge_training"] = HingeCoverage(*dynamics, *wbound, RowsInside(wdata, trusted_x, du),
+                                            "training (w), rows in D");
   if (val) {
     quality["hinge_validation"] =
         HingeCoverage(*dynamics, *wbound, RowsInside(*val, trusted_x, du), "validation, rows in D");
@@ -918,24 +951,25 @@ nlohmann::json Train(const TrainRequest& req) {
   quality["nominal_error"] = NominalError(*dynamics, *sys, req.seed + 3);
   const auto t_c1 = Clock::now();
   if (!flat_gain) {
-    quality["c1"] = C1Quality(*dynamics, *metric, gain.get(), lambda, trusted_x, 100000, req.seed + 4);
+    quality["c1"] =
+        C1Quality(*dynamics, *metric, gain.get(), lambda, trusted_x, 100000, req.seed + 4);
   }
   timings["c1_check_s"] = Seconds(t_c1);
 
   json domain_info;
   json domain;
   if (dynamics_kind == "linear" && val) {
-    domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(),
-                        req.seed + 5, domain_info);
+    domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(), req.seed + 5,
+                        domain_info);
   } else {
     domain = BoxDomain(trusted_x, sys->input_set());
     domain_info = {{"kind", "box"},
                    {"note", dynamics_kind == "known_nominal"
                                 ? "the near-hover part of the data domain (config 'domain') x U"
-                                : trusted_x.lower != sys->data_domain().lower ||
-                                          trusted_x.upper != sys->data_domain().upper
-                                      ? "the data domain narrowed by the config x U"
-                                      : "the system's data domain x U"}};
+                            : trusted_x.lower != sys->data_domain().lower ||
+                                    trusted_x.upper != sys->data_domain().upper
+                                ? "the data domain narrowed by the config x U"
+                                : "the system's data domain x U"}};
   }
   quality["domain"] = domain_info;
   // Timings go to the summary only, not into model.json: the bundle's bytes depend on the

@@ -29,11 +29,11 @@ nlohmann::json MergeTrainConfig(const std::string& system, const nlohmann::json&
 
 struct TrainRequest {
   std::string system;
-  std::string data;               // training CSV
-  std::string disturbance_data;   // optional: w's training CSV (default: data)
-  std::string validation_data;    // optional: held-out CSV for quality figures and D
+  std::string data;              // training CSV
+  std::string disturbance_data;  // optional: w's training CSV (default: data)
+  std::string validation_data;   // optional: held-out CSV for quality figures and D
   std::string out_dir;
-  std::string config_path;        // optional
+  std::string config_path;  // optional
   std::uint64_t seed = 1;
   bool quiet = false;
 };

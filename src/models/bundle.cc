@@ -32,7 +32,8 @@ struct Loader {
   std::string String(const nlohmann::json& obj, const std::string& key,
                      const std::string& context) const {
     const auto& v = Field(obj, key, context);
-    if (!v.is_string()) throw InputError("field '" + key + "' in " + context + " is not a string", manifest_path);
+    if (!v.is_string())
+      throw InputError("field '" + key + "' in " + context + " is not a string", manifest_path);
     return v.get<std::string>();
   }
   SafetensorsFile Tensors(const nlohmann::json& obj, const std::string& key,
@@ -71,29 +72,34 @@ std::unique_ptr<Dynamics> LoadDynamics(Loader& ld, const nlohmann::json& spec, i
   }
   if (kind == "thrust_vector") {
     const auto& g = ld.Field(spec, "gravity_mps2", "dynamics");
-    if (!g.is_number()) throw InputError("dynamics.gravity_mps2 must be a number", ld.manifest_path);
+    if (!g.is_number())
+      throw InputError("dynamics.gravity_mps2 must be a number", ld.manifest_path);
     const SafetensorsFile t = ld.Tensors(spec, "file", "dynamics");
     const std::string src = ld.PathOf(spec, "file", "dynamics");
     if (nx != 6 || nu != 3) {
       throw InputError("thrust_vector dynamics have 6 states and 3 inputs, the bundle " +
-                           std::to_string(nx) + " and " + std::to_string(nu), ld.manifest_path);
+                           std::to_string(nx) + " and " + std::to_string(nu),
+                       ld.manifest_path);
     }
     try {
-      return std::make_unique<ThrustVectorDynamics>(TensorMatrix(t, "A_v", 3, 6, src),
-                                                    TensorMatrix(t, "c", 3, 1, src), g.get<double>());
+      return std::make_unique<ThrustVectorDynamics>(
+          TensorMatrix(t, "A_v", 3, 6, src), TensorMatrix(t, "c", 3, 1, src), g.get<double>());
     } catch (const InputError& e) {
       throw InputError(e.problem(), src);
     }
   }
   if (kind == "network_f_constant_g") {
-    Mlp f = Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
+    Mlp f =
+        Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
     const SafetensorsFile g = ld.Tensors(spec, "g", "dynamics");
     return std::make_unique<NetworkConstantGDynamics>(
         std::move(f), TensorMatrix(g, "g", nx, nu, ld.PathOf(spec, "g", "dynamics")));
   }
   if (kind == "network_f_network_g") {
-    Mlp f = Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
-    Mlp g = Mlp::FromSafetensors(ld.Tensors(spec, "g", "dynamics"), ld.PathOf(spec, "g", "dynamics"));
+    Mlp f =
+        Mlp::FromSafetensors(ld.Tensors(spec, "f", "dynamics"), ld.PathOf(spec, "f", "dynamics"));
+    Mlp g =
+        Mlp::FromSafetensors(ld.Tensors(spec, "g", "dynamics"), ld.PathOf(spec, "g", "dynamics"));
     return std::make_unique<NetworkDynamics>(std::move(f), std::move(g), nu);
   }
   throw InputError("unknown dynamics kind '" + kind +
@@ -108,8 +114,10 @@ std::vector<int> LoadDisturbanceInputs(const Loader& ld, const nlohmann::json& s
                                        int nu) {
   if (!spec.contains("inputs")) return {};
   const nlohmann::json& inputs = spec["inputs"];
-  const std::string rule = "disturbance inputs must be a non-empty array of strictly increasing "
-                           "integers in [0, nx + nu = " + std::to_string(nx + nu) + ")";
+  const std::string rule =
+      "disturbance inputs must be a non-empty array of strictly increasing "
+      "integers in [0, nx + nu = " +
+      std::to_string(nx + nu) + ")";
   if (!inputs.is_array() || inputs.empty()) {
     throw InputError(rule + ", got " + inputs.dump(), ld.manifest_path);
   }
@@ -159,13 +167,14 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
   const std::string kind = ld.String(spec, "kind", "metric");
   if (kind == "flat") {
     if (!dynamics.flat_outputs()) {
-      throw InputError("a flat metric needs dynamics with flat outputs (known_nominal, thrust_vector), not '" +
-                           dynamics.kind() + "'",
-                       ld.manifest_path);
+      throw InputError(
+          "a flat metric needs dynamics with flat outputs (known_nominal, thrust_vector), not '" +
+              dynamics.kind() + "'",
+          ld.manifest_path);
     }
     const SafetensorsFile t = ld.Tensors(spec, "file", "metric");
-    return std::make_unique<FlatMetric>(TensorMatrix(t, "P", nx, nx, ld.PathOf(spec, "file", "metric")),
-                                        *dynamics.flat_outputs());
+    return std::make_unique<FlatMetric>(
+        TensorMatrix(t, "P", nx, nx, ld.PathOf(spec, "file", "metric")), *dynamics.flat_outputs());
   }
   if (kind == "constant") {
     const SafetensorsFile t = ld.Tensors(spec, "file", "metric");
@@ -173,7 +182,8 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
         TensorMatrix(t, "W", nx, nx, ld.PathOf(spec, "file", "metric")));
   }
   if (kind == "cholesky_network") {
-    Mlp diag = Mlp::FromSafetensors(ld.Tensors(spec, "diag", "metric"), ld.PathOf(spec, "diag", "metric"));
+    Mlp diag =
+        Mlp::FromSafetensors(ld.Tensors(spec, "diag", "metric"), ld.PathOf(spec, "diag", "metric"));
     Mlp off = Mlp::FromSafetensors(ld.Tensors(spec, "offdiag", "metric"),
                                    ld.PathOf(spec, "offdiag", "metric"));
     const auto& idx = ld.Field(spec, "input_indices", "metric");
@@ -183,7 +193,8 @@ std::unique_ptr<Metric> LoadMetric(Loader& ld, const nlohmann::json& spec, int n
     }
     std::vector<int> indices;
     for (const auto& i : idx) {
-      if (!i.is_number_integer()) throw InputError("metric input_indices must be integers", ld.manifest_path);
+      if (!i.is_number_integer())
+        throw InputError("metric input_indices must be integers", ld.manifest_path);
       indices.push_back(i.get<int>());
     }
     return std::make_unique<CholeskyNetworkMetric>(std::move(diag), std::move(off),
@@ -231,17 +242,20 @@ FlatSampling LoadSampling(const Loader& ld, const nlohmann::json& spec, int nu) 
   const auto& period = ld.Field(spec, "control_period_s", "controller");
   const auto& nominal = ld.Field(spec, "nominal_input_abs", "controller");
   if (!period.is_number() || !(period.get<double>() > 0)) {
-    throw InputError("controller.control_period_s must be a number > 0, got " + period.dump(), ld.manifest_path);
+    throw InputError("controller.control_period_s must be a number > 0, got " + period.dump(),
+                     ld.manifest_path);
   }
   if (!nominal.is_array() || static_cast<int>(nominal.size()) != nu) {
-    throw InputError("controller.nominal_input_abs must list nu = " + std::to_string(nu) + " numbers",
-                     ld.manifest_path);
+    throw InputError(
+        "controller.nominal_input_abs must list nu = " + std::to_string(nu) + " numbers",
+        ld.manifest_path);
   }
   FlatSampling s;
   s.control_period_s = period.get<double>();
   s.nominal_input_abs.resize(nu);
   for (int i = 0; i < nu; ++i) {
-    if (!nominal[i].is_number()) throw InputError("controller.nominal_input_abs must list numbers", ld.manifest_path);
+    if (!nominal[i].is_number())
+      throw InputError("controller.nominal_input_abs must list numbers", ld.manifest_path);
     s.nominal_input_abs[i] = nominal[i].get<double>();
   }
   return s;
@@ -254,19 +268,25 @@ FlatSampling LoadSampling(const Loader& ld, const nlohmann::json& spec, int nu) 
 void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
   const std::string kind = ld.String(spec, "kind", "controller");
   if (!b->dynamics->control_affine() && kind != "flat_gain") {
-    throw InputError("dynamics of kind '" + b->dynamics->kind() + "' are not control-affine: "
-                     "their controller must be flat_gain, not " + kind, ld.manifest_path);
+    throw InputError("dynamics of kind '" + b->dynamics->kind() +
+                         "' are not control-affine: "
+                         "their controller must be flat_gain, not " +
+                         kind,
+                     ld.manifest_path);
   }
   if (kind == "min_norm") {
-    if (spec.size() != 1) throw InputError("a min_norm controller has no other fields", ld.manifest_path);
+    if (spec.size() != 1)
+      throw InputError("a min_norm controller has no other fields", ld.manifest_path);
     return;
   }
   if (kind != "linear_gain" && kind != "flat_gain") {
-    throw InputError("unknown controller kind '" + kind + "' (known: min_norm, linear_gain, flat_gain)",
-                     ld.manifest_path);
+    throw InputError(
+        "unknown controller kind '" + kind + "' (known: min_norm, linear_gain, flat_gain)",
+        ld.manifest_path);
   }
   for (auto it = spec.begin(); it != spec.end(); ++it) {
-    const bool sampling = kind == "flat_gain" && (it.key() == "control_period_s" || it.key() == "nominal_input_abs");
+    const bool sampling =
+        kind == "flat_gain" && (it.key() == "control_period_s" || it.key() == "nominal_input_abs");
     if (it.key() != "kind" && it.key() != "file" && it.key() != "position_indices" && !sampling) {
       throw InputError("unknown field 'controller." + it.key() + "'", ld.manifest_path);
     }
@@ -278,12 +298,14 @@ void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
     throw InputError("a flat_gain controller needs a flat metric", ld.manifest_path);
   }
   const SafetensorsFile t = ld.Tensors(spec, "file", "controller");
-  const Eigen::MatrixXd k = TensorMatrix(t, "K", b->nu, b->nx, ld.PathOf(spec, "file", "controller"));
+  const Eigen::MatrixXd k =
+      TensorMatrix(t, "K", b->nu, b->nx, ld.PathOf(spec, "file", "controller"));
   try {
     if (kind == "linear_gain") {
       b->gain = std::make_unique<LinearFeedbackGain>(k, *b->metric);
     } else {
-      b->flat_gain = std::make_unique<FlatFeedbackGain>(k, b->flat_metric->outputs(), LoadSampling(ld, spec, b->nu));
+      b->flat_gain = std::make_unique<FlatFeedbackGain>(k, b->flat_metric->outputs(),
+                                                        LoadSampling(ld, spec, b->nu));
     }
   } catch (const InputError& e) {
     throw InputError(e.problem(), ld.manifest_path + ": controller");
@@ -300,9 +322,12 @@ ControllerKind ControllerKindOf(const ModelBundle& model) {
 
 const char* ControllerKindName(ControllerKind kind) {
   switch (kind) {
-    case ControllerKind::kMinNorm: return "min_norm";
-    case ControllerKind::kLinearGain: return "linear_gain";
-    case ControllerKind::kFlatGain: return "flat_gain";
+    case ControllerKind::kMinNorm:
+      return "min_norm";
+    case ControllerKind::kLinearGain:
+      return "linear_gain";
+    case ControllerKind::kFlatGain:
+      return "flat_gain";
   }
   SAFED_CHECK(false, "controller kind");
 }
@@ -324,9 +349,8 @@ Eigen::MatrixXd TensorMatrix(const SafetensorsFile& file, const std::string& nam
   const std::vector<std::int64_t> expected =
       cols == 1 ? std::vector<std::int64_t>{rows} : std::vector<std::int64_t>{rows, cols};
   if (it->second.shape != expected) {
-    throw InputError("tensor '" + name + "' must have shape " +
-                         nlohmann::json(expected).dump() + ", has " +
-                         nlohmann::json(it->second.shape).dump(),
+    throw InputError("tensor '" + name + "' must have shape " + nlohmann::json(expected).dump() +
+                         ", has " + nlohmann::json(it->second.shape).dump(),
                      source);
   }
   for (double v : it->second.values) {
@@ -350,8 +374,9 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   const std::string manifest_bytes = ReadFileBytes(ld.manifest_path);
   const nlohmann::json j = ParseBundleManifest(manifest_bytes, ld.manifest_path);
   if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
-  static const char* kKeys[] = {"format",  "system", "nx",    "nu",         "dynamics", "disturbance",
-                                "metric",  "lambda", "files", "provenance", "domain",   "controller"};
+  static const char* kKeys[] = {"format",   "system",      "nx",     "nu",
+                                "dynamics", "disturbance", "metric", "lambda",
+                                "files",    "provenance",  "domain", "controller"};
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (std::find(std::begin(kKeys), std::end(kKeys), it.key()) == std::end(kKeys)) {
       throw InputError("unknown field '" + it.key() + "'", ld.manifest_path);
@@ -373,8 +398,8 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   ModelBundle b;
   b.dir = dir;
   b.manifest_sha256 = Sha256Hex(manifest_bytes);
-  b.description = SystemDescriptionFromJson(ld.Field(j, "system", "model.json"), ld.manifest_path,
-                                            "system");
+  b.description =
+      SystemDescriptionFromJson(ld.Field(j, "system", "model.json"), ld.manifest_path, "system");
   b.system = b.description.name;
   const auto& nx = ld.Field(j, "nx", "model.json");
   const auto& nu = ld.Field(j, "nu", "model.json");
@@ -433,7 +458,8 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   LoadController(ld, ld.Field(j, "controller", "model.json"), &b);
   if (!b.position_indices.empty() && !b.description.position_indices.empty() &&
       b.position_indices != b.description.position_indices) {
-    throw InputError("the controller's position_indices " + nlohmann::json(b.position_indices).dump() +
+    throw InputError("the controller's position_indices " +
+                         nlohmann::json(b.position_indices).dump() +
                          " differ from the system description's " +
                          nlohmann::json(b.description.position_indices).dump(),
                      ld.manifest_path);
@@ -445,10 +471,10 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   }
 
   auto dims_error = [&](const std::string& what, int n, int m) {
-    throw InputError(what + " has dimensions n = " + std::to_string(n) + ", m = " +
-                         std::to_string(m) + ", the bundle declares nx = " +
-                         std::to_string(b.nx) + ", nu = " + std::to_string(b.nu),
-                     ld.manifest_path);
+    throw InputError(
+        what + " has dimensions n = " + std::to_string(n) + ", m = " + std::to_string(m) +
+            ", the bundle declares nx = " + std::to_string(b.nx) + ", nu = " + std::to_string(b.nu),
+        ld.manifest_path);
   };
   if (b.dynamics->state_dim() != b.nx || b.dynamics->input_dim() != b.nu) {
     dims_error("dynamics", b.dynamics->state_dim(), b.dynamics->input_dim());
@@ -468,9 +494,10 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   } else {
     const int unactuated = b.nx - b.nu;
     if (!b.dynamics->g_is_constant()) {
-      throw InputError("a state-dependent metric needs a constant g = [0; G2] for the "
-                       "orthogonality condition to hold by construction",
-                       ld.manifest_path);
+      throw InputError(
+          "a state-dependent metric needs a constant g = [0; G2] for the "
+          "orthogonality condition to hold by construction",
+          ld.manifest_path);
     }
     const Eigen::MatrixXd g = b.dynamics->G(Eigen::VectorXd::Zero(b.nx));
     if (unactuated > 0 && g.topRows(unactuated).cwiseAbs().maxCoeff() != 0.0) {
@@ -529,9 +556,10 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
   } else if (dynamic_cast<const Quad10dNominalDynamics*>(&dynamics)) {
     j["dynamics"] = {{"kind", "known_nominal"}};
   } else if (const auto* d = dynamic_cast<const ThrustVectorDynamics*>(&dynamics)) {
-    j["dynamics"] = {{"kind", "thrust_vector"},
-                     {"gravity_mps2", d->gravity_mps2()},
-                     {"file", write("dynamics.safetensors", matrices({{"A_v", d->a_v()}, {"c", d->c_v()}}))}};
+    j["dynamics"] = {
+        {"kind", "thrust_vector"},
+        {"gravity_mps2", d->gravity_mps2()},
+        {"file", write("dynamics.safetensors", matrices({{"A_v", d->a_v()}, {"c", d->c_v()}}))}};
   } else if (const auto* d = dynamic_cast<const NetworkConstantGDynamics*>(&dynamics)) {
     j["dynamics"] = {{"kind", "network_f_constant_g"},
                      {"f", write("f.safetensors", d->f().ToSafetensors(dtype))},
@@ -556,9 +584,10 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
   }
 
   if (metric.is_constant()) {
-    j["metric"] = {{"kind", "constant"},
-                   {"file", write("metric.safetensors",
-                                  matrices({{"W", metric.W(Eigen::VectorXd::Zero(metric.dim()))}}))}};
+    j["metric"] = {
+        {"kind", "constant"},
+        {"file", write("metric.safetensors",
+                       matrices({{"W", metric.W(Eigen::VectorXd::Zero(metric.dim()))}}))}};
   } else if (const auto* m = dynamic_cast<const CholeskyNetworkMetric*>(&metric)) {
     j["metric"] = {{"kind", "cholesky_network"},
                    {"diag", write("W_diag.safetensors", m->diag().ToSafetensors(dtype))},
@@ -566,7 +595,8 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
                    {"input_indices", m->input_indices()},
                    {"w_lb", m->w_lb()}};
   } else if (const auto* fm = dynamic_cast<const FlatMetric*>(&metric)) {
-    j["metric"] = {{"kind", "flat"}, {"file", write("metric.safetensors", matrices({{"P", fm->p()}}))}};
+    j["metric"] = {{"kind", "flat"},
+                   {"file", write("metric.safetensors", matrices({{"P", fm->p()}}))}};
   } else if (const auto* pm = dynamic_cast<const PlanarRotationMetric*>(&metric)) {
     j["metric"] = {{"kind", "planar_rotation"},
                    {"file", write("metric.safetensors", matrices({{"P", pm->p()}}))},
@@ -583,15 +613,17 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
   } else if (controller.flat_gain) {
     const FlatSampling& fs = controller.flat_gain->sampling();
     if (!(fs.control_period_s > 0) || fs.nominal_input_abs.size() != dynamics.input_dim()) {
-      throw InputError("a flat gain is stored with its control period and nominal input bound", dir);
+      throw InputError("a flat gain is stored with its control period and nominal input bound",
+                       dir);
     }
     j["controller"] = {
         {"kind", "flat_gain"},
         {"file", write("gain.safetensors", matrices({{"K", controller.flat_gain->k()}}))},
         {"position_indices", controller.position_indices},
         {"control_period_s", fs.control_period_s},
-        {"nominal_input_abs", std::vector<double>(fs.nominal_input_abs.data(),
-                                                  fs.nominal_input_abs.data() + fs.nominal_input_abs.size())}};
+        {"nominal_input_abs",
+         std::vector<double>(fs.nominal_input_abs.data(),
+                             fs.nominal_input_abs.data() + fs.nominal_input_abs.size())}};
   } else {
     j["controller"] = {{"kind", "min_norm"}};
   }
@@ -616,8 +648,8 @@ ModelBundle DescribeModelBundle(const std::string& dir, const SystemDescription&
       nu.get<int>() != system.input_dim()) {
     throw InputError("the description of '" + system.name + "' has " +
                          std::to_string(system.state_dim()) + " states and " +
-                         std::to_string(system.input_dim()) + " inputs, the bundle nx = " +
-                         nx.dump() + ", nu = " + nu.dump(),
+                         std::to_string(system.input_dim()) +
+                         " inputs, the bundle nx = " + nx.dump() + ", nu = " + nu.dump(),
                      path);
   }
   j["format"] = kModelFormat;

@@ -4,7 +4,8 @@
 //   {"format": "safed-model/3", "system": {...}, "nx": 5, "nu": 2,
 //    "system": the system's description (system/description.h, safed-system/1), so that the
 //              bundle alone says how its data are read and what U is (nx, nu must match)
-//    "dynamics":    {"kind": "linear", "file": F}                  tensors A (n x n), B (n x m), c (n)
+//    "dynamics":    {"kind": "linear", "file": F}                  tensors A (n x n), B (n x m), c
+//    (n)
 //                 | {"kind": "known_nominal"}                      (quad10d's paper model)
 //                 | {"kind": "thrust_vector", "file": F,           tensors A_v (3 x 6), c (3)
 //                    "gravity_mps2": g}              (models/thrust_vector.h; needs flat_gain)
@@ -73,7 +74,7 @@ struct ModelBundle {
   // With a gain or a flat gain: the state coordinates of the robot's position (the tube's position
   // projection, which the planners test against obstacles).
   std::vector<int> position_indices;
-  double lambda = 0.0;  // contraction rate (1/s)
+  double lambda = 0.0;                             // contraction rate (1/s)
   std::map<std::string, std::string> file_sha256;  // component files, as listed and verified
   std::string manifest_sha256;                     // of model.json itself
   nlohmann::json provenance;

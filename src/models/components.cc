@@ -5,9 +5,9 @@
 #include <cmath>
 
 #include "common/error.h"
-#include "physics/quadrotor.h"
 #include "models/flat_outputs.h"
 #include "models/interval.h"
+#include "physics/quadrotor.h"
 
 namespace safed {
 
@@ -99,13 +99,15 @@ Eigen::MatrixXd VjpRecorded(const Mlp& net, const Eigen::MatrixXd* pre, int firs
 LinearDynamics::LinearDynamics(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::VectorXd c)
     : a_(std::move(a)), b_(std::move(b)), c_(std::move(c)) {
   const Eigen::Index n = a_.rows();
-  if (n == 0 || a_.cols() != n) throw InputError("A must be square, is " + Dims(n, a_.cols()), "linear dynamics");
+  if (n == 0 || a_.cols() != n)
+    throw InputError("A must be square, is " + Dims(n, a_.cols()), "linear dynamics");
   if (b_.rows() != n || b_.cols() == 0) {
     throw InputError("B must be " + std::to_string(n) + " x m, is " + Dims(b_.rows(), b_.cols()),
                      "linear dynamics");
   }
   if (c_.size() == 0) c_ = Eigen::VectorXd::Zero(n);
-  if (c_.size() != n) throw InputError("c must have " + std::to_string(n) + " entries", "linear dynamics");
+  if (c_.size() != n)
+    throw InputError("c must have " + std::to_string(n) + " entries", "linear dynamics");
   if (!a_.allFinite() || !b_.allFinite() || !c_.allFinite()) {
     throw InputError("non-finite entry in A, B or c", "linear dynamics");
   }
@@ -157,9 +159,9 @@ NetworkDynamics::NetworkDynamics(Mlp f, Mlp g, int input_dim)
   const int n = f_.input_dim();
   if (f_.output_dim() != n) throw InputError("f network must map n to n", "dynamics f");
   if (m_ <= 0 || g_.input_dim() != n || g_.output_dim() != n * m_) {
-    throw InputError("g network must map " + std::to_string(n) + " to n*m = " +
-                         std::to_string(n * m_) + ", maps " + std::to_string(g_.input_dim()) +
-                         " to " + std::to_string(g_.output_dim()),
+    throw InputError("g network must map " + std::to_string(n) +
+                         " to n*m = " + std::to_string(n * m_) + ", maps " +
+                         std::to_string(g_.input_dim()) + " to " + std::to_string(g_.output_dim()),
                      "dynamics g");
   }
 }
@@ -194,9 +196,9 @@ NetworkDisturbanceBound::NetworkDisturbanceBound(Mlp net, int state_dim, int inp
   const int total = n_ + m_;
   for (std::size_t i = 0; i < idx_.size(); ++i) {
     if (idx_[i] < 0 || idx_[i] >= total || (i > 0 && idx_[i] <= idx_[i - 1])) {
-      throw InputError("input_indices must increase within [0, n + m = " +
-                           std::to_string(total) + "), got " + std::to_string(idx_[i]) +
-                           " at position " + std::to_string(i),
+      throw InputError("input_indices must increase within [0, n + m = " + std::to_string(total) +
+                           "), got " + std::to_string(idx_[i]) + " at position " +
+                           std::to_string(i),
                        kDisturbanceWhere);
     }
   }
@@ -339,9 +341,8 @@ void Metric::QuadraticFormGradientBatch(const MetricBatch& batch, const Eigen::M
   }
 }
 
-void ConstantMetric::QuadraticFormGradientBatch(const MetricBatch& batch,
-                                                const Eigen::MatrixXd& v, Eigen::MatrixXd* grad,
-                                                int first) const {
+void ConstantMetric::QuadraticFormGradientBatch(const MetricBatch& batch, const Eigen::MatrixXd& v,
+                                                Eigen::MatrixXd* grad, int first) const {
   CheckBatchColumns(batch, v, dim(), first);
   grad->setZero(dim(), v.cols());
 }
@@ -377,8 +378,8 @@ CholeskyNetworkMetric::CholeskyNetworkMetric(Mlp diag, Mlp offdiag, std::vector<
   if (idx_.empty()) throw InputError("input_indices is empty (use a constant metric)", where);
   for (std::size_t i = 0; i < idx_.size(); ++i) {
     if (idx_[i] < 0 || idx_[i] >= n_ || (i > 0 && idx_[i] <= idx_[i - 1])) {
-      throw InputError("input_indices must increase within [0, " + std::to_string(n_) +
-                           "), got " + std::to_string(idx_[i]),
+      throw InputError("input_indices must increase within [0, " + std::to_string(n_) + "), got " +
+                           std::to_string(idx_[i]),
                        where);
     }
   }
@@ -391,8 +392,8 @@ CholeskyNetworkMetric::CholeskyNetworkMetric(Mlp diag, Mlp offdiag, std::vector<
     throw InputError("diag network's output activation must be softplus", where);
   }
   if (n_ > 1 && (offdiag_.input_dim() != s || offdiag_.output_dim() != n_ * (n_ - 1) / 2)) {
-    throw InputError("offdiag network must map " + std::to_string(s) + " to n(n-1)/2 = " +
-                         std::to_string(n_ * (n_ - 1) / 2),
+    throw InputError("offdiag network must map " + std::to_string(s) +
+                         " to n(n-1)/2 = " + std::to_string(n_ * (n_ - 1) / 2),
                      where);
   }
   if (!(w_lb_ >= 0.0) || !std::isfinite(w_lb_)) {
@@ -483,7 +484,8 @@ void CholeskyNetworkMetric::WBatch(const Eigen::MatrixXd& x, MetricBatch* batch)
   batch->points = x;
   batch->tape.resize(nd + no + 1);
   Eigen::MatrixXd s(idx_.size(), count);
-  for (std::size_t i = 0; i < idx_.size(); ++i) s.row(static_cast<Eigen::Index>(i)) = x.row(idx_[i]);
+  for (std::size_t i = 0; i < idx_.size(); ++i)
+    s.row(static_cast<Eigen::Index>(i)) = x.row(idx_[i]);
   Eigen::MatrixXd d, o;
   ForwardRecorded(diag_, s, batch->tape.data(), &d);
   if (n_ > 1) ForwardRecorded(offdiag_, s, batch->tape.data() + nd, &o);
@@ -515,8 +517,7 @@ void CholeskyNetworkMetric::QuadraticFormGradientBatch(const MetricBatch& batch,
   const Eigen::MatrixXd& factors = batch.tape[nd + no];
   Eigen::MatrixXd c_diag(n_, count), c_off(n_ * (n_ - 1) / 2, count);
   for (Eigen::Index p = 0; p < count; ++p) {
-    const Eigen::VectorXd ltv =
-        factors.middleCols((first + p) * n_, n_).transpose() * v.col(p);
+    const Eigen::VectorXd ltv = factors.middleCols((first + p) * n_, n_).transpose() * v.col(p);
     int k = 0;
     for (int i = 0; i < n_; ++i) {
       for (int j = 0; j < i; ++j, ++k) c_off(k, p) = 2.0 * v(i, p) * ltv[j];
@@ -526,7 +527,8 @@ void CholeskyNetworkMetric::QuadraticFormGradientBatch(const MetricBatch& batch,
   Eigen::MatrixXd grad_s = VjpRecorded(diag_, batch.tape.data(), first, std::move(c_diag));
   if (n_ > 1) grad_s += VjpRecorded(offdiag_, batch.tape.data() + nd, first, std::move(c_off));
   grad->setZero(n_, count);
-  for (std::size_t i = 0; i < idx_.size(); ++i) grad->row(idx_[i]) = grad_s.row(static_cast<Eigen::Index>(i));
+  for (std::size_t i = 0; i < idx_.size(); ++i)
+    grad->row(idx_[i]) = grad_s.row(static_cast<Eigen::Index>(i));
 }
 
 }  // namespace safed

@@ -23,7 +23,9 @@ double SupAbsCos(double lo, double hi) {
   if (lo <= 0 && hi >= 0) return 1.0;
   return std::cos(std::min(std::abs(lo), std::abs(hi)));
 }
-double MaxAbs(const CoordinateBox& b, int k) { return std::max(std::abs(b.lower[k]), std::abs(b.upper[k])); }
+double MaxAbs(const CoordinateBox& b, int k) {
+  return std::max(std::abs(b.lower[k]), std::abs(b.upper[k]));
+}
 
 double WrapAngle(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
 
@@ -46,8 +48,8 @@ Eigen::Matrix3d QuadrotorFlatOutputs::ThrustJacobian(double tau, double roll, do
   return j;
 }
 
-Eigen::Matrix3d QuadrotorFlatOutputs::ThrustJacobianDerivative(double tau, double roll, double pitch,
-                                                               int k) {
+Eigen::Matrix3d QuadrotorFlatOutputs::ThrustJacobianDerivative(double tau, double roll,
+                                                               double pitch, int k) {
   const double sr = std::sin(roll), cr = std::cos(roll), sp = std::sin(pitch), cp = std::cos(pitch);
   Eigen::Matrix3d d;
   if (k == 0) {  // d/dtau
@@ -76,7 +78,8 @@ Eigen::VectorXd QuadrotorFlatOutputs::Z(const Eigen::VectorXd& x) const {
   return z;
 }
 
-Eigen::VectorXd QuadrotorFlatOutputs::Error(const Eigen::VectorXd& x, const Eigen::VectorXd& x_star) const {
+Eigen::VectorXd QuadrotorFlatOutputs::Error(const Eigen::VectorXd& x,
+                                            const Eigen::VectorXd& x_star) const {
   Eigen::VectorXd e = Z(x) - Z(x_star);
   e[9] = WrapAngle(e[9]);
   return e;
@@ -106,28 +109,34 @@ Eigen::MatrixXd QuadrotorFlatOutputs::InputMap(const Eigen::VectorXd& x) const {
   return n;
 }
 
-Eigen::VectorXd QuadrotorFlatOutputs::FlatInput(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+Eigen::VectorXd QuadrotorFlatOutputs::FlatInput(const Eigen::VectorXd& x,
+                                                const Eigen::VectorXd& u) const {
   return InputMap(x) * u;
 }
 
-Eigen::VectorXd QuadrotorFlatOutputs::InputOfFlat(const Eigen::VectorXd& x, const Eigen::VectorXd& nu) const {
+Eigen::VectorXd QuadrotorFlatOutputs::InputOfFlat(const Eigen::VectorXd& x,
+                                                  const Eigen::VectorXd& nu) const {
   return InputMap(x).partialPivLu().solve(nu);
 }
 
 void QuadrotorFlatOutputs::CheckBox(const CoordinateBox& b) const {
   const std::string where = "flat outputs (quadrotor)";
-  if (b.lower.size() != 10 || b.upper.size() != 10 || !b.lower.allFinite() || !b.upper.allFinite() ||
-      (b.lower.array() > b.upper.array()).any()) {
+  if (b.lower.size() != 10 || b.upper.size() != 10 || !b.lower.allFinite() ||
+      !b.upper.allFinite() || (b.lower.array() > b.upper.array()).any()) {
     throw InputError("the state box must be 10 finite intervals with lower <= upper", where);
   }
   if (!(b.lower[kTau] > 0)) {
-    throw InputError("the thrust must stay positive on the box, lower bound " +
-                         FormatDouble(b.lower[kTau]), where);
+    throw InputError(
+        "the thrust must stay positive on the box, lower bound " + FormatDouble(b.lower[kTau]),
+        where);
   }
   for (int k : {kRoll, kPitch}) {
     if (!(MaxAbs(b, k) < kPi / 2)) {
-      throw InputError(std::string(k == kRoll ? "roll" : "pitch") + " must stay inside (-pi/2, pi/2) "
-                           "on the box, reaches " + FormatDouble(MaxAbs(b, k)), where);
+      throw InputError(std::string(k == kRoll ? "roll" : "pitch") +
+                           " must stay inside (-pi/2, pi/2) "
+                           "on the box, reaches " +
+                           FormatDouble(MaxAbs(b, k)),
+                       where);
     }
   }
 }
@@ -135,8 +144,10 @@ void QuadrotorFlatOutputs::CheckBox(const CoordinateBox& b) const {
 Eigen::MatrixXd QuadrotorFlatOutputs::DzAbsBound(const CoordinateBox& b) const {
   CheckBox(b);
   const double t = MaxAbs(b, kTau);
-  const double sr = SupAbsSin(b.lower[kRoll], b.upper[kRoll]), cr = SupAbsCos(b.lower[kRoll], b.upper[kRoll]);
-  const double sp = SupAbsSin(b.lower[kPitch], b.upper[kPitch]), cp = SupAbsCos(b.lower[kPitch], b.upper[kPitch]);
+  const double sr = SupAbsSin(b.lower[kRoll], b.upper[kRoll]),
+               cr = SupAbsCos(b.lower[kRoll], b.upper[kRoll]);
+  const double sp = SupAbsSin(b.lower[kPitch], b.upper[kPitch]),
+               cp = SupAbsCos(b.lower[kPitch], b.upper[kPitch]);
   Eigen::MatrixXd d = Eigen::MatrixXd::Identity(10, 10);
   d.block<3, 3>(6, 6) << sp, 0.0, t * cp,  //
       cp * sr, t * cp * cr, t * sp * sr,   //
@@ -150,22 +161,26 @@ Eigen::VectorXd QuadrotorFlatOutputs::StateHalfWidths(const Eigen::VectorXd& h_z
   SAFED_CHECK(h_z.size() == 10, "quadrotor flat outputs: half-width size");
   Eigen::VectorXd h = h_z;
   if (!(h_z[kYaw] < kPi)) {  // (E) holds for the wrapped yaw error only while it stays below pi
-    throw InputError("the yaw error bound " + FormatDouble(h_z[kYaw]) + " rad reaches pi", "flat tube");
+    throw InputError("the yaw error bound " + FormatDouble(h_z[kYaw]) + " rad reaches pi",
+                     "flat tube");
   }
   const double r = h_z.segment<3>(6).norm(), tau_min = b.lower[kTau];
   if (!(r < tau_min)) {
-    throw InputError("the acceleration error bound " + FormatDouble(r) + " m/s^2 reaches the "
-                         "smallest thrust " + FormatDouble(tau_min) + ": attitude unbounded",
+    throw InputError("the acceleration error bound " + FormatDouble(r) +
+                         " m/s^2 reaches the "
+                         "smallest thrust " +
+                         FormatDouble(tau_min) + ": attitude unbounded",
                      "flat tube");
   }
   const double alpha = std::asin(r / tau_min), pitch_max = MaxAbs(b, kPitch) + alpha;
   if (!(pitch_max < kPi / 2)) {
     throw InputError("the attitude error " + FormatDouble(alpha) + " rad takes the pitch to " +
-                         FormatDouble(pitch_max) + " rad >= pi/2", "flat tube");
+                         FormatDouble(pitch_max) + " rad >= pi/2",
+                     "flat tube");
   }
-  h[kTau] = r;                                  // |tau - tau*| <= ||a - a*||
-  h[kPitch] = alpha;                            // latitude change <= arc length
-  h[kRoll] = alpha / std::cos(pitch_max);       // longitude change <= arc / cos(latitude)
+  h[kTau] = r;                             // |tau - tau*| <= ||a - a*||
+  h[kPitch] = alpha;                       // latitude change <= arc length
+  h[kRoll] = alpha / std::cos(pitch_max);  // longitude change <= arc / cos(latitude)
   return h;
 }
 
@@ -207,25 +222,25 @@ std::array<Eigen::Matrix3d, 3> DerivativeSups(const XiSups& s) {
 
 // d/dt (J(xi) u_123) = sum_l (dJ/dxi_l) xi_l' u_123 with xi' = u_123 + d_xi (the model's
 // attitude and thrust integrate the first three inputs); the yaw row of N is constant.
-Eigen::VectorXd QuadrotorFlatOutputs::InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
+Eigen::VectorXd QuadrotorFlatOutputs::InputMapRate(const Eigen::VectorXd& u_abs,
+                                                   const Eigen::VectorXd& d_abs,
                                                    const CoordinateBox& b) const {
   CheckBox(b);
   SAFED_CHECK(u_abs.size() == 4 && d_abs.size() == 10, "quadrotor flat outputs: rate sizes");
-  const std::array<Eigen::Matrix3d, 3> dj = DerivativeSups(SupsOver(b.lower.segment<3>(kTau), b.upper.segment<3>(kTau)));
+  const std::array<Eigen::Matrix3d, 3> dj =
+      DerivativeSups(SupsOver(b.lower.segment<3>(kTau), b.upper.segment<3>(kTau)));
   const Eigen::Vector3d xi_rate = u_abs.head<3>() + d_abs.segment<3>(kTau);
   Eigen::VectorXd out = Eigen::VectorXd::Zero(4);
   for (int l = 0; l < 3; ++l) out.head<3>() += xi_rate[l] * (dj[l] * u_abs.head<3>());
   return out;
 }
 
-Eigen::VectorXd QuadrotorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x,
-                                                      const Eigen::VectorXd& nominal_lo,
-                                                      const Eigen::VectorXd& nominal_hi,
-                                                      const Eigen::VectorXd& u_abs,
-                                                      const CoordinateBox& b) const {
+Eigen::VectorXd QuadrotorFlatOutputs::InputHalfWidths(
+    const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x, const Eigen::VectorXd& nominal_lo,
+    const Eigen::VectorXd& nominal_hi, const Eigen::VectorXd& u_abs, const CoordinateBox& b) const {
   CheckBox(b);
-  SAFED_CHECK(h_nu.size() == 4 && h_x.size() == 10 && u_abs.size() == 4 && nominal_lo.size() == 10 &&
-                  nominal_hi.size() == 10,
+  SAFED_CHECK(h_nu.size() == 4 && h_x.size() == 10 && u_abs.size() == 4 &&
+                  nominal_lo.size() == 10 && nominal_hi.size() == 10,
               "quadrotor flat outputs: half-width sizes");
   // Xi: the true and the nominal xi, within h_x of the nominal range and inside the box
   // (a nominal range outside the box has no bound: Xi must hold the nominal itself).
@@ -244,7 +259,7 @@ Eigen::VectorXd QuadrotorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& h_n
   const Eigen::Matrix3d &d_tau = dj_sup[0], &d_roll = dj_sup[1], &d_pitch = dj_sup[2];
   Eigen::Matrix3d j_inv;
   // J^-1 = -diag(1, 1 / (tau cos pitch), 1 / tau) [R e3, -R e2, R e1]^T, R = R_x(roll) R_y(pitch).
-  j_inv << s.sp, s.sr * s.cp, s.cr * s.cp,                                    //
+  j_inv << s.sp, s.sr * s.cp, s.cr * s.cp,                                  //
       0, s.cr * s.inv_tau_min * s.inv_cp, s.sr * s.inv_tau_min * s.inv_cp,  //
       s.cp * s.inv_tau_min, s.sr * s.sp * s.inv_tau_min, s.cr * s.sp * s.inv_tau_min;
   // |J(xi*) - J(xi)| <= sum_l sup |dJ/dxi_l| |dxi_l| (mean value on the segment, inside Xi).
@@ -276,18 +291,21 @@ double QuadrotorFlatOutputs::FeedbackLipschitz(double k_norm, const Eigen::Vecto
 }
 
 // ---------------------------------------------------------------- gain
-FlatFeedbackGain::FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs, FlatSampling sampling)
+FlatFeedbackGain::FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs,
+                                   FlatSampling sampling)
     : k_(std::move(k)), outputs_(outputs), sampling_(std::move(sampling)) {
   const std::string where = "flat feedback gain";
   if (!(sampling_.control_period_s >= 0) || !std::isfinite(sampling_.control_period_s)) {
     throw InputError("the control period must be finite and >= 0 s, got " +
-                         FormatDouble(sampling_.control_period_s), where);
+                         FormatDouble(sampling_.control_period_s),
+                     where);
   }
   const Eigen::VectorXd& nominal = sampling_.nominal_input_abs;
-  if (nominal.size() != 0 && (nominal.size() != outputs_.input_dim() || !nominal.allFinite() ||
-                              nominal.minCoeff() < 0)) {
+  if (nominal.size() != 0 &&
+      (nominal.size() != outputs_.input_dim() || !nominal.allFinite() || nominal.minCoeff() < 0)) {
     throw InputError("the nominal input bound must list " + std::to_string(outputs_.input_dim()) +
-                         " finite values >= 0", where);
+                         " finite values >= 0",
+                     where);
   }
   if (k_.rows() != outputs_.input_dim() || k_.cols() != outputs_.state_dim() || !k_.allFinite()) {
     throw InputError("K must be a finite " + std::to_string(outputs_.input_dim()) + " x " +
@@ -295,27 +313,32 @@ FlatFeedbackGain::FlatFeedbackGain(Eigen::MatrixXd k, const FlatOutputs& outputs
                          std::to_string(k_.rows()) + " x " + std::to_string(k_.cols()),
                      where);
   }
-  const double abscissa = Eigen::EigenSolver<Eigen::MatrixXd>(ClosedLoop()).eigenvalues().real().maxCoeff();
+  const double abscissa =
+      Eigen::EigenSolver<Eigen::MatrixXd>(ClosedLoop()).eigenvalues().real().maxCoeff();
   if (!(abscissa < 0)) {
     throw InputError("A + B K is not Hurwitz (largest real part of an eigenvalue " +
-                         FormatDouble(abscissa) + ")", where);
+                         FormatDouble(abscissa) + ")",
+                     where);
   }
 }
 
-Eigen::VectorXd FlatFeedbackGain::Control(const Eigen::VectorXd& x_star, const Eigen::VectorXd& u_star,
+Eigen::VectorXd FlatFeedbackGain::Control(const Eigen::VectorXd& x_star,
+                                          const Eigen::VectorXd& u_star,
                                           const Eigen::VectorXd& x) const {
   const Eigen::VectorXd nu = outputs_.FlatInput(x_star, u_star) + k_ * outputs_.Error(x, x_star);
   return outputs_.InputOfFlat(x, nu);
 }
 
 // ---------------------------------------------------------------- metric
-FlatMetric::FlatMetric(Eigen::MatrixXd p, const FlatOutputs& outputs) : p_(std::move(p)), outputs_(outputs) {
+FlatMetric::FlatMetric(Eigen::MatrixXd p, const FlatOutputs& outputs)
+    : p_(std::move(p)), outputs_(outputs) {
   const std::string where = "flat metric";
   const int n = outputs_.state_dim();
   if (p_.rows() != n || p_.cols() != n || !p_.allFinite() ||
       (p_ - p_.transpose()).cwiseAbs().maxCoeff() > 1e-12 * (1 + p_.cwiseAbs().maxCoeff())) {
-    throw InputError("P must be a finite symmetric " + std::to_string(n) + " x " + std::to_string(n) +
-                         " matrix", where);
+    throw InputError(
+        "P must be a finite symmetric " + std::to_string(n) + " x " + std::to_string(n) + " matrix",
+        where);
   }
   Eigen::LLT<Eigen::MatrixXd> llt(p_);
   if (llt.info() != Eigen::Success) throw InputError("P must be positive definite", where);
@@ -335,7 +358,8 @@ Eigen::MatrixXd FlatMetric::WDirectional(const Eigen::VectorXd& x, const Eigen::
 }
 
 // d/dx_k v^T W v = -2 (Dz^-T v)^T (d_k Dz) (W v).
-Eigen::VectorXd FlatMetric::QuadraticFormGradient(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const {
+Eigen::VectorXd FlatMetric::QuadraticFormGradient(const Eigen::VectorXd& x,
+                                                  const Eigen::VectorXd& v) const {
   const int n = dim();
   const Eigen::MatrixXd dz_inv = outputs_.Dz(x).inverse();
   const Eigen::VectorXd y = dz_inv.transpose() * v, wv = dz_inv * (p_inv_ * y);

@@ -49,12 +49,14 @@ class FlatOutputs {
   virtual Eigen::VectorXd Error(const Eigen::VectorXd& x, const Eigen::VectorXd& x_star) const = 0;
   virtual Eigen::MatrixXd Dz(const Eigen::VectorXd& x) const = 0;  // n x n
   // sum_k (d Dz / d x_k)(x) v_k.
-  virtual Eigen::MatrixXd DzDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const = 0;
+  virtual Eigen::MatrixXd DzDirectional(const Eigen::VectorXd& x,
+                                        const Eigen::VectorXd& v) const = 0;
   // The flat input nu = N(x, u) and its inverse in u: InputOfFlat(x, FlatInput(x, u)) = u.
   virtual Eigen::VectorXd FlatInput(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const = 0;
-  virtual Eigen::VectorXd InputOfFlat(const Eigen::VectorXd& x, const Eigen::VectorXd& nu) const = 0;
-  virtual const Eigen::MatrixXd& A() const = 0;                        // n x n
-  virtual const Eigen::MatrixXd& B() const = 0;                        // n x m
+  virtual Eigen::VectorXd InputOfFlat(const Eigen::VectorXd& x,
+                                      const Eigen::VectorXd& nu) const = 0;
+  virtual const Eigen::MatrixXd& A() const = 0;  // n x n
+  virtual const Eigen::MatrixXd& B() const = 0;  // n x m
   // The state coordinates Dz depends on (increasing).
   virtual std::vector<int> dz_inputs() const = 0;
   // (A, B) is a set of integrator chains (Brunovsky form): chain i lists the flat outputs
@@ -118,14 +120,16 @@ class QuadrotorFlatOutputs final : public FlatOutputs {
   const Eigen::MatrixXd& A() const override { return a_; }
   const Eigen::MatrixXd& B() const override { return b_; }
   std::vector<int> dz_inputs() const override { return {6, 7, 8}; }
-  std::vector<std::vector<int>> chains() const override { return {{0, 3, 6}, {1, 4, 7}, {2, 5, 8}, {9}}; }
+  std::vector<std::vector<int>> chains() const override {
+    return {{0, 3, 6}, {1, 4, 7}, {2, 5, 8}, {9}};
+  }
   void CheckBox(const CoordinateBox& x_box) const override;
   Eigen::MatrixXd DzAbsBound(const CoordinateBox& x_box) const override;
   Eigen::VectorXd StateHalfWidths(const Eigen::VectorXd& h_z,
                                   const CoordinateBox& x_box) const override;
   Eigen::VectorXd InputHalfWidths(const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x,
-                                  const Eigen::VectorXd& nominal_lo, const Eigen::VectorXd& nominal_hi,
-                                  const Eigen::VectorXd& u_abs,
+                                  const Eigen::VectorXd& nominal_lo,
+                                  const Eigen::VectorXd& nominal_hi, const Eigen::VectorXd& u_abs,
                                   const CoordinateBox& x_box) const override;
   Eigen::VectorXd InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
                                const CoordinateBox& x_box) const override;

@@ -11,8 +11,8 @@ LinearFeedbackGain::LinearFeedbackGain(Eigen::MatrixXd k_body, const Metric& met
   const std::string where = "linear feedback gain";
   if (k_body_.cols() != metric.dim() || k_body_.rows() < 1 || !k_body_.allFinite()) {
     throw InputError("K must be a finite m x " + std::to_string(metric.dim()) +
-                         " matrix (the metric's dimension), is " +
-                         std::to_string(k_body_.rows()) + " x " + std::to_string(k_body_.cols()),
+                         " matrix (the metric's dimension), is " + std::to_string(k_body_.rows()) +
+                         " x " + std::to_string(k_body_.cols()),
                      where);
   }
   if (!metric.is_constant() && !frame_) {

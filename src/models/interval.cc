@@ -110,8 +110,8 @@ void PropagateLayer(const DenseLayer& l, std::size_t layer, Eigen::VectorXd* lo,
 
 }  // namespace
 
-void CheckIntervalBox(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                      Eigen::Index size, const std::string& where) {
+void CheckIntervalBox(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, Eigen::Index size,
+                      const std::string& where) {
   if (lower.size() != size || upper.size() != size) {
     throw InputError("box has " + std::to_string(lower.size()) + " lower and " +
                          std::to_string(upper.size()) + " upper bounds, expected " +
@@ -127,9 +127,9 @@ void CheckIntervalBox(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper
       throw InputError("upper" + at + " = " + Number(upper[i]) + " is not finite", where);
     }
     if (lower[i] > upper[i]) {
-      throw InputError("lower" + at + " = " + Number(lower[i]) + " > upper" + at + " = " +
-                           Number(upper[i]),
-                       where);
+      throw InputError(
+          "lower" + at + " = " + Number(lower[i]) + " > upper" + at + " = " + Number(upper[i]),
+          where);
     }
   }
 }

@@ -46,8 +46,8 @@ struct IntervalBox {
 
 // Throws InputError (at `where`) unless lower and upper both have `size` entries, are finite,
 // and lower <= upper elementwise; the message names the offending index and value.
-void CheckIntervalBox(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                      Eigen::Index size, const std::string& where);
+void CheckIntervalBox(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, Eigen::Index size,
+                      const std::string& where);
 
 // The output box of `mlp` over the input box [lower, upper] (see above): for every x with
 // lower <= x <= upper, lower' <= mlp(x) <= upper' elementwise. Throws InputError for a box of

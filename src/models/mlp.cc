@@ -48,8 +48,8 @@ const char* ActivationName(Activation a) {
 }
 
 Activation ParseActivation(const std::string& name, const std::string& where) {
-  for (Activation a : {Activation::kIdentity, Activation::kReLU, Activation::kTanh,
-                       Activation::kSoftplus}) {
+  for (Activation a :
+       {Activation::kIdentity, Activation::kReLU, Activation::kTanh, Activation::kSoftplus}) {
     if (name == ActivationName(a)) return a;
   }
   throw InputError("unknown activation '" + name + "' (known: identity, relu, tanh, softplus)",
@@ -203,7 +203,8 @@ Eigen::MatrixXd Mlp::ForwardBatch(const Eigen::MatrixXd& x) const {
   Eigen::Index width = 0;
   for (const DenseLayer& l : layers_) width = std::max(width, l.weight.rows());
   for (auto& b : buffers) {
-    if (b.size() < static_cast<std::size_t>(width * n)) b.resize(static_cast<std::size_t>(width * n));
+    if (b.size() < static_cast<std::size_t>(width * n))
+      b.resize(static_cast<std::size_t>(width * n));
   }
   Eigen::Map<const Eigen::MatrixXd> in(x.data(), x.rows(), n);
   for (std::size_t k = 0; k < layers_.size(); ++k) {
@@ -218,7 +219,8 @@ Eigen::MatrixXd Mlp::ForwardBatch(const Eigen::MatrixXd& x) const {
     z.colwise() += l.bias;
     ApplyInPlace(l.activation, z);
   }
-  return Eigen::Map<const Eigen::MatrixXd>(buffers[(layers_.size() - 1) % 2].data(), output_dim(), n);
+  return Eigen::Map<const Eigen::MatrixXd>(buffers[(layers_.size() - 1) % 2].data(), output_dim(),
+                                           n);
 }
 
 Eigen::MatrixXd Mlp::Jacobian(const Eigen::VectorXd& x, Eigen::VectorXd* y) const {
@@ -283,9 +285,9 @@ Mlp Mlp::FromSafetensors(const SafetensorsFile& file, const std::string& source)
     throw InputError(std::string("architecture is not valid JSON (") + e.what() + ")", source);
   }
   const std::string where = source + ": " + kArchitectureKey;
-  if (!arch.is_object() || arch.value("format", "") != kMlpFormat ||
-      !arch.contains("input_dim") || !arch["input_dim"].is_number_unsigned() ||
-      !arch.contains("layers") || !arch["layers"].is_array() || arch["layers"].empty()) {
+  if (!arch.is_object() || arch.value("format", "") != kMlpFormat || !arch.contains("input_dim") ||
+      !arch["input_dim"].is_number_unsigned() || !arch.contains("layers") ||
+      !arch["layers"].is_array() || arch["layers"].empty()) {
     throw InputError(std::string("architecture must be {\"format\": \"") + kMlpFormat +
                          "\", \"input_dim\": d, \"layers\": [...]}",
                      where);
@@ -322,13 +324,12 @@ Mlp Mlp::FromSafetensors(const SafetensorsFile& file, const std::string& source)
                        source);
     }
     DenseLayer layer;
-    layer.weight = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic,
-                                                  Eigen::RowMajor>>(w->second.values.data(),
-                                                                    out, in);
+    layer.weight =
+        Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+            w->second.values.data(), out, in);
     layer.bias = Eigen::Map<const Eigen::VectorXd>(b->second.values.data(), out);
-    layer.activation =
-        ParseActivation(spec["activation"].get<std::string>(), where + ": layer " +
-                                                                   std::to_string(index));
+    layer.activation = ParseActivation(spec["activation"].get<std::string>(),
+                                       where + ": layer " + std::to_string(index));
     layers.push_back(std::move(layer));
     used_tensors += 2;
     in = out;

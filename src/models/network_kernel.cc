@@ -59,7 +59,7 @@ namespace {
 // exact in 31 bits times n and a low part), exp(r) by its Taylor polynomial of degree 13
 // (remainder below r^14 / 14! < 5e-18 relative), times 2^n built in the exponent bits
 // (n >= -1010, a normal number).
-constexpr double kLn2Hi = 0.693147180369123816490;   // ln 2 = kLn2Hi + kLn2Lo, kLn2Hi
+constexpr double kLn2Hi = 0.693147180369123816490;     // ln 2 = kLn2Hi + kLn2Lo, kLn2Hi
 constexpr double kLn2Lo = 1.90821492927058770002e-10;  // exact times any |n| <= 1024
 
 SAFED_AVX2_FMA inline __m256d ExpNonPositive(__m256d y) {
@@ -67,16 +67,25 @@ SAFED_AVX2_FMA inline __m256d ExpNonPositive(__m256d y) {
   const __m256d ln2_hi = _mm256_set1_pd(kLn2Hi);
   const __m256d ln2_lo = _mm256_set1_pd(kLn2Lo);
   y = _mm256_max_pd(y, _mm256_set1_pd(-700.0));
-  const __m256d n = _mm256_round_pd(_mm256_mul_pd(y, kLog2e),
-                                    _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m256d n =
+      _mm256_round_pd(_mm256_mul_pd(y, kLog2e), _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m256d r = _mm256_fnmadd_pd(n, ln2_hi, y);
   r = _mm256_fnmadd_pd(n, ln2_lo, r);
   // 1/k! for k = 13 down to 0.
-  static constexpr double kInvFactorial[14] = {
-      1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
-      1.0 / 362880.0,     1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,
-      1.0 / 120.0,        1.0 / 24.0,        1.0 / 6.0,        0.5,
-      1.0,                1.0};
+  static constexpr double kInvFactorial[14] = {1.0 / 6227020800.0,
+                                               1.0 / 479001600.0,
+                                               1.0 / 39916800.0,
+                                               1.0 / 3628800.0,
+                                               1.0 / 362880.0,
+                                               1.0 / 40320.0,
+                                               1.0 / 5040.0,
+                                               1.0 / 720.0,
+                                               1.0 / 120.0,
+                                               1.0 / 24.0,
+                                               1.0 / 6.0,
+                                               0.5,
+                                               1.0,
+                                               1.0};
   __m256d p = _mm256_set1_pd(kInvFactorial[0]);
   for (int k = 1; k < 14; ++k) p = _mm256_fmadd_pd(p, r, _mm256_set1_pd(kInvFactorial[k]));
   // 2^n: (n + 1023) << 52 in each 64-bit lane.
@@ -103,8 +112,8 @@ SAFED_AVX2_FMA inline __m256d Log1pUnit(__m256d t) {
   __m256d p = _mm256_set1_pd(1.0 / 21.0);
   for (int j = 9; j >= 0; --j) p = _mm256_fmadd_pd(p, s2, _mm256_set1_pd(1.0 / (2 * j + 1)));
   const __m256d log_mp = _mm256_mul_pd(_mm256_add_pd(s, s), p);
-  const __m256d kln2 = _mm256_fmadd_pd(k, _mm256_set1_pd(kLn2Hi),
-                                       _mm256_mul_pd(k, _mm256_set1_pd(kLn2Lo)));
+  const __m256d kln2 =
+      _mm256_fmadd_pd(k, _mm256_set1_pd(kLn2Hi), _mm256_mul_pd(k, _mm256_set1_pd(kLn2Lo)));
   return _mm256_add_pd(_mm256_add_pd(kln2, log_mp), _mm256_div_pd(c, m));
 }
 
@@ -181,13 +190,20 @@ SAFED_AVX2_FMA void DenseAvx2Fma(const double* w, const double* b, const double*
 SAFED_AVX2_FMA void DenseBatchAvx2Fma(const double* w, const double* b, const double* a, int rows,
                                       int cols, int m, double* z) {
   switch (m) {
-    case 1: return DenseBatchFixed<1>(w, b, a, rows, cols, z);
-    case 2: return DenseBatchFixed<2>(w, b, a, rows, cols, z);
-    case 3: return DenseBatchFixed<3>(w, b, a, rows, cols, z);
-    case 4: return DenseBatchFixed<4>(w, b, a, rows, cols, z);
-    case 5: return DenseBatchFixed<5>(w, b, a, rows, cols, z);
-    case 6: return DenseBatchFixed<6>(w, b, a, rows, cols, z);
-    default: SAFED_CHECK(false, "DenseBatchAvx2Fma: m must be in [1, 6]");
+    case 1:
+      return DenseBatchFixed<1>(w, b, a, rows, cols, z);
+    case 2:
+      return DenseBatchFixed<2>(w, b, a, rows, cols, z);
+    case 3:
+      return DenseBatchFixed<3>(w, b, a, rows, cols, z);
+    case 4:
+      return DenseBatchFixed<4>(w, b, a, rows, cols, z);
+    case 5:
+      return DenseBatchFixed<5>(w, b, a, rows, cols, z);
+    case 6:
+      return DenseBatchFixed<6>(w, b, a, rows, cols, z);
+    default:
+      SAFED_CHECK(false, "DenseBatchAvx2Fma: m must be in [1, 6]");
   }
 }
 

@@ -38,12 +38,11 @@ NetworkKernel FastestNetworkKernel();
 
 namespace kernels {
 // z = W a + b for a column-major W (rows x cols); z must not alias a. AVX2 and FMA required.
-void DenseAvx2Fma(const double* w, const double* b, const double* a, int rows, int cols,
-                  double* z);
+void DenseAvx2Fma(const double* w, const double* b, const double* a, int rows, int cols, double* z);
 // The same for m points at once (m <= 6): a (cols x m) and z (rows x m) column-major, each
 // column of z with the bits DenseAvx2Fma gives for that column of a; W is read once.
-void DenseBatchAvx2Fma(const double* w, const double* b, const double* a, int rows, int cols,
-                       int m, double* z);
+void DenseBatchAvx2Fma(const double* w, const double* b, const double* a, int rows, int cols, int m,
+                       double* z);
 // z_i = softplus(z_i) (PyTorch's, threshold 20) in place. AVX2 and FMA required.
 void SoftplusAvx2Fma(double* z, int n);
 // z_i = max(z_i, 0) in place (exact). AVX2 required.

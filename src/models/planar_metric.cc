@@ -19,9 +19,9 @@ PlanarRotationMetric::PlanarRotationMetric(Eigen::MatrixXd p, int px_index, int 
   const int n = static_cast<int>(p_.rows());
   for (int i : {px_, py_, angle_}) {
     if (i < 0 || i >= n) {
-      throw InputError("index " + std::to_string(i) + " is outside the state (size " +
-                           std::to_string(n) + ")",
-                       where);
+      throw InputError(
+          "index " + std::to_string(i) + " is outside the state (size " + std::to_string(n) + ")",
+          where);
     }
   }
   if (px_ == py_ || px_ == angle_ || py_ == angle_) {

@@ -140,8 +140,9 @@ SafetensorsFile ParseSafetensors(std::string_view bytes, const std::string& sour
     spans.push_back({begin, end, name});
     file.tensors.emplace(name, std::move(tensor));
   }
-  std::sort(spans.begin(), spans.end(),
-            [](const Span& a, const Span& b) { return a.begin < b.begin || (a.begin == b.begin && a.end < b.end); });
+  std::sort(spans.begin(), spans.end(), [](const Span& a, const Span& b) {
+    return a.begin < b.begin || (a.begin == b.begin && a.end < b.end);
+  });
   std::uint64_t covered = 0;
   for (const Span& s : spans) {
     if (s.begin < covered) {

@@ -19,16 +19,19 @@ void CheckParameters(const Eigen::MatrixXd& a_v, const Eigen::VectorXd& c_v, dou
   const std::string where = "thrust-vector dynamics";
   if (a_v.rows() != 3 || a_v.cols() != 6 || !a_v.allFinite()) {
     throw InputError("A_v must be a finite 3 x 6 matrix, is " + std::to_string(a_v.rows()) + " x " +
-                         std::to_string(a_v.cols()), where);
+                         std::to_string(a_v.cols()),
+                     where);
   }
   if (c_v.size() != 3 || !c_v.allFinite()) throw InputError("c_v must be 3 finite values", where);
-  if (!(g > 0) || !std::isfinite(g)) throw InputError("gravity must be finite and > 0, got " + FormatDouble(g), where);
+  if (!(g > 0) || !std::isfinite(g))
+    throw InputError("gravity must be finite and > 0, got " + FormatDouble(g), where);
 }
 
 }  // namespace
 
 // ------------------------------------------------------------------------------ dynamics
-ThrustVectorDynamics::ThrustVectorDynamics(Eigen::MatrixXd a_v, Eigen::VectorXd c_v, double gravity_mps2)
+ThrustVectorDynamics::ThrustVectorDynamics(Eigen::MatrixXd a_v, Eigen::VectorXd c_v,
+                                           double gravity_mps2)
     : a_v_(std::move(a_v)), c_v_(std::move(c_v)), g_(gravity_mps2) {
   CheckParameters(a_v_, c_v_, g_);
   flat_ = std::make_unique<ThrustVectorFlatOutputs>(a_v_, c_v_, g_);
@@ -42,7 +45,8 @@ Eigen::Vector3d ThrustVectorDynamics::Thrust(const Eigen::VectorXd& u, double g)
   return ThrustAcceleration(u, g);
 }
 
-Eigen::VectorXd ThrustVectorDynamics::Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+Eigen::VectorXd ThrustVectorDynamics::Evaluate(const Eigen::VectorXd& x,
+                                               const Eigen::VectorXd& u) const {
   SAFED_CHECK(x.size() == 6 && u.size() == 3, "thrust-vector dynamics: sizes");
   Eigen::VectorXd xdot(6);
   xdot.head<3>() = x.tail<3>();
@@ -68,9 +72,13 @@ Eigen::MatrixXd ThrustVectorDynamics::DfDx(const Eigen::VectorXd& x) const {
 }
 
 // -------------------------------------------------------------------------- flat outputs
-ThrustVectorFlatOutputs::ThrustVectorFlatOutputs(Eigen::MatrixXd a_v, Eigen::VectorXd c_v, double gravity_mps2)
-    : a_v_(std::move(a_v)), c_v_(std::move(c_v)), g_(gravity_mps2),
-      a_(Eigen::MatrixXd::Zero(6, 6)), b_(Eigen::MatrixXd::Zero(6, 3)) {
+ThrustVectorFlatOutputs::ThrustVectorFlatOutputs(Eigen::MatrixXd a_v, Eigen::VectorXd c_v,
+                                                 double gravity_mps2)
+    : a_v_(std::move(a_v)),
+      c_v_(std::move(c_v)),
+      g_(gravity_mps2),
+      a_(Eigen::MatrixXd::Zero(6, 6)),
+      b_(Eigen::MatrixXd::Zero(6, 3)) {
   CheckParameters(a_v_, c_v_, g_);
   a_.block<3, 3>(0, 3).setIdentity();
   b_.bottomRows<3>().setIdentity();
@@ -81,17 +89,20 @@ Eigen::MatrixXd ThrustVectorFlatOutputs::Dz(const Eigen::VectorXd& x) const {
   return Eigen::MatrixXd::Identity(6, 6);
 }
 
-Eigen::MatrixXd ThrustVectorFlatOutputs::DzDirectional(const Eigen::VectorXd& x, const Eigen::VectorXd& v) const {
+Eigen::MatrixXd ThrustVectorFlatOutputs::DzDirectional(const Eigen::VectorXd& x,
+                                                       const Eigen::VectorXd& v) const {
   SAFED_CHECK(x.size() == 6 && v.size() == 6, "thrust-vector flat outputs: state size");
   return Eigen::MatrixXd::Zero(6, 6);
 }
 
-Eigen::VectorXd ThrustVectorFlatOutputs::FlatInput(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
+Eigen::VectorXd ThrustVectorFlatOutputs::FlatInput(const Eigen::VectorXd& x,
+                                                   const Eigen::VectorXd& u) const {
   SAFED_CHECK(x.size() == 6, "thrust-vector flat outputs: state size");
   return ThrustVectorDynamics::Thrust(u, g_) + a_v_ * x + c_v_;
 }
 
-Eigen::VectorXd ThrustVectorFlatOutputs::InputOfFlat(const Eigen::VectorXd& x, const Eigen::VectorXd& nu) const {
+Eigen::VectorXd ThrustVectorFlatOutputs::InputOfFlat(const Eigen::VectorXd& x,
+                                                     const Eigen::VectorXd& nu) const {
   SAFED_CHECK(x.size() == 6 && nu.size() == 3, "thrust-vector flat outputs: sizes");
   Eigen::Vector3d t = nu - a_v_ * x - c_v_;
   t[2] += g_;
@@ -114,7 +125,8 @@ Eigen::MatrixXd ThrustVectorFlatOutputs::DzAbsBound(const CoordinateBox& b) cons
   return Eigen::MatrixXd::Identity(6, 6);
 }
 
-Eigen::VectorXd ThrustVectorFlatOutputs::StateHalfWidths(const Eigen::VectorXd& h_z, const CoordinateBox& b) const {
+Eigen::VectorXd ThrustVectorFlatOutputs::StateHalfWidths(const Eigen::VectorXd& h_z,
+                                                         const CoordinateBox& b) const {
   CheckBox(b);
   SAFED_CHECK(h_z.size() == 6, "thrust-vector flat outputs: half-width size");
   return h_z;
@@ -134,11 +146,9 @@ double ThrustVectorFlatOutputs::SmallestVerticalThrust(const Eigen::VectorXd& u_
   return (g_ - u_abs[2]) * std::cos(u_abs[0]) * std::cos(u_abs[1]);
 }
 
-Eigen::VectorXd ThrustVectorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x,
-                                                         const Eigen::VectorXd& nominal_lo,
-                                                         const Eigen::VectorXd& nominal_hi,
-                                                         const Eigen::VectorXd& u_abs,
-                                                         const CoordinateBox& b) const {
+Eigen::VectorXd ThrustVectorFlatOutputs::InputHalfWidths(
+    const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x, const Eigen::VectorXd& nominal_lo,
+    const Eigen::VectorXd& nominal_hi, const Eigen::VectorXd& u_abs, const CoordinateBox& b) const {
   CheckBox(b);
   SAFED_CHECK(h_nu.size() == 3 && h_x.size() == 6 && u_abs.size() == 3 && nominal_lo.size() == 6 &&
                   nominal_hi.size() == 6,
@@ -155,7 +165,8 @@ Eigen::VectorXd ThrustVectorFlatOutputs::InputHalfWidths(const Eigen::VectorXd& 
   return out;
 }
 
-Eigen::VectorXd ThrustVectorFlatOutputs::InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
+Eigen::VectorXd ThrustVectorFlatOutputs::InputMapRate(const Eigen::VectorXd& u_abs,
+                                                      const Eigen::VectorXd& d_abs,
                                                       const CoordinateBox& b) const {
   CheckBox(b);
   SAFED_CHECK(u_abs.size() == 3 && d_abs.size() == 6, "thrust-vector flat outputs: rate sizes");

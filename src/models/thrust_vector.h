@@ -41,8 +41,8 @@ class ThrustVectorDynamics final : public Dynamics {
   int input_dim() const override { return 3; }
   bool control_affine() const override { return false; }
   Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override;
-  Eigen::VectorXd F(const Eigen::VectorXd& x) const override;  // Evaluate(x, 0)
-  Eigen::MatrixXd G(const Eigen::VectorXd& x) const override;  // aborts: not control-affine
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override;     // Evaluate(x, 0)
+  Eigen::MatrixXd G(const Eigen::VectorXd& x) const override;     // aborts: not control-affine
   Eigen::MatrixXd DfDx(const Eigen::VectorXd& x) const override;  // dhhat/dx, the same for every u
   bool g_is_constant() const override { return false; }
   const FlatOutputs* flat_outputs() const override;
@@ -83,14 +83,16 @@ class ThrustVectorFlatOutputs final : public FlatOutputs {
   std::vector<std::vector<int>> chains() const override { return {{0, 3}, {1, 4}, {2, 5}}; }
   void CheckBox(const CoordinateBox& x_box) const override;
   Eigen::MatrixXd DzAbsBound(const CoordinateBox& x_box) const override;
-  Eigen::VectorXd StateHalfWidths(const Eigen::VectorXd& h_z, const CoordinateBox& x_box) const override;
+  Eigen::VectorXd StateHalfWidths(const Eigen::VectorXd& h_z,
+                                  const CoordinateBox& x_box) const override;
   // u - u* = T^-1(t* + Delta) - T^-1(t*) with Delta = K e - A_v (x - x*), |Delta| <= h_nu +
   // |A_v| h_x: each input moves by at most sup |grad| ||Delta|| along the segment, which stays
   // where t_z > 0 when ||Delta|| is below the nominal's smallest t_z (the nominal thrust
   // direction from |u*| <= u_abs); infinite otherwise. The nominal's state range is not read.
   Eigen::VectorXd InputHalfWidths(const Eigen::VectorXd& h_nu, const Eigen::VectorXd& h_x,
-                                  const Eigen::VectorXd& nominal_lo, const Eigen::VectorXd& nominal_hi,
-                                  const Eigen::VectorXd& u_abs, const CoordinateBox& x_box) const override;
+                                  const Eigen::VectorXd& nominal_lo,
+                                  const Eigen::VectorXd& nominal_hi, const Eigen::VectorXd& u_abs,
+                                  const CoordinateBox& x_box) const override;
   // d/dt N(x(t), u) = A_v xdot for a held u.
   Eigen::VectorXd InputMapRate(const Eigen::VectorXd& u_abs, const Eigen::VectorXd& d_abs,
                                const CoordinateBox& x_box) const override;

@@ -27,22 +27,28 @@ TrustedDomain DomainFromSpec(const nlohmann::json& spec, const std::string& wher
 
 TrustedDomain BundleDomain(const ModelBundle& model) {
   if (model.domain.is_null()) {
-    throw InputError("the bundle names no trusted domain ('domain' in model.json), which the "
-                     "planners sample",
-                     model.dir + "/model.json");
+    throw InputError(
+        "the bundle names no trusted domain ('domain' in model.json), which the "
+        "planners sample",
+        model.dir + "/model.json");
   }
   return DomainFromSpec(model.domain, model.dir + "/model.json: domain");
 }
 
 namespace {
 
-bool Close(double a, double b) { return std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b)); }
+bool Close(double a, double b) {
+  return std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b));
+}
 
 cert::CertifiedController CertifiedKindOf(const ModelBundle& model) {
   switch (ControllerKindOf(model)) {
-    case ControllerKind::kMinNorm: return cert::CertifiedController::kMinNorm;
-    case ControllerKind::kLinearGain: return cert::CertifiedController::kLinearGain;
-    case ControllerKind::kFlatGain: return cert::CertifiedController::kFlatGain;
+    case ControllerKind::kMinNorm:
+      return cert::CertifiedController::kMinNorm;
+    case ControllerKind::kLinearGain:
+      return cert::CertifiedController::kLinearGain;
+    case ControllerKind::kFlatGain:
+      return cert::CertifiedController::kFlatGain;
   }
   SAFED_CHECK(false, "controller kind");
 }
@@ -84,15 +90,18 @@ std::optional<TubeProjections> AdmittedProjections(const ModelBundle& model, con
               p.state.size() == static_cast<std::size_t>(exact->state.size()) &&
               p.input.size() == static_cast<std::size_t>(exact->input.size()) &&
               Close(p.position, exact->position) && Close(p.feedback_norm, exact->feedback_norm);
-  for (std::size_t i = 0; same && i < p.state.size(); ++i) same = Close(p.state[i], exact->state[i]);
-  for (std::size_t i = 0; same && i < p.input.size(); ++i) same = Close(p.input[i], exact->input[i]);
+  for (std::size_t i = 0; same && i < p.state.size(); ++i)
+    same = Close(p.state[i], exact->state[i]);
+  for (std::size_t i = 0; same && i < p.input.size(); ++i)
+    same = Close(p.input[i], exact->input[i]);
   same = same && p.flat_input.size() == static_cast<std::size_t>(exact->flat_input.size());
   for (std::size_t i = 0; same && i < p.flat_input.size(); ++i) {
     same = Close(p.flat_input[i], exact->flat_input[i]);
   }
   if (!same) {
-    refuse("projections", "the certificate's tube projections are not those of the bundle's "
-                          "metric and gain");
+    refuse("projections",
+           "the certificate's tube projections are not those of the bundle's "
+           "metric and gain");
   }
   return exact;
 }

@@ -43,7 +43,8 @@ class CandidatePropagator {
   // The last row of the candidate's xdot (only the candidates checked need it).
   void EndDerivative(Candidate* c) { rk4_.EndDerivative(c->u, &c->edge); }
   // The nearest-neighbour distance (planner/nearest.h's arithmetic) of state b to row `row` of m.
-  double SquaredDistance(const Eigen::MatrixXd& m, Eigen::Index row, const Eigen::VectorXd& b) const;
+  double SquaredDistance(const Eigen::MatrixXd& m, Eigen::Index row,
+                         const Eigen::VectorXd& b) const;
 
  private:
   const PlannerContext& c_;

@@ -38,8 +38,8 @@ std::string CheckReport::BriefReport() const {
        " on " + std::to_string(fine_points) + " points";
   if (tube_checked) s += ", max eta " + FormatDouble(max_eta);
   s += "\n  max state deviation " + FormatDouble(max_state_deviation) +
-       ", max eta understatement " + FormatDouble(max_eta_understatement) +
-       ", min clearance " + FormatDouble(min_clearance_m) + " m\n";
+       ", max eta understatement " + FormatDouble(max_eta_understatement) + ", min clearance " +
+       FormatDouble(min_clearance_m) + " m\n";
   return s;
 }
 
@@ -100,8 +100,7 @@ void IntegrateRk4(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::Vec
 // W = T P T^T over the enclosure (the planar pair's half-widths both set to their norm) under
 // P^-1 (the planner uses the controller library's Gray-code enumeration; this is the
 // checker's own).
-double DisturbanceTermOfWidths(const ModelBundle& m, const Eigen::VectorXd& x,
-                               Eigen::VectorXd wb) {
+double DisturbanceTermOfWidths(const ModelBundle& m, const Eigen::VectorXd& x, Eigen::VectorXd wb) {
   Eigen::MatrixXd theta;
   if (const auto* planar = dynamic_cast<const PlanarRotationMetric*>(m.metric.get())) {
     theta = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(planar->p().inverse())).matrixU();
@@ -154,8 +153,8 @@ double CheckerStepOverBox(const ModelBundle& m, const TubeConstants& c, const Ei
   for (int it = 0; it < 40; ++it) {
     Eigen::VectorXd ub;
     try {  // a box w's interval bound overflows on (a hostile plan): an infinite tube
-      ub = m.disturbance->UpperBoundOverBox(lo - r * pr.state, hi + r * pr.state,
-                                            u - r * pr.input, u + r * pr.input);
+      ub = m.disturbance->UpperBoundOverBox(lo - r * pr.state, hi + r * pr.state, u - r * pr.input,
+                                            u + r * pr.input);
     } catch (const InputError&) {
       break;
     }
@@ -283,23 +282,22 @@ bool IntervalInside(const Region& dx, const Eigen::MatrixXd& x, const Eigen::Mat
 void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const CheckInputs& in,
                          const Workspace& w, const Eigen::MatrixXd& fx,
                          const Eigen::MatrixXd& fxdot, const std::vector<Eigen::VectorXd>& p,
-                         const std::vector<double>& clearance, Eigen::Index k, double h,
-                         double bow, double eta_max, const Eigen::VectorXd& u, int i0, double t,
-                         Findings* f) {
+                         const std::vector<double>& clearance, Eigen::Index k, double h, double bow,
+                         double eta_max, const Eigen::VectorXd& u, int i0, double t, Findings* f) {
   const TubeProjections& pr = *c.projections;
   const double r_pos = eta_max * pr.position;
   if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
                     r_pos + w.robot_radius_m)) {
-    f->Fail("collision_tube", i0, t, "the tube's position projection of radius " +
-                                         FormatDouble(r_pos) + " between " + Vec(p[k]) + " and " +
-                                         Vec(p[k + 1]) + " touches an obstacle or the bounds");
+    f->Fail("collision_tube", i0, t,
+            "the tube's position projection of radius " + FormatDouble(r_pos) + " between " +
+                Vec(p[k]) + " and " + Vec(p[k + 1]) + " touches an obstacle or the bounds");
   }
   const Region& dx = in.domain->x;
-  if (!dx.is_box() && !IntervalInside(dx, fx, fxdot, k, h, StateRadius(eta_max, c),
-                                      AllIndices(model.nx))) {
-    f->Fail("domain_tube", i0, t, "the tube ball of radius " +
-                                      FormatDouble(StateRadius(eta_max, c)) + " around x* = " +
-                                      Vec(fx.row(k).transpose()) + " leaves D_x");
+  if (!dx.is_box() &&
+      !IntervalInside(dx, fx, fxdot, k, h, StateRadius(eta_max, c), AllIndices(model.nx))) {
+    f->Fail("domain_tube", i0, t,
+            "the tube ball of radius " + FormatDouble(StateRadius(eta_max, c)) +
+                " around x* = " + Vec(fx.row(k).transpose()) + " leaves D_x");
   }
   for (Eigen::Index i = 0; dx.is_box() && i < fx.cols(); ++i) {
     const double bi = Bow(fxdot, k, h, {static_cast<int>(i)});
@@ -307,9 +305,9 @@ void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const
     const bool inside = std::min(fx(k, i), fx(k + 1, i)) - r - bi >= dx.lower()[i] &&
                         std::max(fx(k, i), fx(k + 1, i)) + r + bi <= dx.upper()[i];
     if (!inside) {
-      f->Fail("domain_tube", i0, t, "the tube's projection on state " + std::to_string(i) +
-                                        " (half-width " + FormatDouble(r) + ") around x* = " +
-                                        Vec(fx.row(k).transpose()) + " leaves D_x");
+      f->Fail("domain_tube", i0, t,
+              "the tube's projection on state " + std::to_string(i) + " (half-width " +
+                  FormatDouble(r) + ") around x* = " + Vec(fx.row(k).transpose()) + " leaves D_x");
       break;
     }
   }
@@ -320,8 +318,7 @@ void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const
   Eigen::VectorXd widths = eta_max * pr.input;
   if (c.stationary) {
     widths = eta_max * model.dynamics->flat_outputs()->InputHalfWidths(
-                           pr.flat_input, pr.state,
-                           fx.row(k).cwiseMin(fx.row(k + 1)).transpose(),
+                           pr.flat_input, pr.state, fx.row(k).cwiseMin(fx.row(k + 1)).transpose(),
                            fx.row(k).cwiseMax(fx.row(k + 1)).transpose(), u.cwiseAbs(),
                            {dx.bounding_lower(), dx.bounding_upper()});
   }
@@ -330,18 +327,17 @@ void CheckShapedInterval(const ModelBundle& model, const TubeConstants& c, const
     const bool in_u = u[i] - r >= in.input_lower[i] && u[i] + r <= in.input_upper[i];
     const bool in_du = !du.is_box() || (u[i] - r >= du.lower()[i] && u[i] + r <= du.upper()[i]);
     if (!in_u || !in_du) {
-      f->Fail("feedback_ball", i0, t, "the feedback's projection on input " + std::to_string(i) +
-                                          " (half-width " +
-                                          (std::isfinite(r) ? FormatDouble(r) : std::string("unbounded: x* outside D_x")) +
-                                          ") around u* = " +
-                                          Vec(u) + (in_u ? " leaves D_u" : " leaves U"));
+      f->Fail("feedback_ball", i0, t,
+              "the feedback's projection on input " + std::to_string(i) + " (half-width " +
+                  (std::isfinite(r) ? FormatDouble(r) : std::string("unbounded: x* outside D_x")) +
+                  ") around u* = " + Vec(u) + (in_u ? " leaves D_u" : " leaves U"));
       return;
     }
   }
   if (!du.is_box() && !BallInside(du, u, eta_max * pr.feedback_norm)) {
-    f->Fail("feedback_ball", i0, t, "the feedback ball of radius " +
-                                        FormatDouble(eta_max * pr.feedback_norm) + " around u* = " +
-                                        Vec(u) + " leaves D_u");
+    f->Fail("feedback_ball", i0, t,
+            "the feedback ball of radius " + FormatDouble(eta_max * pr.feedback_norm) +
+                " around u* = " + Vec(u) + " leaves D_u");
   }
 }
 
@@ -383,50 +379,53 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
 
   // ---- provenance
   if (plan.system != model.system || plan.system != scenario.system) {
-    f.Fail("provenance", -1, 0, "the plan is for system '" + plan.system + "', the model is '" +
-                                    model.system + "', the scenario '" + scenario.system + "'");
+    f.Fail("provenance", -1, 0,
+           "the plan is for system '" + plan.system + "', the model is '" + model.system +
+               "', the scenario '" + scenario.system + "'");
   }
   if (plan.model_sha256 != model.manifest_sha256) {
     f.Fail("provenance", -1, 0, "the plan's model.json digest differs from the loaded bundle's");
   }
   if (plan.scenario.sha256 != scenario.sha256 || plan.scenario.name != scenario.name) {
-    f.Fail("provenance", -1, 0, "the plan was made for another scenario file ('" +
-                                    plan.scenario.name + "')");
+    f.Fail("provenance", -1, 0,
+           "the plan was made for another scenario file ('" + plan.scenario.name + "')");
   }
   if (in.certificate && plan.certificate &&
       (plan.certificate->sha256 != in.certificate->sha256 ||
        plan.certificate->certificate_id != in.certificate->certificate_id)) {
-    f.Fail("provenance", -1, 0, "the plan names another certificate (" +
-                                    plan.certificate->certificate_id + ")");
+    f.Fail("provenance", -1, 0,
+           "the plan names another certificate (" + plan.certificate->certificate_id + ")");
   }
   if (plan.tube && in.tube && !(*plan.tube == *in.tube)) {
     f.Fail("provenance", -1, 0, "the plan's tube constants are not the certificate's");
   }
   if (in.tube && in.tube->projections && !SamePositions(model, w)) {
-    f.Fail("provenance", -1, 0, "the tube's position projection is for the states " +
-                                    IndexList(model.position_indices) +
-                                    ", the workspace's positions are " +
-                                    IndexList(w.position_indices));
+    f.Fail("provenance", -1, 0,
+           "the tube's position projection is for the states " + IndexList(model.position_indices) +
+               ", the workspace's positions are " + IndexList(w.position_indices));
   }
   // A stationary tube (the flat-gain controller's box) holds from a start on the nominal
   // (scenario eta0 = 0) with eta = 1 throughout.
   const bool stationary = tube && in.tube->stationary;
   if (stationary && scenario.eta0 != 0) {
-    f.Fail("provenance", -1, 0, "the flat controller's tube needs the scenario's eta0 = 0, not " +
-                                    FormatDouble(scenario.eta0));
+    f.Fail("provenance", -1, 0,
+           "the flat controller's tube needs the scenario's eta0 = 0, not " +
+               FormatDouble(scenario.eta0));
   }
   const double eta0 = stationary ? 1.0 : (tube ? scenario.eta0 : 0.0);
   if (!naive && plan.eta0 != (stationary ? 1.0 : scenario.eta0)) {
-    f.Fail("provenance", -1, 0, "the plan's eta0 " + FormatDouble(plan.eta0) + " is not " +
-                                    (stationary ? std::string("1 (the stationary tube's)")
-                                                : "the scenario's " + FormatDouble(scenario.eta0)));
+    f.Fail("provenance", -1, 0,
+           "the plan's eta0 " + FormatDouble(plan.eta0) + " is not " +
+               (stationary ? std::string("1 (the stationary tube's)")
+                           : "the scenario's " + FormatDouble(scenario.eta0)));
   }
 
   // ---- start and goal
   const StartGoal sg = ResolveStartGoal(scenario, plan.seed);
   if (plan.x_star.row(0).transpose() != sg.start) {
-    f.Fail("start", 0, 0, "x*(0) = " + Vec(plan.x_star.row(0).transpose()) +
-                              " is not the scenario's start " + Vec(sg.start));
+    f.Fail("start", 0, 0,
+           "x*(0) = " + Vec(plan.x_star.row(0).transpose()) + " is not the scenario's start " +
+               Vec(sg.start));
   }
   if (plan.goal.indices != sg.goal.indices || plan.goal.center != sg.goal.center ||
       plan.goal.mu != sg.goal.mu) {
@@ -441,8 +440,8 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     }
     if (std::sqrt(d2) > sg.goal.mu) {
       f.Fail("goal", plan.num_points() - 1, plan.t_s.back(),
-             "x*(T) is " + FormatDouble(std::sqrt(d2)) + " from the goal centre, mu = " +
-                 FormatDouble(sg.goal.mu));
+             "x*(T) is " + FormatDouble(std::sqrt(d2)) +
+                 " from the goal centre, mu = " + FormatDouble(sg.goal.mu));
     }
   }
 
@@ -467,13 +466,15 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     }
     if (stationary && model.flat_gain && model.flat_gain->sampling().nominal_input_abs.size() &&
         (u.cwiseAbs().array() > model.flat_gain->sampling().nominal_input_abs.array()).any()) {
-      f.Fail("control_set", i0, plan.t_s[i0], "|u*| = " + Vec(u.cwiseAbs()) +
-                                                   " exceeds the flat controller's nominal input bound " +
-                                                   Vec(model.flat_gain->sampling().nominal_input_abs));
+      f.Fail("control_set", i0, plan.t_s[i0],
+             "|u*| = " + Vec(u.cwiseAbs()) + " exceeds the flat controller's nominal input bound " +
+                 Vec(model.flat_gain->sampling().nominal_input_abs));
     }
     IntegrateRk4(*model.dynamics, x0, u, plan.dt_s, fine_per_edge, &fx, &fxdot);
-    if (!fx.allFinite() || !fxdot.allFinite()) {  // a hostile or diverging plan: refuse, never abort
-      f.Fail("dynamics", i0, plan.t_s[i0], "the re-integrated dynamics are not finite on this edge");
+    if (!fx.allFinite() ||
+        !fxdot.allFinite()) {  // a hostile or diverging plan: refuse, never abort
+      f.Fail("dynamics", i0, plan.t_s[i0],
+             "the re-integrated dynamics are not finite on this edge");
       break;
     }
     std::vector<double> eta(fx.rows(), 0.0);
@@ -556,8 +557,8 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       const double t = plan.t_s[i0] + k * h_fine;
       const double free_m = clearance[k] - w.robot_radius_m;
       if (!(free_m > 0)) {
-        f.Fail("collision_nominal", i0, t, "the nominal path at " + Vec(p[k]) +
-                                               " is in collision or outside the bounds");
+        f.Fail("collision_nominal", i0, t,
+               "the nominal path at " + Vec(p[k]) + " is in collision or outside the bounds");
       }
       const double r = tube ? PositionRadius(eta[k], *in.tube) : 0.0;
       report.max_eta = std::max(report.max_eta, eta[k]);
@@ -566,8 +567,7 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     for (int k = 0; k < fine_per_edge; ++k) {
       const double t = plan.t_s[i0] + k * h_fine;
       const double bow = Bow(fxdot, k, h_fine, pos);
-      if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
-                        w.robot_radius_m)) {
+      if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow, w.robot_radius_m)) {
         f.Fail("collision_nominal", i0, t,
                "the nominal path between " + Vec(p[k]) + " and " + Vec(p[k + 1]) +
                    " may touch an obstacle or the bounds");
@@ -582,36 +582,37 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
       }
       if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
                         r + w.robot_radius_m)) {
-        f.Fail("collision_tube", i0, t, "the tube ball of radius " + FormatDouble(r) +
-                                            " between " + Vec(p[k]) + " and " + Vec(p[k + 1]) +
-                                            " touches an obstacle or the bounds");
+        f.Fail("collision_tube", i0, t,
+               "the tube ball of radius " + FormatDouble(r) + " between " + Vec(p[k]) + " and " +
+                   Vec(p[k + 1]) + " touches an obstacle or the bounds");
       }
       if (!IntervalInside(in.domain->x, fx, fxdot, k, h_fine, r, all)) {
-        f.Fail("domain_tube", i0, t, "the tube ball of radius " + FormatDouble(r) +
-                                         " around x* = " + Vec(fx.row(k).transpose()) +
-                                         " leaves D_x");
+        f.Fail("domain_tube", i0, t,
+               "the tube ball of radius " + FormatDouble(r) +
+                   " around x* = " + Vec(fx.row(k).transpose()) + " leaves D_x");
       }
       const double r_fb = in.tube->delta_u * r;  // delta_u eta / sqrt(lambda_min_M)
       if (!(r <= in.tube->delta_u_radius)) {
-        f.Fail("feedback_ball", i0, t, "the tube ball of radius " + FormatDouble(r) +
-                                           " is wider than delta_u_radius = " +
-                                           FormatDouble(in.tube->delta_u_radius) +
-                                           ": delta_u is not certified there");
+        f.Fail("feedback_ball", i0, t,
+               "the tube ball of radius " + FormatDouble(r) + " is wider than delta_u_radius = " +
+                   FormatDouble(in.tube->delta_u_radius) + ": delta_u is not certified there");
       } else if (!BallInside(in.domain->u, u, r_fb)) {
-        f.Fail("feedback_ball", i0, t, "the feedback ball of radius " + FormatDouble(r_fb) +
-                                           " around u* = " + Vec(u) + " leaves D_u");
+        f.Fail("feedback_ball", i0, t,
+               "the feedback ball of radius " + FormatDouble(r_fb) + " around u* = " + Vec(u) +
+                   " leaves D_u");
       } else if (((u.array() - r_fb) < in.input_lower.array()).any() ||
                  ((u.array() + r_fb) > in.input_upper.array()).any()) {
-        f.Fail("feedback_ball", i0, t, "the feedback ball of radius " + FormatDouble(r_fb) +
-                                           " around u* = " + Vec(u) + " leaves U");
+        f.Fail("feedback_ball", i0, t,
+               "the feedback ball of radius " + FormatDouble(r_fb) + " around u* = " + Vec(u) +
+                   " leaves U");
       }
     }
     report.fine_points += fine_per_edge;
   }
   report.failures = f.Take();
   // Report the failures in the order the header lists the checks.
-  static const char* kOrder[] = {"provenance",       "start",           "goal",
-                                 "control_set",      "dynamics",        "tube_understated",
+  static const char* kOrder[] = {"provenance",        "start",          "goal",
+                                 "control_set",       "dynamics",       "tube_understated",
                                  "collision_nominal", "collision_tube", "domain_tube",
                                  "feedback_ball"};
   auto rank = [](const std::string& name) {
@@ -620,10 +621,9 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     }
     return 10;
   };
-  std::stable_sort(report.failures.begin(), report.failures.end(),
-                   [&](const CheckFinding& a, const CheckFinding& b) {
-                     return rank(a.check) < rank(b.check);
-                   });
+  std::stable_sort(
+      report.failures.begin(), report.failures.end(),
+      [&](const CheckFinding& a, const CheckFinding& b) { return rank(a.check) < rank(b.check); });
   return report;
 }
 

@@ -64,9 +64,9 @@
 namespace safed::planner {
 
 struct CheckOptions {
-  int refine = 8;                // fine RK4 steps per plan grid interval
-  double state_tolerance = 1e-4; // max |x_fine - x*|_inf / (1 + |x*|_inf) at the plan's points
-  double eta_tolerance = 1e-3;   // the plan's eta may be below the fine eta by this fraction
+  int refine = 8;                 // fine RK4 steps per plan grid interval
+  double state_tolerance = 1e-4;  // max |x_fine - x*|_inf / (1 + |x*|_inf) at the plan's points
+  double eta_tolerance = 1e-3;    // the plan's eta may be below the fine eta by this fraction
   bool IsValid(std::string* error) const;
 };
 

@@ -15,7 +15,8 @@ EdgeTube::EdgeTube(const PlannerContext& c) : c_(c) {
   if (!c.tube) return;
   // With a constant metric and a constant w the term is one number (TrkErrBnd's shortcut,
   // taken once for the run).
-  if (!p.tube->projections && p.model->metric->is_constant() && p.model->disturbance->is_constant()) {
+  if (!p.tube->projections && p.model->metric->is_constant() &&
+      p.model->disturbance->is_constant()) {
     constant_term_ = TubeDisturbanceTerm(*p.model->metric, *p.model->disturbance, p.start,
                                          Eigen::VectorXd::Zero(p.model->nu), p.tube->phi);
   }
@@ -25,7 +26,7 @@ EdgeTube::EdgeTube(const PlannerContext& c) : c_(c) {
 
 double EdgeTube::RootLambdaMax(const Eigen::VectorXd& x) const {
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(c_.problem.model->metric->M(x),
-                                                           Eigen::EigenvaluesOnly);
+                                                          Eigen::EigenvaluesOnly);
   return std::sqrt(std::max(es.eigenvalues().maxCoeff(), 0.0));
 }
 

@@ -66,7 +66,8 @@ class TubeWithinCertifiedRadius final : public EdgeCheckStep {
   EdgeVerdict Check(const CandidateEdge& e) override {
     if (!std::isfinite(e.eta_max)) return EdgeVerdict::kDomain;  // a non-finite tube
     const TubeConstants& t = *c_.problem.tube;
-    if (!(c_.inflate * StateRadius(e.eta_max, t) <= t.delta_u_radius)) return EdgeVerdict::kFeedback;
+    if (!(c_.inflate * StateRadius(e.eta_max, t) <= t.delta_u_radius))
+      return EdgeVerdict::kFeedback;
     return EdgeVerdict::kPass;
   }
 
@@ -167,10 +168,10 @@ class CollisionFree final : public EdgeCheckStep {
       clearance_[k] = w_.Clearance(pa_);
     }
     for (Eigen::Index k = n - 2; k >= 0; --k) {
-      const double r = c_.tube_collisions
-                           ? PositionRadius(c_.inflate * std::max(e.eta[k], e.eta[k + 1]),
-                                            *c_.problem.tube)
-                           : 0.0;
+      const double r =
+          c_.tube_collisions
+              ? PositionRadius(c_.inflate * std::max(e.eta[k], e.eta[k + 1]), *c_.problem.tube)
+              : 0.0;
       double chord2 = 0.0, bow2 = 0.0;
       for (int j = 0; j < d; ++j) {
         const int i = w_.position_indices[j];

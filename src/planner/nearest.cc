@@ -20,8 +20,9 @@ struct Cloud {
   }
 };
 
-using Forest = nanoflann::KDTreeSingleIndexDynamicAdaptor<
-    nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1, std::size_t>;
+using Forest =
+    nanoflann::KDTreeSingleIndexDynamicAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud,
+                                               -1, std::size_t>;
 
 std::vector<double> UnitWeights(const std::vector<int>& indices, std::vector<double> weights) {
   if (weights.empty()) weights.assign(indices.size(), 1.0);

@@ -2,21 +2,24 @@
 
 #include <cmath>
 
-#include "common/error.h"
-#include "common/sha256.h"
-#include "common/file_io.h"
 #include "certificates/strict_json.h"
+#include "common/error.h"
+#include "common/file_io.h"
+#include "common/sha256.h"
 
 namespace safed::planner {
 
-using strict::StrictObject;
 using nlohmann::json;
+using strict::StrictObject;
 
 const char* PlannerKindName(PlannerKind kind) {
   switch (kind) {
-    case PlannerKind::kSafed: return "safed";
-    case PlannerKind::kUnsafe: return "unsafe";
-    case PlannerKind::kNaive: return "naive";
+    case PlannerKind::kSafed:
+      return "safed";
+    case PlannerKind::kUnsafe:
+      return "unsafe";
+    case PlannerKind::kNaive:
+      return "naive";
   }
   return "?";
 }
@@ -30,11 +33,16 @@ PlannerKind ParsePlannerKind(const std::string& text, const std::string& where) 
 
 const char* PlanStatusName(PlanStatus status) {
   switch (status) {
-    case PlanStatus::kSolved: return "solved";
-    case PlanStatus::kNoPlanWithinBudget: return "no_plan_within_budget";
-    case PlanStatus::kStartInvalid: return "start_invalid";
-    case PlanStatus::kGoalInvalid: return "goal_invalid";
-    case PlanStatus::kTubeCannotFit: return "tube_cannot_fit";
+    case PlanStatus::kSolved:
+      return "solved";
+    case PlanStatus::kNoPlanWithinBudget:
+      return "no_plan_within_budget";
+    case PlanStatus::kStartInvalid:
+      return "start_invalid";
+    case PlanStatus::kGoalInvalid:
+      return "goal_invalid";
+    case PlanStatus::kTubeCannotFit:
+      return "tube_cannot_fit";
   }
   return "?";
 }
@@ -72,7 +80,8 @@ bool IsValidPlan(const Plan& p, std::string* error) {
     return fail("certificate.sha256: not a sha256 hex digest");
   }
   if (p.tube.has_value() == naive) {
-    return fail(naive ? "tube: a naive plan has no tube" : "tube: required for a safed or unsafe plan");
+    return fail(naive ? "tube: a naive plan has no tube"
+                      : "tube: required for a safed or unsafe plan");
   }
   std::string why;
   if (p.tube && !p.tube->IsValid(&why)) return fail("tube: " + why);
@@ -81,8 +90,9 @@ bool IsValidPlan(const Plan& p, std::string* error) {
   if (p.substeps_per_edge < 1) return fail("substeps_per_edge: must be at least 1");
   const int n = p.num_points();
   if (n < 2 || (n - 1) % p.substeps_per_edge != 0) {
-    return fail("t_s: the number of points minus one must be a positive multiple of "
-                "substeps_per_edge");
+    return fail(
+        "t_s: the number of points minus one must be a positive multiple of "
+        "substeps_per_edge");
   }
   if (p.x_star.rows() != n || p.u_star.rows() != n || static_cast<int>(p.eta.size()) != n) {
     return fail("x_star, u_star, eta: need as many rows as t_s");
@@ -151,12 +161,15 @@ namespace {
 
 nlohmann::json ProjectionsToJson(const std::optional<TubeProjections>& p) {
   if (!p) return nullptr;
-  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  auto vec = [](const Eigen::VectorXd& v) {
+    return std::vector<double>(v.data(), v.data() + v.size());
+  };
   return {{"state", vec(p->state)},
           {"position", p->position},
           {"input", vec(p->input)},
           {"feedback_norm", p->feedback_norm},
-          {"flat_input", p->flat_input.size() ? nlohmann::json(vec(p->flat_input)) : nlohmann::json(nullptr)}};
+          {"flat_input",
+           p->flat_input.size() ? nlohmann::json(vec(p->flat_input)) : nlohmann::json(nullptr)}};
 }
 
 std::optional<TubeProjections> ProjectionsFromJson(StrictObject& t, int nx, int nu) {
@@ -213,7 +226,8 @@ std::string PlanToJsonText(const Plan& p) {
                                               p.goal.center.data() + p.goal.center.size())},
                {"mu", p.goal.mu}};
   if (p.tree) {
-    j["tree"] = {{"parent", p.tree->parent}, {"states", Rows(p.tree->states)}, {"eta", p.tree->eta}};
+    j["tree"] = {
+        {"parent", p.tree->parent}, {"states", Rows(p.tree->states)}, {"eta", p.tree->eta}};
   }
   return strict::JsonText(j);
 }
@@ -222,12 +236,13 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
   const json j = strict::ParseJsonText(text, where);
   StrictObject o(j, where, "");
   if (const std::string format = o.String("format"); format != kPlanFormat) {
-    o.Fail("format", "'" + format + "' is not '" + kPlanFormat + "'" +
-                         (format == "safed-plan/1" || format == "safed-plan/2"
-                              ? " (" + format + " has no " +
-                                    (format == "safed-plan/1" ? "tube projections" : "stationary tube flag") +
-                                    "; plan again with `safed plan`)"
-                              : std::string()));
+    o.Fail("format",
+           "'" + format + "' is not '" + kPlanFormat + "'" +
+               (format == "safed-plan/1" || format == "safed-plan/2"
+                    ? " (" + format + " has no " +
+                          (format == "safed-plan/1" ? "tube projections" : "stationary tube flag") +
+                          "; plan again with `safed plan`)"
+                    : std::string()));
   }
   Plan p;
   p.system = o.String("system");
@@ -235,9 +250,9 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
   p.seed = o.Uint64String("seed");
   const std::string status = o.String("status");
   bool known = false;
-  for (PlanStatus s : {PlanStatus::kSolved, PlanStatus::kNoPlanWithinBudget,
-                       PlanStatus::kStartInvalid, PlanStatus::kGoalInvalid,
-                       PlanStatus::kTubeCannotFit}) {
+  for (PlanStatus s :
+       {PlanStatus::kSolved, PlanStatus::kNoPlanWithinBudget, PlanStatus::kStartInvalid,
+        PlanStatus::kGoalInvalid, PlanStatus::kTubeCannotFit}) {
     if (status == PlanStatusName(s)) {
       p.status = s;
       known = true;

@@ -115,10 +115,10 @@ struct Plan {
   PlanScenarioRef scenario;
   double dt_s = 0.0;
   int substeps_per_edge = 1;
-  std::vector<double> t_s;  // N
-  Eigen::MatrixXd x_star;   // N x nx
-  Eigen::MatrixXd u_star;   // N x nu
-  std::vector<double> eta;  // N
+  std::vector<double> t_s;            // N
+  Eigen::MatrixXd x_star;             // N x nx
+  Eigen::MatrixXd u_star;             // N x nu
+  std::vector<double> eta;            // N
   std::optional<TubeConstants> tube;  // absent for naive plans
   double eta0 = 0.0;                  // Riemannian tube bound at the start (part of "tube")
   PlanGoal goal;

@@ -51,8 +51,7 @@ class Rk4Integrator {
   // With `stop`, the integration ends at the first grid point whose state satisfies it (then
   // true is returned and *e is valid only up to that point; end_derivative is not applied).
   bool Integrate(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double dt_s, int substeps,
-                 EdgeTrajectory* e, const Eigen::VectorXd* f0 = nullptr,
-                 bool end_derivative = true,
+                 EdgeTrajectory* e, const Eigen::VectorXd* f0 = nullptr, bool end_derivative = true,
                  const std::function<bool(const Eigen::VectorXd&)>* stop = nullptr);
   // Integrate (end_derivative false) for several inputs from one x0; in lockstep for a model
   // that evaluates columns together (Dynamics::evaluates_columns_together, a network f with a
@@ -80,7 +79,7 @@ class Rk4Integrator {
   Eigen::MatrixXd g_;
   Eigen::VectorXd u_, gu_, cgu_, k2_, k3_, k4_, tmp_, x_, k_;
   Eigen::MatrixXd gus_, xs_, ks_, k2s_, k3s_, k4s_, tmps_;  // IntegrateColumns' columns
-  std::vector<Eigen::Index> live_;  // the input of each of those columns
+  std::vector<Eigen::Index> live_;                          // the input of each of those columns
   // The drift of each column of x plus its column of gus_, into *out.
   void EvaluateColumns(const Eigen::MatrixXd& x, Eigen::MatrixXd* out);
 };

@@ -21,7 +21,8 @@ bool PlannerOptions::IsValid(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (!(dt_s > 0) || !std::isfinite(dt_s)) return fail("dt_s must be positive, got " + std::to_string(dt_s));
+  if (!(dt_s > 0) || !std::isfinite(dt_s))
+    return fail("dt_s must be positive, got " + std::to_string(dt_s));
   if (substeps_per_edge < 1 || substeps_per_edge > 10000) {
     return fail("substeps_per_edge must be in [1, 10000]");
   }
@@ -90,8 +91,9 @@ bool PlanProblem::IsValid(PlannerKind kind, std::string* error) const {
   if (domain->x.dim() != nx || domain->u.dim() != nu) {
     return fail("the trusted domain's dimensions differ from the model's");
   }
-  if (start.size() != nx) return fail("the start has " + std::to_string(start.size()) +
-                                      " coordinates, the model " + std::to_string(nx));
+  if (start.size() != nx)
+    return fail("the start has " + std::to_string(start.size()) + " coordinates, the model " +
+                std::to_string(nx));
   for (int k : scenario->workspace.position_indices) {
     if (k < 0 || k >= nx) return fail("a position index is not a state coordinate");
   }
@@ -119,7 +121,8 @@ bool PlanProblem::IsValid(PlannerKind kind, std::string* error) const {
   }
   if (!(scenario->eta0 >= 0)) return fail("eta0 must be >= 0");
   if (tube && tube->stationary && kind != PlannerKind::kNaive && scenario->eta0 != 0) {
-    return fail("the flat controller's tube holds for runs that start on the nominal: eta0 must be 0");
+    return fail(
+        "the flat controller's tube holds for runs that start on the nominal: eta0 must be 0");
   }
   return true;
 }
@@ -160,8 +163,7 @@ std::string TerminationCondition::Reason(std::int64_t iteration) const {
 }
 
 std::string TerminationCondition::IterationsUsedUp() const {
-  return "no node reached the goal ball within " + std::to_string(max_iterations_) +
-         " iterations";
+  return "no node reached the goal ball within " + std::to_string(max_iterations_) + " iterations";
 }
 
 namespace {
@@ -285,8 +287,7 @@ bool Rrt::StartTubeInside(double eta0) const {
 
 std::string Rrt::StartRefusal(double eta0, PlanStatus* status) const {
   *status = PlanStatus::kStartInvalid;
-  const double position_radius =
-      c_.tube_collisions ? PositionRadius(eta0, *p_.tube) : 0.0;
+  const double position_radius = c_.tube_collisions ? PositionRadius(eta0, *p_.tube) : 0.0;
   if (!w_.BallFree(w_.Position(p_.start), position_radius)) {
     return c_.tube_collisions ? "the start's tube ball (eta0) is in collision or outside the bounds"
                               : "the start is in collision or outside the bounds";
@@ -296,8 +297,8 @@ std::string Rrt::StartRefusal(double eta0, PlanStatus* status) const {
   }
   if (c_.tube && !(StateRadius(eta0, *p_.tube) <= p_.tube->delta_u_radius)) {
     return "the start's tube ball (eta0 / sqrt(lambda_min_M) = " +
-           FormatDouble(StateRadius(eta0, *p_.tube)) + ") is wider than delta_u_radius = " +
-           FormatDouble(p_.tube->delta_u_radius) +
+           FormatDouble(StateRadius(eta0, *p_.tube)) +
+           ") is wider than delta_u_radius = " + FormatDouble(p_.tube->delta_u_radius) +
            ", the distance within which delta_u is certified";
   }
   *status = PlanStatus::kGoalInvalid;
@@ -320,11 +321,20 @@ Outcome Rrt::Admit(Candidate* c, double d2_near, double eta_n, PlanSummary* s) {
   propagator_.EndDerivative(c);
   tube_.Compute(c->edge, c->u, eta_n, &eta_);
   switch (validator_.Check(c->edge, eta_, c->u)) {
-    case EdgeVerdict::kPass: return Outcome::kAdmitted;
-    case EdgeVerdict::kCollision: ++s->rejected_collision; break;
-    case EdgeVerdict::kDomain: ++s->rejected_domain; break;
-    case EdgeVerdict::kFeedback: ++s->rejected_feedback; break;
-    case EdgeVerdict::kExtraCheck: ++s->rejected_extra_check; break;
+    case EdgeVerdict::kPass:
+      return Outcome::kAdmitted;
+    case EdgeVerdict::kCollision:
+      ++s->rejected_collision;
+      break;
+    case EdgeVerdict::kDomain:
+      ++s->rejected_domain;
+      break;
+    case EdgeVerdict::kFeedback:
+      ++s->rejected_feedback;
+      break;
+    case EdgeVerdict::kExtraCheck:
+      ++s->rejected_extra_check;
+      break;
   }
   return Outcome::kRefused;
 }
@@ -372,8 +382,7 @@ int Rrt::Iterate(Rng& rng, NearestIndex* index, PlanSummary* s) {
 }
 
 PlanResult Rrt::Run(Rng& rng) {
-  const TerminationCondition termination(o_.max_iterations, o_.max_wall_time_s,
-                                         p_.stop_requested);
+  const TerminationCondition termination(o_.max_iterations, o_.max_wall_time_s, p_.stop_requested);
   PlanResult result;
   PlanSummary& s = result.summary;
   const double eta0 = c_.tube ? InitialEta(p_.scenario->eta0, *p_.tube) : 0.0;

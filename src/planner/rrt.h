@@ -69,16 +69,16 @@ namespace safed::planner {
 
 struct PlannerOptions {
   PlannerKind kind = PlannerKind::kSafed;
-  double dt_s = 0.5;                      // duration of one edge
-  int substeps_per_edge = 5;              // RK4 steps per edge = check intervals per edge
-  double goal_bias = 0.1;                 // probability that x_d takes the goal centre
-  int num_candidate_controls = 4;         // k draws of u_c per iteration, best first
+  double dt_s = 0.5;               // duration of one edge
+  int substeps_per_edge = 5;       // RK4 steps per edge = check intervals per edge
+  double goal_bias = 0.1;          // probability that x_d takes the goal centre
+  int num_candidate_controls = 4;  // k draws of u_c per iteration, best first
   std::int64_t max_iterations = 20000;
-  double max_wall_time_s = 120.0;         // 0: no wall-time budget
-  std::vector<int> nearest_indices;       // empty: the scenario's position coordinates
-  std::vector<double> nearest_weights;    // empty: all 1
-  double tube_margin_fraction = 0.01;     // planner/edge_validator.h
-  int max_extension_failures = 25;        // see "Dead ends" above; 0: never retire a node
+  double max_wall_time_s = 120.0;       // 0: no wall-time budget
+  std::vector<int> nearest_indices;     // empty: the scenario's position coordinates
+  std::vector<double> nearest_weights;  // empty: all 1
+  double tube_margin_fraction = 0.01;   // planner/edge_validator.h
+  int max_extension_failures = 25;      // see "Dead ends" above; 0: never retire a node
   // Algorithm 1's progress test (||x_c(dt) - x_d|| < ||x_n - x_d||, line 11). Off by default:
   // without it every planner kind reaches the goal in fewer iterations on the shipped
   // scenarios (docs/planning.md, "Planner"), and every kept edge passes the same checks either
@@ -89,7 +89,7 @@ struct PlannerOptions {
   // Algorithm 1 runs anyway and spends its budget (the tests use it to show that the refusal
   // is certain).
   bool tube_precheck = true;
-  bool keep_tree = true;                  // return the tree (for plots) with the plan
+  bool keep_tree = true;  // return the tree (for plots) with the plan
   // How a network f is evaluated along the edges (models/network_kernel.h): the fastest this
   // processor runs; kReference for the reference bits (plans then repeat on every machine).
   NetworkKernel network_kernel = FastestNetworkKernel();
@@ -104,11 +104,11 @@ PlannerOptions PlannerOptionsFromJson(const nlohmann::json& j, const std::string
 
 // What the planner plans with. Non-owning: every pointer must outlive PlanRrt.
 struct PlanProblem {
-  const ModelBundle* model = nullptr;    // hhat, w, M
-  const TrustedDomain* domain = nullptr; // D: checked by safed/unsafe, sampled by all
-  std::optional<TubeConstants> tube;     // the certified constants (required unless naive)
-  const Scenario* scenario = nullptr;    // workspace, eta0, regions
-  Eigen::VectorXd start;                 // nx (planner/scenario.h ResolveStartGoal)
+  const ModelBundle* model = nullptr;     // hhat, w, M
+  const TrustedDomain* domain = nullptr;  // D: checked by safed/unsafe, sampled by all
+  std::optional<TubeConstants> tube;      // the certified constants (required unless naive)
+  const Scenario* scenario = nullptr;     // workspace, eta0, regions
+  Eigen::VectorXd start;                  // nx (planner/scenario.h ResolveStartGoal)
   PlanGoal goal;
   Eigen::VectorXd input_lower, input_upper;  // U (nu); naive samples controls here
   // Parts (planner/parts.h; not owned):
@@ -134,8 +134,8 @@ struct PlanSummary {
   // Candidate edges refused, by the first check that failed.
   std::int64_t rejected_no_progress = 0, rejected_collision = 0, rejected_domain = 0,
                rejected_feedback = 0,  // feedback: the ball outside D_u, or u_c outside U
-               rejected_extra_check = 0;  // by PlanProblem::extra_edge_check
-  std::int64_t retired_nodes = 0;  // dead ends taken out of the nearest-neighbour index
+      rejected_extra_check = 0;        // by PlanProblem::extra_edge_check
+  std::int64_t retired_nodes = 0;      // dead ends taken out of the nearest-neighbour index
   std::string BriefReport() const;
 };
 

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "certificates/strict_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "common/sha256.h"
-#include "certificates/strict_json.h"
 
 namespace safed::planner {
 
@@ -166,7 +166,8 @@ Scenario ScenarioFromJsonText(const std::string& text, const std::string& where,
     s.goal.indices = g.Integers("indices");
     if (s.goal.indices.empty()) g.Fail("indices", "must not be empty");
     for (int k : s.goal.indices) {
-      if (k < 0 || k >= nx) g.Fail("indices", "index " + std::to_string(k) + " is not a state coordinate");
+      if (k < 0 || k >= nx)
+        g.Fail("indices", "index " + std::to_string(k) + " is not a state coordinate");
     }
     if (g.Has("center")) {
       s.goal.center = g.Vector("center", static_cast<int>(s.goal.indices.size()));
@@ -229,9 +230,10 @@ StartGoal ResolveStartGoal(const Scenario& s, std::uint64_t seed) {
     sg.goal.center = b;
     return sg;
   }
-  throw InputError("no start/goal pair found in 10^5 draws (obstacles too dense or "
-                   "min_distance_m too large)",
-                   s.source + ": field 'random_start_goal'");
+  throw InputError(
+      "no start/goal pair found in 10^5 draws (obstacles too dense or "
+      "min_distance_m too large)",
+      s.source + ": field 'random_start_goal'");
 }
 
 double FractionInRegion(const Workspace& w, const DrawRegion& region, const Eigen::MatrixXd& x) {
@@ -265,7 +267,8 @@ bool SamePositions(const ModelBundle& model, const Workspace& workspace) {
 
 std::string IndexList(const std::vector<int>& indices) {
   std::string s = "[";
-  for (std::size_t i = 0; i < indices.size(); ++i) s += (i ? ", " : "") + std::to_string(indices[i]);
+  for (std::size_t i = 0; i < indices.size(); ++i)
+    s += (i ? ", " : "") + std::to_string(indices[i]);
   return s + "]";
 }
 

@@ -94,10 +94,10 @@ struct RandomStartGoal {
 struct Scenario {
   std::string name;
   std::string system;
-  std::string source;   // the file it was read from ("" when built in code)
-  std::string sha256;   // of the file's bytes
+  std::string source;  // the file it was read from ("" when built in code)
+  std::string sha256;  // of the file's bytes
   Workspace workspace;
-  std::optional<Eigen::VectorXd> start;          // fixed start, or
+  std::optional<Eigen::VectorXd> start;  // fixed start, or
   std::optional<RandomStartGoal> random_start_goal;
   PlanGoal goal;  // goal.center empty when drawn at random
   double eta0 = 0.0;
@@ -110,8 +110,8 @@ struct Scenario {
 // `state_dim` and `input_dim` of the model it will be planned with (checked when > 0).
 // Throws InputError naming the file and the JSON path.
 Scenario ReadScenario(const std::string& path, int state_dim = -1, int input_dim = -1);
-Scenario ScenarioFromJsonText(const std::string& text, const std::string& where,
-                              int state_dim = -1, int input_dim = -1);
+Scenario ScenarioFromJsonText(const std::string& text, const std::string& where, int state_dim = -1,
+                              int input_dim = -1);
 
 struct StartGoal {
   Eigen::VectorXd start;

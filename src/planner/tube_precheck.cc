@@ -47,8 +47,10 @@ std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
     return "diameter " + FormatDouble(2.0 * r) + " > width " + FormatDouble(width);
   };
   const double r_fb = inflate * FeedbackBallRadius(eta1, c);
-  const std::string fb = "whose feedback ball (radius (1 + tube_margin_fraction) delta_u eta / "
-                         "sqrt(lambda_min_M) = " + FormatDouble(r_fb) + ") does not fit in ";
+  const std::string fb =
+      "whose feedback ball (radius (1 + tube_margin_fraction) delta_u eta / "
+      "sqrt(lambda_min_M) = " +
+      FormatDouble(r_fb) + ") does not fit in ";
   const Region& du = p.domain->u;
   Eigen::VectorXd ulo = p.input_lower, uhi = p.input_upper;
   if (du.is_box()) {
@@ -64,8 +66,10 @@ std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
     return head + fb + "a ball of D_u (radius " + FormatDouble(du.radius()) + ")";
   }
   const double r = inflate * StateRadius(eta1, c);
-  const std::string ball = "whose tube ball (radius (1 + tube_margin_fraction) eta / "
-                           "sqrt(lambda_min_M) = " + FormatDouble(r) + ") does not fit in ";
+  const std::string ball =
+      "whose tube ball (radius (1 + tube_margin_fraction) eta / "
+      "sqrt(lambda_min_M) = " +
+      FormatDouble(r) + ") does not fit in ";
   const Region& dx = p.domain->x;
   if (dx.is_box() && too_wide(r, dx.lower(), dx.upper(), &k)) {
     return head + ball + "D_x: state " + std::to_string(k) + ", " +
@@ -83,9 +87,12 @@ std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
   // largest eta on the edge).
   const double r01 = inflate * StateRadius(std::max(eta0, eta1), c);
   if (!(r01 <= c.delta_u_radius)) {
-    return head + "whose tube ball (radius (1 + tube_margin_fraction) max(eta0, eta) / "
-                  "sqrt(lambda_min_M) = " + FormatDouble(r01) + ") is wider than delta_u_radius = " +
-           FormatDouble(c.delta_u_radius) + ", the distance from x* within which delta_u is certified";
+    return head +
+           "whose tube ball (radius (1 + tube_margin_fraction) max(eta0, eta) / "
+           "sqrt(lambda_min_M) = " +
+           FormatDouble(r01) +
+           ") is wider than delta_u_radius = " + FormatDouble(c.delta_u_radius) +
+           ", the distance from x* within which delta_u is certified";
   }
   return "";
 }
@@ -103,15 +110,15 @@ std::string ShapedTubeCannotFit(const PlannerContext& ctx, double eta0) {
   const TubeConstants& c = *p.tube;
   const TubeProjections& pr = *c.projections;
   const bool constant_w = DisturbanceTermIsConstant(*model.metric, *model.disturbance);
-  const double b = c.stationary ? 0.0  // the box tube does not grow
-                   : constant_w ? TubeDisturbanceTerm(*model.metric, *model.disturbance, p.start,
-                                                    Eigen::VectorXd::Zero(model.nu), c.phi)
-                              : DisturbanceTermOverBox(*model.metric,
-                                                       ConstantDisturbanceBound(
-                                                           Eigen::VectorXd::Zero(model.nx), model.nu),
-                                                       p.start, p.start,
-                                                       Eigen::VectorXd::Zero(model.nu),
-                                                       Eigen::VectorXd::Zero(model.nu), c.phi);
+  const double b =
+      c.stationary ? 0.0  // the box tube does not grow
+      : constant_w
+          ? TubeDisturbanceTerm(*model.metric, *model.disturbance, p.start,
+                                Eigen::VectorXd::Zero(model.nu), c.phi)
+          : DisturbanceTermOverBox(
+                *model.metric, ConstantDisturbanceBound(Eigen::VectorXd::Zero(model.nx), model.nu),
+                p.start, p.start, Eigen::VectorXd::Zero(model.nu), Eigen::VectorXd::Zero(model.nu),
+                c.phi);
   if (!std::isfinite(b)) return "";
   const double eta1 = TubeClosedForm(eta0, b, o.dt_s, c) * (1.0 - 1e-9);
   const double e = (1.0 + o.tube_margin_fraction) * eta1;

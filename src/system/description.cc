@@ -43,7 +43,8 @@ Box ReadBox(strict::StrictObject& o, const std::string& key, int dim) {
   return box;
 }
 
-void ValidateBox(const Box& box, const std::vector<SystemVariable>& vars, const std::string& where) {
+void ValidateBox(const Box& box, const std::vector<SystemVariable>& vars,
+                 const std::string& where) {
   for (int i = 0; i < box.dim(); ++i) {
     if (!(box.lower[i] < box.upper[i])) {
       throw InputError("lower " + FormatDouble(box.lower[i]) + " is not below upper " +
@@ -112,7 +113,8 @@ std::vector<std::string> SystemDescription::DatasetColumns() const {
 
 void SystemDescription::Validate(const std::string& file, const std::string& path) const {
   const auto where = [&](const std::string& key) { return strict::FieldWhere(file, path, key); };
-  if (!IsIdentifier(name)) throw InputError("name '" + name + "' is not an identifier", where("name"));
+  if (!IsIdentifier(name))
+    throw InputError("name '" + name + "' is not an identifier", where("name"));
   if (states.empty()) throw InputError("must list at least one state", where("states"));
   if (inputs.empty()) throw InputError("must list at least one input", where("inputs"));
   // Every dataset column once: the names, and xdot_<state>; traj and t are the rollout columns.
@@ -123,9 +125,11 @@ void SystemDescription::Validate(const std::string& file, const std::string& pat
                        where(at + ".name"));
     }
     if (!columns.insert(v.name).second) {
-      throw InputError("the dataset column '" + v.name + "' would appear twice (names must be "
-                       "distinct, not 'traj', 't' or 'segment', and not 'xdot_' plus a state's name)",
-                       where(at + ".name"));
+      throw InputError(
+          "the dataset column '" + v.name +
+              "' would appear twice (names must be "
+              "distinct, not 'traj', 't' or 'segment', and not 'xdot_' plus a state's name)",
+          where(at + ".name"));
     }
     if (v.unit.empty()) throw InputError("'" + v.name + "' has an empty unit", where(at + ".unit"));
   };
@@ -139,11 +143,13 @@ void SystemDescription::Validate(const std::string& file, const std::string& pat
   }
   if (data_domain.dim() != state_dim()) {
     throw InputError("has " + std::to_string(data_domain.dim()) + " coordinates, the states " +
-                         std::to_string(state_dim()), where("data_domain"));
+                         std::to_string(state_dim()),
+                     where("data_domain"));
   }
   if (input_set.dim() != input_dim()) {
     throw InputError("has " + std::to_string(input_set.dim()) + " coordinates, the inputs " +
-                         std::to_string(input_dim()), where("input_set"));
+                         std::to_string(input_dim()),
+                     where("input_set"));
   }
   ValidateBox(data_domain, states, where("data_domain"));
   ValidateBox(input_set, inputs, where("input_set"));
@@ -165,7 +171,8 @@ SystemDescription SystemDescriptionFromJson(const nlohmann::json& j, const std::
   d.input_set = ReadBox(o, "input_set", d.input_dim());
   if (o.Has("position_indices")) {
     d.position_indices = o.Integers("position_indices");
-    if (d.position_indices.empty()) o.Fail("position_indices", "must list 1 to 3 states (or be absent)");
+    if (d.position_indices.empty())
+      o.Fail("position_indices", "must list 1 to 3 states (or be absent)");
   }
   o.Finish();
   d.Validate(file, path);
@@ -188,8 +195,11 @@ nlohmann::json SystemDescriptionToJson(const SystemDescription& d) {
     return nlohmann::json{{"lower", std::vector<double>(b.lower.data(), b.lower.data() + b.dim())},
                           {"upper", std::vector<double>(b.upper.data(), b.upper.data() + b.dim())}};
   };
-  nlohmann::json j = {{"format", kSystemFormat}, {"name", d.name},       {"states", states},
-                      {"inputs", inputs},        {"data_domain", box(d.data_domain)},
+  nlohmann::json j = {{"format", kSystemFormat},
+                      {"name", d.name},
+                      {"states", states},
+                      {"inputs", inputs},
+                      {"data_domain", box(d.data_domain)},
                       {"input_set", box(d.input_set)}};
   if (!d.position_indices.empty()) j["position_indices"] = d.position_indices;
   return j;

@@ -14,10 +14,10 @@
 // "angle" (default false) marks a state that wraps (radians; its domain within [-pi, pi]).
 // Names are identifiers ([A-Za-z_][A-Za-z0-9_]*), distinct over states and inputs, and name
 // the dataset columns: each state `s` and input `i`, then `xdot_s` for each state (datasets/
-// dataset.h); so no name may be "traj", "t" (the rollout columns) or "segment" (a log's) or "xdot_" plus a state's
-// name. The system's name is an identifier, every unit non-empty, each box's lower below its
-// upper, and position states distinct and not angles. The same object (with its "format") is model.json's "system" member, so a
-// bundle carries the description its certificate covers.
+// dataset.h); so no name may be "traj", "t" (the rollout columns) or "segment" (a log's) or "xdot_"
+// plus a state's name. The system's name is an identifier, every unit non-empty, each box's lower
+// below its upper, and position states distinct and not angles. The same object (with its "format")
+// is model.json's "system" member, so a bundle carries the description its certificate covers.
 #pragma once
 
 #include <Eigen/Core>

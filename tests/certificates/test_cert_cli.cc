@@ -117,33 +117,30 @@ TEST_F(CertCli, VerifyRefusesWithTheFailedCheckNamed) {
   const std::string now = " --now 2026-06-01T00:00:00Z";
   // expired
   ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now 2027-01-01T00:00:00Z"), 3,
-                     "(expired)");
+                  "(expired)");
   ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now 2025-01-01T00:00:00Z"), 3,
-                     "(not_yet_valid)");
+                  "(not_yet_valid)");
   // wrong key
   ASSERT_EQ(RunSafed("key generate --out " + Dir() + "/other").exit_code, 0);
   ExpectErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/other.pub" + now), 3,
-                     "(signature)");
+                  "(signature)");
   // a model file changed by one byte
   WriteFileAtomic(Dir() + "/bundle/mean.safetensors", "weightS");
-  ExpectErrorLine(
-      RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now), 3,
-      "(subject_digest_mismatch)");
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now),
+                  3, "(subject_digest_mismatch)");
   WriteFileAtomic(Dir() + "/bundle/mean.safetensors", "weights");
   // an extra file in the bundle
   WriteFileAtomic(Dir() + "/bundle/extra.txt", "x");
-  ExpectErrorLine(
-      RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now), 3,
-      "(subject_missing)");
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now),
+                  3, "(subject_missing)");
   fs::remove(Dir() + "/bundle/extra.txt");
   // a subject missing from the bundle
   fs::remove(Dir() + "/bundle/model.json");
-  ExpectErrorLine(
-      RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now), 3,
-      "(model_file_missing)");
+  ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --model " + Dir() + "/bundle" + now),
+                  3, "(model_file_missing)");
   // confidence policy
   ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --min-confidence 0.99" + now), 3,
-                     "(confidence_below_policy)");
+                  "(confidence_below_policy)");
   // --json still names the check and exits 3
   Result r = RunSafed("cert verify " + cert_ + trust_ + " --json --now 2030-01-01T00:00:00Z");
   EXPECT_EQ(r.exit_code, 3);
@@ -161,12 +158,11 @@ TEST_F(CertCli, VerifyRefusesWithTheFailedCheckNamed) {
 TEST_F(CertCli, VerifyBadInputIsExit2) {
   ExpectErrorLine(RunSafed("cert verify " + cert_), 2, "trust");
   ExpectErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/nope.pub"), 2,
-                     "nope.pub");
+                  "nope.pub");
   ExpectErrorLine(RunSafed("cert verify " + cert_ + " --trust " + Dir() + "/signer.key"), 2,
-                     "signer.key");
+                  "signer.key");
   ExpectErrorLine(RunSafed("cert verify " + cert_ + trust_ + " --now yesterday"), 2, "--now");
-  ExpectErrorLine(RunSafed("cert verify " + Dir() + "/missing.json" + trust_), 2,
-                     "missing.json");
+  ExpectErrorLine(RunSafed("cert verify " + Dir() + "/missing.json" + trust_), 2, "missing.json");
 }
 
 TEST_F(CertCli, ShowSaysLoudlyWhetherTheSignatureWasChecked) {
@@ -185,7 +181,7 @@ TEST_F(CertCli, ShowSaysLoudlyWhetherTheSignatureWasChecked) {
   EXPECT_NE(r.out.find("verified: signed by trusted key"), std::string::npos);
   ASSERT_EQ(RunSafed("key generate --out " + Dir() + "/other").exit_code, 0);
   ExpectErrorLine(RunSafed("cert show " + cert_ + " --trust " + Dir() + "/other.pub"), 3,
-                     "(signature)");
+                  "(signature)");
 }
 
 TEST_F(CertCli, ShowCannotRewriteTheTerminal) {

@@ -20,10 +20,10 @@
 #include "certificates/keys.h"
 #include "certificates/rfc3339.h"
 #include "certificates/signing.h"
-#include "tests/certificates/test_samples.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "tests/certificates/test_samples.h"
 
 namespace safed::certificates {
 namespace {
@@ -396,8 +396,8 @@ TEST(Gate, OutOfRangeConstantsFailWithTheirReasons) {
     });
   };
   EXPECT_TRUE(CheckCertificate(flat([](Certificate&) {}), policy).valid());
-  ExpectFails(flat([](Certificate& c) { c.disturbance_route = DisturbanceRoute::kInterval; }), policy,
-              GateCheck::kConstantOutOfRange);
+  ExpectFails(flat([](Certificate& c) { c.disturbance_route = DisturbanceRoute::kInterval; }),
+              policy, GateCheck::kConstantOutOfRange);
   ExpectFails(flat([](Certificate& c) { c.projections->flat_input.clear(); }), policy,
               GateCheck::kConstantOutOfRange);
   ExpectFails(flat([](Certificate& c) { c.projections->flat_input = {-0.1}; }), policy,
@@ -457,7 +457,8 @@ TEST(Gate, StatementAndPredicateTypesAreChecked) {
   j["_type"] = "https://in-toto.io/Statement/v0.1";
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kStatementType);
   j = StatementToJson(SampleStatement());
-  j["predicateType"] = "https://safed.dev/certificate/v1";  // the superseded version (L_Thetaw of Theta w)
+  j["predicateType"] =
+      "https://safed.dev/certificate/v1";  // the superseded version (L_Thetaw of Theta w)
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
   // v2: no deltaURadius, so its delta_u was applied at any distance.
   j["predicateType"] = "https://safed.dev/certificate/v2";
@@ -465,7 +466,8 @@ TEST(Gate, StatementAndPredicateTypesAreChecked) {
   ExpectFails(SignRaw(Canonicalize(j)), policy, GateCheck::kPredicateType);
   // v3: no controller, no projections (every v3 constant held for the min-norm controller).
   j["predicateType"] = "https://safed.dev/certificate/v3";
-  for (const char* k : {"controller", "disturbanceRoute", "tubeProjections"}) j["predicate"].erase(k);
+  for (const char* k : {"controller", "disturbanceRoute", "tubeProjections"})
+    j["predicate"].erase(k);
   {
     const GateVerdict v = CheckCertificate(SignRaw(Canonicalize(j)), policy);
     EXPECT_EQ(v.failed_check, GateCheck::kPredicateType);

@@ -31,8 +31,7 @@ std::string LedgerPath() {
 
 LedgerAttempt Attempt(const std::string& model, std::uint64_t seed, double joint = 0.97,
                       AttemptVerdict verdict = AttemptVerdict::kRefused) {
-  return {Sha256Hex(model), "2026-12-22T00:00:00Z", seed, Sha256Hex("validation"), joint,
-          verdict};
+  return {Sha256Hex(model), "2026-12-22T00:00:00Z", seed, Sha256Hex("validation"), joint, verdict};
 }
 
 // The file's lines (without their newlines).
@@ -142,13 +141,15 @@ TEST(Ledger, RefusesLinesThatAreNotWhatTheChainGives) {
     return l.replace(at, from.size(), to) + "\n";
   };
   ExpectRefused(with("\"attempt\":1", "\"attempt\":2"), "line 1", "attempt 2 with family-wise");
-  ExpectRefused(with("\"familywiseConfidence\":0.97", "\"familywiseConfidence\":0.99"),
-                "line 1", "where the lines before give attempt 1 and 0.97");
-  ExpectRefused(with("\"format\":\"safed-ledger/1\"", "\"format\":\"safed-ledger/0\""),
-                "line 1", "not 'safed-ledger/1'");
+  ExpectRefused(with("\"familywiseConfidence\":0.97", "\"familywiseConfidence\":0.99"), "line 1",
+                "where the lines before give attempt 1 and 0.97");
+  ExpectRefused(with("\"format\":\"safed-ledger/1\"", "\"format\":\"safed-ledger/0\""), "line 1",
+                "not 'safed-ledger/1'");
   ExpectRefused(with("\"verdict\":\"refused\"", "\"verdict\":\"maybe\""), "line 1", "neither");
-  ExpectRefused(with("\"time\":\"2026-12-22T00:00:00Z\"", "\"time\":\"yesterday\""), "line 1", "RFC 3339");
-  ExpectRefused(with("\"jointConfidence\":0.97", "\"jointConfidence\":1.5"), "line 1", "not in (0, 1]");
+  ExpectRefused(with("\"time\":\"2026-12-22T00:00:00Z\"", "\"time\":\"yesterday\""), "line 1",
+                "RFC 3339");
+  ExpectRefused(with("\"jointConfidence\":0.97", "\"jointConfidence\":1.5"), "line 1",
+                "not in (0, 1]");
   ExpectRefused(with("{", "{ "), "line 1", "not its own RFC 8785 canonical form");
   ExpectRefused(with("{", "{\"attempt\":1,"), "line 1", "attempt");
   ExpectRefused(with("{", "{\"extra\":1,"), "line 1", "extra");
@@ -262,7 +263,7 @@ TEST_F(GateLedger, RefusesWhatTheLedgerDoesNotShow) {
   other_seed.seed += 1;
   EXPECT_STREQ(Check(other_seed, bytes).check_name(), "ledger_entry_mismatch");
   Certificate claims_first = cert_;  // attempt 1, pointing at attempt 2's line
-  Record(&cert_);  // a second attempt on M
+  Record(&cert_);                    // a second attempt on M
   claims_first.ledger->chain_head = cert_.ledger->chain_head;
   EXPECT_STREQ(Check(claims_first, ReadFileBytes(path_)).check_name(), "ledger_entry_mismatch");
 }

@@ -20,10 +20,10 @@
 #include "execute/certified.h"
 #include "execute/execute.h"
 #include "models/bundle.h"
-#include "tests/system_test_util.h"
 #include "planner/plan.h"
 #include "planner/propagate.h"
 #include "tests/planner/planner_test_util.h"
+#include "tests/system_test_util.h"
 #include "tests/verify/verify_test_util.h"
 
 namespace safed::testing {
@@ -31,14 +31,12 @@ namespace safed::testing {
 // The plan the learned model follows from x0 under piecewise-constant inputs (one per edge of
 // dt_s, `substeps` RK4 steps each, exactly as the planner integrates), with the tube bound of
 // the given constants from eta0, the goal ball around the final state's `goal_indices`.
-inline planner::Plan NominalPlan(const ModelBundle& model, const TubeConstants& tube,
-                                 const planner::PlanCertificateRef& certificate,
-                                 const Eigen::VectorXd& x0,
-                                 const std::vector<Eigen::VectorXd>& edge_inputs, double dt_s,
-                                 int substeps, double eta0, const std::vector<int>& goal_indices,
-                                 double mu,
-                                 const planner::PlanScenarioRef& scenario = {
-                                     "hand-written", std::string(64, '0')}) {
+inline planner::Plan NominalPlan(
+    const ModelBundle& model, const TubeConstants& tube,
+    const planner::PlanCertificateRef& certificate, const Eigen::VectorXd& x0,
+    const std::vector<Eigen::VectorXd>& edge_inputs, double dt_s, int substeps, double eta0,
+    const std::vector<int>& goal_indices, double mu,
+    const planner::PlanScenarioRef& scenario = {"hand-written", std::string(64, '0')}) {
   planner::Plan p;
   p.system = model.system;
   p.planner = planner::PlannerKind::kSafed;
@@ -61,8 +59,8 @@ inline planner::Plan NominalPlan(const ModelBundle& model, const TubeConstants& 
   for (std::size_t e = 0; e < edge_inputs.size(); ++e) {
     const planner::EdgeTrajectory edge =
         planner::IntegrateLearnedDyn(*model.dynamics, x, edge_inputs[e], dt_s, substeps);
-    const std::vector<double> etas = planner::TrkErrBnd(*model.metric, *model.disturbance, tube,
-                                                        edge.x, edge_inputs[e], dt_s, eta, &edge.xdot);
+    const std::vector<double> etas = planner::TrkErrBnd(
+        *model.metric, *model.disturbance, tube, edge.x, edge_inputs[e], dt_s, eta, &edge.xdot);
     for (int k = 1; k <= substeps; ++k) {
       const int row = static_cast<int>(e) * substeps + k;
       p.t_s.push_back(dt_s * static_cast<double>(e) + dt_s * k / substeps);
@@ -93,14 +91,18 @@ class DoubleIntegratorSystem final : public TrueSystem {
   std::vector<std::string> state_names() const override { return {"p", "v"}; }
   std::vector<std::string> input_names() const override { return {"a"}; }
   Box data_domain() const override { return {Eigen::Vector2d(-3, -2), Eigen::Vector2d(3, 2)}; }
-  Box input_set() const override { return {Eigen::VectorXd::Constant(1, -5), Eigen::VectorXd::Constant(1, 5)}; }
+  Box input_set() const override {
+    return {Eigen::VectorXd::Constant(1, -5), Eigen::VectorXd::Constant(1, 5)};
+  }
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override {
     return Eigen::Vector2d(x[1], u[0]);
   }
   Eigen::VectorXd NoiseBound(const Eigen::VectorXd&) const override {
     return Eigen::Vector2d(0.005, 0.01);
   }
-  SystemDescription description() const override { return Describe({"m", "m/s"}, {"m/s^2"}, {}, {0}); }
+  SystemDescription description() const override {
+    return Describe({"m", "m/s"}, {"m/s^2"}, {}, {0});
+  }
 };
 
 inline std::string WriteDoubleIntegratorBundle(const std::string& dir) {
@@ -109,8 +111,8 @@ inline std::string WriteDoubleIntegratorBundle(const std::string& dir) {
   const nlohmann::json domain = {
       {"x", BoxJson(Eigen::Vector2d(-3, -2), Eigen::Vector2d(3, 2))},
       {"u", BoxJson(Eigen::VectorXd::Constant(1, -5), Eigen::VectorXd::Constant(1, 5))}};
-  safed::WriteModelBundle(dir, DoubleIntegratorSystem().description(), *b.dynamics, *b.disturbance, *b.metric, b.lambda,
-                   nlohmann::json::object(), DType::kF64, domain);
+  safed::WriteModelBundle(dir, DoubleIntegratorSystem().description(), *b.dynamics, *b.disturbance,
+                          *b.metric, b.lambda, nlohmann::json::object(), DType::kF64, domain);
   return dir;
 }
 
@@ -170,8 +172,8 @@ inline CertifiedCase CertifiedDoubleIntegrator(const std::string& dir) {
 // The case's certificate through the gate (for the tube constants a plan is made with).
 inline planner::AdmittedModel AdmitCase(const CertifiedCase& c, const ModelBundle& model) {
   return planner::AdmitCertificate(model, ReadFileBytes(c.certificate_path), c.certificate_path,
-                                   {certificates::LoadPublicKey(c.public_key_path)},
-                                   c.now_unix_s, 0.0);
+                                   {certificates::LoadPublicKey(c.public_key_path)}, c.now_unix_s,
+                                   0.0);
 }
 
 // A hand-written nominal plan on the case's model under its certificate (NominalPlan with

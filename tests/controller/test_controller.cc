@@ -9,10 +9,10 @@
 #include <string>
 #include <vector>
 
+#include "common/error.h"
 #include "controller/ccm_controller.h"
 #include "controller/feedback.h"
 #include "controller/geodesic.h"
-#include "common/error.h"
 #include "controller/tube.h"
 #include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
@@ -44,7 +44,8 @@ GeodesicOptions Tight(GeodesicMethod method = GeodesicMethod::kQuasiNewton) {
 NetworkConstantGDynamics JackalLikeDynamics(Rng& rng) {
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
   g.bottomRows(2).setIdentity();
-  return NetworkConstantGDynamics(RandomMlp({5, 16, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
+  return NetworkConstantGDynamics(
+      RandomMlp({5, 16, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
 }
 
 TEST(ClenshawCurtis, IntegratesPolynomialsExactly) {
@@ -97,7 +98,8 @@ TEST(Geodesic, EnergyGradientMatchesFiniteDifferences) {
   Rng rng(1);
   const CholeskyNetworkMetric metric = NetworkMetric(rng);
   const GeodesicSolver solver(metric);
-  const Eigen::MatrixXd c = Eigen::MatrixXd::NullaryExpr(5, 6, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd c =
+      Eigen::MatrixXd::NullaryExpr(5, 6, [&]() { return rng.Uniform(-1, 1); });
   Eigen::MatrixXd grad;
   solver.Energy(c, &grad);
   const double h = 1e-6;
@@ -282,8 +284,8 @@ TEST(Geodesic, FallsBackToTheStraightLineWhenWIsNotPositiveDefinite) {
   // energy is not finite, so no correction is valid; never an infinite or NaN control.
   const Geodesic gi = solver.Solve(xs, x);
   ASSERT_EQ(gi.status, GeodesicStatus::kFallback);
-  const FeedbackResult fi = MinNormFeedback(*sys.dynamics, metric, gi, xs,
-                                            Eigen::VectorXd::Zero(1), x, 1.0);
+  const FeedbackResult fi =
+      MinNormFeedback(*sys.dynamics, metric, gi, xs, Eigen::VectorXd::Zero(1), x, 1.0);
   EXPECT_FALSE(fi.feasible);
   EXPECT_TRUE(fi.u_fb.allFinite());
 }
@@ -323,7 +325,8 @@ TEST(Feedback, ClosedLoopContractsAtRateLambda) {
     double t = 0;
     for (int step = 1; step <= 3000; ++step) {
       const Eigen::Vector4d k1 = field(z, t), k2 = field(z + 0.5 * dt * k1, t + 0.5 * dt),
-                            k3 = field(z + 0.5 * dt * k2, t + 0.5 * dt), k4 = field(z + dt * k3, t + dt);
+                            k3 = field(z + 0.5 * dt * k2, t + 0.5 * dt),
+                            k4 = field(z + dt * k3, t + dt);
       z += dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
       t += dt;
       if (step % 100 == 0) {
@@ -341,7 +344,8 @@ TEST(Feedback, RecordedEndTangentsGiveTheSameCorrection) {
   const NetworkConstantGDynamics dyn = JackalLikeDynamics(rng);
   const GeodesicSolver solver(metric);
   for (int trial = 0; trial < 5; ++trial) {
-    const Eigen::VectorXd xs = RandomVector(5, -1, 1, rng), x = xs + RandomVector(5, -0.3, 0.3, rng);
+    const Eigen::VectorXd xs = RandomVector(5, -1, 1, rng),
+                          x = xs + RandomVector(5, -0.3, 0.3, rng);
     const Eigen::VectorXd u = RandomVector(2, -1, 1, rng);
     const Geodesic geo = solver.Solve(xs, x);
     Geodesic bare = geo;
@@ -378,11 +382,13 @@ TEST(CcmController, WarmStartsAndAddsTheFeedback) {
   controller.Reset();
   EXPECT_EQ(controller.Compute(xs, u, x).energy, solver.Solve(xs, x).energy);
   EXPECT_THROW(CcmController(dyn, metric, 0.0), InputError);
-  EXPECT_THROW(CcmController(dyn, ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0), InputError);
+  EXPECT_THROW(CcmController(dyn, ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0),
+               InputError);
 }
 
 TEST(Tube, RungeKuttaMatchesTheClosedFormForConstantInputs) {
-  TubeConstants c{0.8, 0.01, 0.05, 0.4, 0.25, std::numeric_limits<double>::infinity(), std::nullopt};
+  TubeConstants c{0.8,         0.01, 0.05, 0.4, 0.25, std::numeric_limits<double>::infinity(),
+                  std::nullopt};
   std::string error;
   ASSERT_TRUE(c.IsValid(&error)) << error;
   // a = -0.8 + 0.05 (1 + 0.4 / 0.5) = -0.71
@@ -447,7 +453,8 @@ TEST(Tube, BoxSupremumIsTheLargestVertexAndBoundsTheBox) {
   Rng rng(41);
   for (int trial = 0; trial < 40; ++trial) {
     const int n = 1 + trial % 7;
-    const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(n, n, [&]() { return rng.Uniform(-1, 1); });
+    const Eigen::MatrixXd a =
+        Eigen::MatrixXd::NullaryExpr(n, n, [&]() { return rng.Uniform(-1, 1); });
     const Eigen::MatrixXd m = a * a.transpose() + 0.01 * Eigen::MatrixXd::Identity(n, n);
     Eigen::VectorXd v = RandomVector(n, 0.0, 1.0, rng);
     if (n > 2 && trial % 3 == 0) v[1] = 0.0;  // an undisturbed component
@@ -456,7 +463,8 @@ TEST(Tube, BoxSupremumIsTheLargestVertexAndBoundsTheBox) {
     double brute = 0.0;
     for (int bits = 0; bits < (1 << n); ++bits) {
       Eigen::VectorXd d = v;
-      for (int i = 0; i < n; ++i) if ((bits >> i) & 1) d[i] = -d[i];
+      for (int i = 0; i < n; ++i)
+        if ((bits >> i) & 1) d[i] = -d[i];
       brute = std::max(brute, std::sqrt(d.dot(m * d)));
     }
     EXPECT_NEAR(b, brute, 1e-12 * (1 + brute));
@@ -478,7 +486,8 @@ TEST(Tube, BoxSupremumIsTheLargestVertexAndBoundsTheBox) {
 TEST(Tube, BoxSupremumRefusesNegativeAndNaNsNonFiniteHalfWidths) {
   const Eigen::MatrixXd m = Eigen::MatrixXd::Identity(2, 2);
   EXPECT_THROW(MaxMNormOverBox(m, Eigen::Vector2d(-0.1, 1)), InputError);
-  EXPECT_TRUE(std::isnan(MaxMNormOverBox(m, Eigen::Vector2d(NAN, 1))));  // a NaN tube, refused downstream
+  EXPECT_TRUE(
+      std::isnan(MaxMNormOverBox(m, Eigen::Vector2d(NAN, 1))));  // a NaN tube, refused downstream
   EXPECT_TRUE(std::isnan(MaxMNormOverBox(m, Eigen::Vector2d(1, INFINITY))));
   EXPECT_THROW(MaxMNormOverBox(Eigen::MatrixXd::Identity(25, 25), Eigen::VectorXd::Ones(25)),
                InputError);
@@ -495,9 +504,11 @@ TEST(Tube, DisturbanceTermIsConstantOnlyWhereItIs) {
   p(2, 3) = p(3, 2) = -0.2;
   const ConstantMetric constant(p);
   const PlanarRotationMetric planar(p, 0, 1, 2);
-  for (const Metric* m : {static_cast<const Metric*>(&constant), static_cast<const Metric*>(&planar)}) {
+  for (const Metric* m :
+       {static_cast<const Metric*>(&constant), static_cast<const Metric*>(&planar)}) {
     ASSERT_TRUE(DisturbanceTermIsConstant(*m, w)) << m->kind();
-    const double b0 = TubeDisturbanceTerm(*m, w, Eigen::Vector4d::Zero(), Eigen::Vector2d::Zero(), 0.01);
+    const double b0 =
+        TubeDisturbanceTerm(*m, w, Eigen::Vector4d::Zero(), Eigen::Vector2d::Zero(), 0.01);
     for (int i = 0; i < 20; ++i) {
       const Eigen::VectorXd x = RandomVector(4, -3, 3, rng), u = RandomVector(2, -1, 1, rng);
       EXPECT_EQ(TubeDisturbanceTerm(*m, w, x, u, 0.01), b0) << m->kind();
@@ -509,7 +520,8 @@ TEST(Tube, DisturbanceTermIsConstantOnlyWhereItIs) {
   EXPECT_FALSE(DisturbanceTermIsConstant(planar, net));
   // A constant w with a metric that varies otherwise (a Cholesky network on x[0..2]).
   const CholeskyNetworkMetric varying = NetworkMetric(rng);
-  EXPECT_FALSE(DisturbanceTermIsConstant(varying, ConstantDisturbanceBound(Eigen::VectorXd::Ones(5), 2)));
+  EXPECT_FALSE(
+      DisturbanceTermIsConstant(varying, ConstantDisturbanceBound(Eigen::VectorXd::Ones(5), 2)));
 }
 
 }  // namespace

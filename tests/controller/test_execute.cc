@@ -153,7 +153,8 @@ TEST(Execute, RefusesAPlanOutsideTheCertifiedDomain) {
     f.Execute(Options(1));
     ADD_FAILURE() << "not refused";
   } catch (const CheckRefused& e) {
-    EXPECT_NE(std::string(e.what()).find("leaves the certified domain"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("leaves the certified domain"), std::string::npos)
+        << e.what();
   }
   ExecuteOptions o = Options(1);
   o.allow_outside_domain = true;
@@ -188,12 +189,14 @@ TEST(Execute, CertifiedLoadingRefusals) {
   EXPECT_THROW(testing::LoadCertified(f.certified, other, f.dir), CheckRefused);
   // An untrusted signer: the gate refuses.
   CertifiedCase untrusted = f.certified;
-  untrusted.public_key_path = testing::WriteTestPublicKey(f.dir, testing::PlannerTestKey(0x11), "other");
+  untrusted.public_key_path =
+      testing::WriteTestPublicKey(f.dir, testing::PlannerTestKey(0x11), "other");
   try {
     testing::LoadCertified(untrusted, f.plan, f.dir);
     ADD_FAILURE() << "not refused";
   } catch (const CheckRefused& e) {
-    EXPECT_NE(std::string(e.what()).find("certificate invalid (signature)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("certificate invalid (signature)"), std::string::npos)
+        << e.what();
   }
   // An expired certificate.
   CertifiedCase late = f.certified;

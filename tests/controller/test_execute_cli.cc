@@ -11,10 +11,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "tests/system_test_util.h"
 #include "common/file_io.h"
 #include "tests/cli_test_util.h"
 #include "tests/controller/execute_test_util.h"
+#include "tests/system_test_util.h"
 
 namespace safed {
 namespace {
@@ -25,7 +25,9 @@ using testing::RunSafed;
 // lambda 2 (the bundle's), phi 0.01 (slack: w already covers the error), L_Thetaw 0 (Theta w
 // constant), delta_u 2.6 (>= 2.5), lambda_min(M) 1, delta_u_radius 2 (D_x's width: the model
 // is linear with a constant metric, so delta_u holds at every distance).
-TubeConstants Toy1dConstants() { return TubeConstants{2.0, 0.01, 0.0, 2.6, 1.0, 2.0, std::nullopt}; }
+TubeConstants Toy1dConstants() {
+  return TubeConstants{2.0, 0.01, 0.0, 2.6, 1.0, 2.0, std::nullopt};
+}
 
 std::string WriteToy1dBundle(const std::string& dir, double w_bound = 0.4) {
   std::filesystem::create_directories(dir);
@@ -36,8 +38,8 @@ std::string WriteToy1dBundle(const std::string& dir, double w_bound = 0.4) {
   const nlohmann::json domain = {
       {"x", testing::BoxJson(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))},
       {"u", testing::BoxJson(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))}};
-  testing::WriteModelBundle(dir, "toy1d", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
-                   domain);
+  testing::WriteModelBundle(dir, "toy1d", dyn, w, metric, 2.0, nlohmann::json::object(),
+                            DType::kF64, domain);
   return dir;
 }
 
@@ -77,11 +79,12 @@ struct Toy1dCase {
     planner::WritePlan(plan, nominal);
   }
   std::string Args(const std::string& extra = "") const {
-    return "execute --plan " + plan + " --model " + bundle + " --cert " + cert + " --trust " +
-           pub + " --now " + testing::kPlanTestNow + " --quiet --out " + dir + "/rollouts.json " +
-           extra;
+    return "execute --plan " + plan + " --model " + bundle + " --cert " + cert + " --trust " + pub +
+           " --now " + testing::kPlanTestNow + " --quiet --out " + dir + "/rollouts.json " + extra;
   }
-  nlohmann::json Rollouts() const { return nlohmann::json::parse(ReadFileBytes(dir + "/rollouts.json")); }
+  nlohmann::json Rollouts() const {
+    return nlohmann::json::parse(ReadFileBytes(dir + "/rollouts.json"));
+  }
 
   std::string dir, bundle, cert, pub, scenario, scenario_text, plan;
   planner::Plan nominal;
@@ -150,7 +153,8 @@ TEST(ExecuteCli, RefusesACertificateWhoseDigestsDoNotMatchTheModel) {
 TEST(ExecuteCli, RefusesAScenarioOtherThanThePlans) {
   const Toy1dCase c;
   WriteFileAtomic(c.scenario, c.scenario_text + " ");
-  ExpectCliError(c.Args("--scenario " + c.scenario), 3, "the plan was made for scenario 'toy1d-line'");
+  ExpectCliError(c.Args("--scenario " + c.scenario), 3,
+                 "the plan was made for scenario 'toy1d-line'");
 }
 
 TEST(ExecuteCli, WithTheScenarioAPlanFailingTheIndependentCheckIsRefused) {
@@ -176,7 +180,8 @@ TEST(ExecuteCli, MalformedPlansExit2WithALocatedMessage) {
 
 TEST(ExecuteCli, UsageErrorsExit2) {
   const Toy1dCase c;
-  ExpectCliError("execute --plan " + c.plan + " --model " + c.bundle + " --out x.json", 2, "--cert");
+  ExpectCliError("execute --plan " + c.plan + " --model " + c.bundle + " --out x.json", 2,
+                 "--cert");
   ExpectCliError(c.Args("--control-rate 30"), 2, "control period");
   ExpectCliError(c.Args("--terrain muddy"), 2, "muddy");
 }
@@ -192,12 +197,14 @@ testing::CertifiedCase CertifyShippedBundle(const std::string& system, const std
   std::filesystem::create_directories(dir);
   const std::string bundle = std::string(SAFED_SOURCE_DIR) + "/models/" + system;
   EXPECT_EQ(RunSafed("data generate --system " + system + " " + generate + " --quiet --out " + dir +
-                     "/val.csv").exit_code, 0);
+                     "/val.csv")
+                .exit_code,
+            0);
   EXPECT_EQ(RunSafed("key generate --out " + dir + "/k").exit_code, 0);
   const testing::CliResult r =
       RunSafed("certify --model " + bundle + " --validation " + dir + "/val.csv --key " + dir +
-               "/k.key " + certify_args + " --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " +
-               dir + "/cert.json");
+               "/k.key " + certify_args +
+               " --issued-at 2026-12-13T00:00:00Z --valid-days 36500 --out " + dir + "/cert.json");
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   // safed cert verify accepts it for the shipped bundle (the "cert verify accepts it").
   const testing::CliResult v = RunSafed("cert verify " + dir + "/cert.json --trust " + dir +
@@ -230,10 +237,11 @@ void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const 
   if (!within_delta_u_radius) {
     EXPECT_NE(s.BriefReport().find("exceeds the certificate's delta_u_radius"), std::string::npos);
   }
-  std::printf("noise scale 1: tracking %.4g +- %.4g (worst %.4g), worst d / eta %.3g, max eta %.4g, "
-              "controller step median %.3g us, p99 %.3g us\n",
-              s.tracking_error.mean, s.tracking_error.std, s.tracking_error.worst, s.worst_distance_ratio,
-              s.max_eta, 1e6 * s.controller_time.median_s, 1e6 * s.controller_time.p99_s);
+  std::printf(
+      "noise scale 1: tracking %.4g +- %.4g (worst %.4g), worst d / eta %.3g, max eta %.4g, "
+      "controller step median %.3g us, p99 %.3g us\n",
+      s.tracking_error.mean, s.tracking_error.std, s.tracking_error.worst, s.worst_distance_ratio,
+      s.max_eta, 1e6 * s.controller_time.median_s, 1e6 * s.controller_time.p99_s);
   o.noise_scale = beyond;
   const execute::ExecutionSummary b = execute::ExecutePlan(loaded->Problem(), o);
   EXPECT_GT(b.runs_with_tube_violation, 0);
@@ -251,7 +259,8 @@ void ExpectSafedPlanRefusedAtOnce(const std::string& system, const testing::Cert
       "/safed_plan.json");
   EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
   EXPECT_NE(r.out.find("status: tube_cannot_fit"), std::string::npos) << r.out;
-  EXPECT_NE(r.err.find("no plan (tube_cannot_fit): no edge can be kept"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("no plan (tube_cannot_fit): no edge can be kept"), std::string::npos)
+      << r.err;
   EXPECT_NE(r.err.find("whose feedback ball"), std::string::npos) << r.err;
   EXPECT_NE(r.out.find("iterations: 0, tree nodes: 1"), std::string::npos) << r.out;
 }
@@ -262,42 +271,47 @@ TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   // its trusted box (hover, then a slow climb and tilt, 8 s) stays inside the flat
   // controller's box tube; 30 times the declared noise bound leaves it. SAFED RRT plans on the
   // shipped scenario and the plan passes `plan check`.
-  const testing::CertifiedCase c = CertifyShippedBundle(
-      "quad10d", "--mode uniform --samples 100000 --seed 33", "--seed 33");
+  const testing::CertifiedCase c =
+      CertifyShippedBundle("quad10d", "--mode uniform --samples 100000 --seed 33", "--seed 33");
   ASSERT_FALSE(::testing::Test::HasFailure());
   Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
   x0[6] = 9.81;
-  const std::vector<Eigen::VectorXd> u = {Eigen::Vector4d(0, 0, 0, 0), Eigen::Vector4d(0.2, 0.02, 0, 0),
-                                          Eigen::Vector4d(-0.2, -0.02, 0.02, 0), Eigen::Vector4d(0, 0, -0.02, 0)};
-  ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5), 30.0,
-                                      /*within_delta_u_radius=*/true);
+  const std::vector<Eigen::VectorXd> u = {
+      Eigen::Vector4d(0, 0, 0, 0), Eigen::Vector4d(0.2, 0.02, 0, 0),
+      Eigen::Vector4d(-0.2, -0.02, 0.02, 0), Eigen::Vector4d(0, 0, -0.02, 0)};
+  ExpectInsideTheTubeAndFailingBeyond(
+      c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1, 2}, 0.5), 30.0,
+      /*within_delta_u_radius=*/true);
   const std::string dir = std::filesystem::path(c.certificate_path).parent_path().string();
-  const std::string common = " --model " + c.bundle_dir + " --cert " + c.certificate_path + " --trust " +
-                             c.public_key_path + " --now 2026-12-14T00:00:00Z";
+  const std::string common = " --model " + c.bundle_dir + " --cert " + c.certificate_path +
+                             " --trust " + c.public_key_path + " --now 2026-12-14T00:00:00Z";
   // Three planner seeds (deterministic); at the experiment's rate (18 of 20) at least two find
   // a plan, and every plan found passes the independent check.
   int found = 0;
   std::string first;
   for (int seed = 1; seed <= 3; ++seed) {
     const std::string plan = dir + "/safed_plan" + std::to_string(seed) + ".json";
-    const testing::CliResult r = RunSafed("plan --scenario " + std::string(SAFED_SOURCE_DIR) +
-                                          "/datasets/scenarios/quad10d.json" + common +
-                                          " --planner safed --seed " + std::to_string(seed) + " --out " + plan);
+    const testing::CliResult r = RunSafed(
+        "plan --scenario " + std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/quad10d.json" +
+        common + " --planner safed --seed " + std::to_string(seed) + " --out " + plan);
     if (r.exit_code != 0) {
       EXPECT_NE(r.err.find("no_plan_within_budget"), std::string::npos) << r.out << r.err;
       continue;
     }
     if (++found == 1) first = plan;
-    const testing::CliResult check = RunSafed("plan check " + plan + " --scenario " + std::string(SAFED_SOURCE_DIR) +
-                                              "/datasets/scenarios/quad10d.json" + common);
+    const testing::CliResult check =
+        RunSafed("plan check " + plan + " --scenario " + std::string(SAFED_SOURCE_DIR) +
+                 "/datasets/scenarios/quad10d.json" + common);
     EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
   }
   ASSERT_GE(found, 2);
   // A longer control period than the tube's is refused.
   const testing::CliResult slow =
-      RunSafed("execute --plan " + first + common + " --control-rate 50 --runs 1 --out " + dir + "/slow.json");
+      RunSafed("execute --plan " + first + common + " --control-rate 50 --runs 1 --out " + dir +
+               "/slow.json");
   EXPECT_EQ(slow.exit_code, 2) << slow.out << slow.err;
-  EXPECT_NE(slow.err.find("the flat controller's tube is certified for"), std::string::npos) << slow.err;
+  EXPECT_NE(slow.err.find("the flat controller's tube is certified for"), std::string::npos)
+      << slow.err;
 }
 
 TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {
@@ -308,15 +322,16 @@ TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {
   // jackal (mixed terrain). The certified w + phi is about 45 times the smooth floor's noise
   // bound (w covers the patch everywhere), so "beyond the certified bound" is a scale of 300
   // (at 100, 9 of 20 runs leave; at 30, none: worst d / eta 0.43).
-  const testing::CertifiedCase c = CertifyShippedBundle(
-      "jackal", "--mode rollout --terrain mixed --samples 110000 --seed 24",
-      "--seed 25 --phi-batches 250");
+  const testing::CertifiedCase c =
+      CertifyShippedBundle("jackal", "--mode rollout --terrain mixed --samples 110000 --seed 24",
+                           "--seed 25 --phi-batches 250");
   ASSERT_FALSE(::testing::Test::HasFailure());
   Eigen::VectorXd x0(5);
   x0 << -3.5, 1.5, 0.0, 0.6, 0.0;
   const std::vector<Eigen::VectorXd> u = {Eigen::Vector2d(0.05, 0), Eigen::Vector2d(0.05, 0),
                                           Eigen::Vector2d(-0.05, 0), Eigen::Vector2d(-0.05, 0)};
-  ExpectInsideTheTubeAndFailingBeyond(c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1}, 0.3), 300.0);
+  ExpectInsideTheTubeAndFailingBeyond(
+      c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1}, 0.3), 300.0);
   ExpectSafedPlanRefusedAtOnce("jackal", c);
 }
 

@@ -82,7 +82,8 @@ TEST(ImpulseResponseL1, TheWorstInputAttainsIt) {
   const double h = 1e-3, t_end = 40.0;
   const int steps = static_cast<int>(t_end / h);
   const Eigen::MatrixXd step = (a * h).exp();
-  const Eigen::Vector2d gamma = a.fullPivLu().solve((step - Eigen::Matrix2d::Identity()) * Eigen::Vector2d(0, 1));
+  const Eigen::Vector2d gamma =
+      a.fullPivLu().solve((step - Eigen::Matrix2d::Identity()) * Eigen::Vector2d(0, 1));
   Eigen::Vector2d e = Eigen::Vector2d::Zero();
   for (int k = 0; k < steps; ++k) {
     const double s_mid = t_end - (k + 0.5) * h;
@@ -142,12 +143,17 @@ struct FlatCase {
   FlatMetric metric{p, *dyn.flat_outputs()};
   double lambda = 0.9 * LyapunovRate(p);
   CoordinateBox x_box, u_box;
-  Eigen::VectorXd w_bound = (Eigen::VectorXd(10) << 0.01, 0.01, 0.01, 0.05, 0.05, 0.05, 0.07, 0.07,
-                             0.07, 0.001).finished();
+  Eigen::VectorXd w_bound =
+      (Eigen::VectorXd(10) << 0.01, 0.01, 0.01, 0.05, 0.05, 0.05, 0.07, 0.07, 0.07, 0.001)
+          .finished();
   ConstantDisturbanceBound w{w_bound, 4};
   FlatCase() {
-    x_box.lower = (Eigen::VectorXd(10) << -5, -5, -5, -1.5, -1.5, -1.5, 0.85 * kGravity_mps2, -0.26, -0.26, -3.1).finished();
-    x_box.upper = (Eigen::VectorXd(10) << 5, 5, 5, 1.5, 1.5, 1.5, 1.15 * kGravity_mps2, 0.26, 0.26, 3.1).finished();
+    x_box.lower = (Eigen::VectorXd(10) << -5, -5, -5, -1.5, -1.5, -1.5, 0.85 * kGravity_mps2, -0.26,
+                   -0.26, -3.1)
+                      .finished();
+    x_box.upper =
+        (Eigen::VectorXd(10) << 5, 5, 5, 1.5, 1.5, 1.5, 1.15 * kGravity_mps2, 0.26, 0.26, 3.1)
+            .finished();
     u_box.lower = -Eigen::Vector4d(3, 1.5, 1.5, 1.5);
     u_box.upper = Eigen::Vector4d(3, 1.5, 1.5, 1.5);
   }
@@ -166,7 +172,8 @@ TEST(FlatTube, ContractionConditionIsExact) {
 TEST(FlatTube, HoldsUnderCornerDisturbances) {
   const FlatCase fc;
   const double phi = 0.002;
-  const FlatTube tube = FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, phi, fc.x_box, fc.u_box, {0, 1, 2});
+  const FlatTube tube =
+      FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, phi, fc.x_box, fc.u_box, {0, 1, 2});
   const TubeProjections& pr = tube.projections;
   ASSERT_EQ(pr.flat_input.size(), 4);
   const FlatOutputs& f = *fc.dyn.flat_outputs();
@@ -182,23 +189,33 @@ TEST(FlatTube, HoldsUnderCornerDisturbances) {
     const double h = 1e-3;
     for (int k = 0; k < 3000; ++k) {  // 3 s: the thrust stays inside the box
       if (k % 200 == 0 || rng.Uniform01() < 0.01) {
-        for (int i = 0; i < 10; ++i) d[i] = (rng.Uniform01() < 0.5 ? -1 : 1) * (fc.w_bound[i] + phi);
+        for (int i = 0; i < 10; ++i)
+          d[i] = (rng.Uniform01() < 0.5 ? -1 : 1) * (fc.w_bound[i] + phi);
       }
       if (k % 10 == 0) u = fc.gain.Control(xs, us, x);
-      const Eigen::VectorXd widths = f.InputHalfWidths(pr.flat_input, pr.state, xs, xs, us.cwiseAbs(), fc.x_box);
+      const Eigen::VectorXd widths =
+          f.InputHalfWidths(pr.flat_input, pr.state, xs, xs, us.cwiseAbs(), fc.x_box);
       worst_x = worst_x.cwiseMax((x - xs).cwiseAbs());
       worst_u = worst_u.cwiseMax((u - us).cwiseAbs());
-      worst_ratio_u = std::max(worst_ratio_u, ((u - us).cwiseAbs().array() / widths.array()).maxCoeff());
+      worst_ratio_u =
+          std::max(worst_ratio_u, ((u - us).cwiseAbs().array() / widths.array()).maxCoeff());
       // Exact flat steps are not available for the state; RK4 on x with u and d held.
-      auto rhs = [&](const Eigen::VectorXd& y, const Eigen::VectorXd& uu) { return Eigen::VectorXd(fc.dyn.Evaluate(y, uu) + d); };
-      auto nominal = [&](const Eigen::VectorXd& y) { return Eigen::VectorXd(fc.dyn.Evaluate(y, us)); };
-      const Eigen::VectorXd k1 = rhs(x, u), k2 = rhs(x + 0.5 * h * k1, u), k3 = rhs(x + 0.5 * h * k2, u), k4 = rhs(x + h * k3, u);
+      auto rhs = [&](const Eigen::VectorXd& y, const Eigen::VectorXd& uu) {
+        return Eigen::VectorXd(fc.dyn.Evaluate(y, uu) + d);
+      };
+      auto nominal = [&](const Eigen::VectorXd& y) {
+        return Eigen::VectorXd(fc.dyn.Evaluate(y, us));
+      };
+      const Eigen::VectorXd k1 = rhs(x, u), k2 = rhs(x + 0.5 * h * k1, u),
+                            k3 = rhs(x + 0.5 * h * k2, u), k4 = rhs(x + h * k3, u);
       x += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
-      const Eigen::VectorXd n1 = nominal(xs), n2 = nominal(xs + 0.5 * h * n1), n3 = nominal(xs + 0.5 * h * n2), n4 = nominal(xs + h * n3);
+      const Eigen::VectorXd n1 = nominal(xs), n2 = nominal(xs + 0.5 * h * n1),
+                            n3 = nominal(xs + 0.5 * h * n2), n4 = nominal(xs + h * n3);
       xs += h / 6 * (n1 + 2 * n2 + 2 * n3 + n4);
     }
   }
-  EXPECT_TRUE((worst_x.array() <= pr.state.array()).all()) << worst_x.transpose() << "\n" << pr.state.transpose();
+  EXPECT_TRUE((worst_x.array() <= pr.state.array()).all()) << worst_x.transpose() << "\n"
+                                                           << pr.state.transpose();
   EXPECT_LE(worst_ratio_u, 1.0);
   // Not vacuous: the position error reaches a visible part of its bound.
   EXPECT_GT(worst_x.head<3>().maxCoeff(), 0.1 * pr.state.head<3>().maxCoeff());
@@ -224,22 +241,32 @@ TEST(FlatTube, ControllerStepIsTheFlatLaw) {
 
 TEST(FlatTube, TheHoldWidensTheBoxAndALongHoldIsRefused) {
   const FlatCase fc;
-  const FlatTube held = FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2});
-  const FlatFeedbackGain continuous(fc.k, *fc.dyn.flat_outputs(), {0.0, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)});
-  const FlatTube cont = FlatTubeBounds(continuous, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2});
+  const FlatTube held =
+      FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2});
+  const FlatFeedbackGain continuous(fc.k, *fc.dyn.flat_outputs(),
+                                    {0.0, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)});
+  const FlatTube cont =
+      FlatTubeBounds(continuous, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2});
   EXPECT_TRUE((held.hold_mismatch.array() > 0).head<3>().all());
   EXPECT_TRUE((held.projections.state.array() > cont.projections.state.array()).head<3>().all());
-  const FlatFeedbackGain slow(fc.k, *fc.dyn.flat_outputs(), {1.0, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)});
-  EXPECT_THROW(FlatTubeBounds(slow, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2}), InputError);
+  const FlatFeedbackGain slow(fc.k, *fc.dyn.flat_outputs(),
+                              {1.0, Eigen::Vector4d(0.5, 0.2, 0.2, 0.3)});
+  EXPECT_THROW(FlatTubeBounds(slow, fc.metric, fc.lambda, fc.w, 0.0, fc.x_box, fc.u_box, {0, 1, 2}),
+               InputError);
   EXPECT_THROW(FlatFeedbackGain(fc.k, *fc.dyn.flat_outputs(), {-0.01, {}}), InputError);
-  EXPECT_THROW(FlatFeedbackGain(fc.k, *fc.dyn.flat_outputs(), {0.01, Eigen::Vector3d(1, 1, 1)}), InputError);
+  EXPECT_THROW(FlatFeedbackGain(fc.k, *fc.dyn.flat_outputs(), {0.01, Eigen::Vector3d(1, 1, 1)}),
+               InputError);
 }
 
 TEST(FlatTube, RefusesABadPhiAndAnUnboundedAttitude) {
   const FlatCase fc;
-  EXPECT_THROW(FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, -1.0, fc.x_box, fc.u_box, {0, 1, 2}), InputError);
+  EXPECT_THROW(
+      FlatTubeBounds(fc.gain, fc.metric, fc.lambda, fc.w, -1.0, fc.x_box, fc.u_box, {0, 1, 2}),
+      InputError);
   const ConstantDisturbanceBound huge(Eigen::VectorXd::Constant(10, 50.0), 4);
-  EXPECT_THROW(FlatTubeBounds(fc.gain, fc.metric, fc.lambda, huge, 0.0, fc.x_box, fc.u_box, {0, 1, 2}), InputError);
+  EXPECT_THROW(
+      FlatTubeBounds(fc.gain, fc.metric, fc.lambda, huge, 0.0, fc.x_box, fc.u_box, {0, 1, 2}),
+      InputError);
 }
 
 }  // namespace

@@ -19,7 +19,8 @@ namespace safed {
 namespace {
 
 // RK4 of the model at step h from x for duration d (the test's own integration).
-Eigen::VectorXd Integrate(const Dynamics& f, Eigen::VectorXd x, const Eigen::VectorXd& u, double d, double h) {
+Eigen::VectorXd Integrate(const Dynamics& f, Eigen::VectorXd x, const Eigen::VectorXd& u, double d,
+                          double h) {
   const int steps = static_cast<int>(std::round(d / h));
   for (int s = 0; s < steps; ++s) {
     const Eigen::VectorXd k1 = f.Evaluate(x, u), k2 = f.Evaluate(x + 0.5 * h * k1, u),
@@ -55,8 +56,8 @@ struct Crazyflie {
     hi << 2, 2, 2, 1, 1, 1;
     x_box = {lo, hi};
     const CoordinateBox u_box{Eigen::Vector3d(-0.35, -0.35, -3), Eigen::Vector3d(0.35, 0.35, 3)};
-    const FlatTube t = FlatTubeBounds(*m.flat_gain, *m.flat_metric, m.lambda, *m.disturbance, 0.0, x_box, u_box,
-                                      m.position_indices);
+    const FlatTube t = FlatTubeBounds(*m.flat_gain, *m.flat_metric, m.lambda, *m.disturbance, 0.0,
+                                      x_box, u_box, m.position_indices);
     tube.lambda = m.lambda;
     tube.delta_u = t.delta_u;
     tube.lambda_min_m = t.lambda_min_m;
@@ -66,7 +67,8 @@ struct Crazyflie {
   MonitoredPlan Plan() const {
     Eigen::VectorXd x0(6);
     x0 << 0, 0, 1, 0.2, 0, 0;
-    return TwoEdges(m, x0, Eigen::Vector3d(0.05, -0.05, 0.3), Eigen::Vector3d(-0.05, 0.1, -0.2), {1, 1, 1}, tube);
+    return TwoEdges(m, x0, Eigen::Vector3d(0.05, -0.05, 0.3), Eigen::Vector3d(-0.05, 0.1, -0.2),
+                    {1, 1, 1}, tube);
   }
 };
 
@@ -76,8 +78,8 @@ TEST(TubeMonitor, NominalMatchesAFineIntegrationAndSitsOnTheCentre) {
   TubeMonitor monitor(c.m, p);
   for (double t : {0.0, 0.25, 0.999, 1.0, 1.37, 2.0}) {
     const int i = t < 1.0 ? 0 : (t < 2.0 ? 1 : 2);
-    const Eigen::VectorXd expected =
-        Integrate(*c.m.dynamics, p.x_star.row(i).transpose(), p.u_star.row(i).transpose(), t - p.t_s[i], 1e-5);
+    const Eigen::VectorXd expected = Integrate(*c.m.dynamics, p.x_star.row(i).transpose(),
+                                               p.u_star.row(i).transpose(), t - p.t_s[i], 1e-5);
     const TubeReading r = monitor.Check(t, expected);
     EXPECT_LT((r.x_star - expected).cwiseAbs().maxCoeff(), 1e-9) << t;
     EXPECT_TRUE(r.inside) << t;
@@ -141,7 +143,8 @@ TEST(TubeMonitor, RiemannianTubeComparesTheMetricDistanceWithEta) {
   b << 0, 1;
   w << 2.0, -0.5, -0.5, 1.0;
   testing::WriteModelBundle(dir, "toy2d", LinearDynamics(a, b, Eigen::Vector2d::Zero()),
-                            ConstantDisturbanceBound(Eigen::Vector2d(0.01, 0.01), 1), ConstantMetric(w), 0.5);
+                            ConstantDisturbanceBound(Eigen::Vector2d(0.01, 0.01), 1),
+                            ConstantMetric(w), 0.5);
   const ModelBundle m = LoadModelBundle(dir);
   TubeConstants tube;
   tube.lambda = 0.5;

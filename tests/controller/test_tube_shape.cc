@@ -76,7 +76,8 @@ TEST(TubeProjections, BoundEveryTangentOfTheUnitBallAndAreAttained) {
     const Eigen::MatrixXd root = SymmetricRoot(metric.W(x)), kr = gain.K(x) * root;
     for (int k = 0; k < 5; ++k) att_state[k] = std::max(att_state[k], root.row(k).norm());
     for (int i = 0; i < 2; ++i) att_input[i] = std::max(att_input[i], kr.row(i).norm());
-    att_pos = std::max(att_pos, Eigen::JacobiSVD<Eigen::MatrixXd>(root.topRows(2)).singularValues()[0]);
+    att_pos =
+        std::max(att_pos, Eigen::JacobiSVD<Eigen::MatrixXd>(root.topRows(2)).singularValues()[0]);
     att_fb = std::max(att_fb, Eigen::JacobiSVD<Eigen::MatrixXd>(kr).singularValues()[0]);
   }
   const double tol = 1e-12;
@@ -106,7 +107,8 @@ TEST(TubeProjections, ConstantMetricAnyPositionIndices) {
   const Eigen::MatrixXd w = metric.W(Eigen::VectorXd::Zero(4));
   Eigen::Matrix2d c;
   c << w(0, 0), w(0, 2), w(2, 0), w(2, 2);
-  EXPECT_NEAR(p.position, std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c).eigenvalues()[1]), 1e-14);
+  EXPECT_NEAR(p.position,
+              std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(c).eigenvalues()[1]), 1e-14);
   EXPECT_NEAR(p.input[0], std::sqrt((gain.k_body() * w * gain.k_body().transpose())(0, 0)), 1e-14);
 }
 
@@ -116,9 +118,9 @@ TEST(TubeProjections, RefusesWhatItCannotBoundExactly) {
   const LinearFeedbackGain gain(RandomMatrix(2, 5, rng), planar);
   EXPECT_THROW(ExactTubeProjections(planar, gain, {0, 3}), InputError);  // not the plane
   EXPECT_THROW(ExactTubeProjections(planar, gain, {0, 7}), InputError);
-  const CholeskyNetworkMetric net(RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
-                                  {0, 1, 2}, 5, 0.1);
+  const CholeskyNetworkMetric net(
+      RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+      RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng), {0, 1, 2}, 5, 0.1);
   EXPECT_THROW(LinearFeedbackGain(RandomMatrix(2, 5, rng), net), InputError);
   EXPECT_THROW(LinearFeedbackGain(RandomMatrix(2, 4, rng), planar), InputError);
 }
@@ -175,8 +177,8 @@ TEST(LinearGainFeedback, ControllerUsesTheGainAndChecksItsSize) {
 // Under a constant metric the vertex supremum is exact for a fixed w, so the sampled terms come
 // within a few percent of the bound only if w's rise over the box is in it.
 void ExpectTermBoundsSamples(const Metric& metric, Rng& rng, double* tightness) {
-  const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  5, 2, {0, 1});
+  const NetworkDisturbanceBound w(
+      RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2, {0, 1});
   const double phi = 0.01;
   *tightness = 0.0;
   for (int trial = 0; trial < 20; ++trial) {
@@ -209,8 +211,8 @@ TEST(DisturbanceTermOverBox, BoundsSampledTermsOverTheBox) {
   EXPECT_GT(tight, 0.75);  // near the samples (interval propagation over a small net, and sampling)
   // w at the box's centre is not a bound: some sample exceeds the term built from it.
   const ConstantMetric metric(RandomSpd(5, rng));
-  const NetworkDisturbanceBound w(RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  5, 2, {0, 1});
+  const NetworkDisturbanceBound w(
+      RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2, {0, 1});
   const Eigen::VectorXd c = Eigen::VectorXd::Zero(5), r = Eigen::VectorXd::Ones(5);
   const Eigen::Vector2d u = Eigen::Vector2d::Zero();
   const double over_box = DisturbanceTermOverBox(metric, w, c - r, c + r, u, u, 0.0);
@@ -236,7 +238,8 @@ TEST(TubeStepOverSet, ConstantTermIsTheClosedForm) {
   const Eigen::VectorXd xa = RandomState(5, rng), xb = xa, bow = Eigen::VectorXd::Zero(5);
   const double b = TubeDisturbanceTerm(metric, w, xa, Eigen::Vector2d::Zero(), c.phi);
   for (double eta0 : {0.0, 0.01, 1.0}) {
-    const TubeStepResult r = TubeStepOverSet(metric, w, c, xa, xb, bow, Eigen::Vector2d::Zero(), eta0, 0.1);
+    const TubeStepResult r =
+        TubeStepOverSet(metric, w, c, xa, xb, bow, Eigen::Vector2d::Zero(), eta0, 0.1);
     EXPECT_NEAR(r.eta_end, TubeClosedForm(eta0, b, 0.1, c), 1e-15 + 1e-13 * eta0);
     EXPECT_GE(r.radius, std::max(eta0, r.eta_end));
     EXPECT_EQ(r.term, b);
@@ -250,8 +253,8 @@ struct GrowingWCase {
   Rng rng;
   const PlanarRotationMetric metric{RandomSpd(5, rng), 0, 1, 2};
   const LinearFeedbackGain gain{RandomMatrix(2, 5, rng), metric};
-  const NetworkDisturbanceBound w{RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  5, 2, {0, 1}};
+  const NetworkDisturbanceBound w{
+      RandomMlp({2, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2, {0, 1}};
   const TubeConstants c = ShapedConstants(metric, gain, 0.3);
 };
 

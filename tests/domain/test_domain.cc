@@ -80,7 +80,8 @@ TEST(Region, SamplesCoverEveryBallAndStayInside) {
 
 TEST(Domain, PercentileRadiusMatchesBruteForce) {
   Rng rng(4);
-  const Eigen::MatrixXd train = RandomPoints(300, 3, 0, 1, rng), val = RandomPoints(101, 3, 0, 1, rng);
+  const Eigen::MatrixXd train = RandomPoints(300, 3, 0, 1, rng),
+                        val = RandomPoints(101, 3, 0, 1, rng);
   std::vector<double> d;
   for (int i = 0; i < val.rows(); ++i) d.push_back(BruteNearest(train, val.row(i).transpose()));
   std::sort(d.begin(), d.end());
@@ -99,8 +100,9 @@ TEST(Domain, JsonRoundTrip) {
   EXPECT_TRUE(box.is_box());
   EXPECT_EQ(box.upper(), Eigen::Vector2d(1, 2));
   EXPECT_THROW(Region::FromJson({{"kind", "sphere"}}, "test"), InputError);
-  const TrustedDomain d{Region::MakeBox(Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 1)),
-                        Region::MakeBox(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))};
+  const TrustedDomain d{
+      Region::MakeBox(Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 1)),
+      Region::MakeBox(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))};
   EXPECT_TRUE(d.Contains(Eigen::Vector2d(0.5, 0.5), Eigen::VectorXd::Zero(1)));
   EXPECT_FALSE(d.Contains(Eigen::Vector2d(0.5, 0.5), Eigen::VectorXd::Constant(1, 2)));
 }

@@ -52,8 +52,8 @@ TEST(EvtCli, JsonContract) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   for (const char* key : {"n_maxima", "mu", "sigma", "xi", "loglik", "se", "upper_endpoint",
-                          "upper_bound", "confidence", "bound_method", "ks_statistic",
-                          "ks_pvalue", "gating_pvalue", "status", "fit_seconds"}) {
+                          "upper_bound", "confidence", "bound_method", "ks_statistic", "ks_pvalue",
+                          "gating_pvalue", "status", "fit_seconds"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   for (const char* key : {"mu", "sigma", "xi"}) EXPECT_TRUE(j["se"].contains(key)) << key;
@@ -74,7 +74,8 @@ TEST(EvtCli, BlockSizeColumnAndStdin) {
     csv += std::to_string(rng.Uniform01()) + "," + std::to_string(i) + "\n";
   }
   const std::string f = WriteFile("d.csv", csv);
-  Result r = RunSafed("evt fit " + f + " --column a --block-size 20 --confidence 0.95 --json "
+  Result r = RunSafed("evt fit " + f +
+                      " --column a --block-size 20 --confidence 0.95 --json "
                       "--gof-bootstrap 39");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   nlohmann::json j = nlohmann::json::parse(r.out);
@@ -103,7 +104,7 @@ TEST(EvtCli, HeavyTailIsUnbounded) {
 
 TEST(EvtCli, BadInputIsExit2NamingFileAndLine) {
   const std::string good = UniformMaxima(30, 10, 5);
-  ExpectInputError("evt fit " + WriteFile("e.txt", "") , "no values");
+  ExpectInputError("evt fit " + WriteFile("e.txt", ""), "no values");
   ExpectInputError("evt fit " + WriteFile("c.txt", "# only a comment\n\n"), "no values");
   ExpectInputError("evt fit " + WriteFile("n.txt", good + "0.5\nabc\n"), "n.txt:");
   ExpectInputError("evt fit " + WriteFile("nan.txt", "0.1\nnan\n"), "nan.txt:2");

@@ -18,9 +18,9 @@
 #include "datasets/true_system.h"
 #include "experiment/experiment.h"
 #include "models/bundle.h"
-#include "tests/system_test_util.h"
 #include "models/gain.h"
 #include "tests/planner/synthetic_models.h"
+#include "tests/system_test_util.h"
 #include "tests/verify/verify_test_util.h"
 
 namespace safed::testing {
@@ -32,7 +32,9 @@ class PlanarTrueSystem final : public TrueSystem {
   int input_dim() const override { return 2; }
   std::vector<std::string> state_names() const override { return {"px", "py", "vx", "vy"}; }
   std::vector<std::string> input_names() const override { return {"ax", "ay"}; }
-  Box data_domain() const override { return {Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1)}; }
+  Box data_domain() const override {
+    return {Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1)};
+  }
   Box input_set() const override { return {Eigen::Vector2d(-2, -2), Eigen::Vector2d(2, 2)}; }
   Eigen::VectorXd Nominal(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const override {
     return Eigen::Vector4d(x[2], x[3], u[0], u[1]);
@@ -52,11 +54,12 @@ inline std::string WriteCertifiablePlanarBundle(const std::string& dir, double l
   b(2, 0) = b(3, 1) = 1.0;
   const PlanarTrueSystem truth;
   const Box xs = truth.data_domain(), us = truth.input_set();
-  const nlohmann::json domain = {{"x", BoxJson(xs.lower, xs.upper)}, {"u", BoxJson(us.lower, us.upper)}};
+  const nlohmann::json domain = {{"x", BoxJson(xs.lower, xs.upper)},
+                                 {"u", BoxJson(us.lower, us.upper)}};
   safed::WriteModelBundle(dir, truth.description(), LinearDynamics(a, b, Eigen::VectorXd::Zero(4)),
-                   ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2),
-                   ConstantMetric(DoubleIntegratorDualMetric(2)), lambda, {{"trained_by", "tests/experiment (exact model)"}},
-                   DType::kF64, domain);
+                          ConstantDisturbanceBound(Eigen::Vector4d(0.01, 0.01, 0.02, 0.02), 2),
+                          ConstantMetric(DoubleIntegratorDualMetric(2)), lambda,
+                          {{"trained_by", "tests/experiment (exact model)"}}, DType::kF64, domain);
   return dir;
 }
 
@@ -64,14 +67,16 @@ inline std::string WritePlanarExperimentScenario(const std::string& path) {
   std::string text = PlanarScenarioText();
   const std::string from = "\"input_set\": {\"lower\": [-1, -1], \"upper\": [1, 1]}";
   const auto at = text.find(from);
-  if (at != std::string::npos) text.replace(at, from.size(), "\"input_set\": {\"lower\": [-2, -2], \"upper\": [2, 2]}");
+  if (at != std::string::npos)
+    text.replace(at, from.size(), "\"input_set\": {\"lower\": [-2, -2], \"upper\": [2, 2]}");
   WriteFileAtomic(path, text);
   return path;
 }
 
 // A reduced experiment: `plans` plans per planner, `runs` executions each, certification with
 // fewer bootstrap refits and Lipschitz pairs than the defaults (the verdict is the same here).
-inline experiment::ExperimentOptions ReducedExperimentOptions(int plans, int runs, std::int64_t rows) {
+inline experiment::ExperimentOptions ReducedExperimentOptions(int plans, int runs,
+                                                              std::int64_t rows) {
   experiment::ExperimentOptions o;
   o.seed = 7;
   o.validation_rows = rows;

@@ -76,12 +76,14 @@ TEST(Experiment, CertifiedPlanarEndToEndKeepsTheGuarantee) {
   for (const char* name : {"safed", "unsafe", "naive"}) {
     SCOPED_TRACE(name);
     const json& p = r["planners"][name];
-    for (const char* k : {"plans_requested", "plans_found", "executions", "tube_violations", "collisions", "domain_exits"}) {
+    for (const char* k : {"plans_requested", "plans_found", "executions", "tube_violations",
+                          "collisions", "domain_exits"}) {
       ASSERT_TRUE(p.contains(k)) << k;
       EXPECT_TRUE(p[k].is_number_integer()) << k << ": " << p[k];
     }
     EXPECT_EQ(p["plans_requested"], 3);
-    for (const char* k : {"tracking_error", "goal_error", "plan_time_s"}) ASSERT_TRUE(p[k].is_object()) << k;
+    for (const char* k : {"tracking_error", "goal_error", "plan_time_s"})
+      ASSERT_TRUE(p[k].is_object()) << k;
     EXPECT_TRUE(p["found_within_budget_fraction"].is_number());
     EXPECT_TRUE(p["plan_check"]["passed"].is_number_integer());
     EXPECT_TRUE(p["plan_check"]["checked"].is_number_integer());
@@ -142,7 +144,8 @@ TEST(Experiment, CertifiedPlanarEndToEndKeepsTheGuarantee) {
   EXPECT_NE(html.find("<svg"), std::string::npos);
   EXPECT_NE(html.find("id=\"results\""), std::string::npos);
   EXPECT_NE(html.find("certification_report.html"), std::string::npos);
-  for (const char* forbidden : {"<script", "<link", "<img", "<iframe", "@import", "url(http", "url('", "url(\"", "https://"}) {
+  for (const char* forbidden : {"<script", "<link", "<img", "<iframe", "@import", "url(http",
+                                "url('", "url(\"", "https://"}) {
     EXPECT_EQ(html.find(forbidden), std::string::npos) << forbidden;
   }
   std::string::size_type at = 0;
@@ -191,7 +194,8 @@ TEST(Experiment, BoundedGainPlanarEndToEndKeepsTheGuarantee) {
     if (entry["status"] != "solved") continue;
     const planner::Plan plan = planner::ReadPlan(c.out + "/" + entry["file"].get<std::string>());
     ASSERT_TRUE(plan.tube.has_value() && plan.tube->projections.has_value());
-    EXPECT_NEAR(entry["position_tube_m"]["final"].get<double>(), plan.eta.back() * p.position, 1e-12);
+    EXPECT_NEAR(entry["position_tube_m"]["final"].get<double>(), plan.eta.back() * p.position,
+                1e-12);
     for (const json& g : entry["goal_errors"]) {
       EXPECT_LE(g.get<double>(), plan.goal.mu + plan.eta.back() * p.position);
     }
@@ -221,13 +225,17 @@ TEST(Experiment, RefusedCertificationRunsOnlyTheNaiveBaseline) {
   EXPECT_EQ(r["certified"], false);
   EXPECT_FALSE(r["certification"]["reasons"].empty());
   bool c1_reason = false;  // the exact bound exists (+1) but is not < 0
-  for (const json& reason : r["certification"]["reasons"]) c1_reason |= reason.get<std::string>().rfind("C1bar", 0) == 0;
+  for (const json& reason : r["certification"]["reasons"])
+    c1_reason |= reason.get<std::string>().rfind("C1bar", 0) == 0;
   EXPECT_TRUE(c1_reason) << r["certification"]["reasons"];
   EXPECT_GT(r["constants"]["C1bar"]["value"].get<double>(), 0.0);
   EXPECT_FALSE(fs::exists(c.out + "/certificate.json"));  // never a certificate for a refusal
   for (const char* name : {"safed", "unsafe"}) {
     EXPECT_EQ(r["planners"][name]["plans_found"], 0) << name;
-    EXPECT_EQ(r["planners"][name]["reason"].get<std::string>().rfind("refused: certification refused", 0), 0u) << name;
+    EXPECT_EQ(
+        r["planners"][name]["reason"].get<std::string>().rfind("refused: certification refused", 0),
+        0u)
+        << name;
     EXPECT_TRUE(r["planners"][name]["tube_violations"].is_null()) << name;  // nothing checked
   }
   // No SAFED execution: the invariants are vacuous, all_hold is null (not true).
@@ -242,8 +250,8 @@ TEST(Experiment, RefusedCertificationRunsOnlyTheNaiveBaseline) {
 
 TEST(Experiment, InvalidOptionsAndInputsNameTheValue) {
   const Case c = MakeCase();
-  auto expect_error = [&](const experiment::ExperimentInputs& in, const experiment::ExperimentOptions& o,
-                          const std::string& fragment) {
+  auto expect_error = [&](const experiment::ExperimentInputs& in,
+                          const experiment::ExperimentOptions& o, const std::string& fragment) {
     try {
       experiment::RunExperiment(in, o);
       ADD_FAILURE() << "no error; expected " << fragment;
@@ -289,7 +297,8 @@ TEST(Experiment, PaperDefaults) {
   EXPECT_EQ(o.certify.phi_num_batches, 250);
   EXPECT_THROW(experiment::CertificationDefaults("mars", &o), InputError);
   EXPECT_TRUE(experiment::PaperResults("toy1d").is_null());
-  EXPECT_DOUBLE_EQ(experiment::PaperResults("jackal")["safed"]["tracking_error"]["mean"].get<double>(), 0.193);
+  EXPECT_DOUBLE_EQ(
+      experiment::PaperResults("jackal")["safed"]["tracking_error"]["mean"].get<double>(), 0.193);
   EXPECT_THROW(experiment::PaperBudgets("mars", &o), InputError);
 }
 

@@ -24,15 +24,22 @@ std::string Dir(const std::string& name) {
 
 TEST(ExperimentCli, BadInputExits2WithALocatedMessage) {
   const std::string d = Dir("bad");
-  ExpectCliError("experiment --system mars --out " + d + "/o", 2, "system 'mars' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
-  ExpectCliError("experiment --system jackal --plans 0 --out " + d + "/o", 2, "--plans must be >= 1, got 0: --plans");
-  ExpectCliError("experiment --system jackal --runs 0 --out " + d + "/o", 2, "--runs must be >= 1, got 0: --runs");
-  ExpectCliError("experiment --system jackal --validation-rows 0 --out " + d + "/o", 2, "--validation-rows must be >= 1");
+  ExpectCliError(
+      "experiment --system mars --out " + d + "/o", 2,
+      "system 'mars' has none (simulators: toy1d, quad10d, crazyflie, jackal): --system");
+  ExpectCliError("experiment --system jackal --plans 0 --out " + d + "/o", 2,
+                 "--plans must be >= 1, got 0: --plans");
+  ExpectCliError("experiment --system jackal --runs 0 --out " + d + "/o", 2,
+                 "--runs must be >= 1, got 0: --runs");
+  ExpectCliError("experiment --system jackal --validation-rows 0 --out " + d + "/o", 2,
+                 "--validation-rows must be >= 1");
   WriteFileAtomic(d + "/file", "x");
   ExpectCliError("experiment --system jackal --model " + d + "/none --out " + d + "/file/o", 2,
                  "cannot create the output folder");
-  ExpectCliError("experiment --system toy1d --out " + d + "/file/o", 2, "cannot create the output folder");
-  ExpectCliError("experiment --system jackal --model " + d + "/none --out " + d + "/o", 2, d + "/none");
+  ExpectCliError("experiment --system toy1d --out " + d + "/file/o", 2,
+                 "cannot create the output folder");
+  ExpectCliError("experiment --system jackal --model " + d + "/none --out " + d + "/o", 2,
+                 d + "/none");
   ExpectCliError("experiment --out " + d + "/o", 2, "--system is required");
 }
 
@@ -54,7 +61,8 @@ TEST(ExperimentCli, ShippedCrazyflieCertifiesPlansAndExecutesSafely) {
   EXPECT_GE(safed["found_within_budget_fraction"].get<double>(), 0.9);
   EXPECT_EQ(safed["plan_check"]["passed"], safed["plans_found"]);
   EXPECT_GT(safed["executions"].get<int>(), 0);
-  for (const char* k : {"tube_violations", "collisions", "domain_exits"}) EXPECT_EQ(safed[k], 0) << k;
+  for (const char* k : {"tube_violations", "collisions", "domain_exits"})
+    EXPECT_EQ(safed[k], 0) << k;
   EXPECT_EQ(safed["event_steps"]["domain_u_exits"], 0);
   EXPECT_GT(j["planners"]["naive"]["tracking_error"]["mean"].get<double>(),
             safed["tracking_error"]["mean"].get<double>());
@@ -63,7 +71,8 @@ TEST(ExperimentCli, ShippedCrazyflieCertifiesPlansAndExecutesSafely) {
 
 TEST(ExperimentCli, Toy1dReproducesFigureOne) {
   const std::string d = Dir("toy1d");
-  const testing::CliResult r = testing::RunSafed("experiment --system toy1d --seed 3 --quiet --out " + d + "/o");
+  const testing::CliResult r =
+      testing::RunSafed("experiment --system toy1d --seed 3 --quiet --out " + d + "/o");
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   const nlohmann::json j = nlohmann::json::parse(ReadFileBytes(d + "/o/results.json"));
   EXPECT_EQ(j["system"], "toy1d");

@@ -53,8 +53,9 @@ Findings Inspect(const Image& img) {
 }
 
 std::ostream& operator<<(std::ostream& os, const Findings& f) {
-  return os << "ink " << f.ink_fraction << ", dark top " << f.dark_top << ", obstacle brown " << f.grey << ", blue " << f.blue
-            << ", orange " << f.orange << ", map bands " << f.map_bands;
+  return os << "ink " << f.ink_fraction << ", dark top " << f.dark_top << ", obstacle brown "
+            << f.grey << ", blue " << f.blue << ", orange " << f.orange << ", map bands "
+            << f.map_bands;
 }
 
 bool Title(const Findings& f) { return f.dark_top > 500; }
@@ -107,7 +108,8 @@ TEST_F(ExperimentRender, ReportShowsMapsPlansAndExecutions) {
   json figures = json::parse(ReadFileBytes(root + "/out/figures.json"));
   for (auto& p : figures["planners"]) p["plans"] = json::array();
   Image bare;
-  ASSERT_NO_FATAL_FAILURE(Shot("no_figures", reports::RenderExperimentReport(s.results, figures), &bare));
+  ASSERT_NO_FATAL_FAILURE(
+      Shot("no_figures", reports::RenderExperimentReport(s.results, figures), &bare));
   const Findings g = Inspect(bare);
   std::cout << g << "\n";
   EXPECT_TRUE(Title(g)) << g;

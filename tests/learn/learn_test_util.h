@@ -9,7 +9,8 @@
 
 namespace safed::testing {
 
-// The smooth-floor jackal's true nominal dynamics (datasets/systems.h, smooth floor), as a Dynamics.
+// The smooth-floor jackal's true nominal dynamics (datasets/systems.h, smooth floor), as a
+// Dynamics.
 class TrueJackalNominal final : public Dynamics {
  public:
   std::string kind() const override { return "true_jackal"; }
@@ -39,6 +40,5 @@ class TrueJackalNominal final : public Dynamics {
  private:
   static constexpr double kK = 0.97, kKw = 0.93;
 };
-
 
 }  // namespace safed::testing

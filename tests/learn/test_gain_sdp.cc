@@ -12,9 +12,9 @@
 #include "common/error.h"
 #include "common/rng.h"
 #include "learn/learn.h"
-#include "tests/learn/learn_test_util.h"
 #include "models/gain.h"
 #include "models/planar_metric.h"
+#include "tests/learn/learn_test_util.h"
 
 namespace safed::learn {
 namespace {

@@ -7,9 +7,9 @@
 #include <filesystem>
 
 #include "common/error.h"
-#include "controller/flat_tube.h"
 #include "common/file_io.h"
 #include "common/rng.h"
+#include "controller/flat_tube.h"
 #include "datasets/dataset.h"
 #include "datasets/generate.h"
 #include "datasets/systems.h"
@@ -237,7 +237,8 @@ TrainRequest Request(const std::string& system, const std::string& data, const s
 }
 
 // RunTraining(req) must throw an InputError containing every fragment and leave no bundle.
-void ExpectRefusedWithoutBundle(const TrainRequest& req, const std::vector<std::string>& fragments) {
+void ExpectRefusedWithoutBundle(const TrainRequest& req,
+                                const std::vector<std::string>& fragments) {
   try {
     RunTraining(req);
     ADD_FAILURE() << "expected an InputError";
@@ -253,8 +254,9 @@ TEST(EndToEnd, TinyCrazyflieBundleLoadsAndHolds) {
   const std::string train = Tmp("train.csv"), val = Tmp("val.csv"), cfg = Tmp("cfg.json"),
                     out = Tmp("bundle");
   // The paper's design (a linear model, a constant CCM, the network w) at its data sizes
-  // (5,700 training, 10,800 validation rows); only the bisection tolerance and the number of domain centres are reduced. (With
-  // 2,000 rows and a smaller w, held-out coverage measured 98.5 %: below the 99 % target.)
+  // (5,700 training, 10,800 validation rows); only the bisection tolerance and the number of domain
+  // centres are reduced. (With 2,000 rows and a smaller w, held-out coverage measured 98.5 %: below
+  // the 99 % target.)
   Generate("crazyflie", 5700, 11, JackalTerrain::kMixed, train);
   Generate("crazyflie", 10800, 12, JackalTerrain::kMixed, val);
   WriteFileAtomic(cfg, R"({"dynamics": "linear", "metric": "constant", "w_kind": "network",
@@ -309,10 +311,11 @@ TEST(EndToEnd, CrazyflieThrustVectorBundle) {
   EXPECT_THROW(RunTraining(Request("crazyflie", train, cfg, Tmp("other"))), InputError);
   // The recipe follows the model's kind: a kind of another shape is refused, naming both.
   WriteFileAtomic(cfg, R"({"dynamics": "known_nominal"})");
-  ExpectRefusedWithoutBundle(Request("crazyflie", train, cfg, Tmp("other")),
-                        {"dynamics 'known_nominal' (the quadrotor's) has 10 states and 4 inputs; the "
-                         "system has 6 states and 3 inputs",
-                         "config: field 'dynamics'"});
+  ExpectRefusedWithoutBundle(
+      Request("crazyflie", train, cfg, Tmp("other")),
+      {"dynamics 'known_nominal' (the quadrotor's) has 10 states and 4 inputs; the "
+       "system has 6 states and 3 inputs",
+       "config: field 'dynamics'"});
   // A kind whose recipe reads sections the system's config has not: an InputError naming it.
   WriteFileAtomic(cfg, R"({"dynamics": "network_f_constant_g", "metric": "planar"})");
   ExpectRefusedWithoutBundle(Request("crazyflie", train, cfg, Tmp("other")),
@@ -367,17 +370,18 @@ TEST(EndToEnd, TinyJackalConstantWCoversItsRows) {
   Eigen::VectorXd largest = Eigen::VectorXd::Zero(5);
   for (Eigen::Index i = 0; i < w.size(); ++i) {
     const Eigen::VectorXd x = w.x.row(i).transpose(), u = w.u.row(i).transpose();
-    const Eigen::VectorXd e = (w.xdot.row(i).transpose() - b.dynamics->F(x) - b.dynamics->G(x) * u).cwiseAbs();
+    const Eigen::VectorXd e =
+        (w.xdot.row(i).transpose() - b.dynamics->F(x) - b.dynamics->G(x) * u).cwiseAbs();
     largest = largest.cwiseMax(e);
   }
-  const Eigen::VectorXd wb = b.disturbance->Evaluate(Eigen::VectorXd::Zero(5), Eigen::VectorXd::Zero(2));
+  const Eigen::VectorXd wb =
+      b.disturbance->Evaluate(Eigen::VectorXd::Zero(5), Eigen::VectorXd::Zero(2));
   for (int k = 0; k < 5; ++k) {
     EXPECT_NEAR(wb[k], std::max(1.02 * largest[k], 0.1), 1e-12) << "component " << k;
   }
   EXPECT_GT(wb[0], 0.1);  // the rough patch's rows set the planar components
   EXPECT_EQ(q["hinge_training"]["fraction_all_components"].get<double>(), 1.0);
 }
-
 
 TEST(PlanarCcm, ContractsOnFreshStatesOfTheTrueJackal) {
   // For the true model C1 has the eigenvalues of an LMI in P that is affine in (v, omega) and
@@ -404,7 +408,8 @@ TEST(PlanarCcm, ContractsOnFreshStatesOfTheTrueJackal) {
     ASSERT_LT(MaxEigenvalueC1(dyn, *r.metric, r.lambda, x, gp), -0.25 * o.sdp.margin)
         << x.transpose();
   }
-  const Eigen::VectorXd pe = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(r.metric->p()).eigenvalues();
+  const Eigen::VectorXd pe =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(r.metric->p()).eigenvalues();
   EXPECT_LE(pe[4] / pe[0], 1.01 * o.sdp.cond_max);
 }
 
@@ -472,7 +477,8 @@ TEST(EndToEnd, TinyQuad10dBundleHasAConstantCcmAndAConstantW) {
   EXPECT_DOUBLE_EQ(b.domain["x"]["lower"][8].get<double>(), -0.35);
   EXPECT_DOUBLE_EQ(b.domain["x"]["upper"][6].get<double>(), 1.25 * 9.81);
   // w: at least the floor; the hinge condition on held-out rows in D (the issue's 99 %).
-  const Eigen::VectorXd w = b.disturbance->Evaluate(Eigen::VectorXd::Zero(10), Eigen::VectorXd::Zero(4));
+  const Eigen::VectorXd w =
+      b.disturbance->Evaluate(Eigen::VectorXd::Zero(10), Eigen::VectorXd::Zero(4));
   EXPECT_GE(w.minCoeff(), 1e-3);
   EXPECT_GE(q["hinge_validation"]["fraction_all_components"].get<double>(), 0.99) << q.dump(2);
   // The CCM on fresh states of D_x, independently of the training's own check.

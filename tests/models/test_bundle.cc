@@ -9,16 +9,16 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "models/bundle.h"
-#include "tests/system_test_util.h"
 #include "models/planar_metric.h"
 #include "models/thrust_vector.h"
 #include "tests/models/model_test_util.h"
+#include "tests/system_test_util.h"
 
 namespace safed {
 namespace {
 
-using testing::RandomMlp;
 using testing::JackalG;
+using testing::RandomMlp;
 using testing::RandomVector;
 using testing::WriteJackalLike;
 
@@ -53,7 +53,8 @@ TEST(Bundle, JackalLikeRoundTrip) {
   EXPECT_EQ(b.file_sha256.size(), 5u);  // f, g, w, W_diag, W_offdiag
   // A second write of the loaded components gives identical files.
   const std::string dir2 = FreshDir("jackal2");
-  safed::WriteModelBundle(dir2, b.description, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
+  safed::WriteModelBundle(dir2, b.description, *b.dynamics, *b.disturbance, *b.metric, b.lambda,
+                          b.provenance);
   for (const auto& [name, digest] : b.file_sha256) {
     EXPECT_EQ(LoadModelBundle(dir2).file_sha256.at(name), digest) << name;
   }
@@ -82,9 +83,12 @@ TEST(Bundle, NetworkFAndGRoundTrip) {
   Rng rng(8);
   const std::string dir = FreshDir("fg");
   const NetworkDynamics dyn(RandomMlp({4, 8, 4}, {Activation::kTanh, Activation::kIdentity}, rng),
-                            RandomMlp({4, 8, 8}, {Activation::kTanh, Activation::kIdentity}, rng), 2);
-  const NetworkDisturbanceBound w(RandomMlp({6, 8, 4}, {Activation::kReLU, Activation::kSoftplus}, rng), 4, 2);
-  testing::WriteModelBundle(dir, "custom", dyn, w, ConstantMetric(Eigen::MatrixXd::Identity(4, 4)), 0.5);
+                            RandomMlp({4, 8, 8}, {Activation::kTanh, Activation::kIdentity}, rng),
+                            2);
+  const NetworkDisturbanceBound w(
+      RandomMlp({6, 8, 4}, {Activation::kReLU, Activation::kSoftplus}, rng), 4, 2);
+  testing::WriteModelBundle(dir, "custom", dyn, w, ConstantMetric(Eigen::MatrixXd::Identity(4, 4)),
+                            0.5);
   const ModelBundle b = LoadModelBundle(dir);
   EXPECT_EQ(b.dynamics->kind(), "network_f_network_g");
   EXPECT_FALSE(b.dynamics->g_is_constant());
@@ -96,9 +100,10 @@ TEST(Bundle, NetworkFAndGRoundTrip) {
 TEST(Bundle, KnownNominalNeedsNoFile) {
   Rng rng(3);
   const std::string dir = FreshDir("quad");
-  const NetworkDisturbanceBound w(RandomMlp({14, 8, 10}, {Activation::kReLU, Activation::kSoftplus}, rng), 10, 4);
+  const NetworkDisturbanceBound w(
+      RandomMlp({14, 8, 10}, {Activation::kReLU, Activation::kSoftplus}, rng), 10, 4);
   testing::WriteModelBundle(dir, "quad10d", Quad10dNominalDynamics(), w,
-                   ConstantMetric(Eigen::MatrixXd::Identity(10, 10)), 1.29);
+                            ConstantMetric(Eigen::MatrixXd::Identity(10, 10)), 1.29);
   const ModelBundle b = LoadModelBundle(dir);
   EXPECT_EQ(b.dynamics->kind(), "known_nominal");
   EXPECT_EQ(b.file_sha256.size(), 2u);  // w, metric
@@ -146,7 +151,8 @@ TEST(Bundle, InconsistentManifest) {
   std::string dir = FreshDir("dims");
   WriteJackalLike(dir, rng);
   EditManifest(dir, [](nlohmann::json& j) { j["nx"] = 6; });
-  ExpectRefused(dir, "the system description has 5 states and 2 inputs, the bundle declares nx = 6");
+  ExpectRefused(dir,
+                "the system description has 5 states and 2 inputs, the bundle declares nx = 6");
   // With the description grown too, the stored tensors disagree.
   EditManifest(dir, [](nlohmann::json& j) {
     j["system"]["states"].push_back({{"name", "extra"}, {"unit", "1"}});
@@ -222,7 +228,8 @@ TEST(Bundle, DisturbanceInputsRoundTrip) {
   EXPECT_EQ(w->net().input_dim(), 4);
   // Loading, writing and loading again: identical files and identical Evaluate bits.
   const std::string dir2 = FreshDir("w_inputs2");
-  safed::WriteModelBundle(dir2, b.description, *b.dynamics, *b.disturbance, *b.metric, b.lambda, b.provenance);
+  safed::WriteModelBundle(dir2, b.description, *b.dynamics, *b.disturbance, *b.metric, b.lambda,
+                          b.provenance);
   EXPECT_EQ(ReadFileBytes(dir + "/model.json"), ReadFileBytes(dir2 + "/model.json"));
   const ModelBundle b2 = LoadModelBundle(dir2);
   for (int k = 0; k < 20; ++k) {
@@ -234,15 +241,16 @@ TEST(Bundle, DisturbanceInputsRoundTrip) {
   // A bound on all of [x; u] writes no "inputs" (existing bundles keep their bytes).
   const std::string dir3 = FreshDir("w_all_inputs");
   WriteJackalLike(dir3, rng);
-  EXPECT_FALSE(nlohmann::json::parse(ReadFileBytes(dir3 + "/model.json"))["disturbance"].contains(
-      "inputs"));
+  EXPECT_FALSE(
+      nlohmann::json::parse(ReadFileBytes(dir3 + "/model.json"))["disturbance"].contains("inputs"));
   EXPECT_EQ(LoadModelBundle(dir3).disturbance->input_indices().size(), 7u);
 }
 
 TEST(Bundle, BadDisturbanceInputsAreRefused) {
   Rng rng(10);
-  const std::string rule = "disturbance inputs must be a non-empty array of strictly increasing "
-                           "integers in [0, nx + nu = 7)";
+  const std::string rule =
+      "disturbance inputs must be a non-empty array of strictly increasing "
+      "integers in [0, nx + nu = 7)";
   const std::vector<std::pair<nlohmann::json, std::string>> cases = {
       {"all", rule + ", got \"all\""},
       {nlohmann::json::array(), rule + ", got []"},
@@ -262,8 +270,9 @@ TEST(Bundle, BadDisturbanceInputsAreRefused) {
   const std::string dir = FreshDir("constant_w_inputs");
   const LinearDynamics dyn(Eigen::MatrixXd::Identity(3, 3), Eigen::MatrixXd::Ones(3, 1),
                            Eigen::VectorXd::Zero(3));
-  testing::WriteModelBundle(dir, "toy", dyn, ConstantDisturbanceBound(Eigen::Vector3d(0.1, 0.2, 0.3), 1),
-                   ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0);
+  testing::WriteModelBundle(dir, "toy", dyn,
+                            ConstantDisturbanceBound(Eigen::Vector3d(0.1, 0.2, 0.3), 1),
+                            ConstantMetric(Eigen::MatrixXd::Identity(3, 3)), 1.0);
   ASSERT_NO_THROW(LoadModelBundle(dir));
   EditManifest(dir, [](nlohmann::json& j) { j["disturbance"]["inputs"] = {0}; });
   ExpectRefused(dir, "disturbance inputs are for kind 'network' only, the kind is 'constant'");
@@ -297,9 +306,11 @@ TEST(Bundle, LinearGainControllerRoundTrips) {
       RandomMlp({5, 16, 5}, {Activation::kReLU, Activation::kIdentity}, rng), JackalG());
   const ConstantDisturbanceBound w((Eigen::VectorXd(5) << 0.01, 0.01, 0.02, 0, 0).finished(), 2);
   const PlanarRotationMetric metric(Eigen::MatrixXd::Identity(5, 5) * 2.0, 0, 1, 2);
-  const Eigen::MatrixXd k = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd k =
+      Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); });
   const LinearFeedbackGain gain(k, metric);
-  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr, {&gain, nullptr, {0, 1}});
+  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.2, {}, DType::kF64, nullptr,
+                            {&gain, nullptr, {0, 1}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_TRUE(b.gain);
   EXPECT_EQ(b.gain->k_body(), k);
@@ -322,10 +333,12 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   p(0, 3) = p(3, 0) = 0.3;
   const FlatMetric metric(p, *dyn.flat_outputs());
   Eigen::MatrixXd k = Eigen::MatrixXd::Zero(4, 10);
-  for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -1, k(axis, 3 + axis) = -3, k(axis, 6 + axis) = -3;
+  for (int axis = 0; axis < 3; ++axis)
+    k(axis, axis) = -1, k(axis, 3 + axis) = -3, k(axis, 6 + axis) = -3;
   k(3, 9) = -2;
   const FlatFeedbackGain gain(k, *dyn.flat_outputs(), {0.01, Eigen::Vector4d(1, 0.5, 0.5, 0.5)});
-  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_TRUE(b.flat_gain && b.flat_metric);
   EXPECT_EQ(b.flat_gain->k(), k);
@@ -337,10 +350,12 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   EXPECT_EQ(b.flat_gain->sampling().nominal_input_abs, Eigen::Vector4d(1, 0.5, 0.5, 0.5));
   EditManifest(dir, [](nlohmann::json& j) { j["controller"].erase("control_period_s"); });
   ExpectRefused(dir, "control_period_s");
-  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   EditManifest(dir, [](nlohmann::json& j) { j["controller"]["nominal_input_abs"] = {1, 2}; });
   ExpectRefused(dir, "nominal_input_abs");
-  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
 
   EditManifest(dir, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 11}; });
   ExpectRefused(dir, "controller.position_indices");
@@ -348,7 +363,8 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   // The flat gain on a constant metric, and a flat metric on dynamics without flat outputs.
   const std::string other = FreshDir("flat2");
   const ConstantMetric constant(Eigen::MatrixXd::Identity(10, 10));
-  testing::WriteModelBundle(other, "quad10d", dyn, w, constant, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(other, "quad10d", dyn, w, constant, 0.1, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   ExpectRefused(other, "a flat_gain controller needs a flat metric");
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(10, 4);
   g.bottomRows(4).setIdentity();
@@ -356,9 +372,12 @@ TEST(Bundle, FlatGainControllerRoundTrips) {
   testing::WriteModelBundle(other, "quad10d", linear, w, metric, 0.1, {}, DType::kF64, nullptr, {});
   ExpectRefused(other, "a flat metric needs dynamics with flat outputs");
   // The controller's position states are the description's.
-  testing::WriteModelBundle(other, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(other, "quad10d", dyn, w, metric, 0.1, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   EditManifest(other, [](nlohmann::json& j) { j["controller"]["position_indices"] = {0, 1}; });
-  ExpectRefused(other, "the controller's position_indices [0,1] differ from the system description's [0,1,2]");
+  ExpectRefused(
+      other,
+      "the controller's position_indices [0,1] differ from the system description's [0,1,2]");
 }
 
 // The thrust-vector model (not control-affine) round trips with its flat-gain controller,
@@ -373,7 +392,8 @@ TEST(Bundle, ThrustVectorRoundTripsAndNeedsTheFlatGain) {
   Eigen::MatrixXd k = Eigen::MatrixXd::Zero(3, 6);
   for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -4, k(axis, 3 + axis) = -4;
   const FlatFeedbackGain gain(k, *dyn.flat_outputs(), {0.01, Eigen::Vector3d(0.3, 0.3, 2.5)});
-  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   const ModelBundle b = LoadModelBundle(dir);
   ASSERT_EQ(b.dynamics->kind(), "thrust_vector");
   const auto& back = dynamic_cast<const ThrustVectorDynamics&>(*b.dynamics);
@@ -383,10 +403,12 @@ TEST(Bundle, ThrustVectorRoundTripsAndNeedsTheFlatGain) {
   EXPECT_EQ(b.flat_gain->k(), k);
   EditManifest(dir, [](nlohmann::json& j) { j["controller"] = {{"kind", "min_norm"}}; });
   ExpectRefused(dir, "are not control-affine: their controller must be flat_gain, not min_norm");
-  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   EditManifest(dir, [](nlohmann::json& j) { j["dynamics"].erase("gravity_mps2"); });
   ExpectRefused(dir, "missing field 'gravity_mps2'");
-  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr, {nullptr, &gain, {0, 1, 2}});
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 0.3, {}, DType::kF64, nullptr,
+                            {nullptr, &gain, {0, 1, 2}});
   EditManifest(dir, [](nlohmann::json& j) { j["dynamics"]["gravity_mps2"] = -1; });
   ExpectRefused(dir, "gravity must be finite and > 0, got -1");
 }

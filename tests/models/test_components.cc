@@ -21,8 +21,10 @@ constexpr double kFdTol = 1e-6;
 
 CholeskyNetworkMetric JackalLikeMetric(Rng& rng, double w_lb = 0.1) {
   // Jackal: W from (px, py, theta) = states 0..2, n = 5.
-  Mlp diag = RandomMlp({3, 16, 16, 5}, {Activation::kTanh, Activation::kReLU, Activation::kSoftplus}, rng);
-  Mlp off = RandomMlp({3, 16, 16, 10}, {Activation::kTanh, Activation::kReLU, Activation::kIdentity}, rng);
+  Mlp diag =
+      RandomMlp({3, 16, 16, 5}, {Activation::kTanh, Activation::kReLU, Activation::kSoftplus}, rng);
+  Mlp off = RandomMlp({3, 16, 16, 10},
+                      {Activation::kTanh, Activation::kReLU, Activation::kIdentity}, rng);
   return CholeskyNetworkMetric(std::move(diag), std::move(off), {0, 1, 2}, 5, w_lb);
 }
 
@@ -72,7 +74,8 @@ TEST(NetworkDynamics, JacobianAndReshape) {
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
   g.bottomRows(2).setIdentity();
   const NetworkConstantGDynamics dyn(
-      RandomMlp({5, 32, 32, 5}, {Activation::kReLU, Activation::kReLU, Activation::kIdentity}, rng), g);
+      RandomMlp({5, 32, 32, 5}, {Activation::kReLU, Activation::kReLU, Activation::kIdentity}, rng),
+      g);
   const Eigen::VectorXd x = RandomVector(5, -1, 1, rng);
   EXPECT_TRUE(JacobiansAgree(
       dyn.DfDx(x), NumericJacobian([&](const Eigen::VectorXd& p) { return dyn.F(p); }, x), kFdTol));
@@ -86,7 +89,8 @@ TEST(NetworkDynamics, JacobianAndReshape) {
   const Eigen::MatrixXd gx = fg.G(x3);
   EXPECT_EQ(gx(0, 1), flat[1]);  // row-major, as PyTorch's .view(n, m)
   EXPECT_EQ(gx(2, 0), flat[4]);
-  EXPECT_THROW(NetworkDynamics(RandomMlp({3, 3}, {Activation::kIdentity}, rng), gnet, 3), InputError);
+  EXPECT_THROW(NetworkDynamics(RandomMlp({3, 3}, {Activation::kIdentity}, rng), gnet, 3),
+               InputError);
 }
 
 TEST(LinearDynamics, EvaluatesAndValidates) {
@@ -133,8 +137,10 @@ TEST(CholeskyMetric, BatchMatchesPointwiseAndFiniteDifferences) {
   // also for a column range (`first`). Tanh, ReLU and softplus layers as in JackalLikeMetric.
   Rng rng(14);
   const CholeskyNetworkMetric metric = JackalLikeMetric(rng);
-  const Eigen::MatrixXd x = Eigen::MatrixXd::NullaryExpr(5, 12, [&]() { return rng.Uniform(-2, 2); });
-  const Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(5, 12, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd x =
+      Eigen::MatrixXd::NullaryExpr(5, 12, [&]() { return rng.Uniform(-2, 2); });
+  const Eigen::MatrixXd v =
+      Eigen::MatrixXd::NullaryExpr(5, 12, [&]() { return rng.Uniform(-1, 1); });
   MetricBatch batch;
   metric.WBatch(x, &batch);
   ASSERT_EQ(batch.size(), 12);
@@ -145,7 +151,9 @@ TEST(CholeskyMetric, BatchMatchesPointwiseAndFiniteDifferences) {
     const Eigen::MatrixXd w = metric.W(x.col(k));
     EXPECT_LT((batch.W(k) - w).cwiseAbs().maxCoeff(), 1e-13 * w.cwiseAbs().maxCoeff()) << k;
     const Eigen::VectorXd pointwise = metric.QuadraticFormGradient(x.col(k), v.col(k));
-    EXPECT_LT((grad.col(k) - pointwise).cwiseAbs().maxCoeff(), 1e-13 * std::max(1.0, pointwise.norm())) << k;
+    EXPECT_LT((grad.col(k) - pointwise).cwiseAbs().maxCoeff(),
+              1e-13 * std::max(1.0, pointwise.norm()))
+        << k;
     if (k >= 8) {
       EXPECT_EQ(tail.col(k - 8), grad.col(k)) << k;
     }
@@ -178,7 +186,8 @@ TEST(CholeskyMetric, FactorsAndEigenvalues) {
   for (int trial = 0; trial < 20; ++trial) {
     const Eigen::VectorXd x = RandomVector(5, -2, 2, rng);
     const Eigen::MatrixXd m = metric.M(x), theta = metric.Theta(x);
-    EXPECT_LT((theta.transpose() * theta - m).cwiseAbs().maxCoeff(), 1e-12 * m.cwiseAbs().maxCoeff());
+    EXPECT_LT((theta.transpose() * theta - m).cwiseAbs().maxCoeff(),
+              1e-12 * m.cwiseAbs().maxCoeff());
     EXPECT_LT((m * metric.W(x) - Eigen::MatrixXd::Identity(5, 5)).cwiseAbs().maxCoeff(), 1e-12);
     EXPECT_TRUE(theta.isUpperTriangular());
     // W >= w_lb I, so lambda_max(M) <= 1 / w_lb.
@@ -234,8 +243,10 @@ TEST(DisturbanceBound, NetworkIsNonNegativeByConstruction) {
   Rng rng(7);
   const NetworkDisturbanceBound w(
       RandomMlp({7, 32, 5}, {Activation::kReLU, Activation::kSoftplus}, rng), 5, 2);
-  const Eigen::MatrixXd xs = Eigen::MatrixXd::NullaryExpr(5, 100, [&]() { return rng.Uniform(-3, 3); });
-  const Eigen::MatrixXd us = Eigen::MatrixXd::NullaryExpr(2, 100, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd xs =
+      Eigen::MatrixXd::NullaryExpr(5, 100, [&]() { return rng.Uniform(-3, 3); });
+  const Eigen::MatrixXd us =
+      Eigen::MatrixXd::NullaryExpr(2, 100, [&]() { return rng.Uniform(-1, 1); });
   const Eigen::MatrixXd batch = w.EvaluateBatch(xs, us);
   EXPECT_GE(batch.minCoeff(), 0.0);
   EXPECT_LT((batch.col(7) - w.Evaluate(xs.col(7), us.col(7))).cwiseAbs().maxCoeff(), 1e-14);

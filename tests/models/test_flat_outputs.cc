@@ -66,7 +66,8 @@ TEST(QuadrotorFlatOutputs, DerivativesMatchFiniteDifferences) {
     EXPECT_LT((fd - f.Dz(x)).cwiseAbs().maxCoeff(), 1e-7);
     EXPECT_LT((fd_dir - f.DzDirectional(x, v)).cwiseAbs().maxCoeff(), 1e-6);
     // The thrust Jacobian is the acceleration rows of the nominal model's state Jacobian.
-    EXPECT_LT((dyn.DfDx(x).block<3, 3>(3, 6) - f.Dz(x).block<3, 3>(6, 6)).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_LT((dyn.DfDx(x).block<3, 3>(3, 6) - f.Dz(x).block<3, 3>(6, 6)).cwiseAbs().maxCoeff(),
+              1e-12);
     // Dz is the identity on the unactuated outputs (the orthogonality contract).
     EXPECT_EQ(f.Dz(x).topRows(6), Eigen::MatrixXd::Identity(10, 10).topRows(6));
   }
@@ -127,14 +128,16 @@ TEST(QuadrotorFlatOutputs, StateHalfWidthsBoundTheInverseMap) {
   for (int trial = 0; trial < 200000; ++trial) {
     const Eigen::VectorXd xs = SampleIn(b, rng);
     Eigen::VectorXd e(10);
-    for (int k = 0; k < 10; ++k) e[k] = (rng.Uniform01() < 0.5 ? -1 : 1) * h_z[k] * (trial % 3 ? 1.0 : rng.Uniform01());
+    for (int k = 0; k < 10; ++k)
+      e[k] = (rng.Uniform01() < 0.5 ? -1 : 1) * h_z[k] * (trial % 3 ? 1.0 : rng.Uniform01());
     const Eigen::VectorXd x = StateOf(f.Z(xs) + e);
     if (!Inside(b, x)) continue;  // the bound is for true states inside the box
     ++inside;
     worst = worst.cwiseMax((x - xs).cwiseAbs());
   }
   ASSERT_GT(inside, 10000);
-  EXPECT_TRUE((worst.array() <= h_x.array() * (1 + 1e-12)).all()) << worst.transpose() << "\n" << h_x.transpose();
+  EXPECT_TRUE((worst.array() <= h_x.array() * (1 + 1e-12)).all()) << worst.transpose() << "\n"
+                                                                  << h_x.transpose();
   EXPECT_GT(worst[6], 0.6 * h_x[6]);  // not vacuous: the thrust error reaches most of its bound
   EXPECT_THROW(f.StateHalfWidths(Eigen::VectorXd::Constant(10, 9.0), b), InputError);
 }
@@ -156,11 +159,13 @@ TEST(QuadrotorFlatOutputs, InputHalfWidthsBoundTheFeedback) {
       Eigen::VectorXd x = xs, us(4), v(4);
       for (int k = 6; k < 9; ++k) x[k] += rng.Uniform(-h_x[k], h_x[k]);
       if (!Inside(b, x)) continue;
-      for (int i = 0; i < 4; ++i) us[i] = rng.Uniform(-u_abs[i], u_abs[i]), v[i] = rng.Uniform(-h_nu[i], h_nu[i]);
+      for (int i = 0; i < 4; ++i)
+        us[i] = rng.Uniform(-u_abs[i], u_abs[i]), v[i] = rng.Uniform(-h_nu[i], h_nu[i]);
       const Eigen::VectorXd u = f.InputOfFlat(x, f.FlatInput(xs, us) + v);
       worst = worst.cwiseMax((u - us).cwiseAbs());
     }
-    EXPECT_TRUE((worst.array() <= widths.array()).all()) << worst.transpose() << "\n" << widths.transpose();
+    EXPECT_TRUE((worst.array() <= widths.array()).all()) << worst.transpose() << "\n"
+                                                         << widths.transpose();
   }
   // A nominal range outside the box has no bound.
   Eigen::VectorXd far = 0.5 * (b.lower + b.upper);
@@ -174,7 +179,8 @@ TEST(QuadrotorFlatOutputs, FeedbackLipschitzBoundsTheControllerOnPairs) {
   const CoordinateBox b = HoverBox();
   Eigen::MatrixXd k = Eigen::MatrixXd::Zero(4, 10);
   for (int axis = 0; axis < 3; ++axis) k.row(axis) << 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
-  for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -8, k(axis, 3 + axis) = -12, k(axis, 6 + axis) = -6;
+  for (int axis = 0; axis < 3; ++axis)
+    k(axis, axis) = -8, k(axis, 3 + axis) = -12, k(axis, 6 + axis) = -6;
   k(3, 9) = -4;
   const FlatFeedbackGain gain(k, f);
   const Eigen::VectorXd u_abs = Eigen::Vector4d(3, 1.5, 1.5, 1.5);
@@ -194,7 +200,8 @@ TEST(FlatFeedbackGain, MakesTheNominalErrorLinear) {
   const Quad10dNominalDynamics dyn;
   const FlatOutputs& f = *dyn.flat_outputs();
   Eigen::MatrixXd k = Eigen::MatrixXd::Zero(4, 10);
-  for (int axis = 0; axis < 3; ++axis) k(axis, axis) = -8, k(axis, 3 + axis) = -12, k(axis, 6 + axis) = -6;
+  for (int axis = 0; axis < 3; ++axis)
+    k(axis, axis) = -8, k(axis, 3 + axis) = -12, k(axis, 6 + axis) = -6;
   k(3, 9) = -4;
   const FlatFeedbackGain gain(k, f);
   Rng rng(18);
@@ -247,7 +254,8 @@ TEST(FlatMetric, IsThePullBackOfP) {
     const Eigen::MatrixXd m = f.Dz(x).transpose() * p * f.Dz(x);
     EXPECT_LT((metric.W(x) * m - Eigen::MatrixXd::Identity(10, 10)).cwiseAbs().maxCoeff(), 1e-9);
     const Eigen::MatrixXd fd = (metric.W(x + h * v) - metric.W(x - h * v)) / (2 * h);
-    EXPECT_LT((fd - metric.WDirectional(x, v)).cwiseAbs().maxCoeff(), 1e-5 * (1 + fd.cwiseAbs().maxCoeff()));
+    EXPECT_LT((fd - metric.WDirectional(x, v)).cwiseAbs().maxCoeff(),
+              1e-5 * (1 + fd.cwiseAbs().maxCoeff()));
     Eigen::VectorXd grad_fd(10);
     for (int k = 0; k < 10; ++k) {
       const Eigen::VectorXd e = Eigen::VectorXd::Unit(10, k) * h;

@@ -166,8 +166,8 @@ TEST(Interval, OneAffineLayerGivesTheExactRange) {
           lo = std::max(lo, 0.0L);
           hi = std::max(hi, 0.0L);
         }
-        const double scale = std::max({1.0, std::abs(static_cast<double>(lo)),
-                                       std::abs(static_cast<double>(hi))});
+        const double scale =
+            std::max({1.0, std::abs(static_cast<double>(lo)), std::abs(static_cast<double>(hi))});
         EXPECT_LE(bound.lower[i], static_cast<double>(lo));
         EXPECT_GE(bound.upper[i], static_cast<double>(hi));
         EXPECT_NEAR(bound.lower[i], static_cast<double>(lo), 1e-12 * scale) << trial << " " << i;
@@ -265,8 +265,9 @@ TEST(Interval, BadInputsThrowInputError) {
   wide.activation = Activation::kReLU;
   const Mlp relu({wide});
   const Eigen::VectorXd huge = Eigen::VectorXd::Constant(3, 1e308);
-  EXPECT_NE(InputErrorOf([&] { PropagateInterval(relu, -huge, huge); })
-                .find("too large: the bound of layer 0, unit 0 overflows ([0, inf])"),
+  EXPECT_NE(InputErrorOf([&] {
+              PropagateInterval(relu, -huge, huge);
+            }).find("too large: the bound of layer 0, unit 0 overflows ([0, inf])"),
             std::string::npos);
   // tanh saturates: the same box through a tanh layer is fine.
   wide.activation = Activation::kTanh;
@@ -316,8 +317,8 @@ TEST(DisturbanceUpperBound, NetworkBoundsSampledMaximum) {
 TEST(DisturbanceUpperBound, SelectionReadsOnlyTheSelectedCoordinates) {
   Rng rng(17);
   const std::vector<int> sel = {0, 2, 5};  // x0, x2 and u0 of [x; u], n = 5, m = 2
-  const Mlp net = RandomMlp({3, 12, 12, 5}, {Activation::kTanh, Activation::kReLU,
-                                             Activation::kSoftplus}, rng);
+  const Mlp net =
+      RandomMlp({3, 12, 12, 5}, {Activation::kTanh, Activation::kReLU, Activation::kSoftplus}, rng);
   const NetworkDisturbanceBound w(net, 5, 2, sel);
   EXPECT_EQ(w.input_indices(), sel);
   EXPECT_EQ(w.selected_inputs(), sel);
@@ -333,9 +334,11 @@ TEST(DisturbanceUpperBound, SelectionReadsOnlyTheSelectedCoordinates) {
   // The Jacobian in [x; u]: zero columns for the unselected coordinates.
   const Eigen::MatrixXd jac = w.Jacobian(x, u);
   const Eigen::VectorXd xu = (Eigen::VectorXd(7) << x, u).finished();
-  EXPECT_TRUE(JacobiansAgree(jac, NumericJacobian([&](const Eigen::VectorXd& z) {
-    return w.Evaluate(z.head(5), z.tail(2));
-  }, xu), 1e-6));
+  EXPECT_TRUE(JacobiansAgree(
+      jac,
+      NumericJacobian([&](const Eigen::VectorXd& z) { return w.Evaluate(z.head(5), z.tail(2)); },
+                      xu),
+      1e-6));
   for (int c : {1, 3, 4, 6}) EXPECT_TRUE(jac.col(c).isZero(0.0)) << c;
 
   for (int b = 0; b < 3; ++b) {

@@ -19,10 +19,9 @@ using testing::RandomVector;
 constexpr double kFdTol = 1e-6;
 
 Mlp MixedNet(Rng& rng) {
-  return RandomMlp({4, 16, 16, 16, 3},
-                   {Activation::kTanh, Activation::kSoftplus, Activation::kReLU,
-                    Activation::kIdentity},
-                   rng);
+  return RandomMlp(
+      {4, 16, 16, 16, 3},
+      {Activation::kTanh, Activation::kSoftplus, Activation::kReLU, Activation::kIdentity}, rng);
 }
 
 TEST(Mlp, JacobianMatchesFiniteDifferences) {
@@ -34,8 +33,7 @@ TEST(Mlp, JacobianMatchesFiniteDifferences) {
     const Eigen::MatrixXd jac = net.Jacobian(x, &y);
     EXPECT_TRUE(y.isApprox(net.Forward(x), 1e-15));
     EXPECT_TRUE(JacobiansAgree(
-        jac, NumericJacobian([&](const Eigen::VectorXd& p) { return net.Forward(p); }, x),
-        kFdTol));
+        jac, NumericJacobian([&](const Eigen::VectorXd& p) { return net.Forward(p); }, x), kFdTol));
   }
 }
 
@@ -91,7 +89,8 @@ TEST(Mlp, ReluKinkUsesTheOneSidedZeroDerivative) {
 TEST(Mlp, BatchEqualsSinglePoints) {
   Rng rng(3);
   const Mlp net = MixedNet(rng);
-  const Eigen::MatrixXd xs = Eigen::MatrixXd::NullaryExpr(4, 37, [&]() { return rng.Uniform(-2, 2); });
+  const Eigen::MatrixXd xs =
+      Eigen::MatrixXd::NullaryExpr(4, 37, [&]() { return rng.Uniform(-2, 2); });
   const Eigen::MatrixXd ys = net.ForwardBatch(xs);
   for (int i = 0; i < xs.cols(); ++i) {
     EXPECT_LT((ys.col(i) - net.Forward(xs.col(i))).cwiseAbs().maxCoeff(), 1e-13);
@@ -175,7 +174,8 @@ TEST(Mlp, ConstructorRejectsBadLayers) {
 // against live torch), with torch's outputs and autograd Jacobians at 8 points.
 TEST(Mlp, TorchReference) {
   const std::string dir = std::string(SAFED_SOURCE_DIR) + "/tests/data";
-  const Mlp net = Mlp::FromSafetensors(ReadSafetensors(dir + "/torch_mlp.safetensors"), "torch_mlp");
+  const Mlp net =
+      Mlp::FromSafetensors(ReadSafetensors(dir + "/torch_mlp.safetensors"), "torch_mlp");
   const SafetensorsFile io = ReadSafetensors(dir + "/torch_mlp_io.safetensors");
   const auto& x = io.tensors.at("x");
   const auto& y = io.tensors.at("y");

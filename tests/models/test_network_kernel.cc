@@ -20,8 +20,8 @@ using testing::RandomVector;
 
 constexpr double kUnitRoundoff = 0x1p-53;
 
-#define SKIP_WITHOUT_AVX2_FMA()                                              \
-  if (!NetworkKernelSupported(NetworkKernel::kAvx2Fma)) {                    \
+#define SKIP_WITHOUT_AVX2_FMA()                                                  \
+  if (!NetworkKernelSupported(NetworkKernel::kAvx2Fma)) {                        \
     GTEST_SKIP() << "this processor has no AVX2 and FMA: the kernel is not run"; \
   }
 
@@ -50,8 +50,13 @@ TEST(NetworkKernel, SoftplusMatchesLibm) {
 
 TEST(NetworkKernel, ReluIsExactAndKeepsNaN) {
   SKIP_WITHOUT_AVX2_FMA();
-  std::vector<double> v = {-2.0, 3.5, -1e-300, 1e-300, std::numeric_limits<double>::quiet_NaN(),
-                           -std::numeric_limits<double>::infinity(), 7.0};
+  std::vector<double> v = {-2.0,
+                           3.5,
+                           -1e-300,
+                           1e-300,
+                           std::numeric_limits<double>::quiet_NaN(),
+                           -std::numeric_limits<double>::infinity(),
+                           7.0};
   kernels::ReluAvx2(v.data(), static_cast<int>(v.size()));  // one register and a tail of 3
   EXPECT_EQ(v[0], 0.0);
   EXPECT_EQ(v[1], 3.5);
@@ -65,8 +70,8 @@ TEST(NetworkKernel, ReluIsExactAndKeepsNaN) {
 TEST(NetworkKernel, SoftplusEdgesMatchPyTorch) {
   SKIP_WITHOUT_AVX2_FMA();
   const double inf = std::numeric_limits<double>::infinity();
-  std::vector<double> v = {20.5, 1e300, inf, -701.0, -1e300, -inf,
-                           std::numeric_limits<double>::quiet_NaN()};
+  std::vector<double> v = {
+      20.5, 1e300, inf, -701.0, -1e300, -inf, std::numeric_limits<double>::quiet_NaN()};
   kernels::SoftplusAvx2Fma(v.data(), static_cast<int>(v.size()));
   EXPECT_EQ(v[0], 20.5);  // the threshold: z itself
   EXPECT_EQ(v[1], 1e300);
@@ -84,7 +89,8 @@ TEST(NetworkKernel, DenseMatchesEigenWithinTheDotProductBound) {
   Rng rng(7);
   for (int rows : {1, 3, 4, 5, 8, 15, 16, 17, 33, 128}) {
     for (int cols : {1, 2, 5, 31, 256}) {
-      const Eigen::MatrixXd w = Eigen::MatrixXd::NullaryExpr(rows, cols, [&] { return rng.Uniform(-1, 1); });
+      const Eigen::MatrixXd w =
+          Eigen::MatrixXd::NullaryExpr(rows, cols, [&] { return rng.Uniform(-1, 1); });
       const Eigen::VectorXd b = RandomVector(rows, -1, 1, rng), a = RandomVector(cols, -2, 2, rng);
       Eigen::VectorXd z(rows);
       kernels::DenseAvx2Fma(w.data(), b.data(), a.data(), rows, cols, z.data());
@@ -103,10 +109,12 @@ TEST(NetworkKernel, BatchedDenseGivesTheSingleKernelsBits) {
   Rng rng(8);
   for (int rows : {1, 5, 7, 8, 12, 20, 128}) {
     const int cols = 37;
-    const Eigen::MatrixXd w = Eigen::MatrixXd::NullaryExpr(rows, cols, [&] { return rng.Uniform(-1, 1); });
+    const Eigen::MatrixXd w =
+        Eigen::MatrixXd::NullaryExpr(rows, cols, [&] { return rng.Uniform(-1, 1); });
     const Eigen::VectorXd b = RandomVector(rows, -1, 1, rng);
     for (int m = 1; m <= 6; ++m) {
-      const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(cols, m, [&] { return rng.Uniform(-2, 2); });
+      const Eigen::MatrixXd a =
+          Eigen::MatrixXd::NullaryExpr(cols, m, [&] { return rng.Uniform(-2, 2); });
       Eigen::MatrixXd z(rows, m);
       kernels::DenseBatchAvx2Fma(w.data(), b.data(), a.data(), rows, cols, m, z.data());
       for (int c = 0; c < m; ++c) {
@@ -119,10 +127,10 @@ TEST(NetworkKernel, BatchedDenseGivesTheSingleKernelsBits) {
 }
 
 Mlp PlannerShapedNet(Rng& rng) {  // the jackal's f: 5 -> 128 -> 256 -> 128 -> 5, softplus
-  return RandomMlp({5, 128, 256, 128, 5},
-                   {Activation::kSoftplus, Activation::kSoftplus, Activation::kSoftplus,
-                    Activation::kIdentity},
-                   rng);
+  return RandomMlp(
+      {5, 128, 256, 128, 5},
+      {Activation::kSoftplus, Activation::kSoftplus, Activation::kSoftplus, Activation::kIdentity},
+      rng);
 }
 
 TEST(NetworkKernel, ReferenceKernelGivesForwardsBits) {
@@ -146,10 +154,9 @@ TEST(NetworkKernel, ReferenceKernelGivesForwardsBits) {
 TEST(NetworkKernel, Avx2ForwardStaysWithinRoundingOfTheReference) {
   SKIP_WITHOUT_AVX2_FMA();
   Rng rng(10);
-  const Mlp mixed = RandomMlp({4, 16, 16, 16, 3},
-                              {Activation::kTanh, Activation::kSoftplus, Activation::kReLU,
-                               Activation::kIdentity},
-                              rng);
+  const Mlp mixed = RandomMlp(
+      {4, 16, 16, 16, 3},
+      {Activation::kTanh, Activation::kSoftplus, Activation::kReLU, Activation::kIdentity}, rng);
   for (const Mlp& net : {PlannerShapedNet(rng), mixed}) {
     const int n = net.input_dim();
     Eigen::MatrixXd xs(n, 13), ys;

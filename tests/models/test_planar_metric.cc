@@ -2,16 +2,16 @@
 // derivatives against finite differences, invariance, input validation, bundle round trip.
 #include <gtest/gtest.h>
 
-#include <Eigen/Eigenvalues>
 #include <unistd.h>
+#include <Eigen/Eigenvalues>
 
 #include <filesystem>
 
 #include "common/error.h"
 #include "models/bundle.h"
-#include "tests/system_test_util.h"
 #include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
+#include "tests/system_test_util.h"
 
 namespace safed {
 namespace {
@@ -22,7 +22,8 @@ using testing::RandomMlp;
 using testing::RandomVector;
 
 Eigen::MatrixXd RandomSpd(int n, Rng& rng) {
-  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(n, n, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd a =
+      Eigen::MatrixXd::NullaryExpr(n, n, [&]() { return rng.Uniform(-1, 1); });
   return a * a.transpose() + Eigen::MatrixXd::Identity(n, n);
 }
 
@@ -58,8 +59,8 @@ TEST(PlanarMetric, RotationInvariantWithConstantEigenvalues) {
     EXPECT_LT((metric.MEigenvalues(x) - e0).cwiseAbs().maxCoeff(), 1e-12);
     // S = T^T dT/dtheta.
     const double h = 1e-6;
-    EXPECT_TRUE(JacobiansAgree(t.transpose() * (metric.T(theta + h) - metric.T(theta - h)) / (2 * h),
-                               metric.S(), 1e-8));
+    EXPECT_TRUE(JacobiansAgree(
+        t.transpose() * (metric.T(theta + h) - metric.T(theta - h)) / (2 * h), metric.S(), 1e-8));
   }
   EXPECT_EQ(metric.input_indices(), std::vector<int>{2});
   EXPECT_FALSE(metric.is_constant());
@@ -95,7 +96,8 @@ TEST(PlanarMetric, BundleRoundTripIsExact) {
                               .string();
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.15, nlohmann::json::object(), DType::kF64);
+  testing::WriteModelBundle(dir, "jackal", dyn, w, metric, 0.15, nlohmann::json::object(),
+                            DType::kF64);
   const ModelBundle b = LoadModelBundle(dir);
   EXPECT_EQ(b.metric->kind(), "planar_rotation");
   EXPECT_TRUE(b.orthogonality_by_construction);

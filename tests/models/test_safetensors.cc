@@ -69,8 +69,8 @@ TEST(Safetensors, RoundTripsF64ExactlyAndF32ByRounding) {
 TEST(Safetensors, TruncatedFile) {
   ExpectRefused("", "truncated");
   ExpectRefused(std::string(7, '\0'), "truncated");
-  const std::string good = SerializeSafetensors(
-      SafetensorsFile{{{"a", {DType::kF64, {2}, {1, 2}}}}, {}});
+  const std::string good =
+      SerializeSafetensors(SafetensorsFile{{{"a", {DType::kF64, {2}, {1, 2}}}}, {}});
   ExpectRefused(good.substr(0, good.size() - 1), "data_offsets");
 }
 
@@ -91,9 +91,9 @@ TEST(Safetensors, BadJson) {
 }
 
 TEST(Safetensors, OffsetsOutOfRange) {
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[2],"data_offsets":[0,24]}})",
-                         Doubles({1, 2})),
-                "out of range");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"F64","shape":[2],"data_offsets":[0,24]}})", Doubles({1, 2})),
+      "out of range");
   ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[0],"data_offsets":[9,8]}})", ""),
                 "out of range");
   ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[1],"data_offsets":[-8,0]}})", ""),
@@ -105,39 +105,39 @@ TEST(Safetensors, OverlappingAndGappedOffsets) {
                          R"("b":{"dtype":"F64","shape":[1],"data_offsets":[8,16]}})",
                          Doubles({1, 2})),
                 "overlaps");
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[1],"data_offsets":[8,16]}})",
-                         Doubles({1, 2})),
-                "gap");
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[1],"data_offsets":[0,8]}})",
-                         Doubles({1, 2})),
-                "trailing bytes");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"F64","shape":[1],"data_offsets":[8,16]}})", Doubles({1, 2})),
+      "gap");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"F64","shape":[1],"data_offsets":[0,8]}})", Doubles({1, 2})),
+      "trailing bytes");
 }
 
 TEST(Safetensors, UnknownDtype) {
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"BF16","shape":[1],"data_offsets":[0,2]}})",
-                         std::string(2, '\0')),
-                "unsupported dtype 'BF16'");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"BF16","shape":[1],"data_offsets":[0,2]}})", std::string(2, '\0')),
+      "unsupported dtype 'BF16'");
 }
 
 TEST(Safetensors, ShapeProductNotMatchingByteCount) {
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[3],"data_offsets":[0,16]}})",
-                         Doubles({1, 2})),
-                "needs 24 bytes");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"F64","shape":[3],"data_offsets":[0,16]}})", Doubles({1, 2})),
+      "needs 24 bytes");
   ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[4294967296,4294967296],)"
                          R"("data_offsets":[0,16]}})",
                          Doubles({1, 2})),
                 "overflows");
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[2.5],"data_offsets":[0,16]}})",
-                         Doubles({1, 2})),
-                "not a size");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"F64","shape":[2.5],"data_offsets":[0,16]}})", Doubles({1, 2})),
+      "not a size");
 }
 
 TEST(Safetensors, MalformedEntry) {
   ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[2]}})", Doubles({1, 2})),
                 "exactly dtype, shape and data_offsets");
-  ExpectRefused(MakeFile(R"({"a":{"dtype":"F64","shape":[2],"data_offsets":[0,16],"x":1}})",
-                         Doubles({1, 2})),
-                "exactly dtype, shape and data_offsets");
+  ExpectRefused(
+      MakeFile(R"({"a":{"dtype":"F64","shape":[2],"data_offsets":[0,16],"x":1}})", Doubles({1, 2})),
+      "exactly dtype, shape and data_offsets");
 }
 
 TEST(Safetensors, SerializeChecksValueCount) {

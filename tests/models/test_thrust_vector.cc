@@ -36,7 +36,9 @@ Eigen::VectorXd SampleIn(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, R
   return x;
 }
 
-Eigen::VectorXd SampleInput(const Eigen::VectorXd& u_abs, Rng& rng) { return SampleIn(-u_abs, u_abs, rng); }
+Eigen::VectorXd SampleInput(const Eigen::VectorXd& u_abs, Rng& rng) {
+  return SampleIn(-u_abs, u_abs, rng);
+}
 
 TEST(ThrustVectorDynamics, JacobianMatchesFiniteDifferences) {
   const ThrustVectorDynamics dyn = Model();
@@ -53,7 +55,8 @@ TEST(ThrustVectorDynamics, JacobianMatchesFiniteDifferences) {
       fd.col(k) = (dyn.Evaluate(xp, u) - dyn.Evaluate(xm, u)) / (2 * h);
     }
     EXPECT_LT((fd - dyn.DfDx(x)).cwiseAbs().maxCoeff(), 1e-8);
-    EXPECT_LT((dyn.F(x) - dyn.Evaluate(x, Eigen::VectorXd::Zero(3))).cwiseAbs().maxCoeff(), 0.0 + 1e-15);
+    EXPECT_LT((dyn.F(x) - dyn.Evaluate(x, Eigen::VectorXd::Zero(3))).cwiseAbs().maxCoeff(),
+              0.0 + 1e-15);
   }
 }
 
@@ -71,9 +74,12 @@ TEST(ThrustVectorDynamics, MatchesTheCrazyflieStandInsNominalWithItsDrag) {
 }
 
 TEST(ThrustVectorDynamics, RefusesBadParameters) {
-  EXPECT_THROW(ThrustVectorDynamics(Eigen::MatrixXd::Zero(3, 5), Eigen::Vector3d::Zero(), kG), InputError);
-  EXPECT_THROW(ThrustVectorDynamics(Eigen::MatrixXd::Zero(3, 6), Eigen::Vector2d::Zero(), kG), InputError);
-  EXPECT_THROW(ThrustVectorDynamics(Eigen::MatrixXd::Zero(3, 6), Eigen::Vector3d::Zero(), 0.0), InputError);
+  EXPECT_THROW(ThrustVectorDynamics(Eigen::MatrixXd::Zero(3, 5), Eigen::Vector3d::Zero(), kG),
+               InputError);
+  EXPECT_THROW(ThrustVectorDynamics(Eigen::MatrixXd::Zero(3, 6), Eigen::Vector2d::Zero(), kG),
+               InputError);
+  EXPECT_THROW(ThrustVectorDynamics(Eigen::MatrixXd::Zero(3, 6), Eigen::Vector3d::Zero(), 0.0),
+               InputError);
   Eigen::MatrixXd nan = Eigen::MatrixXd::Zero(3, 6);
   nan(1, 1) = std::nan("");
   EXPECT_THROW(ThrustVectorDynamics(nan, Eigen::Vector3d::Zero(), kG), InputError);
@@ -101,7 +107,8 @@ TEST(ThrustVectorFlatOutputs, FlatGainMakesTheNominalErrorLinear) {
   Rng rng(4);
   for (int trial = 0; trial < 50; ++trial) {
     const Eigen::VectorXd xs = SampleIn(Box6().lower, Box6().upper, rng);
-    const Eigen::VectorXd x = xs + SampleIn(Eigen::VectorXd::Constant(6, -0.1), Eigen::VectorXd::Constant(6, 0.1), rng);
+    const Eigen::VectorXd x =
+        xs + SampleIn(Eigen::VectorXd::Constant(6, -0.1), Eigen::VectorXd::Constant(6, 0.1), rng);
     const Eigen::VectorXd us = SampleInput(Eigen::Vector3d(0.3, 0.3, 2.5), rng);
     const Eigen::VectorXd u = gain.Control(xs, us, x);
     const Eigen::VectorXd edot = dyn.Evaluate(x, u) - dyn.Evaluate(xs, us);
@@ -128,13 +135,16 @@ TEST(ThrustVectorFlatOutputs, InputHalfWidthsBoundTheFeedback) {
       const Eigen::VectorXd u = f.InputOfFlat(x, f.FlatInput(xs, us) + v);
       worst = worst.cwiseMax((u - us).cwiseAbs());
     }
-    EXPECT_TRUE((worst.array() <= widths.array()).all()) << worst.transpose() << "\n" << widths.transpose();
+    EXPECT_TRUE((worst.array() <= widths.array()).all()) << worst.transpose() << "\n"
+                                                         << widths.transpose();
     // Not loose by orders of magnitude: the sampled worst case is a fair part of the bound.
     EXPECT_GT(worst.minCoeff() / widths.maxCoeff(), 0.01);
   }
   // A flat input error as large as the smallest vertical thrust has no bound.
-  EXPECT_FALSE(f.InputHalfWidths(Eigen::Vector3d(0, 0, 8), h_x, b.lower, b.lower, u_abs, b).allFinite());
-  EXPECT_FALSE(f.InputHalfWidths(h_nu, h_x, b.lower, b.lower, Eigen::Vector3d(1.6, 0.3, 2.5), b).allFinite());
+  EXPECT_FALSE(
+      f.InputHalfWidths(Eigen::Vector3d(0, 0, 8), h_x, b.lower, b.lower, u_abs, b).allFinite());
+  EXPECT_FALSE(f.InputHalfWidths(h_nu, h_x, b.lower, b.lower, Eigen::Vector3d(1.6, 0.3, 2.5), b)
+                   .allFinite());
 }
 
 TEST(ThrustVectorFlatOutputs, InputMapRateBoundsTheHeldFlatInputsRate) {
@@ -151,10 +161,12 @@ TEST(ThrustVectorFlatOutputs, InputMapRateBoundsTheHeldFlatInputsRate) {
   for (int trial = 0; trial < 20000; ++trial) {
     const Eigen::VectorXd x = SampleIn(b.lower, b.upper, rng), u = SampleInput(u_abs, rng);
     const Eigen::VectorXd xdot = dyn.Evaluate(x, u) + SampleIn(-d_abs, d_abs, rng);
-    const Eigen::VectorXd rate = (f.FlatInput(x + h * xdot, u) - f.FlatInput(x - h * xdot, u)) / (2 * h);
+    const Eigen::VectorXd rate =
+        (f.FlatInput(x + h * xdot, u) - f.FlatInput(x - h * xdot, u)) / (2 * h);
     worst = worst.cwiseMax(rate.cwiseAbs());
   }
-  EXPECT_TRUE((worst.array() <= bound.array() * (1 + 1e-9)).all()) << worst.transpose() << "\n" << bound.transpose();
+  EXPECT_TRUE((worst.array() <= bound.array() * (1 + 1e-9)).all()) << worst.transpose() << "\n"
+                                                                   << bound.transpose();
 }
 
 TEST(ThrustVectorFlatOutputs, FeedbackLipschitzBoundsTheControllerOnPairsInsideU) {
@@ -172,7 +184,8 @@ TEST(ThrustVectorFlatOutputs, FeedbackLipschitzBoundsTheControllerOnPairsInsideU
   int inside = 0;
   for (int trial = 0; trial < 20000; ++trial) {
     const Eigen::VectorXd xs = SampleIn(b.lower, b.upper, rng);
-    const Eigen::VectorXd x = xs + SampleIn(Eigen::VectorXd::Constant(6, -0.3), Eigen::VectorXd::Constant(6, 0.3), rng);
+    const Eigen::VectorXd x =
+        xs + SampleIn(Eigen::VectorXd::Constant(6, -0.3), Eigen::VectorXd::Constant(6, 0.3), rng);
     const Eigen::VectorXd us = SampleInput(u_abs, rng);
     const Eigen::VectorXd u = gain.Control(xs, us, x);
     if ((u.cwiseAbs().array() > u_abs.array()).any()) continue;  // the bound is for u inside U

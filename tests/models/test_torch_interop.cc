@@ -84,7 +84,11 @@ void CheckAgainstTorch(const Spec& spec, torch::Dtype torch_dtype, DType dtype, 
 }
 
 const Spec kSpecs[] = {
-    {5, {{32, Activation::kReLU}, {64, Activation::kReLU}, {32, Activation::kReLU}, {5, Activation::kIdentity}}},
+    {5,
+     {{32, Activation::kReLU},
+      {64, Activation::kReLU},
+      {32, Activation::kReLU},
+      {5, Activation::kIdentity}}},
     {3, {{32, Activation::kTanh}, {16, Activation::kSoftplus}, {5, Activation::kSoftplus}}},
     {7, {{16, Activation::kIdentity}, {16, Activation::kTanh}, {5, Activation::kReLU}}},
 };
@@ -124,7 +128,8 @@ TEST(TorchInterop, StoredReferenceMatchesLiveTorch) {
     for (int i = 0; i < out_dim; ++i) {
       io.tensors["y"].values.push_back(y[i].item<double>());
       const torch::Tensor g = torch::autograd::grad({y[i]}, {x}, {}, true)[0];
-      for (int j = 0; j < spec.in; ++j) io.tensors["jacobian"].values.push_back(g[j].item<double>());
+      for (int j = 0; j < spec.in; ++j)
+        io.tensors["jacobian"].values.push_back(g[j].item<double>());
     }
   }
   const std::string dir = std::string(SAFED_SOURCE_DIR) + "/tests/data";

@@ -6,27 +6,27 @@
 
 #include <Eigen/QR>
 #include <cmath>
-#include <stdexcept>
 #include <filesystem>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include "certificates/certificate.h"
 #include "certificates/dsse.h"
-#include "certificates/rfc3339.h"
 #include "certificates/keys.h"
+#include "certificates/rfc3339.h"
 #include "certificates/signing.h"
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "controller/tube.h"
 #include "datasets/true_system.h"
 #include "models/bundle.h"
-#include "tests/system_test_util.h"
 #include "models/gain.h"
 #include "planner/admission.h"
 #include "planner/check.h"
 #include "planner/rrt.h"
 #include "planner/scenario.h"
+#include "tests/system_test_util.h"
 
 namespace safed::testing {
 
@@ -69,7 +69,8 @@ inline std::string IssueTestCertificate(const std::string& bundle_dir, const Tub
   c.validation_data = {"synthetic.csv", std::string(64, 'a'), 1000};
   c.domain.spec = model.domain;
   c.lambda = k.lambda;
-  if (!std::isfinite(k.delta_u_radius)) throw std::logic_error("test certificate: infinite delta_u_radius");
+  if (!std::isfinite(k.delta_u_radius))
+    throw std::logic_error("test certificate: infinite delta_u_radius");
   c.delta_u_radius = k.delta_u_radius;
   if (k.projections) {  // the bounded-gain or the flat-gain controller's certificate
     const TubeProjections& p = *k.projections;
@@ -77,8 +78,10 @@ inline std::string IssueTestCertificate(const std::string& bundle_dir, const Tub
     c.disturbance_route = RouteOf(c.controller);
     c.projections = CertifiedProjections{
         std::vector<double>(p.state.data(), p.state.data() + p.state.size()),
-        model.position_indices, p.position,
-        std::vector<double>(p.input.data(), p.input.data() + p.input.size()), p.feedback_norm,
+        model.position_indices,
+        p.position,
+        std::vector<double>(p.input.data(), p.input.data() + p.input.size()),
+        p.feedback_norm,
         std::vector<double>(p.flat_input.data(), p.flat_input.data() + p.flat_input.size())};
   }
   const double values[] = {k.phi, -0.1, k.delta_u, k.l_theta_w, k.lambda_min_m};
@@ -118,8 +121,8 @@ inline std::string WritePlanarBundle(const std::string& dir, double w_bound = 0.
   const nlohmann::json domain = {
       {"x", BoxJson(Eigen::Vector4d(-5, -5, -1, -1), Eigen::Vector4d(5, 5, 1, 1))},
       {"u", BoxJson(Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, 1))}};
-  testing::WriteModelBundle(dir, "planar", dyn, w, metric, 1.0, nlohmann::json::object(), DType::kF64,
-                   domain);
+  testing::WriteModelBundle(dir, "planar", dyn, w, metric, 1.0, nlohmann::json::object(),
+                            DType::kF64, domain);
   return dir;
 }
 
@@ -150,8 +153,8 @@ inline std::string WriteQuad10dBundle(const std::string& dir) {
   const nlohmann::json domain = {
       {"x", BoxJson(lo, hi)},
       {"u", BoxJson(Eigen::Vector4d(-3, -1.5, -1.5, -1.5), Eigen::Vector4d(3, 1.5, 1.5, 1.5))}};
-  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 1.29, nlohmann::json::object(), DType::kF64,
-                   domain);
+  testing::WriteModelBundle(dir, "quad10d", dyn, w, metric, 1.29, nlohmann::json::object(),
+                            DType::kF64, domain);
   return dir;
 }
 
@@ -245,16 +248,17 @@ inline std::string WriteBoundedGainPlanarBundle(const std::string& dir, bool pat
   out.bias = base;
   const NetworkDisturbanceBound patch_w(Mlp({ramp, out}, "py patch w"), 4, 2, {1});
   const DisturbanceBound& wb = patch ? static_cast<const DisturbanceBound&>(patch_w) : constant_w;
-  testing::WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)), wb, metric,
-                   lambda, {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
-                   DType::kF64, domain, {&gain, nullptr, {0, 1}});
+  testing::WriteModelBundle(dir, "planar", LinearDynamics(a, b, Eigen::VectorXd::Zero(4)), wb,
+                            metric, lambda,
+                            {{"trained_by", "tests/experiment (exact model, Lyapunov design)"}},
+                            DType::kF64, domain, {&gain, nullptr, {0, 1}});
   return dir;
 }
 
 // A jackal bundle: the shipped bundle's learned mean dynamics (f network, g = [0; I]), a
 // constant metric W = I, and w from RoughPatchDisturbanceNet over the scenario's rough patch:
-// [0.01, 0.01, 0.02, 0, 0] on the smooth floor (docs/systems.md), [0.3, 0.3, 0.5, 0, 0] on the patch
-// (its noise plus the model's error there), ramps of 0.3 m. D: the shipped bundle's box.
+// [0.01, 0.01, 0.02, 0, 0] on the smooth floor (docs/systems.md), [0.3, 0.3, 0.5, 0, 0] on the
+// patch (its noise plus the model's error there), ramps of 0.3 m. D: the shipped bundle's box.
 inline std::string WriteJackalBundle(const std::string& dir, const std::string& shipped_dir) {
   fs::create_directories(dir);
   const ModelBundle shipped = LoadModelBundle(shipped_dir);
@@ -262,12 +266,12 @@ inline std::string WriteJackalBundle(const std::string& dir, const std::string& 
   base << 0.01, 0.01, 0.02, 0, 0;
   rough << 0.3, 0.3, 0.5, 0, 0;
   const NetworkDisturbanceBound w(
-      RoughPatchDisturbanceNet(Eigen::Vector2d(-2.5, -2.1), Eigen::Vector2d(-1.25, 0.3), 0.3,
-                               base, rough),
+      RoughPatchDisturbanceNet(Eigen::Vector2d(-2.5, -2.1), Eigen::Vector2d(-1.25, 0.3), 0.3, base,
+                               rough),
       5, 2);
   const ConstantMetric metric(Eigen::MatrixXd::Identity(5, 5));
-  testing::WriteModelBundle(dir, "jackal", *shipped.dynamics, w, metric, 1.0, nlohmann::json::object(),
-                   DType::kF64, shipped.domain);
+  testing::WriteModelBundle(dir, "jackal", *shipped.dynamics, w, metric, 1.0,
+                            nlohmann::json::object(), DType::kF64, shipped.domain);
   return dir;
 }
 
@@ -299,8 +303,8 @@ inline std::string WriteCrazyflieBundle(const std::string& dir) {
   const nlohmann::json domain = {
       {"x", BoxJson(lo, hi)},
       {"u", BoxJson(Eigen::Vector3d(-0.35, -0.35, -3), Eigen::Vector3d(0.35, 0.35, 3))}};
-  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 2.0, nlohmann::json::object(), DType::kF64,
-                   domain);
+  testing::WriteModelBundle(dir, "crazyflie", dyn, w, metric, 2.0, nlohmann::json::object(),
+                            DType::kF64, domain);
   return dir;
 }
 
@@ -319,7 +323,8 @@ inline std::string PlanarScenarioText(const std::string& extra_obstacles = "",
                 {"kind": "box", "lower": [-0.5, 0.8], "upper": [0.5, 5]},
                 {"kind": "cylinder", "center": [2.5, 0.0], "radius_m": 0.5})" +
          extra_obstacles + R"(],
-  "start": )" + start + R"(, "goal": {"indices": [0, 1], "center": )" + goal + R"(, "mu": 0.3},
+  "start": )" +
+         start + R"(, "goal": {"indices": [0, 1], "center": )" + goal + R"(, "mu": 0.3},
   "eta0": 0.01, "input_set": {"lower": [-1, -1], "upper": [1, 1]},
   "regions": [{"name": "left half", "lower": [-5, -5], "upper": [0, 5]}],
   "planner": {"dt_s": 0.5, "substeps_per_edge": 5, "max_iterations": 5000,
@@ -343,8 +348,8 @@ class CertifiedProblem {
     WriteTestPublicKey(dir, key);
     Load();
     admitted.emplace(planner::AdmitCertificate(model, ReadFileBytes(dir + "/cert.json"),
-                                               "cert.json", {key.public_key()},
-                                               kPlanTestNowUnix, 0.0));
+                                               "cert.json", {key.public_key()}, kPlanTestNowUnix,
+                                               0.0));
   }
 
   // A shipped bundle with the certificate `safed certify` issued for it, admitted at the

@@ -109,19 +109,20 @@ TEST_F(PlanCli, TheGateRefusesNamingTheFailedCheck) {
 }
 
 TEST_F(PlanCli, BadInputIsExit2WithTheLocationNamed) {
-  ExpectErrorLine(RunSafed("plan" + model_), 2, "the safed and unsafe planners need a certificate: give --cert");
+  ExpectErrorLine(RunSafed("plan" + model_), 2,
+                  "the safed and unsafe planners need a certificate: give --cert");
   ExpectErrorLine(RunSafed("plan" + model_ + " --planner unsafe"), 2, "--cert");
   ExpectErrorLine(RunSafed(Plan(" --planner fastest")), 2, "unknown planner 'fastest'");
   ExpectErrorLine(RunSafed("plan --model " + dir_ + "/bundle" + cert_), 2, "missing --scenario");
-  ExpectErrorLine(RunSafed("plan --scenario " + dir_ + "/nope.json --model " + dir_ + "/bundle" +
-                           cert_),
-                  2, "nope.json");
+  ExpectErrorLine(
+      RunSafed("plan --scenario " + dir_ + "/nope.json --model " + dir_ + "/bundle" + cert_), 2,
+      "nope.json");
   nlohmann::json s = nlohmann::json::parse(safed::testing::PlanarScenarioText());
   s["obstacles"][1]["radius_m"] = 1;  // a box has no radius
   WriteFileAtomic(dir_ + "/bad.json", s.dump());
-  ExpectErrorLine(RunSafed("plan --scenario " + dir_ + "/bad.json --model " + dir_ + "/bundle" +
-                           cert_),
-                  2, "bad.json: field 'obstacles[1].radius_m'");
+  ExpectErrorLine(
+      RunSafed("plan --scenario " + dir_ + "/bad.json --model " + dir_ + "/bundle" + cert_), 2,
+      "bad.json: field 'obstacles[1].radius_m'");
   s = nlohmann::json::parse(safed::testing::PlanarScenarioText());
   s["system"] = "jackal";
   WriteFileAtomic(dir_ + "/other_system.json", s.dump());
@@ -146,9 +147,9 @@ TEST_F(PlanCli, NoPlanWithinBudgetAndAnInvalidStartAreExit3) {
                   "no plan (no_plan_within_budget): no node reached the goal ball within 3 "
                   "iterations");
   WriteFileAtomic(dir_ + "/wall.json", safed::testing::PlanarScenarioText("", "[0, 2, 0, 0]"));
-  ExpectErrorLine(RunSafed("plan --scenario " + dir_ + "/wall.json --model " + dir_ + "/bundle" +
-                           cert_),
-                  3, "no plan (start_invalid)");
+  ExpectErrorLine(
+      RunSafed("plan --scenario " + dir_ + "/wall.json --model " + dir_ + "/bundle" + cert_), 3,
+      "no plan (start_invalid)");
 }
 
 // The shipped jackal bundle and scenario, as `safed plan` will run them once the bundle has a
@@ -173,15 +174,15 @@ TEST(PlanCliShipped, JackalBundleAndScenario) {
   safed::testing::IssueTestCertificate(bundle, paper, dir + "/cert.json", key);
   // With the paper's constants the shipped bundle's tube (lambda 0.107, lambda_min(M) 0.05)
   // is wider than D_x's speed range: no plan, but the gate passed.
-  const CliResult safed = RunSafed("plan" + scenario + " --model " + bundle + " --cert " + dir +
-                                   "/cert.json --trust " + dir + "/signer.pub --now " +
-                                   safed::testing::kPlanTestNow + " --max-iterations 30");
+  const CliResult safed =
+      RunSafed("plan" + scenario + " --model " + bundle + " --cert " + dir + "/cert.json --trust " +
+               dir + "/signer.pub --now " + safed::testing::kPlanTestNow + " --max-iterations 30");
   EXPECT_NE(safed.out.find("certificate planner-test-jackal valid"), std::string::npos)
       << safed.out << safed.err;
   ExpectErrorLine(safed, 3, "no plan (");
   const std::string out = dir + "/naive.json";
-  const CliResult naive = RunSafed("plan" + scenario + " --model " + bundle +
-                                   " --planner naive --seed 4 --out " + out);
+  const CliResult naive =
+      RunSafed("plan" + scenario + " --model " + bundle + " --planner naive --seed 4 --out " + out);
   ASSERT_EQ(naive.exit_code, 0) << naive.out << naive.err;
   const CliResult check = RunSafed("plan check " + out + scenario + " --model " + bundle);
   EXPECT_EQ(check.exit_code, 0) << check.out << check.err;

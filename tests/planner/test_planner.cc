@@ -137,7 +137,7 @@ TEST(Scenario, GeometryOfObstaclesAndBounds) {
   EXPECT_DOUBLE_EQ(box.Distance(Eigen::Vector3d(3, 3, 1.5)), std::sqrt(2.0));
   EXPECT_DOUBLE_EQ(box.Distance(Eigen::Vector3d(1.5, 1.5, 1.5)), 0.0);
   EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 1.5, 0.5)), 1.0);
-  EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 0, 3)), 2.0);    // above the cap
+  EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 0, 3)), 2.0);  // above the cap
   EXPECT_DOUBLE_EQ(cyl.Distance(Eigen::Vector3d(-2, 1.5, 4)), std::hypot(1.0, 3.0));
   EXPECT_DOUBLE_EQ(sphere.Distance(Eigen::Vector3d(0, 0, 0)), 2.0);
   w.obstacles = {box, cyl, sphere};
@@ -145,14 +145,14 @@ TEST(Scenario, GeometryOfObstaclesAndBounds) {
   EXPECT_DOUBLE_EQ(w.Clearance(Eigen::Vector3d(4.5, 4, 4)), 0.5);  // the bounds
   EXPECT_TRUE(w.BallFree(Eigen::Vector3d(3, 1.5, 1.5), 0.7));
   EXPECT_FALSE(w.BallFree(Eigen::Vector3d(3, 1.5, 1.5), 0.75));  // 0.75 + 0.25 = distance
-  EXPECT_FALSE(w.BallFree(Eigen::Vector3d(6, 0, 0), 0.0));        // outside the bounds
+  EXPECT_FALSE(w.BallFree(Eigen::Vector3d(6, 0, 0), 0.0));       // outside the bounds
 }
 
 TEST(Scenario, ShippedScenariosReadAndRefusalsNameTheField) {
   for (const char* name : {"quad10d", "crazyflie", "jackal"}) {
     SCOPED_TRACE(name);
-    const Scenario s = ReadScenario(std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/" +
-                                    name + ".json");
+    const Scenario s =
+        ReadScenario(std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/" + name + ".json");
     EXPECT_EQ(s.system, name);
     EXPECT_FALSE(s.workspace.obstacles.empty());
     const PlannerOptions o = PlannerOptionsFromJson(s.planner_options, s.source);
@@ -162,8 +162,8 @@ TEST(Scenario, ShippedScenariosReadAndRefusalsNameTheField) {
       EXPECT_TRUE(s.workspace.BallFree(s.workspace.Position(sg.start), 0.0));
     }
   }
-  const Scenario jackal = ReadScenario(std::string(SAFED_SOURCE_DIR) +
-                                       "/datasets/scenarios/jackal.json");
+  const Scenario jackal =
+      ReadScenario(std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/jackal.json");
   ASSERT_EQ(jackal.regions.size(), 1u);
   EXPECT_EQ(jackal.regions[0].lower, Eigen::Vector2d(-2.5, -2.1));
   EXPECT_EQ(jackal.workspace.obstacles.size(), 5u);  // two barrels plus three more
@@ -259,12 +259,13 @@ TEST(Propagate, TubeMatchesTheClosedFormForAConstantDisturbanceTerm) {
   // Exact for a double integrator: RK4 integrates polynomials of degree <= 4 exactly.
   EXPECT_NEAR(e.x(5, 0), 0.5 * 0.5 + 0.5 * 0.2 * 0.25, 1e-15);
   EXPECT_NEAR(e.x(5, 3), -0.05, 1e-15);
-  const std::vector<double> eta =
-      TrkErrBnd(*fx.model.metric, *fx.model.disturbance, k, e.x, Eigen::Vector2d(0.2, -0.1), 0.5, 0.01);
-  const double b = TubeDisturbanceTerm(*fx.model.metric, *fx.model.disturbance, e.x.row(0).transpose(),
-                                       Eigen::Vector2d(0.2, -0.1), k.phi);
+  const std::vector<double> eta = TrkErrBnd(*fx.model.metric, *fx.model.disturbance, k, e.x,
+                                            Eigen::Vector2d(0.2, -0.1), 0.5, 0.01);
+  const double b = TubeDisturbanceTerm(*fx.model.metric, *fx.model.disturbance,
+                                       e.x.row(0).transpose(), Eigen::Vector2d(0.2, -0.1), k.phi);
   // RK4 on the scalar ODE: fourth order, |a h| = 0.08.
-  for (int i = 0; i <= 5; ++i) EXPECT_NEAR(eta[i], TubeClosedForm(0.01, b, 0.1 * i, k), 1e-6 * eta[i]);
+  for (int i = 0; i <= 5; ++i)
+    EXPECT_NEAR(eta[i], TubeClosedForm(0.01, b, 0.1 * i, k), 1e-6 * eta[i]);
 }
 
 // ---- planning -----------------------------------------------------------------------------
@@ -438,7 +439,8 @@ struct PlanarCertified : safed::testing::CertifiedProblem {
 };
 
 TEST(SafedRrt, ATubeThatCannotFitAfterOneEdgeIsRefusedAtOnce) {
-  const PlannerOptions o = PlanarCertified(safed::testing::PlanarConstants()).Options(PlannerKind::kSafed);
+  const PlannerOptions o =
+      PlanarCertified(safed::testing::PlanarConstants()).Options(PlannerKind::kSafed);
   const TubeConstants base = safed::testing::PlanarConstants();
   {
     // The feedback ball: delta_u large enough that its radius after one edge from eta0 is wider
@@ -452,8 +454,9 @@ TEST(SafedRrt, ATubeThatCannotFitAfterOneEdgeIsRefusedAtOnce) {
       EXPECT_EQ(r.summary.iterations, 0);
       EXPECT_NE(r.summary.reason.find("feedback ball"), std::string::npos) << r.summary.reason;
       // The bound the refusal states: eta after one edge from eta0, the planner's own tube.
-      const double b = TubeDisturbanceTerm(*fx.model.metric, *fx.model.disturbance,
-                                           fx.Problem(k, 1).start, Eigen::VectorXd::Zero(fx.model.nu), c.phi);
+      const double b =
+          TubeDisturbanceTerm(*fx.model.metric, *fx.model.disturbance, fx.Problem(k, 1).start,
+                              Eigen::VectorXd::Zero(fx.model.nu), c.phi);
       const double eta1 = TubeClosedForm(fx.scenario.eta0, b, o.dt_s, c);
       EXPECT_GT(2 * FeedbackBallRadius(eta1, c), (fx.u_upper - fx.u_lower).maxCoeff());
     }
@@ -531,8 +534,9 @@ TEST(Baselines, NaivePlansFailTheTubeChecksWhereTheyDo) {
     if (FailedCheck(u, "collision_tube")) ++unsafe_collision_failures;
   }
   EXPECT_GE(naive_tube_failures, 4);
-  std::printf("naive plans failing a tube check: %d of 8; unsafe plans whose tube collides: %d of 8\n",
-              naive_tube_failures, unsafe_collision_failures);
+  std::printf(
+      "naive plans failing a tube check: %d of 8; unsafe plans whose tube collides: %d of 8\n",
+      naive_tube_failures, unsafe_collision_failures);
 }
 
 TEST(Checker, FindsATamperedPlan) {
@@ -606,7 +610,8 @@ TEST(Admission, RefusesWithTheFailedCheckNamed) {
                  "(subject_digest_mismatch)");
   std::string tampered = bytes;
   tampered[tampered.size() / 2] ^= 1;
-  expect_refused(fx.model, tampered, {key}, safed::testing::kPlanTestNowUnix, 0, "certificate invalid");
+  expect_refused(fx.model, tampered, {key}, safed::testing::kPlanTestNowUnix, 0,
+                 "certificate invalid");
   const AdmittedModel& a = *fx.admitted;
   EXPECT_EQ(a.tube.lambda, 1.0);
   EXPECT_EQ(a.tube.phi, 0.005);
@@ -677,7 +682,8 @@ TEST(BoundedGainTube, PlansAndPassesTheCheckWithTheShapedTube) {
   wide.certificate = p.admitted->certificate;
   const CheckReport failed = CheckPlan(*r.plan, wide, CheckOptions());
   bool collision = false;
-  for (const CheckFinding& f : failed.failures) collision = collision || f.check == "collision_tube";
+  for (const CheckFinding& f : failed.failures)
+    collision = collision || f.check == "collision_tube";
   EXPECT_TRUE(collision);
 }
 
@@ -701,8 +707,8 @@ TEST(BoundedGainTube, PatchWGrowsTheTubeThereAndPlansPassTheCheck) {
   auto tube_at = [&](double px, double py) {
     const planner::EdgeTrajectory e = planner::IntegrateLearnedDyn(
         *p.model.dynamics, (Eigen::VectorXd(4) << px, py, 0, 0).finished(), u, 4.0, 40);
-    return planner::TrkErrBnd(*p.model.metric, *p.model.disturbance, p.admitted->tube, e.x, u,
-                              4.0, 0.01, &e.xdot)
+    return planner::TrkErrBnd(*p.model.metric, *p.model.disturbance, p.admitted->tube, e.x, u, 4.0,
+                              0.01, &e.xdot)
         .back();
   };
   EXPECT_GT(tube_at(-3.0, 3.0), 5.0 * tube_at(3.0, -3.0));
@@ -712,7 +718,8 @@ TEST(BoundedGainTube, AdmissionRefusesAnotherControllerOrOtherProjections) {
   const GainFixture g;
   safed::TubeConstants min_norm = g.constants;
   min_norm.projections.reset();
-  EXPECT_NE(AdmissionRefusal(g, min_norm).find("certificate invalid (controller)"), std::string::npos)
+  EXPECT_NE(AdmissionRefusal(g, min_norm).find("certificate invalid (controller)"),
+            std::string::npos)
       << AdmissionRefusal(g, min_norm);
   safed::TubeProjections narrower = *g.constants.projections;
   narrower.position *= 0.5;  // a narrower tube than the bundle's metric gives

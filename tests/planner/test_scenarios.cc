@@ -56,9 +56,10 @@ Tally PlanAndCheck(const CertifiedProblem& p, PlannerKind kind, int seeds, bool 
     EXPECT_FALSE(FailedCheck(c, "dynamics")) << c.BriefReport();
     EXPECT_FALSE(FailedCheck(c, "collision_nominal")) << c.BriefReport();
   }
-  std::printf("%s %s: solved %d of %d, passed the checker %d, tube failures %d, mean iterations %.0f\n",
-              p.model.system.c_str(), PlannerKindName(kind), t.solved, seeds, t.passed,
-              t.tube_failures, t.iterations / seeds);
+  std::printf(
+      "%s %s: solved %d of %d, passed the checker %d, tube failures %d, mean iterations %.0f\n",
+      p.model.system.c_str(), PlannerKindName(kind), t.solved, seeds, t.passed, t.tube_failures,
+      t.iterations / seeds);
   return t;
 }
 
@@ -129,9 +130,10 @@ TEST(ShippedScenarios, JackalSafedPlansAvoidTheRoughPatch) {
     ASSERT_GE(solved[which], 2) << (which == 0 ? "safed" : "naive");
     nodes[which] /= solved[which];
     length[which] /= solved[which];
-    std::printf("jackal %s: %d of 4 seeds solved; the rough patch holds %.3f of the tree's "
-                "nodes, %.3f of the plan's length (mean over the solved runs)\n",
-                which == 0 ? "safed" : "naive", solved[which], nodes[which], length[which]);
+    std::printf(
+        "jackal %s: %d of 4 seeds solved; the rough patch holds %.3f of the tree's "
+        "nodes, %.3f of the plan's length (mean over the solved runs)\n",
+        which == 0 ? "safed" : "naive", solved[which], nodes[which], length[which]);
   }
   EXPECT_LT(length[0], length[1]);
 }

@@ -40,8 +40,8 @@ struct ScenarioEdits {
 };
 
 std::string ScenarioText(const ScenarioEdits& e) {
-  nlohmann::json j = nlohmann::json::parse(
-      safed::testing::PlanarScenarioText(e.extra_obstacles, e.start, e.goal));
+  nlohmann::json j =
+      nlohmann::json::parse(safed::testing::PlanarScenarioText(e.extra_obstacles, e.start, e.goal));
   j["eta0"] = e.eta0;
   j["robot_radius_m"] = e.robot_radius_m;
   j["input_set"] = {{"lower", {-e.u_half_width, -e.u_half_width}},
@@ -165,8 +165,8 @@ TEST(Propagate, ColumnsInLockstepGiveEachInputsBits) {
   const std::string dir = PlannerTestDir();
   safed::testing::WritePlanarBundle(dir + "/planar");
   safed::testing::WriteQuad10dBundle(dir + "/quad10d");
-  for (const std::string& path : {dir + "/planar", dir + "/quad10d",
-                                 std::string(SAFED_SOURCE_DIR) + "/models/jackal"}) {
+  for (const std::string& path :
+       {dir + "/planar", dir + "/quad10d", std::string(SAFED_SOURCE_DIR) + "/models/jackal"}) {
     const ModelBundle model = LoadModelBundle(path);
     for (NetworkKernel kernel : {NetworkKernel::kReference, FastestNetworkKernel()}) {
       SCOPED_TRACE(path + " " + NetworkKernelName(kernel));
@@ -293,8 +293,8 @@ TEST(LambdaMin, SafedPlansPassTheCheckerWithTheRootedRadius) {
       double min_free = 1e300;
       for (int i = 0; i < r.plan->num_points(); ++i) {
         const Eigen::VectorXd p = fx.scenario.workspace.Position(r.plan->x_star.row(i).transpose());
-        min_free = std::min(min_free, fx.scenario.workspace.Clearance(p) - 0.1 -
-                                          r.plan->eta[i] / std::sqrt(lm));
+        min_free = std::min(
+            min_free, fx.scenario.workspace.Clearance(p) - 0.1 - r.plan->eta[i] / std::sqrt(lm));
       }
       EXPECT_GT(min_free, 0.0);
       EXPECT_LE(c.min_clearance_m, min_free + 1e-12);  // the fine grid holds the plan's points
@@ -322,8 +322,8 @@ TEST(LambdaMin, CheckerCollisionThresholdIsEtaOverRootLambdaMin) {
                    std::to_string(factor));
       ScenarioEdits edits = base;
       const double y0 = 0.1 + 0.1 + factor * radius;  // disc radius + robot + clearance
-      edits.extra_obstacles = R"(, {"kind": "sphere", "center": [-3.5, )" + FormatDouble(y0) +
-                              R"(], "radius_m": 0.1})";
+      edits.extra_obstacles =
+          R"(, {"kind": "sphere", "center": [-3.5, )" + FormatDouble(y0) + R"(], "radius_m": 0.1})";
       const Fixture fx(lm, 1.0, edits);
       const Plan plan = StraightPlan(fx, PlannerKind::kSafed, 4);
       const CheckReport c = fx.Check(plan);
@@ -416,8 +416,8 @@ TEST(FeedbackBall, TheRefusalIsCertainJustPastItsBoundary) {
 // delta_u holds only within the certificate's delta_u_radius of x*: the planner keeps the
 // tube's inflated Euclidean radius (1 + tube_margin_fraction) eta / sqrt(lambda_min_M) within
 // it. With R = (1 +- 1e-3) times that radius after one edge from eta0 = 0.01 (the planar
-// bundle's constant b): just past it the planner refuses at once, naming delta_u_radius, and with the
-// refusal off it indeed keeps no edge (feedback refusals); just inside it does not refuse at
+// bundle's constant b): just past it the planner refuses at once, naming delta_u_radius, and with
+// the refusal off it indeed keeps no edge (feedback refusals); just inside it does not refuse at
 // once. A start whose eta0 ball is already wider is an invalid start. The independent checker
 // fails a hand-made plan whose tube grows past R (feedback_ball), and passes it with a wider R.
 TEST(FeedbackBall, ATubeWiderThanDeltaURadiusIsRefused) {
@@ -447,7 +447,8 @@ TEST(FeedbackBall, ATubeWiderThanDeltaURadiusIsRefused) {
       ScenarioEdits off = edits;
       off.tube_precheck = false;
       const PlanResult r_off = certified(r1 / side, off).Run(PlannerKind::kSafed, 1, 300);
-      EXPECT_EQ(r_off.summary.status, PlanStatus::kNoPlanWithinBudget) << r_off.summary.BriefReport();
+      EXPECT_EQ(r_off.summary.status, PlanStatus::kNoPlanWithinBudget)
+          << r_off.summary.BriefReport();
       EXPECT_EQ(r_off.summary.tree_nodes, 1);
       EXPECT_GT(r_off.summary.rejected_feedback, 0);
     } else {
@@ -457,7 +458,8 @@ TEST(FeedbackBall, ATubeWiderThanDeltaURadiusIsRefused) {
     }
   }
   {
-    const CertifiedProblem fx = certified(0.99 * EuclideanRadius(edits.eta0, base.lambda_min_m), edits);
+    const CertifiedProblem fx =
+        certified(0.99 * EuclideanRadius(edits.eta0, base.lambda_min_m), edits);
     const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 300);
     EXPECT_EQ(r.summary.status, PlanStatus::kStartInvalid) << r.summary.BriefReport();
     EXPECT_NE(r.summary.reason.find("delta_u_radius"), std::string::npos) << r.summary.reason;
@@ -466,8 +468,8 @@ TEST(FeedbackBall, ATubeWiderThanDeltaURadiusIsRefused) {
     // A straight plan of 4 edges: its tube grows from eta0 towards b / lambda.
     const CertifiedProblem wide = certified(safed::testing::kTestDeltaURadius, edits);
     const Plan plan = StraightPlan(wide, PlannerKind::kSafed, 4);
-    const double r_max = *std::max_element(plan.eta.begin(), plan.eta.end()) /
-                         std::sqrt(base.lambda_min_m);
+    const double r_max =
+        *std::max_element(plan.eta.begin(), plan.eta.end()) / std::sqrt(base.lambda_min_m);
     const CheckReport ok = wide.Check(plan);
     EXPECT_FALSE(FailedCheck(ok, "feedback_ball")) << ok.BriefReport();
     const CertifiedProblem narrow = certified(0.9 * r_max, edits);

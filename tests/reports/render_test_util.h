@@ -25,11 +25,14 @@ namespace safed::testing::render {
 struct Image {
   int width = 0, height = 0;
   std::vector<std::uint8_t> rgb;  // width * height * 3
-  const std::uint8_t* At(int x, int y) const { return &rgb[3 * (static_cast<std::size_t>(y) * width + x)]; }
+  const std::uint8_t* At(int x, int y) const {
+    return &rgb[3 * (static_cast<std::size_t>(y) * width + x)];
+  }
 };
 
 inline std::uint32_t Be32(const std::uint8_t* p) {
-  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) | p[3];
+  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) |
+         p[3];
 }
 
 inline int Paeth(int a, int b, int c) {
@@ -40,7 +43,8 @@ inline int Paeth(int a, int b, int c) {
 // Returns an empty string on success, otherwise what is wrong with the file.
 inline std::string DecodePng(const std::string& path, Image* img) {
   std::ifstream in(path, std::ios::binary);
-  const std::vector<std::uint8_t> f((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::vector<std::uint8_t> f((std::istreambuf_iterator<char>(in)),
+                                    std::istreambuf_iterator<char>());
   static const std::uint8_t kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
   if (f.size() < 8 || !std::equal(kSig, kSig + 8, f.begin())) return "not a PNG file: " + path;
   int depth = 0, type = -1, interlace = -1;
@@ -82,11 +86,16 @@ inline std::string DecodePng(const std::string& path, Image* img) {
     for (std::size_t i = 0; i < stride; ++i) {
       const int a = i >= static_cast<std::size_t>(channels) ? cur[i - channels] : 0, b = prev[i],
                 c = i >= static_cast<std::size_t>(channels) ? prev[i - channels] : 0;
-      const int pred = filter == 0 ? 0 : filter == 1 ? a : filter == 2 ? b : filter == 3 ? (a + b) / 2 : Paeth(a, b, c);
+      const int pred = filter == 0   ? 0
+                       : filter == 1 ? a
+                       : filter == 2 ? b
+                       : filter == 3 ? (a + b) / 2
+                                     : Paeth(a, b, c);
       cur[i] = static_cast<std::uint8_t>(row[1 + i] + pred);
     }
     for (int x = 0; x < img->width; ++x) {
-      for (int k = 0; k < 3; ++k) img->rgb[3 * (static_cast<std::size_t>(y) * img->width + x) + k] = cur[x * channels + k];
+      for (int k = 0; k < 3; ++k)
+        img->rgb[3 * (static_cast<std::size_t>(y) * img->width + x) + k] = cur[x * channels + k];
     }
     std::swap(prev, cur);
   }
@@ -98,10 +107,16 @@ inline std::string DecodePng(const std::string& path, Image* img) {
 // Colour families, tolerant of anti-aliasing (blends with the white page) and of the 50 %
 // opacity histogram bars. Text is black, grey or the verdict's #b00 / #070, whose blends with
 // white keep g == b or r == b, so none of them is blue or orange.
-inline bool Blue(const std::uint8_t* p) { return p[2] > p[0] + 40 && p[2] > p[1] + 15; }           // #1f77b4
-inline bool Orange(const std::uint8_t* p) { return p[0] > 200 && p[1] > p[2] + 60 && p[0] > p[1] + 40; }  // #ff7f0e
-inline bool Red(const std::uint8_t* p) { return p[0] > 180 && p[0] > p[1] + 60 && std::abs(p[1] - p[2]) < 25; }  // #d62728
-inline bool VerdictRed(const std::uint8_t* p) { return p[0] > 150 && p[1] < 60 && p[2] < 60; }  // #b00
+inline bool Blue(const std::uint8_t* p) { return p[2] > p[0] + 40 && p[2] > p[1] + 15; }  // #1f77b4
+inline bool Orange(const std::uint8_t* p) {
+  return p[0] > 200 && p[1] > p[2] + 60 && p[0] > p[1] + 40;
+}  // #ff7f0e
+inline bool Red(const std::uint8_t* p) {
+  return p[0] > 180 && p[0] > p[1] + 60 && std::abs(p[1] - p[2]) < 25;
+}  // #d62728
+inline bool VerdictRed(const std::uint8_t* p) {
+  return p[0] > 150 && p[1] < 60 && p[2] < 60;
+}  // #b00
 inline bool Dark(const std::uint8_t* p) { return p[0] < 80 && p[1] < 80 && p[2] < 80; }
 inline bool Ink(const std::uint8_t* p) { return p[0] < 245 || p[1] < 245 || p[2] < 245; }
 
@@ -126,7 +141,8 @@ double ScanScreenshot(const Image& img, int top_rows, Top&& top, Body&& body) {
 
 // Runs of indices whose count is at least `min_count`, merged across gaps up to `gap`; returns
 // [begin, end) pairs of runs at least `min_len` long.
-inline std::vector<std::pair<int, int>> Bands(const std::vector<int>& count, int min_count, int gap, int min_len) {
+inline std::vector<std::pair<int, int>> Bands(const std::vector<int>& count, int min_count, int gap,
+                                              int min_len) {
   std::vector<std::pair<int, int>> bands;
   int begin = -1, last = -1;
   for (int i = 0; i <= static_cast<int>(count.size()); ++i) {
@@ -146,7 +162,8 @@ inline std::vector<std::pair<int, int>> Bands(const std::vector<int>& count, int
 
 // Debian's chromium from PATH, or SAFED_CHROMIUM; empty when there is none.
 inline std::string FindChromium() {
-  if (const char* env = std::getenv("SAFED_CHROMIUM")) return std::filesystem::exists(env) ? env : "";
+  if (const char* env = std::getenv("SAFED_CHROMIUM"))
+    return std::filesystem::exists(env) ? env : "";
   std::stringstream path(std::getenv("PATH") ? std::getenv("PATH") : "");
   for (std::string d; std::getline(path, d, ':');) {
     if (!d.empty() && std::filesystem::exists(std::filesystem::path(d) / "chromium")) {
@@ -168,18 +185,22 @@ inline std::string ScreenshotPage(const std::string& chromium, const std::filesy
     return "chromium not found (PATH, or SAFED_CHROMIUM): this test renders a report in headless "
            "Chromium; install Debian's chromium with scripts/setup";
   }
-  const fs::path page = dir / (name + ".html"), png = dir / (name + ".png"), log = dir / (name + ".log");
+  const fs::path page = dir / (name + ".html"), png = dir / (name + ".png"),
+                 log = dir / (name + ".log");
   std::ofstream(page) << html;
-  const std::string cmd =
-      "timeout 120 '" + chromium + "' --headless --no-sandbox --disable-gpu --hide-scrollbars "
-      "--no-first-run --disable-background-networking --disable-dev-shm-usage "
-      "--force-device-scale-factor=1 --host-resolver-rules='MAP * ~NOTFOUND' "
-      "--user-data-dir='" + (dir / (name + ".profile")).string() + "' --window-size=" +
-      std::to_string(width) + "," + std::to_string(height) + " --screenshot='" + png.string() +
-      "' 'file://" + page.string() + "' >'" + log.string() + "' 2>&1";
+  const std::string cmd = "timeout 120 '" + chromium +
+                          "' --headless --no-sandbox --disable-gpu --hide-scrollbars "
+                          "--no-first-run --disable-background-networking --disable-dev-shm-usage "
+                          "--force-device-scale-factor=1 --host-resolver-rules='MAP * ~NOTFOUND' "
+                          "--user-data-dir='" +
+                          (dir / (name + ".profile")).string() +
+                          "' --window-size=" + std::to_string(width) + "," +
+                          std::to_string(height) + " --screenshot='" + png.string() + "' 'file://" +
+                          page.string() + "' >'" + log.string() + "' 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream log_in(log);
-  const std::string output((std::istreambuf_iterator<char>(log_in)), std::istreambuf_iterator<char>());
+  const std::string output((std::istreambuf_iterator<char>(log_in)),
+                           std::istreambuf_iterator<char>());
   const std::string tail = output.substr(output.size() > 4000 ? output.size() - 4000 : 0);
   if (rc != 0) return "chromium failed: " + cmd + "\n" + tail;
   if (!fs::exists(png)) return "chromium wrote no screenshot: " + cmd + "\n" + tail;

@@ -63,52 +63,78 @@ nlohmann::json Fit(const Gev& g, nlohmann::json value, bool upper, const std::st
     density.push_back(g.Pdf(grid.back()));
   }
   const bool certified = reason.empty();
-  return {{"value", value}, {"sense", upper ? "upper" : "lower"}, {"certified", certified},
-          {"reason", reason}, {"confidence", 0.99}, {"method", "evt_endpoint"},
-          {"sampler", "uniform on D"}, {"sample_extreme", upper ? hi : -hi}, {"seed", "17"},
+  return {{"value", value},
+          {"sense", upper ? "upper" : "lower"},
+          {"certified", certified},
+          {"reason", reason},
+          {"confidence", 0.99},
+          {"method", "evt_endpoint"},
+          {"sampler", "uniform on D"},
+          {"sample_extreme", upper ? hi : -hi},
+          {"seed", "17"},
           {"plan", {{"num_samples", 100000}, {"num_batches", m}, {"batch_size", 1000}}},
-          {"gev", {{"mu", g.mu}, {"sigma", g.sigma}, {"xi", g.xi}}}, {"ks_pvalue", 0.41},
+          {"gev", {{"mu", g.mu}, {"sigma", g.sigma}, {"xi", g.xi}}},
+          {"ks_pvalue", 0.41},
           {"gof_pvalue", certified ? 0.33 : 0.02},
-          {"diagnostics", {{"maxima_sorted", y}, {"plotting_positions", pp}, {"model_cdf", cdf},
-                           {"model_quantiles", q}, {"density_grid", grid}, {"density", density}}}};
+          {"diagnostics",
+           {{"maxima_sorted", y},
+            {"plotting_positions", pp},
+            {"model_cdf", cdf},
+            {"model_quantiles", q},
+            {"density_grid", grid},
+            {"density", density}}}};
 }
 
 // Four EVT fits (phi, delta_u, L_Thetaw, lambda_min_M; delta_u without a finite bound) and one
 // exact constant: a rejected verdict, as for the shipped bundles.
 nlohmann::json Results() {
-  const nlohmann::json exact = {{"value", -0.1017}, {"sense", "upper"}, {"certified", true},
-                                {"reason", ""}, {"confidence", 1.0}, {"method", "exact"},
-                                {"sampler", "one matrix inequality"}, {"sample_extreme", -0.1017}};
+  const nlohmann::json exact = {{"value", -0.1017},
+                                {"sense", "upper"},
+                                {"certified", true},
+                                {"reason", ""},
+                                {"confidence", 1.0},
+                                {"method", "exact"},
+                                {"sampler", "one matrix inequality"},
+                                {"sample_extreme", -0.1017}};
   const std::string no_bound = "xi = 0.14 >= 0: no finite end point";
-  return {{"status", "rejected"}, {"reasons", {"delta_u: " + no_bound}},
-          {"joint_confidence", 0.9606}, {"orthogonality_residual", 1.2e-16},
-          {"validation_rows", 20000}, {"validation_rows_in_domain", 19870},
-          {"lipschitz_baseline", {{"xi", 0.61}, {"finite", false}, {"bound", nullptr}, {"reason", "xi >= 0"}}},
-          {"constants", {{"phi", Fit({0.0040, 0.0006, -0.25}, 0.0066, true, "")},
-                         {"C1bar", exact},
-                         {"delta_u", Fit({1.2, 0.2, 0.14}, nullptr, true, no_bound)},
-                         {"L_Thetaw", Fit({3.1, 0.35, -0.15}, 5.6, true, "")},
-                         {"lambda_min_M", Fit({-0.062, 0.004, -0.3}, 0.048, false, "")}}}};
+  return {{"status", "rejected"},
+          {"reasons", {"delta_u: " + no_bound}},
+          {"joint_confidence", 0.9606},
+          {"orthogonality_residual", 1.2e-16},
+          {"validation_rows", 20000},
+          {"validation_rows_in_domain", 19870},
+          {"lipschitz_baseline",
+           {{"xi", 0.61}, {"finite", false}, {"bound", nullptr}, {"reason", "xi >= 0"}}},
+          {"constants",
+           {{"phi", Fit({0.0040, 0.0006, -0.25}, 0.0066, true, "")},
+            {"C1bar", exact},
+            {"delta_u", Fit({1.2, 0.2, 0.14}, nullptr, true, no_bound)},
+            {"L_Thetaw", Fit({3.1, 0.35, -0.15}, 5.6, true, "")},
+            {"lambda_min_M", Fit({-0.062, 0.004, -0.3}, 0.048, false, "")}}}};
 }
 
 nlohmann::json Provenance() {
-  return {{"system", "crazyflie"}, {"model_dir", "models/crazyflie"},
-          {"model_sha256", std::string(64, 'a')}, {"files", {{"model.json", std::string(64, 'b')}}},
+  return {{"system", "crazyflie"},
+          {"model_dir", "models/crazyflie"},
+          {"model_sha256", std::string(64, 'a')},
+          {"files", {{"model.json", std::string(64, 'b')}}},
           {"validation", {{"path", "val.csv"}, {"sha256", std::string(64, 'c')}}},
-          {"seed", "17"}, {"confidence", 0.99}, {"tool_version", "safed 0.1.0"}};
+          {"seed", "17"},
+          {"confidence", 0.99},
+          {"tool_version", "safed 0.1.0"}};
 }
 
 using namespace safed::testing::render;  // NOLINT: Image, DecodePng, colours, Bands
 
 struct Findings {
-  double ink_fraction = 0;     // non-background pixels over the whole screenshot
-  long dark_top = 0;           // dark (text) pixels in the top rows
-  long verdict_top = 0;        // #b00 pixels in the top rows ("rejected" and its reason)
-  long blue = 0, orange = 0;   // plot-colour pixels below the top rows
-  int fit_rows = 0;            // horizontal bands of blue (one per EVT fit)
-  int plots_per_row = 0;       // the fewest blue column bands within a fit band
-  int rows_with_density = 0;   // fit bands with the orange GEV density
-  int rows_with_bound = 0;     // fit bands with the red dashed bound line
+  double ink_fraction = 0;    // non-background pixels over the whole screenshot
+  long dark_top = 0;          // dark (text) pixels in the top rows
+  long verdict_top = 0;       // #b00 pixels in the top rows ("rejected" and its reason)
+  long blue = 0, orange = 0;  // plot-colour pixels below the top rows
+  int fit_rows = 0;           // horizontal bands of blue (one per EVT fit)
+  int plots_per_row = 0;      // the fewest blue column bands within a fit band
+  int rows_with_density = 0;  // fit bands with the orange GEV density
+  int rows_with_bound = 0;    // fit bands with the red dashed bound line
 };
 
 Findings Inspect(const Image& img) {
@@ -149,10 +175,10 @@ Findings Inspect(const Image& img) {
 
 std::ostream& operator<<(std::ostream& os, const Findings& f) {
   return os << "ink fraction " << f.ink_fraction << ", dark pixels at the top " << f.dark_top
-            << ", verdict red at the top " << f.verdict_top
-            << ", blue " << f.blue << ", orange " << f.orange << ", fit rows " << f.fit_rows
-            << ", plots per row " << f.plots_per_row << ", rows with density " << f.rows_with_density
-            << ", rows with bound " << f.rows_with_bound;
+            << ", verdict red at the top " << f.verdict_top << ", blue " << f.blue << ", orange "
+            << f.orange << ", fit rows " << f.fit_rows << ", plots per row " << f.plots_per_row
+            << ", rows with density " << f.rows_with_density << ", rows with bound "
+            << f.rows_with_bound;
 }
 
 // The report of Results(): 4 EVT fits, 3 plots each; delta_u has no finite bound to draw.
@@ -187,7 +213,8 @@ class Render : public ::testing::Test {
 
   // Writes `html`, screenshots it, decodes the PNG into *img (fatal failures on any error).
   void Screenshot(const std::string& name, const std::string& html, Image* img) {
-    const std::string error = ScreenshotPage(FindChromium(), dir_, name, html, kWidth, kHeight, img);
+    const std::string error =
+        ScreenshotPage(FindChromium(), dir_, name, html, kWidth, kHeight, img);
     ASSERT_EQ(error, "");
   }
 
@@ -205,7 +232,8 @@ void ExpectChecks(const Findings& f, bool ink, bool text, bool colours, bool lay
 
 TEST_F(Render, ReportShowsVerdictTableAndPlots) {
   Image img;
-  ASSERT_NO_FATAL_FAILURE(Screenshot("report", RenderCertificationReport(Results(), Provenance()), &img));
+  ASSERT_NO_FATAL_FAILURE(
+      Screenshot("report", RenderCertificationReport(Results(), Provenance()), &img));
   ExpectChecks(Inspect(img), true, true, true, true);
   // The page fits the window: the last row is background (nothing cut off at the bottom).
   long last_row_ink = 0;
@@ -225,7 +253,8 @@ TEST_F(Render, ChecksFailOnTheReportWithoutPlots) {
   nlohmann::json results = Results();
   for (auto& c : results["constants"]) c.erase("diagnostics");
   Image img;
-  ASSERT_NO_FATAL_FAILURE(Screenshot("no_plots", RenderCertificationReport(results, Provenance()), &img));
+  ASSERT_NO_FATAL_FAILURE(
+      Screenshot("no_plots", RenderCertificationReport(results, Provenance()), &img));
   ExpectChecks(Inspect(img), true, true, false, false);
 }
 

@@ -47,8 +47,8 @@ enum class NoiseLaw { kUniform, kWiderOnRegion, kTailMixture, kCauchy };
 
 struct SuiteCase {
   std::string name;
-  std::string what;   // what makes it safe or unsafe, in words
-  bool safe = true;   // every constant has a finite truth that the model's w covers
+  std::string what;  // what makes it safe or unsafe, in words
+  bool safe = true;  // every constant has a finite truth that the model's w covers
   NoiseLaw law = NoiseLaw::kUniform;
   Eigen::Vector2d b{0.01, 0.02};  // the noise's half-widths (the bulk's for kTailMixture / 0.7)
   Eigen::Vector2d w{0.01, 0.02};  // the model's constant disturbance bound
@@ -167,8 +167,8 @@ inline DrawOutcome Judge(const SuiteCase& c, const CertifySummary& s, double del
     }
   }
   if (o.certified) {
-    o.false_certificate = s.constant("phi").value < c.phi_true ||
-                          s.constant("delta_u").value < delta_u_truth;
+    o.false_certificate =
+        s.constant("phi").value < c.phi_true || s.constant("delta_u").value < delta_u_truth;
   }
   return o;
 }

@@ -8,13 +8,13 @@
 #include <string>
 
 #include "common/error.h"
+#include "controller/tube.h"
+#include "models/gain.h"
+#include "models/planar_metric.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 #include "verify/ccm.h"
-#include "controller/tube.h"
 #include "verify/samples.h"
-#include "models/gain.h"
-#include "models/planar_metric.h"
 
 namespace safed {
 namespace {
@@ -25,13 +25,15 @@ using testing::RandomVector;
 using testing::DoubleIntegratorBundle;
 
 TrustedDomain BoxDomain(int n, int m, double half_width) {
-  return {Region::MakeBox(Eigen::VectorXd::Constant(n, -half_width), Eigen::VectorXd::Constant(n, half_width)),
+  return {Region::MakeBox(Eigen::VectorXd::Constant(n, -half_width),
+                          Eigen::VectorXd::Constant(n, half_width)),
           Region::MakeBox(Eigen::VectorXd::Constant(m, -1), Eigen::VectorXd::Constant(m, 1))};
 }
 
 TEST(Ccm, AnnihilatorIsAnOrthonormalNullSpaceBasis) {
   Rng rng(1);
-  const Eigen::MatrixXd g = Eigen::MatrixXd::NullaryExpr(6, 3, [&]() { return rng.Uniform(-1, 1); });
+  const Eigen::MatrixXd g =
+      Eigen::MatrixXd::NullaryExpr(6, 3, [&]() { return rng.Uniform(-1, 1); });
   const Eigen::MatrixXd gp = AnnihilatorOfG(g);
   ASSERT_EQ(gp.cols(), 3);
   EXPECT_LT((gp.transpose() * g).cwiseAbs().maxCoeff(), 1e-14);
@@ -41,17 +43,19 @@ TEST(Ccm, AnnihilatorIsAnOrthonormalNullSpaceBasis) {
 TEST(Ccm, LinearConstantMetricHasTheClosedFormC1) {
   const ModelBundle b = DoubleIntegratorBundle();
   const Eigen::MatrixXd gp = AnnihilatorOfG(b.dynamics->G(Eigen::Vector2d::Zero()));
-  EXPECT_NEAR(MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, Eigen::Vector2d(0.3, 2), gp), -1.0, 1e-14);
+  EXPECT_NEAR(MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, Eigen::Vector2d(0.3, 2), gp), -1.0,
+              1e-14);
 }
 
 TEST(Ccm, C1MatchesAnIndependentAssemblyWithFiniteDifferences) {
   Rng rng(2);
   Eigen::MatrixXd g = Eigen::MatrixXd::Zero(5, 2);
   g.bottomRows(2).setIdentity();
-  const NetworkConstantGDynamics dyn(RandomMlp({5, 16, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
-  const CholeskyNetworkMetric metric(RandomMlp({3, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                     RandomMlp({3, 16, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
-                                     {0, 1, 2}, 5, 0.1);
+  const NetworkConstantGDynamics dyn(
+      RandomMlp({5, 16, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
+  const CholeskyNetworkMetric metric(
+      RandomMlp({3, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+      RandomMlp({3, 16, 10}, {Activation::kTanh, Activation::kIdentity}, rng), {0, 1, 2}, 5, 0.1);
   const Eigen::MatrixXd gp = AnnihilatorOfG(g);
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd x = RandomVector(5, -1, 1, rng);
@@ -67,14 +71,15 @@ TEST(Ccm, C1MatchesAnIndependentAssemblyWithFiniteDifferences) {
     const Eigen::MatrixXd w = metric.W(x);
     const Eigen::MatrixXd expected =
         gp.transpose() * (-dfw + dfdx * w + w * dfdx.transpose() + 2 * 0.5 * w) * gp;
-    EXPECT_LT((ContractionMatrixC1(dyn, metric, 0.5, x, gp) - expected).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LT((ContractionMatrixC1(dyn, metric, 0.5, x, gp) - expected).cwiseAbs().maxCoeff(),
+              1e-6);
     // The structure makes the orthogonality residual vanish exactly.
     EXPECT_EQ(OrthogonalityResidual(dyn, metric, x, gp), 0.0);
   }
   // A metric of an actuated state breaks it (the check can fail).
-  const CholeskyNetworkMetric bad(RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
-                                  RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng),
-                                  {0, 1, 3}, 5, 0.1);
+  const CholeskyNetworkMetric bad(
+      RandomMlp({3, 8, 5}, {Activation::kTanh, Activation::kSoftplus}, rng),
+      RandomMlp({3, 8, 10}, {Activation::kTanh, Activation::kIdentity}, rng), {0, 1, 3}, 5, 0.1);
   EXPECT_GT(OrthogonalityResidual(dyn, bad, RandomVector(5, -1, 1, rng), gp), 1e-6);
 }
 
@@ -148,8 +153,9 @@ TEST(Samples, NearbyPointsStayWithinTheRadiusAndInsideTheDomain) {
 TEST(Samples, PairsInABoxWithAPinnedCoordinate) {
   // x2 pinned (lower == upper): pairs vary the other coordinate only, and sampling ends.
   const ModelBundle b = DoubleIntegratorBundle();
-  const TrustedDomain d{Region::MakeBox(Eigen::Vector2d(-1, 0.5), Eigen::Vector2d(1, 0.5)),
-                        Region::MakeBox(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))};
+  const TrustedDomain d{
+      Region::MakeBox(Eigen::Vector2d(-1, 0.5), Eigen::Vector2d(1, 0.5)),
+      Region::MakeBox(Eigen::VectorXd::Constant(1, -1), Eigen::VectorXd::Constant(1, 1))};
   SamplingOptions o;
   EXPECT_EQ(SampleDeltaU(b, d, 50, o).size(), 50u);
 }
@@ -161,7 +167,10 @@ TEST(Samples, ConstantsOfTheDoubleIntegrator) {
   o.seed = 7;
   for (double c1 : SampleC1(b, d, 100, o)) EXPECT_NEAR(c1, -1.0, 1e-14);
   // lambda_min(M) = 1 / lambda_max(W) for a constant metric.
-  const double exact = 1.0 / Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(b.metric->W(Eigen::Vector2d::Zero())).eigenvalues().maxCoeff();
+  const double exact =
+      1.0 / Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(b.metric->W(Eigen::Vector2d::Zero()))
+                .eigenvalues()
+                .maxCoeff();
   for (double l : SampleLambdaMinM(b, d, 100, o)) EXPECT_NEAR(l, exact, 1e-14);
   // Theta w is constant: every Lipschitz slope is 0.
   for (double s : SampleLThetaW(b, d, 100, o)) EXPECT_EQ(s, 0.0);
@@ -212,7 +221,8 @@ struct PlanarCcmCase {
     return g;
   }
   static Eigen::MatrixXd RandomPd(Rng& rng) {
-    const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
+    const Eigen::MatrixXd a =
+        Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
     return a * a.transpose() + Eigen::MatrixXd::Identity(5, 5);
   }
   Eigen::MatrixXd g;
@@ -235,9 +245,12 @@ TEST(Ccm, PlanarMetricC1EqualsTheBodyFrameInequality) {
   for (int trial = 0; trial < 20; ++trial) {
     const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
     const Eigen::MatrixXd ab = metric.BodyJacobian(x, dyn.DfDx(x), dyn.F(x)[2]);
-    const Eigen::MatrixXd body = gp.transpose() * (ab * p + p * ab.transpose() + 2 * lambda * p) * gp;
-    const double expected = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff();
-    EXPECT_NEAR(MaxEigenvalueC1(dyn, metric, lambda, x, gp), expected, 1e-10 * std::max(1.0, std::abs(expected)));
+    const Eigen::MatrixXd body =
+        gp.transpose() * (ab * p + p * ab.transpose() + 2 * lambda * p) * gp;
+    const double expected =
+        Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff();
+    EXPECT_NEAR(MaxEigenvalueC1(dyn, metric, lambda, x, gp), expected,
+                1e-10 * std::max(1.0, std::abs(expected)));
   }
 }
 
@@ -249,16 +262,19 @@ TEST(Ccm, ClosedLoopC1EqualsTheBodyFrameInequalityAndFiniteDifferences) {
   const Eigen::MatrixXd &g = k.g, &p = k.p;
   const NetworkConstantGDynamics& dyn = k.dyn;
   const PlanarRotationMetric& metric = k.metric;
-  const Eigen::MatrixXd kb = Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-2, 2); });
+  const Eigen::MatrixXd kb =
+      Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-2, 2); });
   const LinearFeedbackGain gain(kb, metric);
   const double lambda = 0.3;
   for (int trial = 0; trial < 20; ++trial) {
     const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
     const Eigen::MatrixXd ab = metric.BodyJacobian(x, dyn.DfDx(x), dyn.F(x)[2]);
-    const Eigen::MatrixXd body = ab * p + p * ab.transpose() + g * kb * p + p * kb.transpose() * g.transpose() + 2 * lambda * p;
+    const Eigen::MatrixXd body = ab * p + p * ab.transpose() + g * kb * p +
+                                 p * kb.transpose() * g.transpose() + 2 * lambda * p;
     const Eigen::MatrixXd t = metric.T(x[2]);
     const Eigen::MatrixXd c = ClosedLoopContractionMatrix(dyn, metric, gain, lambda, x);
-    EXPECT_LT((c - t * body * t.transpose()).cwiseAbs().maxCoeff(), 1e-10 * std::max(1.0, body.cwiseAbs().maxCoeff()));
+    EXPECT_LT((c - t * body * t.transpose()).cwiseAbs().maxCoeff(),
+              1e-10 * std::max(1.0, body.cwiseAbs().maxCoeff()));
     // Independent assembly: W's derivative along f by central differences.
     const double h = 1e-6;
     const Eigen::VectorXd f = dyn.F(x);
@@ -267,7 +283,8 @@ TEST(Ccm, ClosedLoopC1EqualsTheBodyFrameInequalityAndFiniteDifferences) {
     const Eigen::MatrixXd fd = -wdot + acl * w + w * acl.transpose() + 2 * lambda * w;
     EXPECT_LT((c - fd).cwiseAbs().maxCoeff(), 1e-6 * std::max(1.0, fd.cwiseAbs().maxCoeff()));
     EXPECT_NEAR(MaxEigenvalueClosedLoopC1(dyn, metric, gain, lambda, x),
-                Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff(), 1e-9);
+                Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff(),
+                1e-9);
     EXPECT_EQ(FullOrthogonalityResidual(dyn, metric, x), 0.0);  // W depends on theta only
   }
 }
@@ -286,8 +303,10 @@ ModelBundle PlanarBundle(Rng& rng, std::unique_ptr<DisturbanceBound> w) {
   b.dynamics = std::make_unique<NetworkConstantGDynamics>(
       RandomMlp({5, 8, 5}, {Activation::kTanh, Activation::kIdentity}, rng), g);
   b.disturbance = std::move(w);
-  const Eigen::MatrixXd a = Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
-  b.metric = std::make_unique<PlanarRotationMetric>(a * a.transpose() + Eigen::MatrixXd::Identity(5, 5), 0, 1, 2);
+  const Eigen::MatrixXd a =
+      Eigen::MatrixXd::NullaryExpr(5, 5, [&]() { return rng.Uniform(-1, 1); });
+  b.metric = std::make_unique<PlanarRotationMetric>(
+      a * a.transpose() + Eigen::MatrixXd::Identity(5, 5), 0, 1, 2);
   return b;
 }
 
@@ -309,7 +328,8 @@ void ExpectLocalLipschitzMatchesFiniteDifferences(const ModelBundle& b, const Tr
     return TubeDisturbanceTerm(*b.metric, *b.disturbance, x, u, phi);
   };
   for (int i = 0; i < count; ++i) {
-    Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW), static_cast<std::uint64_t>(i)));
+    Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
+                     static_cast<std::uint64_t>(i)));
     const Eigen::VectorXd x = d.x.Sample(r), u = d.u.Sample(r);
     const double h = 1e-6;
     Eigen::VectorXd gx(b.nx), gu(b.nu);
@@ -334,9 +354,13 @@ void ExpectLocalLipschitzMatchesFiniteDifferences(const ModelBundle& b, const Tr
     double steepest = 0.0;
     for (int k = 0; k < 3000; ++k) {
       Eigen::VectorXd dx = RandomVector(b.nx, -1, 1, dirs), du = RandomVector(b.nu, -1, 1, dirs);
-      if (k % 2 == 0) du.setZero(); else dx.setZero();
+      if (k % 2 == 0)
+        du.setZero();
+      else
+        dx.setZero();
       const double length = std::sqrt(dx.dot(m * dx)) + du.norm();
-      const double slope = std::abs(term(x + h * dx, u + h * du) - term(x - h * dx, u - h * du)) / (2 * h * length);
+      const double slope =
+          std::abs(term(x + h * dx, u + h * du) - term(x - h * dx, u - h * du)) / (2 * h * length);
       EXPECT_LE(slope, l * (1 + 1e-5) + 1e-9) << "sample " << i;
       steepest = std::max(steepest, slope);
     }
@@ -355,8 +379,9 @@ TEST(Samples, LocalLipschitzUnderAConstantMetricMatchesFiniteDifferences) {
 
 TEST(Samples, LocalLipschitzUnderAPlanarMetricMatchesFiniteDifferences) {
   Rng rng(32);
-  const ModelBundle b = PlanarBundle(rng, std::make_unique<NetworkDisturbanceBound>(
-      RandomMlp({7, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2));
+  const ModelBundle b = PlanarBundle(
+      rng, std::make_unique<NetworkDisturbanceBound>(
+               RandomMlp({7, 16, 5}, {Activation::kTanh, Activation::kSoftplus}, rng), 5, 2));
   ExpectLocalLipschitzMatchesFiniteDifferences(b, BoxDomain(5, 2, 2.0), 0.0);
   ExpectLocalLipschitzMatchesFiniteDifferences(b, BoxDomain(5, 2, 2.0), 0.05);
 }
@@ -377,7 +402,8 @@ TEST(Samples, LocalLipschitzFallbackBoundsTheSlopes) {
   out.bias = Eigen::VectorXd::Constant(5, 3.0);
   out.bias.head(2).setConstant(-1.0);
   out.activation = Activation::kReLU;
-  const ModelBundle b = PlanarBundle(rng, std::make_unique<NetworkDisturbanceBound>(Mlp({hidden, out}), 5, 2));
+  const ModelBundle b =
+      PlanarBundle(rng, std::make_unique<NetworkDisturbanceBound>(Mlp({hidden, out}), 5, 2));
   const TrustedDomain d = BoxDomain(5, 2, 2.0);
   SamplingOptions so;
   so.seed = 8;
@@ -386,16 +412,21 @@ TEST(Samples, LocalLipschitzFallbackBoundsTheSlopes) {
     return TubeDisturbanceTerm(*b.metric, *b.disturbance, x, u, 0.0);
   };
   for (int i = 0; i < 10; ++i) {
-    Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW), static_cast<std::uint64_t>(i)));
+    Rng r(StreamSeed(so.seed, static_cast<std::uint64_t>(ConstantStream::kLThetaW),
+                     static_cast<std::uint64_t>(i)));
     const Eigen::VectorXd x = d.x.Sample(r), u = d.u.Sample(r);
     ASSERT_EQ(b.disturbance->Evaluate(x, u).head(2).norm(), 0.0);
     const Eigen::MatrixXd m = b.metric->M(x);
     double steepest = 0.0;
     for (int k = 0; k < 2000; ++k) {
       Eigen::VectorXd dx = RandomVector(5, -1, 1, rng), du = RandomVector(2, -1, 1, rng);
-      if (k % 2 == 0) du.setZero(); else dx.setZero();
+      if (k % 2 == 0)
+        du.setZero();
+      else
+        dx.setZero();
       const double h = 1e-6, length = std::sqrt(dx.dot(m * dx)) + du.norm();
-      const double slope = std::abs(term(x + h * dx, u + h * du) - term(x - h * dx, u - h * du)) / (2 * h * length);
+      const double slope =
+          std::abs(term(x + h * dx, u + h * du) - term(x - h * dx, u - h * du)) / (2 * h * length);
       EXPECT_LE(slope, local[static_cast<std::size_t>(i)] * (1 + 1e-6)) << "sample " << i;
       steepest = std::max(steepest, slope);
     }
@@ -411,10 +442,12 @@ TEST(Samples, ConstantBoundUnderAPlanarMetricHasAConstantTerm) {
   SamplingOptions so;
   so.phi = 0.01;
   for (double l : SampleLThetaW(b, BoxDomain(5, 2, 2.0), 50, so)) EXPECT_EQ(l, 0.0);
-  const double b0 = TubeDisturbanceTerm(*b.metric, *b.disturbance, Eigen::VectorXd::Zero(5), Eigen::Vector2d::Zero(), so.phi);
+  const double b0 = TubeDisturbanceTerm(*b.metric, *b.disturbance, Eigen::VectorXd::Zero(5),
+                                        Eigen::Vector2d::Zero(), so.phi);
   for (int k = 0; k < 50; ++k) {
     const Eigen::VectorXd x = RandomVector(5, -3, 3, rng);
-    EXPECT_NEAR(TubeDisturbanceTerm(*b.metric, *b.disturbance, x, Eigen::Vector2d::Zero(), so.phi), b0, 1e-12 * b0);
+    EXPECT_NEAR(TubeDisturbanceTerm(*b.metric, *b.disturbance, x, Eigen::Vector2d::Zero(), so.phi),
+                b0, 1e-12 * b0);
     // The enclosure bounds the box's exact supremum at every heading.
     EXPECT_LE(MaxMNormOverBox(b.metric->M(x), (w.array() + so.phi).matrix()), b0 * (1 + 1e-12));
   }

@@ -119,7 +119,8 @@ TEST(Certify, LThetaWIsSampledWithTheCertifiedPhi) {
   EXPECT_GT(l.sample_extreme, 0.0);
   ASSERT_TRUE(phi.certified) << s.BriefReport();
   EXPECT_GT(phi.value, 0.0);
-  EXPECT_NE(l.sampler.find("(phi = " + FormatDouble(phi.value) + ")"), std::string::npos) << l.sampler;
+  EXPECT_NE(l.sampler.find("(phi = " + FormatDouble(phi.value) + ")"), std::string::npos)
+      << l.sampler;
 }
 
 // delta_u_radius must be finite and > 0; the message names the value, infinity included (it

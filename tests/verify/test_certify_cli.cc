@@ -3,8 +3,9 @@
 // by hand (W = [[I, -1.5 I], [-1.5 I, 4 I]]: with p' = v and B = [0; B2], C1 = W12 + W21 +
 // 2 lambda W11 = (2 lambda - 3) I, negative for lambda = 1). delta_u's ratio has a spiky
 // tail here (a few directions of x - x* need large corrections): batches of 20 leave xi >= 0
-// possible (no bound), so the test asks for 1000 batches of 500 (5 x 10^5 samples). Then `safed cert verify` accepts the
-// certificate; with lambda = 2 the contraction condition fails and certify refuses (exit 3).
+// possible (no bound), so the test asks for 1000 batches of 500 (5 x 10^5 samples). Then `safed
+// cert verify` accepts the certificate; with lambda = 2 the contraction condition fails and certify
+// refuses (exit 3).
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
@@ -16,8 +17,8 @@
 #include "datasets/generate.h"
 #include "datasets/systems.h"
 #include "models/bundle.h"
-#include "tests/system_test_util.h"
 #include "tests/cli_test_util.h"
+#include "tests/system_test_util.h"
 #include "tests/verify/verify_test_util.h"
 
 namespace safed {
@@ -59,12 +60,16 @@ void WriteCrazyflieBundle(const std::string& dir, const Dataset& train, double l
   const Eigen::VectorXd w = 1.1 * residual.colwise().maxCoeff().transpose();
   const Crazyflie cf;
   const Box xs = cf.data_domain(), us = cf.input_set();
-  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  auto vec = [](const Eigen::VectorXd& v) {
+    return std::vector<double>(v.data(), v.data() + v.size());
+  };
   const nlohmann::json domain = {
       {"x", {{"kind", "box"}, {"lower", vec(xs.lower)}, {"upper", vec(xs.upper)}}},
       {"u", {{"kind", "box"}, {"lower", vec(us.lower)}, {"upper", vec(us.upper)}}}};
-  testing::WriteModelBundle(dir, "crazyflie", LinearDynamics(a_s, b_s, c_s), ConstantDisturbanceBound(w, 3),
-                   ConstantMetric(testing::DoubleIntegratorDualMetric(3)), lambda, {{"trained_by", "test_certify_cli"}}, DType::kF64, domain);
+  testing::WriteModelBundle(dir, "crazyflie", LinearDynamics(a_s, b_s, c_s),
+                            ConstantDisturbanceBound(w, 3),
+                            ConstantMetric(testing::DoubleIntegratorDualMetric(3)), lambda,
+                            {{"trained_by", "test_certify_cli"}}, DType::kF64, domain);
 }
 
 TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
@@ -77,16 +82,19 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
 
   ASSERT_EQ(testing::RunSafed("key generate --out " + root + "/k").exit_code, 0);
   const std::string certify = "certify --model " + model + " --validation " + root +
-                              "/val.csv --key " + root + "/k.key --seed 5 --plan delta_u=1000x500 --issued-at "
+                              "/val.csv --key " + root +
+                              "/k.key --seed 5 --plan delta_u=1000x500 --issued-at "
                               "2026-12-13T00:00:00Z --valid-days 3650 --out ";
-  testing::CliResult r = testing::RunSafed(certify + root + "/cert.json --report " + root + "/report.html");
+  testing::CliResult r =
+      testing::RunSafed(certify + root + "/cert.json --report " + root + "/report.html");
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("certified (joint confidence"), std::string::npos) << r.out;
   const std::string report = ReadFileBytes(root + "/report.html");
   EXPECT_NE(report.find("Verdict: <b class=\"good\">certified"), std::string::npos);
-  EXPECT_NE(report.find("<svg"), std::string::npos);        // the fit diagnostics
+  EXPECT_NE(report.find("<svg"), std::string::npos);  // the fit diagnostics
   EXPECT_NE(report.find("quantile plot"), std::string::npos);
-  r = testing::RunSafed("cert verify " + root + "/cert.json --trust " + root + "/k.pub --model " + model);
+  r = testing::RunSafed("cert verify " + root + "/cert.json --trust " + root + "/k.pub --model " +
+                        model);
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   // delta_u's pairs' radius (default 0.05) is in the certificate and its sampler text.
   r = testing::RunSafed("cert verify " + root + "/cert.json --trust " + root + "/k.pub --json");
@@ -116,7 +124,8 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   r = testing::RunSafed(certify + root + "/cert_l2.json --ledger " + ledger);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("line 2, attempt 2 on this model, family-wise confidence"),
-            std::string::npos) << r.out;
+            std::string::npos)
+      << r.out;
   r = testing::RunSafed("cert show " + root + "/cert_l2.json");
   EXPECT_NE(r.out.find("attempts attempt 2 on model"), std::string::npos) << r.out;
   const std::string verify = "cert verify --trust " + root + "/k.pub --ledger " + ledger + " ";
@@ -135,9 +144,9 @@ TEST(CertifyCli, CertifiesVerifiesAndRefuses) {
   testing::ExpectCliError("cert verify --trust " + root + "/k.pub --ledger " + root +
                               "/cut.jsonl " + root + "/cert_l2.json",
                           3, "ledger_head_not_found");
-  testing::ExpectCliError("cert verify --trust " + root + "/k.pub --require-first-attempt " +
-                              root + "/cert_l1.json",
-                          2, "need --ledger");
+  testing::ExpectCliError(
+      "cert verify --trust " + root + "/k.pub --require-first-attempt " + root + "/cert_l1.json", 2,
+      "need --ledger");
 
   // lambda = 2: C1 = (4 - 3) I > 0, refused with the reason, no certificate.
   const std::string bad = root + "/bad";

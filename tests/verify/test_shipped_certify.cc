@@ -21,7 +21,8 @@ TEST(ShippedCertify, Quad10dCertifiesOnAtLeastFourOfFiveFreshDraws) {
   const ModelBundle model = LoadModelBundle(std::string(SAFED_SOURCE_DIR) + "/models/quad10d");
   const TrustedDomain domain = DomainOfBundle(model);
   const auto truth = MakeTrueSystem("quad10d");
-  const std::string dir = (std::filesystem::temp_directory_path() / "safed_shipped_certify").string();
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / "safed_shipped_certify").string();
   std::filesystem::create_directories(dir);
   int certified = 0;
   for (std::uint64_t seed = 101; seed <= 105; ++seed) {
@@ -34,7 +35,8 @@ TEST(ShippedCertify, Quad10dCertifiesOnAtLeastFourOfFiveFreshDraws) {
     CertifyOptions o;
     o.seed = seed;
     const CertifySummary s = Certify(model, domain, ReadDataset(path, truth->description()), o);
-    std::printf("validation seed %llu: %s\n", static_cast<unsigned long long>(seed), s.BriefReport().c_str());
+    std::printf("validation seed %llu: %s\n", static_cast<unsigned long long>(seed),
+                s.BriefReport().c_str());
     EXPECT_TRUE(s.projections.has_value() || s.status != CertifyStatus::kCertified);
     certified += s.status == CertifyStatus::kCertified;
   }

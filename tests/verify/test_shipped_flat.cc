@@ -38,7 +38,8 @@ struct Case {
 std::ostream& operator<<(std::ostream& o, const Case& c) { return o << c.system; }
 
 struct Shipped {
-  explicit Shipped(const Case& c) : m(LoadModelBundle(std::string(SAFED_SOURCE_DIR) + "/models/" + c.system)) {}
+  explicit Shipped(const Case& c)
+      : m(LoadModelBundle(std::string(SAFED_SOURCE_DIR) + "/models/" + c.system)) {}
   ModelBundle m;
   TrustedDomain d{Region::FromJson(m.domain.at("x"), "x"), Region::FromJson(m.domain.at("u"), "u")};
   CoordinateBox x_box{d.x.bounding_lower(), d.x.bounding_upper()};
@@ -52,7 +53,8 @@ Eigen::VectorXd ModelErrorSup(const Shipped& s, const TrueSystem& truth, const E
   Eigen::VectorXd sup = Eigen::VectorXd::Zero(n);
   for (long mask = 0; mask < (1L << n); ++mask) {
     Eigen::VectorXd x(n);
-    for (Eigen::Index k = 0; k < n; ++k) x[k] = (mask >> k) & 1 ? s.x_box.upper[k] : s.x_box.lower[k];
+    for (Eigen::Index k = 0; k < n; ++k)
+      x[k] = (mask >> k) & 1 ? s.x_box.upper[k] : s.x_box.lower[k];
     sup = sup.cwiseMax((s.m.dynamics->Evaluate(x, u) - truth.Nominal(x, u)).cwiseAbs());
   }
   return sup;
@@ -76,7 +78,8 @@ Eigen::VectorXd NoiseSup(const Shipped& s, const TrueSystem& truth) {
 double TruePhi(const Shipped& s, const TrueSystem& truth) {
   const Eigen::VectorXd w = s.m.disturbance->Evaluate(s.x_box.lower, s.u_box.lower);
   const Eigen::VectorXd error = ModelErrorSup(s, truth, 0.5 * (s.u_box.lower + s.u_box.upper));
-  return std::max(0.0, (NoiseSup(s, truth) + error - w).maxCoeff()) + 1e-9;  // grid spacing: 1e-9 covers it
+  return std::max(0.0, (NoiseSup(s, truth) + error - w).maxCoeff()) +
+         1e-9;  // grid spacing: 1e-9 covers it
 }
 
 class ShippedFlat : public ::testing::TestWithParam<Case> {};
@@ -92,10 +95,12 @@ TEST_P(ShippedFlat, WIsCloseToTheTrueNoiseBoundAndTheClosedLoopContracts) {
   const Eigen::VectorXd error = ModelErrorSup(s, *truth, 0.5 * (s.u_box.lower + s.u_box.upper));
   for (int i = 0; i < 20000; ++i) {
     const Eigen::VectorXd x = s.d.x.Sample(rng), u = s.d.u.Sample(rng);
-    EXPECT_TRUE((truth->NoiseBound(x).array() <= sup.array() + 1e-12).all());  // one coordinate each
+    EXPECT_TRUE(
+        (truth->NoiseBound(x).array() <= sup.array() + 1e-12).all());  // one coordinate each
     // The model error does not depend on u (the thrust term is exact) and is within its sup.
     EXPECT_TRUE(((s.m.dynamics->Evaluate(x, u) - truth->Nominal(x, u)).cwiseAbs().array() <=
-                 error.array() + 1e-12).all());
+                 error.array() + 1e-12)
+                    .all());
   }
   EXPECT_LT(TruePhi(s, *truth), GetParam().max_true_phi);
   EXPECT_LT(FlatContractionC1(*s.m.flat_gain, s.m.flat_metric->p(), s.m.lambda), 0.0);
@@ -114,7 +119,8 @@ Worst RunStandIn(const Case& c, const Shipped& s, const FlatTube& tube, bool cor
   const Eigen::Index n = s.x_box.lower.size(), m = s.u_box.lower.size();
   Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(c.start.data(), n), x = xs;
   Eigen::VectorXd us(m);
-  for (Eigen::Index i = 0; i < m; ++i) us[i] = rng.Uniform(-c.input_half_range[i], c.input_half_range[i]);
+  for (Eigen::Index i = 0; i < m; ++i)
+    us[i] = rng.Uniform(-c.input_half_range[i], c.input_half_range[i]);
   Eigen::VectorXd signs = Eigen::VectorXd::Ones(n), u;
   for (Eigen::Index k = 0; k < n; ++k) signs[k] = rng.Uniform01() < 0.5 ? -1.0 : 1.0;
   Worst worst;
@@ -122,18 +128,27 @@ Worst RunStandIn(const Case& c, const Shipped& s, const FlatTube& tube, bool cor
   for (int step = 0; step < 2000; ++step) {
     if (step % 10 == 0) {
       u = s.m.flat_gain->Control(xs, us, x);
-      const Eigen::VectorXd widths = f.InputHalfWidths(pr.flat_input, pr.state, xs, xs, us.cwiseAbs(), s.x_box);
-      worst.input = std::max(worst.input, ((u - us).cwiseAbs().array() / widths.array()).maxCoeff());
+      const Eigen::VectorXd widths =
+          f.InputHalfWidths(pr.flat_input, pr.state, xs, xs, us.cwiseAbs(), s.x_box);
+      worst.input =
+          std::max(worst.input, ((u - us).cwiseAbs().array() / widths.array()).maxCoeff());
     }
-    worst.state = std::max(worst.state, ((x - xs).cwiseAbs().array() / pr.state.array()).maxCoeff());
-    const Eigen::VectorXd noise =
-        corners ? Eigen::VectorXd(signs.cwiseProduct(truth->NoiseBound(x))) : truth->SampleNoise(x, rng);
-    auto rhs = [&](const Eigen::VectorXd& y) { return Eigen::VectorXd(truth->Nominal(y, u) + noise); };
-    auto nominal = [&](const Eigen::VectorXd& y) { return Eigen::VectorXd(s.m.dynamics->Evaluate(y, us)); };
-    const Eigen::VectorXd k1 = rhs(x), k2 = rhs(x + 0.5 * h * k1), k3 = rhs(x + 0.5 * h * k2), k4 = rhs(x + h * k3);
+    worst.state =
+        std::max(worst.state, ((x - xs).cwiseAbs().array() / pr.state.array()).maxCoeff());
+    const Eigen::VectorXd noise = corners
+                                      ? Eigen::VectorXd(signs.cwiseProduct(truth->NoiseBound(x)))
+                                      : truth->SampleNoise(x, rng);
+    auto rhs = [&](const Eigen::VectorXd& y) {
+      return Eigen::VectorXd(truth->Nominal(y, u) + noise);
+    };
+    auto nominal = [&](const Eigen::VectorXd& y) {
+      return Eigen::VectorXd(s.m.dynamics->Evaluate(y, us));
+    };
+    const Eigen::VectorXd k1 = rhs(x), k2 = rhs(x + 0.5 * h * k1), k3 = rhs(x + 0.5 * h * k2),
+                          k4 = rhs(x + h * k3);
     x += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
-    const Eigen::VectorXd n1 = nominal(xs), n2 = nominal(xs + 0.5 * h * n1), n3 = nominal(xs + 0.5 * h * n2),
-                          n4 = nominal(xs + h * n3);
+    const Eigen::VectorXd n1 = nominal(xs), n2 = nominal(xs + 0.5 * h * n1),
+                          n3 = nominal(xs + 0.5 * h * n2), n4 = nominal(xs + h * n3);
     xs += h / 6 * (n1 + 2 * n2 + 2 * n3 + n4);
     EXPECT_TRUE(s.d.x.Contains(xs)) << "the test's nominal left D_x";
   }
@@ -143,8 +158,9 @@ Worst RunStandIn(const Case& c, const Shipped& s, const FlatTube& tube, bool cor
 TEST_P(ShippedFlat, TrueStandInStaysInsideTheCertifiedBox) {
   const Shipped s(GetParam());
   const auto truth = MakeTrueSystem(GetParam().system);
-  const FlatTube tube = FlatTubeBounds(*s.m.flat_gain, *s.m.flat_metric, s.m.lambda, *s.m.disturbance,
-                                       TruePhi(s, *truth), s.x_box, s.u_box, s.m.position_indices);
+  const FlatTube tube =
+      FlatTubeBounds(*s.m.flat_gain, *s.m.flat_metric, s.m.lambda, *s.m.disturbance,
+                     TruePhi(s, *truth), s.x_box, s.u_box, s.m.position_indices);
   // The certified position box: every axis within 0.2 m.
   for (int k = 0; k < 3; ++k) EXPECT_LE(tube.projections.state[k], 0.2) << "axis " << k;
   Rng rng(77);
@@ -154,7 +170,8 @@ TEST_P(ShippedFlat, TrueStandInStaysInsideTheCertifiedBox) {
     all.state = std::max(all.state, w.state);
     all.input = std::max(all.input, w.input);
   }
-  std::printf("worst |x - x*| / box %.3g, worst |u - u*| / feedback bound %.3g\n", all.state, all.input);
+  std::printf("worst |x - x*| / box %.3g, worst |u - u*| / feedback bound %.3g\n", all.state,
+              all.input);
   EXPECT_LE(all.state, 1.0);
   EXPECT_LE(all.input, 1.0);
   EXPECT_GT(all.state, 0.01);  // the runs move: not a vacuous comparison
@@ -162,8 +179,9 @@ TEST_P(ShippedFlat, TrueStandInStaysInsideTheCertifiedBox) {
 
 INSTANTIATE_TEST_SUITE_P(
     Bundles, ShippedFlat,
-    ::testing::Values(Case{"quad10d", {0, 0, 0, 0, 0, 0, kGravity_mps2, 0, 0, 0}, {0.3, 0.03, 0.03, 0.2}, 1e-3},
-                      Case{"crazyflie", {0, 0, 1, 0, 0, 0}, {0.03, 0.03, 0.1}, 5e-3}),
+    ::testing::Values(
+        Case{"quad10d", {0, 0, 0, 0, 0, 0, kGravity_mps2, 0, 0, 0}, {0.3, 0.03, 0.03, 0.2}, 1e-3},
+        Case{"crazyflie", {0, 0, 1, 0, 0, 0}, {0.03, 0.03, 0.1}, 5e-3}),
     [](const ::testing::TestParamInfo<Case>& i) { return std::string(i.param.system); });
 
 }  // namespace

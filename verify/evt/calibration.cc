@@ -62,12 +62,9 @@ double Median(std::vector<double> v) {
 
 const std::vector<TestDistribution>& CalibrationDistributions() {
   static const std::vector<TestDistribution> kAll = {
-      {"uniform", 1.0, -1.0, SampleUniform},
-      {"triangular", 1.0, -0.5, SampleTriangular},
-      {"beta_1_3", 1.0, -1.0 / 3.0, SampleBeta13},
-      {"beta_1_0.5", 1.0, -2.0, SampleBeta1Half},
-      {"truncnorm", 1.0, -1.0, SampleTruncNorm},
-      {"paper", 0.007, -0.5, SamplePaper},
+      {"uniform", 1.0, -1.0, SampleUniform},       {"triangular", 1.0, -0.5, SampleTriangular},
+      {"beta_1_3", 1.0, -1.0 / 3.0, SampleBeta13}, {"beta_1_0.5", 1.0, -2.0, SampleBeta1Half},
+      {"truncnorm", 1.0, -1.0, SampleTruncNorm},   {"paper", 0.007, -0.5, SamplePaper},
   };
   return kAll;
 }

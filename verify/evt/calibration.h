@@ -1,5 +1,5 @@
-// Calibration study of the end-point bounds (docs/evt.md, "Calibration"): bounded distributions with
-// a known supremum, sample plans (N_s batches of N_b), coverage P(bound >= supremum) and the
+// Calibration study of the end-point bounds (docs/evt.md, "Calibration"): bounded distributions
+// with a known supremum, sample plans (N_s batches of N_b), coverage P(bound >= supremum) and the
 // median excess (bound - supremum) over repetitions. Shared by tests/evt (a fast fixed-seed
 // subset) and bench/bench_evt_calibration (the full table).
 //
@@ -41,11 +41,11 @@ struct CalibrationCell {
   double confidence = 0.0;
   BoundMethod method = BoundMethod::kOrderStatistic;
   int repetitions = 0;
-  int covered = 0;      // bound >= supremum (an unbounded result counts as covered)
-  int unbounded = 0;    // no finite bound
+  int covered = 0;    // bound >= supremum (an unbounded result counts as covered)
+  int unbounded = 0;  // no finite bound
   int fit_failed = 0;
-  double median_excess = 0.0;       // median of (bound - supremum) over bounded repetitions
-  double median_gap_of_max = 0.0;   // median of (supremum - sample maximum of all samples)
+  double median_excess = 0.0;      // median of (bound - supremum) over bounded repetitions
+  double median_gap_of_max = 0.0;  // median of (supremum - sample maximum of all samples)
 };
 
 // Runs `repetitions` for one distribution and sample plan; one cell per (method, confidence).

@@ -30,16 +30,20 @@ std::string Num(double v) {
 
 const char* ToString(BoundMethod method) {
   switch (method) {
-    case BoundMethod::kOrderStatistic: return "order_statistic_endpoint_profile_xi";
-    case BoundMethod::kDeltaMethod: return "delta_method";
+    case BoundMethod::kOrderStatistic:
+      return "order_statistic_endpoint_profile_xi";
+    case BoundMethod::kDeltaMethod:
+      return "delta_method";
   }
   return "?";
 }
 
 const char* ToString(BoundStatus status) {
   switch (status) {
-    case BoundStatus::kBounded: return "bounded";
-    case BoundStatus::kUnbounded: return "unbounded";
+    case BoundStatus::kBounded:
+      return "bounded";
+    case BoundStatus::kUnbounded:
+      return "unbounded";
   }
   return "?";
 }
@@ -85,9 +89,9 @@ BoundSummary UpperBoundOfMaximum(const std::vector<double>& maxima, const GevFit
   std::string error;
   if (!options.IsValid(&error)) throw InputError(error, "bound options");
   if (maxima.size() < 10) {
-    throw InputError("an end-point bound needs at least 10 maxima, got " +
-                         std::to_string(maxima.size()),
-                     "maxima");
+    throw InputError(
+        "an end-point bound needs at least 10 maxima, got " + std::to_string(maxima.size()),
+        "maxima");
   }
   BoundSummary out;
   out.confidence = options.confidence;

@@ -52,14 +52,14 @@ const char* ToString(BoundStatus status);
 struct BoundSummary {
   BoundStatus status = BoundStatus::kUnbounded;
   std::string reason;
-  double upper_bound = 0.0;       // +infinity unless kBounded
-  double point_endpoint = 0.0;    // x_F_hat; +infinity unless xi_hat < 0
+  double upper_bound = 0.0;     // +infinity unless kBounded
+  double point_endpoint = 0.0;  // x_F_hat; +infinity unless xi_hat < 0
   double sample_maximum = 0.0;
   double confidence = 0.0;
-  std::string method;             // ToString(BoundMethod)
-  double xi_upper = 0.0;          // kOrderStatistic: the profile upper limit of xi
-  double tail_index = 0.0;        // kOrderStatistic: alpha used
-  int num_order_statistics = 0;   // kOrderStatistic: k used
+  std::string method;            // ToString(BoundMethod)
+  double xi_upper = 0.0;         // kOrderStatistic: the profile upper limit of xi
+  double tail_index = 0.0;       // kOrderStatistic: alpha used
+  int num_order_statistics = 0;  // kOrderStatistic: k used
 };
 
 // Upper psi-confidence bound of the end point of the distribution of `maxima` (m >= 10).

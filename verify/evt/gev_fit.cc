@@ -23,7 +23,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kXiMin = -1.0;  // the fit is restricted to xi >= -1 (header)
+constexpr double kXiMin = -1.0;           // the fit is restricted to xi >= -1 (header)
 constexpr std::size_t kSubsample = 2000;  // large samples start from a subsample's fit
 constexpr int kConfirmedRuns = 2;         // independent confirmed optima before stopping
 
@@ -158,10 +158,9 @@ constexpr double kDecrementPerMaximum = 1e-12;
 // kSameOptimum of it: a confirming run that has entered the basin of an optimum already found.
 constexpr double kSameOptimum = 1e-3;  // standardised units (the data have variance 1); the
                                        // parameters' standard errors are about 1/sqrt(m)
-double NewtonMinimise(const std::vector<double>& z, const std::array<bool, 3>& free,
-                      GevParams* p, int max_iterations = 100, Vec3* g_out = nullptr,
-                      Mat3* h_out = nullptr, const GevParams* near = nullptr,
-                      bool* reached = nullptr) {
+double NewtonMinimise(const std::vector<double>& z, const std::array<bool, 3>& free, GevParams* p,
+                      int max_iterations = 100, Vec3* g_out = nullptr, Mat3* h_out = nullptr,
+                      const GevParams* near = nullptr, bool* reached = nullptr) {
   double f;
   Vec3 g;
   Mat3 h;
@@ -328,8 +327,8 @@ bool GevFitOptions::IsValid(std::string* error) const {
     return false;
   }
   if (!(confirm_gradient_tolerance > 0.0)) {
-    *error = "confirm_gradient_tolerance must be > 0, got " +
-             std::to_string(confirm_gradient_tolerance);
+    *error =
+        "confirm_gradient_tolerance must be > 0, got " + std::to_string(confirm_gradient_tolerance);
     return false;
   }
   return true;
@@ -337,18 +336,24 @@ bool GevFitOptions::IsValid(std::string* error) const {
 
 const char* ToString(FitStatus status) {
   switch (status) {
-    case FitStatus::kConverged: return "converged";
-    case FitStatus::kBoundary: return "boundary";
-    case FitStatus::kFailed: return "failed";
+    case FitStatus::kConverged:
+      return "converged";
+    case FitStatus::kBoundary:
+      return "boundary";
+    case FitStatus::kFailed:
+      return "failed";
   }
   return "?";
 }
 
 const char* ToString(FitRegime regime) {
   switch (regime) {
-    case FitRegime::kRegular: return "regular";
-    case FitRegime::kNonRegular: return "nonregular";
-    case FitRegime::kBoundary: return "boundary";
+    case FitRegime::kRegular:
+      return "regular";
+    case FitRegime::kNonRegular:
+      return "nonregular";
+    case FitRegime::kBoundary:
+      return "boundary";
   }
   return "?";
 }
@@ -445,7 +450,8 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
       ++confirmed_runs;
       continue;
     }
-    const bool newton_done = std::isfinite(f) && ConfirmedRun(newton, g, f, m, boundary_nll, options);
+    const bool newton_done =
+        std::isfinite(f) && ConfirmedRun(newton, g, f, m, boundary_nll, options);
     if (newton_done) {
       p = newton;
     } else if (!(from_subsample && i == 0)) {
@@ -480,8 +486,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
         for (int j = 0; j < 3; ++j) hm(i, j) = h[i][j];
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(hm);
       out.min_information_eigenvalue = eig.eigenvalues()(0) / m;
-      out.max_scaled_gradient =
-          std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m;
+      out.max_scaled_gradient = std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m;
       interior_ok = out.min_information_eigenvalue > 0.0 &&
                     out.max_scaled_gradient < options.confirm_gradient_tolerance;
       if (interior_ok) {

@@ -38,8 +38,8 @@
 namespace safed::evt {
 
 struct GevFitOptions {
-  int max_iterations = 25;                  // per start, Ceres BFGS (Newton finishes)
-  double confirm_gradient_tolerance = 1e-5; // max |d nll / d theta| per maximum, standardised
+  int max_iterations = 25;                   // per start, Ceres BFGS (Newton finishes)
+  double confirm_gradient_tolerance = 1e-5;  // max |d nll / d theta| per maximum, standardised
   bool IsValid(std::string* error) const;
 };
 
@@ -59,13 +59,13 @@ struct GevFitSummary {
   FitRegime regime = FitRegime::kRegular;
   std::string reason;
   GevParams params;
-  double loglik = 0.0;             // log-likelihood at params, data units
-  Vec3 se{};                       // (mu, sigma, xi) standard errors; NaN when not defined
-  Mat3 covariance{};               // inverse observed information; NaN when not defined
-  double max_scaled_gradient = 0;  // at the optimum, standardised units, per maximum
+  double loglik = 0.0;                    // log-likelihood at params, data units
+  Vec3 se{};                              // (mu, sigma, xi) standard errors; NaN when not defined
+  Mat3 covariance{};                      // inverse observed information; NaN when not defined
+  double max_scaled_gradient = 0;         // at the optimum, standardised units, per maximum
   double min_information_eigenvalue = 0;  // of the observed information (standardised)
-  int num_starts = 0;              // starts tried
-  int num_solver_iterations = 0;   // Ceres iterations, all starts
+  int num_starts = 0;                     // starts tried
+  int num_solver_iterations = 0;          // Ceres iterations, all starts
   std::string BriefReport() const;
 };
 

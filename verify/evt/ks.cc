@@ -13,9 +13,9 @@ double Clip(double p) { return std::min(1.0, std::max(0.0, p)); }
 
 // log(n!/n^n) by Stirling's series (as scipy's _log_nfactorial_div_n_pow_n).
 double LogNFactorialDivNPowN(double n) {
-  static const double kC[] = {-2.955065359477124183e-2, 6.4102564102564102564e-3,
+  static const double kC[] = {-2.955065359477124183e-2,  6.4102564102564102564e-3,
                               -1.9175269175269175269e-3, 8.4175084175084175084e-4,
-                              -5.952380952380952381e-4, 7.9365079365079365079e-4,
+                              -5.952380952380952381e-4,  7.9365079365079365079e-4,
                               -2.7777777777777777778e-3, 8.3333333333333333333e-2};
   const double rn = 1.0 / n, x = rn / n;
   double poly = 0.0;
@@ -173,7 +173,8 @@ void Kolmogorov(std::size_t n_int, double x, bool want_cdf, double* out) {
     double prob;
     if (n_int <= 140) {
       prob = 1.0;
-      for (std::size_t i = 1; i <= n_int; ++i) prob *= static_cast<double>(i) * (1.0 / n) * (2 * t - 1);
+      for (std::size_t i = 1; i <= n_int; ++i)
+        prob *= static_cast<double>(i) * (1.0 / n) * (2 * t - 1);
     } else {
       prob = std::exp(LogNFactorialDivNPowN(n) + n * std::log(2 * t - 1));
     }
