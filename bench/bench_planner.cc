@@ -430,6 +430,56 @@ void PrintNetworkKernels() {
   }
 }
 
+// Reads the command-line options into the outputs and the globals; false after an unknown one.
+bool ParseOptions(int argc, char** argv, int* seeds, std::int64_t* max_iterations,
+                  std::string* scenarios, std::string* only, bool* kernels) {
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--seeds") {
+      *seeds = std::atoi(argv[i + 1]);
+    } else if (a == "--scenarios") {
+      *scenarios = argv[i + 1];
+    } else if (a == "--planners") {
+      *only = argv[i + 1];
+    } else if (a == "--check") {
+      g_check = std::atoi(argv[i + 1]) != 0;
+    } else if (a == "--stats") {
+      g_stats = std::atoi(argv[i + 1]) != 0;
+    } else if (a == "--kernels") {
+      *kernels = std::atoi(argv[i + 1]) != 0;
+    } else if (a == "--kernel") {
+      g_kernel = safed::ParseNetworkKernel(argv[i + 1], "--kernel");
+    } else if (a == "--max-iterations") {
+      *max_iterations = std::atoll(argv[i + 1]);
+    } else {
+      std::fprintf(stderr, "unknown option %s\n", a.c_str());
+      return false;
+    }
+  }
+  return true;
+}
+
+// The certified problem of scenario `name` (files written under `dir`); null if unknown.
+std::unique_ptr<safed::testing::CertifiedProblem> LoadProblem(const std::string& name,
+                                                              const std::string& dir) {
+  std::unique_ptr<safed::testing::CertifiedProblem> shipped;
+  if (name == "quad10d" || name == "crazyflie") {
+    const std::string reports = "reports/generated/" + name;
+    shipped = std::make_unique<safed::testing::CertifiedProblem>(
+        safed::testing::CertifiedProblem::Shipped{"models/" + name, reports + "/certificate.json",
+                                                  reports + "/auditor.pub",
+                                                  "datasets/scenarios/" + name + ".json"});
+  } else if (name == "jackal") {
+    safed::testing::WriteJackalBundle(dir + "/bundle", "models/jackal");
+    shipped = std::make_unique<safed::testing::CertifiedProblem>(
+        dir, safed::testing::JackalConstants(), "", "datasets/scenarios/jackal.json");
+  } else {
+    std::fprintf(stderr, "unknown scenario %s\n", name.c_str());
+    return nullptr;
+  }
+  return shipped;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -437,29 +487,7 @@ int main(int argc, char** argv) {
   std::int64_t max_iterations = 0;
   std::string scenarios = "quad10d,crazyflie,jackal", only;
   bool kernels = false;  // --kernels 1: the network kernels' speed first
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string a = argv[i];
-    if (a == "--seeds") {
-      seeds = std::atoi(argv[i + 1]);
-    } else if (a == "--scenarios") {
-      scenarios = argv[i + 1];
-    } else if (a == "--planners") {
-      only = argv[i + 1];
-    } else if (a == "--check") {
-      g_check = std::atoi(argv[i + 1]) != 0;
-    } else if (a == "--stats") {
-      g_stats = std::atoi(argv[i + 1]) != 0;
-    } else if (a == "--kernels") {
-      kernels = std::atoi(argv[i + 1]) != 0;
-    } else if (a == "--kernel") {
-      g_kernel = safed::ParseNetworkKernel(argv[i + 1], "--kernel");
-    } else if (a == "--max-iterations") {
-      max_iterations = std::atoll(argv[i + 1]);
-    } else {
-      std::fprintf(stderr, "unknown option %s\n", a.c_str());
-      return 2;
-    }
-  }
+  if (!ParseOptions(argc, argv, &seeds, &max_iterations, &scenarios, &only, &kernels)) return 2;
   if (seeds < 1) return 2;
   if (kernels) PrintNetworkKernels();
   ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
@@ -475,21 +503,8 @@ int main(int argc, char** argv) {
     // The shipped bundles with the certificates scripts/reports issued for them; the jackal
     // ships no certificate (refused), so its tree plans on the synthetic certified model
     // (the shipped f, a w that grows on the rough patch).
-    std::unique_ptr<safed::testing::CertifiedProblem> shipped;
-    if (name == "quad10d" || name == "crazyflie") {
-      const std::string reports = "reports/generated/" + name;
-      shipped = std::make_unique<safed::testing::CertifiedProblem>(
-          safed::testing::CertifiedProblem::Shipped{"models/" + name, reports + "/certificate.json",
-                                                    reports + "/auditor.pub",
-                                                    "datasets/scenarios/" + name + ".json"});
-    } else if (name == "jackal") {
-      safed::testing::WriteJackalBundle(dir + "/bundle", "models/jackal");
-      shipped = std::make_unique<safed::testing::CertifiedProblem>(
-          dir, safed::testing::JackalConstants(), "", "datasets/scenarios/jackal.json");
-    } else {
-      std::fprintf(stderr, "unknown scenario %s\n", name.c_str());
-      return 2;
-    }
+    std::unique_ptr<safed::testing::CertifiedProblem> shipped = LoadProblem(name, dir);
+    if (!shipped) return 2;
     const safed::testing::CertifiedProblem& p = *shipped;
     std::vector<Row> rows;
     for (Row& r : Planners(max_iterations)) {

@@ -84,14 +84,10 @@ void Report(const char* which, const Design& d, int g) {
               s.feedback, g == 0 ? "" : " (Riemannian bound)");
 }
 
-void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust_hi_g,
-           const Eigen::VectorXd& w) {
-  const safed::Quad10d quad;
-  Eigen::MatrixXd b = Eigen::MatrixXd::Zero(10, 4);
-  b.bottomRows(4).setIdentity();
-  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
-  x0[6] = kG;
-  const Eigen::MatrixXd a0 = quad.NominalStateJacobian(x0);
+// The 1,008 sampled df/dx of D: the 8 vertices of (tau, roll, pitch), then 1,000 uniform states.
+std::vector<Eigen::MatrixXd> SampledJacobians(const safed::Quad10d& quad, const Eigen::VectorXd& x0,
+                                              double tilt_rad, double thrust_lo_g,
+                                              double thrust_hi_g) {
   std::vector<Eigen::MatrixXd> jacobians;
   safed::Rng rng(1);
   for (int i = 0; i < 1008; ++i) {
@@ -107,6 +103,64 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
     }
     jacobians.push_back(quad.NominalStateJacobian(x));
   }
+  return jacobians;
+}
+
+// The rate K keeps in P: the largest lambda with (A-BK)^T P + P (A-BK) <= -2 lambda P at all.
+double ContractionRate(const std::vector<Eigen::MatrixXd>& jacobians, const Eigen::MatrixXd& b,
+                       const Eigen::MatrixXd& k, const Eigen::MatrixXd& p,
+                       const Eigen::MatrixXd& l_inv) {
+  double lambda = 1e300;
+  for (const Eigen::MatrixXd& a : jacobians) {
+    const Eigen::MatrixXd acl = a - b * k;
+    const Eigen::MatrixXd s = l_inv * (acl.transpose() * p + p * acl) * l_inv.transpose();
+    lambda = std::min(
+        lambda, -0.5 * Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (s + s.transpose()))
+                           .eigenvalues()
+                           .maxCoeff());
+  }
+  return lambda;
+}
+
+// The steady tube of the design at rate lambda, its delta_u and its score in both geometries.
+void ScoreGeometries(const Eigen::MatrixXd& p, const Eigen::MatrixXd& k,
+                     const Eigen::MatrixXd& l_inv, const Eigen::VectorXd& w,
+                     const Eigen::VectorXd& half, double input_half, double lambda, Design* d) {
+  const double eta = safed::MaxMNormOverBox(p, w) / lambda;
+  const double lmin = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(p).eigenvalues()[0];
+  d->ball = eta / std::sqrt(lmin);
+  d->delta_u = Eigen::JacobiSVD<Eigen::MatrixXd>(k).singularValues()[0];
+  const Eigen::MatrixXd w_dual = p.inverse();
+  Score& ball = d->geometry[0];
+  Score& ellipsoid = d->geometry[1];
+  ball.state = ellipsoid.state = 0;
+  for (int c = 0; c < 10; ++c) {
+    if (d->ball / half[c] > ball.state) {
+      ball.state = d->ball / half[c];
+      ball.worst_state = c;
+    }
+    const double e = eta * std::sqrt(w_dual(c, c)) / half[c];
+    if (e > ellipsoid.state) {
+      ellipsoid.state = e;
+      ellipsoid.worst_state = c;
+    }
+  }
+  ball.feedback = d->delta_u * d->ball / input_half;
+  ellipsoid.feedback =
+      eta * Eigen::JacobiSVD<Eigen::MatrixXd>(k * l_inv.transpose()).singularValues()[0] /
+      input_half;
+}
+
+void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust_hi_g,
+           const Eigen::VectorXd& w) {
+  const safed::Quad10d quad;
+  Eigen::MatrixXd b = Eigen::MatrixXd::Zero(10, 4);
+  b.bottomRows(4).setIdentity();
+  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(10);
+  x0[6] = kG;
+  const Eigen::MatrixXd a0 = quad.NominalStateJacobian(x0);
+  const std::vector<Eigen::MatrixXd> jacobians =
+      SampledJacobians(quad, x0, tilt_rad, thrust_lo_g, thrust_hi_g);
   Eigen::VectorXd half(10);
   half << 5, 5, 5, 1.5, 1.5, 1.5, 0.5 * (thrust_hi_g - thrust_lo_g) * kG, tilt_rad, tilt_rad, M_PI;
   const double input_half = 1.5;  // the smallest half-width of U
@@ -128,46 +182,13 @@ void Study(const char* label, double tilt_rad, double thrust_lo_g, double thrust
               const Eigen::LLT<Eigen::MatrixXd> llt(p);
               if (llt.info() != Eigen::Success) continue;
               const Eigen::MatrixXd l_inv = Eigen::MatrixXd(llt.matrixL()).inverse();
-              double lambda = 1e300;
-              for (const Eigen::MatrixXd& a : jacobians) {
-                const Eigen::MatrixXd acl = a - b * k;
-                const Eigen::MatrixXd s =
-                    l_inv * (acl.transpose() * p + p * acl) * l_inv.transpose();
-                lambda = std::min(lambda, -0.5 * Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(
-                                                     0.5 * (s + s.transpose()))
-                                                     .eigenvalues()
-                                                     .maxCoeff());
-              }
+              const double lambda = ContractionRate(jacobians, b, k, p, l_inv);
               if (!(lambda > 0)) continue;
               ++contracting;
               Design d;
               d.qp = qp, d.qv = qv, d.qt = qt, d.qa = qa, d.r = r, d.alpha = alpha,
               d.lambda = lambda;
-              const double eta = safed::MaxMNormOverBox(p, w) / lambda;
-              const double lmin =
-                  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(p).eigenvalues()[0];
-              d.ball = eta / std::sqrt(lmin);
-              d.delta_u = Eigen::JacobiSVD<Eigen::MatrixXd>(k).singularValues()[0];
-              const Eigen::MatrixXd w_dual = p.inverse();
-              Score& ball = d.geometry[0];
-              Score& ellipsoid = d.geometry[1];
-              ball.state = ellipsoid.state = 0;
-              for (int c = 0; c < 10; ++c) {
-                if (d.ball / half[c] > ball.state) {
-                  ball.state = d.ball / half[c];
-                  ball.worst_state = c;
-                }
-                const double e = eta * std::sqrt(w_dual(c, c)) / half[c];
-                if (e > ellipsoid.state) {
-                  ellipsoid.state = e;
-                  ellipsoid.worst_state = c;
-                }
-              }
-              ball.feedback = d.delta_u * d.ball / input_half;
-              ellipsoid.feedback =
-                  eta *
-                  Eigen::JacobiSVD<Eigen::MatrixXd>(k * l_inv.transpose()).singularValues()[0] /
-                  input_half;
+              ScoreGeometries(p, k, l_inv, w, half, input_half, lambda, &d);
               for (int g = 0; g < 2; ++g) {
                 if (d.geometry[g].state < best_state[g].geometry[g].state) best_state[g] = d;
                 if (d.geometry[g].worst() < best_worst[g].geometry[g].worst()) best_worst[g] = d;

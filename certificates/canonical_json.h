@@ -17,20 +17,23 @@
 // strings or names that are not valid UTF-8. `where` names the caller's context in messages.
 // Thread-safe (no state).
 //
-// ParseStrictJson() reads bytes into a JSON value and refuses what nlohmann's parser alone
-// accepts silently: duplicate object member names (nlohmann keeps the last one; RFC 8785
-// section 3.1 and I-JSON, RFC 7493 section 2.3, forbid them) and nesting deeper than
-// kMaxJsonDepth. nlohmann itself refuses invalid UTF-8, lone surrogates, NaN/Infinity tokens,
-// numbers that overflow a double, and trailing bytes after the value.
+// The strict JSON reader (ParseStrictJson, duplicate members refused) is common/strict_parse.h;
+// its names are visible here as safed::certificates::ParseStrictJson and so on.
 #pragma once
 
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
 
+#include "common/strict_parse.h"
+
 namespace safed::certificates {
 
-inline constexpr int kMaxJsonDepth = 64;
+using safed::kMaxJsonDepth;
+using safed::ParseStrictJson;
+using safed::ParseStrictJsonOrThrow;
+using safed::StrictJsonError;
+using safed::StrictJsonResult;
 
 // RFC 8785 serialisation of `value`. Throws InputError(problem, where).
 std::string Canonicalize(const nlohmann::json& value, const std::string& where = "<json>");
@@ -38,27 +41,5 @@ std::string Canonicalize(const nlohmann::json& value, const std::string& where =
 // The ES6 Number.prototype.toString layout of a finite double (RFC 8785 section 3.2.2.3).
 // Throws InputError for NaN and infinities.
 std::string FormatEs6Number(double value, const std::string& where = "<json>");
-
-// Why ParseStrictJson refused its input.
-enum class StrictJsonError {
-  kNone,
-  kSyntax,        // not JSON (including NaN/Infinity tokens, overflow, trailing bytes)
-  kNonFinite,     // a NaN/Infinity token or a number that overflows a double
-  kDuplicateKey,  // an object names the same member twice
-  kTooDeep,       // nesting deeper than kMaxJsonDepth
-};
-
-struct StrictJsonResult {
-  StrictJsonError error = StrictJsonError::kNone;
-  std::string message;  // what and where (byte offset, member name); empty when ok
-  nlohmann::json value;
-  bool ok() const { return error == StrictJsonError::kNone; }
-};
-
-// Parses `bytes` strictly (see above). Never throws for bad input.
-StrictJsonResult ParseStrictJson(std::string_view bytes);
-
-// ParseStrictJson that throws InputError(message, where) on any refusal.
-nlohmann::json ParseStrictJsonOrThrow(std::string_view bytes, const std::string& where);
 
 }  // namespace safed::certificates

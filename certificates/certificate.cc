@@ -335,6 +335,88 @@ E GetEnum(const json& j, const char* key, const std::string& where,
   throw InputError("unknown value '" + v + "' (known: " + known + ")", where + "/" + key);
 }
 
+// Reads the certificate's "validationData" member.
+ValidationData ValidationDataFromJson(const json& j, const std::string& where) {
+  const std::string w = where + "/validationData";
+  const json& v = j["validationData"];
+  ExpectObject(v, w, {"name", "sha256", "numSamples"});
+  ValidationData data;
+  data.name = GetString(v, "name", w);
+  data.sha256 = GetSha256(v, "sha256", w);
+  data.num_samples = GetInteger(v, "numSamples", w, 1);
+  return data;
+}
+
+// Reads a domain box (member `box` of the domain object `d`); its bounds must pair up.
+DomainBox DomainBoxFromJson(const json& d, const std::string& wb) {
+  ExpectObject(d["box"], wb, {"xLower", "xUpper", "uLower", "uUpper"});
+  DomainBox box;
+  box.x_lower = GetNumberArray(d["box"], "xLower", wb);
+  box.x_upper = GetNumberArray(d["box"], "xUpper", wb);
+  box.u_lower = GetNumberArray(d["box"], "uLower", wb);
+  box.u_upper = GetNumberArray(d["box"], "uUpper", wb);
+  if (box.x_lower.empty() || box.x_lower.size() != box.x_upper.size() ||
+      box.u_lower.size() != box.u_upper.size()) {
+    throw InputError(
+        "box bounds: xLower/xUpper (non-empty) and uLower/uUpper must have "
+        "equal lengths",
+        wb);
+  }
+  return box;
+}
+
+// Reads the certificate's "domain" member: its spec and, when not null, its box.
+Domain DomainFromJson(const json& j, const std::string& where) {
+  const std::string w = where + "/domain";
+  const json& d = j["domain"];
+  ExpectObject(d, w, {"spec", "box"});
+  if (!d["spec"].is_object()) throw InputError("expected a JSON object", w + "/spec");
+  Domain domain;
+  domain.spec = d["spec"];
+  if (!d["box"].is_null()) domain.box = DomainBoxFromJson(d, w + "/box");
+  return domain;
+}
+
+// Reads the certificate's "constants" member into the constants of *c.
+void ConstantsFromJson(const json& j, const std::string& where, Certificate* c) {
+  const std::string w = where + "/constants";
+  const json& k = j["constants"];
+  ExpectObject(k, w, {"phi", "C1bar", "delta_u", "L_Thetaw", "lambda_min_M"});
+  for (ConstantId id : kAllConstants) {
+    c->constant(id) = ConstantFromJson(k[ConstantName(id)], w + "/" + ConstantName(id));
+  }
+}
+
+// Reads the certificate's "jointConfidence" member.
+JointConfidence JointConfidenceFromJson(const json& j, const std::string& where) {
+  const std::string w = where + "/jointConfidence";
+  const json& jc = j["jointConfidence"];
+  ExpectObject(jc, w, {"value", "composition", "note"});
+  JointConfidence joint;
+  joint.value = GetNumber(jc, "value", w);
+  const std::string comp = GetString(jc, "composition", w);
+  if (comp == "product") {
+    joint.composition = JointComposition::kProduct;
+  } else if (comp == "bonferroni") {
+    joint.composition = JointComposition::kBonferroni;
+  } else {
+    throw InputError("composition '" + comp + "' is neither 'product' nor 'bonferroni'",
+                     w + "/composition");
+  }
+  joint.note = GetString(jc, "note", w, /*allow_empty=*/true);
+  return joint;
+}
+
+// Reads the certificate's "ledger" member; nullopt when it is null.
+std::optional<LedgerRecord> LedgerFromJson(const json& j, const std::string& where) {
+  if (j["ledger"].is_null()) return std::nullopt;
+  const std::string w = where + "/ledger";
+  const json& l = j["ledger"];
+  ExpectObject(l, w, {"attempt", "chainHead", "familywiseConfidence", "modelDigest"});
+  return LedgerRecord{GetInteger(l, "attempt", w, 1), GetSha256(l, "chainHead", w),
+                      GetNumber(l, "familywiseConfidence", w), GetSha256(l, "modelDigest", w)};
+}
+
 }  // namespace
 
 json LedgerToJson(const std::optional<LedgerRecord>& ledger) {
@@ -400,38 +482,8 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
   c.not_before = GetTime(j, "notBefore", where);
   c.expires_at = GetTime(j, "expiresAt", where);
   c.system = GetString(j, "system", where);
-  {
-    const std::string w = where + "/validationData";
-    const json& v = j["validationData"];
-    ExpectObject(v, w, {"name", "sha256", "numSamples"});
-    c.validation_data.name = GetString(v, "name", w);
-    c.validation_data.sha256 = GetSha256(v, "sha256", w);
-    c.validation_data.num_samples = GetInteger(v, "numSamples", w, 1);
-  }
-  {
-    const std::string w = where + "/domain";
-    const json& d = j["domain"];
-    ExpectObject(d, w, {"spec", "box"});
-    if (!d["spec"].is_object()) throw InputError("expected a JSON object", w + "/spec");
-    c.domain.spec = d["spec"];
-    if (!d["box"].is_null()) {
-      const std::string wb = w + "/box";
-      ExpectObject(d["box"], wb, {"xLower", "xUpper", "uLower", "uUpper"});
-      DomainBox box;
-      box.x_lower = GetNumberArray(d["box"], "xLower", wb);
-      box.x_upper = GetNumberArray(d["box"], "xUpper", wb);
-      box.u_lower = GetNumberArray(d["box"], "uLower", wb);
-      box.u_upper = GetNumberArray(d["box"], "uUpper", wb);
-      if (box.x_lower.empty() || box.x_lower.size() != box.x_upper.size() ||
-          box.u_lower.size() != box.u_upper.size()) {
-        throw InputError(
-            "box bounds: xLower/xUpper (non-empty) and uLower/uUpper must have "
-            "equal lengths",
-            wb);
-      }
-      c.domain.box = std::move(box);
-    }
-  }
+  c.validation_data = ValidationDataFromJson(j, where);
+  c.domain = DomainFromJson(j, where);
   c.lambda = GetNumber(j, "lambda", where);
   c.delta_u_radius = GetNumber(j, "deltaURadius", where);
   c.controller = GetEnum<CertifiedController>(j, "controller", where,
@@ -444,39 +496,10 @@ Certificate CertificateFromJson(const json& j, const std::string& where) {
                                  {"interval", DisturbanceRoute::kInterval},
                                  {"impulse_response", DisturbanceRoute::kImpulseResponse}});
   c.projections = ProjectionsFromJson(j["tubeProjections"], where + "/tubeProjections");
-  {
-    const std::string w = where + "/constants";
-    const json& k = j["constants"];
-    ExpectObject(k, w, {"phi", "C1bar", "delta_u", "L_Thetaw", "lambda_min_M"});
-    for (ConstantId id : kAllConstants) {
-      c.constant(id) = ConstantFromJson(k[ConstantName(id)], w + "/" + ConstantName(id));
-    }
-  }
-  {
-    const std::string w = where + "/jointConfidence";
-    const json& jc = j["jointConfidence"];
-    ExpectObject(jc, w, {"value", "composition", "note"});
-    c.joint_confidence.value = GetNumber(jc, "value", w);
-    const std::string comp = GetString(jc, "composition", w);
-    if (comp == "product") {
-      c.joint_confidence.composition = JointComposition::kProduct;
-    } else if (comp == "bonferroni") {
-      c.joint_confidence.composition = JointComposition::kBonferroni;
-    } else {
-      throw InputError("composition '" + comp + "' is neither 'product' nor 'bonferroni'",
-                       w + "/composition");
-    }
-    c.joint_confidence.note = GetString(jc, "note", w, /*allow_empty=*/true);
-  }
+  ConstantsFromJson(j, where, &c);
+  c.joint_confidence = JointConfidenceFromJson(j, where);
   c.seed = SeedFromJson(j["seed"], where + "/seed");
-  if (!j["ledger"].is_null()) {
-    const std::string w = where + "/ledger";
-    const json& l = j["ledger"];
-    ExpectObject(l, w, {"attempt", "chainHead", "familywiseConfidence", "modelDigest"});
-    c.ledger =
-        LedgerRecord{GetInteger(l, "attempt", w, 1), GetSha256(l, "chainHead", w),
-                     GetNumber(l, "familywiseConfidence", w), GetSha256(l, "modelDigest", w)};
-  }
+  c.ledger = LedgerFromJson(j, where);
   return c;
 }
 
@@ -571,11 +594,13 @@ ValueCheck CheckProjections(const Certificate& c) {
   return ValueCheck{};
 }
 
-}  // namespace
+// A refused value: its problem and the message naming it.
+ValueCheck ValueFailure(ValueProblem problem, const std::string& message) {
+  return ValueCheck{problem, message};
+}
 
-ValueCheck ValidateCertificateValues(const Certificate& c) {
-  auto fail = [](ValueProblem p, const std::string& m) { return ValueCheck{p, m}; };
-  // 1. finite
+// Every number of the certificate is finite; the first one that is not is reported.
+ValueCheck CheckFinite(const Certificate& c) {
   std::vector<std::pair<std::string, double>> numbers = {
       {"lambda", c.lambda},
       {"deltaURadius", c.delta_u_radius},
@@ -607,92 +632,117 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
   }
   for (const auto& [name, value] : numbers) {
     if (!std::isfinite(value)) {
-      return fail(ValueProblem::kNotFinite,
-                  name + " is not finite (" + std::to_string(value) + ")");
+      return ValueFailure(ValueProblem::kNotFinite,
+                          name + " is not finite (" + std::to_string(value) + ")");
     }
   }
-  // 2. sense
+  return ValueCheck{};
+}
+
+// Every constant has the bound sense its meaning requires.
+ValueCheck CheckSenses(const Certificate& c) {
   for (ConstantId id : kAllConstants) {
     if (c.constant(id).sense != RequiredSense(id)) {
-      return fail(ValueProblem::kSense,
-                  std::string("constants/") + ConstantName(id) + " must be an " +
-                      (RequiredSense(id) == BoundSense::kUpper ? "upper" : "lower") + " bound");
+      return ValueFailure(ValueProblem::kSense,
+                          std::string("constants/") + ConstantName(id) + " must be an " +
+                              (RequiredSense(id) == BoundSense::kUpper ? "upper" : "lower") +
+                              " bound");
     }
   }
-  // 3. range
-  auto value_text = [](double v) { return FormatDouble(v); };
+  return ValueCheck{};
+}
+
+// The five constants, lambda and deltaURadius are in their ranges.
+ValueCheck CheckConstantRanges(const Certificate& c) {
   const double phi = c.constant(ConstantId::kPhi).value;
   const double c1 = c.constant(ConstantId::kC1bar).value;
   const double du = c.constant(ConstantId::kDeltaU).value;
   const double lt = c.constant(ConstantId::kLThetaw).value;
   const double lm = c.constant(ConstantId::kLambdaMinM).value;
   if (!(c1 < 0)) {
-    return fail(ValueProblem::kOutOfRange,
-                "constants/C1bar = " + value_text(c1) + " is not < 0 (no contraction)");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "constants/C1bar = " + FormatDouble(c1) + " is not < 0 (no contraction)");
   }
   if (!(lm > 0)) {
-    return fail(ValueProblem::kOutOfRange,
-                "constants/lambda_min_M = " + value_text(lm) + " is not > 0");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "constants/lambda_min_M = " + FormatDouble(lm) + " is not > 0");
   }
   if (!(phi >= 0)) {
-    return fail(ValueProblem::kOutOfRange, "constants/phi = " + value_text(phi) + " is < 0");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "constants/phi = " + FormatDouble(phi) + " is < 0");
   }
   if (!(du >= 0)) {
-    return fail(ValueProblem::kOutOfRange, "constants/delta_u = " + value_text(du) + " is < 0");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "constants/delta_u = " + FormatDouble(du) + " is < 0");
   }
   if (!(lt >= 0)) {
-    return fail(ValueProblem::kOutOfRange, "constants/L_Thetaw = " + value_text(lt) + " is < 0");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "constants/L_Thetaw = " + FormatDouble(lt) + " is < 0");
   }
   if (!(c.lambda > 0)) {
-    return fail(ValueProblem::kOutOfRange, "lambda = " + value_text(c.lambda) + " is not > 0");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "lambda = " + FormatDouble(c.lambda) + " is not > 0");
   }
   if (!(c.delta_u_radius > 0)) {
-    return fail(ValueProblem::kOutOfRange,
-                "deltaURadius = " + value_text(c.delta_u_radius) + " is not > 0");
+    return ValueFailure(ValueProblem::kOutOfRange,
+                        "deltaURadius = " + FormatDouble(c.delta_u_radius) + " is not > 0");
   }
-  if (const ValueCheck p = CheckProjections(c); !p.ok()) return p;
+  return ValueCheck{};
+}
+
+// Every GEV scale is > 0 and every box bound has lower <= upper.
+ValueCheck CheckGevScalesAndBox(const Certificate& c) {
   for (ConstantId id : kAllConstants) {
     const ConstantBound& k = c.constant(id);
     if (k.gev && !(k.gev->sigma > 0)) {
-      return fail(ValueProblem::kOutOfRange, std::string("constants/") + ConstantName(id) +
-                                                 "/gev/sigma = " + value_text(k.gev->sigma) +
-                                                 " is not > 0");
+      return ValueFailure(ValueProblem::kOutOfRange,
+                          std::string("constants/") + ConstantName(id) +
+                              "/gev/sigma = " + FormatDouble(k.gev->sigma) + " is not > 0");
     }
   }
   if (c.domain.box) {
     const DomainBox& b = *c.domain.box;
     for (size_t i = 0; i < b.x_lower.size(); ++i) {
       if (!(b.x_lower[i] <= b.x_upper[i])) {
-        return fail(ValueProblem::kOutOfRange, "domain/box: xLower[" + std::to_string(i) +
-                                                   "] > xUpper[" + std::to_string(i) + "]");
+        return ValueFailure(ValueProblem::kOutOfRange, "domain/box: xLower[" + std::to_string(i) +
+                                                           "] > xUpper[" + std::to_string(i) + "]");
       }
     }
     for (size_t i = 0; i < b.u_lower.size(); ++i) {
       if (!(b.u_lower[i] <= b.u_upper[i])) {
-        return fail(ValueProblem::kOutOfRange, "domain/box: uLower[" + std::to_string(i) +
-                                                   "] > uUpper[" + std::to_string(i) + "]");
+        return ValueFailure(ValueProblem::kOutOfRange, "domain/box: uLower[" + std::to_string(i) +
+                                                           "] > uUpper[" + std::to_string(i) + "]");
       }
     }
   }
-  // 4. confidences
+  return ValueCheck{};
+}
+
+// Every constant's confidence is in (0, 1] and p-value in [0, 1]; so is the joint confidence.
+ValueCheck CheckConfidences(const Certificate& c) {
   for (ConstantId id : kAllConstants) {
     const ConstantBound& k = c.constant(id);
     const std::string n = std::string("constants/") + ConstantName(id);
     if (!(k.confidence > 0 && k.confidence <= 1)) {
-      return fail(ValueProblem::kConfidence,
-                  n + "/confidence = " + value_text(k.confidence) + " is not in (0, 1]");
+      return ValueFailure(ValueProblem::kConfidence,
+                          n + "/confidence = " + FormatDouble(k.confidence) + " is not in (0, 1]");
     }
     if (k.gof_p_value && !(*k.gof_p_value >= 0 && *k.gof_p_value <= 1)) {
-      return fail(ValueProblem::kConfidence,
-                  n + "/gofPValue = " + value_text(*k.gof_p_value) + " is not in [0, 1]");
+      return ValueFailure(ValueProblem::kConfidence,
+                          n + "/gofPValue = " + FormatDouble(*k.gof_p_value) + " is not in [0, 1]");
     }
   }
   const double joint = c.joint_confidence.value;
   if (!(joint > 0 && joint <= 1)) {
-    return fail(ValueProblem::kConfidence,
-                "jointConfidence/value = " + value_text(joint) + " is not in (0, 1]");
+    return ValueFailure(ValueProblem::kConfidence,
+                        "jointConfidence/value = " + FormatDouble(joint) + " is not in (0, 1]");
   }
-  // 5. joint: may not claim more than its composition of the five gives.
+  return ValueCheck{};
+}
+
+// The joint confidence within its composition, the ledger's family-wise one within the joint.
+ValueCheck CheckJointConsistency(const Certificate& c) {
+  const double joint = c.joint_confidence.value;
   std::vector<double> confidences;
   for (ConstantId id : kAllConstants) confidences.push_back(c.constant(id).confidence);
   const double composed = safed::JointConfidence(
@@ -701,24 +751,41 @@ ValueCheck ValidateCertificateValues(const Certificate& c) {
                        : Composition::kBonferroni);
   constexpr double kRelativeTolerance = 1e-12;  // round-off of five products or sums
   if (joint > composed * (1 + kRelativeTolerance)) {
-    return fail(ValueProblem::kJointInconsistent,
-                "jointConfidence/value = " + value_text(joint) + " exceeds the " +
-                    CompositionName(c.joint_confidence.composition) + " of the five confidences (" +
-                    value_text(composed) + ")");
+    return ValueFailure(ValueProblem::kJointInconsistent,
+                        "jointConfidence/value = " + FormatDouble(joint) + " exceeds the " +
+                            CompositionName(c.joint_confidence.composition) +
+                            " of the five confidences (" + FormatDouble(composed) + ")");
   }
   if (c.ledger) {
     const double f = c.ledger->familywise_confidence;
     if (!(f >= 0 && f <= 1)) {
-      return fail(ValueProblem::kConfidence,
-                  "ledger/familywiseConfidence = " + value_text(f) + " is not in [0, 1]");
+      return ValueFailure(ValueProblem::kConfidence,
+                          "ledger/familywiseConfidence = " + FormatDouble(f) + " is not in [0, 1]");
     }
     if (f > joint * (1 + kRelativeTolerance)) {
-      return fail(ValueProblem::kJointInconsistent,
-                  "ledger/familywiseConfidence = " + value_text(f) +
-                      " exceeds the joint confidence " + value_text(joint));
+      return ValueFailure(ValueProblem::kJointInconsistent,
+                          "ledger/familywiseConfidence = " + FormatDouble(f) +
+                              " exceeds the joint confidence " + FormatDouble(joint));
     }
   }
   return ValueCheck{};
+}
+
+}  // namespace
+
+ValueCheck ValidateCertificateValues(const Certificate& c) {
+  // 1. finite
+  if (ValueCheck v = CheckFinite(c); !v.ok()) return v;
+  // 2. sense
+  if (ValueCheck v = CheckSenses(c); !v.ok()) return v;
+  // 3. range
+  if (ValueCheck v = CheckConstantRanges(c); !v.ok()) return v;
+  if (const ValueCheck p = CheckProjections(c); !p.ok()) return p;
+  if (ValueCheck v = CheckGevScalesAndBox(c); !v.ok()) return v;
+  // 4. confidences
+  if (ValueCheck v = CheckConfidences(c); !v.ok()) return v;
+  // 5. joint: may not claim more than its composition of the five gives.
+  return CheckJointConsistency(c);
 }
 
 }  // namespace safed::certificates

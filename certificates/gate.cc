@@ -133,6 +133,136 @@ GateCheck FromValueProblem(ValueProblem p) {
   return GateCheck::kConstantOutOfRange;
 }
 
+// Strictly parses the verified payload into *parsed and checks that its bytes are canonical.
+std::pair<GateCheck, std::string> ParsePayload(const std::string& payload,
+                                               StrictJsonResult* parsed) {
+  *parsed = ParseStrictJson(payload);
+  switch (parsed->error) {
+    case StrictJsonError::kNone:
+      break;
+    case StrictJsonError::kNonFinite:
+      return {GateCheck::kPayloadNonFinite, "payload: " + parsed->message};
+    case StrictJsonError::kDuplicateKey:
+      return {GateCheck::kPayloadDuplicateKey, "payload: " + parsed->message};
+    case StrictJsonError::kSyntax:
+    case StrictJsonError::kTooDeep:
+      return {GateCheck::kPayloadMalformed, "payload: " + parsed->message};
+  }
+  const nlohmann::json& j = parsed->value;
+  std::string canonical;
+  try {
+    canonical = Canonicalize(j, "payload");
+  } catch (const InputError& e) {
+    return {GateCheck::kPayloadMalformed, e.what()};
+  }
+  if (canonical != payload) {
+    return {GateCheck::kPayloadNotCanonical, "payload bytes are not in RFC 8785 canonical form"};
+  }
+  return {GateCheck::kNone, ""};
+}
+
+// Checks the statement type and predicate type, then reads the statement into *statement.
+std::pair<GateCheck, std::string> ParseStatement(const nlohmann::json& j, Statement* statement) {
+  if (!j.is_object() || !j.contains("_type") || j["_type"] != kStatementType) {
+    return {GateCheck::kStatementType,
+            std::string("_type is not '") + kStatementType + "'" +
+                (j.is_object() && j.contains("_type") ? " but " + j["_type"].dump() : "")};
+  }
+  if (!j.contains("predicateType") || j["predicateType"] != kPredicateType) {
+    const std::string got = j.contains("predicateType") ? j["predicateType"].dump() : "missing";
+    const bool other_version =
+        j.contains("predicateType") && j["predicateType"].is_string() &&
+        j["predicateType"].get<std::string>().rfind(kPredicateTypePrefix, 0) == 0;
+    return {GateCheck::kPredicateType,
+            std::string("predicateType is not '") + kPredicateType + "' but " + got +
+                (other_version ? " (another version of the safed certificate format: "
+                                 "regenerate it with `safed certify`)"
+                               : "")};
+  }
+  try {
+    *statement = StatementFromJson(j, "payload");
+  } catch (const InputError& e) {
+    return {GateCheck::kCertificateSchema, e.problem() + ": " + e.location()};
+  }
+  return {GateCheck::kNone, ""};
+}
+
+// The policy's model files are subjects with their digests (complete bundles: and vice versa).
+std::pair<GateCheck, std::string> CheckSubjects(const Statement& statement,
+                                                const GatePolicy& policy) {
+  std::map<std::string, std::string> subjects;
+  for (const Subject& s : statement.subjects) subjects[s.name] = s.sha256;
+  for (const ModelFileDigest& f : policy.model_files) {
+    const auto it = subjects.find(f.name);
+    if (it == subjects.end()) {
+      return {GateCheck::kSubjectMissing,
+              "model file '" + f.name + "' is not a subject of the certificate"};
+    }
+    if (it->second != f.sha256) {
+      return {GateCheck::kSubjectDigestMismatch, "model file '" + f.name + "' has sha256 " +
+                                                     f.sha256 + ", the certificate certifies " +
+                                                     it->second};
+    }
+  }
+  if (policy.model_files_complete) {
+    std::set<std::string> have;
+    for (const ModelFileDigest& f : policy.model_files) have.insert(f.name);
+    for (const Subject& s : statement.subjects) {
+      if (!have.count(s.name)) {
+        return {GateCheck::kModelFileMissing,
+                "subject '" + s.name + "' is not among the model files"};
+      }
+    }
+  }
+  return {GateCheck::kNone, ""};
+}
+
+// `now` lies in the certificate's validity window [notBefore, expiresAt).
+std::pair<GateCheck, std::string> CheckValidityWindow(const Certificate& c, std::int64_t now) {
+  const std::int64_t not_before = ParseRfc3339Utc(c.not_before, "notBefore");
+  const std::int64_t expires_at = ParseRfc3339Utc(c.expires_at, "expiresAt");
+  if (now < not_before) {
+    return {GateCheck::kNotYetValid, "not valid before " + c.not_before};
+  }
+  if (now >= expires_at) {
+    return {GateCheck::kExpired, "expired at " + c.expires_at};
+  }
+  return {GateCheck::kNone, ""};
+}
+
+// Why the box [lo, hi] (named `what`) is not inside the domain's box [dlo, dhi]; empty if it is.
+std::string BoxOutside(const std::vector<double>& lo, const std::vector<double>& hi,
+                       const std::vector<double>& dlo, const std::vector<double>& dhi,
+                       const char* what) {
+  if (lo.size() != dlo.size()) {
+    return std::string(what) + " box has " + std::to_string(lo.size()) +
+           " dimensions, the domain " + std::to_string(dlo.size());
+  }
+  for (size_t i = 0; i < lo.size(); ++i) {
+    if (lo[i] < dlo[i] || hi[i] > dhi[i]) {
+      return std::string(what) + "[" + std::to_string(i) + "] = [" + FormatDouble(lo[i]) + ", " +
+             FormatDouble(hi[i]) + "] is not inside [" + FormatDouble(dlo[i]) + ", " +
+             FormatDouble(dhi[i]) + "]";
+    }
+  }
+  return "";
+}
+
+// The requested region's state (and input) box inside the certified domain's box.
+std::pair<GateCheck, std::string> CheckRegion(const Certificate& c, const RequestedRegion& r) {
+  if (!c.domain.box) {
+    return {GateCheck::kRegionNotBox,
+            "a region was requested but the certified domain is not a box"};
+  }
+  const DomainBox& b = *c.domain.box;
+  std::string outside = BoxOutside(r.x_lower, r.x_upper, b.x_lower, b.x_upper, "x");
+  if (outside.empty() && !r.u_lower.empty()) {
+    outside = BoxOutside(r.u_lower, r.u_upper, b.u_lower, b.u_upper, "u");
+  }
+  if (!outside.empty()) return {GateCheck::kRegionOutsideDomain, outside};
+  return {GateCheck::kNone, ""};
+}
+
 }  // namespace
 
 const char* GateCheckName(GateCheck check) {
@@ -279,87 +409,26 @@ GateVerdict CheckCertificate(std::string_view envelope_bytes, const GatePolicy& 
   }
   v.payload_sha256 = Sha256Hex(envelope.payload);
   // 4. only now parse the (verified) payload, strictly
-  StrictJsonResult parsed = ParseStrictJson(envelope.payload);
-  switch (parsed.error) {
-    case StrictJsonError::kNone:
-      break;
-    case StrictJsonError::kNonFinite:
-      return Fail(v, GateCheck::kPayloadNonFinite, "payload: " + parsed.message);
-    case StrictJsonError::kDuplicateKey:
-      return Fail(v, GateCheck::kPayloadDuplicateKey, "payload: " + parsed.message);
-    case StrictJsonError::kSyntax:
-    case StrictJsonError::kTooDeep:
-      return Fail(v, GateCheck::kPayloadMalformed, "payload: " + parsed.message);
-  }
-  const nlohmann::json& j = parsed.value;
-  std::string canonical;
-  try {
-    canonical = Canonicalize(j, "payload");
-  } catch (const InputError& e) {
-    return Fail(v, GateCheck::kPayloadMalformed, e.what());
-  }
-  if (canonical != envelope.payload) {
-    return Fail(v, GateCheck::kPayloadNotCanonical,
-                "payload bytes are not in RFC 8785 canonical form");
+  StrictJsonResult parsed;
+  if (const auto [check, message] = ParsePayload(envelope.payload, &parsed);
+      check != GateCheck::kNone) {
+    return Fail(v, check, message);
   }
   // 5. statement type and predicate type (with version)
-  if (!j.is_object() || !j.contains("_type") || j["_type"] != kStatementType) {
-    return Fail(v, GateCheck::kStatementType,
-                std::string("_type is not '") + kStatementType + "'" +
-                    (j.is_object() && j.contains("_type") ? " but " + j["_type"].dump() : ""));
-  }
-  if (!j.contains("predicateType") || j["predicateType"] != kPredicateType) {
-    const std::string got = j.contains("predicateType") ? j["predicateType"].dump() : "missing";
-    const bool other_version =
-        j.contains("predicateType") && j["predicateType"].is_string() &&
-        j["predicateType"].get<std::string>().rfind(kPredicateTypePrefix, 0) == 0;
-    return Fail(v, GateCheck::kPredicateType,
-                std::string("predicateType is not '") + kPredicateType + "' but " + got +
-                    (other_version ? " (another version of the safed certificate format: "
-                                     "regenerate it with `safed certify`)"
-                                   : ""));
-  }
   Statement statement;
-  try {
-    statement = StatementFromJson(j, "payload");
-  } catch (const InputError& e) {
-    return Fail(v, GateCheck::kCertificateSchema, e.problem() + ": " + e.location());
+  if (const auto [check, message] = ParseStatement(parsed.value, &statement);
+      check != GateCheck::kNone) {
+    return Fail(v, check, message);
   }
   // 6. subjects against the model files
-  std::map<std::string, std::string> subjects;
-  for (const Subject& s : statement.subjects) subjects[s.name] = s.sha256;
-  for (const ModelFileDigest& f : policy.model_files) {
-    const auto it = subjects.find(f.name);
-    if (it == subjects.end()) {
-      return Fail(v, GateCheck::kSubjectMissing,
-                  "model file '" + f.name + "' is not a subject of the certificate");
-    }
-    if (it->second != f.sha256) {
-      return Fail(v, GateCheck::kSubjectDigestMismatch,
-                  "model file '" + f.name + "' has sha256 " + f.sha256 +
-                      ", the certificate certifies " + it->second);
-    }
-  }
-  if (policy.model_files_complete) {
-    std::set<std::string> have;
-    for (const ModelFileDigest& f : policy.model_files) have.insert(f.name);
-    for (const Subject& s : statement.subjects) {
-      if (!have.count(s.name)) {
-        return Fail(v, GateCheck::kModelFileMissing,
-                    "subject '" + s.name + "' is not among the model files");
-      }
-    }
+  if (const auto [check, message] = CheckSubjects(statement, policy); check != GateCheck::kNone) {
+    return Fail(v, check, message);
   }
   // 7. validity window
   const Certificate& c = statement.certificate;
-  const std::int64_t now = *policy.now_unix_s;
-  const std::int64_t not_before = ParseRfc3339Utc(c.not_before, "notBefore");
-  const std::int64_t expires_at = ParseRfc3339Utc(c.expires_at, "expiresAt");
-  if (now < not_before) {
-    return Fail(v, GateCheck::kNotYetValid, "not valid before " + c.not_before);
-  }
-  if (now >= expires_at) {
-    return Fail(v, GateCheck::kExpired, "expired at " + c.expires_at);
+  if (const auto [check, message] = CheckValidityWindow(c, *policy.now_unix_s);
+      check != GateCheck::kNone) {
+    return Fail(v, check, message);
   }
   // 8. every value finite and valid
   const ValueCheck values = ValidateCertificateValues(c);
@@ -377,33 +446,8 @@ GateVerdict CheckCertificate(std::string_view envelope_bytes, const GatePolicy& 
   }
   // 11. the requested operating region inside the certified domain
   if (policy.region) {
-    if (!c.domain.box) {
-      return Fail(v, GateCheck::kRegionNotBox,
-                  "a region was requested but the certified domain is not a box");
-    }
-    const RequestedRegion& r = *policy.region;
-    const DomainBox& b = *c.domain.box;
-    auto inside = [&](const std::vector<double>& lo, const std::vector<double>& hi,
-                      const std::vector<double>& dlo, const std::vector<double>& dhi,
-                      const char* what) -> std::string {
-      if (lo.size() != dlo.size()) {
-        return std::string(what) + " box has " + std::to_string(lo.size()) +
-               " dimensions, the domain " + std::to_string(dlo.size());
-      }
-      for (size_t i = 0; i < lo.size(); ++i) {
-        if (lo[i] < dlo[i] || hi[i] > dhi[i]) {
-          return std::string(what) + "[" + std::to_string(i) + "] = [" + FormatDouble(lo[i]) +
-                 ", " + FormatDouble(hi[i]) + "] is not inside [" + FormatDouble(dlo[i]) + ", " +
-                 FormatDouble(dhi[i]) + "]";
-        }
-      }
-      return "";
-    };
-    std::string outside = inside(r.x_lower, r.x_upper, b.x_lower, b.x_upper, "x");
-    if (outside.empty() && !r.u_lower.empty()) {
-      outside = inside(r.u_lower, r.u_upper, b.u_lower, b.u_upper, "u");
-    }
-    if (!outside.empty()) return Fail(v, GateCheck::kRegionOutsideDomain, outside);
+    const auto [check, message] = CheckRegion(c, *policy.region);
+    if (check != GateCheck::kNone) return Fail(v, check, message);
   }
   v.status = GateStatus::kValid;
   v.failed_check = GateCheck::kNone;

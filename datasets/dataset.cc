@@ -11,6 +11,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "common/strict_parse.h"
 #include "datasets/generate.h"
 
 namespace safed {
@@ -21,12 +22,11 @@ void CheckManifest(const std::string& path, const std::string& csv_bytes,
   const std::string manifest_path = path + ".json";
   std::ifstream probe(manifest_path);
   if (!probe) return;  // no manifest: data from elsewhere is accepted on its header alone
-  nlohmann::json manifest;
-  try {
-    manifest = nlohmann::json::parse(ReadFileBytes(manifest_path));
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(std::string("manifest is not valid JSON (") + e.what() + ")", manifest_path);
+  StrictJsonResult parsed = ParseStrictJson(ReadFileBytes(manifest_path));
+  if (!parsed.ok()) {
+    throw InputError("manifest is not valid JSON (" + parsed.message + ")", manifest_path);
   }
+  nlohmann::json& manifest = parsed.value;
   if (!manifest.is_object() || !manifest.contains("system") || !manifest["system"].is_string() ||
       !manifest.contains("sha256") || !manifest["sha256"].is_string() ||
       !manifest.contains("format") || !manifest["format"].is_string()) {

@@ -1,7 +1,9 @@
 #include "datasets/generate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 
 #include "common/error.h"
@@ -15,6 +17,87 @@ namespace {
 std::string Basename(const std::string& path) {
   const auto slash = path.find_last_of('/');
   return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+// Calls `on_progress` (when given) with the row count every `every` rows.
+struct ProgressReport {
+  const std::function<void(std::int64_t)>& on_progress;
+  std::int64_t every;
+
+  void operator()(std::int64_t rows) const {
+    if (on_progress && rows % every == 0) on_progress(rows);
+  }
+};
+
+// Appends options.num_samples rows of i.i.d. uniform (x, u) and a sampled xdot to data->csv.
+void SampleUniformRows(const TrueSystem& system, const GenerateOptions& options, const Box& domain,
+                       const Box& inputs, Rng* rng, const ProgressReport& report,
+                       GeneratedDataset* data) {
+  std::string& csv = data->csv;
+  for (std::int64_t row = 0; row < options.num_samples; ++row) {
+    const Eigen::VectorXd x = domain.Sample(*rng);
+    const Eigen::VectorXd u = inputs.Sample(*rng);
+    const Eigen::VectorXd xdot = system.SampleXdot(x, u, *rng);
+    AppendRow(x, u, xdot, &csv);
+    EndRow(&csv);
+    data->num_rows = row + 1;
+    report(data->num_rows);
+  }
+}
+
+// Appends subsampled rows of random rollouts to data->csv until it has options.num_samples.
+void SampleRolloutRows(const TrueSystem& system, const GenerateOptions& options, const Box& domain,
+                       const Box& inputs, Rng* rng, const ProgressReport& report,
+                       GeneratedDataset* data) {
+  std::string& csv = data->csv;
+  while (data->num_rows < options.num_samples) {
+    const std::int64_t traj = data->num_rollouts++;
+    Eigen::VectorXd x = domain.Sample(*rng);
+    Eigen::VectorXd u;
+    for (int step = 0; step < options.max_steps_per_rollout; ++step) {
+      if (step % options.control_hold_steps == 0) u = inputs.Sample(*rng);
+      const Eigen::VectorXd noise = system.SampleNoise(x, *rng);
+      if (step % options.subsample_every == 0) {
+        AppendRow(x, u, system.Nominal(x, u) + noise, &csv);
+        csv += std::to_string(traj) + "," + FormatDouble(step * options.dt_s) + ",";
+        EndRow(&csv);
+        ++data->num_rows;
+        report(data->num_rows);
+        if (data->num_rows == options.num_samples) break;
+      }
+      x = StepHeldNoise(system, x, u, noise, options.dt_s);
+      if (!domain.Contains(x)) break;
+    }
+  }
+}
+
+// Fills data->manifest: format, system, columns, sampling options, row count and CSV digest.
+void DescribeDataset(const TrueSystem& system, const SystemDescription& description,
+                     const GenerateOptions& options, int n, int m, bool rollout,
+                     GeneratedDataset* data) {
+  nlohmann::json& j = data->manifest;
+  j["format"] = kDatasetFormat;
+  j["generator_version"] = kDatasetGeneratorVersion;
+  j["system"] = system.name();
+  j["state_dim"] = n;
+  j["input_dim"] = m;
+  j["state_names"] = description.state_names();
+  j["input_names"] = description.input_names();
+  j["columns"] = DatasetHeader(description, rollout);
+  j["mode"] = SampleModeName(options.mode);
+  j["seed"] = options.seed;
+  j["count"] = data->num_rows;
+  if (system.has_terrain()) j["terrain"] = JackalTerrainName(options.terrain);
+  if (rollout) {
+    j["rollouts"] = data->num_rollouts;
+    j["dt_s"] = options.dt_s;
+    j["subsample_every"] = options.subsample_every;
+    j["sample_spacing_s"] = options.subsample_every * options.dt_s;
+    j["control_hold_steps"] = options.control_hold_steps;
+    j["max_steps_per_rollout"] = options.max_steps_per_rollout;
+  }
+  j["noise"] = "additive, independent per component, uniform on [-b_k(x), b_k(x)]";
+  j["sha256"] = Sha256Hex(data->csv);
 }
 
 }  // namespace
@@ -111,66 +194,16 @@ GeneratedDataset GenerateDataset(const TrueSystem& true_system, const GenerateOp
 
   Rng rng(options.seed);
   const std::int64_t progress_every = std::max<std::int64_t>(1, options.num_samples / 100);
-  auto report = [&](std::int64_t rows) {
-    if (on_progress && rows % progress_every == 0) on_progress(rows);
-  };
+  const ProgressReport report{on_progress, progress_every};
 
   if (!rollout) {
-    for (std::int64_t row = 0; row < options.num_samples; ++row) {
-      const Eigen::VectorXd x = domain.Sample(rng);
-      const Eigen::VectorXd u = inputs.Sample(rng);
-      const Eigen::VectorXd xdot = system->SampleXdot(x, u, rng);
-      AppendRow(x, u, xdot, &csv);
-      EndRow(&csv);
-      data.num_rows = row + 1;
-      report(data.num_rows);
-    }
+    SampleUniformRows(*system, options, domain, inputs, &rng, report, &data);
   } else {
-    while (data.num_rows < options.num_samples) {
-      const std::int64_t traj = data.num_rollouts++;
-      Eigen::VectorXd x = domain.Sample(rng);
-      Eigen::VectorXd u;
-      for (int step = 0; step < options.max_steps_per_rollout; ++step) {
-        if (step % options.control_hold_steps == 0) u = inputs.Sample(rng);
-        const Eigen::VectorXd noise = system->SampleNoise(x, rng);
-        if (step % options.subsample_every == 0) {
-          AppendRow(x, u, system->Nominal(x, u) + noise, &csv);
-          csv += std::to_string(traj) + "," + FormatDouble(step * options.dt_s) + ",";
-          EndRow(&csv);
-          ++data.num_rows;
-          report(data.num_rows);
-          if (data.num_rows == options.num_samples) break;
-        }
-        x = StepHeldNoise(*system, x, u, noise, options.dt_s);
-        if (!domain.Contains(x)) break;
-      }
-    }
+    SampleRolloutRows(*system, options, domain, inputs, &rng, report, &data);
   }
   if (on_progress) on_progress(data.num_rows);
 
-  nlohmann::json& j = data.manifest;
-  j["format"] = kDatasetFormat;
-  j["generator_version"] = kDatasetGeneratorVersion;
-  j["system"] = system->name();
-  j["state_dim"] = n;
-  j["input_dim"] = m;
-  j["state_names"] = description.state_names();
-  j["input_names"] = description.input_names();
-  j["columns"] = DatasetHeader(description, rollout);
-  j["mode"] = SampleModeName(options.mode);
-  j["seed"] = options.seed;
-  j["count"] = data.num_rows;
-  if (system->has_terrain()) j["terrain"] = JackalTerrainName(options.terrain);
-  if (rollout) {
-    j["rollouts"] = data.num_rollouts;
-    j["dt_s"] = options.dt_s;
-    j["subsample_every"] = options.subsample_every;
-    j["sample_spacing_s"] = options.subsample_every * options.dt_s;
-    j["control_hold_steps"] = options.control_hold_steps;
-    j["max_steps_per_rollout"] = options.max_steps_per_rollout;
-  }
-  j["noise"] = "additive, independent per component, uniform on [-b_k(x), b_k(x)]";
-  j["sha256"] = Sha256Hex(csv);
+  DescribeDataset(*system, description, options, n, m, rollout, &data);
   return data;
 }
 

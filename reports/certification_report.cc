@@ -54,26 +54,9 @@ std::string FitPlots(const std::string& name, const nlohmann::json& c) {
   return h + "</div>";
 }
 
-}  // namespace
-
-std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::json& p) {
-  const bool ok = r.value("status", "") == "certified";
+// The constants table: bound, confidence, method, sample plan, GEV fit, p-values and status.
+std::string ConstantsTable(const nlohmann::json& r) {
   std::string h =
-      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>safed certification report</title>"
-      "<style>body{font-family:sans-serif;margin:2em;max-width:1100px}td,th{border:1px solid #999;"
-      "padding:3px "
-      "6px;font-size:13px}table{border-collapse:collapse}.bad{color:#b00}.good{color:#070}"
-      ".fit svg{margin-right:8px}</style></head><body>";
-  h += "<h1>Certification report: " + Text(p.value("system", "")) + "</h1>";
-  h += std::string("<p id=\"verdict\">Verdict: <b class=\"") + (ok ? "good" : "bad") + "\">" +
-       Text(r["status"]) + "</b>, joint confidence " + Text(r["joint_confidence"]) +
-       " (product over independent sample sets; exact constants count 1)</p>";
-  if (!r["reasons"].empty()) {
-    h += "<ul>";
-    for (const auto& reason : r["reasons"]) h += "<li class=\"bad\">" + Text(reason) + "</li>";
-    h += "</ul>";
-  }
-  h +=
       "<h2>Constants</h2><table "
       "id=\"constants\"><tr><th>constant</th><th>bound</th><th>confidence</th>"
       "<th>method</th><th>plan (batches x size)</th><th>GEV mu, sigma, xi</th><th>KS p (plain)</th>"
@@ -103,6 +86,45 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
          "</td></tr>";
   }
   h += "</table>";
+  return h;
+}
+
+// One list item per provenance entry (one per field of an object entry).
+std::string ProvenanceItems(const nlohmann::json& p) {
+  std::string h;
+  for (auto it = p.begin(); it != p.end(); ++it) {
+    if (it.value().is_object()) {
+      for (auto f = it.value().begin(); f != it.value().end(); ++f) {
+        h += "<li>" + HtmlEscape(it.key()) + " " + HtmlEscape(f.key()) + ": " + Text(f.value()) +
+             "</li>";
+      }
+    } else {
+      h += "<li>" + HtmlEscape(it.key()) + ": " + Text(it.value()) + "</li>";
+    }
+  }
+  return h;
+}
+
+}  // namespace
+
+std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::json& p) {
+  const bool ok = r.value("status", "") == "certified";
+  std::string h =
+      "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>safed certification report</title>"
+      "<style>body{font-family:sans-serif;margin:2em;max-width:1100px}td,th{border:1px solid #999;"
+      "padding:3px "
+      "6px;font-size:13px}table{border-collapse:collapse}.bad{color:#b00}.good{color:#070}"
+      ".fit svg{margin-right:8px}</style></head><body>";
+  h += "<h1>Certification report: " + Text(p.value("system", "")) + "</h1>";
+  h += std::string("<p id=\"verdict\">Verdict: <b class=\"") + (ok ? "good" : "bad") + "\">" +
+       Text(r["status"]) + "</b>, joint confidence " + Text(r["joint_confidence"]) +
+       " (product over independent sample sets; exact constants count 1)</p>";
+  if (!r["reasons"].empty()) {
+    h += "<ul>";
+    for (const auto& reason : r["reasons"]) h += "<li class=\"bad\">" + Text(reason) + "</li>";
+    h += "</ul>";
+  }
+  h += ConstantsTable(r);
   if (r.contains("delta_u_radius")) {
     h += "<p id=\"delta-u-radius\">delta_u bounds ||u_fb|| / ||x - x*|| on the pairs it was "
          "sampled on, "
@@ -124,16 +146,7 @@ std::string RenderCertificationReport(const nlohmann::json& r, const nlohmann::j
                                : "no finite constant (" + Text(l["reason"]) + ")") +
       ".</p>";
   h += "<h2>Provenance</h2><ul>";
-  for (auto it = p.begin(); it != p.end(); ++it) {
-    if (it.value().is_object()) {
-      for (auto f = it.value().begin(); f != it.value().end(); ++f) {
-        h += "<li>" + HtmlEscape(it.key()) + " " + HtmlEscape(f.key()) + ": " + Text(f.value()) +
-             "</li>";
-      }
-    } else {
-      h += "<li>" + HtmlEscape(it.key()) + ": " + Text(it.value()) + "</li>";
-    }
-  }
+  h += ProvenanceItems(p);
   h += "<li>orthogonality residual: " + Text(r["orthogonality_residual"]) +
        "</li><li>validation rows: " + Text(r["validation_rows"]) + " (" +
        Text(r["validation_rows_in_domain"]) + " inside D)</li></ul>";

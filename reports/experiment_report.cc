@@ -278,9 +278,8 @@ std::string PaperTable(const json& paper) {
   return h + "</table><p class=\"note\">" + T(paper["source"]) + "</p>";
 }
 
-}  // namespace
-
-std::string RenderExperimentReport(const json& r, const json& f) {
+// The page head, the title and the status line with the certification verdict and its reasons.
+std::string StatusSection(const json& r) {
   const bool certified = At(r, "certified").is_boolean() && r["certified"].get<bool>();
   const std::string status = At(r, "status").is_string() ? r["status"].get<std::string>() : "";
   std::string h =
@@ -308,9 +307,13 @@ std::string RenderExperimentReport(const json& r, const json& f) {
     for (const json& reason : reasons) h += "<li class=\"bad\">" + T(reason) + "</li>";
     h += "</ul>";
   }
+  return h;
+}
 
-  h += "<h2>Results</h2><div class=\"row\">" + ResultsTable(r) + PaperTable(At(r, "paper")) +
-       "</div>";
+// The results and paper tables with their note, and the list of invariants.
+std::string ResultsSection(const json& r) {
+  std::string h = "<h2>Results</h2><div class=\"row\">" + ResultsTable(r) +
+                  PaperTable(At(r, "paper")) + "</div>";
   h += "<p class=\"note\">Tracking error: per execution the time average of ||x - "
        "x*||<sub>2</sub>, then mean &plusmn; "
        "std (worst) over executions; goal error ||x(T) - x<sub>goal</sub>||. Tube violations, "
@@ -338,7 +341,12 @@ std::string RenderExperimentReport(const json& r, const json& f) {
          " SAFED executions)</li>";
   }
   h += "</ul>";
+  return h;
+}
 
+// One section per planner in the figures: its maps, tree note and time plots.
+std::string PlannerSections(const json& r, const json& f) {
+  std::string h;
   const json& ws = At(f, "workspace");
   const int dim = ws.is_object() ? static_cast<int>(ws["position_indices"].size()) : 0;
   const int time_series =
@@ -372,12 +380,17 @@ std::string RenderExperimentReport(const json& r, const json& f) {
     }
     h += TimePlots(p, time_series);
   }
+  return h;
+}
 
-  h += "<h2>Certification</h2><p>Full report with the EVT fit diagnostics: <a href=\"" +
-       T(At(r["certification"], "report")) + "\">" + T(At(r["certification"], "report")) +
-       "</a> (beside this file). "
-       "Joint confidence " +
-       T(At(r["certification"], "joint_confidence")) + ".</p>";
+// The certification link, the constants table and the Lipschitz baseline.
+std::string CertificationSection(const json& r) {
+  std::string h = "<h2>Certification</h2><p>Full report with the EVT fit diagnostics: <a href=\"" +
+                  T(At(r["certification"], "report")) + "\">" +
+                  T(At(r["certification"], "report")) +
+                  "</a> (beside this file). "
+                  "Joint confidence " +
+                  T(At(r["certification"], "joint_confidence")) + ".</p>";
   h += "<table "
        "id=\"constants\"><tr><th>constant</th><th>value</th><th>certified</th><th>method</"
        "th><th>confidence</th><th>reason</th></tr>";
@@ -399,7 +412,12 @@ std::string RenderExperimentReport(const json& r, const json& f) {
            ? "finite constant " + T(lb["bound"])
            : "no finite constant (" + T(At(lb, "reason")) + ")") +
       ".</p>";
-  h += "<h2>Seeds and provenance</h2><ul>";
+  return h;
+}
+
+// The seeds and provenance list items (the caller closes the list).
+std::string SeedsAndProvenance(const json& r) {
+  std::string h;
   const json& seeds = At(r, "seeds");
   if (seeds.is_object()) {
     h += "<li>experiment seed " + T(seeds["experiment"]) + ", validation " +
@@ -413,6 +431,21 @@ std::string RenderExperimentReport(const json& r, const json& f) {
          T(prov["scenario"]["sha256"]) + "), true system " + T(prov["true_system"]) + ", " +
          T(prov["tool_version"]) + "</li>";
   }
+  return h;
+}
+
+}  // namespace
+
+std::string RenderExperimentReport(const json& r, const json& f) {
+  std::string h = StatusSection(r);
+
+  h += ResultsSection(r);
+
+  h += PlannerSections(r, f);
+
+  h += CertificationSection(r);
+  h += "<h2>Seeds and provenance</h2><ul>";
+  h += SeedsAndProvenance(r);
   return h + "</ul></body></html>\n";
 }
 

@@ -14,6 +14,41 @@ std::string Num(double v) {
   return buf;
 }
 
+// The x and y range of all series and vertical lines, widened by 1 each way when empty or flat.
+void DataRange(const PlotSpec& spec, double* x_min, double* x_max, double* y_min, double* y_max) {
+  double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin;
+  for (const Series& s : spec.series) {
+    for (double v : s.x)
+      if (std::isfinite(v)) {
+        xmin = std::min(xmin, v);
+        xmax = std::max(xmax, v);
+      }
+    for (double v : s.y)
+      if (std::isfinite(v)) {
+        ymin = std::min(ymin, v);
+        ymax = std::max(ymax, v);
+      }
+    if (s.bars) ymin = std::min(ymin, 0.0);
+  }
+  for (double v : spec.vertical_lines)
+    if (std::isfinite(v)) {
+      xmin = std::min(xmin, v);
+      xmax = std::max(xmax, v);
+    }
+  if (!(xmin < xmax)) {
+    xmin -= 1;
+    xmax += 1;
+  }
+  if (!(ymin < ymax)) {
+    ymin -= 1;
+    ymax += 1;
+  }
+  *x_min = xmin;
+  *x_max = xmax;
+  *y_min = ymin;
+  *y_max = ymax;
+}
+
 }  // namespace
 
 std::string HtmlEscape(const std::string& text) {
@@ -46,33 +81,8 @@ std::string Px(double v) {
 }
 
 std::string RenderPlot(const PlotSpec& spec) {
-  double xmin = std::numeric_limits<double>::infinity(), xmax = -xmin, ymin = xmin, ymax = -xmin;
-  for (const Series& s : spec.series) {
-    for (double v : s.x)
-      if (std::isfinite(v)) {
-        xmin = std::min(xmin, v);
-        xmax = std::max(xmax, v);
-      }
-    for (double v : s.y)
-      if (std::isfinite(v)) {
-        ymin = std::min(ymin, v);
-        ymax = std::max(ymax, v);
-      }
-    if (s.bars) ymin = std::min(ymin, 0.0);
-  }
-  for (double v : spec.vertical_lines)
-    if (std::isfinite(v)) {
-      xmin = std::min(xmin, v);
-      xmax = std::max(xmax, v);
-    }
-  if (!(xmin < xmax)) {
-    xmin -= 1;
-    xmax += 1;
-  }
-  if (!(ymin < ymax)) {
-    ymin -= 1;
-    ymax += 1;
-  }
+  double xmin = 0, xmax = 0, ymin = 0, ymax = 0;
+  DataRange(spec, &xmin, &xmax, &ymin, &ymax);
   const double left = 52, right = 12, top = 24, bottom = 40;
   const double w = spec.width - left - right, h = spec.height - top - bottom;
   auto sx = [&](double v) { return left + (v - xmin) / (xmax - xmin) * w; };

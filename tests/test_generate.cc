@@ -211,6 +211,21 @@ TEST_F(ReadDatasetTest, ManifestForAnotherSystem) {
   EXPECT_THROW(ReadDataset(path_, Toy1d().description()), InputError);
 }
 
+TEST_F(ReadDatasetTest, ManifestWithADuplicateMemberIsRefused) {
+  // A plain JSON parse keeps the last of two "system" members; the strict one refuses both.
+  std::string manifest = ReadFileBytes(path_ + ".json");
+  const auto pos = manifest.find('{');
+  ASSERT_NE(pos, std::string::npos);
+  manifest.insert(pos + 1, "\"system\": \"other\", ");
+  WriteFileAtomic(path_ + ".json", manifest);
+  try {
+    ReadDataset(path_, Toy1d().description());
+    FAIL() << "accepted a manifest naming 'system' twice";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.problem().find("duplicate member name 'system'"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(ReadDatasetTest, WithoutManifestTheHeaderDecides) {
   std::remove((path_ + ".json").c_str());
   const Dataset d = ReadDataset(path_, Toy1d().description());

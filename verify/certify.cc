@@ -329,16 +329,11 @@ double DomainDiameterBound(const TrustedDomain& d) {
 
 namespace {
 
-// C1bar, delta_u, L_Thetaw and lambda_min_M of the min-norm and the bounded-gain controllers
-// (after phi, which the L_Thetaw route reads).
-void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
-                        const CertifyOptions& o, const SamplingOptions& so, CertifySummary* s) {
-  const bool linear = model.dynamics->as_linear() != nullptr;
-  const bool constant_metric = model.metric->is_constant();
-  const bool constant_w = model.disturbance->is_constant();
-  // C1bar.
+// Appends C1bar: exact for linear dynamics with a constant metric, sampled otherwise.
+void AppendC1bar(const ModelBundle& model, const TrustedDomain& domain, const CertifyOptions& o,
+                 const SamplingOptions& so, const LinearFeedbackGain* gain, bool linear,
+                 bool constant_metric, CertifySummary* s) {
   const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
-  const LinearFeedbackGain* gain = model.gain.get();
   if (linear && constant_metric) {
     const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx);
     s->constants.push_back(Exact(
@@ -354,56 +349,57 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
         "C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o), o.c1.batch_size,
         gain ? "uniform on D_x, closed-loop condition" : "uniform on D_x", c1o.seed, o));
   }
-  if (gain) {
-    // The bounded-gain controller's exact constants (docs/tracking.md, "Tube projections").
-    s->projections = ExactTubeProjections(*model.metric, *gain, model.position_indices);
-    AppendExactGainConstants(model, *s->projections, s);
-  } else {
-    SamplingOptions du = so;
-    du.seed = Stream(o.seed, ConstantStream::kDeltaU);
-    s->constants.push_back(EvtUpper(
-        "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
-        o.delta_u.batch_size,
-        "x*, u* on D, x within delta_u_radius = " + FormatDouble(o.delta_u_radius) +
-            " of x*; feedback on the geodesic of " +
-            (constant_metric ? std::string("a constant metric (the straight line)")
-                             : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
-                                   std::to_string(o.geodesic.degree) + ", " +
-                                   std::to_string(o.geodesic.num_nodes) +
-                                   " nodes, <= " + std::to_string(o.geodesic.max_iterations) +
-                                   " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
-        du.seed, o));
-  }
-  if (gain) {
-    // delta_u and L_Thetaw are in already (AppendExactGainConstants).
-  } else if (constant_w && (constant_metric || model.metric->planar_frame().has_value())) {
-    s->constants.push_back(Exact(
-        "L_Thetaw", true, 0.0,
-        constant_metric ? "the disturbance term is constant (constant metric and w)"
-                        : "the disturbance term is constant (constant w; the rotation-invariant "
-                          "metric's enclosure does not turn with theta)"));
-  } else {
-    // b(x, u) = sup over |d| <= w + phi of ||Theta d|| with the certified phi (0 when phi is
-    // not certified: the certificate is refused then, and L_Thetaw is still reported).
-    SamplingOptions lo = so;
-    lo.seed = Stream(o.seed, ConstantStream::kLThetaW);
-    const ConstantEstimate& phi_c = s->constants.front();
-    SAFED_CHECK(phi_c.name == "phi", "phi is estimated first");
-    lo.phi = phi_c.certified && std::isfinite(phi_c.value) ? phi_c.value : 0.0;
-    const std::string term =
-        "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
-        (phi_c.certified ? FormatDouble(lo.phi) : std::string("0: phi not certified")) +
-        ") of ||Theta d||";
-    s->constants.push_back(EvtUpper(
-        "L_Thetaw",
-        SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
-        o.l_theta_w.batch_size,
-        LThetaWIsLocal(model)
-            ? "local Lipschitz constant of " + term + " (exact gradient) at (x, u) uniform on D"
-            : "slopes of " + term + " over pairs in D within pair_radius = " +
-                  FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
-        lo.seed, o));
-  }
+}
+
+// Appends the min-norm controller's delta_u, sampled on the geodesic.
+void AppendSampledDeltaU(const ModelBundle& model, const TrustedDomain& domain,
+                         const CertifyOptions& o, const SamplingOptions& so, bool constant_metric,
+                         CertifySummary* s) {
+  SamplingOptions du = so;
+  du.seed = Stream(o.seed, ConstantStream::kDeltaU);
+  s->constants.push_back(EvtUpper(
+      "delta_u", SampleDeltaU(model, domain, o.delta_u.num_batches * o.delta_u.batch_size, du),
+      o.delta_u.batch_size,
+      "x*, u* on D, x within delta_u_radius = " + FormatDouble(o.delta_u_radius) +
+          " of x*; feedback on the geodesic of " +
+          (constant_metric ? std::string("a constant metric (the straight line)")
+                           : std::string(GeodesicMethodName(o.geodesic.method)) + ", degree " +
+                                 std::to_string(o.geodesic.degree) + ", " +
+                                 std::to_string(o.geodesic.num_nodes) +
+                                 " nodes, <= " + std::to_string(o.geodesic.max_iterations) +
+                                 " iterations, tolerance " + FormatDouble(o.geodesic.tolerance)),
+      du.seed, o));
+}
+
+// Appends the min-norm controller's L_Thetaw, sampled with the certified phi.
+void AppendSampledLThetaW(const ModelBundle& model, const TrustedDomain& domain,
+                          const CertifyOptions& o, const SamplingOptions& so, CertifySummary* s) {
+  // b(x, u) = sup over |d| <= w + phi of ||Theta d|| with the certified phi (0 when phi is
+  // not certified: the certificate is refused then, and L_Thetaw is still reported).
+  SamplingOptions lo = so;
+  lo.seed = Stream(o.seed, ConstantStream::kLThetaW);
+  const ConstantEstimate& phi_c = s->constants.front();
+  SAFED_CHECK(phi_c.name == "phi", "phi is estimated first");
+  lo.phi = phi_c.certified && std::isfinite(phi_c.value) ? phi_c.value : 0.0;
+  const std::string term =
+      "the tube's disturbance term b = sup over |d| <= w + phi (phi = " +
+      (phi_c.certified ? FormatDouble(lo.phi) : std::string("0: phi not certified")) +
+      ") of ||Theta d||";
+  s->constants.push_back(EvtUpper(
+      "L_Thetaw",
+      SampleLThetaW(model, domain, o.l_theta_w.num_batches * o.l_theta_w.batch_size, lo),
+      o.l_theta_w.batch_size,
+      LThetaWIsLocal(model)
+          ? "local Lipschitz constant of " + term + " (exact gradient) at (x, u) uniform on D"
+          : "slopes of " + term + " over pairs in D within pair_radius = " +
+                FormatDouble(o.pair_radius) + ", local length sqrt(dx^T M(mid) dx)",
+      lo.seed, o));
+}
+
+// Appends lambda_min_M: exact for a constant or rotation-invariant metric, sampled otherwise.
+void AppendLambdaMinM(const ModelBundle& model, const TrustedDomain& domain,
+                      const CertifyOptions& o, const SamplingOptions& so, bool constant_metric,
+                      CertifySummary* s) {
   if (constant_metric || model.metric->planar_frame().has_value()) {
     // A rotation-invariant metric M(x) = T(theta) P^-1 T(theta)^T has the eigenvalues of P^-1
     // at every x (models/planar_metric.h).
@@ -418,6 +414,37 @@ void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
         SampleLambdaMinM(model, domain, o.lambda_min_m.num_batches * o.lambda_min_m.batch_size, mo),
         o.lambda_min_m.batch_size, "uniform on D_x", mo.seed, o));
   }
+}
+
+// C1bar, delta_u, L_Thetaw and lambda_min_M of the min-norm and the bounded-gain controllers
+// (after phi, which the L_Thetaw route reads).
+void AppendCcmConstants(const ModelBundle& model, const TrustedDomain& domain,
+                        const CertifyOptions& o, const SamplingOptions& so, CertifySummary* s) {
+  const bool linear = model.dynamics->as_linear() != nullptr;
+  const bool constant_metric = model.metric->is_constant();
+  const bool constant_w = model.disturbance->is_constant();
+  const LinearFeedbackGain* gain = model.gain.get();
+  // C1bar.
+  AppendC1bar(model, domain, o, so, gain, linear, constant_metric, s);
+  if (gain) {
+    // The bounded-gain controller's exact constants (docs/tracking.md, "Tube projections").
+    s->projections = ExactTubeProjections(*model.metric, *gain, model.position_indices);
+    AppendExactGainConstants(model, *s->projections, s);
+  } else {
+    AppendSampledDeltaU(model, domain, o, so, constant_metric, s);
+  }
+  if (gain) {
+    // delta_u and L_Thetaw are in already (AppendExactGainConstants).
+  } else if (constant_w && (constant_metric || model.metric->planar_frame().has_value())) {
+    s->constants.push_back(Exact(
+        "L_Thetaw", true, 0.0,
+        constant_metric ? "the disturbance term is constant (constant metric and w)"
+                        : "the disturbance term is constant (constant w; the rotation-invariant "
+                          "metric's enclosure does not turn with theta)"));
+  } else {
+    AppendSampledLThetaW(model, domain, o, so, s);
+  }
+  AppendLambdaMinM(model, domain, o, so, constant_metric, s);
 }
 
 CoordinateBox BoxOf(const Region& r) { return {r.bounding_lower(), r.bounding_upper()}; }
@@ -460,30 +487,23 @@ void AppendFlatGainConstants(const ModelBundle& model, const TrustedDomain& doma
   }
 }
 
-}  // namespace
-
-CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
-                       const Dataset& validation, const CertifyOptions& o) {
-  std::string error;
-  if (!o.IsValid(&error)) throw InputError(error, "certify options");
-  if (!model.flat_gain && !model.dynamics->g_is_constant()) {  // the flat gain reads no g
-    throw InputError("certification needs dynamics with a constant g", model.dir);
-  }
+// The sampling options shared by the sampled constants and the checks.
+SamplingOptions SamplingOptionsOf(const CertifyOptions& o) {
   SamplingOptions so;
   so.seed = o.seed;
   so.num_threads = o.num_threads;
   so.pair_radius = o.pair_radius;
   so.delta_u_radius = o.delta_u_radius;
   so.geodesic = o.geodesic;
+  return so;
+}
 
-  CertifySummary s;
-  s.validation_rows = validation.size();
-  s.controller = ControllerKindName(ControllerKindOf(model));
-
-  // phi from the validation data.
+// Appends phi, bounded from the validation rows in D, to *s (and counts those rows).
+void AppendPhi(const ModelBundle& model, const TrustedDomain& domain, const Dataset& validation,
+               const CertifyOptions& o, CertifySummary* s) {
   const PhiSamples phi = SamplePhi(model, validation, domain);
-  s.validation_rows_in_domain = static_cast<std::int64_t>(phi.values.size());
-  const std::int64_t phi_batch = s.validation_rows_in_domain / o.phi_num_batches;
+  s->validation_rows_in_domain = static_cast<std::int64_t>(phi.values.size());
+  const std::int64_t phi_batch = s->validation_rows_in_domain / o.phi_num_batches;
   if (phi_batch < 1) {
     ConstantEstimate c;
     c.name = "phi";
@@ -492,7 +512,7 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     c.method = evt::ToString(evt::BoundMethod::kOrderStatistic);
     c.reason = "too few validation rows inside D (" + std::to_string(phi.values.size()) + ") for " +
                std::to_string(o.phi_num_batches) + " batches";
-    s.constants.push_back(c);
+    s->constants.push_back(c);
   } else {
     // Batches over a seeded permutation of the rows: rollout data in file order is correlated
     // within a trajectory, and batches must not be stretches of one trajectory.
@@ -504,46 +524,45 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
     ConstantEstimate c =
         EvtUpper("phi", shuffled, phi_batch, "validation rows in D, seeded permutation", o.seed, o);
     if (c.certified) c.value = std::max(c.value, 0.0);
-    s.constants.push_back(c);
+    s->constants.push_back(c);
   }
+}
 
-  if (model.flat_gain) {
-    AppendFlatGainConstants(model, domain, &s);
-  } else {
-    AppendCcmConstants(model, domain, o, so, &s);
-  }
-
-  // Decision.
+// Sets the joint confidence, reasons, delta_u radius, orthogonality residual and status.
+void Decide(const ModelBundle& model, const TrustedDomain& domain, const CertifyOptions& o,
+            const SamplingOptions& so, CertifySummary* s) {
   std::vector<double> confidences;
-  for (const auto& c : s.constants) {
+  for (const auto& c : s->constants) {
     confidences.push_back(c.confidence);
-    if (!c.certified) s.reasons.push_back(c.name + ": " + c.reason);
+    if (!c.certified) s->reasons.push_back(c.name + ": " + c.reason);
   }
-  s.joint_confidence = JointConfidence(confidences, Composition::kIndependent);
-  const ConstantEstimate& c1 = s.constant("C1bar");
+  s->joint_confidence = JointConfidence(confidences, Composition::kIndependent);
+  const ConstantEstimate& c1 = s->constant("C1bar");
   if (c1.certified && !(c1.value < 0)) {
-    s.reasons.push_back("C1bar: " + FormatDoubleOrInf(c1.value) +
-                        " >= 0, the contraction condition is not verified for lambda = " +
-                        FormatDouble(model.lambda));
+    s->reasons.push_back("C1bar: " + FormatDoubleOrInf(c1.value) +
+                         " >= 0, the contraction condition is not verified for lambda = " +
+                         FormatDouble(model.lambda));
   }
-  const ConstantEstimate& lm = s.constant("lambda_min_M");
+  const ConstantEstimate& lm = s->constant("lambda_min_M");
   if (lm.certified && !(lm.value > 0)) {
-    s.reasons.push_back("lambda_min_M: bound " + FormatDoubleOrInf(lm.value) + " is not positive");
+    s->reasons.push_back("lambda_min_M: bound " + FormatDoubleOrInf(lm.value) + " is not positive");
   }
   const bool exact_feedback = ControllerKindOf(model) != ControllerKind::kMinNorm;
-  s.delta_u_radius = exact_feedback ? DomainDiameterBound(domain) : o.delta_u_radius;
+  s->delta_u_radius = exact_feedback ? DomainDiameterBound(domain) : o.delta_u_radius;
   // The flat-gain controller does not use the condition: its error dynamics (E) are exact in
   // the flat coordinates (docs/tracking.md, "Flat coordinates").
-  s.orthogonality_residual =
+  s->orthogonality_residual =
       model.flat_gain ? 0.0 : MaxOrthogonalityResidual(model, domain, o.orthogonality_samples, so);
-  if (s.orthogonality_residual > o.orthogonality_tolerance) {
-    s.reasons.push_back("orthogonality condition violated (residual " +
-                        FormatDouble(s.orthogonality_residual) + ")");
+  if (s->orthogonality_residual > o.orthogonality_tolerance) {
+    s->reasons.push_back("orthogonality condition violated (residual " +
+                         FormatDouble(s->orthogonality_residual) + ")");
   }
-  s.status = s.reasons.empty() ? CertifyStatus::kCertified : CertifyStatus::kRejected;
+  s->status = s->reasons.empty() ? CertifyStatus::kCertified : CertifyStatus::kRejected;
+}
 
-  // Lipschitz baseline: EVT on slopes of the model error between random pairs of validation
-  // rows in D (Chou et al. 2021; the paper's comparison).
+// Sets the Lipschitz baseline of *s when at least two validation rows lie in D.
+void SetLipschitzBaseline(const ModelBundle& model, const TrustedDomain& domain,
+                          const Dataset& validation, const CertifyOptions& o, CertifySummary* s) {
   std::vector<Eigen::Index> rows;
   for (Eigen::Index r = 0; r < validation.size(); ++r) {
     if (domain.Contains(validation.x.row(r).transpose(), validation.u.row(r).transpose()))
@@ -567,11 +586,43 @@ CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
           return dz > 0 ? (error_at(a) - error_at(b)).norm() / dz : 0.0;
         });
     const ConstantEstimate l = EvtUpper("lipschitz", slopes, 100, "validation pairs", o.seed, o);
-    s.lipschitz.xi = l.xi;
-    s.lipschitz.finite = l.certified;
-    s.lipschitz.bound = l.certified ? l.value : kInf;
-    s.lipschitz.reason = l.reason;
+    s->lipschitz.xi = l.xi;
+    s->lipschitz.finite = l.certified;
+    s->lipschitz.bound = l.certified ? l.value : kInf;
+    s->lipschitz.reason = l.reason;
   }
+}
+
+}  // namespace
+
+CertifySummary Certify(const ModelBundle& model, const TrustedDomain& domain,
+                       const Dataset& validation, const CertifyOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw InputError(error, "certify options");
+  if (!model.flat_gain && !model.dynamics->g_is_constant()) {  // the flat gain reads no g
+    throw InputError("certification needs dynamics with a constant g", model.dir);
+  }
+  const SamplingOptions so = SamplingOptionsOf(o);
+
+  CertifySummary s;
+  s.validation_rows = validation.size();
+  s.controller = ControllerKindName(ControllerKindOf(model));
+
+  // phi from the validation data.
+  AppendPhi(model, domain, validation, o, &s);
+
+  if (model.flat_gain) {
+    AppendFlatGainConstants(model, domain, &s);
+  } else {
+    AppendCcmConstants(model, domain, o, so, &s);
+  }
+
+  // Decision.
+  Decide(model, domain, o, so, &s);
+
+  // Lipschitz baseline: EVT on slopes of the model error between random pairs of validation
+  // rows in D (Chou et al. 2021; the paper's comparison).
+  SetLipschitzBaseline(model, domain, validation, o, &s);
   return s;
 }
 

@@ -6,13 +6,13 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <optional>
 #include <string>
 #include <thread>
 
 #include "common/error.h"
 #include "controller/feedback.h"
 #include "controller/tube.h"
-#include "models/planar_metric.h"
 #include "verify/ccm.h"
 
 namespace safed {
@@ -154,7 +154,7 @@ namespace {
 // U^T U = M and T = I for a constant one): Theta^T Theta = M at every x, and smooth in x.
 struct SmoothFactor {
   Eigen::MatrixXd u, u_inv;
-  const PlanarRotationMetric* planar = nullptr;
+  std::optional<PlanarFrame> planar;  // set for a rotation-invariant metric
 };
 
 bool LocalLipschitzApplies(const Metric& metric) {
@@ -163,8 +163,8 @@ bool LocalLipschitzApplies(const Metric& metric) {
 
 SmoothFactor MakeSmoothFactor(const Metric& metric) {
   SmoothFactor f;
-  f.planar = dynamic_cast<const PlanarRotationMetric*>(&metric);
-  const Eigen::MatrixXd m0 = f.planar ? Eigen::MatrixXd(f.planar->p().inverse())
+  f.planar = metric.planar_frame();
+  const Eigen::MatrixXd m0 = f.planar ? Eigen::MatrixXd(f.planar->p.inverse())
                                       : metric.M(Eigen::VectorXd::Zero(metric.dim()));
   const Eigen::MatrixXd sym = 0.5 * (m0 + m0.transpose());
   f.u = sym.llt().matrixU();
@@ -188,13 +188,9 @@ double SpectralNorm(const Eigen::MatrixXd& a) {
 double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eigen::VectorXd& x,
                       const Eigen::VectorXd& u, double phi) {
   const int n = model.nx, m = model.nu;
-  Eigen::MatrixXd jw = Eigen::MatrixXd::Zero(n, n + m);  // d w / d(x, u)
   Eigen::VectorXd w;
-  if (const auto* net = dynamic_cast<const NetworkDisturbanceBound*>(model.disturbance.get())) {
-    jw = net->Jacobian(x, u, &w);  // zero columns where w's selection does not read
-  } else {
-    w = model.disturbance->Evaluate(x, u);  // constant: zero Jacobian
-  }
+  // d w / d(x, u): zero columns where w does not read (all of them for a constant w).
+  const Eigen::MatrixXd jw = model.disturbance->Jacobian(x, u, &w);
   if (jw.isZero(0.0)) return 0.0;  // b depends on (x, u) only through w
   const Eigen::VectorXd v = w.array() + phi;
   const DisturbanceBox box = TubeDisturbanceBox(*model.metric, x, v);
@@ -203,7 +199,7 @@ double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eig
   Eigen::MatrixXd jv = jw;  // d v' / d(x, u)
   bool smooth = b > 0;
   if (f.planar) {
-    const int px = f.planar->px_index(), py = f.planar->py_index();
+    const int px = f.planar->px, py = f.planar->py;
     const double rho = box.half_widths[px];
     if (rho > 0) {
       const Eigen::RowVectorXd row = (v[px] * jw.row(px) + v[py] * jw.row(py)) / rho;
@@ -215,7 +211,7 @@ double LocalLipschitz(const ModelBundle& model, const SmoothFactor& f, const Eig
   }
   if (!smooth) {
     Eigen::MatrixXd tt = Eigen::MatrixXd::Identity(n, n);  // T(theta)^T
-    if (f.planar) tt = f.planar->T(x[f.planar->angle_index()]).transpose();
+    if (f.planar) tt = f.planar->T(x, n).transpose();
     const Eigen::MatrixXd theta_inv = tt.transpose() * f.u_inv;  // (U T^T)^-1
     return std::sqrt(2.0) * SpectralNorm(f.u) *
            std::max(SpectralNorm(jw.leftCols(n) * theta_inv), SpectralNorm(jw.rightCols(m)));

@@ -103,15 +103,8 @@ cert::LedgerEntry RecordAttempt(const CertifyArgs& args, const std::string& mode
   return cert::AppendToLedger(args.ledger, a);
 }
 
-}  // namespace
-
-CertifyOutcome CertifyAndSign(const CertifyArgs& args,
-                              const std::function<void(const CertifyOutcome&)>& on_summary) {
-  const ModelBundle model = LoadModelBundle(args.model);
-  const Dataset validation = ReadDataset(args.validation, model.description);
-  const TrustedDomain domain = DomainOfBundle(model);
-  CheckWritablePath(args.out);
-  if (!args.report.empty()) CheckWritablePath(args.report);
+// Throws InputError when the certificate, the report or the ledger would be in the bundle.
+void CheckOutputsOutsideBundle(const CertifyArgs& args) {
   // Outputs may not go inside the bundle (the certificate's subjects are its files).
   const auto inside_model = [&](const std::string& path) {
     const auto dir = std::filesystem::weakly_canonical(args.model);
@@ -128,6 +121,56 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   if (!args.ledger.empty() && inside_model(args.ledger)) {
     throw InputError("the ledger may not be kept inside the bundle", args.ledger);
   }
+}
+
+// The certification options of the command line; throws InputError when they are invalid.
+CertifyOptions CertifyOptionsOf(const CertifyArgs& args) {
+  CertifyOptions options;
+  options.confidence = args.confidence;
+  options.seed = args.seed;
+  options.num_threads = args.threads;
+  for (const auto& plan : args.plans) ApplyPlan(plan, &options);
+  options.phi_num_batches = args.phi_batches;
+  options.delta_u_radius = args.delta_u_radius;
+  options.gof_gate = ParseGofGate(args.gof_gate, "--gof-gate");
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error, "command line");
+  return options;
+}
+
+// Signs and writes the certificate of the certified summary s; records it in *outcome.
+void WriteSignedCertificate(const CertifyArgs& args, const ModelBundle& model,
+                            const TrustedDomain& domain, const CertifySummary& s,
+                            const std::vector<cert::Subject>& subjects, const cert::SecretKey& key,
+                            const std::string& model_digest, const std::string& validation_sha,
+                            std::int64_t issued_at, CertifyOutcome* outcome) {
+  CertificateIssueOptions io{Basename(args.validation),
+                             validation_sha,
+                             issued_at,
+                             args.valid_days,
+                             args.seed,
+                             std::string("safed ") + SAFED_VERSION,
+                             std::nullopt};
+  if (outcome->ledger_entry) {
+    const cert::LedgerEntry& e = *outcome->ledger_entry;
+    io.ledger = cert::LedgerRecord{e.attempt_number, e.head, e.familywise_confidence, model_digest};
+  }
+  const cert::Certificate c = CertificateFromSummary(model, domain, s, subjects, io, key);
+  WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
+  outcome->certified = true;
+  outcome->certificate_id = c.certificate_id;
+}
+
+}  // namespace
+
+CertifyOutcome CertifyAndSign(const CertifyArgs& args,
+                              const std::function<void(const CertifyOutcome&)>& on_summary) {
+  const ModelBundle model = LoadModelBundle(args.model);
+  const Dataset validation = ReadDataset(args.validation, model.description);
+  const TrustedDomain domain = DomainOfBundle(model);
+  CheckWritablePath(args.out);
+  if (!args.report.empty()) CheckWritablePath(args.report);
+  CheckOutputsOutsideBundle(args);
   // Read and check the ledger and the model's digest before the work, so that a broken ledger
   // fails fast.
   std::string model_digest;
@@ -146,16 +189,7 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
   // Load the key before the work, so a bad key fails fast.
   const cert::SecretKey key = cert::LoadSecretKey(args.key);
 
-  CertifyOptions options;
-  options.confidence = args.confidence;
-  options.seed = args.seed;
-  options.num_threads = args.threads;
-  for (const auto& plan : args.plans) ApplyPlan(plan, &options);
-  options.phi_num_batches = args.phi_batches;
-  options.delta_u_radius = args.delta_u_radius;
-  options.gof_gate = ParseGofGate(args.gof_gate, "--gof-gate");
-  std::string error;
-  if (!options.IsValid(&error)) throw InputError(error, "command line");
+  const CertifyOptions options = CertifyOptionsOf(args);
   const CertifySummary s = Certify(model, domain, validation, options);
   CertifyOutcome outcome;
   outcome.summary = CertifySummaryToJson(s);
@@ -173,21 +207,8 @@ CertifyOutcome CertifyAndSign(const CertifyArgs& args,
 
   if (s.status != CertifyStatus::kCertified) return outcome;
 
-  CertificateIssueOptions io{Basename(args.validation),
-                             validation_sha,
-                             issued_at,
-                             args.valid_days,
-                             args.seed,
-                             std::string("safed ") + SAFED_VERSION,
-                             std::nullopt};
-  if (outcome.ledger_entry) {
-    const cert::LedgerEntry& e = *outcome.ledger_entry;
-    io.ledger = cert::LedgerRecord{e.attempt_number, e.head, e.familywise_confidence, model_digest};
-  }
-  const cert::Certificate c = CertificateFromSummary(model, domain, s, subjects, io, key);
-  WriteFileAtomic(args.out, cert::SignCertificate(c, subjects, key));
-  outcome.certified = true;
-  outcome.certificate_id = c.certificate_id;
+  WriteSignedCertificate(args, model, domain, s, subjects, key, model_digest, validation_sha,
+                         issued_at, &outcome);
   return outcome;
 }
 

@@ -11,6 +11,7 @@
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/progress.h"
+#include "common/strict_parse.h"
 #include "datasets/dataset.h"
 #include "datasets/from_log.h"
 #include "datasets/generate.h"
@@ -95,12 +96,11 @@ void RunInspect(const InspectArgs& args) {
   nlohmann::json manifest;
   std::ifstream probe(args.file + ".json");
   if (probe) {
-    try {
-      manifest = nlohmann::json::parse(ReadFileBytes(args.file + ".json"));
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(std::string("manifest is not valid JSON (") + e.what() + ")",
-                       args.file + ".json");
+    StrictJsonResult parsed = ParseStrictJson(ReadFileBytes(args.file + ".json"));
+    if (!parsed.ok()) {
+      throw InputError("manifest is not valid JSON (" + parsed.message + ")", args.file + ".json");
     }
+    manifest = std::move(parsed.value);
     if (system_name.empty() && manifest.contains("system") && manifest["system"].is_string()) {
       system_name = manifest["system"].get<std::string>();
     }

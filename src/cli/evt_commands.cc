@@ -77,8 +77,8 @@ std::vector<double> ParseValues(const std::string& text, const std::string& sour
 
 nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
-void RunEvtFit(const EvtFitArgs& args) {
-  const std::string source = args.file == "-" ? "<stdin>" : args.file;
+// Throws InputError for a confidence outside (0, 1) or a given block size that is not positive.
+void CheckEvtFitArgs(const EvtFitArgs& args) {
   if (!(args.confidence > 0.0 && args.confidence < 1.0)) {
     throw InputError("confidence must be in (0, 1), got " + FormatDouble(args.confidence),
                      "--confidence");
@@ -87,6 +87,10 @@ void RunEvtFit(const EvtFitArgs& args) {
     throw InputError("block size must be positive, got " + std::to_string(args.block_size),
                      "--block-size");
   }
+}
+
+// The input's values: one per line, or the CSV column args.column; throws when there are none.
+std::vector<double> ReadValues(const EvtFitArgs& args, const std::string& source) {
   const std::string text = ReadInput(args.file);
   std::vector<double> values;
   if (args.column.empty()) {
@@ -98,8 +102,20 @@ void RunEvtFit(const EvtFitArgs& args) {
     for (std::size_t r = 0; r < table.num_rows; ++r) values.push_back(table.at(r, col));
   }
   if (values.empty()) throw InputError("no values in the input", source);
+  return values;
+}
+
+// The input's values and the maxima fitted to.
+struct EvtInput {
+  std::vector<double> values;
+  std::vector<double> maxima;  // the values, or their block maxima
+  std::size_t dropped = 0;     // values of an incomplete last block
+};
+
+// The maxima (block maxima with a block size); throws unless >= 10 and not all equal.
+std::vector<double> MaximaOf(const std::vector<double>& values, const EvtFitArgs& args,
+                             const std::string& source, std::size_t* dropped) {
   std::vector<double> maxima = values;
-  std::size_t dropped = 0;
   if (args.block_size > 0) {
     if (values.size() < static_cast<std::size_t>(args.block_size)) {
       throw InputError("fewer values (" + std::to_string(values.size()) + ") than one block of " +
@@ -109,7 +125,7 @@ void RunEvtFit(const EvtFitArgs& args) {
     evt::BatchMaxima bm =
         evt::ComputeBatchMaxima(values, static_cast<std::size_t>(args.block_size));
     maxima = std::move(bm.maxima);
-    dropped = bm.num_dropped;
+    *dropped = bm.num_dropped;
   }
   if (maxima.size() < 10) {
     throw InputError("at least 10 maxima are needed, got " + std::to_string(maxima.size()), source);
@@ -121,97 +137,149 @@ void RunEvtFit(const EvtFitArgs& args) {
                          FormatDouble(maxima[0]) + ")",
                      source);
   }
+  return maxima;
+}
 
+// The GEV fit (and its time), the bound, the goodness of fit and the fitted end point.
+struct EvtStatistics {
+  evt::GevFitSummary fit;
+  double fit_seconds = 0.0;
+  evt::BoundSummary bound;
+  evt::GofSummary gof;
+  double endpoint = HUGE_VAL;  // HUGE_VAL unless xi < 0
+};
+
+// Fits the GEV to the maxima, bounds their maximum and tests the fit's goodness.
+EvtStatistics ComputeStatistics(const EvtFitArgs& args, const std::vector<double>& maxima) {
+  EvtStatistics st;
   const auto t0 = std::chrono::steady_clock::now();
-  const evt::GevFitSummary fit = evt::FitGev(maxima);
-  const double fit_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  st.fit = evt::FitGev(maxima);
+  st.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   evt::BoundOptions bound_options;
   bound_options.confidence = args.confidence;
-  const evt::BoundSummary bound = evt::UpperBoundOfMaximum(maxima, fit, bound_options);
+  st.bound = evt::UpperBoundOfMaximum(maxima, st.fit, bound_options);
   evt::GofOptions gof_options;
   gof_options.num_bootstrap = args.gof_bootstrap;
   gof_options.seed = args.seed;
   std::string error;
   if (!gof_options.IsValid(&error)) throw InputError(error, "--gof-bootstrap");
-  const evt::GofSummary gof = evt::GevGoodnessOfFit(maxima, fit, gof_options);
+  st.gof = evt::GevGoodnessOfFit(maxima, st.fit, gof_options);
+  st.endpoint = st.fit.params.xi < 0.0 ? st.fit.params.UpperEndpoint() : HUGE_VAL;
+  return st;
+}
 
+// The outcome: status, reason and the bound (HUGE_VAL unless bounded).
+struct EvtVerdict {
   std::string status, reason;
   double upper_bound = HUGE_VAL;
-  if (fit.status == evt::FitStatus::kFailed) {
-    status = "rejected_fit";
-    reason = "GEV fit failed: " + fit.reason;
-  } else if (gof.gating_pvalue < 0.05) {
-    status = "rejected_fit";
-    reason =
-        "KS goodness of fit rejected (parametric-bootstrap p = " + FormatDouble(gof.gating_pvalue) +
-        " < 0.05)";
-  } else if (bound.status == evt::BoundStatus::kBounded) {
-    status = "bounded";
-    upper_bound = bound.upper_bound;
-    reason = bound.reason;
-  } else {
-    status = "unbounded";
-    reason = bound.reason;
-  }
-  const double endpoint = fit.params.xi < 0.0 ? fit.params.UpperEndpoint() : HUGE_VAL;
+};
 
-  if (args.json) {
-    nlohmann::json j;
-    j["file"] = source;
-    j["n_values"] = values.size();
-    j["block_size"] = args.block_size > 0 ? nlohmann::json(args.block_size) : nlohmann::json();
-    j["n_dropped"] = dropped;
-    j["n_maxima"] = maxima.size();
-    j["mu"] = Num(fit.params.mu);
-    j["sigma"] = Num(fit.params.sigma);
-    j["xi"] = Num(fit.params.xi);
-    j["loglik"] = Num(fit.loglik);
-    j["se"] = {{"mu", Num(fit.se[0])}, {"sigma", Num(fit.se[1])}, {"xi", Num(fit.se[2])}};
-    j["fit_status"] = evt::ToString(fit.status);
-    j["fit_regime"] = evt::ToString(fit.regime);
-    j["upper_endpoint"] = Num(endpoint);
-    j["sample_maximum"] = bound.sample_maximum;
-    j["upper_bound"] = Num(upper_bound);
-    j["confidence"] = args.confidence;
-    j["bound_method"] = bound.method;
-    j["xi_upper"] = Num(bound.xi_upper);
-    j["tail_index"] = bound.tail_index > 0 ? Num(bound.tail_index) : nlohmann::json();
-    j["num_order_statistics"] = bound.num_order_statistics;
-    j["ks_statistic"] = gof.plain.statistic;
-    j["ks_pvalue"] = gof.plain.pvalue;
-    j["gating_pvalue"] = gof.gating_pvalue;
-    j["gating_method"] = "parametric_bootstrap_ks";
-    j["gating_bootstrap"] = gof.num_bootstrap;
-    j["gating_seed"] = gof.seed;
-    j["status"] = status;
-    j["reason"] = reason;
-    j["fit_seconds"] = fit_seconds;
-    std::printf("%s\n", j.dump().c_str());
-    return;
+// The outcome of the statistics: a rejected fit, a bound, or no bound.
+EvtVerdict VerdictOf(const EvtStatistics& st) {
+  EvtVerdict v;
+  if (st.fit.status == evt::FitStatus::kFailed) {
+    v.status = "rejected_fit";
+    v.reason = "GEV fit failed: " + st.fit.reason;
+  } else if (st.gof.gating_pvalue < 0.05) {
+    v.status = "rejected_fit";
+    v.reason = "KS goodness of fit rejected (parametric-bootstrap p = " +
+               FormatDouble(st.gof.gating_pvalue) + " < 0.05)";
+  } else if (st.bound.status == evt::BoundStatus::kBounded) {
+    v.status = "bounded";
+    v.upper_bound = st.bound.upper_bound;
+    v.reason = st.bound.reason;
+  } else {
+    v.status = "unbounded";
+    v.reason = st.bound.reason;
   }
-  std::printf("%s: %zu maxima", source.c_str(), maxima.size());
+  return v;
+}
+
+// Prints the result as one JSON object.
+void PrintJson(const EvtFitArgs& args, const std::string& source, const EvtInput& input,
+               const EvtStatistics& st, const EvtVerdict& verdict) {
+  const evt::GevFitSummary& fit = st.fit;
+  const evt::BoundSummary& bound = st.bound;
+  const evt::GofSummary& gof = st.gof;
+  nlohmann::json j;
+  j["file"] = source;
+  j["n_values"] = input.values.size();
+  j["block_size"] = args.block_size > 0 ? nlohmann::json(args.block_size) : nlohmann::json();
+  j["n_dropped"] = input.dropped;
+  j["n_maxima"] = input.maxima.size();
+  j["mu"] = Num(fit.params.mu);
+  j["sigma"] = Num(fit.params.sigma);
+  j["xi"] = Num(fit.params.xi);
+  j["loglik"] = Num(fit.loglik);
+  j["se"] = {{"mu", Num(fit.se[0])}, {"sigma", Num(fit.se[1])}, {"xi", Num(fit.se[2])}};
+  j["fit_status"] = evt::ToString(fit.status);
+  j["fit_regime"] = evt::ToString(fit.regime);
+  j["upper_endpoint"] = Num(st.endpoint);
+  j["sample_maximum"] = bound.sample_maximum;
+  j["upper_bound"] = Num(verdict.upper_bound);
+  j["confidence"] = args.confidence;
+  j["bound_method"] = bound.method;
+  j["xi_upper"] = Num(bound.xi_upper);
+  j["tail_index"] = bound.tail_index > 0 ? Num(bound.tail_index) : nlohmann::json();
+  j["num_order_statistics"] = bound.num_order_statistics;
+  j["ks_statistic"] = gof.plain.statistic;
+  j["ks_pvalue"] = gof.plain.pvalue;
+  j["gating_pvalue"] = gof.gating_pvalue;
+  j["gating_method"] = "parametric_bootstrap_ks";
+  j["gating_bootstrap"] = gof.num_bootstrap;
+  j["gating_seed"] = gof.seed;
+  j["status"] = verdict.status;
+  j["reason"] = verdict.reason;
+  j["fit_seconds"] = st.fit_seconds;
+  std::printf("%s\n", j.dump().c_str());
+}
+
+// Prints the result as text.
+void PrintText(const EvtFitArgs& args, const std::string& source, const EvtInput& input,
+               const EvtStatistics& st, const EvtVerdict& verdict) {
+  const evt::GevFitSummary& fit = st.fit;
+  const evt::BoundSummary& bound = st.bound;
+  const evt::GofSummary& gof = st.gof;
+  std::printf("%s: %zu maxima", source.c_str(), input.maxima.size());
   if (args.block_size > 0) {
-    std::printf(" (blocks of %lld from %zu values, %zu dropped)", args.block_size, values.size(),
-                dropped);
+    std::printf(" (blocks of %lld from %zu values, %zu dropped)", args.block_size,
+                input.values.size(), input.dropped);
   }
   std::printf("\n  GEV fit %s (%s): mu = %.8g, sigma = %.8g, xi = %.6g, loglik = %.8g\n",
               evt::ToString(fit.status), evt::ToString(fit.regime), fit.params.mu, fit.params.sigma,
               fit.params.xi, fit.loglik);
   std::printf("  se: mu %.3g, sigma %.3g, xi %.3g; fit %.3f ms\n", fit.se[0], fit.se[1], fit.se[2],
-              fit_seconds * 1e3);
-  std::printf("  end point estimate %.8g, sample maximum %.8g\n", endpoint, bound.sample_maximum);
+              st.fit_seconds * 1e3);
+  std::printf("  end point estimate %.8g, sample maximum %.8g\n", st.endpoint,
+              bound.sample_maximum);
   std::printf(
       "  KS D = %.5g, p = %.4g (exact, conservative); gating p = %.4g (parametric "
       "bootstrap, %d, seed %llu)\n",
       gof.plain.statistic, gof.plain.pvalue, gof.gating_pvalue, gof.num_bootstrap,
       static_cast<unsigned long long>(gof.seed));
-  if (status == "bounded") {
-    std::printf("  %s: maximum <= %.10g with confidence %g (%s)\n", status.c_str(), upper_bound,
-                args.confidence, bound.method.c_str());
+  if (verdict.status == "bounded") {
+    std::printf("  %s: maximum <= %.10g with confidence %g (%s)\n", verdict.status.c_str(),
+                verdict.upper_bound, args.confidence, bound.method.c_str());
   } else {
-    std::printf("  %s: no bound (%s)\n", status.c_str(), reason.c_str());
+    std::printf("  %s: no bound (%s)\n", verdict.status.c_str(), verdict.reason.c_str());
   }
+}
+
+void RunEvtFit(const EvtFitArgs& args) {
+  const std::string source = args.file == "-" ? "<stdin>" : args.file;
+  CheckEvtFitArgs(args);
+  EvtInput input;
+  input.values = ReadValues(args, source);
+  input.maxima = MaximaOf(input.values, args, source, &input.dropped);
+
+  const EvtStatistics st = ComputeStatistics(args, input.maxima);
+  const EvtVerdict verdict = VerdictOf(st);
+
+  if (args.json) {
+    PrintJson(args, source, input, st, verdict);
+    return;
+  }
+  PrintText(args, source, input, st, verdict);
 }
 
 }  // namespace

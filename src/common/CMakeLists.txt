@@ -7,6 +7,7 @@ add_library(safed_common
   sha256.cc
   progress.cc
   confidence.cc
+  strict_parse.cc
 )
 add_library(safed::common ALIAS safed_common)
 set_target_properties(safed_common PROPERTIES EXPORT_NAME common)

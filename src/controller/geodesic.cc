@@ -138,6 +138,122 @@ class GeodesicNlp final : public Ipopt::TNLP {
   Eigen::MatrixXd solution_;
 };
 
+// Throws InputError unless both endpoints have the metric's n coordinates.
+void CheckEndpoints(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x, int n) {
+  if (x_star.size() != n || x.size() != n) {
+    throw InputError("the endpoints have " + std::to_string(x_star.size()) + " and " +
+                         std::to_string(x.size()) + " coordinates, the metric " + std::to_string(n),
+                     "geodesic");
+  }
+}
+
+// The straight line's M gamma_s and energy from the factored W(x*), or the fallback if not PD.
+void StraightLineEnergy(const Eigen::LLT<Eigen::MatrixXd>& w_start, const Eigen::VectorXd& x_star,
+                        const Eigen::VectorXd& x, Eigen::MatrixXd* mv, Geodesic* result) {
+  if (w_start.info() != Eigen::Success) {
+    mv->setConstant(std::numeric_limits<double>::quiet_NaN());
+    result->energy = std::numeric_limits<double>::infinity();
+    result->status = GeodesicStatus::kFallback;
+    result->message = "W(x*) is not positive definite";
+  } else {
+    const Eigen::VectorXd e = x - x_star, me = w_start.solve(e);
+    mv->colwise() = me;
+    result->energy = e.dot(me);
+  }
+  result->straight_line_energy = result->energy;
+}
+
+// Whether the warm start can be refitted: interior columns exist, its shape matches, finite.
+bool UsableWarmStart(const Geodesic* warm_start, int n, int interior_columns,
+                     Eigen::Index columns) {
+  return warm_start != nullptr && interior_columns > 0 && warm_start->coefficients.rows() == n &&
+         warm_start->coefficients.cols() == columns && warm_start->coefficients.allFinite();
+}
+
+// The fallback when W is not positive definite at an end: M gamma_s NaN, both energies infinite.
+void FallBackAtEnds(int n, int k_nodes, Eigen::MatrixXd* mv, Geodesic* result) {
+  mv->setConstant(n, k_nodes, std::numeric_limits<double>::quiet_NaN());
+  result->energy = result->straight_line_energy = std::numeric_limits<double>::infinity();
+  result->status = GeodesicStatus::kFallback;
+  result->message = "W is not positive definite at an end";
+}
+
+// The warm start's BFGS matrix when it is nf x nf and finite, else null.
+const Eigen::MatrixXd* UsableInverseHessian(const Geodesic& warm_start, Eigen::Index nf) {
+  if (warm_start.inverse_hessian.rows() == nf && warm_start.inverse_hessian.cols() == nf &&
+      warm_start.inverse_hessian.allFinite()) {
+    return &warm_start.inverse_hessian;
+  }
+  return nullptr;
+}
+
+// The inverse Hessian in z for the constant metric M_bar = (M(x*) + M(x)) / 2.
+Eigen::MatrixXd ConstantMetricInverseHessian(const Eigen::LLT<Eigen::MatrixXd>& w_start,
+                                             const Eigen::LLT<Eigen::MatrixXd>& w_end,
+                                             const Eigen::MatrixXd& q, int n, int interior_columns,
+                                             Eigen::Index nf) {
+  const Eigen::MatrixXd eye = Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd m_bar = 0.5 * (w_start.solve(eye) + w_end.solve(eye));
+  const Eigen::MatrixXd q_inv = q.inverse(), m_bar_inv = m_bar.inverse();
+  Eigen::MatrixXd h0(nf, nf);
+  for (int a = 0; a < interior_columns; ++a) {
+    for (int b = 0; b < interior_columns; ++b) {
+      h0.block(a * n, b * n, n, n) = 0.5 * q_inv(a, b) * m_bar_inv;
+    }
+  }
+  return h0;
+}
+
+// The direction p = -H g and slope g.p, H reset to h0 if not descent; false if neither is.
+bool DescentDirection(const Eigen::MatrixXd& h0, const Eigen::VectorXd& g, Eigen::MatrixXd* h_inv,
+                      Eigen::VectorXd* p, double* gp) {
+  *p = -*h_inv * g;
+  *gp = g.dot(*p);
+  if (!(*gp < 0.0)) {  // not a descent direction: restart the curvature
+    *h_inv = h0;
+    *p = -*h_inv * g;
+    *gp = g.dot(*p);
+    if (!(*gp < 0.0)) return false;  // g = 0
+  }
+  return true;
+}
+
+// Backtracking Armijo line search from z along p; whether accepted, last trial in the outputs.
+template <typename TrialEnergy>
+bool LineSearch(const TrialEnergy& trial_energy, const Eigen::VectorXd& z, const Eigen::VectorXd& p,
+                double energy, double gp, Eigen::VectorXd* z_trial, double* e_trial) {
+  constexpr double kArmijo = 1e-4;
+  constexpr int kMaxBacktracks = 30;
+  double alpha = 1.0;
+  *e_trial = std::numeric_limits<double>::infinity();
+  bool accepted = false;
+  for (int k = 0; k < kMaxBacktracks && !accepted; ++k) {
+    *z_trial = z + alpha * p;
+    *e_trial = trial_energy(*z_trial);
+    accepted = *e_trial <= energy + kArmijo * alpha * gp;
+    // Otherwise the minimiser of the quadratic through E(0), E'(0) and E(alpha), within
+    // [0.1, 0.5] alpha.
+    double next = 0.5 * alpha;
+    if (std::isfinite(*e_trial)) {
+      const double denom = 2.0 * (*e_trial - energy - gp * alpha);
+      if (denom > 0) next = std::clamp(-gp * alpha * alpha / denom, 0.1 * alpha, 0.5 * alpha);
+    }
+    alpha = next;
+  }
+  return accepted;
+}
+
+// The BFGS update of the inverse Hessian with step s and gradient change y.
+void BfgsUpdate(const Eigen::VectorXd& s, const Eigen::VectorXd& y, Eigen::MatrixXd* h_inv) {
+  const double sy = s.dot(y);
+  if (sy > 1e-12 * s.norm() * y.norm()) {
+    const double rho = 1.0 / sy;
+    const Eigen::VectorXd hy = *h_inv * y;
+    *h_inv += (rho * rho * y.dot(hy) + rho) * s * s.transpose() -
+              rho * (hy * s.transpose() + s * hy.transpose());
+  }
+}
+
 }  // namespace
 
 void ClenshawCurtis(int n_intervals, Eigen::VectorXd* nodes, Eigen::VectorXd* weights) {
@@ -371,11 +487,7 @@ void GeodesicSolver::Finish(const Eigen::VectorXd& x_star, const Eigen::VectorXd
 Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::VectorXd& x,
                                const Geodesic* warm_start) const {
   const int n = metric_.dim(), k_nodes = options_.num_nodes;
-  if (x_star.size() != n || x.size() != n) {
-    throw InputError("the endpoints have " + std::to_string(x_star.size()) + " and " +
-                         std::to_string(x.size()) + " coordinates, the metric " + std::to_string(n),
-                     "geodesic");
-  }
+  CheckEndpoints(x_star, x, n);
   const Eigen::MatrixXd line = StraightLine(x_star, x);
   Geodesic result;
   result.status = GeodesicStatus::kStraightLine;
@@ -384,17 +496,7 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
     // The straight line: gamma_s = x - x* at every node; E = (x - x*)^T M (x - x*).
     work.start.compute(metric_.W(x_star));
     work.mv.resize(n, k_nodes);
-    if (work.start.info() != Eigen::Success) {
-      work.mv.setConstant(std::numeric_limits<double>::quiet_NaN());
-      result.energy = std::numeric_limits<double>::infinity();
-      result.status = GeodesicStatus::kFallback;
-      result.message = "W(x*) is not positive definite";
-    } else {
-      const Eigen::VectorXd e = x - x_star, me = work.start.solve(e);
-      work.mv.colwise() = me;
-      result.energy = e.dot(me);
-    }
-    result.straight_line_energy = result.energy;
+    StraightLineEnergy(work.start, x_star, x, &work.mv, &result);
     Finish(x_star, x, line, work, &result);
     return result;
   }
@@ -402,9 +504,7 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
   // One batch: the straight line's K nodes (ends exact), then the warm start's interior.
   const int interior_columns = static_cast<int>(line.cols()) - 2;
   const Eigen::Index nf = static_cast<Eigen::Index>(n) * interior_columns;
-  const bool warm =
-      warm_start != nullptr && interior_columns > 0 && warm_start->coefficients.rows() == n &&
-      warm_start->coefficients.cols() == line.cols() && warm_start->coefficients.allFinite();
+  const bool warm = UsableWarmStart(warm_start, n, interior_columns, line.cols());
   Eigen::MatrixXd c_warm;
   Eigen::MatrixXd points(n, warm ? 2 * k_nodes - 2 : k_nodes);
   points.leftCols(k_nodes) = line * basis_;
@@ -419,10 +519,7 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
   work.start.compute(work.first.W(0));
   work.end.compute(work.first.W(k_nodes - 1));
   if (work.start.info() != Eigen::Success || work.end.info() != Eigen::Success) {
-    work.mv.setConstant(n, k_nodes, std::numeric_limits<double>::quiet_NaN());
-    result.energy = result.straight_line_energy = std::numeric_limits<double>::infinity();
-    result.status = GeodesicStatus::kFallback;
-    result.message = "W is not positive definite at an end";
+    FallBackAtEnds(n, k_nodes, &work.mv, &result);
     Finish(x_star, x, line, work, &result);
     return result;
   }
@@ -439,10 +536,7 @@ Geodesic GeodesicSolver::Solve(const Eigen::VectorXd& x_star, const Eigen::Vecto
     } else {
       work.mv = mv_line;
     }
-    if (warm_start->inverse_hessian.rows() == nf && warm_start->inverse_hessian.cols() == nf &&
-        warm_start->inverse_hessian.allFinite()) {
-      start.inverse_hessian = &warm_start->inverse_hessian;
-    }
+    if (const Eigen::MatrixXd* h = UsableInverseHessian(*warm_start, nf)) start.inverse_hessian = h;
   }
   Eigen::MatrixXd c;
   if (!std::isfinite(start.energy)) {
@@ -493,54 +587,31 @@ Eigen::MatrixXd GeodesicSolver::SolveQuasiNewton(const Eigen::MatrixXd& line, co
 
   // Initial inverse Hessian: exact for the constant metric M_bar = (M(x*) + M(x)) / 2, whose
   // Hessian in z is 2 kron(q, M_bar); a warm start's BFGS matrix when given.
-  const Eigen::MatrixXd eye = Eigen::MatrixXd::Identity(n, n);
-  const Eigen::MatrixXd m_bar = 0.5 * (work->start.solve(eye) + work->end.solve(eye));
-  const Eigen::MatrixXd q_inv = q_.inverse(), m_bar_inv = m_bar.inverse();
-  Eigen::MatrixXd h0(nf, nf);
-  for (int a = 0; a < interior_columns; ++a) {
-    for (int b = 0; b < interior_columns; ++b) {
-      h0.block(a * n, b * n, n, n) = 0.5 * q_inv(a, b) * m_bar_inv;
-    }
-  }
+  const Eigen::MatrixXd h0 =
+      ConstantMetricInverseHessian(work->start, work->end, q_, n, interior_columns, nf);
   Eigen::MatrixXd h_inv = start.inverse_hessian != nullptr ? *start.inverse_hessian : h0;
 
-  constexpr double kArmijo = 1e-4;
-  constexpr int kMaxBacktracks = 30;
+  // The energy of the curve with interior coefficients z_trial (metric values in work->iterate).
+  auto trial_energy = [&](const Eigen::VectorXd& z_trial) {
+    const Eigen::MatrixXd c_trial = Expand(z_trial, line);
+    metric_.WBatch(c_trial * basis_.middleCols(1, k_nodes - 2), &work->iterate);
+    return FixedEndEnergy(c_trial, work->iterate, 0, work);
+  };
   Eigen::MatrixXd mv_best = work->mv;
   int iterations = 0;
   std::string message;
   while (true) {
-    Eigen::VectorXd p = -h_inv * g;
-    double gp = g.dot(p);
-    if (!(gp < 0.0)) {  // not a descent direction: restart the curvature
-      h_inv = h0;
-      p = -h_inv * g;
-      gp = g.dot(p);
-      if (!(gp < 0.0)) break;  // g = 0
-    }
+    Eigen::VectorXd p;
+    double gp = 0.0;
+    if (!DescentDirection(h0, g, &h_inv, &p, &gp)) break;  // g = 0
     if (-0.5 * gp <= options_.tolerance * energy) break;
     if (iterations >= options_.max_iterations) {
       message = "iteration limit";
       break;
     }
-    double alpha = 1.0, e_trial = std::numeric_limits<double>::infinity();
-    bool accepted = false;
+    double e_trial = std::numeric_limits<double>::infinity();
     Eigen::VectorXd z_trial;
-    for (int k = 0; k < kMaxBacktracks && !accepted; ++k) {
-      z_trial = z + alpha * p;
-      const Eigen::MatrixXd c_trial = Expand(z_trial, line);
-      metric_.WBatch(c_trial * basis_.middleCols(1, k_nodes - 2), &work->iterate);
-      e_trial = FixedEndEnergy(c_trial, work->iterate, 0, work);
-      accepted = e_trial <= energy + kArmijo * alpha * gp;
-      // Otherwise the minimiser of the quadratic through E(0), E'(0) and E(alpha), within
-      // [0.1, 0.5] alpha.
-      double next = 0.5 * alpha;
-      if (std::isfinite(e_trial)) {
-        const double denom = 2.0 * (e_trial - energy - gp * alpha);
-        if (denom > 0) next = std::clamp(-gp * alpha * alpha / denom, 0.1 * alpha, 0.5 * alpha);
-      }
-      alpha = next;
-    }
+    const bool accepted = LineSearch(trial_energy, z, p, energy, gp, &z_trial, &e_trial);
     if (!accepted) {
       message = "line search stalled";
       break;
@@ -556,13 +627,7 @@ Eigen::MatrixXd GeodesicSolver::SolveQuasiNewton(const Eigen::MatrixXd& line, co
     }
     // BFGS update of the inverse Hessian (skipped without positive curvature along the step).
     const Eigen::VectorXd s = z - z_trial, y = g_trial - g;
-    const double sy = s.dot(y);
-    if (sy > 1e-12 * s.norm() * y.norm()) {
-      const double rho = 1.0 / sy;
-      const Eigen::VectorXd hy = h_inv * y;
-      h_inv += (rho * rho * y.dot(hy) + rho) * s * s.transpose() -
-               rho * (hy * s.transpose() + s * hy.transpose());
-    }
+    BfgsUpdate(s, y, &h_inv);
     g.swap(g_trial);
   }
   work->mv = mv_best;

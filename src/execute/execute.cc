@@ -130,6 +130,206 @@ void CheckProblem(const ExecuteProblem& p) {
   }
 }
 
+// Refuses a control period longer than the one the flat controller's tube is certified for.
+void CheckFlatGainPeriod(const ModelBundle& model, const ExecuteOptions& o) {
+  // (A flat gain certified for continuous control, period 0, admits no hold at all.)
+  if (model.flat_gain &&
+      o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
+    throw InputError("the control period " + FormatDouble(o.control_period_s) +
+                         " s is longer than the " +
+                         FormatDouble(model.flat_gain->sampling().control_period_s) +
+                         " s the flat controller's tube is certified for",
+                     "control period");
+  }
+}
+
+// Refuses a plan whose x* is not the model's dynamics re-integrated (to the tolerance).
+void CheckNominalDeviation(const NominalGrid& nominal, const ExecuteOptions& o) {
+  if (nominal.max_deviation > o.nominal_tolerance) {
+    throw CheckRefused(
+        "the plan's x* is not a solution of the model's dynamics (largest relative "
+        "deviation " +
+            FormatDouble(nominal.max_deviation) + " > " + FormatDouble(o.nominal_tolerance) + ")",
+        "plan: field 'x_star'");
+  }
+}
+
+// Clears *inside_domain when a nominal x* or u* leaves D, and refuses that unless allowed.
+void CheckNominalInDomain(const NominalGrid& nominal, const TrustedDomain& domain,
+                          const ExecuteOptions& o, bool* inside_domain) {
+  for (Eigen::Index k = 0; k < nominal.x.rows(); ++k) {
+    const Eigen::VectorXd xs = nominal.x.row(k).transpose(), us = nominal.u.row(k).transpose();
+    if (domain.x.Contains(xs) && domain.u.Contains(us)) continue;
+    *inside_domain = false;
+    if (!o.allow_outside_domain) {
+      throw CheckRefused(std::string("the plan leaves the certified domain: nominal ") +
+                             (domain.x.Contains(xs) ? "input u*" : "state x*") +
+                             " outside D at t = " + FormatDouble(nominal.t_s[k]) + " s",
+                         "plan");
+    }
+    break;
+  }
+}
+
+// Counts a simulated state outside D_x and, with a workspace, a state in collision.
+void CheckState(const ExecuteProblem& p, const Eigen::VectorXd& state, EventCounts* events) {
+  if (!p.domain->x.Contains(state)) ++events->domain_x_exits;
+  if (p.workspace && !p.workspace->BallFree(p.workspace->Position(state), 0.0)) {
+    ++events->collisions;
+  }
+}
+
+// Records one control step's tracking error, distance ratio and events; returns its distance.
+double MeasureControlStep(const ExecuteProblem& p, const Eigen::VectorXd& x,
+                          const Eigen::VectorXd& xs, const ControlStep& step, double eta,
+                          std::vector<double>* errors, RunResult* run) {
+  const double err = (x - xs).norm();
+  const double d = p.tube.stationary ? BoxDistance(*p.tube.projections, x - xs) : step.distance();
+  errors->push_back(err);
+  const double ratio = eta > 0 ? d / eta : (d > 0 ? std::numeric_limits<double>::infinity() : 0.0);
+  run->worst_distance_ratio = std::max(run->worst_distance_ratio, ratio);
+  // NaN-aware: a diverged state, distance or tube counts as a violation.
+  if (!(d <= eta)) ++run->events.tube_violations;
+  if (!(err <= StateRadius(eta, p.tube))) ++run->events.euclidean_violations;
+  if (!(std::isfinite(eta) && x.allFinite() && step.u.allFinite())) ++run->events.non_finite;
+  if (step.feedback.feasible &&
+      step.feedback.u_fb.norm() > p.tube.delta_u * err * (1 + 1e-9) + 1e-12) {
+    ++run->events.delta_u_exceeded;  // the certified ||u_fb|| <= delta_u ||x - x*|| failed
+  }
+  if (p.tube.projections && !InsideProjections(*p.tube.projections, p.model->position_indices,
+                                               x - xs, step.feedback.u_fb, eta)) {
+    ++run->events.projection_violations;
+  }
+  if (step.geodesic_status == GeodesicStatus::kFallback) ++run->events.geodesic_fallbacks;
+  if (!step.feedback.feasible) ++run->events.infeasible_feedback;
+  return d;
+}
+
+// The run's goal error at the final state x, and whether it is within mu + the tube radius.
+void SetGoalResult(const planner::PlanGoal& goal, const Eigen::VectorXd& x, double eta,
+                   const TubeConstants& tube, RunResult* run) {
+  const Eigen::VectorXd center = goal.center;
+  Eigen::VectorXd at(goal.indices.size());
+  for (std::size_t i = 0; i < goal.indices.size(); ++i) at[i] = x[goal.indices[i]];
+  run->goal_error = (at - center).norm();
+  run->goal_reached = run->goal_error <= goal.mu + StateRadius(eta, tube);
+}
+
+// Copies the kept states, nominal states and controls into the rows of the trajectory.
+void FillTrajectoryRows(const ModelBundle& model, const std::vector<Eigen::VectorXd>& kept_x,
+                        const std::vector<Eigen::VectorXd>& kept_xs,
+                        const std::vector<Eigen::VectorXd>& kept_u, RunTrajectory* tr) {
+  tr->x.resize(static_cast<Eigen::Index>(kept_x.size()), model.nx);
+  tr->x_star.resize(tr->x.rows(), model.nx);
+  tr->u.resize(tr->x.rows(), model.nu);
+  for (std::size_t k = 0; k < kept_x.size(); ++k) {
+    tr->x.row(static_cast<Eigen::Index>(k)) = kept_x[k].transpose();
+    tr->x_star.row(static_cast<Eigen::Index>(k)) = kept_xs[k].transpose();
+    tr->u.row(static_cast<Eigen::Index>(k)) = kept_u[k].transpose();
+  }
+}
+
+// Simulates run r, appending its tracking errors and controller times to the pooled ones.
+RunResult SimulateRun(const ExecuteProblem& p, const ExecuteOptions& o, const NominalGrid& nominal,
+                      int steps, int sim_per_control, int r, std::vector<double>* all_errors,
+                      std::vector<double>* all_times) {
+  const ModelBundle& model = *p.model;
+  const TrueSystem& system = *p.system;
+  const TrustedDomain& domain = *p.domain;
+  const planner::PlanGoal& goal = p.plan->goal;
+  RunResult run;
+  run.run = r;
+  run.seed = StreamSeed(o.seed, kExecuteStream, static_cast<std::uint64_t>(r));
+  Rng rng(run.seed);
+  const std::unique_ptr<CcmController> controller_ptr = MakeController(model, p.tube, o.controller);
+  CcmController& controller = *controller_ptr;
+  std::vector<double> errors, times;
+  std::vector<Eigen::VectorXd> kept_x, kept_xs, kept_u;
+  Eigen::VectorXd x = nominal.x.row(0).transpose();
+  for (int c = 0; c <= steps; ++c) {
+    const Eigen::VectorXd xs = nominal.x.row(c).transpose(), us = nominal.u.row(c).transpose();
+    CheckState(p, x, &run.events);
+    const auto t0 = std::chrono::steady_clock::now();
+    const ControlStep step = controller.Compute(xs, us, x);
+    times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    const double eta = nominal.eta[c];
+    const double d = MeasureControlStep(p, x, xs, step, eta, &errors, &run);
+    const Eigen::VectorXd u = c < steps ? step.u : us;
+    if (c % o.keep_every == 0 || c == steps) {
+      run.trajectory.t_s.push_back(nominal.t_s[c]);
+      kept_x.push_back(x);
+      kept_xs.push_back(xs);
+      kept_u.push_back(u);
+      run.trajectory.distance.push_back(d);
+      run.trajectory.eta.push_back(eta);
+    }
+    if (c == steps) {
+      SetGoalResult(goal, x, eta, p.tube, &run);
+      break;
+    }
+    if (!domain.u.Contains(u)) ++run.events.domain_u_exits;
+    for (int k = 0; k < sim_per_control; ++k) {
+      if (k > 0) CheckState(p, x, &run.events);
+      const Eigen::VectorXd noise = o.noise_scale * system.SampleNoise(x, rng);
+      x = StepHeldNoise(system, x, u, noise, o.sim_dt_s);
+    }
+  }
+  run.tracking_error = Summarize(errors);
+  all_errors->insert(all_errors->end(), errors.begin(), errors.end());
+  all_times->insert(all_times->end(), times.begin(), times.end());
+  run.controller_time = Percentiles(&times);
+  FillTrajectoryRows(model, kept_x, kept_xs, kept_u, &run.trajectory);
+  return run;
+}
+
+// Adds a finished run's goal, worst ratio and events to the summary, then appends the run.
+void AddRun(RunResult run, ExecutionSummary* s) {
+  s->goals_reached += run.goal_reached;
+  s->worst_distance_ratio = std::max(s->worst_distance_ratio, run.worst_distance_ratio);
+  s->events += run.events;
+  s->runs_with_tube_violation += run.events.tube_violations > 0 ||
+                                 run.events.euclidean_violations > 0 || run.events.non_finite > 0;
+  s->runs_with_collision += run.events.collisions > 0;
+  s->runs_leaving_domain_x += run.events.domain_x_exits > 0;
+  s->runs_leaving_domain_u += run.events.domain_u_exits > 0;
+  s->runs.push_back(std::move(run));
+}
+
+// The pooled tracking error, the goal error over runs and the pooled controller times.
+void SummarizeRuns(const std::vector<double>& all_errors, std::vector<double>* all_times,
+                   ExecutionSummary* s) {
+  s->tracking_error = Summarize(all_errors);
+  std::vector<double> goal_errors;
+  for (const RunResult& r : s->runs) goal_errors.push_back(r.goal_error);
+  s->goal_error = Summarize(goal_errors);
+  s->controller_time = Percentiles(all_times);
+}
+
+// The status, and the reason naming how many runs left the tube, collided or left D.
+void SetStatusAndReason(const ExecuteOptions& o, ExecutionSummary* s) {
+  std::vector<std::string> why;
+  auto count = [&](int runs_with, int events, const char* what, const char* unit) {
+    if (runs_with == 0) return;
+    why.push_back(std::to_string(runs_with) + " of " + std::to_string(o.runs) + " runs " + what +
+                  " (" + std::to_string(events) + " " + unit + ")");
+  };
+  const EventCounts& e = s->events;
+  count(s->runs_with_tube_violation,
+        e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations,
+        "left the tube (Riemannian or Euclidean check, or a non-finite state)",
+        "control-step events");
+  count(s->runs_with_collision, e.collisions, "collided", "simulation steps");
+  count(s->runs_leaving_domain_x, e.domain_x_exits, "left D_x", "simulation steps");
+  count(s->runs_leaving_domain_u, e.domain_u_exits, "left D_u", "control steps");
+  s->status = why.empty() ? ExecuteStatus::kInsideTube : ExecuteStatus::kViolated;
+  for (std::size_t i = 0; i < why.size(); ++i) s->reason += (i ? "; " : "") + why[i];
+  if (why.empty()) {
+    s->reason =
+        "every run stayed inside its tube and D" +
+        std::string(s->collisions_checked ? ", collision-free" : " (collisions not checked)");
+  }
+}
+
 }  // namespace
 
 const char* ExecuteStatusName(ExecuteStatus status) {
@@ -188,42 +388,12 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "execute options");
   CheckProblem(p);
-  const planner::Plan& plan = *p.plan;
-  const ModelBundle& model = *p.model;
-  const TrueSystem& system = *p.system;
-  const TrustedDomain& domain = *p.domain;
-
-  // (A flat gain certified for continuous control, period 0, admits no hold at all.)
-  if (model.flat_gain &&
-      o.control_period_s > model.flat_gain->sampling().control_period_s * (1 + 1e-12)) {
-    throw InputError("the control period " + FormatDouble(o.control_period_s) +
-                         " s is longer than the " +
-                         FormatDouble(model.flat_gain->sampling().control_period_s) +
-                         " s the flat controller's tube is certified for",
-                     "control period");
-  }
+  CheckFlatGainPeriod(*p.model, o);
   ExecutionSummary s;
   const NominalGrid nominal = BuildNominal(p, o);
   s.max_nominal_deviation = nominal.max_deviation;
-  if (nominal.max_deviation > o.nominal_tolerance) {
-    throw CheckRefused(
-        "the plan's x* is not a solution of the model's dynamics (largest relative "
-        "deviation " +
-            FormatDouble(nominal.max_deviation) + " > " + FormatDouble(o.nominal_tolerance) + ")",
-        "plan: field 'x_star'");
-  }
-  for (Eigen::Index k = 0; k < nominal.x.rows(); ++k) {
-    const Eigen::VectorXd xs = nominal.x.row(k).transpose(), us = nominal.u.row(k).transpose();
-    if (domain.x.Contains(xs) && domain.u.Contains(us)) continue;
-    s.nominal_inside_domain = false;
-    if (!o.allow_outside_domain) {
-      throw CheckRefused(std::string("the plan leaves the certified domain: nominal ") +
-                             (domain.x.Contains(xs) ? "input u*" : "state x*") +
-                             " outside D at t = " + FormatDouble(nominal.t_s[k]) + " s",
-                         "plan");
-    }
-    break;
-  }
+  CheckNominalDeviation(nominal, o);
+  CheckNominalInDomain(nominal, *p.domain, o, &s.nominal_inside_domain);
   for (double e : nominal.eta) s.max_eta = std::max(s.max_eta, e);
   s.tube_within_delta_u_radius = StateRadius(s.max_eta, p.tube) <= p.tube.delta_u_radius;
   const int steps = static_cast<int>(nominal.x.rows()) - 1;
@@ -231,128 +401,14 @@ ExecutionSummary ExecutePlan(const ExecuteProblem& p, const ExecuteOptions& o,
   s.control_steps = steps;
   s.sim_steps_per_control = sim_per_control;
   s.collisions_checked = p.workspace != nullptr;
-  const planner::PlanGoal& goal = plan.goal;
 
   std::vector<double> all_errors, all_times;
   for (int r = 0; r < o.runs; ++r) {
-    RunResult run;
-    run.run = r;
-    run.seed = StreamSeed(o.seed, kExecuteStream, static_cast<std::uint64_t>(r));
-    Rng rng(run.seed);
-    const std::unique_ptr<CcmController> controller_ptr =
-        MakeController(model, p.tube, o.controller);
-    CcmController& controller = *controller_ptr;
-    std::vector<double> errors, times;
-    std::vector<Eigen::VectorXd> kept_x, kept_xs, kept_u;
-    Eigen::VectorXd x = nominal.x.row(0).transpose();
-    auto check_state = [&](const Eigen::VectorXd& state) {
-      if (!domain.x.Contains(state)) ++run.events.domain_x_exits;
-      if (p.workspace && !p.workspace->BallFree(p.workspace->Position(state), 0.0)) {
-        ++run.events.collisions;
-      }
-    };
-    for (int c = 0; c <= steps; ++c) {
-      const Eigen::VectorXd xs = nominal.x.row(c).transpose(), us = nominal.u.row(c).transpose();
-      check_state(x);
-      const auto t0 = std::chrono::steady_clock::now();
-      const ControlStep step = controller.Compute(xs, us, x);
-      times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-      const double eta = nominal.eta[c], err = (x - xs).norm();
-      const double d =
-          p.tube.stationary ? BoxDistance(*p.tube.projections, x - xs) : step.distance();
-      errors.push_back(err);
-      const double ratio =
-          eta > 0 ? d / eta : (d > 0 ? std::numeric_limits<double>::infinity() : 0.0);
-      run.worst_distance_ratio = std::max(run.worst_distance_ratio, ratio);
-      // NaN-aware: a diverged state, distance or tube counts as a violation.
-      if (!(d <= eta)) ++run.events.tube_violations;
-      if (!(err <= StateRadius(eta, p.tube))) ++run.events.euclidean_violations;
-      if (!(std::isfinite(eta) && x.allFinite() && step.u.allFinite())) ++run.events.non_finite;
-      if (step.feedback.feasible &&
-          step.feedback.u_fb.norm() > p.tube.delta_u * err * (1 + 1e-9) + 1e-12) {
-        ++run.events.delta_u_exceeded;  // the certified ||u_fb|| <= delta_u ||x - x*|| failed
-      }
-      if (p.tube.projections && !InsideProjections(*p.tube.projections, model.position_indices,
-                                                   x - xs, step.feedback.u_fb, eta)) {
-        ++run.events.projection_violations;
-      }
-      if (step.geodesic_status == GeodesicStatus::kFallback) ++run.events.geodesic_fallbacks;
-      if (!step.feedback.feasible) ++run.events.infeasible_feedback;
-      const Eigen::VectorXd u = c < steps ? step.u : us;
-      if (c % o.keep_every == 0 || c == steps) {
-        run.trajectory.t_s.push_back(nominal.t_s[c]);
-        kept_x.push_back(x);
-        kept_xs.push_back(xs);
-        kept_u.push_back(u);
-        run.trajectory.distance.push_back(d);
-        run.trajectory.eta.push_back(eta);
-      }
-      if (c == steps) {
-        const Eigen::VectorXd center = goal.center;
-        Eigen::VectorXd at(goal.indices.size());
-        for (std::size_t i = 0; i < goal.indices.size(); ++i) at[i] = x[goal.indices[i]];
-        run.goal_error = (at - center).norm();
-        run.goal_reached = run.goal_error <= goal.mu + StateRadius(eta, p.tube);
-        break;
-      }
-      if (!domain.u.Contains(u)) ++run.events.domain_u_exits;
-      for (int k = 0; k < sim_per_control; ++k) {
-        if (k > 0) check_state(x);
-        const Eigen::VectorXd noise = o.noise_scale * system.SampleNoise(x, rng);
-        x = StepHeldNoise(system, x, u, noise, o.sim_dt_s);
-      }
-    }
-    run.tracking_error = Summarize(errors);
-    all_errors.insert(all_errors.end(), errors.begin(), errors.end());
-    all_times.insert(all_times.end(), times.begin(), times.end());
-    run.controller_time = Percentiles(&times);
-    RunTrajectory& tr = run.trajectory;
-    tr.x.resize(static_cast<Eigen::Index>(kept_x.size()), model.nx);
-    tr.x_star.resize(tr.x.rows(), model.nx);
-    tr.u.resize(tr.x.rows(), model.nu);
-    for (std::size_t k = 0; k < kept_x.size(); ++k) {
-      tr.x.row(static_cast<Eigen::Index>(k)) = kept_x[k].transpose();
-      tr.x_star.row(static_cast<Eigen::Index>(k)) = kept_xs[k].transpose();
-      tr.u.row(static_cast<Eigen::Index>(k)) = kept_u[k].transpose();
-    }
-
-    s.goals_reached += run.goal_reached;
-    s.worst_distance_ratio = std::max(s.worst_distance_ratio, run.worst_distance_ratio);
-    s.events += run.events;
-    s.runs_with_tube_violation += run.events.tube_violations > 0 ||
-                                  run.events.euclidean_violations > 0 || run.events.non_finite > 0;
-    s.runs_with_collision += run.events.collisions > 0;
-    s.runs_leaving_domain_x += run.events.domain_x_exits > 0;
-    s.runs_leaving_domain_u += run.events.domain_u_exits > 0;
-    s.runs.push_back(std::move(run));
+    AddRun(SimulateRun(p, o, nominal, steps, sim_per_control, r, &all_errors, &all_times), &s);
     if (on_run_done) on_run_done(r + 1);
   }
-  s.tracking_error = Summarize(all_errors);
-  std::vector<double> goal_errors;
-  for (const RunResult& r : s.runs) goal_errors.push_back(r.goal_error);
-  s.goal_error = Summarize(goal_errors);
-  s.controller_time = Percentiles(&all_times);
-
-  std::vector<std::string> why;
-  auto count = [&](int runs_with, int events, const char* what, const char* unit) {
-    if (runs_with == 0) return;
-    why.push_back(std::to_string(runs_with) + " of " + std::to_string(o.runs) + " runs " + what +
-                  " (" + std::to_string(events) + " " + unit + ")");
-  };
-  const EventCounts& e = s.events;
-  count(s.runs_with_tube_violation,
-        e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations,
-        "left the tube (Riemannian or Euclidean check, or a non-finite state)",
-        "control-step events");
-  count(s.runs_with_collision, e.collisions, "collided", "simulation steps");
-  count(s.runs_leaving_domain_x, e.domain_x_exits, "left D_x", "simulation steps");
-  count(s.runs_leaving_domain_u, e.domain_u_exits, "left D_u", "control steps");
-  s.status = why.empty() ? ExecuteStatus::kInsideTube : ExecuteStatus::kViolated;
-  for (std::size_t i = 0; i < why.size(); ++i) s.reason += (i ? "; " : "") + why[i];
-  if (why.empty()) {
-    s.reason = "every run stayed inside its tube and D" +
-               std::string(s.collisions_checked ? ", collision-free" : " (collisions not checked)");
-  }
+  SummarizeRuns(all_errors, &all_times, &s);
+  SetStatusAndReason(o, &s);
   return s;
 }
 

@@ -206,6 +206,119 @@ void Fit(const std::vector<torch::Tensor>& params, std::int64_t rows, const FitO
 
 std::vector<torch::Tensor> Params(const Net& net) { return net.seq->parameters(); }
 
+// The row and column indices of the strictly lower triangle of an n x n matrix, row by row.
+void LowerTriangle(int n, std::vector<std::int64_t>* rows_v, std::vector<std::int64_t>* cols_v) {
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < i; ++j) {
+      rows_v->push_back(i);
+      cols_v->push_back(j);
+    }
+}
+
+// Standardises the three networks' inputs to the uniform distribution on the box [lo_s, hi_s].
+void ScaleInputsToBox(const torch::Tensor& lo_s, const torch::Tensor& hi_s,
+                      const torch::Tensor& idx_t, Net* diag, Net* off, Net* lam) {
+  for (Net* net : {diag, off, lam}) {
+    net->in_mean = 0.5 * (lo_s + hi_s).index_select(1, idx_t);
+    net->in_std = (0.5 * (hi_s - lo_s).index_select(1, idx_t) / std::sqrt(3.0)).clamp_min(1e-8);
+  }
+}
+
+// What the neural CCM's evaluation reads: the dynamics, the options, the three networks and the
+// fixed tensors (W's input indices, g's annihilator, the identity and L's index sets).
+struct CcmProblem {
+  const Dynamics* f;
+  const NeuralCcmOptions* opt;
+  Net* diag;
+  Net* off;
+  Net* lam;
+  int n;
+  int n_off;
+  torch::Tensor idx_t, gp, eye, off_rows, off_cols, diag_ar;
+};
+
+// The lower-triangular L (B x n x n) from its diagonal d (B x n) and off-diagonal o entries.
+torch::Tensor AssembleL(const CcmProblem& p, const torch::Tensor& d, const torch::Tensor& o) {
+  const int n = p.n;
+  const std::int64_t b = d.size(0);
+  torch::Tensor l = torch::zeros({b, n, n}, torch::kFloat64);
+  l.index_put_({torch::indexing::Slice(), p.diag_ar, p.diag_ar}, d);
+  if (p.n_off > 0) l.index_put_({torch::indexing::Slice(), p.off_rows, p.off_cols}, o);
+  return l;
+}
+
+// C1 and W for a batch of states X (B x n).
+struct CcmEval {
+  torch::Tensor c1_max, w, lambda;
+};
+
+// Evaluates C1's largest eigenvalue, W and lambda at a batch of states x (B x n).
+CcmEval EvaluateCcm(const CcmProblem& p, const torch::Tensor& x) {
+  const Dynamics& f = *p.f;
+  const NeuralCcmOptions& opt = *p.opt;
+  const int n = p.n;
+  const torch::Tensor& idx_t = p.idx_t;
+  // f(x) and df/dx by the runtime, row by row (frozen: no gradient flows into f).
+  const Eigen::MatrixXd xs = ToEigen(x);
+  Eigen::MatrixXd fxs(xs.rows(), n), jacs(xs.rows(), n * n);
+  for (Eigen::Index b = 0; b < xs.rows(); ++b) {
+    const Eigen::VectorXd xb = xs.row(b).transpose();
+    fxs.row(b) = f.F(xb).transpose();
+    const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> a = f.DfDx(xb);
+    jacs.row(b) = Eigen::Map<const Eigen::RowVectorXd>(a.data(), n * n);
+  }
+  const torch::Tensor fx = ToTorch(fxs);
+  const torch::Tensor jac = ToTorch(jacs).view({xs.rows(), n, n});  // jac[b][i][k] = df_i/dx_k
+  const torch::Tensor s = x.index_select(1, idx_t);
+  const torch::Tensor sdot = fx.index_select(1, idx_t);
+  const auto [d, dd] = ForwardTangent(*p.diag, s, sdot);
+  const auto [o, od] = ForwardTangent(*p.off, s, sdot);
+  const torch::Tensor l = AssembleL(p, d, o), ldot = AssembleL(p, dd, od);
+  const torch::Tensor w = torch::matmul(l, l.transpose(1, 2)) + opt.w_lb * p.eye;
+  const torch::Tensor wdot =
+      torch::matmul(ldot, l.transpose(1, 2)) + torch::matmul(l, ldot.transpose(1, 2));
+  const torch::Tensor lambda = opt.lambda_fixed > 0.0
+                                   ? torch::full({x.size(0)}, opt.lambda_fixed, torch::kFloat64)
+                                   : opt.lambda_cap * torch::sigmoid(Forward(*p.lam, s)).squeeze(1);
+  const torch::Tensor jw = torch::matmul(jac, w);
+  const torch::Tensor inner = -wdot + jw + jw.transpose(1, 2) + 2.0 * lambda.view({-1, 1, 1}) * w;
+  const torch::Tensor c1 = torch::matmul(torch::matmul(p.gp.t(), inner), p.gp);
+  const torch::Tensor c1s = 0.5 * (c1 + c1.transpose(1, 2));
+  return CcmEval{std::get<0>(torch::linalg::eigvalsh(c1s, "L").max(1)), w, lambda};
+}
+
+// One epoch of Adam over fresh uniform points of the box lo_s + span [0, 1]^n; returns the
+// epoch's mean loss terms and C1's violation fraction.
+Terms FitCcmEpoch(const CcmProblem& p, const torch::Tensor& lo_s, const torch::Tensor& span,
+                  torch::optim::Adam* adam) {
+  const NeuralCcmOptions& opt = *p.opt;
+  const int n = p.n;
+  Terms sums = {{"L1", 0.0}, {"L2", 0.0}, {"L3", 0.0}, {"viol", 0.0}};
+  int batches = 0;
+  for (int start = 0; start + opt.batch_size <= opt.points_per_epoch; start += opt.batch_size) {
+    const torch::Tensor x = lo_s + span * torch::rand({opt.batch_size, n}, torch::kFloat64);
+    adam->zero_grad();
+    const CcmEval ev = EvaluateCcm(p, x);
+    // L1 with the sign corrected (docs/method.md): penalise lambda_max(C1) above tau.
+    const torch::Tensor l1 = opt.alpha1 * torch::exp(torch::clamp_min(ev.c1_max, opt.tau)).mean();
+    const torch::Tensor eig_w = torch::linalg::eigvalsh(ev.w, "L");
+    const torch::Tensor cond = eig_w.select(1, n - 1) / eig_w.select(1, 0);
+    const torch::Tensor l2 = opt.alpha2 * torch::sqrt(cond).mean();
+    const torch::Tensor l3 =
+        opt.lambda_fixed > 0.0 ? torch::zeros({}, torch::kFloat64) : -opt.alpha3 * ev.lambda.min();
+    const torch::Tensor loss = l1 + l2 + l3;
+    loss.backward();
+    adam->step();
+    sums[0].second += l1.item<double>();
+    sums[1].second += l2.item<double>();
+    sums[2].second += l3.item<double>();
+    sums[3].second += (ev.c1_max >= 0).to(torch::kFloat64).mean().item<double>();
+    ++batches;
+  }
+  for (auto& t : sums) t.second /= std::max(1, batches);
+  return sums;
+}
+
 }  // namespace
 
 Mlp TrainMeanNetwork(const Eigen::MatrixXd& x, const Eigen::MatrixXd& target, const MlpSpec& spec,
@@ -279,61 +392,15 @@ NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
   const torch::Tensor lo_s = ToTorch(x_lower.transpose()), hi_s = ToTorch(x_upper.transpose());
   torch::Tensor idx_t =
       torch::tensor(std::vector<std::int64_t>(input_indices.begin(), input_indices.end()));
-  for (Net* net : {&diag, &off, &lam}) {
-    net->in_mean = 0.5 * (lo_s + hi_s).index_select(1, idx_t);
-    net->in_std = (0.5 * (hi_s - lo_s).index_select(1, idx_t) / std::sqrt(3.0)).clamp_min(1e-8);
-  }
+  ScaleInputsToBox(lo_s, hi_s, idx_t, &diag, &off, &lam);
   const torch::Tensor gp = ToTorch(AnnihilatorOfG(g));  // n x p
   const torch::Tensor eye = torch::eye(n, torch::kFloat64);
   std::vector<std::int64_t> rows_v, cols_v;
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < i; ++j) {
-      rows_v.push_back(i);
-      cols_v.push_back(j);
-    }
+  LowerTriangle(n, &rows_v, &cols_v);
   const torch::Tensor off_rows = torch::tensor(rows_v), off_cols = torch::tensor(cols_v);
   const torch::Tensor diag_ar = torch::arange(n);
-
-  auto assemble = [&](const torch::Tensor& d, const torch::Tensor& o) {
-    const std::int64_t b = d.size(0);
-    torch::Tensor l = torch::zeros({b, n, n}, torch::kFloat64);
-    l.index_put_({torch::indexing::Slice(), diag_ar, diag_ar}, d);
-    if (n_off > 0) l.index_put_({torch::indexing::Slice(), off_rows, off_cols}, o);
-    return l;
-  };
-  // C1 and W for a batch of states X (B x n).
-  struct Eval {
-    torch::Tensor c1_max, w, lambda;
-  };
-  auto evaluate = [&](const torch::Tensor& x) {
-    // f(x) and df/dx by the runtime, row by row (frozen: no gradient flows into f).
-    const Eigen::MatrixXd xs = ToEigen(x);
-    Eigen::MatrixXd fxs(xs.rows(), n), jacs(xs.rows(), n * n);
-    for (Eigen::Index b = 0; b < xs.rows(); ++b) {
-      const Eigen::VectorXd xb = xs.row(b).transpose();
-      fxs.row(b) = f.F(xb).transpose();
-      const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> a = f.DfDx(xb);
-      jacs.row(b) = Eigen::Map<const Eigen::RowVectorXd>(a.data(), n * n);
-    }
-    const torch::Tensor fx = ToTorch(fxs);
-    const torch::Tensor jac = ToTorch(jacs).view({xs.rows(), n, n});  // jac[b][i][k] = df_i/dx_k
-    const torch::Tensor s = x.index_select(1, idx_t);
-    const torch::Tensor sdot = fx.index_select(1, idx_t);
-    const auto [d, dd] = ForwardTangent(diag, s, sdot);
-    const auto [o, od] = ForwardTangent(off, s, sdot);
-    const torch::Tensor l = assemble(d, o), ldot = assemble(dd, od);
-    const torch::Tensor w = torch::matmul(l, l.transpose(1, 2)) + opt.w_lb * eye;
-    const torch::Tensor wdot =
-        torch::matmul(ldot, l.transpose(1, 2)) + torch::matmul(l, ldot.transpose(1, 2));
-    const torch::Tensor lambda = opt.lambda_fixed > 0.0
-                                     ? torch::full({x.size(0)}, opt.lambda_fixed, torch::kFloat64)
-                                     : opt.lambda_cap * torch::sigmoid(Forward(lam, s)).squeeze(1);
-    const torch::Tensor jw = torch::matmul(jac, w);
-    const torch::Tensor inner = -wdot + jw + jw.transpose(1, 2) + 2.0 * lambda.view({-1, 1, 1}) * w;
-    const torch::Tensor c1 = torch::matmul(torch::matmul(gp.t(), inner), gp);
-    const torch::Tensor c1s = 0.5 * (c1 + c1.transpose(1, 2));
-    return Eval{std::get<0>(torch::linalg::eigvalsh(c1s, "L").max(1)), w, lambda};
-  };
+  const CcmProblem problem{&f,    &opt, &diag, &off,     &lam,     n,      n_off,
+                           idx_t, gp,   eye,   off_rows, off_cols, diag_ar};
 
   std::vector<torch::Tensor> params;
   std::vector<Net*> trained = {&diag, &off};
@@ -343,29 +410,7 @@ NeuralCcmResult TrainNeuralCcm(const Dynamics& f, const Eigen::MatrixXd& g,
   torch::optim::Adam adam(params, torch::optim::AdamOptions(opt.lr));
   const torch::Tensor span = hi_s - lo_s;
   for (int epoch = 0; epoch < opt.epochs; ++epoch) {
-    Terms sums = {{"L1", 0.0}, {"L2", 0.0}, {"L3", 0.0}, {"viol", 0.0}};
-    int batches = 0;
-    for (int start = 0; start + opt.batch_size <= opt.points_per_epoch; start += opt.batch_size) {
-      const torch::Tensor x = lo_s + span * torch::rand({opt.batch_size, n}, torch::kFloat64);
-      adam.zero_grad();
-      const Eval ev = evaluate(x);
-      // L1 with the sign corrected (docs/method.md): penalise lambda_max(C1) above tau.
-      const torch::Tensor l1 = opt.alpha1 * torch::exp(torch::clamp_min(ev.c1_max, opt.tau)).mean();
-      const torch::Tensor eig_w = torch::linalg::eigvalsh(ev.w, "L");
-      const torch::Tensor cond = eig_w.select(1, n - 1) / eig_w.select(1, 0);
-      const torch::Tensor l2 = opt.alpha2 * torch::sqrt(cond).mean();
-      const torch::Tensor l3 = opt.lambda_fixed > 0.0 ? torch::zeros({}, torch::kFloat64)
-                                                      : -opt.alpha3 * ev.lambda.min();
-      const torch::Tensor loss = l1 + l2 + l3;
-      loss.backward();
-      adam.step();
-      sums[0].second += l1.item<double>();
-      sums[1].second += l2.item<double>();
-      sums[2].second += l3.item<double>();
-      sums[3].second += (ev.c1_max >= 0).to(torch::kFloat64).mean().item<double>();
-      ++batches;
-    }
-    for (auto& t : sums) t.second /= std::max(1, batches);
+    const Terms sums = FitCcmEpoch(problem, lo_s, span, &adam);
     if (cb) cb(epoch + 1, opt.epochs, sums);
   }
   NeuralCcmResult result{Export(diag), Export(off), 0.0};

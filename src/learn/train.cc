@@ -15,6 +15,7 @@
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "common/sha256.h"
+#include "common/strict_parse.h"
 #include "datasets/dataset.h"
 #include "datasets/systems.h"
 #include "datasets/true_system.h"
@@ -582,12 +583,7 @@ json ReadConfig(const TrainRequest& req) {
   json user;
   if (!req.config_path.empty()) {
     const std::string text = ReadFileBytes(req.config_path);
-    try {
-      user = json::parse(text);
-    } catch (const json::parse_error& e) {
-      throw InputError(std::string("not valid JSON (") + e.what() + ")",
-                       req.config_path + ": byte " + std::to_string(e.byte));
-    }
+    user = ParseStrictJsonOrThrow(text, req.config_path);
   }
   return MergeTrainConfig(req.system, user, req.config_path.empty() ? "config" : req.config_path);
 }
@@ -631,6 +627,418 @@ nlohmann::json RunTraining(const TrainRequest& req) {
 
 namespace {
 
+// The inputs of one training run: the request, its merged config, the system and its data.
+struct TrainInputs {
+  const TrainRequest& req;
+  const json& config;
+  const TrueSystem& sys;
+  const Dataset& train;
+  const Dataset* dist;   // the disturbance data, when given
+  const Dataset* val;    // the validation data, when given
+  const Dataset& wdata;  // the rows w is fitted on: the disturbance data, else the training data
+  int n, m;              // the system's state and input dimensions
+};
+
+// What a training run builds step by step: the model's parts and the figures it reports.
+struct TrainState {
+  json quality, provenance, timings;
+  std::vector<std::string> solver_log;
+  std::unique_ptr<Dynamics> dynamics;
+  std::unique_ptr<Metric> metric;
+  double lambda = 0.0;
+  Box trusted_x;  // the trusted state box the controller is designed and checked on
+  std::unique_ptr<DisturbanceBound> wbound;
+  // The controller's gain, when the design has one (flat gain or bounded gain).
+  std::unique_ptr<LinearFeedbackGain> gain;
+  std::unique_ptr<FlatFeedbackGain> flat_gain;
+  std::vector<int> gain_positions;
+};
+
+// Records the tool, seed, configuration and data files of the run in s->provenance.
+void RecordProvenance(const TrainInputs& in, TrainState* s) {
+  const TrainRequest& req = in.req;
+  s->provenance["tool"] = "safed train";
+  s->provenance["seed"] = std::to_string(req.seed);
+  s->provenance["config"] = in.config;
+  s->provenance["training_data"] = FileInfo(req.data, in.train);
+  if (in.dist) s->provenance["disturbance_data"] = FileInfo(req.disturbance_data, *in.dist);
+  if (in.val) s->provenance["validation_data"] = FileInfo(req.validation_data, *in.val);
+}
+
+// The "thrust_vector" recipe: the thrust-vector model by least squares on the configured
+// trusted box; its metric must be "flat_gain".
+void FitThrustVectorModel(const TrainInputs& in, TrainState* s) {
+  // The model its physics needs; the flat-gain controller is designed against w, below.
+  const auto t = Clock::now();
+  s->dynamics = FitThrustVector(in.train, in.req.data, &s->quality);
+  s->timings["least_squares_s"] = Seconds(t);
+  s->trusted_x = TrustedBoxFromConfig(in.config.at("domain"), s->trusted_x, "domain");
+  if (in.config.at("metric") != "flat_gain") {
+    throw InputError(
+        "thrust_vector dynamics are not control-affine: the metric must be "
+        "\"flat_gain\", got " +
+            in.config.at("metric").dump(),
+        "config: field 'metric'");
+  }
+}
+
+// The "linear" recipe: A, B, c by least squares and the constant CCM of the min-norm
+// controller (bisection on lambda).
+void FitLinearModel(const TrainInputs& in, TrainState* s) {
+  const TrainRequest& req = in.req;
+  const Dataset& train = in.train;
+  if (in.config.at("metric") != "constant") {
+    throw InputError(
+        "linear dynamics come with the constant CCM of the min-norm controller: the "
+        "metric must be \"constant\", got " +
+            in.config.at("metric").dump(),
+        "config: field 'metric'");
+  }
+  auto t = Clock::now();
+  const LinearFit fit = FitLinearLeastSquares(train.x, train.u, train.xdot, req.data);
+  s->dynamics = std::make_unique<LinearDynamics>(fit.a, fit.b, fit.c);
+  s->timings["least_squares_s"] = Seconds(t);
+  s->quality["least_squares_rms_residual"] = fit.rms_residual;
+  Say(req.quiet, "least squares: A, B, c fitted, rms residual " + FormatDouble(fit.rms_residual));
+  t = Clock::now();
+  const ConstantCcmOptions co = SdpOptions(in.config.at("ccm"));
+  const ConstantCcmResult ccm = SolveConstantCcm(fit.a, fit.b, co);
+  s->timings["ccm_s"] = Seconds(t);
+  for (const std::string& line : ccm.log) Say(req.quiet, "ccm: " + line);
+  if (!ccm.feasible) {
+    throw CheckRefused("no constant CCM found for the learned linear model (no lambda in (0, " +
+                           FormatDouble(co.lambda_upper) + "] feasible)",
+                       req.data);
+  }
+  s->metric = std::make_unique<ConstantMetric>(ccm.w);
+  s->lambda = ccm.lambda;
+  s->quality["ccm_solver"] = {{"method", "bisection on lambda; Ipopt on Cholesky-factored slacks"},
+                              {"lambda", ccm.lambda},
+                              {"lambda_max_feasible", ccm.lambda_max_feasible},
+                              {"lambda_fraction", co.lambda_fraction},
+                              {"lambda_first_infeasible", ccm.lambda_infeasible},
+                              {"max_eig_c1", ccm.max_eig_c1},
+                              {"W_eig_min", ccm.w_eig_min},
+                              {"W_eig_max", ccm.w_eig_max},
+                              {"cond_max", co.cond_max},
+                              {"margin", co.margin},
+                              {"solves", ccm.solves}};
+  // The per-step log (Ipopt statuses of rejected steps can differ between runs at the last
+  // digits, through the threaded linear algebra) goes to the summary, not into model.json.
+  s->solver_log = ccm.log;
+}
+
+// The "known_nominal" recipe: the quadrotor's nominal model on its near-hover trusted box,
+// with a neural or constant CCM ("flat_gain": designed against w, below).
+void KnownNominalModel(const TrainInputs& in, TrainState* s) {
+  const TrainRequest& req = in.req;
+  const json& config = in.config;
+  // The known nominal model (nothing to train) and a constant CCM over the trusted box.
+  s->dynamics = std::make_unique<Quad10dNominalDynamics>();
+  s->trusted_x = Quad10dTrustedBox(config.at("domain"), in.sys.data_domain());
+  auto t = Clock::now();
+  const std::string kind = config.at("metric").get<std::string>();
+  if (kind == "neural") {
+    // The paper's neural CCM on the known nominal model: W(vx, vy, vz) (g = [0; I_4]) over
+    // the trusted box.
+    s->metric = TrainNeuralMetric(*s->dynamics, {3, 4, 5}, s->trusted_x, config.at("neural_ccm"),
+                                  req, &s->lambda);
+    s->timings["ccm_s"] = Seconds(t);
+  } else if (kind == "constant") {
+    const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
+    ConstantCcmTrainResult cr = TrainRobustConstantCcm(*s->dynamics, s->trusted_x, po);
+    s->timings["ccm_s"] = Seconds(t);
+    s->quality["ccm_solver"] = cr.info;
+    if (!cr.metric) {
+      throw InputError("no constant CCM on " + std::to_string(cr.states) +
+                           " sampled states of the trusted box (cond_max " +
+                           FormatDouble(po.sdp.cond_max) + ")",
+                       "config: field 'ccm'");
+    }
+    Say(req.quiet, "ccm: constant W, lambda " + FormatDouble(cr.lambda) + " on " +
+                       std::to_string(cr.states) + " states");
+    s->solver_log = cr.log;
+    s->metric = std::move(cr.metric);
+    s->lambda = cr.lambda;
+  } else if (kind != "flat_gain") {  // flat_gain: designed against w, below
+    throw InputError(
+        "the known nominal model's metric must be \"flat_gain\", \"constant\" (SDP) or "
+        "\"neural\", got \"" +
+            kind + "\"",
+        "config: field 'metric'");
+  }
+}
+
+// The "network_f_constant_g" recipe: f a network (MSE) with g = [0; I], and a planar (SDP)
+// or neural CCM ("planar_gain": metric and gain designed against w, below).
+void NetworkFModel(const TrainInputs& in, TrainState* s) {
+  const TrainRequest& req = in.req;
+  const json& config = in.config;
+  const Dataset& train = in.train;
+  const int n = in.n, m = in.m;
+  const std::string kind = config.at("metric").get<std::string>();
+  if (kind != "planar" && kind != "neural" && kind != "planar_gain") {
+    throw InputError(
+        "a network f's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
+        "gain by SDP) or \"neural\", got \"" +
+            kind + "\"",
+        "config: field 'metric'");
+  }
+  auto t = Clock::now();
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
+  g.bottomRows(m).setIdentity();
+  const Eigen::MatrixXd target = train.xdot - train.u * g.transpose();
+  const json& fc = config.at("f");
+  EpochPrinter fp("f (MSE)", req.quiet);
+  double f_repro = 0.0;
+  FitOptions fo = Fit(fc, req.seed, req.quiet, "f");
+  fo.reproduction_error = &f_repro;
+  Mlp f = TrainMeanNetwork(train.x, target, Spec(fc), fo, std::ref(fp));
+  s->timings["f_s"] = Seconds(t);
+  s->quality["f_reproduction_max_abs"] = f_repro;
+  t = Clock::now();
+  s->dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
+  if (kind == "planar_gain") {
+    s->trusted_x = TrustedBoxFromConfig(config.at("bounded_gain"), s->trusted_x, "bounded_gain");
+    // Designed against w, after it (below).
+  } else if (kind == "planar") {
+    const PlanarCcmOptions po = RobustCcmOptions(config.at("planar_ccm"), req.seed + 1);
+    PlanarCcmResult pc = TrainPlanarCcm(*s->dynamics, in.sys.data_domain(), po);
+    s->timings["ccm_s"] = Seconds(t);
+    s->quality["ccm_solver"] = pc.info;
+    if (!pc.metric) {
+      throw InputError("the planar CCM is infeasible on " + std::to_string(pc.states) +
+                           " sampled states (cond_max " + FormatDouble(po.sdp.cond_max) + ")",
+                       "planar_ccm");
+    }
+    s->solver_log = pc.log;
+    s->metric = std::move(pc.metric);
+    s->lambda = pc.lambda;
+  } else {
+    s->metric = TrainNeuralMetric(*s->dynamics, {0, 1, 2}, in.sys.data_domain(), config.at("ccm"),
+                                  req, &s->lambda);
+    s->timings["ccm_s"] = Seconds(t);
+  }
+}
+
+// The dynamics (and the metric, for the recipes that train one before w) by the recipe of
+// `dynamics_kind`.
+void FitDynamicsAndMetric(const TrainInputs& in, const std::string& dynamics_kind, TrainState* s) {
+  if (dynamics_kind == "thrust_vector") {
+    FitThrustVectorModel(in, s);
+  } else if (dynamics_kind == "linear") {
+    FitLinearModel(in, s);
+  } else if (dynamics_kind == "known_nominal") {
+    KnownNominalModel(in, s);
+  } else {  // network_f_constant_g (config.cc accepts no other kind)
+    NetworkFModel(in, s);
+  }
+}
+
+// A constant w from the largest residuals inside the trusted domain (config "w_constant").
+void FitConstantW(const TrainInputs& in, TrainState* s) {
+  // Constant w: per component (1 + margin) times the largest |xdot - hhat| over the w rows
+  // inside D (the minimiser of the hinge term alone is that maximum), at least the floor.
+  // Why both: yaw's row is exact, and without a floor its w would be rounding noise on which
+  // Z of the phi EVT sits; without the margin each component's w falls short of its noise
+  // bound by a different sliver, and Z's upper tail is a mixture of those components (the
+  // GEV fit of the batch maxima is rejected). With it every component's excess ends below
+  // 0 and phi's EVT verifies that.
+  auto t = Clock::now();
+  const Dataset in_d = RowsInside(in.wdata, s->trusted_x, in.sys.input_set());
+  if (in_d.size() < kMinRows) {
+    throw InputError("too few rows inside the trusted domain (" + std::to_string(in_d.size()) +
+                         ", need at least " + std::to_string(kMinRows) + ")",
+                     (in.dist ? in.req.disturbance_data : in.req.data));
+  }
+  const json& wc = in.config.at("w_constant");
+  const Eigen::VectorXd wb = ((1.0 + wc.at("margin").get<double>()) *
+                              AbsResidual(*s->dynamics, in_d).colwise().maxCoeff().transpose())
+                                 .cwiseMax(wc.at("floor").get<double>());
+  s->wbound = std::make_unique<ConstantDisturbanceBound>(wb, in.m);
+  s->timings["w_s"] = Seconds(t);
+  s->quality["w_constant"] = {{"rows_in_domain", in_d.size()},
+                              {"floor", wc.at("floor").get<double>()},
+                              {"margin", wc.at("margin").get<double>()},
+                              {"w", std::vector<double>(wb.data(), wb.data() + wb.size())}};
+}
+
+// Shuffles the rows of `wdata` (whole trajectories for rollout data, single rows otherwise)
+// with Rng(seed) into *order, fitting rows first; returns the number of calibration rows at
+// the back (groups taken from the back until at least target_cal rows).
+Eigen::Index SplitForCalibration(const Dataset& wdata, Eigen::Index target_cal, std::uint64_t seed,
+                                 std::vector<Eigen::Index>* order) {
+  Eigen::Index n_cal = 0;
+  std::vector<std::vector<Eigen::Index>> groups;
+  if (wdata.has_rollout_columns) {
+    std::map<std::int64_t, std::size_t> index;
+    for (Eigen::Index i = 0; i < wdata.size(); ++i) {
+      auto [it, fresh] = index.emplace(wdata.traj[i], groups.size());
+      if (fresh) groups.emplace_back();
+      groups[it->second].push_back(i);
+    }
+  } else {
+    for (Eigen::Index i = 0; i < wdata.size(); ++i) groups.push_back({i});
+  }
+  Rng rng(seed);
+  for (std::size_t i = groups.size() - 1; i > 0; --i) {
+    std::swap(groups[i], groups[static_cast<std::size_t>(rng.UniformIndex(i + 1))]);
+  }
+  // Calibration groups from the back until target_cal rows; fitting rows first in `order`.
+  std::size_t split = groups.size();
+  while (split > 1 && n_cal < target_cal)
+    n_cal += static_cast<Eigen::Index>(groups[--split].size());
+  for (const auto& grp : groups) order->insert(order->end(), grp.begin(), grp.end());
+  return n_cal;
+}
+
+// A network w by hinge loss (config "w") on the selected inputs `w_inputs`, fitted on part of
+// the rows and calibrated on the rest (CalibrateW).
+void FitNetworkW(const TrainInputs& in, const std::vector<int>& w_inputs, TrainState* s) {
+  const TrainRequest& req = in.req;
+  const Dataset& wdata = in.wdata;
+  // Disturbance bound w by hinge loss on |xdot - hhat|.
+  auto t = Clock::now();
+  const json& wc = in.config.at("w");
+  EpochPrinter wp("w (hinge)", req.quiet);
+  double w_repro = 0.0;
+  FitOptions wo = Fit(wc, req.seed + 2, req.quiet, "w");
+  wo.reproduction_error = &w_repro;
+  const Eigen::MatrixXd abs_r = AbsResidual(*s->dynamics, wdata);
+  // Deterministic split into fitting and calibration rows. Rollout data is split by whole
+  // trajectories (rows of one trajectory are correlated; calibration rows must be
+  // independent of the fitting rows); uniform data by rows.
+  const Eigen::Index target_cal = static_cast<Eigen::Index>(
+      std::floor(wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
+  std::vector<Eigen::Index> order;
+  const Eigen::Index n_cal = SplitForCalibration(wdata, target_cal, req.seed + 6, &order);
+  auto rows_of = [&](const Eigen::MatrixXd& m, Eigen::Index from, Eigen::Index to) {
+    Eigen::MatrixXd out(to - from, m.cols());
+    for (Eigen::Index i = from; i < to; ++i) out.row(i - from) = m.row(order[i]);
+    return out;
+  };
+  const Eigen::Index n_fit = wdata.size() - n_cal;
+  // w's inputs: the selected columns of [x; u] (config "w_inputs"), all when absent.
+  const Eigen::MatrixXd features = SelectColumns(wdata, w_inputs);
+  const Eigen::MatrixXd none(wdata.size(), 0);
+  Mlp wfit = TrainDisturbanceNetwork(rows_of(features, 0, n_fit), rows_of(none, 0, n_fit),
+                                     rows_of(abs_r, 0, n_fit), Spec(wc),
+                                     wc.at("size_penalty").get<double>(), wo, std::ref(wp));
+  json calibration;
+  Mlp wnet = CalibrateW(wfit, rows_of(features, n_fit, wdata.size()),
+                        rows_of(none, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
+                        wc.at("calibration_coverage").get<double>(), calibration);
+  s->quality["w_calibration"] = calibration;
+  s->timings["w_s"] = Seconds(t);
+  s->quality["w_reproduction_max_abs"] = w_repro;
+  s->wbound = std::make_unique<NetworkDisturbanceBound>(std::move(wnet), in.n, in.m, w_inputs);
+}
+
+// The disturbance bound w: constant (config "w_kind") or a network on the config's
+// "w_inputs".
+void FitDisturbanceBound(const TrainInputs& in, TrainState* s) {
+  std::vector<int> w_inputs;
+  if (in.config.contains("w_inputs")) {
+    for (const json& i : in.config.at("w_inputs")) w_inputs.push_back(i.get<int>());
+  }
+  const bool constant_w = in.config.value("w_kind", std::string("network")) == "constant";
+  if (constant_w) {
+    FitConstantW(in, s);
+  } else {
+    FitNetworkW(in, w_inputs, s);
+  }
+}
+
+// The flat-gain design against w (config "flat_gain"): the flat metric, its gain and rate.
+void DesignFlatGainController(const TrainInputs& in, TrainState* s) {
+  const auto t = Clock::now();
+  const FlatGainDesign d =
+      DesignFlat(*s->dynamics->flat_outputs(), *s->wbound, s->trusted_x, in.sys.input_set(),
+                 in.config.at("flat_gain"), &s->gain_positions);
+  s->timings["ccm_s"] = Seconds(t);
+  s->quality["ccm_solver"] = d.info;
+  Say(in.req.quiet, "flat gain: poles per chain " + nlohmann::json(d.omegas_per_s).dump() +
+                        ", lambda " + FormatDouble(d.lambda) + ", largest tube / target " +
+                        FormatDouble(d.max_ratio));
+  s->metric = std::make_unique<FlatMetric>(d.p, *s->dynamics->flat_outputs());
+  s->flat_gain = std::make_unique<FlatFeedbackGain>(
+      d.k, *s->dynamics->flat_outputs(), FlatSampling{d.control_period_s, d.nominal_input_abs});
+  s->lambda = d.lambda;
+  s->quality["c1"] = {{"method", "exact: one constant matrix in the flat coordinates"},
+                      {"max_eig_c1", FlatContractionC1(*s->flat_gain, d.p, s->lambda)}};
+}
+
+// The bounded-gain design against w (config "bounded_gain"): metric, gain and rate by one SDP.
+void DesignBoundedGainController(const TrainInputs& in, TrainState* s) {
+  const auto t = Clock::now();
+  const json& bg = in.config.at("bounded_gain");
+  const Eigen::VectorXd design =
+      DesignDisturbance(*s->wbound, RowsInside(in.wdata, s->trusted_x, in.sys.input_set()),
+                        bg.at("design_quantile").get<double>(), bg.at("design_phi").get<double>());
+  const BoundedGainOptions go = GainOptions(bg, design, in.req.seed + 7);
+  BoundedGainResult r = TrainBoundedGainCcm(*s->dynamics, s->trusted_x, go);
+  s->timings["ccm_s"] = Seconds(t);
+  s->quality["ccm_solver"] = r.info;
+  if (!r.metric) {
+    throw InputError("no bounded-gain design on " + std::to_string(r.states) +
+                         " sampled states: " + r.sdp.summary.message,
+                     "config: field 'bounded_gain'");
+  }
+  // Certified at a fraction of the design rate: the closed-loop condition then holds with
+  // the margin 2 (1 - fraction) lambda W on the design's states, room for the EVT bound.
+  s->lambda = bg.at("lambda_fraction").get<double>() * r.lambda;
+  s->solver_log = r.log;
+  Say(in.req.quiet, "bounded gain: lambda " + FormatDouble(s->lambda) + " (design " +
+                        FormatDouble(r.lambda) + "), largest steady extent / target " +
+                        FormatDouble(r.sdp.evaluation.max_ratio) + " on " +
+                        std::to_string(r.states) + " states");
+  s->metric = std::move(r.metric);
+  s->gain = std::make_unique<LinearFeedbackGain>(r.gain->k_body(), *s->metric);
+  for (const json& i : bg.at("position_indices")) s->gain_positions.push_back(i.get<int>());
+}
+
+// The quality figures of the trained model: hinge coverage of w, the nominal model's error
+// and the contraction condition C1 (unless the flat gain reported it exactly).
+void RecordQuality(const TrainInputs& in, TrainState* s) {
+  // Hinge coverage on the rows inside D (w is a claim about D only; for the crazyflie's ball
+  // domain, rows of its data box).
+  const Box& du = in.sys.input_set();
+  s->quality["hinge_training"] = HingeCoverage(
+      *s->dynamics, *s->wbound, RowsInside(in.wdata, s->trusted_x, du), "training (w), rows in D");
+  if (in.val) {
+    s->quality["hinge_validation"] = HingeCoverage(
+        *s->dynamics, *s->wbound, RowsInside(*in.val, s->trusted_x, du), "validation, rows in D");
+  }
+  s->quality["nominal_error"] = NominalError(*s->dynamics, in.sys, in.req.seed + 3);
+  const auto t_c1 = Clock::now();
+  if (!s->flat_gain) {
+    s->quality["c1"] = C1Quality(*s->dynamics, *s->metric, s->gain.get(), s->lambda, s->trusted_x,
+                                 100000, in.req.seed + 4);
+  }
+  s->timings["c1_check_s"] = Seconds(t_c1);
+}
+
+// The bundle's domain D: a union of balls for linear dynamics with validation data, the
+// trusted box x U otherwise; *domain_info describes it.
+json ModelDomain(const TrainInputs& in, const std::string& dynamics_kind, const Box& trusted_x,
+                 json* domain_info) {
+  json domain;
+  if (dynamics_kind == "linear" && in.val) {
+    domain = BallDomain(in.train, *in.val, in.config.at("domain").at("max_centers").get<int>(),
+                        in.req.seed + 5, *domain_info);
+  } else {
+    domain = BoxDomain(trusted_x, in.sys.input_set());
+    *domain_info = {{"kind", "box"},
+                    {"note", dynamics_kind == "known_nominal"
+                                 ? "the near-hover part of the data domain (config 'domain') x U"
+                             : trusted_x.lower != in.sys.data_domain().lower ||
+                                     trusted_x.upper != in.sys.data_domain().upper
+                                 ? "the data domain narrowed by the config x U"
+                                 : "the system's data domain x U"}};
+  }
+  return domain;
+}
+
 nlohmann::json Train(const TrainRequest& req) {
   const auto t0 = Clock::now();
   if (!TrainSupported(req.system)) DefaultTrainConfig(req.system);  // throws, naming it
@@ -644,348 +1052,53 @@ nlohmann::json Train(const TrainRequest& req) {
   if (fs::exists(req.out_dir) && !fs::is_directory(req.out_dir)) {
     throw InputError("exists and is not a folder", req.out_dir + " (--out)");
   }
-  const int n = sys->state_dim(), m = sys->input_dim();
-  json quality, provenance, timings;
-  std::vector<std::string> solver_log;
-  provenance["tool"] = "safed train";
-  provenance["seed"] = std::to_string(req.seed);
-  provenance["config"] = config;
-  provenance["training_data"] = FileInfo(req.data, train);
-  if (dist) provenance["disturbance_data"] = FileInfo(req.disturbance_data, *dist);
-  if (val) provenance["validation_data"] = FileInfo(req.validation_data, *val);
-  const Dataset& wdata = dist ? *dist : train;
-
-  std::unique_ptr<Dynamics> dynamics;
-  std::unique_ptr<Metric> metric;
-  double lambda = 0.0;
-  Box trusted_x = sys->data_domain();  // D_x when it is a box (all but the crazyflie's balls)
+  const TrainInputs in{req,
+                       config,
+                       *sys,
+                       train,
+                       dist ? &*dist : nullptr,
+                       val ? &*val : nullptr,
+                       dist ? *dist : train,
+                       sys->state_dim(),
+                       sys->input_dim()};
+  TrainState s;
+  RecordProvenance(in, &s);
+  s.trusted_x = sys->data_domain();  // D_x when it is a box (all but the crazyflie's balls)
 
   // The recipe follows the model's kind (config "dynamics"; each system's default names its
   // own), not the system's name.
   const std::string dynamics_kind = config.at("dynamics").get<std::string>();
-  RequireDimensions(dynamics_kind, n, m);
-  if (dynamics_kind == "thrust_vector") {
-    // The model its physics needs; the flat-gain controller is designed against w, below.
-    const auto t = Clock::now();
-    dynamics = FitThrustVector(train, req.data, &quality);
-    timings["least_squares_s"] = Seconds(t);
-    trusted_x = TrustedBoxFromConfig(config.at("domain"), trusted_x, "domain");
-    if (config.at("metric") != "flat_gain") {
-      throw InputError(
-          "thrust_vector dynamics are not control-affine: the metric must be "
-          "\"flat_gain\", got " +
-              config.at("metric").dump(),
-          "config: field 'metric'");
-    }
-  } else if (dynamics_kind == "linear") {
-    if (config.at("metric") != "constant") {
-      throw InputError(
-          "linear dynamics come with the constant CCM of the min-norm controller: the "
-          "metric must be \"constant\", got " +
-              config.at("metric").dump(),
-          "config: field 'metric'");
-    }
-    auto t = Clock::now();
-    const LinearFit fit = FitLinearLeastSquares(train.x, train.u, train.xdot, req.data);
-    dynamics = std::make_unique<LinearDynamics>(fit.a, fit.b, fit.c);
-    timings["least_squares_s"] = Seconds(t);
-    quality["least_squares_rms_residual"] = fit.rms_residual;
-    Say(req.quiet, "least squares: A, B, c fitted, rms residual " + FormatDouble(fit.rms_residual));
-    t = Clock::now();
-    const ConstantCcmOptions co = SdpOptions(config.at("ccm"));
-    const ConstantCcmResult ccm = SolveConstantCcm(fit.a, fit.b, co);
-    timings["ccm_s"] = Seconds(t);
-    for (const std::string& line : ccm.log) Say(req.quiet, "ccm: " + line);
-    if (!ccm.feasible) {
-      throw CheckRefused("no constant CCM found for the learned linear model (no lambda in (0, " +
-                             FormatDouble(co.lambda_upper) + "] feasible)",
-                         req.data);
-    }
-    metric = std::make_unique<ConstantMetric>(ccm.w);
-    lambda = ccm.lambda;
-    quality["ccm_solver"] = {{"method", "bisection on lambda; Ipopt on Cholesky-factored slacks"},
-                             {"lambda", ccm.lambda},
-                             {"lambda_max_feasible", ccm.lambda_max_feasible},
-                             {"lambda_fraction", co.lambda_fraction},
-                             {"lambda_first_infeasible", ccm.lambda_infeasible},
-                             {"max_eig_c1", ccm.max_eig_c1},
-                             {"W_eig_min", ccm.w_eig_min},
-                             {"W_eig_max", ccm.w_eig_max},
-                             {"cond_max", co.cond_max},
-                             {"margin", co.margin},
-                             {"solves", ccm.solves}};
-    // The per-step log (Ipopt statuses of rejected steps can differ between runs at the last
-    // digits, through the threaded linear algebra) goes to the summary, not into model.json.
-    solver_log = ccm.log;
-  } else if (dynamics_kind == "known_nominal") {
-    // The known nominal model (nothing to train) and a constant CCM over the trusted box.
-    dynamics = std::make_unique<Quad10dNominalDynamics>();
-    trusted_x = Quad10dTrustedBox(config.at("domain"), sys->data_domain());
-    auto t = Clock::now();
-    const std::string kind = config.at("metric").get<std::string>();
-    if (kind == "neural") {
-      // The paper's neural CCM on the known nominal model: W(vx, vy, vz) (g = [0; I_4]) over
-      // the trusted box.
-      metric =
-          TrainNeuralMetric(*dynamics, {3, 4, 5}, trusted_x, config.at("neural_ccm"), req, &lambda);
-      timings["ccm_s"] = Seconds(t);
-    } else if (kind == "constant") {
-      const PlanarCcmOptions po = RobustCcmOptions(config.at("ccm"), req.seed + 1);
-      ConstantCcmTrainResult cr = TrainRobustConstantCcm(*dynamics, trusted_x, po);
-      timings["ccm_s"] = Seconds(t);
-      quality["ccm_solver"] = cr.info;
-      if (!cr.metric) {
-        throw InputError("no constant CCM on " + std::to_string(cr.states) +
-                             " sampled states of the trusted box (cond_max " +
-                             FormatDouble(po.sdp.cond_max) + ")",
-                         "config: field 'ccm'");
-      }
-      Say(req.quiet, "ccm: constant W, lambda " + FormatDouble(cr.lambda) + " on " +
-                         std::to_string(cr.states) + " states");
-      solver_log = cr.log;
-      metric = std::move(cr.metric);
-      lambda = cr.lambda;
-    } else if (kind != "flat_gain") {  // flat_gain: designed against w, below
-      throw InputError(
-          "the known nominal model's metric must be \"flat_gain\", \"constant\" (SDP) or "
-          "\"neural\", got \"" +
-              kind + "\"",
-          "config: field 'metric'");
-    }
-  } else {  // network_f_constant_g (config.cc accepts no other kind)
-    const std::string kind = config.at("metric").get<std::string>();
-    if (kind != "planar" && kind != "neural" && kind != "planar_gain") {
-      throw InputError(
-          "a network f's metric must be \"planar\" (SDP), \"planar_gain\" (metric and "
-          "gain by SDP) or \"neural\", got \"" +
-              kind + "\"",
-          "config: field 'metric'");
-    }
-    auto t = Clock::now();
-    Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, m);
-    g.bottomRows(m).setIdentity();
-    const Eigen::MatrixXd target = train.xdot - train.u * g.transpose();
-    const json& fc = config.at("f");
-    EpochPrinter fp("f (MSE)", req.quiet);
-    double f_repro = 0.0;
-    FitOptions fo = Fit(fc, req.seed, req.quiet, "f");
-    fo.reproduction_error = &f_repro;
-    Mlp f = TrainMeanNetwork(train.x, target, Spec(fc), fo, std::ref(fp));
-    timings["f_s"] = Seconds(t);
-    quality["f_reproduction_max_abs"] = f_repro;
-    t = Clock::now();
-    dynamics = std::make_unique<NetworkConstantGDynamics>(f, g);
-    if (kind == "planar_gain") {
-      trusted_x = TrustedBoxFromConfig(config.at("bounded_gain"), trusted_x, "bounded_gain");
-      // Designed against w, after it (below).
-    } else if (kind == "planar") {
-      const PlanarCcmOptions po = RobustCcmOptions(config.at("planar_ccm"), req.seed + 1);
-      PlanarCcmResult pc = TrainPlanarCcm(*dynamics, sys->data_domain(), po);
-      timings["ccm_s"] = Seconds(t);
-      quality["ccm_solver"] = pc.info;
-      if (!pc.metric) {
-        throw InputError("the planar CCM is infeasible on " + std::to_string(pc.states) +
-                             " sampled states (cond_max " + FormatDouble(po.sdp.cond_max) + ")",
-                         "planar_ccm");
-      }
-      solver_log = pc.log;
-      metric = std::move(pc.metric);
-      lambda = pc.lambda;
-    } else {
-      metric = TrainNeuralMetric(*dynamics, {0, 1, 2}, sys->data_domain(), config.at("ccm"), req,
-                                 &lambda);
-      timings["ccm_s"] = Seconds(t);
-    }
-  }
+  RequireDimensions(dynamics_kind, in.n, in.m);
+  FitDynamicsAndMetric(in, dynamics_kind, &s);
 
-  std::unique_ptr<DisturbanceBound> wbound;
-  std::vector<int> w_inputs;
-  if (config.contains("w_inputs")) {
-    for (const json& i : config.at("w_inputs")) w_inputs.push_back(i.get<int>());
-  }
-  const bool constant_w = config.value("w_kind", std::string("network")) == "constant";
-  if (constant_w) {
-    // Constant w: per component (1 + margin) times the largest |xdot - hhat| over the w rows
-    // inside D (the minimiser of the hinge term alone is that maximum), at least the floor.
-    // Why both: yaw's row is exact, and without a floor its w would be rounding noise on which
-    // Z of the phi EVT sits; without the margin each component's w falls short of its noise
-    // bound by a different sliver, and Z's upper tail is a mixture of those components (the
-    // GEV fit of the batch maxima is rejected). With it every component's excess ends below
-    // 0 and phi's EVT verifies that.
-    auto t = Clock::now();
-    const Dataset in_d = RowsInside(wdata, trusted_x, sys->input_set());
-    if (in_d.size() < kMinRows) {
-      throw InputError("too few rows inside the trusted domain (" + std::to_string(in_d.size()) +
-                           ", need at least " + std::to_string(kMinRows) + ")",
-                       (dist ? req.disturbance_data : req.data));
-    }
-    const json& wc = config.at("w_constant");
-    const Eigen::VectorXd wb = ((1.0 + wc.at("margin").get<double>()) *
-                                AbsResidual(*dynamics, in_d).colwise().maxCoeff().transpose())
-                                   .cwiseMax(wc.at("floor").get<double>());
-    wbound = std::make_unique<ConstantDisturbanceBound>(wb, m);
-    timings["w_s"] = Seconds(t);
-    quality["w_constant"] = {{"rows_in_domain", in_d.size()},
-                             {"floor", wc.at("floor").get<double>()},
-                             {"margin", wc.at("margin").get<double>()},
-                             {"w", std::vector<double>(wb.data(), wb.data() + wb.size())}};
-  } else {
-    // Disturbance bound w by hinge loss on |xdot - hhat|.
-    auto t = Clock::now();
-    const json& wc = config.at("w");
-    EpochPrinter wp("w (hinge)", req.quiet);
-    double w_repro = 0.0;
-    FitOptions wo = Fit(wc, req.seed + 2, req.quiet, "w");
-    wo.reproduction_error = &w_repro;
-    const Eigen::MatrixXd abs_r = AbsResidual(*dynamics, wdata);
-    // Deterministic split into fitting and calibration rows. Rollout data is split by whole
-    // trajectories (rows of one trajectory are correlated; calibration rows must be
-    // independent of the fitting rows); uniform data by rows.
-    const Eigen::Index target_cal = static_cast<Eigen::Index>(std::floor(
-        wc.at("calibration_fraction").get<double>() * static_cast<double>(wdata.size())));
-    std::vector<Eigen::Index> order;
-    Eigen::Index n_cal = 0;
-    {
-      std::vector<std::vector<Eigen::Index>> groups;
-      if (wdata.has_rollout_columns) {
-        std::map<std::int64_t, std::size_t> index;
-        for (Eigen::Index i = 0; i < wdata.size(); ++i) {
-          auto [it, fresh] = index.emplace(wdata.traj[i], groups.size());
-          if (fresh) groups.emplace_back();
-          groups[it->second].push_back(i);
-        }
-      } else {
-        for (Eigen::Index i = 0; i < wdata.size(); ++i) groups.push_back({i});
-      }
-      Rng rng(req.seed + 6);
-      for (std::size_t i = groups.size() - 1; i > 0; --i) {
-        std::swap(groups[i], groups[static_cast<std::size_t>(rng.UniformIndex(i + 1))]);
-      }
-      // Calibration groups from the back until target_cal rows; fitting rows first in `order`.
-      std::size_t split = groups.size();
-      while (split > 1 && n_cal < target_cal)
-        n_cal += static_cast<Eigen::Index>(groups[--split].size());
-      for (const auto& grp : groups) order.insert(order.end(), grp.begin(), grp.end());
-    }
-    auto rows_of = [&](const Eigen::MatrixXd& m, Eigen::Index from, Eigen::Index to) {
-      Eigen::MatrixXd out(to - from, m.cols());
-      for (Eigen::Index i = from; i < to; ++i) out.row(i - from) = m.row(order[i]);
-      return out;
-    };
-    const Eigen::Index n_fit = wdata.size() - n_cal;
-    // w's inputs: the selected columns of [x; u] (config "w_inputs"), all when absent.
-    const Eigen::MatrixXd features = SelectColumns(wdata, w_inputs);
-    const Eigen::MatrixXd none(wdata.size(), 0);
-    Mlp wfit = TrainDisturbanceNetwork(rows_of(features, 0, n_fit), rows_of(none, 0, n_fit),
-                                       rows_of(abs_r, 0, n_fit), Spec(wc),
-                                       wc.at("size_penalty").get<double>(), wo, std::ref(wp));
-    json calibration;
-    Mlp wnet = CalibrateW(wfit, rows_of(features, n_fit, wdata.size()),
-                          rows_of(none, n_fit, wdata.size()), rows_of(abs_r, n_fit, wdata.size()),
-                          wc.at("calibration_coverage").get<double>(), calibration);
-    quality["w_calibration"] = calibration;
-    timings["w_s"] = Seconds(t);
-    quality["w_reproduction_max_abs"] = w_repro;
-    wbound = std::make_unique<NetworkDisturbanceBound>(std::move(wnet), n, m, w_inputs);
-  }
+  FitDisturbanceBound(in, &s);
 
   // The flat-gain controller on the dynamics' flat outputs (docs/tracking.md).
-  std::unique_ptr<LinearFeedbackGain> gain;
-  std::unique_ptr<FlatFeedbackGain> flat_gain;
-  std::vector<int> gain_positions;
-  if (!metric && dynamics->flat_outputs()) {
-    const auto t = Clock::now();
-    const FlatGainDesign d = DesignFlat(*dynamics->flat_outputs(), *wbound, trusted_x,
-                                        sys->input_set(), config.at("flat_gain"), &gain_positions);
-    timings["ccm_s"] = Seconds(t);
-    quality["ccm_solver"] = d.info;
-    Say(req.quiet, "flat gain: poles per chain " + nlohmann::json(d.omegas_per_s).dump() +
-                       ", lambda " + FormatDouble(d.lambda) + ", largest tube / target " +
-                       FormatDouble(d.max_ratio));
-    metric = std::make_unique<FlatMetric>(d.p, *dynamics->flat_outputs());
-    flat_gain = std::make_unique<FlatFeedbackGain>(
-        d.k, *dynamics->flat_outputs(), FlatSampling{d.control_period_s, d.nominal_input_abs});
-    lambda = d.lambda;
-    quality["c1"] = {{"method", "exact: one constant matrix in the flat coordinates"},
-                     {"max_eig_c1", FlatContractionC1(*flat_gain, d.p, lambda)}};
-  }
+  if (!s.metric && s.dynamics->flat_outputs()) DesignFlatGainController(in, &s);
   // The bounded-gain controller: metric and gain by one SDP against w (docs/tracking.md).
-  if (!metric) {
-    const auto t = Clock::now();
-    const json& bg = config.at("bounded_gain");
-    const Eigen::VectorXd design = DesignDisturbance(
-        *wbound, RowsInside(wdata, trusted_x, sys->input_set()),
-        bg.at("design_quantile").get<double>(), bg.at("design_phi").get<double>());
-    const BoundedGainOptions go = GainOptions(bg, design, req.seed + 7);
-    BoundedGainResult r = TrainBoundedGainCcm(*dynamics, trusted_x, go);
-    timings["ccm_s"] = Seconds(t);
-    quality["ccm_solver"] = r.info;
-    if (!r.metric) {
-      throw InputError("no bounded-gain design on " + std::to_string(r.states) +
-                           " sampled states: " + r.sdp.summary.message,
-                       "config: field 'bounded_gain'");
-    }
-    // Certified at a fraction of the design rate: the closed-loop condition then holds with
-    // the margin 2 (1 - fraction) lambda W on the design's states, room for the EVT bound.
-    lambda = bg.at("lambda_fraction").get<double>() * r.lambda;
-    solver_log = r.log;
-    Say(req.quiet, "bounded gain: lambda " + FormatDouble(lambda) + " (design " +
-                       FormatDouble(r.lambda) + "), largest steady extent / target " +
-                       FormatDouble(r.sdp.evaluation.max_ratio) + " on " +
-                       std::to_string(r.states) + " states");
-    metric = std::move(r.metric);
-    gain = std::make_unique<LinearFeedbackGain>(r.gain->k_body(), *metric);
-    for (const json& i : bg.at("position_indices")) gain_positions.push_back(i.get<int>());
-  }
+  if (!s.metric) DesignBoundedGainController(in, &s);
 
   // Quality figures.
-  // Hinge coverage on the rows inside D (w is a claim about D only; for the crazyflie's ball
-  // domain, rows of its data box).
-  const Box& du = sys->input_set();
-  quality["hinge_training"] = HingeCoverage(*dynamics, *wbound, RowsInside(wdata, trusted_x, du),
-                                            "training (w), rows in D");
-  if (val) {
-    quality["hinge_validation"] =
-        HingeCoverage(*dynamics, *wbound, RowsInside(*val, trusted_x, du), "validation, rows in D");
-  }
-  quality["nominal_error"] = NominalError(*dynamics, *sys, req.seed + 3);
-  const auto t_c1 = Clock::now();
-  if (!flat_gain) {
-    quality["c1"] =
-        C1Quality(*dynamics, *metric, gain.get(), lambda, trusted_x, 100000, req.seed + 4);
-  }
-  timings["c1_check_s"] = Seconds(t_c1);
+  RecordQuality(in, &s);
 
   json domain_info;
-  json domain;
-  if (dynamics_kind == "linear" && val) {
-    domain = BallDomain(train, *val, config.at("domain").at("max_centers").get<int>(), req.seed + 5,
-                        domain_info);
-  } else {
-    domain = BoxDomain(trusted_x, sys->input_set());
-    domain_info = {{"kind", "box"},
-                   {"note", dynamics_kind == "known_nominal"
-                                ? "the near-hover part of the data domain (config 'domain') x U"
-                            : trusted_x.lower != sys->data_domain().lower ||
-                                    trusted_x.upper != sys->data_domain().upper
-                                ? "the data domain narrowed by the config x U"
-                                : "the system's data domain x U"}};
-  }
-  quality["domain"] = domain_info;
+  const json domain = ModelDomain(in, dynamics_kind, s.trusted_x, &domain_info);
+  s.quality["domain"] = domain_info;
   // Timings go to the summary only, not into model.json: the bundle's bytes depend on the
   // data, configuration and seed alone (deterministic training).
-  provenance["quality"] = quality;
+  s.provenance["quality"] = s.quality;
 
   WriteBundleAtomically(req.out_dir, [&](const std::string& dir) {
-    WriteModelBundle(dir, sys->description(), *dynamics, *wbound, *metric, lambda, provenance,
-                     DType::kF64, domain, {gain.get(), flat_gain.get(), gain_positions});
+    WriteModelBundle(dir, sys->description(), *s.dynamics, *s.wbound, *s.metric, s.lambda,
+                     s.provenance, DType::kF64, domain,
+                     {s.gain.get(), s.flat_gain.get(), s.gain_positions});
     LoadModelBundle(dir);  // everything written must load
   });
   Say(req.quiet, "bundle written to " + req.out_dir);
-  timings["total_s"] = Seconds(t0);
-  quality["timings"] = timings;
-  if (!solver_log.empty()) quality["ccm_solver"]["log"] = solver_log;
-  return quality;
+  s.timings["total_s"] = Seconds(t0);
+  s.quality["timings"] = s.timings;
+  if (!s.solver_log.empty()) s.quality["ccm_solver"]["log"] = s.solver_log;
+  return std::move(s.quality);
 }
 
 }  // namespace

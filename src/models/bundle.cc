@@ -5,10 +5,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "common/strict_parse.h"
 
 namespace safed {
 namespace {
@@ -313,6 +315,297 @@ void LoadController(Loader& ld, const nlohmann::json& spec, ModelBundle* b) {
   b->position_indices = LoadPositionIndices(ld, spec, b->nx);
 }
 
+// Refuses a model.json that is not an object or has a member it does not know.
+void CheckManifestKeys(const Loader& ld, const nlohmann::json& j) {
+  if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
+  static const char* kKeys[] = {"format",   "system",      "nx",     "nu",
+                                "dynamics", "disturbance", "metric", "lambda",
+                                "files",    "provenance",  "domain", "controller"};
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (std::find(std::begin(kKeys), std::end(kKeys), it.key()) == std::end(kKeys)) {
+      throw InputError("unknown field '" + it.key() + "'", ld.manifest_path);
+    }
+  }
+}
+
+// Refuses a model.json whose format is not kModelFormat, saying how to regenerate an old one.
+void CheckManifestFormat(const Loader& ld, const nlohmann::json& j) {
+  const std::string format = ld.String(j, "format", "model.json");
+  if (format != kModelFormat) {
+    const char* why = format == "safed-model/1"
+                          ? " (safed-model/1 named no controller; regenerate the bundle with "
+                            "`safed train`)"
+                      : format == "safed-model/2"
+                          ? " (safed-model/2 named its system without describing it; add the "
+                            "description with `safed model describe --model DIR`, or "
+                            "`--system-file FILE` for a system of your own)"
+                          : "";
+    throw InputError("format '" + format + "' is not '" + kModelFormat + "'" + why,
+                     ld.manifest_path);
+  }
+}
+
+// Reads the system description, nx, nu, lambda, provenance and domain of model.json into `b`.
+void LoadManifestHeader(const Loader& ld, const nlohmann::json& j, ModelBundle* b) {
+  b->description =
+      SystemDescriptionFromJson(ld.Field(j, "system", "model.json"), ld.manifest_path, "system");
+  b->system = b->description.name;
+  const auto& nx = ld.Field(j, "nx", "model.json");
+  const auto& nu = ld.Field(j, "nu", "model.json");
+  if (!nx.is_number_unsigned() || !nu.is_number_unsigned() || nx.get<int>() < 1 ||
+      nu.get<int>() < 1 || nu.get<int>() > nx.get<int>()) {
+    throw InputError("nx and nu must be integers with 1 <= nu <= nx", ld.manifest_path);
+  }
+  b->nx = nx.get<int>();
+  b->nu = nu.get<int>();
+  if (b->description.state_dim() != b->nx || b->description.input_dim() != b->nu) {
+    throw InputError("the system description has " + std::to_string(b->description.state_dim()) +
+                         " states and " + std::to_string(b->description.input_dim()) +
+                         " inputs, the bundle declares nx = " + std::to_string(b->nx) +
+                         ", nu = " + std::to_string(b->nu),
+                     ld.manifest_path + ": field 'system'");
+  }
+  const auto& lambda = ld.Field(j, "lambda", "model.json");
+  if (!lambda.is_number() || !(lambda.get<double>() > 0) || !std::isfinite(lambda.get<double>())) {
+    throw InputError("lambda must be a positive number, got " + lambda.dump(), ld.manifest_path);
+  }
+  b->lambda = lambda.get<double>();
+  b->provenance = j.value("provenance", nlohmann::json::object());
+  b->domain = j.value("domain", nlohmann::json());
+  if (!b->domain.is_null() && (!b->domain.is_object() || !b->domain.contains("x") ||
+                               !b->domain.contains("u") || b->domain.size() != 2)) {
+    throw InputError("'domain' must be {\"x\": region, \"u\": region}", ld.manifest_path);
+  }
+}
+
+// Reads every file model.json lists, checks its digest, and keeps its bytes in `ld`.
+void LoadManifestFiles(Loader& ld, const nlohmann::json& j, ModelBundle* b) {
+  const auto& files = ld.Field(j, "files", "model.json");
+  if (!files.is_object()) throw InputError("'files' must be an object", ld.manifest_path);
+  for (auto it = files.begin(); it != files.end(); ++it) {
+    const std::string& name = it.key();
+    if (!SafeFileName(name)) {
+      throw InputError("file name '" + name + "' must be a plain name inside the bundle",
+                       ld.manifest_path);
+    }
+    if (!it.value().is_string()) {
+      throw InputError("digest of '" + name + "' is not a string", ld.manifest_path);
+    }
+    const std::string path = ld.dir + "/" + name;
+    std::string bytes = ReadFileBytes(path);
+    const std::string digest = Sha256Hex(bytes);
+    if (digest != it.value().get<std::string>()) {
+      throw InputError("sha256 mismatch: file has " + digest + ", model.json lists " +
+                           it.value().get<std::string>(),
+                       path);
+    }
+    b->file_sha256[name] = digest;
+    ld.files[name] = std::move(bytes);
+  }
+}
+
+// Loads the dynamics, disturbance bound, metric and controller; refuses a file none of them uses.
+void LoadComponents(Loader& ld, const nlohmann::json& j, ModelBundle* b) {
+  b->dynamics = LoadDynamics(ld, ld.Field(j, "dynamics", "model.json"), b->nx, b->nu);
+  b->disturbance = LoadDisturbance(ld, ld.Field(j, "disturbance", "model.json"), b->nx, b->nu);
+  b->metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b->nx, *b->dynamics);
+  if (const auto* fm = dynamic_cast<const FlatMetric*>(b->metric.get())) b->flat_metric = fm;
+  LoadController(ld, ld.Field(j, "controller", "model.json"), b);
+  if (!b->position_indices.empty() && !b->description.position_indices.empty() &&
+      b->position_indices != b->description.position_indices) {
+    throw InputError("the controller's position_indices " +
+                         nlohmann::json(b->position_indices).dump() +
+                         " differ from the system description's " +
+                         nlohmann::json(b->description.position_indices).dump(),
+                     ld.manifest_path);
+  }
+  for (const auto& [name, digest] : b->file_sha256) {
+    if (!ld.used[name]) {
+      throw InputError("file '" + name + "' is listed but no component uses it", ld.manifest_path);
+    }
+  }
+}
+
+// Refuses components whose dimensions differ from the bundle's nx and nu.
+void CheckComponentDims(const Loader& ld, const ModelBundle& b) {
+  auto dims_error = [&](const std::string& what, int n, int m) {
+    throw InputError(
+        what + " has dimensions n = " + std::to_string(n) + ", m = " + std::to_string(m) +
+            ", the bundle declares nx = " + std::to_string(b.nx) + ", nu = " + std::to_string(b.nu),
+        ld.manifest_path);
+  };
+  if (b.dynamics->state_dim() != b.nx || b.dynamics->input_dim() != b.nu) {
+    dims_error("dynamics", b.dynamics->state_dim(), b.dynamics->input_dim());
+  }
+  if (b.disturbance->state_dim() != b.nx || b.disturbance->input_dim() != b.nu) {
+    dims_error("disturbance bound", b.disturbance->state_dim(), b.disturbance->input_dim());
+  }
+  if (b.metric->dim() != b.nx) dims_error("metric", b.metric->dim(), b.nx);
+}
+
+// Sets b->orthogonality_by_construction, refusing a metric and g for which it would not hold.
+void SetOrthogonality(const Loader& ld, ModelBundle* b) {
+  // Orthogonality by construction (docs/method.md, "Departures").
+  if (b->metric->is_constant()) {
+    b->orthogonality_by_construction = true;
+  } else if (b->flat_metric) {
+    // Dz is the identity on the unactuated outputs (FlatOutputs' contract), so W's unactuated
+    // block is P^-1's: constant, and g = [0; I] keeps the orthogonality condition exact.
+    b->orthogonality_by_construction = true;
+  } else {
+    const int unactuated = b->nx - b->nu;
+    if (!b->dynamics->g_is_constant()) {
+      throw InputError(
+          "a state-dependent metric needs a constant g = [0; G2] for the "
+          "orthogonality condition to hold by construction",
+          ld.manifest_path);
+    }
+    const Eigen::MatrixXd g = b->dynamics->G(Eigen::VectorXd::Zero(b->nx));
+    if (unactuated > 0 && g.topRows(unactuated).cwiseAbs().maxCoeff() != 0.0) {
+      throw InputError("g's first nx - nu = " + std::to_string(unactuated) +
+                           " rows must be zero (g = [0; G2]) for a state-dependent metric",
+                       ld.manifest_path);
+    }
+    for (int i : b->metric->input_indices()) {
+      if (i >= unactuated) {
+        throw InputError("metric depends on state " + std::to_string(i) +
+                             ", an actuated state (indices >= " + std::to_string(unactuated) +
+                             "); the orthogonality condition would not hold by construction",
+                         ld.manifest_path);
+      }
+    }
+    b->orthogonality_by_construction = true;
+  }
+}
+
+// Writes a bundle's component files into `dir` (as `dtype`) and lists their digests in `files`.
+struct ComponentWriter {
+  const std::string& dir;
+  DType dtype;
+  nlohmann::json files;
+
+  // Writes `file` as DIR/name, lists its digest, and returns `name`.
+  std::string Write(const std::string& name, const SafetensorsFile& file) {
+    const std::string bytes = SerializeSafetensors(file);
+    WriteFileAtomic(dir + "/" + name, bytes);
+    files[name] = Sha256Hex(bytes);
+    return name;
+  }
+  // A file holding the named matrices `ms` as tensors of `dtype`.
+  SafetensorsFile Matrices(
+      std::initializer_list<std::pair<const char*, Eigen::MatrixXd>> ms) const {
+    SafetensorsFile f;
+    for (const auto& [name, m] : ms) f.tensors[name] = MatrixTensor(m, dtype);
+    return f;
+  }
+};
+
+// Writes the dynamics' files and sets j["dynamics"].
+void StoreDynamics(const Dynamics& dynamics, ComponentWriter* writer, nlohmann::json* j) {
+  if (const auto* d = dynamic_cast<const LinearDynamics*>(&dynamics)) {
+    (*j)["dynamics"] = {
+        {"kind", "linear"},
+        {"file", writer->Write("dynamics.safetensors",
+                               writer->Matrices({{"A", d->a()}, {"B", d->b()}, {"c", d->c()}}))}};
+  } else if (dynamic_cast<const Quad10dNominalDynamics*>(&dynamics)) {
+    (*j)["dynamics"] = {{"kind", "known_nominal"}};
+  } else if (const auto* d = dynamic_cast<const ThrustVectorDynamics*>(&dynamics)) {
+    (*j)["dynamics"] = {
+        {"kind", "thrust_vector"},
+        {"gravity_mps2", d->gravity_mps2()},
+        {"file", writer->Write("dynamics.safetensors",
+                               writer->Matrices({{"A_v", d->a_v()}, {"c", d->c_v()}}))}};
+  } else if (const auto* d = dynamic_cast<const NetworkConstantGDynamics*>(&dynamics)) {
+    (*j)["dynamics"] = {{"kind", "network_f_constant_g"},
+                        {"f", writer->Write("f.safetensors", d->f().ToSafetensors(writer->dtype))},
+                        {"g", writer->Write("g.safetensors", writer->Matrices({{"g", d->g()}}))}};
+  } else if (const auto* d = dynamic_cast<const NetworkDynamics*>(&dynamics)) {
+    (*j)["dynamics"] = {{"kind", "network_f_network_g"},
+                        {"f", writer->Write("f.safetensors", d->f().ToSafetensors(writer->dtype))},
+                        {"g", writer->Write("g.safetensors", d->g().ToSafetensors(writer->dtype))}};
+  } else {
+    throw InputError("cannot store dynamics of kind '" + dynamics.kind() + "'", writer->dir);
+  }
+}
+
+// Writes the disturbance bound's file and sets j["disturbance"].
+void StoreDisturbance(const DisturbanceBound& disturbance, ComponentWriter* writer,
+                      nlohmann::json* j) {
+  if (const auto* w = dynamic_cast<const NetworkDisturbanceBound*>(&disturbance)) {
+    (*j)["disturbance"] = {
+        {"kind", "network"},
+        {"file", writer->Write("w.safetensors", w->net().ToSafetensors(writer->dtype))}};
+    if (!w->selected_inputs().empty()) (*j)["disturbance"]["inputs"] = w->selected_inputs();
+  } else if (const auto* w = dynamic_cast<const ConstantDisturbanceBound*>(&disturbance)) {
+    (*j)["disturbance"] = {
+        {"kind", "constant"},
+        {"file", writer->Write("w.safetensors", writer->Matrices({{"b", w->b()}}))}};
+  } else {
+    throw InputError("cannot store a disturbance bound of kind '" + disturbance.kind() + "'",
+                     writer->dir);
+  }
+}
+
+// Writes the metric's files and sets j["metric"].
+void StoreMetric(const Metric& metric, ComponentWriter* writer, nlohmann::json* j) {
+  if (metric.is_constant()) {
+    (*j)["metric"] = {
+        {"kind", "constant"},
+        {"file",
+         writer->Write("metric.safetensors",
+                       writer->Matrices({{"W", metric.W(Eigen::VectorXd::Zero(metric.dim()))}}))}};
+  } else if (const auto* m = dynamic_cast<const CholeskyNetworkMetric*>(&metric)) {
+    (*j)["metric"] = {
+        {"kind", "cholesky_network"},
+        {"diag", writer->Write("W_diag.safetensors", m->diag().ToSafetensors(writer->dtype))},
+        {"offdiag",
+         writer->Write("W_offdiag.safetensors", m->offdiag().ToSafetensors(writer->dtype))},
+        {"input_indices", m->input_indices()},
+        {"w_lb", m->w_lb()}};
+  } else if (const auto* fm = dynamic_cast<const FlatMetric*>(&metric)) {
+    (*j)["metric"] = {
+        {"kind", "flat"},
+        {"file", writer->Write("metric.safetensors", writer->Matrices({{"P", fm->p()}}))}};
+  } else if (const auto* pm = dynamic_cast<const PlanarRotationMetric*>(&metric)) {
+    (*j)["metric"] = {
+        {"kind", "planar_rotation"},
+        {"file", writer->Write("metric.safetensors", writer->Matrices({{"P", pm->p()}}))},
+        {"position_indices", {pm->px_index(), pm->py_index()}},
+        {"angle_index", pm->angle_index()}};
+  } else {
+    throw InputError("cannot store a metric of kind '" + metric.kind() + "'", writer->dir);
+  }
+}
+
+// Writes the controller's gain file (if any) and sets j["controller"].
+void StoreController(const BundleController& controller, const Dynamics& dynamics,
+                     ComponentWriter* writer, nlohmann::json* j) {
+  if (controller.gain) {
+    (*j)["controller"] = {
+        {"kind", "linear_gain"},
+        {"file",
+         writer->Write("gain.safetensors", writer->Matrices({{"K", controller.gain->k_body()}}))},
+        {"position_indices", controller.position_indices}};
+  } else if (controller.flat_gain) {
+    const FlatSampling& fs = controller.flat_gain->sampling();
+    if (!(fs.control_period_s > 0) || fs.nominal_input_abs.size() != dynamics.input_dim()) {
+      throw InputError("a flat gain is stored with its control period and nominal input bound",
+                       writer->dir);
+    }
+    (*j)["controller"] = {
+        {"kind", "flat_gain"},
+        {"file",
+         writer->Write("gain.safetensors", writer->Matrices({{"K", controller.flat_gain->k()}}))},
+        {"position_indices", controller.position_indices},
+        {"control_period_s", fs.control_period_s},
+        {"nominal_input_abs",
+         std::vector<double>(fs.nominal_input_abs.data(),
+                             fs.nominal_input_abs.data() + fs.nominal_input_abs.size())}};
+  } else {
+    (*j)["controller"] = {{"kind", "min_norm"}};
+  }
+}
+
 }  // namespace
 
 ControllerKind ControllerKindOf(const ModelBundle& model) {
@@ -360,11 +653,11 @@ Eigen::MatrixXd TensorMatrix(const SafetensorsFile& file, const std::string& nam
 }
 
 nlohmann::json ParseBundleManifest(const std::string& bytes, const std::string& path) {
-  try {
-    return nlohmann::json::parse(bytes);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(std::string("not valid JSON (") + e.what() + ")", path);
+  StrictJsonResult parsed = ParseStrictJson(bytes);
+  if (!parsed.ok()) {
+    throw InputError(std::string("not valid JSON (") + parsed.message + ")", path);
   }
+  return std::move(parsed.value);
 }
 
 ModelBundle LoadModelBundle(const std::string& dir) {
@@ -373,148 +666,20 @@ ModelBundle LoadModelBundle(const std::string& dir) {
   ld.manifest_path = dir + "/model.json";
   const std::string manifest_bytes = ReadFileBytes(ld.manifest_path);
   const nlohmann::json j = ParseBundleManifest(manifest_bytes, ld.manifest_path);
-  if (!j.is_object()) throw InputError("model.json is not an object", ld.manifest_path);
-  static const char* kKeys[] = {"format",   "system",      "nx",     "nu",
-                                "dynamics", "disturbance", "metric", "lambda",
-                                "files",    "provenance",  "domain", "controller"};
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    if (std::find(std::begin(kKeys), std::end(kKeys), it.key()) == std::end(kKeys)) {
-      throw InputError("unknown field '" + it.key() + "'", ld.manifest_path);
-    }
-  }
-  const std::string format = ld.String(j, "format", "model.json");
-  if (format != kModelFormat) {
-    const char* why = format == "safed-model/1"
-                          ? " (safed-model/1 named no controller; regenerate the bundle with "
-                            "`safed train`)"
-                      : format == "safed-model/2"
-                          ? " (safed-model/2 named its system without describing it; add the "
-                            "description with `safed model describe --model DIR`, or "
-                            "`--system-file FILE` for a system of your own)"
-                          : "";
-    throw InputError("format '" + format + "' is not '" + kModelFormat + "'" + why,
-                     ld.manifest_path);
-  }
+  CheckManifestKeys(ld, j);
+  CheckManifestFormat(ld, j);
   ModelBundle b;
   b.dir = dir;
   b.manifest_sha256 = Sha256Hex(manifest_bytes);
-  b.description =
-      SystemDescriptionFromJson(ld.Field(j, "system", "model.json"), ld.manifest_path, "system");
-  b.system = b.description.name;
-  const auto& nx = ld.Field(j, "nx", "model.json");
-  const auto& nu = ld.Field(j, "nu", "model.json");
-  if (!nx.is_number_unsigned() || !nu.is_number_unsigned() || nx.get<int>() < 1 ||
-      nu.get<int>() < 1 || nu.get<int>() > nx.get<int>()) {
-    throw InputError("nx and nu must be integers with 1 <= nu <= nx", ld.manifest_path);
-  }
-  b.nx = nx.get<int>();
-  b.nu = nu.get<int>();
-  if (b.description.state_dim() != b.nx || b.description.input_dim() != b.nu) {
-    throw InputError("the system description has " + std::to_string(b.description.state_dim()) +
-                         " states and " + std::to_string(b.description.input_dim()) +
-                         " inputs, the bundle declares nx = " + std::to_string(b.nx) +
-                         ", nu = " + std::to_string(b.nu),
-                     ld.manifest_path + ": field 'system'");
-  }
-  const auto& lambda = ld.Field(j, "lambda", "model.json");
-  if (!lambda.is_number() || !(lambda.get<double>() > 0) || !std::isfinite(lambda.get<double>())) {
-    throw InputError("lambda must be a positive number, got " + lambda.dump(), ld.manifest_path);
-  }
-  b.lambda = lambda.get<double>();
-  b.provenance = j.value("provenance", nlohmann::json::object());
-  b.domain = j.value("domain", nlohmann::json());
-  if (!b.domain.is_null() && (!b.domain.is_object() || !b.domain.contains("x") ||
-                              !b.domain.contains("u") || b.domain.size() != 2)) {
-    throw InputError("'domain' must be {\"x\": region, \"u\": region}", ld.manifest_path);
-  }
+  LoadManifestHeader(ld, j, &b);
 
-  const auto& files = ld.Field(j, "files", "model.json");
-  if (!files.is_object()) throw InputError("'files' must be an object", ld.manifest_path);
-  for (auto it = files.begin(); it != files.end(); ++it) {
-    const std::string& name = it.key();
-    if (!SafeFileName(name)) {
-      throw InputError("file name '" + name + "' must be a plain name inside the bundle",
-                       ld.manifest_path);
-    }
-    if (!it.value().is_string()) {
-      throw InputError("digest of '" + name + "' is not a string", ld.manifest_path);
-    }
-    const std::string path = dir + "/" + name;
-    std::string bytes = ReadFileBytes(path);
-    const std::string digest = Sha256Hex(bytes);
-    if (digest != it.value().get<std::string>()) {
-      throw InputError("sha256 mismatch: file has " + digest + ", model.json lists " +
-                           it.value().get<std::string>(),
-                       path);
-    }
-    b.file_sha256[name] = digest;
-    ld.files[name] = std::move(bytes);
-  }
+  LoadManifestFiles(ld, j, &b);
 
-  b.dynamics = LoadDynamics(ld, ld.Field(j, "dynamics", "model.json"), b.nx, b.nu);
-  b.disturbance = LoadDisturbance(ld, ld.Field(j, "disturbance", "model.json"), b.nx, b.nu);
-  b.metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b.nx, *b.dynamics);
-  if (const auto* fm = dynamic_cast<const FlatMetric*>(b.metric.get())) b.flat_metric = fm;
-  LoadController(ld, ld.Field(j, "controller", "model.json"), &b);
-  if (!b.position_indices.empty() && !b.description.position_indices.empty() &&
-      b.position_indices != b.description.position_indices) {
-    throw InputError("the controller's position_indices " +
-                         nlohmann::json(b.position_indices).dump() +
-                         " differ from the system description's " +
-                         nlohmann::json(b.description.position_indices).dump(),
-                     ld.manifest_path);
-  }
-  for (const auto& [name, digest] : b.file_sha256) {
-    if (!ld.used[name]) {
-      throw InputError("file '" + name + "' is listed but no component uses it", ld.manifest_path);
-    }
-  }
+  LoadComponents(ld, j, &b);
 
-  auto dims_error = [&](const std::string& what, int n, int m) {
-    throw InputError(
-        what + " has dimensions n = " + std::to_string(n) + ", m = " + std::to_string(m) +
-            ", the bundle declares nx = " + std::to_string(b.nx) + ", nu = " + std::to_string(b.nu),
-        ld.manifest_path);
-  };
-  if (b.dynamics->state_dim() != b.nx || b.dynamics->input_dim() != b.nu) {
-    dims_error("dynamics", b.dynamics->state_dim(), b.dynamics->input_dim());
-  }
-  if (b.disturbance->state_dim() != b.nx || b.disturbance->input_dim() != b.nu) {
-    dims_error("disturbance bound", b.disturbance->state_dim(), b.disturbance->input_dim());
-  }
-  if (b.metric->dim() != b.nx) dims_error("metric", b.metric->dim(), b.nx);
+  CheckComponentDims(ld, b);
 
-  // Orthogonality by construction (docs/method.md, "Departures").
-  if (b.metric->is_constant()) {
-    b.orthogonality_by_construction = true;
-  } else if (b.flat_metric) {
-    // Dz is the identity on the unactuated outputs (FlatOutputs' contract), so W's unactuated
-    // block is P^-1's: constant, and g = [0; I] keeps the orthogonality condition exact.
-    b.orthogonality_by_construction = true;
-  } else {
-    const int unactuated = b.nx - b.nu;
-    if (!b.dynamics->g_is_constant()) {
-      throw InputError(
-          "a state-dependent metric needs a constant g = [0; G2] for the "
-          "orthogonality condition to hold by construction",
-          ld.manifest_path);
-    }
-    const Eigen::MatrixXd g = b.dynamics->G(Eigen::VectorXd::Zero(b.nx));
-    if (unactuated > 0 && g.topRows(unactuated).cwiseAbs().maxCoeff() != 0.0) {
-      throw InputError("g's first nx - nu = " + std::to_string(unactuated) +
-                           " rows must be zero (g = [0; G2]) for a state-dependent metric",
-                       ld.manifest_path);
-    }
-    for (int i : b.metric->input_indices()) {
-      if (i >= unactuated) {
-        throw InputError("metric depends on state " + std::to_string(i) +
-                             ", an actuated state (indices >= " + std::to_string(unactuated) +
-                             "); the orthogonality condition would not hold by construction",
-                         ld.manifest_path);
-      }
-    }
-    b.orthogonality_by_construction = true;
-  }
+  SetOrthogonality(ld, &b);
   return b;
 }
 
@@ -536,98 +701,15 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
   j["lambda"] = lambda;
   j["provenance"] = provenance;
   if (!domain.is_null()) j["domain"] = domain;
-  nlohmann::json files = nlohmann::json::object();
-  auto write = [&](const std::string& name, const SafetensorsFile& file) {
-    const std::string bytes = SerializeSafetensors(file);
-    WriteFileAtomic(dir + "/" + name, bytes);
-    files[name] = Sha256Hex(bytes);
-    return name;
-  };
-  auto matrices = [&](std::initializer_list<std::pair<const char*, Eigen::MatrixXd>> ms) {
-    SafetensorsFile f;
-    for (const auto& [name, m] : ms) f.tensors[name] = MatrixTensor(m, dtype);
-    return f;
-  };
+  ComponentWriter writer{dir, dtype, nlohmann::json::object()};
 
-  if (const auto* d = dynamic_cast<const LinearDynamics*>(&dynamics)) {
-    j["dynamics"] = {{"kind", "linear"},
-                     {"file", write("dynamics.safetensors",
-                                    matrices({{"A", d->a()}, {"B", d->b()}, {"c", d->c()}}))}};
-  } else if (dynamic_cast<const Quad10dNominalDynamics*>(&dynamics)) {
-    j["dynamics"] = {{"kind", "known_nominal"}};
-  } else if (const auto* d = dynamic_cast<const ThrustVectorDynamics*>(&dynamics)) {
-    j["dynamics"] = {
-        {"kind", "thrust_vector"},
-        {"gravity_mps2", d->gravity_mps2()},
-        {"file", write("dynamics.safetensors", matrices({{"A_v", d->a_v()}, {"c", d->c_v()}}))}};
-  } else if (const auto* d = dynamic_cast<const NetworkConstantGDynamics*>(&dynamics)) {
-    j["dynamics"] = {{"kind", "network_f_constant_g"},
-                     {"f", write("f.safetensors", d->f().ToSafetensors(dtype))},
-                     {"g", write("g.safetensors", matrices({{"g", d->g()}}))}};
-  } else if (const auto* d = dynamic_cast<const NetworkDynamics*>(&dynamics)) {
-    j["dynamics"] = {{"kind", "network_f_network_g"},
-                     {"f", write("f.safetensors", d->f().ToSafetensors(dtype))},
-                     {"g", write("g.safetensors", d->g().ToSafetensors(dtype))}};
-  } else {
-    throw InputError("cannot store dynamics of kind '" + dynamics.kind() + "'", dir);
-  }
+  StoreDynamics(dynamics, &writer, &j);
 
-  if (const auto* w = dynamic_cast<const NetworkDisturbanceBound*>(&disturbance)) {
-    j["disturbance"] = {{"kind", "network"},
-                        {"file", write("w.safetensors", w->net().ToSafetensors(dtype))}};
-    if (!w->selected_inputs().empty()) j["disturbance"]["inputs"] = w->selected_inputs();
-  } else if (const auto* w = dynamic_cast<const ConstantDisturbanceBound*>(&disturbance)) {
-    j["disturbance"] = {{"kind", "constant"},
-                        {"file", write("w.safetensors", matrices({{"b", w->b()}}))}};
-  } else {
-    throw InputError("cannot store a disturbance bound of kind '" + disturbance.kind() + "'", dir);
-  }
+  StoreDisturbance(disturbance, &writer, &j);
 
-  if (metric.is_constant()) {
-    j["metric"] = {
-        {"kind", "constant"},
-        {"file", write("metric.safetensors",
-                       matrices({{"W", metric.W(Eigen::VectorXd::Zero(metric.dim()))}}))}};
-  } else if (const auto* m = dynamic_cast<const CholeskyNetworkMetric*>(&metric)) {
-    j["metric"] = {{"kind", "cholesky_network"},
-                   {"diag", write("W_diag.safetensors", m->diag().ToSafetensors(dtype))},
-                   {"offdiag", write("W_offdiag.safetensors", m->offdiag().ToSafetensors(dtype))},
-                   {"input_indices", m->input_indices()},
-                   {"w_lb", m->w_lb()}};
-  } else if (const auto* fm = dynamic_cast<const FlatMetric*>(&metric)) {
-    j["metric"] = {{"kind", "flat"},
-                   {"file", write("metric.safetensors", matrices({{"P", fm->p()}}))}};
-  } else if (const auto* pm = dynamic_cast<const PlanarRotationMetric*>(&metric)) {
-    j["metric"] = {{"kind", "planar_rotation"},
-                   {"file", write("metric.safetensors", matrices({{"P", pm->p()}}))},
-                   {"position_indices", {pm->px_index(), pm->py_index()}},
-                   {"angle_index", pm->angle_index()}};
-  } else {
-    throw InputError("cannot store a metric of kind '" + metric.kind() + "'", dir);
-  }
-  if (controller.gain) {
-    j["controller"] = {
-        {"kind", "linear_gain"},
-        {"file", write("gain.safetensors", matrices({{"K", controller.gain->k_body()}}))},
-        {"position_indices", controller.position_indices}};
-  } else if (controller.flat_gain) {
-    const FlatSampling& fs = controller.flat_gain->sampling();
-    if (!(fs.control_period_s > 0) || fs.nominal_input_abs.size() != dynamics.input_dim()) {
-      throw InputError("a flat gain is stored with its control period and nominal input bound",
-                       dir);
-    }
-    j["controller"] = {
-        {"kind", "flat_gain"},
-        {"file", write("gain.safetensors", matrices({{"K", controller.flat_gain->k()}}))},
-        {"position_indices", controller.position_indices},
-        {"control_period_s", fs.control_period_s},
-        {"nominal_input_abs",
-         std::vector<double>(fs.nominal_input_abs.data(),
-                             fs.nominal_input_abs.data() + fs.nominal_input_abs.size())}};
-  } else {
-    j["controller"] = {{"kind", "min_norm"}};
-  }
-  j["files"] = files;
+  StoreMetric(metric, &writer, &j);
+  StoreController(controller, dynamics, &writer, &j);
+  j["files"] = writer.files;
   WriteFileAtomic(dir + "/model.json", j.dump(2) + "\n");
 }
 

@@ -292,6 +292,14 @@ Eigen::VectorXd ConstantDisturbanceBound::UpperBoundOverBox(const Eigen::VectorX
   return b_;
 }
 
+Eigen::MatrixXd ConstantDisturbanceBound::Jacobian(const Eigen::VectorXd& x,
+                                                   const Eigen::VectorXd& u,
+                                                   Eigen::VectorXd* w) const {
+  SAFED_CHECK(x.size() == state_dim() && u.size() == m_, "disturbance bound input sizes");
+  if (w != nullptr) *w = b_;
+  return Eigen::MatrixXd::Zero(state_dim(), state_dim() + m_);
+}
+
 ConstantDisturbanceBound::ConstantDisturbanceBound(Eigen::VectorXd b, int input_dim)
     : b_(std::move(b)), m_(input_dim) {
   if (b_.size() == 0 || !b_.allFinite() || (b_.array() < 0).any()) {

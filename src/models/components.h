@@ -177,6 +177,10 @@ class DisturbanceBound {
   virtual std::vector<int> input_indices() const = 0;
   // w is one vector, the same at every (x, u).
   virtual bool is_constant() const { return false; }
+  // dw / d[x; u] (n x (n + m), zero columns for coordinates w does not read); w at (x, u)
+  // into `w` unless it is null.
+  virtual Eigen::MatrixXd Jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                                   Eigen::VectorXd* w) const = 0;
 };
 
 // w(x, u) = net(s), s = [x; u] or the selected coordinates [x; u][input_indices]; the output
@@ -200,9 +204,8 @@ class NetworkDisturbanceBound final : public DisturbanceBound {
   Eigen::VectorXd UpperBoundOverBox(const Eigen::VectorXd& x_lower, const Eigen::VectorXd& x_upper,
                                     const Eigen::VectorXd& u_lower,
                                     const Eigen::VectorXd& u_upper) const override;
-  // dw / d[x; u] (n x (n + m), zero columns for unselected coordinates); optionally w too.
   Eigen::MatrixXd Jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
-                           Eigen::VectorXd* w = nullptr) const;
+                           Eigen::VectorXd* w) const override;
   // All of 0 .. n + m - 1 unless a selection was given.
   std::vector<int> input_indices() const override;
   // The selection as stored: empty when the net reads all of [x; u] (bundles then write no
@@ -234,6 +237,9 @@ class ConstantDisturbanceBound final : public DisturbanceBound {
                                     const Eigen::VectorXd& u_lower,
                                     const Eigen::VectorXd& u_upper) const override;
   std::vector<int> input_indices() const override { return {}; }
+  // Zero: b does not depend on (x, u).
+  Eigen::MatrixXd Jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                           Eigen::VectorXd* w) const override;
   const Eigen::VectorXd& b() const { return b_; }
 
  private:
@@ -247,6 +253,7 @@ class ConstantDisturbanceBound final : public DisturbanceBound {
 // elsewhere.
 struct PlanarFrame {
   int px = 0, py = 1, angle = 2;
+  Eigen::MatrixXd p;  // the constant body-frame dual metric: W(x) = T P T^T
   Eigen::MatrixXd T(const Eigen::VectorXd& x, int n) const;  // n x n, orthogonal
 };
 

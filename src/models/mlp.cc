@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.h"
+#include "common/strict_parse.h"
 
 namespace safed {
 namespace {
@@ -278,12 +279,12 @@ Mlp Mlp::FromSafetensors(const SafetensorsFile& file, const std::string& source)
   if (meta == file.metadata.end()) {
     throw InputError(std::string("no '") + kArchitectureKey + "' in __metadata__", source);
   }
-  nlohmann::json arch;
-  try {
-    arch = nlohmann::json::parse(meta->second);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(std::string("architecture is not valid JSON (") + e.what() + ")", source);
+  StrictJsonResult parsed = ParseStrictJson(meta->second);
+  if (!parsed.ok()) {
+    throw InputError(std::string("architecture is not valid JSON (") + parsed.message + ")",
+                     source);
   }
+  nlohmann::json arch = std::move(parsed.value);
   const std::string where = source + ": " + kArchitectureKey;
   if (!arch.is_object() || arch.value("format", "") != kMlpFormat || !arch.contains("input_dim") ||
       !arch["input_dim"].is_number_unsigned() || !arch.contains("layers") ||

@@ -57,7 +57,7 @@ Eigen::MatrixXd PlanarFrame::T(const Eigen::VectorXd& x, int n) const {
 Eigen::MatrixXd PlanarRotationMetric::T(double theta) const {
   Eigen::VectorXd x = Eigen::VectorXd::Zero(dim());
   x[angle_] = theta;
-  return PlanarFrame{px_, py_, angle_}.T(x, dim());
+  return PlanarFrame{px_, py_, angle_, Eigen::MatrixXd()}.T(x, dim());
 }
 
 Eigen::MatrixXd PlanarRotationMetric::S() const {

@@ -42,7 +42,9 @@ class PlanarRotationMetric final : public Metric {
                                         const Eigen::VectorXd& v) const override;
   bool is_constant() const override { return false; }
   std::vector<int> input_indices() const override { return {angle_}; }
-  std::optional<PlanarFrame> planar_frame() const override { return PlanarFrame{px_, py_, angle_}; }
+  std::optional<PlanarFrame> planar_frame() const override {
+    return PlanarFrame{px_, py_, angle_, p_};
+  }
 
   // T(theta) (n x n, orthogonal) and S = T^T dT/dtheta (constant, skew).
   Eigen::MatrixXd T(double theta) const;

@@ -10,7 +10,6 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
-#include "models/planar_metric.h"
 
 namespace safed::planner {
 
@@ -102,11 +101,10 @@ void IntegrateRk4(const Dynamics& d, const Eigen::VectorXd& x0, const Eigen::Vec
 // checker's own).
 double DisturbanceTermOfWidths(const ModelBundle& m, const Eigen::VectorXd& x, Eigen::VectorXd wb) {
   Eigen::MatrixXd theta;
-  if (const auto* planar = dynamic_cast<const PlanarRotationMetric*>(m.metric.get())) {
-    theta = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(planar->p().inverse())).matrixU();
-    const double rho = std::sqrt(wb[planar->px_index()] * wb[planar->px_index()] +
-                                 wb[planar->py_index()] * wb[planar->py_index()]);
-    wb[planar->px_index()] = wb[planar->py_index()] = rho;
+  if (const std::optional<PlanarFrame> planar = m.metric->planar_frame()) {
+    theta = Eigen::LLT<Eigen::MatrixXd>(Eigen::MatrixXd(planar->p.inverse())).matrixU();
+    const double rho = std::sqrt(wb[planar->px] * wb[planar->px] + wb[planar->py] * wb[planar->py]);
+    wb[planar->px] = wb[planar->py] = rho;
   } else {
     theta = m.metric->Theta(x);
   }
@@ -349,16 +347,16 @@ void RefuseIfFailed(const CheckReport& report, const std::string& where) {
   throw CheckRefused("plan check failed (" + f.check + "): " + f.message, where);
 }
 
-CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOptions& o) {
+namespace {
+
+// Throws InputError when the options, the plan or the inputs cannot be checked at all.
+void RefuseUncheckable(const Plan& plan, const CheckInputs& in, const CheckOptions& o) {
   std::string error;
   if (!o.IsValid(&error)) throw InputError(error, "plan check options");
   if (!IsValidPlan(plan, &error)) throw InputError(error, "plan");
   SAFED_CHECK(in.model && in.scenario, "CheckPlan needs a model and a scenario");
   const ModelBundle& model = *in.model;
-  const Scenario& scenario = *in.scenario;
-  const Workspace& w = scenario.workspace;
-  const bool naive = plan.planner == PlannerKind::kNaive;
-  if (!naive && (!in.tube || !in.domain || !in.certificate)) {
+  if (plan.planner != PlannerKind::kNaive && (!in.tube || !in.domain || !in.certificate)) {
     throw InputError(std::string("a ") + PlannerKindName(plan.planner) +
                          " plan is checked against its certificate: give the certificate and "
                          "its trusted key",
@@ -372,245 +370,314 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
   if (in.input_lower.size() != model.nu || in.input_upper.size() != model.nu) {
     throw InputError("the input set U needs nu bounds", "plan check");
   }
-  const bool tube = in.tube.has_value() && in.domain != nullptr;
-  Findings f;
-  CheckReport report;
-  report.tube_checked = tube;
+}
 
-  // ---- provenance
+// What every edge's checks read: the inputs and what follows from them.
+struct FineGrid {
+  FineGrid(const Plan& p, const CheckInputs& i, const CheckOptions& opt)
+      : plan(p), in(i), o(opt), model(*i.model), w(i.scenario->workspace) {}
+  const Plan& plan;
+  const CheckInputs& in;
+  const CheckOptions& o;
+  const ModelBundle& model;
+  const Workspace& w;
+  bool naive = false, tube = false, stationary = false, constant_term = false;
+  int s = 0, fine_per_edge = 0;
+  double h_fine = 0.0, a = 0.0, root_lambda = 1.0;
+  std::vector<int> pos, all;
+};
+
+FineGrid MakeFineGrid(const Plan& plan, const CheckInputs& in, const CheckOptions& o) {
+  FineGrid g(plan, in, o);
+  g.naive = plan.planner == PlannerKind::kNaive;
+  g.tube = in.tube.has_value() && in.domain != nullptr;
+  // A stationary tube (the flat-gain controller's box) holds from a start on the nominal
+  // (scenario eta0 = 0) with eta = 1 throughout.
+  g.stationary = g.tube && in.tube->stationary;
+  g.s = plan.substeps_per_edge;
+  g.fine_per_edge = g.s * o.refine;
+  g.h_fine = plan.dt_s / g.fine_per_edge;
+  g.a = g.tube ? GrowthRate(*in.tube) : 0.0;
+  g.root_lambda = g.tube ? std::sqrt(in.tube->lambda_min_m) : 1.0;
+  g.pos = g.w.position_indices;
+  g.all.resize(g.model.nx);
+  for (int i = 0; i < g.model.nx; ++i) g.all[i] = i;
+  g.constant_term = g.model.metric->is_constant() && g.model.disturbance->is_constant();
+  return g;
+}
+
+// The plan names the model, scenario, certificate and tube it is checked against.
+void CheckProvenance(const FineGrid& g, Findings* f) {
+  const Plan& plan = g.plan;
+  const CheckInputs& in = g.in;
+  const ModelBundle& model = g.model;
+  const Scenario& scenario = *in.scenario;
   if (plan.system != model.system || plan.system != scenario.system) {
-    f.Fail("provenance", -1, 0,
-           "the plan is for system '" + plan.system + "', the model is '" + model.system +
-               "', the scenario '" + scenario.system + "'");
+    f->Fail("provenance", -1, 0,
+            "the plan is for system '" + plan.system + "', the model is '" + model.system +
+                "', the scenario '" + scenario.system + "'");
   }
   if (plan.model_sha256 != model.manifest_sha256) {
-    f.Fail("provenance", -1, 0, "the plan's model.json digest differs from the loaded bundle's");
+    f->Fail("provenance", -1, 0, "the plan's model.json digest differs from the loaded bundle's");
   }
   if (plan.scenario.sha256 != scenario.sha256 || plan.scenario.name != scenario.name) {
-    f.Fail("provenance", -1, 0,
-           "the plan was made for another scenario file ('" + plan.scenario.name + "')");
+    f->Fail("provenance", -1, 0,
+            "the plan was made for another scenario file ('" + plan.scenario.name + "')");
   }
   if (in.certificate && plan.certificate &&
       (plan.certificate->sha256 != in.certificate->sha256 ||
        plan.certificate->certificate_id != in.certificate->certificate_id)) {
-    f.Fail("provenance", -1, 0,
-           "the plan names another certificate (" + plan.certificate->certificate_id + ")");
+    f->Fail("provenance", -1, 0,
+            "the plan names another certificate (" + plan.certificate->certificate_id + ")");
   }
   if (plan.tube && in.tube && !(*plan.tube == *in.tube)) {
-    f.Fail("provenance", -1, 0, "the plan's tube constants are not the certificate's");
+    f->Fail("provenance", -1, 0, "the plan's tube constants are not the certificate's");
   }
-  if (in.tube && in.tube->projections && !SamePositions(model, w)) {
-    f.Fail("provenance", -1, 0,
-           "the tube's position projection is for the states " + IndexList(model.position_indices) +
-               ", the workspace's positions are " + IndexList(w.position_indices));
+  if (in.tube && in.tube->projections && !SamePositions(model, g.w)) {
+    f->Fail("provenance", -1, 0,
+            "the tube's position projection is for the states " +
+                IndexList(model.position_indices) + ", the workspace's positions are " +
+                IndexList(g.w.position_indices));
   }
-  // A stationary tube (the flat-gain controller's box) holds from a start on the nominal
-  // (scenario eta0 = 0) with eta = 1 throughout.
-  const bool stationary = tube && in.tube->stationary;
-  if (stationary && scenario.eta0 != 0) {
-    f.Fail("provenance", -1, 0,
-           "the flat controller's tube needs the scenario's eta0 = 0, not " +
-               FormatDouble(scenario.eta0));
+  if (g.stationary && scenario.eta0 != 0) {
+    f->Fail("provenance", -1, 0,
+            "the flat controller's tube needs the scenario's eta0 = 0, not " +
+                FormatDouble(scenario.eta0));
   }
-  const double eta0 = stationary ? 1.0 : (tube ? scenario.eta0 : 0.0);
-  if (!naive && plan.eta0 != (stationary ? 1.0 : scenario.eta0)) {
-    f.Fail("provenance", -1, 0,
-           "the plan's eta0 " + FormatDouble(plan.eta0) + " is not " +
-               (stationary ? std::string("1 (the stationary tube's)")
-                           : "the scenario's " + FormatDouble(scenario.eta0)));
+  if (!g.naive && plan.eta0 != (g.stationary ? 1.0 : scenario.eta0)) {
+    f->Fail("provenance", -1, 0,
+            "the plan's eta0 " + FormatDouble(plan.eta0) + " is not " +
+                (g.stationary ? std::string("1 (the stationary tube's)")
+                              : "the scenario's " + FormatDouble(scenario.eta0)));
   }
+}
 
-  // ---- start and goal
-  const StartGoal sg = ResolveStartGoal(scenario, plan.seed);
+// x*(0) is the scenario's start for the plan's seed, and x*(T) is in its goal ball.
+void CheckStartAndGoal(const FineGrid& g, Findings* f) {
+  const Plan& plan = g.plan;
+  const StartGoal sg = ResolveStartGoal(*g.in.scenario, plan.seed);
   if (plan.x_star.row(0).transpose() != sg.start) {
-    f.Fail("start", 0, 0,
-           "x*(0) = " + Vec(plan.x_star.row(0).transpose()) + " is not the scenario's start " +
-               Vec(sg.start));
+    f->Fail("start", 0, 0,
+            "x*(0) = " + Vec(plan.x_star.row(0).transpose()) + " is not the scenario's start " +
+                Vec(sg.start));
   }
   if (plan.goal.indices != sg.goal.indices || plan.goal.center != sg.goal.center ||
       plan.goal.mu != sg.goal.mu) {
-    f.Fail("goal", -1, 0, "the plan's goal ball is not the scenario's");
+    f->Fail("goal", -1, 0, "the plan's goal ball is not the scenario's");
   }
-  {
-    const Eigen::VectorXd x_end = plan.x_star.row(plan.num_points() - 1).transpose();
-    double d2 = 0.0;
-    for (std::size_t i = 0; i < sg.goal.indices.size(); ++i) {
-      const double d = x_end[sg.goal.indices[i]] - sg.goal.center[static_cast<Eigen::Index>(i)];
-      d2 += d * d;
-    }
-    if (std::sqrt(d2) > sg.goal.mu) {
-      f.Fail("goal", plan.num_points() - 1, plan.t_s.back(),
-             "x*(T) is " + FormatDouble(std::sqrt(d2)) +
-                 " from the goal centre, mu = " + FormatDouble(sg.goal.mu));
-    }
+  const Eigen::VectorXd x_end = plan.x_star.row(plan.num_points() - 1).transpose();
+  double d2 = 0.0;
+  for (std::size_t i = 0; i < sg.goal.indices.size(); ++i) {
+    const double d = x_end[sg.goal.indices[i]] - sg.goal.center[static_cast<Eigen::Index>(i)];
+    d2 += d * d;
   }
+  if (std::sqrt(d2) > sg.goal.mu) {
+    f->Fail("goal", plan.num_points() - 1, plan.t_s.back(),
+            "x*(T) is " + FormatDouble(std::sqrt(d2)) +
+                " from the goal centre, mu = " + FormatDouble(sg.goal.mu));
+  }
+}
 
-  // ---- every edge on the fine grid
-  const int s = plan.substeps_per_edge, fine_per_edge = s * o.refine;
-  const double h_fine = plan.dt_s / fine_per_edge;
-  const double a = tube ? GrowthRate(*in.tube) : 0.0;
-  const double root_lambda = tube ? std::sqrt(in.tube->lambda_min_m) : 1.0;
-  std::vector<int> pos = w.position_indices, all(model.nx);
-  for (int i = 0; i < model.nx; ++i) all[i] = i;
-  const bool constant_term = model.metric->is_constant() && model.disturbance->is_constant();
-  double eta_edge_start = eta0;
-  report.min_clearance_m = std::numeric_limits<double>::infinity();
-  report.fine_points = 1;
-  Eigen::MatrixXd fx, fxdot;
-  for (int e = 0; e < plan.num_edges(); ++e) {
-    const int i0 = e * s;
-    const Eigen::VectorXd x0 = plan.x_star.row(i0).transpose();
-    const Eigen::VectorXd u = plan.u_star.row(i0).transpose();
-    if ((u.array() < in.input_lower.array()).any() || (u.array() > in.input_upper.array()).any()) {
-      f.Fail("control_set", i0, plan.t_s[i0], "u* = " + Vec(u) + " is outside U");
-    }
-    if (stationary && model.flat_gain && model.flat_gain->sampling().nominal_input_abs.size() &&
-        (u.cwiseAbs().array() > model.flat_gain->sampling().nominal_input_abs.array()).any()) {
-      f.Fail("control_set", i0, plan.t_s[i0],
-             "|u*| = " + Vec(u.cwiseAbs()) + " exceeds the flat controller's nominal input bound " +
-                 Vec(model.flat_gain->sampling().nominal_input_abs));
-    }
-    IntegrateRk4(*model.dynamics, x0, u, plan.dt_s, fine_per_edge, &fx, &fxdot);
-    if (!fx.allFinite() ||
-        !fxdot.allFinite()) {  // a hostile or diverging plan: refuse, never abort
-      f.Fail("dynamics", i0, plan.t_s[i0],
-             "the re-integrated dynamics are not finite on this edge");
-      break;
-    }
-    std::vector<double> eta(fx.rows(), 0.0);
-    if (tube && in.tube->projections) {
-      eta[0] = eta_edge_start;
-      for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
-        if (stationary) {
-          eta[k + 1] = eta[k];
-          continue;
-        }
-        Eigen::VectorXd bow(model.nx);
-        for (int i = 0; i < model.nx; ++i) bow[i] = Bow(fxdot, k, h_fine, {i});
-        eta[k + 1] = CheckerStepOverBox(model, *in.tube, fx.row(k).transpose(),
-                                        fx.row(k + 1).transpose(), bow, u, eta[k], h_fine);
-      }
-    } else if (tube) {
-      std::vector<double> b(fx.rows()), root_lmax(fx.rows(), 0.0);
-      for (Eigen::Index k = 0; k < fx.rows(); ++k) {
-        b[k] = DisturbanceTermAt(model, fx.row(k).transpose(), u, in.tube->phi);
-        if (!constant_term) root_lmax[k] = RootLambdaMaxOf(model, fx.row(k).transpose());
-      }
-      eta[0] = eta_edge_start;
-      for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
-        // The term's excursion between the fine points: L_Thetaw sqrt(lambda_max(M)) times
-        // the distance to the nearer point, at most half the chord plus the bow (as above);
-        // none when the term is constant (a constant metric and a constant w).
-        double margin = 0.0;
-        if (!constant_term) {
-          const double reach =
-              0.5 * (fx.row(k + 1) - fx.row(k)).norm() + Bow(fxdot, k, h_fine, all);
-          margin = in.tube->l_theta_w * std::max(root_lmax[k], root_lmax[k + 1]) * reach;
-        }
-        const double bk = std::isfinite(b[k]) && std::isfinite(b[k + 1])
-                              ? std::max(b[k], b[k + 1]) + margin
-                              : std::numeric_limits<double>::quiet_NaN();
-        eta[k + 1] = ExactTubeStep(eta[k], bk, h_fine, a);
-      }
-    }
-    if (tube) {
-      if (!std::all_of(eta.begin(), eta.end(),
-                       [](double v) { return std::isfinite(v) && v >= 0; })) {
-        f.Fail("tube_understated", i0, plan.t_s[i0], "the re-integrated tube is not finite");
-        break;
-      }
-      eta_edge_start = eta.back();
-    }
-    // The plan's points against the re-integration.
-    for (int k = 1; k <= s; ++k) {
-      const int i = i0 + k;
-      const Eigen::VectorXd xf = fx.row(k * o.refine).transpose();
-      const Eigen::VectorXd xp = plan.x_star.row(i).transpose();
-      const double dev = (xf - xp).lpNorm<Eigen::Infinity>() / (1.0 + xp.lpNorm<Eigen::Infinity>());
-      report.max_state_deviation = std::max(report.max_state_deviation, dev);
-      if (!(dev <= o.state_tolerance)) {
-        f.Fail("dynamics", i, plan.t_s[i],
-               "x* deviates from the re-integrated dynamics by " + FormatDouble(dev) +
-                   " (relative), more than " + FormatDouble(o.state_tolerance));
-      }
-      if (tube && !naive) {  // a naive plan claims no tube
-        const double ef = eta[k * o.refine];
-        const double under = (ef - plan.eta[i]) / std::max(ef, 1e-300);
-        report.max_eta_understatement = std::max(report.max_eta_understatement, under);
-        if (under > o.eta_tolerance) {
-          f.Fail("tube_understated", i, plan.t_s[i],
-                 "the plan's eta " + FormatDouble(plan.eta[i]) + " is below the re-integrated " +
-                     FormatDouble(ef));
-        }
-      }
-    }
-    // Every fine point and every fine interval between them (the edge's first point is the
-    // previous edge's last: checked there, except for the first edge).
-    std::vector<double> clearance(fx.rows());
-    std::vector<Eigen::VectorXd> p(fx.rows());
-    for (Eigen::Index k = 0; k < fx.rows(); ++k) {
-      p[k].resize(static_cast<Eigen::Index>(pos.size()));
-      for (std::size_t j = 0; j < pos.size(); ++j) p[k][j] = fx(k, pos[j]);
-      clearance[k] = ClearanceOf(w, p[k]);
-    }
-    for (int k = (e == 0 ? 0 : 1); k <= fine_per_edge; ++k) {
-      const double t = plan.t_s[i0] + k * h_fine;
-      const double free_m = clearance[k] - w.robot_radius_m;
-      if (!(free_m > 0)) {
-        f.Fail("collision_nominal", i0, t,
-               "the nominal path at " + Vec(p[k]) + " is in collision or outside the bounds");
-      }
-      const double r = tube ? PositionRadius(eta[k], *in.tube) : 0.0;
-      report.max_eta = std::max(report.max_eta, eta[k]);
-      report.min_clearance_m = std::min(report.min_clearance_m, free_m - r);
-    }
-    for (int k = 0; k < fine_per_edge; ++k) {
-      const double t = plan.t_s[i0] + k * h_fine;
-      const double bow = Bow(fxdot, k, h_fine, pos);
-      if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow, w.robot_radius_m)) {
-        f.Fail("collision_nominal", i0, t,
-               "the nominal path between " + Vec(p[k]) + " and " + Vec(p[k + 1]) +
-                   " may touch an obstacle or the bounds");
-      }
-      if (!tube) continue;
-      const double eta_max = std::max(eta[k], eta[k + 1]);
-      const double r = eta_max / root_lambda;  // Euclidean radius eta / sqrt(lambda_min_M)
-      if (in.tube->projections) {
-        CheckShapedInterval(model, *in.tube, in, w, fx, fxdot, p, clearance, k, h_fine, bow,
-                            eta_max, u, i0, t, &f);
+// The edge's u* in U (and within the flat controller's nominal input bound).
+void CheckEdgeControl(const FineGrid& g, int i0, const Eigen::VectorXd& u, Findings* f) {
+  const CheckInputs& in = g.in;
+  const double t = g.plan.t_s[i0];
+  if ((u.array() < in.input_lower.array()).any() || (u.array() > in.input_upper.array()).any()) {
+    f->Fail("control_set", i0, t, "u* = " + Vec(u) + " is outside U");
+  }
+  const FlatFeedbackGain* flat = g.model.flat_gain.get();
+  if (g.stationary && flat && flat->sampling().nominal_input_abs.size() &&
+      (u.cwiseAbs().array() > flat->sampling().nominal_input_abs.array()).any()) {
+    f->Fail("control_set", i0, t,
+            "|u*| = " + Vec(u.cwiseAbs()) + " exceeds the flat controller's nominal input bound " +
+                Vec(flat->sampling().nominal_input_abs));
+  }
+}
+
+// The checker's own tube on the fine grid of one edge, from eta_start (all zero without a tube).
+std::vector<double> FineTube(const FineGrid& g, const Eigen::MatrixXd& fx,
+                             const Eigen::MatrixXd& fxdot, const Eigen::VectorXd& u,
+                             double eta_start) {
+  const ModelBundle& model = g.model;
+  const TubeConstants* c = g.tube ? &*g.in.tube : nullptr;
+  std::vector<double> eta(fx.rows(), 0.0);
+  if (!c) return eta;
+  eta[0] = eta_start;
+  if (c->projections) {
+    for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
+      if (g.stationary) {
+        eta[k + 1] = eta[k];
         continue;
       }
-      if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow,
-                        r + w.robot_radius_m)) {
-        f.Fail("collision_tube", i0, t,
-               "the tube ball of radius " + FormatDouble(r) + " between " + Vec(p[k]) + " and " +
-                   Vec(p[k + 1]) + " touches an obstacle or the bounds");
-      }
-      if (!IntervalInside(in.domain->x, fx, fxdot, k, h_fine, r, all)) {
-        f.Fail("domain_tube", i0, t,
-               "the tube ball of radius " + FormatDouble(r) +
-                   " around x* = " + Vec(fx.row(k).transpose()) + " leaves D_x");
-      }
-      const double r_fb = in.tube->delta_u * r;  // delta_u eta / sqrt(lambda_min_M)
-      if (!(r <= in.tube->delta_u_radius)) {
-        f.Fail("feedback_ball", i0, t,
-               "the tube ball of radius " + FormatDouble(r) + " is wider than delta_u_radius = " +
-                   FormatDouble(in.tube->delta_u_radius) + ": delta_u is not certified there");
-      } else if (!BallInside(in.domain->u, u, r_fb)) {
-        f.Fail("feedback_ball", i0, t,
-               "the feedback ball of radius " + FormatDouble(r_fb) + " around u* = " + Vec(u) +
-                   " leaves D_u");
-      } else if (((u.array() - r_fb) < in.input_lower.array()).any() ||
-                 ((u.array() + r_fb) > in.input_upper.array()).any()) {
-        f.Fail("feedback_ball", i0, t,
-               "the feedback ball of radius " + FormatDouble(r_fb) + " around u* = " + Vec(u) +
-                   " leaves U");
+      Eigen::VectorXd bow(model.nx);
+      for (int i = 0; i < model.nx; ++i) bow[i] = Bow(fxdot, k, g.h_fine, {i});
+      eta[k + 1] = CheckerStepOverBox(model, *c, fx.row(k).transpose(), fx.row(k + 1).transpose(),
+                                      bow, u, eta[k], g.h_fine);
+    }
+    return eta;
+  }
+  std::vector<double> b(fx.rows()), root_lmax(fx.rows(), 0.0);
+  for (Eigen::Index k = 0; k < fx.rows(); ++k) {
+    b[k] = DisturbanceTermAt(model, fx.row(k).transpose(), u, c->phi);
+    if (!g.constant_term) root_lmax[k] = RootLambdaMaxOf(model, fx.row(k).transpose());
+  }
+  for (Eigen::Index k = 0; k + 1 < fx.rows(); ++k) {
+    // The term's excursion between the fine points: L_Thetaw sqrt(lambda_max(M)) times
+    // the distance to the nearer point, at most half the chord plus the bow (as above);
+    // none when the term is constant (a constant metric and a constant w).
+    double margin = 0.0;
+    if (!g.constant_term) {
+      const double reach =
+          0.5 * (fx.row(k + 1) - fx.row(k)).norm() + Bow(fxdot, k, g.h_fine, g.all);
+      margin = c->l_theta_w * std::max(root_lmax[k], root_lmax[k + 1]) * reach;
+    }
+    const double bk = std::isfinite(b[k]) && std::isfinite(b[k + 1])
+                          ? std::max(b[k], b[k + 1]) + margin
+                          : std::numeric_limits<double>::quiet_NaN();
+    eta[k + 1] = ExactTubeStep(eta[k], bk, g.h_fine, g.a);
+  }
+  return eta;
+}
+
+// The plan's points of edge e against the re-integration: x* and (safed, unsafe) eta.
+void CheckPlanPoints(const FineGrid& g, int e, const Eigen::MatrixXd& fx,
+                     const std::vector<double>& eta, CheckReport* report, Findings* f) {
+  const Plan& plan = g.plan;
+  const int i0 = e * g.s;
+  for (int k = 1; k <= g.s; ++k) {
+    const int i = i0 + k;
+    const Eigen::VectorXd xf = fx.row(k * g.o.refine).transpose();
+    const Eigen::VectorXd xp = plan.x_star.row(i).transpose();
+    const double dev = (xf - xp).lpNorm<Eigen::Infinity>() / (1.0 + xp.lpNorm<Eigen::Infinity>());
+    report->max_state_deviation = std::max(report->max_state_deviation, dev);
+    if (!(dev <= g.o.state_tolerance)) {
+      f->Fail("dynamics", i, plan.t_s[i],
+              "x* deviates from the re-integrated dynamics by " + FormatDouble(dev) +
+                  " (relative), more than " + FormatDouble(g.o.state_tolerance));
+    }
+    if (g.tube && !g.naive) {  // a naive plan claims no tube
+      const double ef = eta[k * g.o.refine];
+      const double under = (ef - plan.eta[i]) / std::max(ef, 1e-300);
+      report->max_eta_understatement = std::max(report->max_eta_understatement, under);
+      if (under > g.o.eta_tolerance) {
+        f->Fail("tube_understated", i, plan.t_s[i],
+                "the plan's eta " + FormatDouble(plan.eta[i]) + " is below the re-integrated " +
+                    FormatDouble(ef));
       }
     }
-    report.fine_points += fine_per_edge;
   }
-  report.failures = f.Take();
-  // Report the failures in the order the header lists the checks.
+}
+
+// The ball tube over the fine interval [k, k+1]: collision-free, in D_x, its feedback ball in
+// D_u and U, within delta_u_radius.
+void CheckBallInterval(const FineGrid& g, const Eigen::MatrixXd& fx, const Eigen::MatrixXd& fxdot,
+                       const std::vector<Eigen::VectorXd>& p, const std::vector<double>& clearance,
+                       int k, double bow, double eta_max, const Eigen::VectorXd& u, int i0,
+                       double t, Findings* f) {
+  const CheckInputs& in = g.in;
+  const Workspace& w = g.w;
+  const double r = eta_max / g.root_lambda;  // Euclidean radius eta / sqrt(lambda_min_M)
+  if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow, r + w.robot_radius_m)) {
+    f->Fail("collision_tube", i0, t,
+            "the tube ball of radius " + FormatDouble(r) + " between " + Vec(p[k]) + " and " +
+                Vec(p[k + 1]) + " touches an obstacle or the bounds");
+  }
+  if (!IntervalInside(in.domain->x, fx, fxdot, k, g.h_fine, r, g.all)) {
+    f->Fail("domain_tube", i0, t,
+            "the tube ball of radius " + FormatDouble(r) +
+                " around x* = " + Vec(fx.row(k).transpose()) + " leaves D_x");
+  }
+  const double r_fb = in.tube->delta_u * r;  // delta_u eta / sqrt(lambda_min_M)
+  if (!(r <= in.tube->delta_u_radius)) {
+    f->Fail("feedback_ball", i0, t,
+            "the tube ball of radius " + FormatDouble(r) + " is wider than delta_u_radius = " +
+                FormatDouble(in.tube->delta_u_radius) + ": delta_u is not certified there");
+  } else if (!BallInside(in.domain->u, u, r_fb)) {
+    f->Fail("feedback_ball", i0, t,
+            "the feedback ball of radius " + FormatDouble(r_fb) + " around u* = " + Vec(u) +
+                " leaves D_u");
+  } else if (((u.array() - r_fb) < in.input_lower.array()).any() ||
+             ((u.array() + r_fb) > in.input_upper.array()).any()) {
+    f->Fail("feedback_ball", i0, t,
+            "the feedback ball of radius " + FormatDouble(r_fb) + " around u* = " + Vec(u) +
+                " leaves U");
+  }
+}
+
+// Every fine point and every fine interval of edge e (its first point is the previous edge's
+// last: checked there, except for the first edge): the nominal collision-free, and the tube.
+void CheckFineIntervals(const FineGrid& g, int e, const Eigen::MatrixXd& fx,
+                        const Eigen::MatrixXd& fxdot, const std::vector<double>& eta,
+                        const Eigen::VectorXd& u, CheckReport* report, Findings* f) {
+  const Workspace& w = g.w;
+  const int i0 = e * g.s;
+  std::vector<double> clearance(fx.rows());
+  std::vector<Eigen::VectorXd> p(fx.rows());
+  for (Eigen::Index k = 0; k < fx.rows(); ++k) {
+    p[k].resize(static_cast<Eigen::Index>(g.pos.size()));
+    for (std::size_t j = 0; j < g.pos.size(); ++j) p[k][j] = fx(k, g.pos[j]);
+    clearance[k] = ClearanceOf(w, p[k]);
+  }
+  for (int k = (e == 0 ? 0 : 1); k <= g.fine_per_edge; ++k) {
+    const double t = g.plan.t_s[i0] + k * g.h_fine;
+    const double free_m = clearance[k] - w.robot_radius_m;
+    if (!(free_m > 0)) {
+      f->Fail("collision_nominal", i0, t,
+              "the nominal path at " + Vec(p[k]) + " is in collision or outside the bounds");
+    }
+    const double r = g.tube ? PositionRadius(eta[k], *g.in.tube) : 0.0;
+    report->max_eta = std::max(report->max_eta, eta[k]);
+    report->min_clearance_m = std::min(report->min_clearance_m, free_m - r);
+  }
+  for (int k = 0; k < g.fine_per_edge; ++k) {
+    const double t = g.plan.t_s[i0] + k * g.h_fine;
+    const double bow = Bow(fxdot, k, g.h_fine, g.pos);
+    if (!IntervalFree(w, p[k], p[k + 1], clearance[k], clearance[k + 1], bow, w.robot_radius_m)) {
+      f->Fail("collision_nominal", i0, t,
+              "the nominal path between " + Vec(p[k]) + " and " + Vec(p[k + 1]) +
+                  " may touch an obstacle or the bounds");
+    }
+    if (!g.tube) continue;
+    const double eta_max = std::max(eta[k], eta[k + 1]);
+    if (g.in.tube->projections) {
+      CheckShapedInterval(g.model, *g.in.tube, g.in, w, fx, fxdot, p, clearance, k, g.h_fine, bow,
+                          eta_max, u, i0, t, f);
+    } else {
+      CheckBallInterval(g, fx, fxdot, p, clearance, k, bow, eta_max, u, i0, t, f);
+    }
+  }
+}
+
+// Edge e re-integrated on the fine grid and checked; *eta_start carries the tube to the next
+// edge. False when the re-integration is not finite (the remaining edges are not checked).
+bool CheckEdgeOnFineGrid(const FineGrid& g, int e, double* eta_start, Eigen::MatrixXd* fx,
+                         Eigen::MatrixXd* fxdot, CheckReport* report, Findings* f) {
+  const Plan& plan = g.plan;
+  const int i0 = e * g.s;
+  const Eigen::VectorXd x0 = plan.x_star.row(i0).transpose();
+  const Eigen::VectorXd u = plan.u_star.row(i0).transpose();
+  CheckEdgeControl(g, i0, u, f);
+  IntegrateRk4(*g.model.dynamics, x0, u, plan.dt_s, g.fine_per_edge, fx, fxdot);
+  if (!fx->allFinite() || !fxdot->allFinite()) {  // a hostile or diverging plan: refuse
+    f->Fail("dynamics", i0, plan.t_s[i0], "the re-integrated dynamics are not finite on this edge");
+    return false;
+  }
+  const std::vector<double> eta = FineTube(g, *fx, *fxdot, u, *eta_start);
+  if (g.tube) {
+    if (!std::all_of(eta.begin(), eta.end(), [](double v) { return std::isfinite(v) && v >= 0; })) {
+      f->Fail("tube_understated", i0, plan.t_s[i0], "the re-integrated tube is not finite");
+      return false;
+    }
+    *eta_start = eta.back();
+  }
+  CheckPlanPoints(g, e, *fx, eta, report, f);
+  CheckFineIntervals(g, e, *fx, *fxdot, eta, u, report, f);
+  report->fine_points += g.fine_per_edge;
+  return true;
+}
+
+// The failures in the order the header lists the checks.
+void SortByCheckOrder(std::vector<CheckFinding>* failures) {
   static const char* kOrder[] = {"provenance",        "start",          "goal",
                                  "control_set",       "dynamics",       "tube_understated",
                                  "collision_nominal", "collision_tube", "domain_tube",
@@ -622,8 +689,29 @@ CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOption
     return 10;
   };
   std::stable_sort(
-      report.failures.begin(), report.failures.end(),
+      failures->begin(), failures->end(),
       [&](const CheckFinding& a, const CheckFinding& b) { return rank(a.check) < rank(b.check); });
+}
+
+}  // namespace
+
+CheckReport CheckPlan(const Plan& plan, const CheckInputs& in, const CheckOptions& o) {
+  RefuseUncheckable(plan, in, o);
+  const FineGrid g = MakeFineGrid(plan, in, o);
+  Findings f;
+  CheckReport report;
+  report.tube_checked = g.tube;
+  CheckProvenance(g, &f);
+  CheckStartAndGoal(g, &f);
+  double eta_edge_start = g.stationary ? 1.0 : (g.tube ? in.scenario->eta0 : 0.0);
+  report.min_clearance_m = std::numeric_limits<double>::infinity();
+  report.fine_points = 1;
+  Eigen::MatrixXd fx, fxdot;
+  for (int e = 0; e < plan.num_edges(); ++e) {
+    if (!CheckEdgeOnFineGrid(g, e, &eta_edge_start, &fx, &fxdot, &report, &f)) break;
+  }
+  report.failures = f.Take();
+  SortByCheckOrder(&report.failures);
   return report;
 }
 

@@ -61,100 +61,132 @@ json Rows(const Eigen::MatrixXd& m) {
   return rows;
 }
 
-}  // namespace
+// Stores `m` in `*error` (when given) and returns false.
+bool Fail(std::string* error, const std::string& m) {
+  if (error) *error = m;
+  return false;
+}
 
-bool IsValidPlan(const Plan& p, std::string* error) {
-  auto fail = [error](const std::string& m) {
-    if (error) *error = m;
-    return false;
-  };
+// The header: system, digests, certificate and tube presence, iterations, dt_s and substeps.
+bool IsValidHeader(const Plan& p, std::string* error) {
   const bool naive = p.planner == PlannerKind::kNaive;
-  if (p.system.empty()) return fail("system: empty");
-  if (!IsSha256Hex(p.model_sha256)) return fail("model.sha256: not a lowercase sha256 hex digest");
-  if (!IsSha256Hex(p.scenario.sha256)) return fail("scenario.sha256: not a sha256 hex digest");
+  if (p.system.empty()) return Fail(error, "system: empty");
+  if (!IsSha256Hex(p.model_sha256))
+    return Fail(error, "model.sha256: not a lowercase sha256 hex digest");
+  if (!IsSha256Hex(p.scenario.sha256))
+    return Fail(error, "scenario.sha256: not a sha256 hex digest");
   if (p.certificate.has_value() == naive) {
-    return fail(naive ? "certificate: a naive plan has no certificate"
-                      : "certificate: required for a safed or unsafe plan");
+    return Fail(error, naive ? "certificate: a naive plan has no certificate"
+                             : "certificate: required for a safed or unsafe plan");
   }
   if (p.certificate && !IsSha256Hex(p.certificate->sha256)) {
-    return fail("certificate.sha256: not a sha256 hex digest");
+    return Fail(error, "certificate.sha256: not a sha256 hex digest");
   }
   if (p.tube.has_value() == naive) {
-    return fail(naive ? "tube: a naive plan has no tube"
-                      : "tube: required for a safed or unsafe plan");
+    return Fail(error, naive ? "tube: a naive plan has no tube"
+                             : "tube: required for a safed or unsafe plan");
   }
   std::string why;
-  if (p.tube && !p.tube->IsValid(&why)) return fail("tube: " + why);
-  if (p.iterations < 0) return fail("iterations: negative");
-  if (!(p.dt_s > 0) || !std::isfinite(p.dt_s)) return fail("dt_s: must be positive");
-  if (p.substeps_per_edge < 1) return fail("substeps_per_edge: must be at least 1");
+  if (p.tube && !p.tube->IsValid(&why)) return Fail(error, "tube: " + why);
+  if (p.iterations < 0) return Fail(error, "iterations: negative");
+  if (!(p.dt_s > 0) || !std::isfinite(p.dt_s)) return Fail(error, "dt_s: must be positive");
+  if (p.substeps_per_edge < 1) return Fail(error, "substeps_per_edge: must be at least 1");
+  return true;
+}
+
+// The time grid, x_star, u_star and eta: sizes, finiteness, the grid and u* constant per edge.
+bool IsValidTrajectory(const Plan& p, std::string* error) {
+  const bool naive = p.planner == PlannerKind::kNaive;
   const int n = p.num_points();
   if (n < 2 || (n - 1) % p.substeps_per_edge != 0) {
-    return fail(
-        "t_s: the number of points minus one must be a positive multiple of "
-        "substeps_per_edge");
+    return Fail(error,
+                "t_s: the number of points minus one must be a positive multiple of "
+                "substeps_per_edge");
   }
   if (p.x_star.rows() != n || p.u_star.rows() != n || static_cast<int>(p.eta.size()) != n) {
-    return fail("x_star, u_star, eta: need as many rows as t_s");
+    return Fail(error, "x_star, u_star, eta: need as many rows as t_s");
   }
-  if (p.x_star.cols() < 1 || p.u_star.cols() < 1) return fail("x_star, u_star: no columns");
-  if (!p.x_star.allFinite() || !p.u_star.allFinite()) return fail("x_star, u_star: not finite");
-  if (p.t_s[0] != 0.0) return fail("t_s[0]: must be 0");
+  if (p.x_star.cols() < 1 || p.u_star.cols() < 1) return Fail(error, "x_star, u_star: no columns");
+  if (!p.x_star.allFinite() || !p.u_star.allFinite())
+    return Fail(error, "x_star, u_star: not finite");
+  if (p.t_s[0] != 0.0) return Fail(error, "t_s[0]: must be 0");
   const double h = p.dt_s / p.substeps_per_edge;
   for (int i = 1; i < n; ++i) {
     if (!(p.t_s[i] > p.t_s[i - 1]) || !std::isfinite(p.t_s[i])) {
-      return fail("t_s[" + std::to_string(i) + "]: the grid must increase");
+      return Fail(error, "t_s[" + std::to_string(i) + "]: the grid must increase");
     }
     if (std::abs(p.t_s[i] - i * h) > 1e-9 * (1.0 + i * h)) {
-      return fail("t_s[" + std::to_string(i) + "]: not i * dt_s / substeps_per_edge");
+      return Fail(error, "t_s[" + std::to_string(i) + "]: not i * dt_s / substeps_per_edge");
     }
   }
   for (int i = 0; i < n; ++i) {
     if (!std::isfinite(p.eta[i]) || p.eta[i] < 0) {
-      return fail("eta[" + std::to_string(i) + "]: must be finite and >= 0");
+      return Fail(error, "eta[" + std::to_string(i) + "]: must be finite and >= 0");
     }
-    if (naive && p.eta[i] != 0) return fail("eta[" + std::to_string(i) + "]: 0 for a naive plan");
+    if (naive && p.eta[i] != 0)
+      return Fail(error, "eta[" + std::to_string(i) + "]: 0 for a naive plan");
   }
   for (int i = 0; i + 1 < n; ++i) {
     const int edge_start = (i / p.substeps_per_edge) * p.substeps_per_edge;
     if (p.u_star.row(i) != p.u_star.row(edge_start)) {
-      return fail("u_star[" + std::to_string(i) + "]: u* must be constant over each edge");
+      return Fail(error, "u_star[" + std::to_string(i) + "]: u* must be constant over each edge");
     }
   }
   if (p.u_star.row(n - 1) != p.u_star.row(n - 2)) {
-    return fail("u_star[" + std::to_string(n - 1) + "]: the last row must repeat the one before");
+    return Fail(error,
+                "u_star[" + std::to_string(n - 1) + "]: the last row must repeat the one before");
   }
+  return true;
+}
+
+// The goal ball, and eta0 against eta[0].
+bool IsValidGoal(const Plan& p, std::string* error) {
   if (p.goal.indices.empty() || static_cast<int>(p.goal.indices.size()) != p.goal.center.size()) {
-    return fail("goal: indices and center must have the same, positive, size");
+    return Fail(error, "goal: indices and center must have the same, positive, size");
   }
   for (int k : p.goal.indices) {
-    if (k < 0 || k >= p.state_dim()) return fail("goal.indices: out of range " + std::to_string(k));
+    if (k < 0 || k >= p.state_dim())
+      return Fail(error, "goal.indices: out of range " + std::to_string(k));
   }
   if (!p.goal.center.allFinite() || !(p.goal.mu > 0) || !std::isfinite(p.goal.mu)) {
-    return fail("goal: center must be finite and mu positive");
+    return Fail(error, "goal: center must be finite and mu positive");
   }
   if (!std::isfinite(p.eta0) || p.eta0 < 0 || p.eta0 != p.eta[0]) {
-    return fail("tube.eta0: must be finite, >= 0 and equal eta[0]");
+    return Fail(error, "tube.eta0: must be finite, >= 0 and equal eta[0]");
   }
+  return true;
+}
+
+// The optional tree: consistent sizes, finite states, parents preceding their nodes, eta >= 0.
+bool IsValidTree(const Plan& p, std::string* error) {
   if (p.tree) {
     const int m = static_cast<int>(p.tree->parent.size());
     if (m < 1 || p.tree->states.rows() != m || static_cast<int>(p.tree->eta.size()) != m ||
         p.tree->states.cols() != p.state_dim()) {
-      return fail("tree: parent, states and eta need the same number of nodes, states nx wide");
+      return Fail(error,
+                  "tree: parent, states and eta need the same number of nodes, states nx wide");
     }
-    if (!p.tree->states.allFinite()) return fail("tree.states: not finite");
+    if (!p.tree->states.allFinite()) return Fail(error, "tree.states: not finite");
     for (int i = 0; i < m; ++i) {
       const int par = p.tree->parent[i];
       if ((i == 0 && par != -1) || (i > 0 && (par < 0 || par >= i))) {
-        return fail("tree.parent[" + std::to_string(i) + "]: the root is node 0 (parent -1); " +
-                    "every other parent precedes its node");
+        return Fail(error, "tree.parent[" + std::to_string(i) +
+                               "]: the root is node 0 (parent -1); " +
+                               "every other parent precedes its node");
       }
       if (!std::isfinite(p.tree->eta[i]) || p.tree->eta[i] < 0) {
-        return fail("tree.eta[" + std::to_string(i) + "]: must be finite and >= 0");
+        return Fail(error, "tree.eta[" + std::to_string(i) + "]: must be finite and >= 0");
       }
     }
   }
   return true;
+}
+
+}  // namespace
+
+bool IsValidPlan(const Plan& p, std::string* error) {
+  return IsValidHeader(p, error) && IsValidTrajectory(p, error) && IsValidGoal(p, error) &&
+         IsValidTree(p, error);
 }
 
 namespace {
@@ -232,61 +264,60 @@ std::string PlanToJsonText(const Plan& p) {
   return strict::JsonText(j);
 }
 
-Plan PlanFromJsonText(const std::string& text, const std::string& where) {
-  const json j = strict::ParseJsonText(text, where);
-  StrictObject o(j, where, "");
-  if (const std::string format = o.String("format"); format != kPlanFormat) {
-    o.Fail("format",
-           "'" + format + "' is not '" + kPlanFormat + "'" +
-               (format == "safed-plan/1" || format == "safed-plan/2"
-                    ? " (" + format + " has no " +
-                          (format == "safed-plan/1" ? "tube projections" : "stationary tube flag") +
-                          "; plan again with `safed plan`)"
-                    : std::string()));
+namespace {
+
+// Refuses any format but the current one, naming what older formats lack.
+void CheckPlanFormat(StrictObject* o) {
+  if (const std::string format = o->String("format"); format != kPlanFormat) {
+    o->Fail("format", "'" + format + "' is not '" + kPlanFormat + "'" +
+                          (format == "safed-plan/1" || format == "safed-plan/2"
+                               ? " (" + format + " has no " +
+                                     (format == "safed-plan/1" ? "tube projections"
+                                                               : "stationary tube flag") +
+                                     "; plan again with `safed plan`)"
+                               : std::string()));
   }
-  Plan p;
-  p.system = o.String("system");
-  p.planner = ParsePlannerKind(o.String("planner"), o.Where("planner"));
-  p.seed = o.Uint64String("seed");
-  const std::string status = o.String("status");
+}
+
+// The "status" member: one of the PlanStatus names.
+void ReadPlanStatus(StrictObject* o, Plan* p) {
+  const std::string status = o->String("status");
   bool known = false;
   for (PlanStatus s :
        {PlanStatus::kSolved, PlanStatus::kNoPlanWithinBudget, PlanStatus::kStartInvalid,
         PlanStatus::kGoalInvalid, PlanStatus::kTubeCannotFit}) {
     if (status == PlanStatusName(s)) {
-      p.status = s;
+      p->status = s;
       known = true;
     }
   }
-  if (!known) o.Fail("status", "unknown status '" + status + "'");
-  p.iterations = o.Integer("iterations");
+  if (!known) o->Fail("status", "unknown status '" + status + "'");
+}
+
+// The "model", "scenario" and optional "certificate" references.
+void ReadPlanRefs(StrictObject* o, Plan* p) {
   {
-    StrictObject m = o.Object("model");
-    p.model_sha256 = m.String("sha256");
+    StrictObject m = o->Object("model");
+    p->model_sha256 = m.String("sha256");
     m.Finish();
   }
   {
-    StrictObject s = o.Object("scenario");
-    p.scenario.name = s.String("name");
-    p.scenario.sha256 = s.String("sha256");
+    StrictObject s = o->Object("scenario");
+    p->scenario.name = s.String("name");
+    p->scenario.sha256 = s.String("sha256");
     s.Finish();
   }
-  if (o.Has("certificate")) {
-    StrictObject c = o.Object("certificate");
-    p.certificate = PlanCertificateRef{c.String("sha256"), c.String("id")};
+  if (o->Has("certificate")) {
+    StrictObject c = o->Object("certificate");
+    p->certificate = PlanCertificateRef{c.String("sha256"), c.String("id")};
     c.Finish();
   }
-  p.dt_s = o.Number("dt_s");
-  const std::int64_t substeps = o.Integer("substeps_per_edge");
-  if (substeps < 1 || substeps > 1000000) o.Fail("substeps_per_edge", "must be in [1, 10^6]");
-  p.substeps_per_edge = static_cast<int>(substeps);
-  p.t_s = o.Numbers("t_s");
-  const int n = static_cast<int>(p.t_s.size());
-  p.x_star = o.Rows("x_star", n);
-  p.u_star = o.Rows("u_star", n);
-  p.eta = o.Numbers("eta", n);
-  if (o.Has("tube")) {
-    StrictObject t = o.Object("tube");
+}
+
+// The optional "tube" member: the certified constants and eta0.
+void ReadPlanTube(StrictObject* o, Plan* p) {
+  if (o->Has("tube")) {
+    StrictObject t = o->Object("tube");
     TubeConstants c;
     c.lambda = t.Number("lambda");
     c.phi = t.Number("phi");
@@ -299,30 +330,60 @@ Plan PlanFromJsonText(const std::string& text, const std::string& where) {
       }
       c.delta_u_radius = r.get<double>();
     }
-    c.projections = ProjectionsFromJson(t, static_cast<int>(p.x_star.cols()),
-                                        static_cast<int>(p.u_star.cols()));
+    c.projections = ProjectionsFromJson(t, static_cast<int>(p->x_star.cols()),
+                                        static_cast<int>(p->u_star.cols()));
     c.stationary = t.Bool("stationary");
-    p.eta0 = t.Number("eta0");
+    p->eta0 = t.Number("eta0");
     t.Finish();
-    p.tube = c;
+    p->tube = c;
   }
+}
+
+// The "goal" ball and the optional "tree".
+void ReadPlanGoalAndTree(StrictObject* o, Plan* p) {
   {
-    StrictObject g = o.Object("goal");
-    p.goal.indices = g.Integers("indices");
-    p.goal.center = g.Vector("center", static_cast<int>(p.goal.indices.size()));
-    p.goal.mu = g.Number("mu");
+    StrictObject g = o->Object("goal");
+    p->goal.indices = g.Integers("indices");
+    p->goal.center = g.Vector("center", static_cast<int>(p->goal.indices.size()));
+    p->goal.mu = g.Number("mu");
     g.Finish();
   }
-  if (o.Has("tree")) {
-    StrictObject t = o.Object("tree");
+  if (o->Has("tree")) {
+    StrictObject t = o->Object("tree");
     PlanTree tree;
     tree.parent = t.Integers("parent");
     const int m = static_cast<int>(tree.parent.size());
-    tree.states = t.Rows("states", m, static_cast<int>(p.x_star.cols()));
+    tree.states = t.Rows("states", m, static_cast<int>(p->x_star.cols()));
     tree.eta = t.Numbers("eta", m);
     t.Finish();
-    p.tree = std::move(tree);
+    p->tree = std::move(tree);
   }
+}
+
+}  // namespace
+
+Plan PlanFromJsonText(const std::string& text, const std::string& where) {
+  const json j = strict::ParseJsonText(text, where);
+  StrictObject o(j, where, "");
+  CheckPlanFormat(&o);
+  Plan p;
+  p.system = o.String("system");
+  p.planner = ParsePlannerKind(o.String("planner"), o.Where("planner"));
+  p.seed = o.Uint64String("seed");
+  ReadPlanStatus(&o, &p);
+  p.iterations = o.Integer("iterations");
+  ReadPlanRefs(&o, &p);
+  p.dt_s = o.Number("dt_s");
+  const std::int64_t substeps = o.Integer("substeps_per_edge");
+  if (substeps < 1 || substeps > 1000000) o.Fail("substeps_per_edge", "must be in [1, 10^6]");
+  p.substeps_per_edge = static_cast<int>(substeps);
+  p.t_s = o.Numbers("t_s");
+  const int n = static_cast<int>(p.t_s.size());
+  p.x_star = o.Rows("x_star", n);
+  p.u_star = o.Rows("u_star", n);
+  p.eta = o.Numbers("eta", n);
+  ReadPlanTube(&o, &p);
+  ReadPlanGoalAndTree(&o, &p);
   o.Finish();
   std::string error;
   if (!IsValidPlan(p, &error)) {

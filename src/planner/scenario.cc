@@ -102,6 +102,101 @@ Obstacle ReadObstacle(StrictObject& o, int dim) {
   return ob;
 }
 
+// The workspace: position coordinates, bounds, robot radius and obstacles.
+void ReadWorkspace(StrictObject* o, int nx, Workspace* w) {
+  w->position_indices = o->Integers("position_indices");
+  if (w->position_indices.empty() || w->position_indices.size() > 3) {
+    o->Fail("position_indices", "needs 1 to 3 state coordinates");
+  }
+  const int dim = w->dim();
+  // The state dimension: from the caller, else from the start or template.
+  for (int k : w->position_indices) {
+    if (k < 0 || (nx > 0 && k >= nx)) {
+      o->Fail("position_indices", "index " + std::to_string(k) + " is not a state coordinate");
+    }
+  }
+  {
+    StrictObject b = o->Object("bounds");
+    std::tie(w->lower, w->upper) = ReadBox(b, dim);
+    b.Finish();
+  }
+  w->robot_radius_m = o->NumberOr("robot_radius_m", 0.0);
+  if (w->robot_radius_m < 0) o->Fail("robot_radius_m", "must be >= 0");
+  for (StrictObject& ob : o->Objects("obstacles")) w->obstacles.push_back(ReadObstacle(ob, dim));
+}
+
+// The start or the random start and goal box; returns nx, from the start or template if < 0.
+int ReadStart(StrictObject* o, int nx, int dim, Scenario* s) {
+  if (o->Has("start") == o->Has("random_start_goal")) {
+    o->Fail("start", "give exactly one of 'start' and 'random_start_goal'");
+  }
+  if (o->Has("start")) {
+    s->start = o->Vector("start", nx);
+    if (nx < 0) nx = static_cast<int>(s->start->size());
+  } else {
+    StrictObject r = o->Object("random_start_goal");
+    RandomStartGoal rs;
+    rs.template_state = r.Vector("template", nx);
+    if (nx < 0) nx = static_cast<int>(rs.template_state.size());
+    std::tie(rs.lower, rs.upper) = ReadBox(r, dim);
+    rs.min_distance_m = r.Number("min_distance_m");
+    rs.clearance_m = r.NumberOr("clearance_m", 0.0);
+    if (rs.min_distance_m < 0) r.Fail("min_distance_m", "must be >= 0");
+    if (rs.clearance_m < 0) r.Fail("clearance_m", "must be >= 0");
+    r.Finish();
+    s->random_start_goal = rs;
+  }
+  return nx;
+}
+
+// The goal ball: its coordinates, center (unless drawn at random) and radius mu.
+void ReadGoal(StrictObject* o, int nx, Scenario* s) {
+  const Workspace& w = s->workspace;
+  {
+    StrictObject g = o->Object("goal");
+    s->goal.indices = g.Integers("indices");
+    if (s->goal.indices.empty()) g.Fail("indices", "must not be empty");
+    for (int k : s->goal.indices) {
+      if (k < 0 || k >= nx)
+        g.Fail("indices", "index " + std::to_string(k) + " is not a state coordinate");
+    }
+    if (g.Has("center")) {
+      s->goal.center = g.Vector("center", static_cast<int>(s->goal.indices.size()));
+    } else if (!s->random_start_goal) {
+      g.Fail("center", "missing member (required without random_start_goal)");
+    } else if (s->goal.indices != w.position_indices) {
+      g.Fail("indices", "a random goal is drawn in the position coordinates: use those indices");
+    }
+    s->goal.mu = g.Number("mu");
+    if (!(s->goal.mu > 0)) g.Fail("mu", "must be positive");
+    g.Finish();
+  }
+}
+
+// The optional members: eta0, the input set, the draw regions and the planner options.
+void ReadOptionalMembers(StrictObject* o, int nu, int dim, Scenario* s) {
+  s->eta0 = o->NumberOr("eta0", 0.0);
+  if (s->eta0 < 0) o->Fail("eta0", "must be >= 0");
+  if (o->Has("input_set")) {
+    StrictObject u = o->Object("input_set");
+    s->input_set = ReadBox(u, nu);
+    u.Finish();
+  }
+  if (o->Has("regions")) {
+    for (StrictObject& r : o->Objects("regions")) {
+      DrawRegion d;
+      d.name = r.String("name");
+      std::tie(d.lower, d.upper) = ReadBox(r, dim);
+      r.Finish();
+      s->regions.push_back(d);
+    }
+  }
+  if (o->Has("planner")) {
+    s->planner_options = o->Take("planner");
+    if (!s->planner_options.is_object()) o->Fail("planner", "must be a JSON object");
+  }
+}
+
 }  // namespace
 
 Scenario ScenarioFromJsonText(const std::string& text, const std::string& where, int nx, int nu) {
@@ -117,89 +212,16 @@ Scenario ScenarioFromJsonText(const std::string& text, const std::string& where,
   if (s.name.empty()) o.Fail("name", "must not be empty");
   s.system = o.String("system");
   Workspace& w = s.workspace;
-  w.position_indices = o.Integers("position_indices");
-  if (w.position_indices.empty() || w.position_indices.size() > 3) {
-    o.Fail("position_indices", "needs 1 to 3 state coordinates");
-  }
+  ReadWorkspace(&o, nx, &w);
   const int dim = w.dim();
-  // The state dimension: from the caller, else from the start or template.
-  for (int k : w.position_indices) {
-    if (k < 0 || (nx > 0 && k >= nx)) {
-      o.Fail("position_indices", "index " + std::to_string(k) + " is not a state coordinate");
-    }
-  }
-  {
-    StrictObject b = o.Object("bounds");
-    std::tie(w.lower, w.upper) = ReadBox(b, dim);
-    b.Finish();
-  }
-  w.robot_radius_m = o.NumberOr("robot_radius_m", 0.0);
-  if (w.robot_radius_m < 0) o.Fail("robot_radius_m", "must be >= 0");
-  for (StrictObject& ob : o.Objects("obstacles")) w.obstacles.push_back(ReadObstacle(ob, dim));
-
-  if (o.Has("start") == o.Has("random_start_goal")) {
-    o.Fail("start", "give exactly one of 'start' and 'random_start_goal'");
-  }
-  if (o.Has("start")) {
-    s.start = o.Vector("start", nx);
-    if (nx < 0) nx = static_cast<int>(s.start->size());
-  } else {
-    StrictObject r = o.Object("random_start_goal");
-    RandomStartGoal rs;
-    rs.template_state = r.Vector("template", nx);
-    if (nx < 0) nx = static_cast<int>(rs.template_state.size());
-    std::tie(rs.lower, rs.upper) = ReadBox(r, dim);
-    rs.min_distance_m = r.Number("min_distance_m");
-    rs.clearance_m = r.NumberOr("clearance_m", 0.0);
-    if (rs.min_distance_m < 0) r.Fail("min_distance_m", "must be >= 0");
-    if (rs.clearance_m < 0) r.Fail("clearance_m", "must be >= 0");
-    r.Finish();
-    s.random_start_goal = rs;
-  }
+  nx = ReadStart(&o, nx, dim, &s);
   for (int k : w.position_indices) {
     if (k >= nx) {
       o.Fail("position_indices", "index " + std::to_string(k) + " is not a state coordinate");
     }
   }
-  {
-    StrictObject g = o.Object("goal");
-    s.goal.indices = g.Integers("indices");
-    if (s.goal.indices.empty()) g.Fail("indices", "must not be empty");
-    for (int k : s.goal.indices) {
-      if (k < 0 || k >= nx)
-        g.Fail("indices", "index " + std::to_string(k) + " is not a state coordinate");
-    }
-    if (g.Has("center")) {
-      s.goal.center = g.Vector("center", static_cast<int>(s.goal.indices.size()));
-    } else if (!s.random_start_goal) {
-      g.Fail("center", "missing member (required without random_start_goal)");
-    } else if (s.goal.indices != w.position_indices) {
-      g.Fail("indices", "a random goal is drawn in the position coordinates: use those indices");
-    }
-    s.goal.mu = g.Number("mu");
-    if (!(s.goal.mu > 0)) g.Fail("mu", "must be positive");
-    g.Finish();
-  }
-  s.eta0 = o.NumberOr("eta0", 0.0);
-  if (s.eta0 < 0) o.Fail("eta0", "must be >= 0");
-  if (o.Has("input_set")) {
-    StrictObject u = o.Object("input_set");
-    s.input_set = ReadBox(u, nu);
-    u.Finish();
-  }
-  if (o.Has("regions")) {
-    for (StrictObject& r : o.Objects("regions")) {
-      DrawRegion d;
-      d.name = r.String("name");
-      std::tie(d.lower, d.upper) = ReadBox(r, dim);
-      r.Finish();
-      s.regions.push_back(d);
-    }
-  }
-  if (o.Has("planner")) {
-    s.planner_options = o.Take("planner");
-    if (!s.planner_options.is_object()) o.Fail("planner", "must be a JSON object");
-  }
+  ReadGoal(&o, nx, &s);
+  ReadOptionalMembers(&o, nu, dim, &s);
   o.Finish();
   return s;
 }

@@ -13,40 +13,26 @@ namespace safed::planner {
 
 namespace {
 
-std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
-  const PlanProblem& p = ctx.problem;
-  const PlannerOptions& o = ctx.options;
-  const Workspace& w = p.scenario->workspace;
-  const ModelBundle& model = *p.model;
-  if (!DisturbanceTermIsConstant(*model.metric, *model.disturbance)) return "";
-  const TubeConstants& c = *p.tube;
-  const double b = TubeDisturbanceTerm(*model.metric, *model.disturbance, p.start,
-                                       Eigen::VectorXd::Zero(model.nu), c.phi);
-  if (!std::isfinite(b)) return "";
-  const double a = TubeGrowthRate(c);
-  // Round-off slack: the planner's own tube takes substeps_per_edge closed-form steps.
-  const double eta1 = TubeClosedForm(eta0, b, o.dt_s, c) * (1.0 - 1e-9);
-  // CheckEdge inflates every radius by this factor.
-  const double inflate = 1.0 + o.tube_margin_fraction;
-  const std::string head = "no edge can be kept: after one edge (dt_s = " + FormatDouble(o.dt_s) +
-                           " s) the tube is at least eta = " + FormatDouble(eta1) + " (eta0 " +
-                           FormatDouble(eta0) + ", disturbance term " + FormatDouble(b) +
-                           ", growth rate " + FormatDouble(a) + " 1/s), ";
-  // A ball of radius r fits in [lo, hi] only if 2 r <= hi - lo.
-  auto too_wide = [](double r, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
-                     Eigen::Index* k) {
-    for (Eigen::Index i = 0; i < lo.size(); ++i) {
-      if (2.0 * r > hi[i] - lo[i]) {
-        *k = i;
-        return true;
-      }
+// A ball of radius r fits in [lo, hi] only if 2 r <= hi - lo: the first coordinate where it
+// does not into *k.
+bool TooWide(double r, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, Eigen::Index* k) {
+  for (Eigen::Index i = 0; i < lo.size(); ++i) {
+    if (2.0 * r > hi[i] - lo[i]) {
+      *k = i;
+      return true;
     }
-    return false;
-  };
-  auto diameter = [](double r, double width) {
-    return "diameter " + FormatDouble(2.0 * r) + " > width " + FormatDouble(width);
-  };
-  const double r_fb = inflate * FeedbackBallRadius(eta1, c);
+  }
+  return false;
+}
+
+std::string Diameter(double r, double width) {
+  return "diameter " + FormatDouble(2.0 * r) + " > width " + FormatDouble(width);
+}
+
+// Why the feedback ball of eta (inflated) fits in no D_u and U, or empty.
+std::string FeedbackBallTooWide(const PlannerContext& ctx, double eta) {
+  const PlanProblem& p = ctx.problem;
+  const double r_fb = ctx.inflate * FeedbackBallRadius(eta, *p.tube);
   const std::string fb =
       "whose feedback ball (radius (1 + tube_margin_fraction) delta_u eta / "
       "sqrt(lambda_min_M) = " +
@@ -58,34 +44,63 @@ std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
     uhi = uhi.cwiseMin(du.upper());
   }
   Eigen::Index k = 0;
-  if (too_wide(r_fb, ulo, uhi, &k)) {
-    return head + fb + (du.is_box() ? "D_u and U" : "U") + ": input " + std::to_string(k) + ", " +
-           diameter(r_fb, uhi[k] - ulo[k]);
+  if (TooWide(r_fb, ulo, uhi, &k)) {
+    return fb + (du.is_box() ? "D_u and U" : "U") + ": input " + std::to_string(k) + ", " +
+           Diameter(r_fb, uhi[k] - ulo[k]);
   }
   if (!du.is_box() && r_fb > du.radius()) {
-    return head + fb + "a ball of D_u (radius " + FormatDouble(du.radius()) + ")";
+    return fb + "a ball of D_u (radius " + FormatDouble(du.radius()) + ")";
   }
-  const double r = inflate * StateRadius(eta1, c);
+  return "";
+}
+
+// Why the tube ball of eta (inflated) fits in no D_x or (safed) workspace bounds, or empty.
+std::string TubeBallTooWide(const PlannerContext& ctx, double eta) {
+  const PlanProblem& p = ctx.problem;
+  const Workspace& w = p.scenario->workspace;
+  const double r = ctx.inflate * StateRadius(eta, *p.tube);
   const std::string ball =
       "whose tube ball (radius (1 + tube_margin_fraction) eta / "
       "sqrt(lambda_min_M) = " +
       FormatDouble(r) + ") does not fit in ";
   const Region& dx = p.domain->x;
-  if (dx.is_box() && too_wide(r, dx.lower(), dx.upper(), &k)) {
-    return head + ball + "D_x: state " + std::to_string(k) + ", " +
-           diameter(r, dx.upper()[k] - dx.lower()[k]);
+  Eigen::Index k = 0;
+  if (dx.is_box() && TooWide(r, dx.lower(), dx.upper(), &k)) {
+    return ball + "D_x: state " + std::to_string(k) + ", " +
+           Diameter(r, dx.upper()[k] - dx.lower()[k]);
   }
   if (!dx.is_box() && r > dx.radius()) {
-    return head + ball + "a ball of D_x (radius " + FormatDouble(dx.radius()) + ")";
+    return ball + "a ball of D_x (radius " + FormatDouble(dx.radius()) + ")";
   }
-  if (ctx.tube_collisions && too_wide(r + w.robot_radius_m, w.lower, w.upper, &k)) {
-    return head + ball + "the workspace bounds with the robot radius " +
-           FormatDouble(w.robot_radius_m) + ": position " + std::to_string(k) + ", " +
-           diameter(r + w.robot_radius_m, w.upper[k] - w.lower[k]);
+  if (ctx.tube_collisions && TooWide(r + w.robot_radius_m, w.lower, w.upper, &k)) {
+    return ball + "the workspace bounds with the robot radius " + FormatDouble(w.robot_radius_m) +
+           ": position " + std::to_string(k) + ", " +
+           Diameter(r + w.robot_radius_m, w.upper[k] - w.lower[k]);
   }
+  return "";
+}
+
+std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
+  const PlanProblem& p = ctx.problem;
+  const PlannerOptions& o = ctx.options;
+  const ModelBundle& model = *p.model;
+  if (!DisturbanceTermIsConstant(*model.metric, *model.disturbance)) return "";
+  const TubeConstants& c = *p.tube;
+  const double b = TubeDisturbanceTerm(*model.metric, *model.disturbance, p.start,
+                                       Eigen::VectorXd::Zero(model.nu), c.phi);
+  if (!std::isfinite(b)) return "";
+  const double a = TubeGrowthRate(c);
+  // Round-off slack: the planner's own tube takes substeps_per_edge closed-form steps.
+  const double eta1 = TubeClosedForm(eta0, b, o.dt_s, c) * (1.0 - 1e-9);
+  const std::string head = "no edge can be kept: after one edge (dt_s = " + FormatDouble(o.dt_s) +
+                           " s) the tube is at least eta = " + FormatDouble(eta1) + " (eta0 " +
+                           FormatDouble(eta0) + ", disturbance term " + FormatDouble(b) +
+                           ", growth rate " + FormatDouble(a) + " 1/s), ";
+  if (std::string why = FeedbackBallTooWide(ctx, eta1); !why.empty()) return head + why;
+  if (std::string why = TubeBallTooWide(ctx, eta1); !why.empty()) return head + why;
   // Every edge from the start holds eta0 at its first point too (the edge checks take the
   // largest eta on the edge).
-  const double r01 = inflate * StateRadius(std::max(eta0, eta1), c);
+  const double r01 = ctx.inflate * StateRadius(std::max(eta0, eta1), c);
   if (!(r01 <= c.delta_u_radius)) {
     return head +
            "whose tube ball (radius (1 + tube_margin_fraction) max(eta0, eta) / "
@@ -99,7 +114,7 @@ std::string BallTubeCannotFit(const PlannerContext& ctx, double eta0) {
 
 // A lower bound of the term anywhere: w >= 0, so every disturbance box holds |d| <= phi
 // (|d| <= w + phi for a constant w). Every edge then ends with eta at least eta_1 (from eta0;
-// every node descends from the start), whose projections, inflated as CheckEdge inflates
+// every node descends from the start), whose projections, inflated as the edge validator inflates
 // them, must fit: each state in D_x's box, each input in D_u and U, the position (with the
 // robot) in the workspace bounds.
 std::string ShapedTubeCannotFit(const PlannerContext& ctx, double eta0) {

@@ -7,11 +7,13 @@
 #include "common/error.h"
 #include "datasets/systems.h"
 #include "models/components.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::JacobiansAgree;
 using testing::NumericJacobian;
 using testing::RandomMlp;
@@ -149,10 +151,9 @@ TEST(CholeskyMetric, BatchMatchesPointwiseAndFiniteDifferences) {
   metric.QuadraticFormGradientBatch(batch, v.rightCols(4), &tail, 8);
   for (int k = 0; k < 12; ++k) {
     const Eigen::MatrixXd w = metric.W(x.col(k));
-    EXPECT_LT((batch.W(k) - w).cwiseAbs().maxCoeff(), 1e-13 * w.cwiseAbs().maxCoeff()) << k;
+    EXPECT_TRUE(CompareMatrices(batch.W(k), w, 1e-13 * w.cwiseAbs().maxCoeff())) << k;
     const Eigen::VectorXd pointwise = metric.QuadraticFormGradient(x.col(k), v.col(k));
-    EXPECT_LT((grad.col(k) - pointwise).cwiseAbs().maxCoeff(),
-              1e-13 * std::max(1.0, pointwise.norm()))
+    EXPECT_TRUE(CompareMatrices(grad.col(k), pointwise, 1e-13 * std::max(1.0, pointwise.norm())))
         << k;
     if (k >= 8) {
       EXPECT_EQ(tail.col(k - 8), grad.col(k)) << k;
@@ -186,9 +187,8 @@ TEST(CholeskyMetric, FactorsAndEigenvalues) {
   for (int trial = 0; trial < 20; ++trial) {
     const Eigen::VectorXd x = RandomVector(5, -2, 2, rng);
     const Eigen::MatrixXd m = metric.M(x), theta = metric.Theta(x);
-    EXPECT_LT((theta.transpose() * theta - m).cwiseAbs().maxCoeff(),
-              1e-12 * m.cwiseAbs().maxCoeff());
-    EXPECT_LT((m * metric.W(x) - Eigen::MatrixXd::Identity(5, 5)).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(theta.transpose() * theta, m, 1e-12 * m.cwiseAbs().maxCoeff()));
+    EXPECT_TRUE(CompareMatrices(m * metric.W(x), Eigen::MatrixXd::Identity(5, 5), 1e-12));
     EXPECT_TRUE(theta.isUpperTriangular());
     // W >= w_lb I, so lambda_max(M) <= 1 / w_lb.
     EXPECT_LE(metric.MEigenvalues(x).maxCoeff(), 1.0 / 0.1 * (1 + 1e-12));
@@ -208,7 +208,7 @@ TEST(CholeskyMetric, OrthogonalityStructure) {
     EXPECT_EQ(metric.W(y).topLeftCorner(3, 3), metric.W(x).topLeftCorner(3, 3));
     Eigen::VectorXd e = Eigen::VectorXd::Zero(5);
     e[actuated] = 1;
-    EXPECT_EQ(metric.WDirectional(x, e).cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_TRUE(CompareMatrices(metric.WDirectional(x, e), Eigen::MatrixXd::Zero(5, 5), 0.0));
   }
 }
 
@@ -229,7 +229,7 @@ TEST(ConstantMetric, FactorsAndValidation) {
   w << 2, 0.5, 0.5, 1;
   const ConstantMetric metric(w);
   const Eigen::MatrixXd theta = metric.Theta(Eigen::Vector2d::Zero());
-  EXPECT_LT((theta.transpose() * theta - w.inverse()).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_TRUE(CompareMatrices(theta.transpose() * theta, w.inverse(), 1e-14));
   EXPECT_EQ(metric.WDirectional(Eigen::Vector2d::Zero(), Eigen::Vector2d::Ones()).norm(), 0.0);
   Eigen::MatrixXd asym = w;
   asym(0, 1) = 0.7;
@@ -249,13 +249,24 @@ TEST(DisturbanceBound, NetworkIsNonNegativeByConstruction) {
       Eigen::MatrixXd::NullaryExpr(2, 100, [&]() { return rng.Uniform(-1, 1); });
   const Eigen::MatrixXd batch = w.EvaluateBatch(xs, us);
   EXPECT_GE(batch.minCoeff(), 0.0);
-  EXPECT_LT((batch.col(7) - w.Evaluate(xs.col(7), us.col(7))).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_TRUE(CompareMatrices(batch.col(7), w.Evaluate(xs.col(7), us.col(7)), 1e-14));
   // An identity output could go negative: refused.
   EXPECT_THROW(NetworkDisturbanceBound(RandomMlp({7, 5}, {Activation::kIdentity}, rng), 5, 2),
                InputError);
   EXPECT_THROW(NetworkDisturbanceBound(RandomMlp({6, 5}, {Activation::kReLU}, rng), 5, 2),
                InputError);
   EXPECT_THROW(ConstantDisturbanceBound(Eigen::Vector2d(0.1, -0.1), 1), InputError);
+}
+
+TEST(DisturbanceBound, ConstantHasAZeroJacobianAndItsValue) {
+  const ConstantDisturbanceBound w(Eigen::Vector3d(0.1, 0.2, 0.3), 2);
+  const DisturbanceBound& any = w;  // through the interface the sample checks use
+  Eigen::VectorXd value;
+  const Eigen::MatrixXd jac =
+      any.Jacobian(Eigen::Vector3d(1, -2, 3), Eigen::Vector2d(4, 5), &value);
+  EXPECT_TRUE(CompareMatrices(jac, Eigen::MatrixXd::Zero(3, 5), 0.0));
+  EXPECT_TRUE(CompareMatrices(value, w.b(), 0.0));
+  EXPECT_NO_THROW(any.Jacobian(Eigen::Vector3d::Zero(), Eigen::Vector2d::Zero(), nullptr));
 }
 
 }  // namespace

@@ -9,11 +9,13 @@
 #include "common/error.h"
 #include "models/components.h"
 #include "models/interval.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::JacobiansAgree;
 using testing::NumericJacobian;
 using testing::RandomMlp;
@@ -329,10 +331,10 @@ TEST(DisturbanceUpperBound, SelectionReadsOnlyTheSelectedCoordinates) {
   const Eigen::MatrixXd us = Eigen::MatrixXd::NullaryExpr(2, 9, uniform);
   const Eigen::MatrixXd batch = w.EvaluateBatch(xs, us);
   for (Eigen::Index k = 0; k < 9; ++k) {
-    EXPECT_LT((batch.col(k) - w.Evaluate(xs.col(k), us.col(k))).cwiseAbs().maxCoeff(), 1e-14);
+    EXPECT_TRUE(CompareMatrices(batch.col(k), w.Evaluate(xs.col(k), us.col(k)), 1e-14));
   }
   // The Jacobian in [x; u]: zero columns for the unselected coordinates.
-  const Eigen::MatrixXd jac = w.Jacobian(x, u);
+  const Eigen::MatrixXd jac = w.Jacobian(x, u, nullptr);
   const Eigen::VectorXd xu = (Eigen::VectorXd(7) << x, u).finished();
   EXPECT_TRUE(JacobiansAgree(
       jac,

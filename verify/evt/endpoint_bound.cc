@@ -84,6 +84,76 @@ double ProfileUpperLimitXi(const std::vector<double>& maxima, const GevFitSummar
   return r.second;  // upper end of the bracket: conservative
 }
 
+namespace {
+
+// The delta-method bound of the maximum (a comparison method, see the header) into *out.
+void DeltaMethodBound(const GevFitSummary& fit, double psi, BoundSummary* out) {
+  if (fit.status != FitStatus::kConverged) {
+    out->reason = "no interior optimum (" + std::string(ToString(fit.regime)) +
+                  "): no delta-method standard error";
+    return;
+  }
+  const double z = NormalQuantile(psi);
+  const double xi_up = fit.params.xi + z * fit.se[2];
+  out->xi_upper = xi_up;
+  if (xi_up >= 0.0) {
+    out->reason = "the Wald interval of xi reaches 0 (upper limit " + Num(xi_up) + ")";
+    return;
+  }
+  // x_F = mu - sigma/xi; gradient (1, -1/xi, sigma/xi^2).
+  const double xi = fit.params.xi, sg = fit.params.sigma;
+  const double g[3] = {1.0, -1.0 / xi, sg / (xi * xi)};
+  double var = 0.0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) var += g[i] * fit.covariance[i][j] * g[j];
+  out->upper_bound = std::max(out->sample_maximum, out->point_endpoint + z * std::sqrt(var));
+  out->status = BoundStatus::kBounded;
+}
+
+// The order-statistic bound of the maximum into *out; `sorted` holds the maxima, decreasing.
+void OrderStatisticBound(const std::vector<double>& maxima, const GevFitSummary& fit,
+                         const BoundOptions& options, double psi, double m,
+                         const std::vector<double>& sorted, BoundSummary* out) {
+  const double psi_each = 0.5 * (1.0 + psi);
+  const double xi_up = ProfileUpperLimitXi(maxima, fit, psi_each);
+  out->xi_upper = xi_up;
+  if (!(xi_up < 0.0)) {
+    out->reason = "the profile-likelihood " + Num(psi_each) +
+                  " upper limit of xi reaches 0: the data cannot exclude an unbounded maximum";
+    return;
+  }
+  const double alpha = std::max(1.0, -1.0 / xi_up);
+  int k = options.num_order_statistics;
+  if (k == 0) {
+    k = static_cast<int>(std::lround(std::sqrt(m)));
+    k = std::max(4, std::min(k, static_cast<int>(maxima.size() / 4)));
+  }
+  if (k >= static_cast<int>(maxima.size())) {
+    throw InputError("num_order_statistics must be below the number of maxima (" +
+                         std::to_string(maxima.size()) + "), got " + std::to_string(k),
+                     "bound options");
+  }
+  const double b = -std::expm1(std::log1p(-psi_each) / k);  // 1 - (1-psi1)^(1/k)
+  const double v = std::pow(b, 1.0 / alpha);
+  const double ratio = v / (1.0 - v);
+  out->tail_index = alpha;
+  out->num_order_statistics = k;
+  const double spacing = sorted[0] - sorted[static_cast<std::size_t>(k)];
+  if (!(spacing > 0.0)) {
+    out->reason = "the " + std::to_string(k + 1) + " largest maxima are equal: no spacing";
+    return;
+  }
+  out->upper_bound = sorted[0] + ratio * spacing;
+  out->status = BoundStatus::kBounded;
+  std::ostringstream o;
+  o.precision(6);
+  o << "xi_up " << xi_up << " (profile, " << psi_each << "), alpha " << alpha << ", k " << k
+    << ", R " << ratio;
+  out->reason = o.str();
+}
+
+}  // namespace
+
 BoundSummary UpperBoundOfMaximum(const std::vector<double>& maxima, const GevFitSummary& fit,
                                  const BoundOptions& options) {
   std::string error;
@@ -112,65 +182,11 @@ BoundSummary UpperBoundOfMaximum(const std::vector<double>& maxima, const GevFit
   const double psi = options.confidence;
   const double m = static_cast<double>(maxima.size());
   if (options.method == BoundMethod::kDeltaMethod) {
-    if (fit.status != FitStatus::kConverged) {
-      out.reason = "no interior optimum (" + std::string(ToString(fit.regime)) +
-                   "): no delta-method standard error";
-      return out;
-    }
-    const double z = NormalQuantile(psi);
-    const double xi_up = fit.params.xi + z * fit.se[2];
-    out.xi_upper = xi_up;
-    if (xi_up >= 0.0) {
-      out.reason = "the Wald interval of xi reaches 0 (upper limit " + Num(xi_up) + ")";
-      return out;
-    }
-    // x_F = mu - sigma/xi; gradient (1, -1/xi, sigma/xi^2).
-    const double xi = fit.params.xi, sg = fit.params.sigma;
-    const double g[3] = {1.0, -1.0 / xi, sg / (xi * xi)};
-    double var = 0.0;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) var += g[i] * fit.covariance[i][j] * g[j];
-    out.upper_bound = std::max(out.sample_maximum, out.point_endpoint + z * std::sqrt(var));
-    out.status = BoundStatus::kBounded;
+    DeltaMethodBound(fit, psi, &out);
     return out;
   }
   // kOrderStatistic.
-  const double psi_each = 0.5 * (1.0 + psi);
-  const double xi_up = ProfileUpperLimitXi(maxima, fit, psi_each);
-  out.xi_upper = xi_up;
-  if (!(xi_up < 0.0)) {
-    out.reason = "the profile-likelihood " + Num(psi_each) +
-                 " upper limit of xi reaches 0: the data cannot exclude an unbounded maximum";
-    return out;
-  }
-  const double alpha = std::max(1.0, -1.0 / xi_up);
-  int k = options.num_order_statistics;
-  if (k == 0) {
-    k = static_cast<int>(std::lround(std::sqrt(m)));
-    k = std::max(4, std::min(k, static_cast<int>(maxima.size() / 4)));
-  }
-  if (k >= static_cast<int>(maxima.size())) {
-    throw InputError("num_order_statistics must be below the number of maxima (" +
-                         std::to_string(maxima.size()) + "), got " + std::to_string(k),
-                     "bound options");
-  }
-  const double b = -std::expm1(std::log1p(-psi_each) / k);  // 1 - (1-psi1)^(1/k)
-  const double v = std::pow(b, 1.0 / alpha);
-  const double ratio = v / (1.0 - v);
-  out.tail_index = alpha;
-  out.num_order_statistics = k;
-  const double spacing = sorted[0] - sorted[static_cast<std::size_t>(k)];
-  if (!(spacing > 0.0)) {
-    out.reason = "the " + std::to_string(k + 1) + " largest maxima are equal: no spacing";
-    return out;
-  }
-  out.upper_bound = sorted[0] + ratio * spacing;
-  out.status = BoundStatus::kBounded;
-  std::ostringstream o;
-  o.precision(6);
-  o << "xi_up " << xi_up << " (profile, " << psi_each << "), alpha " << alpha << ", k " << k
-    << ", R " << ratio;
-  out.reason = o.str();
+  OrderStatisticBound(maxima, fit, options, psi, m, sorted, &out);
   return out;
 }
 

@@ -143,6 +143,124 @@ class GevObjective final : public ceres::FirstOrderFunction {
   const std::vector<double>* z_;
 };
 
+// The coordinates v Newton steps in: (mu, sigma, xi), or the end-point form (see below).
+struct NewtonCoordinates {
+  bool endpoint;
+  double zmax;
+  // The coordinates v of the parameters q.
+  Eigen::Vector3d ToV(const GevParams& q) const {
+    return endpoint ? Eigen::Vector3d(std::log(q.UpperEndpoint() - zmax), q.sigma, q.xi)
+                    : Eigen::Vector3d(q.mu, q.sigma, q.xi);
+  }
+  // Sets *q to the parameters of the coordinates v; false when v has none or xi < -1.
+  bool FromV(const Eigen::Vector3d& v, GevParams* q) const {
+    if (endpoint) {
+      if (!(v(2) < 0.0) || !(v(1) > 0.0) || !(v(0) < 700.0)) return false;
+      *q = GevParams{zmax + std::exp(v(0)) + v(1) / v(2), v(1), v(2)};
+    } else {
+      *q = GevParams{v(0), v(1), v(2)};
+    }
+    return q->xi >= kXiMin;
+  }
+};
+
+// Gradient and Hessian in the coordinates v, with identity rows and columns for held ones.
+void ReducedDerivatives(const Vec3& g, const Mat3& h, const NewtonCoordinates& coords,
+                        const GevParams& p, const std::array<bool, 3>& free,
+                        Eigen::Vector3d* gv_out, Eigen::Matrix3d* hm_out) {
+  Eigen::Vector3d gv(g[0], g[1], g[2]);
+  Eigen::Matrix3d hm;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) hm(i, j) = h[i][j];
+  if (coords.endpoint) {
+    const double e = std::exp(coords.ToV(p)(0)), xi = p.xi, sg = p.sigma;
+    Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
+    J(0, 0) = e;
+    J(0, 1) = 1.0 / xi;
+    J(0, 2) = -sg / (xi * xi);
+    const double g_mu = gv(0);
+    gv = J.transpose() * gv;
+    hm = J.transpose() * hm * J;
+    hm(0, 0) += g_mu * e;
+    hm(1, 2) += g_mu * (-1.0 / (xi * xi));
+    hm(2, 1) += g_mu * (-1.0 / (xi * xi));
+    hm(2, 2) += g_mu * (2.0 * sg / (xi * xi * xi));
+  }
+  for (int i = 0; i < 3; ++i) {
+    if (!free[i]) {
+      gv(i) = 0.0;
+      hm.row(i).setZero();
+      hm.col(i).setZero();
+      hm(i, i) = 1.0;
+    }
+  }
+  *gv_out = gv;
+  *hm_out = hm;
+}
+
+// The Levenberg-damped Newton step of the reduced gradient gv and Hessian hm.
+Eigen::Vector3d DampedNewtonStep(const Eigen::Vector3d& gv, const Eigen::Matrix3d& hm) {
+  // Levenberg damping until the (reduced) Hessian is positive definite.
+  Eigen::Vector3d step = -gv;  // gradient step unless the damped Newton step exists
+  double lambda = 0.0;
+  for (int tries = 0; tries < 60; ++tries) {
+    Eigen::Matrix3d hd = hm;
+    hd.diagonal().array() += lambda;
+    Eigen::LLT<Eigen::Matrix3d> llt(hd);
+    if (llt.info() == Eigen::Success) {
+      step = -llt.solve(gv);
+      break;
+    }
+    lambda = lambda == 0.0 ? 1e-6 * (1.0 + hm.diagonal().cwiseAbs().maxCoeff()) : lambda * 10;
+  }
+  return step;
+}
+
+// Takes the Newton step from v0 when it is feasible and f grows by no more than rounding.
+void TakeFinalNewtonStep(const std::vector<double>& z, const NewtonCoordinates& coords,
+                         const Eigen::Vector3d& v0, const Eigen::Vector3d& step, double m,
+                         GevParams* p, double* f, Vec3* g, Mat3* h) {
+  GevParams q;
+  double fq;
+  Vec3 gq;
+  Mat3 hq;
+  if (coords.FromV(v0 + step, &q) && GevNegLogLik(z, q, &fq, &gq, &hq) && fq <= *f + 1e-9 * m) {
+    *p = q;
+    *f = fq;
+    *g = gq;
+    *h = hq;
+  }
+}
+
+// Armijo backtracking from v0 along `step` inside the support; returns whether it moved.
+bool BacktrackingLineSearch(const std::vector<double>& z, const NewtonCoordinates& coords,
+                            const Eigen::Vector3d& v0, const Eigen::Vector3d& step,
+                            const Eigen::Vector3d& gv, GevParams* p, double* f, Vec3* g, Mat3* h,
+                            bool* have_derivatives) {
+  double t = 1.0;
+  for (int ls = 0; ls < 60; ++ls, t *= 0.5) {
+    GevParams q;
+    if (!coords.FromV(v0 + t * step, &q)) continue;
+    double fq;
+    Vec3 gq;
+    Mat3 hq;
+    // The full step usually succeeds: evaluate its derivatives in the same pass.
+    const bool full = ls == 0;
+    if (!GevNegLogLik(z, q, &fq, full ? &gq : nullptr, full ? &hq : nullptr)) continue;
+    if (fq <= *f + 1e-4 * t * gv.dot(step)) {
+      *p = q;
+      *f = fq;
+      if (full) {
+        *g = gq;
+        *h = hq;
+        *have_derivatives = true;
+      }
+      return true;
+    }
+  }
+  return false;
+}
+
 // Damped Newton on the parameters flagged in `free` (the others are held), inside the
 // support and xi >= -1. Returns the final nll (+inf when the start is infeasible).
 // Parameterisation: (mu, sigma, xi) directly; or, when the start has xi < kEndpointBelow, the
@@ -168,104 +286,25 @@ double NewtonMinimise(const std::vector<double>& z, const std::array<bool, 3>& f
   const double m = static_cast<double>(z.size());
   const bool endpoint = p->xi < kEndpointBelow;
   const double zmax = *std::max_element(z.begin(), z.end());
-  auto to_v = [&](const GevParams& q) {
-    return endpoint ? Eigen::Vector3d(std::log(q.UpperEndpoint() - zmax), q.sigma, q.xi)
-                    : Eigen::Vector3d(q.mu, q.sigma, q.xi);
-  };
-  auto from_v = [&](const Eigen::Vector3d& v, GevParams* q) {
-    if (endpoint) {
-      if (!(v(2) < 0.0) || !(v(1) > 0.0) || !(v(0) < 700.0)) return false;
-      *q = GevParams{zmax + std::exp(v(0)) + v(1) / v(2), v(1), v(2)};
-    } else {
-      *q = GevParams{v(0), v(1), v(2)};
-    }
-    return q->xi >= kXiMin;
-  };
+  const NewtonCoordinates coords{endpoint, zmax};
   for (int it = 0; it < max_iterations; ++it) {
-    Eigen::Vector3d gv(g[0], g[1], g[2]);
+    Eigen::Vector3d gv;
     Eigen::Matrix3d hm;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) hm(i, j) = h[i][j];
-    if (endpoint) {
-      const double e = std::exp(to_v(*p)(0)), xi = p->xi, sg = p->sigma;
-      Eigen::Matrix3d J = Eigen::Matrix3d::Identity();
-      J(0, 0) = e;
-      J(0, 1) = 1.0 / xi;
-      J(0, 2) = -sg / (xi * xi);
-      const double g_mu = gv(0);
-      gv = J.transpose() * gv;
-      hm = J.transpose() * hm * J;
-      hm(0, 0) += g_mu * e;
-      hm(1, 2) += g_mu * (-1.0 / (xi * xi));
-      hm(2, 1) += g_mu * (-1.0 / (xi * xi));
-      hm(2, 2) += g_mu * (2.0 * sg / (xi * xi * xi));
-    }
-    for (int i = 0; i < 3; ++i) {
-      if (!free[i]) {
-        gv(i) = 0.0;
-        hm.row(i).setZero();
-        hm.col(i).setZero();
-        hm(i, i) = 1.0;
-      }
-    }
+    ReducedDerivatives(g, h, coords, *p, free, &gv, &hm);
     if (gv.cwiseAbs().maxCoeff() < 1e-12 * m) break;
-    // Levenberg damping until the (reduced) Hessian is positive definite.
-    Eigen::Vector3d step = -gv;  // gradient step unless the damped Newton step exists
-    double lambda = 0.0;
-    for (int tries = 0; tries < 60; ++tries) {
-      Eigen::Matrix3d hd = hm;
-      hd.diagonal().array() += lambda;
-      Eigen::LLT<Eigen::Matrix3d> llt(hd);
-      if (llt.info() == Eigen::Success) {
-        step = -llt.solve(gv);
-        break;
-      }
-      lambda = lambda == 0.0 ? 1e-6 * (1.0 + hm.diagonal().cwiseAbs().maxCoeff()) : lambda * 10;
-    }
+    const Eigen::Vector3d step = DampedNewtonStep(gv, hm);
     const double decrement = -0.5 * gv.dot(step);
-    const Eigen::Vector3d v0 = to_v(*p);
+    const Eigen::Vector3d v0 = coords.ToV(*p);
     if (decrement >= 0.0 && decrement < kDecrementPerMaximum * m) {
       // Converged to where f's rounding hides further decrease: take the Newton step (the
       // quadratic model is exact to far below this scale) and stop.
-      GevParams q;
-      double fq;
-      Vec3 gq;
-      Mat3 hq;
-      if (from_v(v0 + step, &q) && GevNegLogLik(z, q, &fq, &gq, &hq) && fq <= f + 1e-9 * m) {
-        *p = q;
-        f = fq;
-        g = gq;
-        h = hq;
-      }
+      TakeFinalNewtonStep(z, coords, v0, step, m, p, &f, &g, &h);
       break;
     }
     // Backtracking line search (Armijo) inside the support.
     const double f_before = f;
-    double t = 1.0;
-    bool moved = false;
     bool have_derivatives = false;
-    for (int ls = 0; ls < 60; ++ls, t *= 0.5) {
-      GevParams q;
-      if (!from_v(v0 + t * step, &q)) continue;
-      double fq;
-      Vec3 gq;
-      Mat3 hq;
-      // The full step usually succeeds: evaluate its derivatives in the same pass.
-      const bool full = ls == 0;
-      if (!GevNegLogLik(z, q, &fq, full ? &gq : nullptr, full ? &hq : nullptr)) continue;
-      if (fq <= f + 1e-4 * t * gv.dot(step)) {
-        *p = q;
-        f = fq;
-        if (full) {
-          g = gq;
-          h = hq;
-          have_derivatives = true;
-        }
-        moved = true;
-        break;
-      }
-    }
-    if (!moved) break;
+    if (!BacktrackingLineSearch(z, coords, v0, step, gv, p, &f, &g, &h, &have_derivatives)) break;
     if (near != nullptr && std::fabs(p->mu - near->mu) < kSameOptimum &&
         std::fabs(p->sigma - near->sigma) < kSameOptimum &&
         std::fabs(p->xi - near->xi) < kSameOptimum) {
@@ -373,14 +412,10 @@ void QuietSolverWarnings() {
   if (FLAGS_minloglevel < google::GLOG_ERROR) FLAGS_minloglevel = google::GLOG_ERROR;
 }
 
-GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& options) {
-  std::string error;
-  if (!options.IsValid(&error)) throw InputError(error, "GevFitOptions");
-  CheckInput(maxima);
-  const Standardised s = Standardise(maxima);
-  const double m = static_cast<double>(s.z.size());
+namespace {
 
-  GevFitSummary out;
+// The BFGS options shared by every start.
+ceres::GradientProblemSolver::Options BfgsOptions(const GevFitOptions& options) {
   ceres::GradientProblemSolver::Options ceres_options;
   ceres_options.line_search_direction_type = ceres::BFGS;
   ceres_options.max_num_iterations = options.max_iterations;
@@ -389,12 +424,12 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
   ceres_options.gradient_tolerance = 1e-6;
   ceres_options.parameter_tolerance = 1e-8;
   ceres_options.logging_type = ceres::SILENT;
-  // The problem owns its function; one problem serves every start.
-  ceres::GradientProblem problem(new GevObjective(&s.z));
+  return ceres_options;
+}
 
-  // Starts, best likelihood first. Large samples: the fit of a strided subsample of
-  // kSubsample maxima comes first (it is within sampling error of the optimum).
-  std::vector<GevParams> starts;
+// Appends a large sample's subsample fit to *starts when feasible; returns whether it did.
+bool AppendSubsampleStart(const std::vector<double>& maxima, const Standardised& s,
+                          const GevFitOptions& options, std::vector<GevParams>* starts) {
   bool from_subsample = false;
   if (s.z.size() > 2 * kSubsample) {
     std::vector<double> sub;
@@ -407,36 +442,60 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
       double f;
       if (GevNegLogLik(s.z, q, &f, nullptr, nullptr)) {
         from_subsample = true;
-        starts.push_back(q);
+        starts->push_back(q);
       }
     }
   }
-  // Then the probability-weighted-moment start (without a subsample's) and the moment starts,
-  // tried in this order: each is a different region of the parameters, so the confirming run
-  // starts away from the first one.
+  return from_subsample;
+}
+
+// Appends the feasible probability-weighted-moment and moment starts to *starts.
+void AppendMomentStarts(const Standardised& s, bool from_subsample,
+                        std::vector<GevParams>* starts) {
   std::vector<GevParams> candidates;
   if (!from_subsample && s.z.size() >= 3) candidates.push_back(PwmStart(s));
   for (const double xi0 : {0.0, -0.3, -0.7, 0.3}) candidates.push_back(MomentStart(s, xi0));
   for (const GevParams& start : candidates) {
-    if (Feasible(s.z, start)) starts.push_back(start);
+    if (Feasible(s.z, start)) starts->push_back(start);
   }
+}
 
-  GevParams boundary;
-  const double boundary_nll = BoundaryNll(s, &boundary);
+// The best optimum: nll, parameters, and gradient and Hessian there (from the Newton polish).
+struct BestOptimum {
+  double nll = kInf;
+  GevParams params;
+  Vec3 g{};
+  Mat3 h{};
+};
 
-  // Minimise from the starts in order until `kConfirmedRuns` confirmed optima are found (or
-  // the starts run out); keep the best. A run that ends pinned on the face xi = -1 without
-  // beating the face's closed-form optimum confirms the boundary solution.
-  double best_nll = kInf;
-  GevParams best;
-  Vec3 best_g{};  // gradient and Hessian at `best` (from the Newton polish)
-  Mat3 best_h{};
+// One BFGS run from *p (stopped near the face xi = -1) into *p; adds its iterations to *out.
+void RunBfgs(const ceres::GradientProblemSolver::Options& ceres_options,
+             const ceres::GradientProblem& problem, GevParams* p, GevFitSummary* out) {
+  double x[3] = {p->mu, std::log(p->sigma), p->xi};
+  StopNearFace stop(x);
+  ceres::GradientProblemSolver::Options run_options = ceres_options;
+  run_options.update_state_every_iteration = true;
+  run_options.callbacks.push_back(&stop);
+  ceres::GradientProblemSolver::Summary summary;
+  ceres::Solve(run_options, problem, x, &summary);
+  out->num_solver_iterations += static_cast<int>(summary.iterations.size());
+  *p = GevParams{x[0], std::exp(x[1]), x[2]};
+}
+
+// Minimises from the starts until enough runs confirm an optimum; returns the best one.
+BestOptimum MinimiseFromStarts(const Standardised& s, const std::vector<GevParams>& starts,
+                               bool from_subsample, double boundary_nll,
+                               const GevFitOptions& options,
+                               const ceres::GradientProblemSolver::Options& ceres_options,
+                               const ceres::GradientProblem& problem, GevFitSummary* out) {
+  const double m = static_cast<double>(s.z.size());
+  BestOptimum best;
   int confirmed_runs = 0;
   // A subsample's optimum (itself found by Ceres) goes straight to the Newton polish.
   const int wanted_runs = from_subsample ? 1 : kConfirmedRuns;
   for (std::size_t i = 0; i < starts.size(); ++i) {
     if (confirmed_runs >= wanted_runs) break;
-    ++out.num_starts;
+    ++out->num_starts;
     GevParams p = starts[i];
     Vec3 g;
     Mat3 h;
@@ -445,7 +504,7 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
     GevParams newton = p;
     bool same_as_best = false;
     double f = NewtonMinimise(s.z, {true, true, true}, &newton, 100, &g, &h,
-                              std::isfinite(best_nll) ? &best : nullptr, &same_as_best);
+                              std::isfinite(best.nll) ? &best.params : nullptr, &same_as_best);
     if (same_as_best) {  // the basin of the optimum already found: it is confirmed again
       ++confirmed_runs;
       continue;
@@ -455,82 +514,128 @@ GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& opt
     if (newton_done) {
       p = newton;
     } else if (!(from_subsample && i == 0)) {
-      double x[3] = {p.mu, std::log(p.sigma), p.xi};
-      StopNearFace stop(x);
-      ceres::GradientProblemSolver::Options run_options = ceres_options;
-      run_options.update_state_every_iteration = true;
-      run_options.callbacks.push_back(&stop);
-      ceres::GradientProblemSolver::Summary summary;
-      ceres::Solve(run_options, problem, x, &summary);
-      out.num_solver_iterations += static_cast<int>(summary.iterations.size());
-      p = GevParams{x[0], std::exp(x[1]), x[2]};
+      RunBfgs(ceres_options, problem, &p, out);
     }
     if (!newton_done) f = NewtonMinimise(s.z, {true, true, true}, &p, 100, &g, &h);
     if (!std::isfinite(f)) continue;
     if (ConfirmedRun(p, g, f, m, boundary_nll, options)) ++confirmed_runs;
-    if (f < best_nll) {
-      best_nll = f;
-      best = p;
-      best_g = g;
-      best_h = h;
+    if (f < best.nll) {
+      best.nll = f;
+      best.params = p;
+      best.g = g;
+      best.h = h;
     }
   }
+  return best;
+}
 
+// Whether `best` is a confirmed interior optimum; sets its diagnostics and covariance in *out.
+bool ConfirmInteriorOptimum(const Standardised& s, const BestOptimum& best,
+                            const GevFitOptions& options, GevFitSummary* out) {
+  const double m = static_cast<double>(s.z.size());
   bool interior_ok = false;
-  if (std::isfinite(best_nll)) {
-    const Vec3& g = best_g;
-    const Mat3& h = best_h;
-    if (best.xi > kXiMin + 1e-9) {
+  if (std::isfinite(best.nll)) {
+    const Vec3& g = best.g;
+    const Mat3& h = best.h;
+    if (best.params.xi > kXiMin + 1e-9) {
       Eigen::Matrix3d hm;
       for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 3; ++j) hm(i, j) = h[i][j];
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(hm);
-      out.min_information_eigenvalue = eig.eigenvalues()(0) / m;
-      out.max_scaled_gradient = std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m;
-      interior_ok = out.min_information_eigenvalue > 0.0 &&
-                    out.max_scaled_gradient < options.confirm_gradient_tolerance;
+      out->min_information_eigenvalue = eig.eigenvalues()(0) / m;
+      out->max_scaled_gradient = std::max({std::fabs(g[0]), std::fabs(g[1]), std::fabs(g[2])}) / m;
+      interior_ok = out->min_information_eigenvalue > 0.0 &&
+                    out->max_scaled_gradient < options.confirm_gradient_tolerance;
       if (interior_ok) {
         const Eigen::Matrix3d cov = hm.inverse();
         // Back to data units: mu and sigma scale with s.scale, xi does not.
         const double d[3] = {s.scale, s.scale, 1.0};
         for (int i = 0; i < 3; ++i)
-          for (int j = 0; j < 3; ++j) out.covariance[i][j] = cov(i, j) * d[i] * d[j];
-        for (int i = 0; i < 3; ++i) out.se[i] = std::sqrt(out.covariance[i][i]);
+          for (int j = 0; j < 3; ++j) out->covariance[i][j] = cov(i, j) * d[i] * d[j];
+        for (int i = 0; i < 3; ++i) out->se[i] = std::sqrt(out->covariance[i][i]);
       }
     }
   }
+  return interior_ok;
+}
+
+// Sets *out to the boundary solution on the face xi = -1.
+void SetBoundaryResult(const Standardised& s, const GevParams& boundary, double boundary_nll,
+                       double log_scale, GevFitSummary* out) {
+  out->status = FitStatus::kBoundary;
+  out->regime = FitRegime::kBoundary;
+  out->params = ToData(s, boundary);
+  out->loglik = -boundary_nll - log_scale;
+  out->se = {kNaN, kNaN, kNaN};
+  for (auto& row : out->covariance) row = {kNaN, kNaN, kNaN};
+  out->reason =
+      "the likelihood restricted to xi >= -1 is maximised on xi = -1 (end point at the "
+      "sample maximum); standard errors are not defined";
+}
+
+// Sets *out to a failed fit at the best optimum found (not confirmed).
+void SetFailedResult(const Standardised& s, const BestOptimum& best, double log_scale,
+                     GevFitSummary* out) {
+  out->status = FitStatus::kFailed;
+  out->params = ToData(s, best.params);
+  out->loglik = -best.nll - log_scale;
+  out->se = {kNaN, kNaN, kNaN};
+  for (auto& row : out->covariance) row = {kNaN, kNaN, kNaN};
+  std::ostringstream o;
+  o << "optimum not confirmed: scaled gradient " << out->max_scaled_gradient
+    << ", smallest information eigenvalue " << out->min_information_eigenvalue;
+  out->reason = o.str();
+}
+
+}  // namespace
+
+GevFitSummary FitGev(const std::vector<double>& maxima, const GevFitOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw InputError(error, "GevFitOptions");
+  CheckInput(maxima);
+  const Standardised s = Standardise(maxima);
+  const double m = static_cast<double>(s.z.size());
+
+  GevFitSummary out;
+  const ceres::GradientProblemSolver::Options ceres_options = BfgsOptions(options);
+  // The problem owns its function; one problem serves every start.
+  ceres::GradientProblem problem(new GevObjective(&s.z));
+
+  // Starts, best likelihood first. Large samples: the fit of a strided subsample of
+  // kSubsample maxima comes first (it is within sampling error of the optimum).
+  std::vector<GevParams> starts;
+  const bool from_subsample = AppendSubsampleStart(maxima, s, options, &starts);
+  // Then the probability-weighted-moment start (without a subsample's) and the moment starts,
+  // tried in this order: each is a different region of the parameters, so the confirming run
+  // starts away from the first one.
+  AppendMomentStarts(s, from_subsample, &starts);
+
+  GevParams boundary;
+  const double boundary_nll = BoundaryNll(s, &boundary);
+
+  // Minimise from the starts in order until `kConfirmedRuns` confirmed optima are found (or
+  // the starts run out); keep the best. A run that ends pinned on the face xi = -1 without
+  // beating the face's closed-form optimum confirms the boundary solution.
+  const BestOptimum best = MinimiseFromStarts(s, starts, from_subsample, boundary_nll, options,
+                                              ceres_options, problem, &out);
+
+  const bool interior_ok = ConfirmInteriorOptimum(s, best, options, &out);
   const double log_scale = m * std::log(s.scale);
-  if (interior_ok && best_nll <= boundary_nll) {
+  if (interior_ok && best.nll <= boundary_nll) {
     out.status = FitStatus::kConverged;
-    out.params = ToData(s, best);
-    out.loglik = -best_nll - log_scale;
-    out.regime = best.xi > -0.5 ? FitRegime::kRegular : FitRegime::kNonRegular;
+    out.params = ToData(s, best.params);
+    out.loglik = -best.nll - log_scale;
+    out.regime = best.params.xi > -0.5 ? FitRegime::kRegular : FitRegime::kNonRegular;
     if (out.regime == FitRegime::kNonRegular) {
       out.reason = "xi <= -1/2: non-regular, standard errors and Wald intervals unreliable";
     }
     return out;
   }
-  if (boundary_nll <= best_nll || !std::isfinite(best_nll)) {  // a tie is the boundary's too
-    out.status = FitStatus::kBoundary;
-    out.regime = FitRegime::kBoundary;
-    out.params = ToData(s, boundary);
-    out.loglik = -boundary_nll - log_scale;
-    out.se = {kNaN, kNaN, kNaN};
-    for (auto& row : out.covariance) row = {kNaN, kNaN, kNaN};
-    out.reason =
-        "the likelihood restricted to xi >= -1 is maximised on xi = -1 (end point at the "
-        "sample maximum); standard errors are not defined";
+  if (boundary_nll <= best.nll || !std::isfinite(best.nll)) {  // a tie is the boundary's too
+    SetBoundaryResult(s, boundary, boundary_nll, log_scale, &out);
     return out;
   }
-  out.status = FitStatus::kFailed;
-  out.params = ToData(s, best);
-  out.loglik = -best_nll - log_scale;
-  out.se = {kNaN, kNaN, kNaN};
-  for (auto& row : out.covariance) row = {kNaN, kNaN, kNaN};
-  std::ostringstream o;
-  o << "optimum not confirmed: scaled gradient " << out.max_scaled_gradient
-    << ", smallest information eigenvalue " << out.min_information_eigenvalue;
-  out.reason = o.str();
+  SetFailedResult(s, best, log_scale, &out);
   return out;
 }
 
