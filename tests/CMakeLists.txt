@@ -17,6 +17,7 @@ endfunction()
 
 safed_add_test(test_common test_csv.cc test_common.cc)
 target_link_libraries(test_common PRIVATE safed::common)
+target_include_directories(test_common PRIVATE ${PROJECT_SOURCE_DIR})
 
 safed_add_test(test_datasets test_systems.cc test_generate.cc test_from_log.cc)
 target_link_libraries(test_datasets PRIVATE safed::datasets)

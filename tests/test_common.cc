@@ -4,17 +4,22 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <Eigen/Core>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "common/sha256.h"
+#include "tests/matrix_compare.h"
 
 namespace safed {
 namespace {
+
+using testing::CompareMatrices;
 
 // Caller data in messages reaches the terminal escaped: control characters (ESC of a colour
 // sequence, CR, NUL, DEL, the C1 controls) and bytes outside well-formed UTF-8 (0xff, an
@@ -132,6 +137,90 @@ TEST(FileIo, UnwritablePathThrowsAndLeavesNothing) {
   EXPECT_NO_THROW(CheckWritablePath(::testing::TempDir() + "/new_file.csv"));
   struct stat st;
   EXPECT_NE(::stat((::testing::TempDir() + "/new_file.csv").c_str(), &st), 0);  // not created
+}
+
+// CompareMatrices (tests/matrix_compare.h), the assertion the other suites compare Eigen
+// matrices with: shapes first, then every entry within an absolute tolerance (inclusive), a NaN
+// never within it, and a message that locates the worst entry.
+bool MessageHas(const ::testing::AssertionResult& r, const std::string& part) {
+  return std::string(r.message()).find(part) != std::string::npos;
+}
+
+TEST(CompareMatrices, EqualMatricesPass) {
+  Eigen::MatrixXd a(2, 3);
+  a << 1, -2, 3.5, 0, 1e300, -1e-300;
+  EXPECT_TRUE(CompareMatrices(a, a, 0.0));
+  EXPECT_TRUE(CompareMatrices(a, Eigen::MatrixXd(a), 1e-12));
+  EXPECT_TRUE(CompareMatrices(Eigen::MatrixXd(0, 0), Eigen::MatrixXd(0, 0), 0.0));
+  // Fixed-size vectors and expressions convert.
+  EXPECT_TRUE(
+      CompareMatrices(Eigen::Vector3d(1, 2, 3), (Eigen::VectorXd(3) << 1, 2, 3).finished(), 0.0));
+  EXPECT_TRUE(CompareMatrices(2 * a, a + a, 0.0));
+}
+
+TEST(CompareMatrices, ShapeMismatchFailsNamingBothShapes) {
+  const ::testing::AssertionResult r =
+      CompareMatrices(Eigen::MatrixXd::Zero(2, 3), Eigen::MatrixXd::Zero(3, 2), 1.0);
+  EXPECT_FALSE(r);
+  EXPECT_TRUE(MessageHas(r, "2x3")) << r.message();
+  EXPECT_TRUE(MessageHas(r, "3x2")) << r.message();
+  // A row against a column of the same entries is a different shape too.
+  const ::testing::AssertionResult v = CompareMatrices(
+      Eigen::RowVector3d(1, 2, 3), Eigen::Vector3d(1, 2, 3), std::numeric_limits<double>::max());
+  EXPECT_FALSE(v);
+  EXPECT_TRUE(MessageHas(v, "1x3")) << v.message();
+  EXPECT_TRUE(MessageHas(v, "3x1")) << v.message();
+}
+
+TEST(CompareMatrices, OneEntryOffFailsNamingItsPositionAndTheCount) {
+  Eigen::MatrixXd expected(2, 3);
+  expected << 1, 2, 3, 4, 5, 6;
+  Eigen::MatrixXd actual = expected;
+  actual(1, 2) += 1e-3;
+  const ::testing::AssertionResult r = CompareMatrices(actual, expected, 1e-6);
+  EXPECT_FALSE(r);
+  EXPECT_TRUE(MessageHas(r, "(1, 2)")) << r.message();
+  EXPECT_TRUE(MessageHas(r, "1 of 6 entries")) << r.message();
+  EXPECT_TRUE(CompareMatrices(actual, expected, 2e-3));
+  // Two entries off: the count is 2 and the larger difference is the one named.
+  actual(0, 1) -= 0.5;
+  const ::testing::AssertionResult two = CompareMatrices(actual, expected, 1e-6);
+  EXPECT_FALSE(two);
+  EXPECT_TRUE(MessageHas(two, "2 of 6 entries")) << two.message();
+  EXPECT_TRUE(MessageHas(two, "(0, 1)")) << two.message();
+}
+
+TEST(CompareMatrices, ToleranceIsInclusive) {
+  // 1.5 - 1.0 is exactly 0.5.
+  EXPECT_TRUE(CompareMatrices(Eigen::Vector2d(1.5, 0), Eigen::Vector2d(1.0, 0), 0.5));
+  EXPECT_FALSE(CompareMatrices(Eigen::Vector2d(1.5, 0), Eigen::Vector2d(1.0, 0), 0.25));
+}
+
+TEST(CompareMatrices, NanIsNeverWithinTolerance) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d finite(1, 2, 3);
+  const Eigen::Vector3d with_nan(1, nan, 3);
+  const ::testing::AssertionResult r = CompareMatrices(with_nan, finite, inf);
+  EXPECT_FALSE(r);
+  EXPECT_TRUE(MessageHas(r, "(1, 0)")) << r.message();
+  EXPECT_TRUE(MessageHas(r, "1 of 3 entries")) << r.message();
+  EXPECT_FALSE(CompareMatrices(finite, with_nan, inf));
+  EXPECT_FALSE(CompareMatrices(with_nan, with_nan, inf));  // NaN against NaN too
+}
+
+TEST(CompareMatrices, ZeroToleranceAcceptsIdenticalAndRefusesOneUlp) {
+  Eigen::MatrixXd a(2, 2);
+  a << 1.0, -0.1, 1e10, 3.0;
+  EXPECT_TRUE(CompareMatrices(a, a, 0.0));
+  for (Eigen::Index k = 0; k < a.size(); ++k) {
+    Eigen::MatrixXd b = a;
+    b(k) = std::nextafter(a(k), std::numeric_limits<double>::infinity());
+    ASSERT_NE(b(k), a(k));
+    const ::testing::AssertionResult r = CompareMatrices(b, a, 0.0);
+    EXPECT_FALSE(r) << k;
+    EXPECT_TRUE(MessageHas(r, "1 of 4 entries")) << r.message();
+  }
 }
 
 }  // namespace

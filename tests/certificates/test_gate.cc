@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <ostream>
 #include <random>
 #include <set>
 #include <thread>
@@ -324,16 +325,34 @@ TEST(Gate, DuplicateKeysInThePayloadFail) {
               GateCheck::kSignature);
 }
 
-TEST(Gate, NonFiniteConstantFails) {
-  const std::string canonical = CanonicalStatementBytes(SampleStatement());
-  for (const char* bad : {"NaN", "Infinity", "-Infinity", "1e999"}) {
-    std::string payload = canonical;
-    const std::string phi = "\"value\":0.01";
-    const size_t at = payload.find(phi);
-    ASSERT_NE(at, std::string::npos);
-    payload.replace(at, phi.size(), std::string("\"value\":") + bad);
-    ExpectFails(SignRaw(payload), Policy(TestKey().public_key()), GateCheck::kPayloadNonFinite);
-  }
+// A constant's value in the signed payload replaced by a non-finite JSON token.
+struct NonFiniteToken {
+  const char* name;  // the test's name
+  const char* token;
+};
+std::ostream& operator<<(std::ostream& o, const NonFiniteToken& t) { return o << t.token; }
+
+class GateNonFiniteConstant : public ::testing::TestWithParam<NonFiniteToken> {};
+
+TEST_P(GateNonFiniteConstant, NonFiniteConstantFails) {
+  std::string payload = CanonicalStatementBytes(SampleStatement());
+  const std::string phi = "\"value\":0.01";
+  const size_t at = payload.find(phi);
+  ASSERT_NE(at, std::string::npos);
+  payload.replace(at, phi.size(), std::string("\"value\":") + GetParam().token);
+  ExpectFails(SignRaw(payload), Policy(TestKey().public_key()), GateCheck::kPayloadNonFinite);
+}
+
+INSTANTIATE_TEST_SUITE_P(Gate, GateNonFiniteConstant,
+                         ::testing::Values(NonFiniteToken{"NaN", "NaN"},
+                                           NonFiniteToken{"Infinity", "Infinity"},
+                                           NonFiniteToken{"MinusInfinity", "-Infinity"},
+                                           NonFiniteToken{"Overflow", "1e999"}),
+                         [](const ::testing::TestParamInfo<NonFiniteToken>& i) {
+                           return std::string(i.param.name);
+                         });
+
+TEST(Gate, NonFiniteConstantInACertificateIsRefused) {
   // A non-finite value that did reach a Certificate is refused by the value check, and the
   // issuer refuses to sign it.
   Certificate c = SampleCertificate();

@@ -15,12 +15,14 @@
 #include "controller/geodesic.h"
 #include "controller/tube.h"
 #include "models/planar_metric.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::DoubleIntegratorBundle;
 using testing::RandomMlp;
 using testing::RandomVector;
@@ -124,7 +126,7 @@ TEST(Geodesic, NeverAboveTheStraightLineEndpointsExactAndLocallyOptimal) {
     EXPECT_EQ(g.points.col(0), xs);
     EXPECT_EQ(g.points.col(g.points.cols() - 1), x);
     // The Chebyshev series itself meets the ends to rounding.
-    EXPECT_LT((g.coefficients.rowwise().sum() - x).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(g.coefficients.rowwise().sum(), x, 1e-12));
     if (g.status != GeodesicStatus::kOptimal) continue;
     EXPECT_EQ(g.message, "") << "iterations " << g.iterations;
     ++optimal;
@@ -225,7 +227,7 @@ TEST(Geodesic, WarmStartAlongADriftingPair) {
     EXPECT_LE(warm.energy, warm.straight_line_energy);
     EXPECT_EQ(warm.points.col(0), xs);
     EXPECT_EQ(warm.points.col(warm.points.cols() - 1), x);
-    EXPECT_LT((warm.coefficients.rowwise().sum() - x).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(warm.coefficients.rowwise().sum(), x, 1e-12));
     EXPECT_NEAR(warm.energy, cold.energy, 1e-6 * cold.energy) << "step " << step;
     warm_iterations += warm.iterations;
     cold_iterations += cold.iterations;

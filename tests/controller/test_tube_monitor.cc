@@ -12,11 +12,14 @@
 #include "controller/flat_tube.h"
 #include "controller/tube_monitor.h"
 #include "models/bundle.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 #include "tests/system_test_util.h"
 
 namespace safed {
 namespace {
+
+using testing::CompareMatrices;
 
 // RK4 of the model at step h from x for duration d (the test's own integration).
 Eigen::VectorXd Integrate(const Dynamics& f, Eigen::VectorXd x, const Eigen::VectorXd& u, double d,
@@ -81,7 +84,7 @@ TEST(TubeMonitor, NominalMatchesAFineIntegrationAndSitsOnTheCentre) {
     const Eigen::VectorXd expected = Integrate(*c.m.dynamics, p.x_star.row(i).transpose(),
                                                p.u_star.row(i).transpose(), t - p.t_s[i], 1e-5);
     const TubeReading r = monitor.Check(t, expected);
-    EXPECT_LT((r.x_star - expected).cwiseAbs().maxCoeff(), 1e-9) << t;
+    EXPECT_TRUE(CompareMatrices(r.x_star, expected, 1e-9)) << t;
     EXPECT_TRUE(r.inside) << t;
     EXPECT_NEAR(r.margin, 1.0, 1e-6) << t;
     EXPECT_FALSE(r.past_end);

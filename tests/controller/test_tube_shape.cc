@@ -17,11 +17,13 @@
 #include "controller/tube_shape.h"
 #include "models/gain.h"
 #include "models/planar_metric.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::RandomMlp;
 
 Eigen::MatrixXd RandomSpd(int n, Rng& rng) {
@@ -155,7 +157,7 @@ TEST(LinearGainFeedback, IsTheLinearLawForAConstantMetric) {
   const GeodesicSolver solver(metric);
   const Eigen::VectorXd xs = RandomState(4, rng), x = RandomState(4, rng);
   const FeedbackResult fb = LinearGainFeedback(gain, solver.Solve(xs, x), solver.weights());
-  EXPECT_LE((fb.u_fb - gain.k_body() * (x - xs)).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_TRUE(CompareMatrices(fb.u_fb, gain.k_body() * (x - xs), 1e-12));
 }
 
 TEST(LinearGainFeedback, ControllerUsesTheGainAndChecksItsSize) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <ostream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -461,25 +462,39 @@ TEST(Confidence, ProductBonferroniAndInverse) {
 
 // Fast fixed-seed subset of bench/bench_evt_calibration: the shipped bound must cover at psi
 // within binomial error (fail when misses exceed the 0.001 upper binomial quantile).
-TEST(Calibration, ShippedBoundCoversOnBoundedData) {
-  struct Plan {
-    const char* dist;
-    int ns, nb;
-  };
+struct CalibrationPlan {
+  const char* dist;
+  int ns, nb;
+};
+std::ostream& operator<<(std::ostream& o, const CalibrationPlan& p) {
+  return o << p.dist << " " << p.ns << "x" << p.nb;
+}
+
+class ShippedBoundCalibration : public ::testing::TestWithParam<CalibrationPlan> {};
+
+TEST_P(ShippedBoundCalibration, CoversOnBoundedData) {
+  const CalibrationPlan& plan = GetParam();
   const int reps = 300;
-  for (const Plan& plan : {Plan{"uniform", 100, 100}, Plan{"triangular", 50, 50},
-                           Plan{"truncnorm", 100, 10}, Plan{"paper", 100, 50}}) {
-    const auto cells = RunCalibration(plan.dist, plan.ns, plan.nb, reps, {0.95, 0.99},
-                                      {BoundMethod::kOrderStatistic}, 424242, 2);
-    for (const CalibrationCell& c : cells) {
-      const int misses = c.repetitions - c.covered;
-      EXPECT_LE(misses, MaxAllowedMisses(reps, c.confidence, 0.001))
-          << plan.dist << " " << plan.ns << "x" << plan.nb << " psi " << c.confidence;
-      EXPECT_LT(c.unbounded, reps / 2) << "a bound that is mostly infinite is no bound";
-      EXPECT_TRUE(std::isfinite(c.median_excess));
-    }
+  const auto cells = RunCalibration(plan.dist, plan.ns, plan.nb, reps, {0.95, 0.99},
+                                    {BoundMethod::kOrderStatistic}, 424242, 2);
+  for (const CalibrationCell& c : cells) {
+    const int misses = c.repetitions - c.covered;
+    EXPECT_LE(misses, MaxAllowedMisses(reps, c.confidence, 0.001))
+        << plan.dist << " " << plan.ns << "x" << plan.nb << " psi " << c.confidence;
+    EXPECT_LT(c.unbounded, reps / 2) << "a bound that is mostly infinite is no bound";
+    EXPECT_TRUE(std::isfinite(c.median_excess));
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Calibration, ShippedBoundCalibration,
+                         ::testing::Values(CalibrationPlan{"uniform", 100, 100},
+                                           CalibrationPlan{"triangular", 50, 50},
+                                           CalibrationPlan{"truncnorm", 100, 10},
+                                           CalibrationPlan{"paper", 100, 50}),
+                         [](const ::testing::TestParamInfo<CalibrationPlan>& i) {
+                           return std::string(i.param.dist) + std::to_string(i.param.ns) + "x" +
+                                  std::to_string(i.param.nb);
+                         });
 
 // The same check has teeth: the delta-method bound (Wald end point) fails it on uniform
 // maxima (its measured coverage there is about 0.83 at psi = 0.95; docs/evt.md, "Calibration").

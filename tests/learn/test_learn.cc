@@ -19,12 +19,14 @@
 #include "models/bundle.h"
 #include "models/thrust_vector.h"
 #include "tests/learn/learn_test_util.h"
+#include "tests/matrix_compare.h"
 #include "verify/ccm.h"
 
 namespace safed::learn {
 namespace {
 
 namespace fs = std::filesystem;
+using safed::testing::CompareMatrices;
 
 std::string Tmp(const std::string& name) {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
@@ -47,9 +49,9 @@ TEST(LeastSquares, RecoversAKnownLinearSystemExactly) {
   Eigen::MatrixXd xdot = x * a.transpose() + u * b.transpose();
   xdot.rowwise() += c.transpose();
   const LinearFit fit = FitLinearLeastSquares(x, u, xdot, "synthetic");
-  EXPECT_LT((fit.a - a).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_LT((fit.b - b).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_LT((fit.c - c).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_TRUE(CompareMatrices(fit.a, a, 1e-12));
+  EXPECT_TRUE(CompareMatrices(fit.b, b, 1e-12));
+  EXPECT_TRUE(CompareMatrices(fit.c, c, 1e-12));
   EXPECT_LT(fit.rms_residual, 1e-13);
 }
 
@@ -181,7 +183,7 @@ TEST(Hinge, BoundHoldsOnHeldOutDataAndRuntimeReproducesTorch) {
   EXPECT_LT(wv.col(1).mean(), 0.04);
   // libtorch's forward pass with the exported weights gives the runtime's outputs.
   const Eigen::MatrixXd wt = TorchForward(w, xu.topRows(50));
-  EXPECT_LT((wt - wv.topRows(50)).cwiseAbs().maxCoeff(), 1e-13);
+  EXPECT_TRUE(CompareMatrices(wt, wv.topRows(50), 1e-13));
   // Deterministic for a seed.
   const Mlp w2 = TrainDisturbanceNetwork(x, u, r, spec, 0.001, opt, {});
   EXPECT_EQ(w2.layers().back().weight, w.layers().back().weight);
@@ -299,7 +301,7 @@ TEST(EndToEnd, CrazyflieThrustVectorBundle) {
   // The learned drag is the stand-in's (datasets/systems.h: 0.21, 0.21, 0.23 per s).
   const auto& tv = dynamic_cast<const ThrustVectorDynamics&>(*b.dynamics);
   const Eigen::Vector3d drag(0.21, 0.21, 0.23);
-  EXPECT_LT((tv.a_v().rightCols<3>().diagonal() + drag).cwiseAbs().maxCoeff(), 0.02) << tv.a_v();
+  EXPECT_TRUE(CompareMatrices(tv.a_v().rightCols<3>().diagonal(), -drag, 0.02)) << tv.a_v();
   EXPECT_LT(FlatContractionC1(*b.flat_gain, b.flat_metric->p(), b.lambda), 0.0);
   // The design's box: every position axis within 0.1 m, the feedback inside U's room.
   const std::vector<double> h = q["ccm_solver"]["state_half_widths"];

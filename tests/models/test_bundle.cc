@@ -5,6 +5,9 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <ostream>
+#include <string>
+#include <vector>
 
 #include "common/error.h"
 #include "common/file_io.h"
@@ -246,27 +249,48 @@ TEST(Bundle, DisturbanceInputsRoundTrip) {
   EXPECT_EQ(LoadModelBundle(dir3).disturbance->input_indices().size(), 7u);
 }
 
-TEST(Bundle, BadDisturbanceInputsAreRefused) {
-  Rng rng(10);
+// A network bound's "inputs" replaced by a bad value, and the refusal's message.
+struct BadDisturbanceInputs {
+  const char* name;  // the test's name
+  nlohmann::json inputs;
+  std::string message;
+};
+std::ostream& operator<<(std::ostream& o, const BadDisturbanceInputs& c) { return o << c.name; }
+
+std::vector<BadDisturbanceInputs> BadDisturbanceInputsCases() {
   const std::string rule =
       "disturbance inputs must be a non-empty array of strictly increasing "
       "integers in [0, nx + nu = 7)";
-  const std::vector<std::pair<nlohmann::json, std::string>> cases = {
-      {"all", rule + ", got \"all\""},
-      {nlohmann::json::array(), rule + ", got []"},
-      {{0, 1, 2, 7}, rule + ", got 7 at position 3"},
-      {{-1, 1, 2, 5}, rule + ", got -1 at position 0"},
-      {{0, 2, 2, 5}, rule + ", got 2 at position 2"},
-      {{0, 1, 2.5, 5}, rule + ", got 2.5 at position 2"},
-      {{0, 1, 2}, "disturbance inputs select 3 coordinates of [x; u], the network"},
+  return {
+      {"NotAnArray", "all", rule + ", got \"all\""},
+      {"Empty", nlohmann::json::array(), rule + ", got []"},
+      {"PastTheEnd", {0, 1, 2, 7}, rule + ", got 7 at position 3"},
+      {"Negative", {-1, 1, 2, 5}, rule + ", got -1 at position 0"},
+      {"Repeated", {0, 2, 2, 5}, rule + ", got 2 at position 2"},
+      {"NotAnInteger", {0, 1, 2.5, 5}, rule + ", got 2.5 at position 2"},
+      {"WrongCount", {0, 1, 2}, "disturbance inputs select 3 coordinates of [x; u], the network"},
   };
-  for (const auto& [inputs, message] : cases) {
-    const std::string dir = FreshDir("bad_w_inputs");
-    WriteSelectedDisturbance(dir, rng);
-    EditManifest(dir, [&](nlohmann::json& j) { j["disturbance"]["inputs"] = inputs; });
-    ExpectRefused(dir, message);
-    ExpectRefused(dir, "model.json");
-  }
+}
+
+class BadDisturbanceInputsTest : public ::testing::TestWithParam<BadDisturbanceInputs> {};
+
+TEST_P(BadDisturbanceInputsTest, AreRefusedNamingTheManifest) {
+  const BadDisturbanceInputs& c = GetParam();
+  Rng rng(10);
+  const std::string dir = FreshDir(std::string("bad_w_inputs_") + c.name);
+  WriteSelectedDisturbance(dir, rng);
+  EditManifest(dir, [&](nlohmann::json& j) { j["disturbance"]["inputs"] = c.inputs; });
+  ExpectRefused(dir, c.message);
+  ExpectRefused(dir, "model.json");
+}
+
+INSTANTIATE_TEST_SUITE_P(Bundle, BadDisturbanceInputsTest,
+                         ::testing::ValuesIn(BadDisturbanceInputsCases()),
+                         [](const ::testing::TestParamInfo<BadDisturbanceInputs>& i) {
+                           return std::string(i.param.name);
+                         });
+
+TEST(Bundle, DisturbanceInputsOfAConstantBoundAreRefused) {
   const std::string dir = FreshDir("constant_w_inputs");
   const LinearDynamics dyn(Eigen::MatrixXd::Identity(3, 3), Eigen::MatrixXd::Ones(3, 1),
                            Eigen::VectorXd::Zero(3));
@@ -276,6 +300,18 @@ TEST(Bundle, BadDisturbanceInputsAreRefused) {
   ASSERT_NO_THROW(LoadModelBundle(dir));
   EditManifest(dir, [](nlohmann::json& j) { j["disturbance"]["inputs"] = {0}; });
   ExpectRefused(dir, "disturbance inputs are for kind 'network' only, the kind is 'constant'");
+}
+
+TEST(Bundle, ManifestWithADuplicateMemberIsRefused) {
+  Rng rng(3);
+  const std::string dir = FreshDir("duplicate_member");
+  WriteJackalLike(dir, rng);
+  std::string text = ReadFileBytes(dir + "/model.json");
+  const auto pos = text.find('{');
+  ASSERT_NE(pos, std::string::npos);
+  text.insert(pos + 1, "\"system\": \"other\", ");
+  WriteFileAtomic(dir + "/model.json", text);
+  ExpectRefused(dir, "duplicate member name 'system'");
 }
 
 TEST(Bundle, OrthogonalityByConstructionIsEnforced) {

@@ -13,9 +13,12 @@
 #include "datasets/systems.h"
 #include "models/components.h"
 #include "models/flat_outputs.h"
+#include "tests/matrix_compare.h"
 
 namespace safed {
 namespace {
+
+using testing::CompareMatrices;
 
 constexpr double kG = kGravity_mps2;
 
@@ -63,11 +66,10 @@ TEST(QuadrotorFlatOutputs, DerivativesMatchFiniteDifferences) {
       fd.col(k) = (f.Z(x + e) - f.Z(x - e)) / (2 * h);
     }
     fd_dir = (f.Dz(x + h * v) - f.Dz(x - h * v)) / (2 * h);
-    EXPECT_LT((fd - f.Dz(x)).cwiseAbs().maxCoeff(), 1e-7);
-    EXPECT_LT((fd_dir - f.DzDirectional(x, v)).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_TRUE(CompareMatrices(fd, f.Dz(x), 1e-7));
+    EXPECT_TRUE(CompareMatrices(fd_dir, f.DzDirectional(x, v), 1e-6));
     // The thrust Jacobian is the acceleration rows of the nominal model's state Jacobian.
-    EXPECT_LT((dyn.DfDx(x).block<3, 3>(3, 6) - f.Dz(x).block<3, 3>(6, 6)).cwiseAbs().maxCoeff(),
-              1e-12);
+    EXPECT_TRUE(CompareMatrices(dyn.DfDx(x).block<3, 3>(3, 6), f.Dz(x).block<3, 3>(6, 6), 1e-12));
     // Dz is the identity on the unactuated outputs (the orthogonality contract).
     EXPECT_EQ(f.Dz(x).topRows(6), Eigen::MatrixXd::Identity(10, 10).topRows(6));
   }
@@ -83,7 +85,7 @@ TEST(QuadrotorFlatOutputs, FlatDynamicsAreExactlyLinear) {
     for (int i = 0; i < 4; ++i) u[i] = rng.Uniform(-1.5, 1.5);
     const Eigen::VectorXd zdot = f.Dz(x) * dyn.Evaluate(x, u);
     const Eigen::VectorXd linear = f.A() * f.Z(x) + f.B() * f.FlatInput(x, u);
-    EXPECT_LT((zdot - linear).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(zdot, linear, 1e-12));
   }
 }
 
@@ -92,7 +94,7 @@ TEST(QuadrotorFlatOutputs, InverseMapRoundTrips) {
   Rng rng(13);
   for (int trial = 0; trial < 50; ++trial) {
     const Eigen::VectorXd x = SampleIn(HoverBox(), rng);
-    EXPECT_LT((StateOf(f.Z(x)) - x).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(StateOf(f.Z(x)), x, 1e-12));
   }
 }
 
@@ -113,7 +115,7 @@ TEST(QuadrotorFlatOutputs, DzAbsBoundHoldsAndIsAttained) {
     seen = seen.cwiseMax(f.Dz(x).cwiseAbs());
   }
   EXPECT_TRUE(((seen.array() <= bound.array() + 1e-12)).all());
-  EXPECT_LT((bound - seen).cwiseAbs().maxCoeff(), 1e-9);  // each sup is attained on the box
+  EXPECT_TRUE(CompareMatrices(bound, seen, 1e-9));  // each sup is attained on the box
 }
 
 TEST(QuadrotorFlatOutputs, StateHalfWidthsBoundTheInverseMap) {
@@ -214,7 +216,7 @@ TEST(FlatFeedbackGain, MakesTheNominalErrorLinear) {
     // wrapped, as the controller reads it; the wrap does not change the derivative).
     const Eigen::VectorXd edot = f.Dz(x) * dyn.Evaluate(x, u) - f.Dz(xs) * dyn.Evaluate(xs, us);
     const Eigen::VectorXd e = f.Error(x, xs);
-    EXPECT_LT((edot - gain.ClosedLoop() * e).cwiseAbs().maxCoeff(), 1e-10);
+    EXPECT_TRUE(CompareMatrices(edot, gain.ClosedLoop() * e, 1e-10));
   }
 }
 
@@ -252,17 +254,17 @@ TEST(FlatMetric, IsThePullBackOfP) {
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd x = SampleIn(HoverBox(), rng), v = SampleIn(HoverBox(), rng);
     const Eigen::MatrixXd m = f.Dz(x).transpose() * p * f.Dz(x);
-    EXPECT_LT((metric.W(x) * m - Eigen::MatrixXd::Identity(10, 10)).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_TRUE(CompareMatrices(metric.W(x) * m, Eigen::MatrixXd::Identity(10, 10), 1e-9));
     const Eigen::MatrixXd fd = (metric.W(x + h * v) - metric.W(x - h * v)) / (2 * h);
-    EXPECT_LT((fd - metric.WDirectional(x, v)).cwiseAbs().maxCoeff(),
-              1e-5 * (1 + fd.cwiseAbs().maxCoeff()));
+    EXPECT_TRUE(
+        CompareMatrices(fd, metric.WDirectional(x, v), 1e-5 * (1 + fd.cwiseAbs().maxCoeff())));
     Eigen::VectorXd grad_fd(10);
     for (int k = 0; k < 10; ++k) {
       const Eigen::VectorXd e = Eigen::VectorXd::Unit(10, k) * h;
       grad_fd[k] = (v.dot(metric.W(x + e) * v) - v.dot(metric.W(x - e) * v)) / (2 * h);
     }
-    EXPECT_LT((grad_fd - metric.QuadraticFormGradient(x, v)).cwiseAbs().maxCoeff(),
-              1e-5 * (1 + grad_fd.cwiseAbs().maxCoeff()));
+    EXPECT_TRUE(CompareMatrices(grad_fd, metric.QuadraticFormGradient(x, v),
+                                1e-5 * (1 + grad_fd.cwiseAbs().maxCoeff())));
   }
   EXPECT_EQ(metric.input_indices(), (std::vector<int>{6, 7, 8}));
   EXPECT_THROW(FlatMetric(-p, f), InputError);

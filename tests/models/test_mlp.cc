@@ -4,11 +4,13 @@
 
 #include "common/error.h"
 #include "models/mlp.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::JacobiansAgree;
 using testing::NumericJacobian;
 using testing::RandomMlp;
@@ -93,7 +95,7 @@ TEST(Mlp, BatchEqualsSinglePoints) {
       Eigen::MatrixXd::NullaryExpr(4, 37, [&]() { return rng.Uniform(-2, 2); });
   const Eigen::MatrixXd ys = net.ForwardBatch(xs);
   for (int i = 0; i < xs.cols(); ++i) {
-    EXPECT_LT((ys.col(i) - net.Forward(xs.col(i))).cwiseAbs().maxCoeff(), 1e-13);
+    EXPECT_TRUE(CompareMatrices(ys.col(i), net.Forward(xs.col(i)), 1e-13));
   }
 }
 
@@ -111,7 +113,7 @@ TEST(Mlp, SafetensorsRoundTrip) {
   EXPECT_EQ(back.Forward(x), net.Forward(x));  // F64: bit for bit
   const Mlp back32 = Mlp::FromSafetensors(
       ParseSafetensors(SerializeSafetensors(net.ToSafetensors(DType::kF32)), "t"), "t");
-  EXPECT_LT((back32.Forward(x) - net.Forward(x)).cwiseAbs().maxCoeff(), 1e-5);
+  EXPECT_TRUE(CompareMatrices(back32.Forward(x), net.Forward(x), 1e-5));
 }
 
 TEST(Mlp, ArchitectureMustMatchTensors) {

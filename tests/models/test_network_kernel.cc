@@ -10,11 +10,13 @@
 #include "common/error.h"
 #include "models/mlp.h"
 #include "models/network_kernel.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::RandomMlp;
 using testing::RandomVector;
 
@@ -167,7 +169,7 @@ TEST(NetworkKernel, Avx2ForwardStaysWithinRoundingOfTheReference) {
       net.ForwardInto(xs.col(c), &y, NetworkKernel::kAvx2Fma);
       EXPECT_EQ(ys.col(c), y);
       const Eigen::VectorXd ref = net.Forward(xs.col(c));
-      EXPECT_LE((y - ref).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + ref.cwiseAbs().maxCoeff()));
+      EXPECT_TRUE(CompareMatrices(y, ref, 1e-12 * (1.0 + ref.cwiseAbs().maxCoeff())));
     }
   }
 }

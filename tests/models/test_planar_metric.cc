@@ -10,12 +10,14 @@
 #include "common/error.h"
 #include "models/bundle.h"
 #include "models/planar_metric.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 #include "tests/system_test_util.h"
 
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::JacobiansAgree;
 using testing::NumericJacobian;
 using testing::RandomMlp;
@@ -48,15 +50,15 @@ TEST(PlanarMetric, RotationInvariantWithConstantEigenvalues) {
   const Eigen::MatrixXd p = RandomSpd(5, rng);
   const PlanarRotationMetric metric(p, 0, 1, 2);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(5);
-  EXPECT_LT((metric.W(x) - p).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_TRUE(CompareMatrices(metric.W(x), p, 1e-15));
   const Eigen::VectorXd e0 = metric.MEigenvalues(x);
   for (double theta : {-3.0, -1.0, 0.5, 2.5}) {
     x[2] = theta;
     x[0] = rng.Uniform(-4, 4);  // W does not depend on the position
     const Eigen::MatrixXd t = metric.T(theta);
-    EXPECT_LT((t.transpose() * t - Eigen::MatrixXd::Identity(5, 5)).cwiseAbs().maxCoeff(), 1e-15);
-    EXPECT_LT((metric.W(x) - t * p * t.transpose()).cwiseAbs().maxCoeff(), 1e-14);
-    EXPECT_LT((metric.MEigenvalues(x) - e0).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(t.transpose() * t, Eigen::MatrixXd::Identity(5, 5), 1e-15));
+    EXPECT_TRUE(CompareMatrices(metric.W(x), t * p * t.transpose(), 1e-14));
+    EXPECT_TRUE(CompareMatrices(metric.MEigenvalues(x), e0, 1e-12));
     // S = T^T dT/dtheta.
     const double h = 1e-6;
     EXPECT_TRUE(JacobiansAgree(

@@ -10,9 +10,12 @@
 #include "common/rng.h"
 #include "datasets/systems.h"
 #include "models/thrust_vector.h"
+#include "tests/matrix_compare.h"
 
 namespace safed {
 namespace {
+
+using testing::CompareMatrices;
 
 constexpr double kG = kGravity_mps2;
 
@@ -54,9 +57,8 @@ TEST(ThrustVectorDynamics, JacobianMatchesFiniteDifferences) {
       xm[k] -= h;
       fd.col(k) = (dyn.Evaluate(xp, u) - dyn.Evaluate(xm, u)) / (2 * h);
     }
-    EXPECT_LT((fd - dyn.DfDx(x)).cwiseAbs().maxCoeff(), 1e-8);
-    EXPECT_LT((dyn.F(x) - dyn.Evaluate(x, Eigen::VectorXd::Zero(3))).cwiseAbs().maxCoeff(),
-              0.0 + 1e-15);
+    EXPECT_TRUE(CompareMatrices(fd, dyn.DfDx(x), 1e-8));
+    EXPECT_TRUE(CompareMatrices(dyn.F(x), dyn.Evaluate(x, Eigen::VectorXd::Zero(3)), 0.0 + 1e-15));
   }
 }
 
@@ -69,7 +71,7 @@ TEST(ThrustVectorDynamics, MatchesTheCrazyflieStandInsNominalWithItsDrag) {
   for (int trial = 0; trial < 50; ++trial) {
     const Eigen::VectorXd x = SampleIn(Box6().lower, Box6().upper, rng);
     const Eigen::VectorXd u = SampleInput(Eigen::Vector3d(0.35, 0.35, 3), rng);
-    EXPECT_LT((dyn.Evaluate(x, u) - truth.Nominal(x, u)).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(dyn.Evaluate(x, u), truth.Nominal(x, u), 1e-12));
   }
 }
 
@@ -92,9 +94,9 @@ TEST(ThrustVectorFlatOutputs, InputMapInvertsAndTheFlatDynamicsAreExactlyLinear)
   for (int trial = 0; trial < 200; ++trial) {
     const Eigen::VectorXd x = SampleIn(Box6().lower, Box6().upper, rng);
     const Eigen::VectorXd u = SampleInput(Eigen::Vector3d(1.2, 1.2, 6), rng);
-    EXPECT_LT((f.InputOfFlat(x, f.FlatInput(x, u)) - u).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(f.InputOfFlat(x, f.FlatInput(x, u)), u, 1e-12));
     const Eigen::VectorXd linear = f.A() * f.Z(x) + f.B() * f.FlatInput(x, u);
-    EXPECT_LT((f.Dz(x) * dyn.Evaluate(x, u) - linear).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(f.Dz(x) * dyn.Evaluate(x, u), linear, 1e-12));
   }
 }
 
@@ -112,7 +114,7 @@ TEST(ThrustVectorFlatOutputs, FlatGainMakesTheNominalErrorLinear) {
     const Eigen::VectorXd us = SampleInput(Eigen::Vector3d(0.3, 0.3, 2.5), rng);
     const Eigen::VectorXd u = gain.Control(xs, us, x);
     const Eigen::VectorXd edot = dyn.Evaluate(x, u) - dyn.Evaluate(xs, us);
-    EXPECT_LT((edot - gain.ClosedLoop() * f.Error(x, xs)).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(CompareMatrices(edot, gain.ClosedLoop() * f.Error(x, xs), 1e-12));
   }
 }
 

@@ -11,12 +11,14 @@
 #include "models/network_kernel.h"
 #include "planner/plan.h"
 #include "tests/cli_test_util.h"
+#include "tests/matrix_compare.h"
 #include "tests/planner/planner_test_util.h"
 
 namespace safed::planner {
 namespace {
 
 using safed::testing::CliResult;
+using safed::testing::CompareMatrices;
 using safed::testing::ExpectErrorLine;
 using safed::testing::RunSafed;
 
@@ -217,7 +219,7 @@ TEST(PlanCliShipped, ReferenceKernelGivesThePlansOfBeforeAndAvx2StaysWithinRound
       EXPECT_EQ(p.x_star, before.x_star);
       EXPECT_EQ(p.u_star, before.u_star);
     } else {
-      EXPECT_LE((p.x_star - before.x_star).cwiseAbs().maxCoeff(), 1e-12);
+      EXPECT_TRUE(CompareMatrices(p.x_star, before.x_star, 1e-12));
       EXPECT_EQ(p.u_star, before.u_star);  // the same draws
     }
     const CliResult check = RunSafed("plan check " + out + " --scenario " + dir +

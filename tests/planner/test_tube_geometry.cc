@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <ostream>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -254,28 +255,41 @@ TEST(LambdaMin, EuclideanRadiusIsEtaOverRootLambdaMin) {
 // The planner refuses a start whose tube ball eta0 / sqrt(lambda_min) reaches the wall, and
 // accepts one that only a radius of eta0 / lambda_min (lambda_min < 1) or eta0 (> 1) would
 // refuse. The wall's face is at x = -0.5, the robot radius 0.1.
-TEST(LambdaMin, PlannerStartCheckUsesTheRootedRadius) {
-  struct Case {
-    double lm, free_m;  // the start's clearance minus the robot radius
-    bool accepted;
-  };
-  // eta0 = 0.1: lambda_min 4 -> radius 0.05; lambda_min 0.25 -> radius 0.2.
-  for (const Case& c : {Case{4.0, 0.04, false}, Case{4.0, 0.06, true}, Case{0.25, 0.19, false},
-                        Case{0.25, 0.25, true}}) {
-    SCOPED_TRACE("lambda_min " + std::to_string(c.lm) + ", free " + std::to_string(c.free_m));
-    ScenarioEdits edits;
-    edits.eta0 = 0.1;
-    edits.start = "[" + FormatDouble(-0.5 - 0.1 - c.free_m) + ", 2, 0, 0]";
-    const Fixture fx(c.lm, 1.0, edits);
-    const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 50);
-    if (c.accepted) {
-      EXPECT_NE(r.summary.status, PlanStatus::kStartInvalid) << r.summary.reason;
-    } else {
-      EXPECT_EQ(r.summary.status, PlanStatus::kStartInvalid);
-      EXPECT_NE(r.summary.reason.find("collision"), std::string::npos) << r.summary.reason;
-    }
+struct StartClearanceCase {
+  const char* name;   // the test's name
+  double lm, free_m;  // the start's clearance minus the robot radius
+  bool accepted;
+};
+std::ostream& operator<<(std::ostream& o, const StartClearanceCase& c) { return o << c.name; }
+
+class LambdaMinStartCheck : public ::testing::TestWithParam<StartClearanceCase> {};
+
+TEST_P(LambdaMinStartCheck, PlannerStartCheckUsesTheRootedRadius) {
+  const StartClearanceCase& c = GetParam();
+  SCOPED_TRACE("lambda_min " + std::to_string(c.lm) + ", free " + std::to_string(c.free_m));
+  ScenarioEdits edits;
+  edits.eta0 = 0.1;
+  edits.start = "[" + FormatDouble(-0.5 - 0.1 - c.free_m) + ", 2, 0, 0]";
+  const Fixture fx(c.lm, 1.0, edits);
+  const PlanResult r = fx.Run(PlannerKind::kSafed, 1, 50);
+  if (c.accepted) {
+    EXPECT_NE(r.summary.status, PlanStatus::kStartInvalid) << r.summary.reason;
+  } else {
+    EXPECT_EQ(r.summary.status, PlanStatus::kStartInvalid);
+    EXPECT_NE(r.summary.reason.find("collision"), std::string::npos) << r.summary.reason;
   }
 }
+
+// eta0 = 0.1: lambda_min 4 -> radius 0.05; lambda_min 0.25 -> radius 0.2.
+INSTANTIATE_TEST_SUITE_P(
+    LambdaMin, LambdaMinStartCheck,
+    ::testing::Values(StartClearanceCase{"Lambda4Free004Refused", 4.0, 0.04, false},
+                      StartClearanceCase{"Lambda4Free006Accepted", 4.0, 0.06, true},
+                      StartClearanceCase{"LambdaQuarterFree019Refused", 0.25, 0.19, false},
+                      StartClearanceCase{"LambdaQuarterFree025Accepted", 0.25, 0.25, true}),
+    [](const ::testing::TestParamInfo<StartClearanceCase>& i) {
+      return std::string(i.param.name);
+    });
 
 // SAFED plans with lambda_min != 1 pass the checker, and at every plan point the tube ball of
 // radius eta / sqrt(lambda_min) (plus the robot) is clear of the obstacles.

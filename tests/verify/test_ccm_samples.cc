@@ -11,6 +11,7 @@
 #include "controller/tube.h"
 #include "models/gain.h"
 #include "models/planar_metric.h"
+#include "tests/matrix_compare.h"
 #include "tests/models/model_test_util.h"
 #include "tests/verify/verify_test_util.h"
 #include "verify/ccm.h"
@@ -19,6 +20,7 @@
 namespace safed {
 namespace {
 
+using testing::CompareMatrices;
 using testing::RandomMlp;
 using testing::RandomVector;
 
@@ -36,8 +38,9 @@ TEST(Ccm, AnnihilatorIsAnOrthonormalNullSpaceBasis) {
       Eigen::MatrixXd::NullaryExpr(6, 3, [&]() { return rng.Uniform(-1, 1); });
   const Eigen::MatrixXd gp = AnnihilatorOfG(g);
   ASSERT_EQ(gp.cols(), 3);
-  EXPECT_LT((gp.transpose() * g).cwiseAbs().maxCoeff(), 1e-14);
-  EXPECT_LT((gp.transpose() * gp - Eigen::MatrixXd::Identity(3, 3)).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_TRUE(
+      CompareMatrices(gp.transpose() * g, Eigen::MatrixXd::Zero(gp.cols(), g.cols()), 1e-14));
+  EXPECT_TRUE(CompareMatrices(gp.transpose() * gp, Eigen::MatrixXd::Identity(3, 3), 1e-14));
 }
 
 TEST(Ccm, LinearConstantMetricHasTheClosedFormC1) {
@@ -71,8 +74,7 @@ TEST(Ccm, C1MatchesAnIndependentAssemblyWithFiniteDifferences) {
     const Eigen::MatrixXd w = metric.W(x);
     const Eigen::MatrixXd expected =
         gp.transpose() * (-dfw + dfdx * w + w * dfdx.transpose() + 2 * 0.5 * w) * gp;
-    EXPECT_LT((ContractionMatrixC1(dyn, metric, 0.5, x, gp) - expected).cwiseAbs().maxCoeff(),
-              1e-6);
+    EXPECT_TRUE(CompareMatrices(ContractionMatrixC1(dyn, metric, 0.5, x, gp), expected, 1e-6));
     // The structure makes the orthogonality residual vanish exactly.
     EXPECT_EQ(OrthogonalityResidual(dyn, metric, x, gp), 0.0);
   }
@@ -273,15 +275,15 @@ TEST(Ccm, ClosedLoopC1EqualsTheBodyFrameInequalityAndFiniteDifferences) {
                                  p * kb.transpose() * g.transpose() + 2 * lambda * p;
     const Eigen::MatrixXd t = metric.T(x[2]);
     const Eigen::MatrixXd c = ClosedLoopContractionMatrix(dyn, metric, gain, lambda, x);
-    EXPECT_LT((c - t * body * t.transpose()).cwiseAbs().maxCoeff(),
-              1e-10 * std::max(1.0, body.cwiseAbs().maxCoeff()));
+    EXPECT_TRUE(CompareMatrices(c, t * body * t.transpose(),
+                                1e-10 * std::max(1.0, body.cwiseAbs().maxCoeff())));
     // Independent assembly: W's derivative along f by central differences.
     const double h = 1e-6;
     const Eigen::VectorXd f = dyn.F(x);
     const Eigen::MatrixXd wdot = (metric.W(x + h * f) - metric.W(x - h * f)) / (2 * h);
     const Eigen::MatrixXd acl = dyn.DfDx(x) + g * gain.K(x), w = metric.W(x);
     const Eigen::MatrixXd fd = -wdot + acl * w + w * acl.transpose() + 2 * lambda * w;
-    EXPECT_LT((c - fd).cwiseAbs().maxCoeff(), 1e-6 * std::max(1.0, fd.cwiseAbs().maxCoeff()));
+    EXPECT_TRUE(CompareMatrices(c, fd, 1e-6 * std::max(1.0, fd.cwiseAbs().maxCoeff())));
     EXPECT_NEAR(MaxEigenvalueClosedLoopC1(dyn, metric, gain, lambda, x),
                 Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(body).eigenvalues().maxCoeff(),
                 1e-9);
