@@ -17,6 +17,7 @@
 #include "common/csv.h"
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/numbers.h"
 #include "verify/evt/endpoint_bound.h"
 #include "verify/evt/gev_fit.h"
 #include "verify/evt/gof.h"
@@ -74,8 +75,6 @@ std::vector<double> ParseValues(const std::string& text, const std::string& sour
   }
   return values;
 }
-
-nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
 // Throws InputError for a confidence outside (0, 1) or a given block size that is not positive.
 void CheckEvtFitArgs(const EvtFitArgs& args) {
@@ -207,20 +206,22 @@ void PrintJson(const EvtFitArgs& args, const std::string& source, const EvtInput
   j["block_size"] = args.block_size > 0 ? nlohmann::json(args.block_size) : nlohmann::json();
   j["n_dropped"] = input.dropped;
   j["n_maxima"] = input.maxima.size();
-  j["mu"] = Num(fit.params.mu);
-  j["sigma"] = Num(fit.params.sigma);
-  j["xi"] = Num(fit.params.xi);
-  j["loglik"] = Num(fit.loglik);
-  j["se"] = {{"mu", Num(fit.se[0])}, {"sigma", Num(fit.se[1])}, {"xi", Num(fit.se[2])}};
+  j["mu"] = FiniteOrNull(fit.params.mu);
+  j["sigma"] = FiniteOrNull(fit.params.sigma);
+  j["xi"] = FiniteOrNull(fit.params.xi);
+  j["loglik"] = FiniteOrNull(fit.loglik);
+  j["se"] = {{"mu", FiniteOrNull(fit.se[0])},
+             {"sigma", FiniteOrNull(fit.se[1])},
+             {"xi", FiniteOrNull(fit.se[2])}};
   j["fit_status"] = evt::ToString(fit.status);
   j["fit_regime"] = evt::ToString(fit.regime);
-  j["upper_endpoint"] = Num(st.endpoint);
+  j["upper_endpoint"] = FiniteOrNull(st.endpoint);
   j["sample_maximum"] = bound.sample_maximum;
-  j["upper_bound"] = Num(verdict.upper_bound);
+  j["upper_bound"] = FiniteOrNull(verdict.upper_bound);
   j["confidence"] = args.confidence;
   j["bound_method"] = bound.method;
-  j["xi_upper"] = Num(bound.xi_upper);
-  j["tail_index"] = bound.tail_index > 0 ? Num(bound.tail_index) : nlohmann::json();
+  j["xi_upper"] = FiniteOrNull(bound.xi_upper);
+  j["tail_index"] = bound.tail_index > 0 ? FiniteOrNull(bound.tail_index) : nlohmann::json();
   j["num_order_statistics"] = bound.num_order_statistics;
   j["ks_statistic"] = gof.plain.statistic;
   j["ks_pvalue"] = gof.plain.pvalue;

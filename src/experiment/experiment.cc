@@ -14,6 +14,7 @@
 #include "certificates/signing.h"
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/numbers.h"
 #include "common/progress.h"
 #include "common/rng.h"
 #include "common/sha256.h"
@@ -42,13 +43,11 @@ using planner::PlannerKind;
 
 constexpr PlannerKind kKinds[] = {PlannerKind::kSafed, PlannerKind::kUnsafe, PlannerKind::kNaive};
 
-json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-
 json Seed(std::uint64_t s) { return std::to_string(s); }
 
 json Vec(const Eigen::VectorXd& v) {
   json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(Num(v[i]));
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(FiniteOrNull(v[i]));
   return a;
 }
 
@@ -81,18 +80,11 @@ json Stats(const std::vector<double>& values) {
   double ss = 0.0;
   for (double v : values) ss += (v - mean) * (v - mean);
   const bool ok = !values.empty() && non_finite == 0;
-  return {{"mean", ok ? Num(mean) : json(nullptr)},
-          {"std", ok ? Num(std::sqrt(ss / n)) : json(nullptr)},
-          {"worst", ok ? Num(worst) : json(nullptr)},
+  return {{"mean", ok ? FiniteOrNull(mean) : json(nullptr)},
+          {"std", ok ? FiniteOrNull(std::sqrt(ss / n)) : json(nullptr)},
+          {"worst", ok ? FiniteOrNull(worst) : json(nullptr)},
           {"count", static_cast<int>(values.size())},
           {"non_finite", non_finite}};
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t m = v.size() / 2;
-  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
 }
 
 // `count` indices spread evenly over [0, n), always including the first and the last.
@@ -120,7 +112,7 @@ json Positions(const planner::Workspace& w, const Eigen::MatrixXd& states,
 
 json Pick(const std::vector<double>& v, const std::vector<Eigen::Index>& idx) {
   json a = json::array();
-  for (Eigen::Index i : idx) a.push_back(Num(v[static_cast<std::size_t>(i)]));
+  for (Eigen::Index i : idx) a.push_back(FiniteOrNull(v[static_cast<std::size_t>(i)]));
   return a;
 }
 
@@ -137,10 +129,11 @@ json WorkspaceJson(const planner::Scenario& s, const TrueSystem& system) {
             {{"kind", "sphere"}, {"center", Vec(o.center)}, {"radius_m", o.radius_m}});
         break;
       case planner::Obstacle::Kind::kCylinder:
-        obstacles.push_back({{"kind", "cylinder"},
-                             {"center", Vec(o.center)},
-                             {"radius_m", o.radius_m},
-                             {"axis_range", {Num(o.axis_lower), Num(o.axis_upper)}}});
+        obstacles.push_back(
+            {{"kind", "cylinder"},
+             {"center", Vec(o.center)},
+             {"radius_m", o.radius_m},
+             {"axis_range", {FiniteOrNull(o.axis_lower), FiniteOrNull(o.axis_upper)}}});
         break;
     }
   }
@@ -166,11 +159,16 @@ json WorkspaceJson(const planner::Scenario& s, const TrueSystem& system) {
 json ConstantsJson(const CertifySummary& s, double lambda) {
   json c = json::object();
   for (const ConstantEstimate& e : s.constants) {
-    json j = {{"value", Num(e.value)},      {"sense", e.upper ? "upper" : "lower"},
-              {"certified", e.certified},   {"reason", e.reason},
-              {"confidence", e.confidence}, {"method", e.method},
+    json j = {{"value", FiniteOrNull(e.value)},
+              {"sense", e.upper ? "upper" : "lower"},
+              {"certified", e.certified},
+              {"reason", e.reason},
+              {"confidence", e.confidence},
+              {"method", e.method},
               {"seed", Seed(e.seed)}};
-    if (e.has_gev) j["gev"] = {{"mu", Num(e.mu)}, {"sigma", Num(e.sigma)}, {"xi", Num(e.xi)}};
+    if (e.has_gev)
+      j["gev"] = {
+          {"mu", FiniteOrNull(e.mu)}, {"sigma", FiniteOrNull(e.sigma)}, {"xi", FiniteOrNull(e.xi)}};
     c[e.name] = j;
   }
   c["lambda"] = {{"value", lambda}, {"source", "the bundle's contraction rate (model.json)"}};
@@ -407,8 +405,8 @@ void TallyRun(const Context& c, const PlannerSetup& p, const planner::Plan& plan
   tally.goals_reached += run.goal_reached;
   rec.goals_missed += !run.goal_reached;
   tally.goals_within_mu += run.goal_error <= plan.goal.mu;
-  runs.goal_errors.push_back(Num(run.goal_error));
-  runs.tracking_errors.push_back(Num(run.tracking_error.mean));
+  runs.goal_errors.push_back(FiniteOrNull(run.goal_error));
+  runs.tracking_errors.push_back(FiniteOrNull(run.tracking_error.mean));
   const execute::EventCounts& e = run.events;
   rec.tube_violations +=
       (e.tube_violations + e.euclidean_violations + e.non_finite + e.projection_violations) > 0;
@@ -532,7 +530,7 @@ json PlannerResults(const Context& c, const PlannerSetup& p, const PlannerTally&
   json statuses = json::object();
   for (const auto& [name, n] : tally.status_counts) statuses[name] = n;
   json plan_time = Stats(tally.plan_times);
-  plan_time["median"] = Num(Median(tally.plan_times));
+  plan_time["median"] = FiniteOrNull(Median(tally.plan_times));
   json results = {
       {"plans_requested", budget.plans},
       {"plans_found", rec.plans_found},
@@ -933,9 +931,9 @@ json CertificationJson(const ExperimentInputs& in, const ExperimentOptions& o,
   return {
       {"status", CertifyStatusName(cs.status)},
       {"reasons", cs.reasons},
-      {"joint_confidence", Num(cs.joint_confidence)},
+      {"joint_confidence", FiniteOrNull(cs.joint_confidence)},
       {"confidence_per_constant", cert.options.confidence},
-      {"orthogonality_residual", Num(cs.orthogonality_residual)},
+      {"orthogonality_residual", FiniteOrNull(cs.orthogonality_residual)},
       {"certificate", cert.certified ? json{{"file", "certificate.json"},
                                             {"sha256", cert.certificate_sha},
                                             {"id", cert.certificate_id},
@@ -972,9 +970,9 @@ json ResultsJson(const ExperimentInputs& in, const ExperimentOptions& o, const M
           {"certification", CertificationJson(in, o, validation, cert)},
           {"constants", ConstantsJson(cs, model.lambda)},
           {"lipschitz_baseline",
-           {{"xi", Num(lb.xi)},
+           {{"xi", FiniteOrNull(lb.xi)},
             {"finite", lb.finite},
-            {"bound", Num(lb.bound)},
+            {"bound", FiniteOrNull(lb.bound)},
             {"reason", lb.reason}}},
           {"planners", planning.planners},
           {"invariants", invariants},

@@ -8,6 +8,7 @@
 
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/numbers.h"
 #include "common/progress.h"
 #include "common/rng.h"
 #include "common/sha256.h"
@@ -30,8 +31,6 @@ constexpr std::uint64_t kTrainStream = 0x747261696eull;  // "train"
 constexpr std::uint64_t kValidStream = 0x76616c6964ull;  // "valid"
 constexpr std::uint64_t kPairStream = 0x7061697273ull;   // "pairs"
 constexpr std::size_t kLipschitzBatch = 100;             // as the certifier's baseline
-
-json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 struct SplineModel {
   std::vector<double> knots;
@@ -185,17 +184,17 @@ PhiBound BoundPhi(const std::vector<double>& zvals, const Toy1dFigureOptions& o)
   const bool bounded = b.status == evt::BoundStatus::kBounded && gof.gating_pvalue >= 0.05;
   if (bounded) phi = std::max(0.0, b.upper_bound);
   bound.results = {
-      {"bound", Num(bounded ? phi : std::numeric_limits<double>::infinity())},
-      {"raw_bound", Num(b.upper_bound)},
+      {"bound", FiniteOrNull(bounded ? phi : std::numeric_limits<double>::infinity())},
+      {"raw_bound", FiniteOrNull(b.upper_bound)},
       {"certified", bounded},
       {"reason",
        bounded ? ""
                : (b.status == evt::BoundStatus::kBounded ? "goodness of fit rejected" : b.reason)},
-      {"xi", Num(fit.params.xi)},
-      {"mu", Num(fit.params.mu)},
-      {"sigma", Num(fit.params.sigma)},
-      {"gof_pvalue", Num(gof.gating_pvalue)},
-      {"sample_maximum", Num(b.sample_maximum)},
+      {"xi", FiniteOrNull(fit.params.xi)},
+      {"mu", FiniteOrNull(fit.params.mu)},
+      {"sigma", FiniteOrNull(fit.params.sigma)},
+      {"gof_pvalue", FiniteOrNull(gof.gating_pvalue)},
+      {"sample_maximum", FiniteOrNull(b.sample_maximum)},
       {"num_batches", static_cast<int>(bm.maxima.size())},
       {"batch_size", static_cast<int>(batch)},
       {"confidence", o.confidence},
@@ -259,13 +258,13 @@ json BoundLipschitzConstant(const std::vector<double>& slopes, double confidence
   bo.confidence = confidence;
   const evt::BoundSummary b = evt::UpperBoundOfMaximum(bm.maxima, fit, bo);
   const bool finite = b.status == evt::BoundStatus::kBounded;
-  return {{"xi", Num(fit.params.xi)},
+  return {{"xi", FiniteOrNull(fit.params.xi)},
           {"finite", finite},
-          {"bound", Num(finite ? b.upper_bound : INFINITY)},
+          {"bound", FiniteOrNull(finite ? b.upper_bound : INFINITY)},
           {"reason", finite ? "" : b.reason},
           {"num_pairs", static_cast<int>(slopes.size())},
           {"batch_size", static_cast<int>(kLipschitzBatch)},
-          {"largest_slope", Num(*std::max_element(slopes.begin(), slopes.end()))}};
+          {"largest_slope", FiniteOrNull(*std::max_element(slopes.begin(), slopes.end()))}};
 }
 
 // On a grid of D's x range at u = 0: hhat with its band +- (w + phi), and the true h +- b.
@@ -331,7 +330,7 @@ json Toy1dResultsJson(const std::string& out, const Toy1dFigureOptions& o, const
       {"phi", phi_json},
       {"lipschitz_baseline", lip},
       {"band_vs_true_noise_bound",
-       {{"max_true_outside_band_at_u0", Num(max_excess_true)},
+       {{"max_true_outside_band_at_u0", FiniteOrNull(max_excess_true)},
         {"note",
          "> 0 where the true h +- b leaves the verified band hhat +- (w + phi) at u = 0 on a grid "
          "of D"}}},

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "common/error.h"
+#include "common/numbers.h"
 
 namespace safed::evt {
 namespace {
@@ -47,15 +48,6 @@ double SamplePaper(Rng& rng) {
     z = std::max(z, std::fabs(eps) - (0.8 * b + 0.002));
   }
   return z;
-}
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const std::size_t h = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + h, v.end());
-  double m = v[h];
-  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + h));
-  return m;
 }
 
 }  // namespace
