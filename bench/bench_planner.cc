@@ -58,7 +58,9 @@
 
 #include "models/bundle.h"
 #include "models/components.h"
+#include "models/mlp.h"
 #include "models/network_kernel.h"
+#include "models/safetensors.h"
 #include "planner/propagate.h"
 #include "planner/rrt.h"
 #include "planner/scenario.h"
@@ -382,10 +384,8 @@ void Print(const std::string& scenario, const std::vector<Row>& rows) {
 // the AVX2/FMA kernel's peak on this machine: its batched product on a cache-resident
 // 256 x 256 layer with 6 columns (no activation). GFLOP/s count 2 flops a multiply-add.
 void PrintNetworkKernels() {
-  const safed::ModelBundle m = safed::LoadModelBundle("models/jackal");
-  const auto* d = dynamic_cast<const safed::NetworkConstantGDynamics*>(m.dynamics.get());
-  if (!d) return;
-  const safed::Mlp& f = d->f();
+  const std::string f_path = "models/jackal/f.safetensors";
+  const safed::Mlp f = safed::Mlp::FromSafetensors(safed::ReadSafetensors(f_path), f_path);
   double macs = 0.0;
   for (const safed::DenseLayer& l : f.layers()) macs += static_cast<double>(l.weight.size());
   auto time_per_call = [](const std::function<void(int)>& call) {

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -62,8 +63,12 @@ int main(int argc, char** argv) {
   const safed::ModelBundle bundle = safed::LoadModelBundle(dir);
   safed::Rng rng(3);
   const safed::NetworkDisturbanceBound w(JackalSizedW(rng), 5, 2, {0, 1});
-  const safed::PlanarRotationMetric& metric =
-      dynamic_cast<const safed::PlanarRotationMetric&>(*bundle.metric);
+  const std::optional<safed::PlanarFrame> frame = bundle.metric->planar_frame();
+  if (!frame) {
+    std::fprintf(stderr, "bench_tube_step: %s has no rotation-invariant metric\n", dir.c_str());
+    return 2;
+  }
+  const safed::PlanarRotationMetric metric(frame->p, frame->px, frame->py, frame->angle);
   const safed::LinearFeedbackGain gain(
       Eigen::MatrixXd::NullaryExpr(2, 5, [&]() { return rng.Uniform(-1, 1); }), metric);
   safed::TubeConstants c;

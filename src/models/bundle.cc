@@ -409,7 +409,7 @@ void LoadComponents(Loader& ld, const nlohmann::json& j, ModelBundle* b) {
   b->dynamics = LoadDynamics(ld, ld.Field(j, "dynamics", "model.json"), b->nx, b->nu);
   b->disturbance = LoadDisturbance(ld, ld.Field(j, "disturbance", "model.json"), b->nx, b->nu);
   b->metric = LoadMetric(ld, ld.Field(j, "metric", "model.json"), b->nx, *b->dynamics);
-  if (const auto* fm = dynamic_cast<const FlatMetric*>(b->metric.get())) b->flat_metric = fm;
+  b->flat_metric = b->metric->as_flat();
   LoadController(ld, ld.Field(j, "controller", "model.json"), b);
   if (!b->position_indices.empty() && !b->description.position_indices.empty() &&
       b->position_indices != b->description.position_indices) {
@@ -500,82 +500,115 @@ struct ComponentWriter {
   }
 };
 
-// Writes the dynamics' files and sets j["dynamics"].
-void StoreDynamics(const Dynamics& dynamics, ComponentWriter* writer, nlohmann::json* j) {
-  if (const auto* d = dynamic_cast<const LinearDynamics*>(&dynamics)) {
-    (*j)["dynamics"] = {
+// Writes the dynamics' files and sets j["dynamics"], for each kind of dynamics.
+class DynamicsStore final : public DynamicsVisitor {
+ public:
+  DynamicsStore(ComponentWriter* writer, nlohmann::json* j) : writer_(writer), j_(j) {}
+  void Visit(const LinearDynamics& d) override {
+    (*j_)["dynamics"] = {
         {"kind", "linear"},
-        {"file", writer->Write("dynamics.safetensors",
-                               writer->Matrices({{"A", d->a()}, {"B", d->b()}, {"c", d->c()}}))}};
-  } else if (dynamic_cast<const Quad10dNominalDynamics*>(&dynamics)) {
-    (*j)["dynamics"] = {{"kind", "known_nominal"}};
-  } else if (const auto* d = dynamic_cast<const ThrustVectorDynamics*>(&dynamics)) {
-    (*j)["dynamics"] = {
+        {"file", writer_->Write("dynamics.safetensors",
+                                writer_->Matrices({{"A", d.a()}, {"B", d.b()}, {"c", d.c()}}))}};
+  }
+  void Visit(const Quad10dNominalDynamics&) override {
+    (*j_)["dynamics"] = {{"kind", "known_nominal"}};
+  }
+  void Visit(const ThrustVectorDynamics& d) override {
+    (*j_)["dynamics"] = {
         {"kind", "thrust_vector"},
-        {"gravity_mps2", d->gravity_mps2()},
-        {"file", writer->Write("dynamics.safetensors",
-                               writer->Matrices({{"A_v", d->a_v()}, {"c", d->c_v()}}))}};
-  } else if (const auto* d = dynamic_cast<const NetworkConstantGDynamics*>(&dynamics)) {
-    (*j)["dynamics"] = {{"kind", "network_f_constant_g"},
-                        {"f", writer->Write("f.safetensors", d->f().ToSafetensors(writer->dtype))},
-                        {"g", writer->Write("g.safetensors", writer->Matrices({{"g", d->g()}}))}};
-  } else if (const auto* d = dynamic_cast<const NetworkDynamics*>(&dynamics)) {
-    (*j)["dynamics"] = {{"kind", "network_f_network_g"},
-                        {"f", writer->Write("f.safetensors", d->f().ToSafetensors(writer->dtype))},
-                        {"g", writer->Write("g.safetensors", d->g().ToSafetensors(writer->dtype))}};
-  } else {
-    throw InputError("cannot store dynamics of kind '" + dynamics.kind() + "'", writer->dir);
+        {"gravity_mps2", d.gravity_mps2()},
+        {"file", writer_->Write("dynamics.safetensors",
+                                writer_->Matrices({{"A_v", d.a_v()}, {"c", d.c_v()}}))}};
   }
-}
+  void Visit(const NetworkConstantGDynamics& d) override {
+    (*j_)["dynamics"] = {
+        {"kind", "network_f_constant_g"},
+        {"f", writer_->Write("f.safetensors", d.f().ToSafetensors(writer_->dtype))},
+        {"g", writer_->Write("g.safetensors", writer_->Matrices({{"g", d.g()}}))}};
+  }
+  void Visit(const NetworkDynamics& d) override {
+    (*j_)["dynamics"] = {
+        {"kind", "network_f_network_g"},
+        {"f", writer_->Write("f.safetensors", d.f().ToSafetensors(writer_->dtype))},
+        {"g", writer_->Write("g.safetensors", d.g().ToSafetensors(writer_->dtype))}};
+  }
+  void VisitOther(const Dynamics& d) override {
+    throw InputError("cannot store dynamics of kind '" + d.kind() + "'", writer_->dir);
+  }
 
-// Writes the disturbance bound's file and sets j["disturbance"].
-void StoreDisturbance(const DisturbanceBound& disturbance, ComponentWriter* writer,
-                      nlohmann::json* j) {
-  if (const auto* w = dynamic_cast<const NetworkDisturbanceBound*>(&disturbance)) {
-    (*j)["disturbance"] = {
+ private:
+  ComponentWriter* writer_;
+  nlohmann::json* j_;
+};
+
+// Writes the disturbance bound's file and sets j["disturbance"], for each kind of bound.
+class DisturbanceStore final : public DisturbanceVisitor {
+ public:
+  DisturbanceStore(ComponentWriter* writer, nlohmann::json* j) : writer_(writer), j_(j) {}
+  void Visit(const NetworkDisturbanceBound& w) override {
+    (*j_)["disturbance"] = {
         {"kind", "network"},
-        {"file", writer->Write("w.safetensors", w->net().ToSafetensors(writer->dtype))}};
-    if (!w->selected_inputs().empty()) (*j)["disturbance"]["inputs"] = w->selected_inputs();
-  } else if (const auto* w = dynamic_cast<const ConstantDisturbanceBound*>(&disturbance)) {
-    (*j)["disturbance"] = {
-        {"kind", "constant"},
-        {"file", writer->Write("w.safetensors", writer->Matrices({{"b", w->b()}}))}};
-  } else {
-    throw InputError("cannot store a disturbance bound of kind '" + disturbance.kind() + "'",
-                     writer->dir);
+        {"file", writer_->Write("w.safetensors", w.net().ToSafetensors(writer_->dtype))}};
+    if (!w.selected_inputs().empty()) (*j_)["disturbance"]["inputs"] = w.selected_inputs();
   }
-}
+  void Visit(const ConstantDisturbanceBound& w) override {
+    (*j_)["disturbance"] = {
+        {"kind", "constant"},
+        {"file", writer_->Write("w.safetensors", writer_->Matrices({{"b", w.b()}}))}};
+  }
+  void VisitOther(const DisturbanceBound& w) override {
+    throw InputError("cannot store a disturbance bound of kind '" + w.kind() + "'", writer_->dir);
+  }
 
-// Writes the metric's files and sets j["metric"].
-void StoreMetric(const Metric& metric, ComponentWriter* writer, nlohmann::json* j) {
-  if (metric.is_constant()) {
-    (*j)["metric"] = {
-        {"kind", "constant"},
-        {"file",
-         writer->Write("metric.safetensors",
-                       writer->Matrices({{"W", metric.W(Eigen::VectorXd::Zero(metric.dim()))}}))}};
-  } else if (const auto* m = dynamic_cast<const CholeskyNetworkMetric*>(&metric)) {
-    (*j)["metric"] = {
+ private:
+  ComponentWriter* writer_;
+  nlohmann::json* j_;
+};
+
+// Writes the metric's files and sets j["metric"], for each kind of metric. Any constant
+// metric is stored as its one matrix W.
+class MetricStore final : public MetricVisitor {
+ public:
+  MetricStore(ComponentWriter* writer, nlohmann::json* j) : writer_(writer), j_(j) {}
+  void Visit(const ConstantMetric& m) override { StoreConstant(m); }
+  void Visit(const CholeskyNetworkMetric& m) override {
+    (*j_)["metric"] = {
         {"kind", "cholesky_network"},
-        {"diag", writer->Write("W_diag.safetensors", m->diag().ToSafetensors(writer->dtype))},
+        {"diag", writer_->Write("W_diag.safetensors", m.diag().ToSafetensors(writer_->dtype))},
         {"offdiag",
-         writer->Write("W_offdiag.safetensors", m->offdiag().ToSafetensors(writer->dtype))},
-        {"input_indices", m->input_indices()},
-        {"w_lb", m->w_lb()}};
-  } else if (const auto* fm = dynamic_cast<const FlatMetric*>(&metric)) {
-    (*j)["metric"] = {
-        {"kind", "flat"},
-        {"file", writer->Write("metric.safetensors", writer->Matrices({{"P", fm->p()}}))}};
-  } else if (const auto* pm = dynamic_cast<const PlanarRotationMetric*>(&metric)) {
-    (*j)["metric"] = {
-        {"kind", "planar_rotation"},
-        {"file", writer->Write("metric.safetensors", writer->Matrices({{"P", pm->p()}}))},
-        {"position_indices", {pm->px_index(), pm->py_index()}},
-        {"angle_index", pm->angle_index()}};
-  } else {
-    throw InputError("cannot store a metric of kind '" + metric.kind() + "'", writer->dir);
+         writer_->Write("W_offdiag.safetensors", m.offdiag().ToSafetensors(writer_->dtype))},
+        {"input_indices", m.input_indices()},
+        {"w_lb", m.w_lb()}};
   }
-}
+  void Visit(const FlatMetric& m) override {
+    (*j_)["metric"] = {
+        {"kind", "flat"},
+        {"file", writer_->Write("metric.safetensors", writer_->Matrices({{"P", m.p()}}))}};
+  }
+  void Visit(const PlanarRotationMetric& m) override {
+    (*j_)["metric"] = {
+        {"kind", "planar_rotation"},
+        {"file", writer_->Write("metric.safetensors", writer_->Matrices({{"P", m.p()}}))},
+        {"position_indices", {m.px_index(), m.py_index()}},
+        {"angle_index", m.angle_index()}};
+  }
+  void VisitOther(const Metric& m) override {
+    if (!m.is_constant()) {
+      throw InputError("cannot store a metric of kind '" + m.kind() + "'", writer_->dir);
+    }
+    StoreConstant(m);
+  }
+
+ private:
+  void StoreConstant(const Metric& m) {
+    (*j_)["metric"] = {
+        {"kind", "constant"},
+        {"file", writer_->Write("metric.safetensors",
+                                writer_->Matrices({{"W", m.W(Eigen::VectorXd::Zero(m.dim()))}}))}};
+  }
+  ComponentWriter* writer_;
+  nlohmann::json* j_;
+};
 
 // Writes the controller's gain file (if any) and sets j["controller"].
 void StoreController(const BundleController& controller, const Dynamics& dynamics,
@@ -703,11 +736,14 @@ void WriteModelBundle(const std::string& dir, const SystemDescription& system,
   if (!domain.is_null()) j["domain"] = domain;
   ComponentWriter writer{dir, dtype, nlohmann::json::object()};
 
-  StoreDynamics(dynamics, &writer, &j);
+  DynamicsStore dynamics_store(&writer, &j);
+  dynamics.Accept(dynamics_store);
 
-  StoreDisturbance(disturbance, &writer, &j);
+  DisturbanceStore disturbance_store(&writer, &j);
+  disturbance.Accept(disturbance_store);
 
-  StoreMetric(metric, &writer, &j);
+  MetricStore metric_store(&writer, &j);
+  metric.Accept(metric_store);
   StoreController(controller, dynamics, &writer, &j);
   j["files"] = writer.files;
   WriteFileAtomic(dir + "/model.json", j.dump(2) + "\n");

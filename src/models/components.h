@@ -22,7 +22,25 @@ namespace safed {
 class FlatOutputs;  // models/flat_outputs.h
 
 // ---------------------------------------------------------------- dynamics
+class Dynamics;
 class LinearDynamics;
+class Quad10dNominalDynamics;
+class NetworkConstantGDynamics;
+class NetworkDynamics;
+class ThrustVectorDynamics;  // models/thrust_vector.h
+
+// Double dispatch over the kinds of dynamics (a bundle writes each kind's files): a model calls
+// the overload of its own type from Accept; a model of another type calls VisitOther.
+class DynamicsVisitor {
+ public:
+  virtual ~DynamicsVisitor() = default;
+  virtual void Visit(const LinearDynamics& dynamics) = 0;
+  virtual void Visit(const Quad10dNominalDynamics& dynamics) = 0;
+  virtual void Visit(const NetworkConstantGDynamics& dynamics) = 0;
+  virtual void Visit(const NetworkDynamics& dynamics) = 0;
+  virtual void Visit(const ThrustVectorDynamics& dynamics) = 0;
+  virtual void VisitOther(const Dynamics& dynamics) = 0;
+};
 
 class Dynamics {
  public:
@@ -63,11 +81,14 @@ class Dynamics {
   virtual Eigen::VectorXd Evaluate(const Eigen::VectorXd& x, const Eigen::VectorXd& u) const {
     return F(x) + G(x) * u;
   }
+  // visitor.Visit(*this) for the kinds DynamicsVisitor names, VisitOther otherwise.
+  virtual void Accept(DynamicsVisitor& visitor) const { visitor.VisitOther(*this); }
 };
 
 // xdot = A x + B u + c (crazyflie's learned model).
 class LinearDynamics final : public Dynamics {
  public:
+  void Accept(DynamicsVisitor& visitor) const override { visitor.Visit(*this); }
   LinearDynamics(Eigen::MatrixXd a, Eigen::MatrixXd b, Eigen::VectorXd c);
   std::string kind() const override { return "linear"; }
   int state_dim() const override { return static_cast<int>(a_.rows()); }
@@ -91,6 +112,7 @@ class LinearDynamics final : public Dynamics {
 // (p, v, acceleration, yaw).
 class Quad10dNominalDynamics final : public Dynamics {
  public:
+  void Accept(DynamicsVisitor& visitor) const override { visitor.Visit(*this); }
   Quad10dNominalDynamics();
   ~Quad10dNominalDynamics() override;
   const FlatOutputs* flat_outputs() const override { return flat_.get(); }
@@ -110,6 +132,7 @@ class Quad10dNominalDynamics final : public Dynamics {
 // f(x) a network on the full state, g constant (jackal: g = [0_{3x2}; I_2]).
 class NetworkConstantGDynamics final : public Dynamics {
  public:
+  void Accept(DynamicsVisitor& visitor) const override { visitor.Visit(*this); }
   NetworkConstantGDynamics(Mlp f, Eigen::MatrixXd g);
   std::string kind() const override { return "network_f_constant_g"; }
   int state_dim() const override { return f_.input_dim(); }
@@ -139,6 +162,7 @@ class NetworkConstantGDynamics final : public Dynamics {
 // (PyTorch's `.view(n, m)`).
 class NetworkDynamics final : public Dynamics {
  public:
+  void Accept(DynamicsVisitor& visitor) const override { visitor.Visit(*this); }
   NetworkDynamics(Mlp f, Mlp g, int input_dim);
   std::string kind() const override { return "network_f_network_g"; }
   int state_dim() const override { return f_.input_dim(); }
@@ -156,6 +180,19 @@ class NetworkDynamics final : public Dynamics {
 };
 
 // ---------------------------------------------------------------- disturbance bound
+class DisturbanceBound;
+class NetworkDisturbanceBound;
+class ConstantDisturbanceBound;
+
+// Double dispatch over the kinds of disturbance bound (as DynamicsVisitor).
+class DisturbanceVisitor {
+ public:
+  virtual ~DisturbanceVisitor() = default;
+  virtual void Visit(const NetworkDisturbanceBound& bound) = 0;
+  virtual void Visit(const ConstantDisturbanceBound& bound) = 0;
+  virtual void VisitOther(const DisturbanceBound& bound) = 0;
+};
+
 class DisturbanceBound {
  public:
   virtual ~DisturbanceBound() = default;
@@ -181,12 +218,15 @@ class DisturbanceBound {
   // into `w` unless it is null.
   virtual Eigen::MatrixXd Jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
                                    Eigen::VectorXd* w) const = 0;
+  // visitor.Visit(*this) for the kinds DisturbanceVisitor names, VisitOther otherwise.
+  virtual void Accept(DisturbanceVisitor& visitor) const { visitor.VisitOther(*this); }
 };
 
 // w(x, u) = net(s), s = [x; u] or the selected coordinates [x; u][input_indices]; the output
 // activation must be ReLU or softplus so w >= 0.
 class NetworkDisturbanceBound final : public DisturbanceBound {
  public:
+  void Accept(DisturbanceVisitor& visitor) const override { visitor.Visit(*this); }
   // w = net([x; u]): the net maps n + m to n.
   NetworkDisturbanceBound(Mlp net, int state_dim, int input_dim);
   // w = net([x; u][input_indices]): indices into [x; u] (0 .. n + m - 1), strictly increasing;
@@ -224,6 +264,7 @@ class NetworkDisturbanceBound final : public DisturbanceBound {
 // w(x, u) = b, a constant non-negative vector.
 class ConstantDisturbanceBound final : public DisturbanceBound {
  public:
+  void Accept(DisturbanceVisitor& visitor) const override { visitor.Visit(*this); }
   ConstantDisturbanceBound(Eigen::VectorXd b, int input_dim);
   std::string kind() const override { return "constant"; }
   bool is_constant() const override { return true; }
@@ -272,6 +313,23 @@ struct MetricBatch {
   std::vector<Eigen::MatrixXd> tape;
 };
 
+class Metric;
+class ConstantMetric;
+class CholeskyNetworkMetric;
+class FlatMetric;            // models/flat_outputs.h
+class PlanarRotationMetric;  // models/planar_metric.h
+
+// Double dispatch over the kinds of metric (as DynamicsVisitor).
+class MetricVisitor {
+ public:
+  virtual ~MetricVisitor() = default;
+  virtual void Visit(const ConstantMetric& metric) = 0;
+  virtual void Visit(const CholeskyNetworkMetric& metric) = 0;
+  virtual void Visit(const FlatMetric& metric) = 0;
+  virtual void Visit(const PlanarRotationMetric& metric) = 0;
+  virtual void VisitOther(const Metric& metric) = 0;
+};
+
 // The dual metric W(x) (symmetric positive definite), M = W^-1, Theta upper triangular with
 // Theta^T Theta = M (so ||Theta v||^2 = v^T M v).
 class Metric {
@@ -293,6 +351,10 @@ class Metric {
   virtual std::vector<int> input_indices() const = 0;
   // The planar frame of a rotation-invariant metric W(x) = T P T^T, or none.
   virtual std::optional<PlanarFrame> planar_frame() const { return std::nullopt; }
+  // This metric as the flat metric of known flat outputs (models/flat_outputs.h), or null.
+  virtual const FlatMetric* as_flat() const { return nullptr; }
+  // visitor.Visit(*this) for the kinds MetricVisitor names, VisitOther otherwise.
+  virtual void Accept(MetricVisitor& visitor) const { visitor.VisitOther(*this); }
 
   // Batched: W at every column of `x` (n x N) into batch->w, in one pass (a network metric
   // runs each network once, as a matrix product over all N points, and keeps the
@@ -313,6 +375,7 @@ class Metric {
 
 class ConstantMetric final : public Metric {
  public:
+  void Accept(MetricVisitor& visitor) const override { visitor.Visit(*this); }
   // Throws InputError unless `w` is square, finite, symmetric and positive definite.
   explicit ConstantMetric(Eigen::MatrixXd w);
   std::string kind() const override { return "constant"; }
@@ -341,6 +404,7 @@ class ConstantMetric final : public Metric {
 // orthogonality condition holds by construction (bundle load checks this).
 class CholeskyNetworkMetric final : public Metric {
  public:
+  void Accept(MetricVisitor& visitor) const override { visitor.Visit(*this); }
   CholeskyNetworkMetric(Mlp diag, Mlp offdiag, std::vector<int> input_indices, int dim,
                         double w_lb);
   std::string kind() const override { return "cholesky_network"; }

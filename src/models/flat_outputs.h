@@ -180,6 +180,8 @@ class FlatFeedbackGain {
 // on the flat outputs (its geodesics are straight lines in z, d(x, x*) = ||z - z*||_P).
 class FlatMetric final : public Metric {
  public:
+  void Accept(MetricVisitor& visitor) const override { visitor.Visit(*this); }
+  const FlatMetric* as_flat() const override { return this; }
   // Throws InputError unless p is finite, symmetric positive definite and of the outputs' size.
   FlatMetric(Eigen::MatrixXd p, const FlatOutputs& outputs);
   std::string kind() const override { return "flat"; }

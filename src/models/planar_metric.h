@@ -30,6 +30,7 @@ namespace safed {
 
 class PlanarRotationMetric final : public Metric {
  public:
+  void Accept(MetricVisitor& visitor) const override { visitor.Visit(*this); }
   // Throws InputError unless p is square, finite, symmetric and positive definite, and the
   // three indices are distinct and inside it.
   PlanarRotationMetric(Eigen::MatrixXd p, int px_index, int py_index, int angle_index);

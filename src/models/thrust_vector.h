@@ -32,6 +32,7 @@ class ThrustVectorFlatOutputs;
 
 class ThrustVectorDynamics final : public Dynamics {
  public:
+  void Accept(DynamicsVisitor& visitor) const override { visitor.Visit(*this); }
   // Throws InputError unless a_v is a finite 3 x 6 matrix, c_v a finite 3-vector and
   // gravity_mps2 finite and > 0.
   ThrustVectorDynamics(Eigen::MatrixXd a_v, Eigen::VectorXd c_v, double gravity_mps2);

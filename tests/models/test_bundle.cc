@@ -314,6 +314,32 @@ TEST(Bundle, ManifestWithADuplicateMemberIsRefused) {
   ExpectRefused(dir, "duplicate member name 'system'");
 }
 
+// Dynamics of a kind a bundle has no files for: xdot = -x + u.
+class UnstorableDynamics final : public Dynamics {
+ public:
+  std::string kind() const override { return "unstorable"; }
+  int state_dim() const override { return 3; }
+  int input_dim() const override { return 1; }
+  Eigen::VectorXd F(const Eigen::VectorXd& x) const override { return -x; }
+  Eigen::MatrixXd G(const Eigen::VectorXd&) const override { return Eigen::MatrixXd::Ones(3, 1); }
+  Eigen::MatrixXd DfDx(const Eigen::VectorXd&) const override {
+    return -Eigen::MatrixXd::Identity(3, 3);
+  }
+  bool g_is_constant() const override { return true; }
+};
+
+TEST(Bundle, AComponentOfAnUnknownKindIsNotStored) {
+  const std::string dir = FreshDir("unstorable");
+  const ConstantDisturbanceBound w(Eigen::Vector3d(0.1, 0.2, 0.3), 1);
+  const ConstantMetric metric(Eigen::MatrixXd::Identity(3, 3));
+  try {
+    testing::WriteModelBundle(dir, "toy", UnstorableDynamics(), w, metric, 1.0);
+    FAIL() << "stored dynamics of an unknown kind";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.problem(), "cannot store dynamics of kind 'unstorable'") << e.what();
+  }
+}
+
 TEST(Bundle, OrthogonalityByConstructionIsEnforced) {
   Rng rng(7);
   std::string dir = FreshDir("actuated_metric");
