@@ -81,7 +81,7 @@ foreach(dir common physics system models domain controller planner)
   file(GLOB _headers "${PROJECT_SOURCE_DIR}/src/${dir}/*.h")
   install(FILES ${_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/safed/${dir})
 endforeach()
-foreach(h canonical_json certificate dsse gate keys ledger rfc3339 strict_json)  # not signing.h
+foreach(h canonical_json certificate dsse gate keys ledger rfc3339)  # not signing.h
   install(FILES ${PROJECT_SOURCE_DIR}/certificates/${h}.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/safed/certificates)
 endforeach()
 install(FILES ${PROJECT_BINARY_DIR}/include/safed/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/safed)

@@ -1,12 +1,11 @@
 # Certificates: two libraries.
 #
-# safed::gate -- everything needed to READ and CHECK a certificate: RFC 8785 canonical JSON and
-# the strict JSON reader, DSSE/Ed25519 verification, public keys, the certificate schema and
+# safed::gate -- everything needed to READ and CHECK a certificate: RFC 8785 canonical JSON,
+# DSSE/Ed25519 verification, public keys, the certificate schema and
 # the validity gate. Planners and controllers link it; it depends on safed::common,
 # nlohmann_json and libsodium only (no Ceres, no libtorch, nothing from verify/).
 add_library(safed_gate
   canonical_json.cc
-  strict_json.cc
   dsse.cc
   keys.cc
   rfc3339.cc

@@ -12,11 +12,11 @@
 #include "certificates/canonical_json.h"
 #include "certificates/gate.h"
 #include "certificates/rfc3339.h"
-#include "certificates/strict_json.h"
 #include "common/confidence.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "common/strict_json.h"
 
 namespace safed::certificates {
 namespace {

@@ -6,9 +6,9 @@
 #include <filesystem>
 #include <string>
 
-#include "certificates/strict_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/strict_json.h"
 #include "datasets/generate.h"
 #include "datasets/true_system.h"
 #include "system/description.h"

@@ -6,11 +6,11 @@
 
 #include <nlohmann/json.hpp>
 
-#include "certificates/strict_json.h"
 #include "cli/commands.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/progress.h"
+#include "common/strict_json.h"
 #include "common/strict_parse.h"
 #include "datasets/dataset.h"
 #include "datasets/from_log.h"

@@ -1,5 +1,5 @@
-# safed::common — errors, RNG, file and CSV I/O, hashing, progress. Depends on std, Eigen,
-# nlohmann_json and libsodium (SHA-256) only.
+# safed::common — errors, RNG, file and CSV I/O, hashing, progress, the strict JSON parser and
+# reader. Depends on std, Eigen, nlohmann_json and libsodium (SHA-256) only.
 add_library(safed_common
   error.cc
   file_io.cc
@@ -8,6 +8,7 @@ add_library(safed_common
   progress.cc
   confidence.cc
   strict_parse.cc
+  strict_json.cc
 )
 add_library(safed::common ALIAS safed_common)
 set_target_properties(safed_common PROPERTIES EXPORT_NAME common)

@@ -2,10 +2,10 @@
 
 #include <cmath>
 
-#include "certificates/strict_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/sha256.h"
+#include "common/strict_json.h"
 
 namespace safed::planner {
 

@@ -4,9 +4,9 @@
 #include <cmath>
 #include <utility>
 
-#include "certificates/strict_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/strict_json.h"
 #include "planner/candidates.h"
 #include "planner/edge_tube.h"
 #include "planner/edge_validator.h"

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
-#include "certificates/strict_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
 #include "common/rng.h"
 #include "common/sha256.h"
+#include "common/strict_json.h"
 
 namespace safed::planner {
 

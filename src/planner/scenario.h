@@ -28,7 +28,7 @@
 //
 // Collision geometry: a ball B(p, r) in position space is free when its centre is at distance
 // greater than r from every obstacle (closed sets) and from the complement of the bounds box.
-// Reading is strict (certificates/strict_json.h): errors name the file and the JSON path.
+// Reading is strict (common/strict_json.h): errors name the file and the JSON path.
 #pragma once
 
 #include <Eigen/Core>

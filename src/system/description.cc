@@ -4,9 +4,9 @@
 #include <cmath>
 #include <set>
 
-#include "certificates/strict_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/strict_json.h"
 
 namespace safed {
 namespace {

@@ -1,11 +1,11 @@
 // Strict reading and exact writing of safed's JSON files (plans, scenarios, system
-// descriptions).
+// descriptions, model.json, certificates).
 //
 // StrictObject takes the members of one JSON object one at a time and refuses, with an
 // InputError located as "<file>: field '<path>'" (path like "obstacles[2].radius_m",
 // "x_star[3][2]"), a member that is missing, of the wrong type, not finite, of the wrong
 // size, or (Finish) not known. Duplicate members are refused before, by the parse
-// (ParseJsonFile / ParseJsonText, certificates/canonical_json.h ParseStrictJson).
+// (ParseJsonFile / ParseJsonText, common/strict_parse.h ParseStrictJson).
 //
 // JsonText writes a value with two-space indentation, members sorted by name, arrays of
 // scalars on one line, and every double in the shortest form that round-trips

@@ -1,19 +1,19 @@
-#include "certificates/strict_json.h"
+#include "common/strict_json.h"
 
 #include <charconv>
 #include <cmath>
 #include <limits>
 
-#include "certificates/canonical_json.h"
 #include "common/error.h"
 #include "common/file_io.h"
+#include "common/strict_parse.h"
 
 namespace safed::strict {
 
 using nlohmann::json;
 
 json ParseJsonText(const std::string& text, const std::string& file) {
-  return certificates::ParseStrictJsonOrThrow(text, file);
+  return ParseStrictJsonOrThrow(text, file);
 }
 
 StrictObject::StrictObject(const json& value, std::string file, std::string path)
