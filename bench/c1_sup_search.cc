@@ -1,9 +1,10 @@
 // A search for the largest C1 of a bundle over its trusted domain D_x, to compare the
 // statistics with: the largest lambda_max(C1(x)) over `samples` uniform states (the certifier's
 // own stream is not used), then a compass search (step halving, inside D_x) from each of the
-// `top` largest. What it finds is a lower bound of the true supremum: when it is >= 0 the
-// contraction condition fails somewhere in D_x and a refusal of C1bar is right; when it stays
-// below a certified C1bar the certificate is not contradicted. Not run by ctest.
+// `top` largest and from the largest vertex of D_x. What it finds is a lower bound of the true
+// supremum: when it is >= 0 the contraction condition fails somewhere in D_x and a refusal of C1bar
+// is right; when it stays below a certified C1bar the certificate is not contradicted. Not run by
+// ctest.
 //
 //   build/bench/c1_sup_search BUNDLE_DIR [samples=400000] [top=20] [seed=1]
 #include <algorithm>
@@ -15,6 +16,7 @@
 #include "common/rng.h"
 #include "verify/ccm.h"
 #include "verify/certify.h"
+#include "verify/samples.h"
 
 namespace {
 
@@ -86,6 +88,23 @@ int main(int argc, char** argv) {
     Eigen::VectorXd at;
     const double climbed = Climb(c1, domain.x, x, &at);
     std::printf("  from %.6f: %.6f\n", v, climbed);
+    if (climbed > overall) overall = climbed, argmax = at;
+  }
+  // The vertices of D_x (verify/samples.h C1AtVertices, the certifier's vertex check), each
+  // climbed from as well: a maximum on the boundary of the box is where uniform samples are
+  // thinnest.
+  const std::vector<double> at_vertices = safed::C1AtVertices(model, domain);
+  if (at_vertices.size() == (std::size_t{1} << model.nx)) {  // a box: vertex k has bit pattern k
+    const Eigen::VectorXd lo = domain.x.bounding_lower(), hi = domain.x.bounding_upper();
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < at_vertices.size(); ++k) {
+      if (at_vertices[k] > at_vertices[best]) best = k;
+    }
+    Eigen::VectorXd vertex(model.nx), at;
+    for (int i = 0; i < model.nx; ++i) vertex[i] = ((best >> i) & 1u) ? hi[i] : lo[i];
+    const double climbed = Climb(c1, domain.x, vertex, &at);
+    std::printf("largest at the %zu vertices of D_x: %.6f, climbed to %.6f\n", at_vertices.size(),
+                at_vertices[best], climbed);
     if (climbed > overall) overall = climbed, argmax = at;
   }
   std::printf("largest found: %.6f at x = [", overall);

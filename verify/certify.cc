@@ -329,6 +329,22 @@ double DomainDiameterBound(const TrustedDomain& d) {
 
 namespace {
 
+// Refuses a certified upper bound that a deterministic evaluation contradicts: C1 at a vertex
+// of D_x above the EVT bound proves the bound false (a maximum on the boundary of the box,
+// which block maxima of uniform samples can miss). Only ever turns a certificate into a
+// refusal.
+void RefuseBelowAVertex(const std::vector<double>& vertex_values, ConstantEstimate* c) {
+  if (!c->certified) return;
+  double largest = -kInf;
+  for (double v : vertex_values) largest = std::isnan(v) || v > largest ? v : largest;
+  if (!(largest <= c->value)) {  // NaN: C1 not evaluable at a vertex, also a refusal
+    c->certified = false;
+    c->reason = "C1 at a vertex of D_x is " + FormatDoubleOrInf(largest) +
+                ", above the EVT bound " + FormatDouble(c->value) +
+                " (a maximum on the boundary the samples missed)";
+  }
+}
+
 // Appends C1bar: exact for linear dynamics with a constant metric, sampled otherwise.
 void AppendC1bar(const ModelBundle& model, const TrustedDomain& domain, const CertifyOptions& o,
                  const SamplingOptions& so, const LinearFeedbackGain* gain, bool linear,
@@ -345,9 +361,11 @@ void AppendC1bar(const ModelBundle& model, const TrustedDomain& domain, const Ce
   } else {
     SamplingOptions c1o = so;
     c1o.seed = Stream(o.seed, ConstantStream::kC1);
-    s->constants.push_back(EvtUpper(
+    ConstantEstimate c = EvtUpper(
         "C1bar", SampleC1(model, domain, o.c1.num_batches * o.c1.batch_size, c1o), o.c1.batch_size,
-        gain ? "uniform on D_x, closed-loop condition" : "uniform on D_x", c1o.seed, o));
+        gain ? "uniform on D_x, closed-loop condition" : "uniform on D_x", c1o.seed, o);
+    RefuseBelowAVertex(C1AtVertices(model, domain), &c);
+    s->constants.push_back(c);
   }
 }
 

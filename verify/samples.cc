@@ -112,23 +112,48 @@ PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
   return s;
 }
 
+// lambda_max(C1(x)) of the model: the bounded-gain controller's closed-loop condition, the
+// min-norm's CCM condition. Throws InputError for dynamics whose g is not constant.
+class C1Probe {
+ public:
+  explicit C1Probe(const ModelBundle& model) : model_(model) {
+    if (!model.dynamics->g_is_constant()) {
+      throw InputError("C1 sampling needs dynamics with a constant g", model.dir);
+    }
+    g_perp_ = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+  }
+  double operator()(const Eigen::VectorXd& x) const {
+    const LinearFeedbackGain* gain = model_.gain.get();
+    return gain ? MaxEigenvalueClosedLoopC1(*model_.dynamics, *model_.metric, *gain, model_.lambda,
+                                            x)
+                : MaxEigenvalueC1(*model_.dynamics, *model_.metric, model_.lambda, x, g_perp_);
+  }
+
+ private:
+  const ModelBundle& model_;
+  Eigen::MatrixXd g_perp_;
+};
+
 std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
                              std::int64_t count, const SamplingOptions& options) {
   CheckModelDomain(model, domain);
-  if (!model.dynamics->g_is_constant()) {
-    throw InputError("C1 sampling needs dynamics with a constant g", model.dir);
-  }
-  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
-  // The bounded-gain controller's closed-loop condition, the min-norm's CCM condition.
-  const LinearFeedbackGain* gain = model.gain.get();
+  const C1Probe c1(model);
   return ParallelSamples(count, options.seed, static_cast<std::uint64_t>(ConstantStream::kC1),
-                         options.num_threads, [&](Rng& rng) {
-                           const Eigen::VectorXd x = domain.x.Sample(rng);
-                           return gain ? MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric,
-                                                                   *gain, model.lambda, x)
-                                       : MaxEigenvalueC1(*model.dynamics, *model.metric,
-                                                         model.lambda, x, g_perp);
-                         });
+                         options.num_threads, [&](Rng& rng) { return c1(domain.x.Sample(rng)); });
+}
+
+std::vector<double> C1AtVertices(const ModelBundle& model, const TrustedDomain& domain) {
+  CheckModelDomain(model, domain);
+  const C1Probe c1(model);
+  std::vector<double> values;
+  if (model.nx > kMaxVertexCheckDim) return values;
+  const Eigen::VectorXd lower = domain.x.bounding_lower(), upper = domain.x.bounding_upper();
+  Eigen::VectorXd x(model.nx);
+  for (std::uint32_t bits = 0; bits < (std::uint32_t{1} << model.nx); ++bits) {
+    for (int i = 0; i < model.nx; ++i) x[i] = ((bits >> i) & 1u) ? upper[i] : lower[i];
+    if (domain.x.Contains(x)) values.push_back(c1(x));
+  }
+  return values;
 }
 
 std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& domain,

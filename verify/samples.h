@@ -72,6 +72,14 @@ PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
 Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center, double radius,
                             Rng& rng);
 
+// The largest eigenvalue of C1 (the closed-loop condition with the model's gain, the CCM
+// condition otherwise) at each vertex of the bounding box of D_x that lies in D_x, in the order
+// of the vertices' bit patterns (bit i set: coordinate i at its upper bound). No vertex check
+// above kMaxVertexCheckDim states (empty result). Deterministic; the vertices are where a
+// maximum on the boundary of a box sits and uniform samples are thinnest.
+inline constexpr int kMaxVertexCheckDim = 16;
+std::vector<double> C1AtVertices(const ModelBundle& model, const TrustedDomain& domain);
+
 std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
                              std::int64_t count, const SamplingOptions& options);
 std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& domain,

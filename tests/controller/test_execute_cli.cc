@@ -248,23 +248,6 @@ void ExpectInsideTheTubeAndFailingBeyond(const testing::CertifiedCase& c, const 
   std::printf("noise scale %g: %s\n", beyond, b.BriefReport().c_str());
 }
 
-// SAFED RRT on the system's shipped scenario refuses at once: the certified tube's feedback
-// ball is wider than D_u after one edge (docs/planning.md, "Planner").
-void ExpectSafedPlanRefusedAtOnce(const std::string& system, const testing::CertifiedCase& c) {
-  const std::string dir = std::filesystem::path(c.certificate_path).parent_path().string();
-  const testing::CliResult r = RunSafed(
-      "plan --scenario " + std::string(SAFED_SOURCE_DIR) + "/datasets/scenarios/" + system +
-      ".json --model " + c.bundle_dir + " --cert " + c.certificate_path + " --trust " +
-      c.public_key_path + " --now 2026-12-14T00:00:00Z --planner safed --seed 1 --out " + dir +
-      "/safed_plan.json");
-  EXPECT_EQ(r.exit_code, 3) << r.out << r.err;
-  EXPECT_NE(r.out.find("status: tube_cannot_fit"), std::string::npos) << r.out;
-  EXPECT_NE(r.err.find("no plan (tube_cannot_fit): no edge can be kept"), std::string::npos)
-      << r.err;
-  EXPECT_NE(r.err.find("whose feedback ball"), std::string::npos) << r.err;
-  EXPECT_NE(r.out.find("iterations: 0, tree nodes: 1"), std::string::npos) << r.out;
-}
-
 TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   // quad10d: 100,000 i.i.d. rows, seed 33, not the training's validation file; certify seed
   // 33: certified (this pins the documented run, not the rate). A hand-written nominal inside
@@ -312,27 +295,6 @@ TEST(ExecuteCli, ShippedQuad10dCertifiedHoverStaysInsideTheTube) {
   EXPECT_EQ(slow.exit_code, 2) << slow.out << slow.err;
   EXPECT_NE(slow.err.find("the flat controller's tube is certified for"), std::string::npos)
       << slow.err;
-}
-
-TEST(ExecuteCli, ShippedJackalCertifiedRunsStayInsideTheTube) {
-  // The jackal: 110,000 mixed-terrain rollout rows, seed 24; certify seed 25 with 250 phi
-  // batches (models/README.md: of the certify seeds 24-29 on these rows, 25 and 29 certify;
-  // this pins the documented run, not the rate). A hand-written nominal along py = 1.5
-  // (clear of the rough patch): 0.6 m/s, speeding up and slowing down, 8 s, on the true
-  // jackal (mixed terrain). The certified w + phi is about 45 times the smooth floor's noise
-  // bound (w covers the patch everywhere), so "beyond the certified bound" is a scale of 300
-  // (at 100, 9 of 20 runs leave; at 30, none: worst d / eta 0.43).
-  const testing::CertifiedCase c =
-      CertifyShippedBundle("jackal", "--mode rollout --terrain mixed --samples 110000 --seed 24",
-                           "--seed 25 --phi-batches 250");
-  ASSERT_FALSE(::testing::Test::HasFailure());
-  Eigen::VectorXd x0(5);
-  x0 << -3.5, 1.5, 0.0, 0.6, 0.0;
-  const std::vector<Eigen::VectorXd> u = {Eigen::Vector2d(0.05, 0), Eigen::Vector2d(0.05, 0),
-                                          Eigen::Vector2d(-0.05, 0), Eigen::Vector2d(-0.05, 0)};
-  ExpectInsideTheTubeAndFailingBeyond(
-      c, testing::CertifiedNominalPlan(c, x0, u, 2.0, 10, {0, 1}, 0.3), 300.0);
-  ExpectSafedPlanRefusedAtOnce("jackal", c);
 }
 
 }  // namespace

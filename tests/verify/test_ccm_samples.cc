@@ -107,6 +107,40 @@ TEST(Samples, DeltaUPairsFollowDeltaURadius) {
   EXPECT_NE(error.find("delta_u_radius must be finite and > 0"), std::string::npos) << error;
 }
 
+// C1 at the vertices of D_x: on the shipped jackal (a box D_x of 5 states), the 32 corners in
+// bit order, each equal to MaxEigenvalueC1 there, enumerated here independently by recursion.
+void Corners(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, int i, Eigen::VectorXd x,
+             std::vector<Eigen::VectorXd>* out) {
+  if (i < 0) {
+    out->push_back(x);
+    return;
+  }
+  // The highest coordinate varies slowest, as bit i of the vertex index.
+  x[i] = lower[i];
+  Corners(lower, upper, i - 1, x, out);
+  x[i] = upper[i];
+  Corners(lower, upper, i - 1, x, out);
+}
+
+TEST(Samples, C1AtVerticesIsC1AtEveryCornerOfD) {
+  const ModelBundle b = LoadModelBundle(std::string(SAFED_SOURCE_DIR) + "/models/jackal");
+  const TrustedDomain d{Region::FromJson(b.domain["x"], "x"), Region::FromJson(b.domain["u"], "u")};
+  ASSERT_FALSE(b.gain);  // the min-norm controller's condition
+  std::vector<Eigen::VectorXd> corners;
+  Corners(d.x.bounding_lower(), d.x.bounding_upper(), b.nx - 1, Eigen::VectorXd(b.nx), &corners);
+  const std::vector<double> values = C1AtVertices(b, d);
+  ASSERT_EQ(values.size(), corners.size());
+  const Eigen::MatrixXd g_perp = AnnihilatorOfG(b.dynamics->G(Eigen::VectorXd::Zero(b.nx)));
+  for (std::size_t k = 0; k < corners.size(); ++k) {
+    EXPECT_EQ(values[k], MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, corners[k], g_perp))
+        << k;
+  }
+  // A model whose C1 is the same everywhere: every vertex gives it.
+  for (double c1 : C1AtVertices(DoubleIntegratorBundle(), BoxDomain(2, 1, 2.0))) {
+    EXPECT_NEAR(c1, -1.0, 1e-14);
+  }
+}
+
 TEST(Samples, IdenticalForAnyThreadCount) {
   const ModelBundle b = DoubleIntegratorBundle();
   const TrustedDomain d = BoxDomain(2, 1, 2.0);

@@ -4,6 +4,7 @@
 // takes. Its flat-gain controller leaves phi as the only EVT constant (the rest are exact).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <string>
 
@@ -13,6 +14,7 @@
 #include "datasets/systems.h"
 #include "models/bundle.h"
 #include "verify/certify.h"
+#include "verify/samples.h"
 
 namespace safed {
 namespace {
@@ -41,6 +43,39 @@ TEST(ShippedCertify, Quad10dCertifiesOnAtLeastFourOfFiveFreshDraws) {
     certified += s.status == CertifyStatus::kCertified;
   }
   EXPECT_GE(certified, 4);
+}
+
+// The shipped jackal's C1bar is an EVT bound (learned f, rotation-invariant metric). With the
+// certify seed of the README's walk-through (25) the GEV of its batch maxima passes the
+// goodness-of-fit gate and bounds C1 at about -0.333, below C1 at a vertex of D_x (-0.182; the
+// maximum sits on the box's boundary): the vertex check refuses that bound. C1bar's samples
+// depend on the certify seed and the model only, so a small validation set serves.
+TEST(ShippedCertify, JackalC1BoundBelowAVertexIsRefused) {
+  const ModelBundle model = LoadModelBundle(std::string(SAFED_SOURCE_DIR) + "/models/jackal");
+  const TrustedDomain domain = DomainOfBundle(model);
+  const std::vector<double> vertices = C1AtVertices(model, domain);
+  ASSERT_EQ(vertices.size(), 32u);
+  const double largest = *std::max_element(vertices.begin(), vertices.end());
+  const auto truth = MakeTrueSystem("jackal");
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / "safed_shipped_certify").string();
+  std::filesystem::create_directories(dir);
+  GenerateOptions g;
+  g.system = "jackal";
+  g.num_samples = 20000;
+  g.seed = 24;
+  const std::string path = dir + "/jackal_val.csv";
+  WriteDataset(GenerateDataset(g), path);
+  CertifyOptions o;
+  o.seed = 25;
+  const CertifySummary s = Certify(model, domain, ReadDataset(path, truth->description()), o);
+  const auto c1 = std::find_if(s.constants.begin(), s.constants.end(),
+                               [](const ConstantEstimate& c) { return c.name == "C1bar"; });
+  ASSERT_NE(c1, s.constants.end());
+  EXPECT_FALSE(c1->certified);
+  EXPECT_LT(c1->value, largest);  // the EVT bound, kept for the report
+  EXPECT_NE(c1->reason.find("C1 at a vertex of D_x is"), std::string::npos) << c1->reason;
+  EXPECT_NE(s.status, CertifyStatus::kCertified);
 }
 
 }  // namespace
