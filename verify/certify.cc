@@ -337,7 +337,10 @@ void RefuseBelowAVertex(const std::vector<double>& vertex_values, ConstantEstima
   if (!c->certified) return;
   double largest = -kInf;
   for (double v : vertex_values) largest = std::isnan(v) || v > largest ? v : largest;
-  if (!(largest <= c->value)) {  // NaN: C1 not evaluable at a vertex, also a refusal
+  if (std::isnan(largest)) {
+    c->certified = false;
+    c->reason = "C1 at a vertex of D_x is not a number (the condition cannot be evaluated there)";
+  } else if (largest > c->value) {
     c->certified = false;
     c->reason = "C1 at a vertex of D_x is " + FormatDoubleOrInf(largest) +
                 ", above the EVT bound " + FormatDouble(c->value) +

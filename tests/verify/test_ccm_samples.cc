@@ -135,8 +135,10 @@ TEST(Samples, C1AtVerticesIsC1AtEveryCornerOfD) {
     EXPECT_EQ(values[k], MaxEigenvalueC1(*b.dynamics, *b.metric, b.lambda, corners[k], g_perp))
         << k;
   }
-  // A model whose C1 is the same everywhere: every vertex gives it.
-  for (double c1 : C1AtVertices(DoubleIntegratorBundle(), BoxDomain(2, 1, 2.0))) {
+  // A model whose C1 is the same everywhere: each of the 4 vertices gives it.
+  const std::vector<double> flat = C1AtVertices(DoubleIntegratorBundle(), BoxDomain(2, 1, 2.0));
+  ASSERT_EQ(flat.size(), 4u);
+  for (double c1 : flat) {
     EXPECT_NEAR(c1, -1.0, 1e-14);
   }
 }
