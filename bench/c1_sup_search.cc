@@ -14,26 +14,14 @@
 #include <vector>
 
 #include "common/rng.h"
-#include "verify/ccm.h"
 #include "verify/certify.h"
 #include "verify/samples.h"
 
 namespace {
 
-struct Probe {
-  const safed::ModelBundle& model;
-  Eigen::MatrixXd g_perp;
-  double operator()(const Eigen::VectorXd& x) const {
-    const safed::LinearFeedbackGain* gain = model.gain.get();
-    return gain ? safed::MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric, *gain,
-                                                   model.lambda, x)
-                : safed::MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda, x, g_perp);
-  }
-};
-
 // Compass search from x inside `region`: each coordinate +-step, the best improvement taken,
 // the step halved when none improves, until it is below 1e-7 of the box's width.
-double Climb(const Probe& c1, const safed::Region& region, Eigen::VectorXd x,
+double Climb(const safed::C1Probe& c1, const safed::Region& region, Eigen::VectorXd x,
              Eigen::VectorXd* best) {
   const Eigen::VectorXd width = region.bounding_upper() - region.bounding_lower();
   double value = c1(x);
@@ -66,7 +54,7 @@ int main(int argc, char** argv) {
   const int top = argc > 3 ? std::atoi(argv[3]) : 20;
   safed::Rng rng(argc > 4 ? std::strtoull(argv[4], nullptr, 10) : 1);
   const safed::TrustedDomain domain = safed::DomainOfBundle(model);
-  const Probe c1{model, safed::AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)))};
+  const safed::C1Probe c1(model);
   std::vector<std::pair<double, Eigen::VectorXd>> found;
   for (long k = 0; k < samples; ++k) {
     Eigen::VectorXd x = domain.x.Sample(rng);

@@ -352,15 +352,11 @@ void RefuseBelowAVertex(const std::vector<double>& vertex_values, ConstantEstima
 void AppendC1bar(const ModelBundle& model, const TrustedDomain& domain, const CertifyOptions& o,
                  const SamplingOptions& so, const LinearFeedbackGain* gain, bool linear,
                  bool constant_metric, CertifySummary* s) {
-  const Eigen::MatrixXd g_perp = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
   if (linear && constant_metric) {
-    const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx);
-    s->constants.push_back(Exact(
-        "C1bar", true,
-        gain ? MaxEigenvalueClosedLoopC1(*model.dynamics, *model.metric, *gain, model.lambda, x0)
-             : MaxEigenvalueC1(*model.dynamics, *model.metric, model.lambda, x0, g_perp),
-        gain ? "one matrix inequality (linear dynamics, constant metric, closed loop)"
-             : "one matrix inequality (linear dynamics, constant metric)"));
+    s->constants.push_back(
+        Exact("C1bar", true, C1Probe(model)(Eigen::VectorXd::Zero(model.nx)),
+              gain ? "one matrix inequality (linear dynamics, constant metric, closed loop)"
+                   : "one matrix inequality (linear dynamics, constant metric)"));
   } else {
     SamplingOptions c1o = so;
     c1o.seed = Stream(o.seed, ConstantStream::kC1);

@@ -112,27 +112,18 @@ PhiSamples SamplePhi(const ModelBundle& model, const Dataset& validation,
   return s;
 }
 
-// lambda_max(C1(x)) of the model: the bounded-gain controller's closed-loop condition, the
-// min-norm's CCM condition. Throws InputError for dynamics whose g is not constant.
-class C1Probe {
- public:
-  explicit C1Probe(const ModelBundle& model) : model_(model) {
-    if (!model.dynamics->g_is_constant()) {
-      throw InputError("C1 sampling needs dynamics with a constant g", model.dir);
-    }
-    g_perp_ = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+C1Probe::C1Probe(const ModelBundle& model) : model_(model) {
+  if (!model.dynamics->g_is_constant()) {
+    throw InputError("C1 sampling needs dynamics with a constant g", model.dir);
   }
-  double operator()(const Eigen::VectorXd& x) const {
-    const LinearFeedbackGain* gain = model_.gain.get();
-    return gain ? MaxEigenvalueClosedLoopC1(*model_.dynamics, *model_.metric, *gain, model_.lambda,
-                                            x)
-                : MaxEigenvalueC1(*model_.dynamics, *model_.metric, model_.lambda, x, g_perp_);
-  }
+  g_perp_ = AnnihilatorOfG(model.dynamics->G(Eigen::VectorXd::Zero(model.nx)));
+}
 
- private:
-  const ModelBundle& model_;
-  Eigen::MatrixXd g_perp_;
-};
+double C1Probe::operator()(const Eigen::VectorXd& x) const {
+  const LinearFeedbackGain* gain = model_.gain.get();
+  return gain ? MaxEigenvalueClosedLoopC1(*model_.dynamics, *model_.metric, *gain, model_.lambda, x)
+              : MaxEigenvalueC1(*model_.dynamics, *model_.metric, model_.lambda, x, g_perp_);
+}
 
 std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
                              std::int64_t count, const SamplingOptions& options) {

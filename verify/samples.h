@@ -80,6 +80,19 @@ Eigen::VectorXd NearbyPoint(const Region& region, const Eigen::VectorXd& center,
 inline constexpr int kMaxVertexCheckDim = 16;
 std::vector<double> C1AtVertices(const ModelBundle& model, const TrustedDomain& domain);
 
+// lambda_max(C1(x)) of the model: the bounded-gain controller's closed-loop condition with its
+// gain, the min-norm controller's CCM condition otherwise (verify/ccm.h). Throws InputError for
+// dynamics whose g is not constant. Thread-safe; `model` must outlive it.
+class C1Probe {
+ public:
+  explicit C1Probe(const ModelBundle& model);
+  double operator()(const Eigen::VectorXd& x) const;
+
+ private:
+  const ModelBundle& model_;
+  Eigen::MatrixXd g_perp_;
+};
+
 std::vector<double> SampleC1(const ModelBundle& model, const TrustedDomain& domain,
                              std::int64_t count, const SamplingOptions& options);
 std::vector<double> SampleDeltaU(const ModelBundle& model, const TrustedDomain& domain,
